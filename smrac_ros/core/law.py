@@ -1,0 +1,289 @@
+"""Error signals and the SMRAC control and adaptive laws (Eqs. 5-25, 32)."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from smrac_ros.core.adaptive import BHatProjection, dead_zone_function
+from smrac_ros.core.gains import SmracGains
+from smrac_ros.core.model import StructuredModel
+
+
+class ErrorSignals:
+    """Error signals of one evaluation of the law (all at the same instant).
+
+    Attributes
+    ----------
+    s, s_dot : position error sigma - sigma_r and its rate (Eq. 5)
+    x : velocity error omega - omega_r
+    y : modified error s_dot + lambda s = J (x + s_tilde)
+    s_tilde, s_tilde_dot : the paper's s~ and its derivative (text after Eq. 11)
+    phi : the stabilising function of Eq. (13) (``phi`` here is never the roll angle)
+    psi : psi of Eq. (8), using Eq. (4): A_r g_r + B_r u_r + H_r = omega_r_dot
+    J, J_inv : J(sigma) and its inverse
+    g : regressor g(sigma, omega, eta)
+    """
+
+    __slots__ = ("s", "s_dot", "x", "y", "s_tilde", "s_tilde_dot", "phi", "psi", "J", "J_inv", "g")
+
+    def __init__(self, **kw):
+        for k, v in kw.items():
+            setattr(self, k, v)
+
+
+def error_signals(model: StructuredModel, lam: float, Am: np.ndarray, sigma, omega, eta,
+                  sigma_r, omega_r, omega_r_dot) -> ErrorSignals:
+    """Evaluate s, x, y, s_tilde, s_tilde_dot, phi and psi at one instant.
+
+    Parameters
+    ----------
+    model : StructuredModel
+    lam : float
+        lambda of y = s_dot + lambda s.
+    Am : ndarray (n, n)
+        Hurwitz matrix.
+    sigma, omega : ndarray (n,)
+        Measured position and velocity coordinates.
+    eta : ndarray or None
+        Extra measured states passed to g and H.
+    sigma_r, omega_r, omega_r_dot : ndarray (n,)
+        Reference sample satisfying Eqs. (3)-(4).
+
+    Returns
+    -------
+    ErrorSignals
+    """
+    J = model.J(sigma)
+    J_inv = model.J_inv(sigma)
+    J_r = model.J(sigma_r)
+    sigma_dot = J @ omega
+    sigma_r_dot = J_r @ omega_r
+    J_dot = model.J_dot(sigma, sigma_dot)
+    J_r_dot = model.J_dot(sigma_r, sigma_r_dot)
+    s = sigma - sigma_r
+    s_dot = sigma_dot - sigma_r_dot                      # Eq. (5)
+    x = omega - omega_r
+    y = s_dot + lam * s
+    # s~ = (I - J^-1 J_r) omega_r + J^-1 (lambda s)  =  omega_r - J^-1 (J_r omega_r - lambda s)
+    a = J_inv @ (sigma_r_dot - lam * s)
+    s_tilde = omega_r - a
+    # s~' = omega_r' - J^-1 {J_r omega_r' + J_r' omega_r - J' J^-1 [J_r omega_r - lambda s] - lambda s'}
+    s_tilde_dot = omega_r_dot - J_inv @ (J_r @ omega_r_dot + J_r_dot @ omega_r - J_dot @ a - lam * s_dot)
+    Am_x = Am @ x
+    # Eq. (13)
+    phi = J_inv @ (Am @ y - J_dot @ (x + s_tilde)) - Am_x - s_tilde_dot
+    H = model.H(sigma, omega, eta)
+    # psi before Eq. (8); A_r g_r + B_r u_r + H_r = omega_r_dot by Eq. (4)
+    psi = omega_r_dot - H + Am_x + phi
+    return ErrorSignals(s=s, s_dot=s_dot, x=x, y=y, s_tilde=s_tilde, s_tilde_dot=s_tilde_dot,
+                        phi=phi, psi=psi, J=J, J_inv=J_inv, g=model.g(sigma, omega, eta))
+
+
+class SmracController:
+    """The SMRAC controller: certainty-equivalence law (Eq. 17) with adaptive estimates.
+
+    Parameters
+    ----------
+    model : StructuredModel
+    gains : SmracGains
+    A_hat : array_like (n, p)
+        Initial estimate of A.
+    B_hat : array_like (n, n)
+        Initial estimate of B; must be invertible.
+    A_mask, B_mask : array_like of bool, optional
+        Entries that are adapted (the structurally nonzero ones); others keep their initial
+        value. Masks need diagonal Gamma1/Gamma2, which makes masking the Gamma-metric
+        projection onto the structure and keeps Eq. (20).
+    u_min, u_max : array_like (n,), optional
+        Control limits. The command is clipped to them, ``saturated`` flags the clipped
+        components, and the adaptive law uses the clipped (applied) u.
+
+    Notes
+    -----
+    With A_hat = A and B_hat = B (and adaptation off) ``command`` is the known-parameter law
+    of Eq. (9).
+    """
+
+    def __init__(self, model: StructuredModel, gains: SmracGains, A_hat, B_hat,
+                 A_mask=None, B_mask=None, u_min=None, u_max=None) -> None:
+        if not isinstance(model, StructuredModel):
+            raise ValueError(f"model: expected a StructuredModel, got {type(model).__name__}")
+        if not isinstance(gains, SmracGains):
+            raise ValueError(f"gains: expected SmracGains, got {type(gains).__name__}")
+        n = gains.n
+        self.model = model
+        self.gains = gains
+        A_hat = np.array(A_hat, dtype=float)
+        B_hat = np.array(B_hat, dtype=float)
+        if A_hat.ndim != 2 or A_hat.shape[0] != n:
+            raise ValueError(f"A_hat: expected shape ({n}, p), got {A_hat.shape}")
+        if B_hat.shape != (n, n):
+            raise ValueError(f"B_hat: expected shape ({n}, {n}), got {B_hat.shape}")
+        for name, M in (("A_hat", A_hat), ("B_hat", B_hat)):
+            if not np.all(np.isfinite(M)):
+                raise ValueError(f"{name}: contains non-finite values")
+        if np.linalg.matrix_rank(B_hat) < n:
+            raise ValueError(f"B_hat: must be invertible, got {B_hat.tolist()}")
+        self.p = A_hat.shape[1]
+        self.A_mask = self._mask("A_mask", A_mask, A_hat.shape, gains.Gamma1)
+        self.B_mask = self._mask("B_mask", B_mask, B_hat.shape, gains.Gamma2)
+        self.u_min = None if u_min is None else self._limit("u_min", u_min, n)
+        self.u_max = None if u_max is None else self._limit("u_max", u_max, n)
+        if self.u_min is not None and self.u_max is not None and np.any(self.u_min >= self.u_max):
+            raise ValueError(f"u_min/u_max: need u_min < u_max, got {self.u_min.tolist()} / {self.u_max.tolist()}")
+        self.A_hat = A_hat
+        self.B_hat = B_hat
+        self.M = np.linalg.inv(B_hat) if gains.propagate_inverse else None
+        self.projection = (BHatProjection(B_hat.copy(), gains.b_floor, gains.Gamma2, self.B_mask)
+                           if gains.b_floor is not None else None)
+        self.P = gains.P
+        # Per-step products that do not change: Gamma_i P is not symmetric, keep both factors.
+        self._half_nu = 0.5 * gains.nu
+        self._use_dead_zone = bool(np.any(gains.dead_zone > 0))
+        self.last: Optional[ErrorSignals] = None
+        self.saturated = np.zeros(n, dtype=bool)
+        self.projection_active = False
+        self.dead_zone_active = False
+        self._shapes_checked = False
+
+    # -- construction helpers -------------------------------------------------------------
+    @staticmethod
+    def _mask(name, mask, shape, Gamma):
+        if mask is None:
+            return None
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != shape:
+            raise ValueError(f"{name}: expected shape {shape}, got {m.shape}")
+        if np.any(Gamma != np.diag(np.diag(Gamma))):
+            raise ValueError(f"{name}: masks need a diagonal Gamma (see SmracController docstring)")
+        return m.astype(float)
+
+    @staticmethod
+    def _limit(name, value, n):
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != (n,) or np.any(np.isnan(arr)):
+            raise ValueError(f"{name}: expected {n} numbers, got {value!r}")
+        return arr
+
+    def _check_shapes(self, sig: ErrorSignals) -> None:
+        n = self.gains.n
+        if sig.J.shape != (n, n):
+            raise ValueError(f"J(sigma): expected shape ({n}, {n}), got {sig.J.shape}")
+        if sig.g.shape != (self.p,):
+            raise ValueError(f"g(sigma, omega, eta): expected shape ({self.p},), got {sig.g.shape}")
+        if sig.psi.shape != (n,):
+            raise ValueError(f"H(sigma, omega, eta) or the reference: expected shape ({n},), got {sig.psi.shape}")
+        self._shapes_checked = True
+
+    @staticmethod
+    def _diagnose(**inputs) -> None:
+        for name, value in inputs.items():
+            if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+                raise ValueError(f"{name}: contains non-finite values: {np.asarray(value).tolist()}")
+        raise ValueError("SMRAC law produced non-finite values from finite inputs (J singular?)")
+
+    # -- the law ----------------------------------------------------------------------------
+    def signals(self, sigma, omega, eta, sigma_r, omega_r, omega_r_dot) -> ErrorSignals:
+        """Error signals at this instant (see :func:`error_signals`)."""
+        g = self.gains
+        return error_signals(self.model, g.lam, g.Am, sigma, omega, eta, sigma_r, omega_r, omega_r_dot)
+
+    def command(self, sigma, omega, eta, sigma_r, omega_r, omega_r_dot) -> np.ndarray:
+        """Control u = -B_hat^-1 [A_hat g - psi] (Eq. 17), clipped to the limits if set.
+
+        The signals are kept in ``self.last`` for :meth:`step_estimates` and diagnostics.
+        """
+        sig = self.signals(sigma, omega, eta, sigma_r, omega_r, omega_r_dot)
+        if not self._shapes_checked:
+            self._check_shapes(sig)
+        rhs = sig.psi - self.A_hat @ sig.g
+        u = self.M @ rhs if self.M is not None else np.linalg.solve(self.B_hat, rhs)
+        if not np.all(np.isfinite(u)):
+            self._diagnose(sigma=sigma, omega=omega, eta=eta, sigma_r=sigma_r, omega_r=omega_r,
+                           omega_r_dot=omega_r_dot)
+        if self.u_min is not None or self.u_max is not None:
+            u_clipped = np.clip(u, self.u_min, self.u_max)
+            self.saturated = u_clipped != u
+            u = u_clipped
+        self.last = sig
+        return u
+
+    def _rates(self, J, y, g, u):
+        """Eqs. (21)-(22) with fixed-nu leakage (24)-(25) and the dead zone (32)."""
+        gains = self.gains
+        n = gains.n
+        if not gains.adapt:
+            self.dead_zone_active = False
+            return np.zeros((n, self.p)), np.zeros((n, n))
+        if self._use_dead_zone:
+            y_eff = dead_zone_function(y, gains.dead_zone)
+            self.dead_zone_active = bool(np.all(y_eff == 0.0))
+        else:
+            y_eff = y
+        z = J.T @ (self.P @ y_eff)                              # J^T P pi(y)
+        A_dot = np.outer(gains.Gamma1 @ z, g)
+        B_dot = np.outer(gains.Gamma2 @ z, u)
+        if self._half_nu:
+            A_dot -= self._half_nu * self.A_hat
+            B_dot -= self._half_nu * self.B_hat
+        if self.A_mask is not None:
+            A_dot *= self.A_mask
+        if self.B_mask is not None:
+            B_dot *= self.B_mask
+        if self.projection is not None:
+            B_dot, self.projection_active = self.projection.project_rate(self.B_hat, B_dot)
+        return A_dot, B_dot
+
+    def estimate_rates(self, sigma, omega, eta, sigma_r, omega_r, u):
+        """Time derivatives of A_hat and B_hat (Eqs. 21-22, 24-25, 32, projection).
+
+        Parameters
+        ----------
+        sigma, omega, eta, sigma_r, omega_r : as in :meth:`command`
+        u : ndarray (n,)
+            The control that is applied.
+
+        Returns
+        -------
+        (A_hat_dot, B_hat_dot) : ndarray (n, p), ndarray (n, n)
+        """
+        J = self.model.J(sigma)
+        y = J @ omega - self.model.J(sigma_r) @ omega_r + self.gains.lam * (sigma - sigma_r)
+        return self._rates(J, y, self.model.g(sigma, omega, eta), np.asarray(u, dtype=float))
+
+    def step_estimates(self, dt: float, u) -> None:
+        """Advance the estimates by one forward-Euler step of length ``dt``.
+
+        Uses the signals of the last :meth:`command` call and the applied control ``u``. This is the discrete rule of the sampled-data simulator
+        and of the controller node.
+        """
+        if self.last is None:
+            raise RuntimeError("step_estimates: call command() first")
+        sig = self.last
+        A_dot, B_dot = self._rates(sig.J, sig.y, sig.g, np.asarray(u, dtype=float))
+        self.A_hat = self.A_hat + dt * A_dot
+        B_new = self.B_hat + dt * B_dot
+        if self.projection is not None:
+            B_new, pulled = self.projection.pull_back(B_new)
+            self.projection_active = self.projection_active or pulled
+        else:
+            pulled = False
+        if self.M is not None:
+            # (d/dt) B_hat^-1 = -M (d/dt B_hat) M (text after Eq. 22); re-sync after a pull-back.
+            self.M = np.linalg.inv(B_new) if pulled else self.M - dt * (self.M @ B_dot @ self.M)
+        self.B_hat = B_new
+
+    def lyapunov(self, y, A, B) -> float:
+        """V of Eq. (19) for the true parameters ``A``, ``B``."""
+        A_t = self.A_hat - A
+        B_t = self.B_hat - B
+        g = self.gains
+        return float(y @ self.P @ y
+                     + np.trace(A_t.T @ np.linalg.solve(g.Gamma1, A_t))
+                     + np.trace(B_t.T @ np.linalg.solve(g.Gamma2, B_t)))
+
+    def min_singular_value_B_hat(self) -> float:
+        """Smallest singular value of the current B_hat."""
+        return float(np.linalg.svd(self.B_hat, compute_uv=False)[-1])

@@ -1,0 +1,87 @@
+"""The structured class of the paper (Eqs. 1-2).
+
+    sigma_dot = J(sigma) omega                                   (1)
+    omega_dot = A g(sigma, omega, eta) + B u + H(sigma, omega, eta) + d   (2)
+
+``eta`` carries measured states that are neither sigma nor omega (alpha and beta for the
+aircraft). The paper writes g(sigma, omega) and H(sigma, omega); we pass eta explicitly
+so that the functions stay pure.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Optional
+
+import numpy as np
+
+ArrayFn = Callable[..., np.ndarray]
+
+# 4th-order central difference step for the directional derivative of J; truncation
+# O(h^4) ~ 1e-12 and round-off O(eps/h) ~ 1e-13 for J of order one.
+_FD_STEP = 1e-3
+
+
+class StructuredModel:
+    """Known structure of a system in the class of Eqs. (1)-(2).
+
+    Parameters
+    ----------
+    J : callable
+        ``J(sigma) -> (n, n)`` kinematic matrix of Eq. (1); must be invertible along the motion.
+    g : callable
+        ``g(sigma, omega, eta) -> (p,)`` regressor of the uncertain dynamics.
+    H : callable
+        ``H(sigma, omega, eta) -> (n,)`` known nonlinear terms (e.g. inertial coupling).
+    J_dot : callable, optional
+        ``J_dot(sigma, sigma_dot) -> (n, n)`` time derivative of J along sigma_dot. When omitted
+        it is computed from ``J`` by a 4th-order directional finite difference (about 1e-10
+        accurate for smooth J of order one).
+    J_inv : callable, optional
+        ``J_inv(sigma) -> (n, n)``; an analytic inverse saves a matrix inversion per step.
+    """
+
+    def __init__(
+        self,
+        J: ArrayFn,
+        g: ArrayFn,
+        H: ArrayFn,
+        J_dot: Optional[ArrayFn] = None,
+        J_inv: Optional[ArrayFn] = None,
+    ) -> None:
+        for name, fn in (("J", J), ("g", g), ("H", H)):
+            if not callable(fn):
+                raise ValueError(f"{name}: must be callable, got {type(fn).__name__}")
+        for name, fn in (("J_dot", J_dot), ("J_inv", J_inv)):
+            if fn is not None and not callable(fn):
+                raise ValueError(f"{name}: must be callable or None, got {type(fn).__name__}")
+        self.J = J
+        self.g = g
+        self.H = H
+        self._J_dot = J_dot
+        self._J_inv = J_inv
+
+    def J_dot(self, sigma: np.ndarray, sigma_dot: np.ndarray) -> np.ndarray:
+        """Time derivative of J(sigma) along ``sigma_dot``, (n, n)."""
+        if self._J_dot is not None:
+            return self._J_dot(sigma, sigma_dot)
+        speed = float(np.linalg.norm(sigma_dot))
+        if speed == 0.0:
+            sig = np.asarray(sigma, dtype=float)
+            return np.zeros((sig.size, sig.size))
+        # Differentiate along the unit direction so the step in sigma is _FD_STEP whatever the speed.
+        e = np.asarray(sigma_dot, dtype=float) * (_FD_STEP / speed)
+        J = self.J
+        return (
+            -J(sigma + 2 * e) + 8 * J(sigma + e) - 8 * J(sigma - e) + J(sigma - 2 * e)
+        ) * (speed / (12 * _FD_STEP))
+
+    def J_inv(self, sigma: np.ndarray) -> np.ndarray:
+        """Inverse of J(sigma), (n, n)."""
+        if self._J_inv is not None:
+            return self._J_inv(sigma)
+        return np.linalg.inv(self.J(sigma))
+
+    def omega_dot(self, A, B, sigma, omega, eta, u, d=None) -> np.ndarray:
+        """Right-hand side of Eq. (2) for given parameters ``A`` (n, p), ``B`` (n, n)."""
+        out = A @ self.g(sigma, omega, eta) + B @ u + self.H(sigma, omega, eta)
+        return out if d is None else out + d
