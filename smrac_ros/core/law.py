@@ -143,6 +143,7 @@ class SmracController:
         self._half_nu = 0.5 * gains.nu
         self._use_dead_zone = bool(np.any(gains.dead_zone > 0))
         self.last: Optional[ErrorSignals] = None
+        self._last_inputs = None
         self.saturated = np.zeros(n, dtype=bool)
         self.projection_active = False
         self.dead_zone_active = False
@@ -208,6 +209,8 @@ class SmracController:
             self.saturated = u_clipped != u
             u = u_clipped
         self.last = sig
+        # estimate_rates with these very arrays reuses J, y and g (the usual call pattern)
+        self._last_inputs = (sigma, omega, eta, sigma_r, omega_r)
         return u
 
     def _rates(self, J, y, g, u):
@@ -249,9 +252,13 @@ class SmracController:
         -------
         (A_hat_dot, B_hat_dot) : ndarray (n, p), ndarray (n, n)
         """
+        u = np.asarray(u, dtype=float)
+        last = self._last_inputs
+        if last is not None and all(a is b for a, b in zip(last, (sigma, omega, eta, sigma_r, omega_r))):
+            return self._rates(self.last.J, self.last.y, self.last.g, u)
         J = self.model.J(sigma)
         y = J @ omega - self.model.J(sigma_r) @ omega_r + self.gains.lam * (sigma - sigma_r)
-        return self._rates(J, y, self.model.g(sigma, omega, eta), np.asarray(u, dtype=float))
+        return self._rates(J, y, self.model.g(sigma, omega, eta), u)
 
     def step_estimates(self, dt: float, u) -> None:
         """Advance the estimates by one forward-Euler step of length ``dt``.

@@ -1,0 +1,78 @@
+"""The SMRAC controller applied to the aircraft, with the paper's optional alpha/beta loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smrac_ros.aircraft import model as ac
+from smrac_ros.aircraft.maneuver import ReferenceSample
+from smrac_ros.core import SmracController, SmracGains
+
+DIAGNOSTIC_LABELS = ("y_p", "y_q", "y_r", "V_y", "dead_zone_active", "projection_active",
+                     "sat_aileron", "sat_rudder", "sat_elevator", "sigma_min_B_hat")
+
+
+class AircraftController:
+    """SMRAC on sigma = [phi, theta, psi], omega = [p, q, r], eta = [alpha, beta].
+
+    Parameters
+    ----------
+    nominal : AircraftParams
+        The model the controller knows (initial A_hat, B_hat; z_alpha, y_beta; limits).
+    gains : SmracGains
+    alpha_beta_loop : bool
+        The paper's stabilisation of the alpha/beta subsystems through the rates: desired rates
+        from the alpha/beta errors modify the reference q and r,
+        ``q_r += -k_alpha (alpha - alpha_r)``, ``r_r += k_beta (beta - beta_r)``, with their
+        derivatives from the nominal alpha'/beta' equations (z_alpha, y_beta "well known").
+        The paper leaves the loop's form and gains open (it cites Ref. 24 and does not use it
+        in its figures); the modified rates no longer satisfy Eq. (3) with sigma_r, so the
+        attitude and the air-data loops then share the error.
+    k_alpha, k_beta : float
+        Loop gains [1/s].
+    """
+
+    def __init__(self, nominal: ac.AircraftParams, gains: SmracGains, alpha_beta_loop: bool = False,
+                 k_alpha: float = 1.0, k_beta: float = 1.0) -> None:
+        self.nominal = nominal
+        A_mask, B_mask = ac.structure_masks()
+        self.smrac = SmracController(ac.structured_model(nominal), gains, ac.a_matrix(nominal),
+                                     ac.b_matrix(nominal), A_mask=A_mask, B_mask=B_mask,
+                                     u_min=nominal.surface_min, u_max=nominal.surface_max)
+        self.alpha_beta_loop = bool(alpha_beta_loop)
+        self.k_alpha = float(k_alpha)
+        self.k_beta = float(k_beta)
+
+    def _rate_modification(self, x, ref: ReferenceSample):
+        P = self.nominal
+        e_alpha = x[6] - ref.alpha_r
+        e_beta = x[7] - ref.beta_r
+        ab_dot = ac.alpha_beta_rates(P, x)
+        # beta_r' = 0 on the reference (it is held at zero)
+        e_alpha_dot = ab_dot[0] - ref.alpha_r_dot
+        e_beta_dot = ab_dot[1]
+        d_omega = np.array([0.0, -self.k_alpha * e_alpha, self.k_beta * e_beta])
+        d_omega_dot = np.array([0.0, -self.k_alpha * e_alpha_dot, self.k_beta * e_beta_dot])
+        return d_omega, d_omega_dot
+
+    def command(self, x, ref: ReferenceSample) -> np.ndarray:
+        """Surface command [rad] for measured state ``x`` (8,) and reference sample ``ref``."""
+        omega_r, omega_r_dot = ref.omega_r, ref.omega_r_dot
+        if self.alpha_beta_loop:
+            d_omega, d_omega_dot = self._rate_modification(x, ref)
+            omega_r, omega_r_dot = omega_r + d_omega, omega_r_dot + d_omega_dot
+        self._omega_r_used = omega_r
+        return self.smrac.command(x[0:3], x[3:6], x[6:8], ref.sigma_r, omega_r, omega_r_dot)
+
+    def step_estimates(self, dt: float, u) -> None:
+        """Advance A_hat, B_hat by the discrete rule of ``SmracController.step_estimates``."""
+        self.smrac.step_estimates(dt, u)
+
+    def diagnostics(self) -> np.ndarray:
+        """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]."""
+        c = self.smrac
+        y = c.last.y
+        return np.concatenate([y, [float(y @ c.P @ y), float(c.dead_zone_active), float(c.projection_active)],
+                               c.saturated.astype(float), [c.min_singular_value_B_hat()]])

@@ -1,0 +1,175 @@
+"""The reference maneuver: a level, constant-speed, n-g turn with a prescribed heading change.
+
+Generated from the nominal model so that Eqs. (3)-(4) hold exactly. The roll is about the
+velocity vector: the bank angle phi_r(t) follows quintic roll-in/roll-out profiles, and the rates
+are chosen so that
+  * beta_r stays zero:     r cos(a0) = p (sin(a0) + da) + (g0/V) cos(theta) sin(phi)   (beta' = 0)
+  * theta_r stays theta0:  q = r tan(phi)                                            (theta' = 0)
+  * phi_r follows the profile: phi' = p + tan(theta)(q sin(phi) + r cos(phi)).
+alpha_r then follows the level-turn load from alpha' = q + z_alpha da + G, and psi' =
+r / (cos(phi) cos(theta)). The roll-out start is solved for so that the heading change is exact.
+u_r = B^-1 (omega_r' - A g - H) by inverse dynamics (Eq. 4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from smrac_ros.aircraft import model as ac
+
+_RTOL, _ATOL = 1e-12, 1e-13
+
+
+@dataclass(frozen=True)
+class ManeuverSpec:
+    """Timeline of the turn (s, rad)."""
+
+    load_factor: float = 9.0
+    heading_change: float = math.pi
+    roll_in_start: float = 1.0
+    roll_duration: float = 2.0
+    duration: float = 20.0
+
+    @property
+    def bank(self) -> float:
+        """Bank for a level turn at this load factor: arccos(1/n)."""
+        return math.acos(1.0 / self.load_factor)
+
+
+class ReferenceSample:
+    """One reference sample: sigma_r, omega_r, omega_r_dot, u_r, alpha_r, beta_r (rad, rad/s)."""
+
+    __slots__ = ("t", "sigma_r", "omega_r", "omega_r_dot", "u_r", "alpha_r", "beta_r", "alpha_r_dot")
+
+    def __init__(self, t, sigma_r, omega_r, omega_r_dot, u_r, alpha_r, beta_r, alpha_r_dot):
+        self.t, self.sigma_r, self.omega_r, self.omega_r_dot = t, sigma_r, omega_r, omega_r_dot
+        self.u_r, self.alpha_r, self.beta_r, self.alpha_r_dot = u_r, alpha_r, beta_r, alpha_r_dot
+
+    def as_vector(self) -> np.ndarray:
+        """[sigma_r(3), omega_r(3), omega_r_dot(3), u_r(3), alpha_r, beta_r] (the /reference/state layout)."""
+        return np.concatenate([self.sigma_r, self.omega_r, self.omega_r_dot, self.u_r,
+                               [self.alpha_r, self.beta_r]])
+
+
+def _quintic(tau):
+    """h, h', h'' of 10 t^3 - 15 t^4 + 6 t^5 on [0, 1] (zero rate and acceleration at the ends)."""
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    t2 = tau * tau
+    return (t2 * tau * (10 - 15 * tau + 6 * t2), 30 * t2 * (1 - 2 * tau + t2), 60 * tau * (1 - 3 * tau + 2 * t2))
+
+
+class Maneuver:
+    """The 9-g, 180-deg level turn for the nominal parameters ``params``.
+
+    Parameters
+    ----------
+    params : AircraftParams
+        Nominal model (the reference model of Eqs. 3-4).
+    spec : ManeuverSpec
+    """
+
+    def __init__(self, params: ac.AircraftParams, spec: ManeuverSpec = ManeuverSpec()) -> None:
+        self.params = params
+        self.spec = spec
+        self.A = ac.a_matrix(params)
+        self.B = ac.b_matrix(params)
+        self.B_inv = np.linalg.inv(self.B)
+        self._g = ac.make_regressor(params)
+        self._H = ac.make_H(params)
+        if spec.roll_in_start + 2 * spec.roll_duration >= spec.duration:
+            raise ValueError("maneuver: roll-in and roll-out do not fit in the duration")
+        self.roll_out_start = self._solve_roll_out_start()
+        self._segments = self._integrate(self.roll_out_start)
+
+    # bank profile ---------------------------------------------------------------------------------
+    def _bank(self, t, t_out):
+        s = self.spec
+        h_in = _quintic((t - s.roll_in_start) / s.roll_duration)
+        h_out = _quintic((t - t_out) / s.roll_duration)
+        T = s.roll_duration
+        return (s.bank * (h_in[0] - h_out[0]), s.bank * (h_in[1] - h_out[1]) / T,
+                s.bank * (h_in[2] - h_out[2]) / (T * T))
+
+    def _rates(self, t, da, t_out):
+        """p, q, r and their derivatives, alpha' and psi' on the reference (beta = 0, theta = theta0)."""
+        P = self.params
+        phi, phid, phidd = self._bank(t, t_out)
+        th = P.theta0
+        a0 = P.alpha0
+        gV = P.g_over_V
+        tt, ct = math.tan(th), math.cos(th)
+        sf, cf = math.sin(phi), math.cos(phi)
+        k = math.sin(a0) + da
+        D = math.cos(a0) + tt * k / cf
+        Nn = phid * k + gV * ct * sf
+        r = Nn / D
+        p = phid - tt * r / cf
+        q = r * sf / cf
+        G = gV * (ct * cf - math.cos(th))
+        da_dot = q + P["za"] * da + G
+        psi_dot = r / (cf * ct)
+        Nd = phidd * k + phid * da_dot + gV * ct * cf * phid
+        Dd = tt * (da_dot / cf + k * sf * phid / (cf * cf))
+        r_dot = (Nd * D - Nn * Dd) / (D * D)
+        p_dot = phidd - tt * (r_dot / cf + r * sf * phid / (cf * cf))
+        q_dot = r_dot * sf / cf + r * phid / (cf * cf)
+        return phi, np.array([p, q, r]), np.array([p_dot, q_dot, r_dot]), da_dot, psi_dot
+
+    def _integrate(self, t_out):
+        s = self.spec
+        breaks = sorted({0.0, s.roll_in_start, s.roll_in_start + s.roll_duration, t_out,
+                         t_out + s.roll_duration, s.duration})
+        z = np.array([0.0, 0.0])        # [da, psi]
+        segments = []
+        for t0, t1 in zip(breaks[:-1], breaks[1:]):
+            def f(t, z):
+                _, _, _, da_dot, psi_dot = self._rates(t, z[0], t_out)
+                return [da_dot, psi_dot]
+            sol = solve_ivp(f, (t0, t1), z, method="DOP853", rtol=_RTOL, atol=_ATOL, dense_output=True)
+            segments.append((t0, t1, sol.sol))
+            z = sol.y[:, -1]
+        return segments
+
+    def _solve_roll_out_start(self):
+        s = self.spec
+        lo = s.roll_in_start + s.roll_duration
+        hi = s.duration - s.roll_duration
+
+        def heading_error(t_out):
+            segs = self._integrate(t_out)
+            return segs[-1][2](s.duration)[1] - s.heading_change
+        if heading_error(hi) < 0:
+            raise ValueError("maneuver: the heading change cannot be reached within the duration")
+        return brentq(heading_error, lo, hi, xtol=1e-12)
+
+    # samples ---------------------------------------------------------------------------------------
+    def _state(self, t):
+        t = min(max(t, 0.0), self.spec.duration)
+        for t0, t1, dense in self._segments:
+            if t <= t1:
+                return dense(t)
+        return self._segments[-1][2](t)
+
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at time ``t`` (held at the last value after the end)."""
+        P = self.params
+        tc = min(max(float(t), 0.0), self.spec.duration)
+        da, psi = self._state(tc)
+        phi, omega, omega_dot, da_dot, _ = self._rates(tc, da, self.roll_out_start)
+        sigma = np.array([phi, P.theta0, psi])
+        eta = np.array([P.alpha0 + da, 0.0])
+        u_r = self.B_inv @ (omega_dot - self.A @ self._g(sigma, omega, eta) - self._H(sigma, omega, eta))
+        return ReferenceSample(float(t), sigma, omega, omega_dot, u_r, eta[0], 0.0, da_dot)
+
+    def initial_state(self) -> np.ndarray:
+        """The reference's 8-state at t = 0."""
+        r = self.sample(0.0)
+        return np.concatenate([r.sigma_r, r.omega_r, [r.alpha_r, r.beta_r]])

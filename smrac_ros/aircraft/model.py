@@ -1,0 +1,223 @@
+"""The paper's 8-state F/A-18-like model and its structured form (simulation example).
+
+State x = [phi, theta, psi, p, q, r, alpha, beta] (rad, rad/s); surfaces u = [aileron, rudder,
+elevator] (rad). Structured form (Eqs. 1-2): sigma = [phi, theta, psi], omega = [p, q, r],
+eta = [alpha, beta], H = [-i1 q r, i2 p r, -i3 p q], and A g collects the rest with the regressor
+
+    g = [beta, q, r, beta*da, r*da, p, da, p*beta, G, p*da],   da = alpha - alpha0,
+    G = (g0/V)(cos(theta) cos(phi) - cos(theta0)).
+
+Paper note: its first listing multiplies the gravity term of q' by m_alpha; its second listing
+and its derivation use m_alphadot. We implement m_alphadot (``mad``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Dict
+
+import numpy as np
+import yaml
+
+from smrac_ros.core import StructuredModel
+
+DERIVATIVES = ("lb", "lq", "lr", "lba", "lra", "lp", "i1", "lda", "ldr", "mba", "mbq", "mad", "i2",
+               "mde", "za", "yb", "nb", "nr", "np", "npa", "i3", "nq", "nda", "ndr")
+INERTIAL = ("i1", "i2", "i3")                  # in H: known (paper: "kinematic coupling terms")
+WELL_KNOWN = ("za", "yb")                      # paper: "usually well known"
+REGRESSOR_LABELS = ("beta", "q", "r", "beta*da", "r*da", "p", "da", "p*beta", "G", "p*da")
+STATE_LABELS = ("phi", "theta", "psi", "p", "q", "r", "alpha", "beta")
+SURFACE_LABELS = ("aileron", "rudder", "elevator")
+
+# Where each derivative sits in A (row, regressor column) and B (row, surface column).
+A_LAYOUT = {"lb": (0, 0), "lq": (0, 1), "lr": (0, 2), "lba": (0, 3), "lra": (0, 4), "lp": (0, 5),
+            "mbq": (1, 1), "mba": (1, 6), "mad": (1, 8),
+            "nb": (2, 0), "nq": (2, 1), "nr": (2, 2), "np": (2, 5), "npa": (2, 9)}
+# -mad multiplies p*beta in q'; handled in a_matrix.
+B_LAYOUT = {"lda": (0, 0), "ldr": (0, 1), "mde": (1, 2), "nda": (2, 0), "ndr": (2, 1)}
+
+
+@lru_cache(maxsize=None)
+def _sets() -> dict:
+    with open(Path(__file__).with_name("sets.yaml")) as fh:
+        return yaml.safe_load(fh)
+
+
+@dataclass
+class AircraftParams:
+    """Derivatives and flight condition of one airplane (angles in rad internally)."""
+
+    derivatives: Dict[str, float]
+    airspeed: float                    # ft/s
+    g0: float                          # ft/s^2
+    alpha0: float                      # rad
+    theta0: float                      # rad
+    surface_min: np.ndarray = field(default_factory=lambda: np.full(3, -np.inf))   # rad
+    surface_max: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))    # rad
+    surface_rate: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))   # rad/s
+    name: str = "A"
+
+    @property
+    def g_over_V(self) -> float:
+        return self.g0 / self.airspeed
+
+    def __getitem__(self, key: str) -> float:
+        return self.derivatives[key]
+
+    def with_derivatives(self, derivatives: Dict[str, float]) -> "AircraftParams":
+        """A copy with other derivative values (e.g. the perturbed plant)."""
+        return AircraftParams(dict(derivatives), self.airspeed, self.g0, self.alpha0, self.theta0,
+                              self.surface_min.copy(), self.surface_max.copy(),
+                              self.surface_rate.copy(), self.name)
+
+
+def parameter_set(name: str) -> AircraftParams:
+    """Set "A" (default, Schy-Hannah) or "B" (public F/A-18 data) from ``sets.yaml``."""
+    sets = _sets()
+    if name not in sets:
+        raise ValueError(f"aircraft.parameter_set: must be one of {sorted(sets)}, got {name!r}")
+    s = sets[name]
+    fc = s["flight_condition"]
+    d2r = math.pi / 180.0
+    return AircraftParams(
+        derivatives={k: float(v[0]) for k, v in s["derivatives"].items()},
+        airspeed=float(fc["airspeed_fps"][0]), g0=float(fc["g0_fps2"][0]),
+        alpha0=float(fc["alpha0_deg"][0]) * d2r, theta0=float(fc["theta0_deg"][0]) * d2r,
+        surface_min=np.radians(s["surface_min_deg"][0]), surface_max=np.radians(s["surface_max_deg"][0]),
+        surface_rate=np.radians(s["surface_rate_dps"][0]), name=name)
+
+
+def source_tags(name: str) -> Dict[str, str]:
+    """The [V]/[D]/[A] tag of every number of a set."""
+    s = _sets()[name]
+    tags = {k: v[1] for k, v in s["derivatives"].items()}
+    tags.update({k: v[1] for k, v in s["flight_condition"].items()})
+    for k in ("surface_min_deg", "surface_max_deg", "surface_rate_dps"):
+        tags[k] = s[k][1]
+    return tags
+
+
+# -- kinematics (Euler 3-2-1) -----------------------------------------------------------------
+def euler_J(sigma) -> np.ndarray:
+    """J(sigma) of Eq. (1) for sigma = [phi, theta, psi]."""
+    sf, cf = math.sin(sigma[0]), math.cos(sigma[0])
+    tt, ct = math.tan(sigma[1]), math.cos(sigma[1])
+    return np.array([[1.0, sf * tt, cf * tt], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]])
+
+
+def euler_J_inv(sigma) -> np.ndarray:
+    """Analytic inverse of :func:`euler_J` (singular only at theta = +-90 deg)."""
+    sf, cf = math.sin(sigma[0]), math.cos(sigma[0])
+    st, ct = math.sin(sigma[1]), math.cos(sigma[1])
+    return np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
+
+
+def euler_J_dot(sigma, sigma_dot) -> np.ndarray:
+    """dJ/dt along sigma_dot, analytic."""
+    sf, cf = math.sin(sigma[0]), math.cos(sigma[0])
+    st, ct = math.sin(sigma[1]), math.cos(sigma[1])
+    tt, sec2 = st / ct, 1.0 / (ct * ct)
+    fd, td = sigma_dot[0], sigma_dot[1]
+    return np.array([
+        [0.0, cf * tt * fd + sf * sec2 * td, -sf * tt * fd + cf * sec2 * td],
+        [0.0, -sf * fd, -cf * fd],
+        [0.0, cf / ct * fd + sf * st * sec2 * td, -sf / ct * fd + cf * st * sec2 * td],
+    ])
+
+
+# -- structured form ----------------------------------------------------------------------------
+def gravity_term(params: AircraftParams, phi: float, theta: float) -> float:
+    """G = (g0/V)(cos(theta) cos(phi) - cos(theta0))."""
+    return params.g_over_V * (math.cos(theta) * math.cos(phi) - math.cos(params.theta0))
+
+
+def make_regressor(params: AircraftParams):
+    """g(sigma, omega, eta) with eta = [alpha, beta]."""
+    alpha0, gV, c0 = params.alpha0, params.g_over_V, math.cos(params.theta0)
+
+    def g(sigma, omega, eta):
+        p, q, r = omega
+        da = eta[0] - alpha0
+        b = eta[1]
+        G = gV * (math.cos(sigma[1]) * math.cos(sigma[0]) - c0)
+        return np.array([b, q, r, b * da, r * da, p, da, p * b, G, p * da])
+    return g
+
+
+def make_H(params: AircraftParams):
+    """Inertial coupling H(sigma, omega) = [-i1 q r, i2 p r, -i3 p q]."""
+    i1, i2, i3 = params["i1"], params["i2"], params["i3"]
+
+    def H(sigma, omega, eta):
+        p, q, r = omega
+        return np.array([-i1 * q * r, i2 * p * r, -i3 * p * q])
+    return H
+
+
+def a_matrix(params: AircraftParams) -> np.ndarray:
+    """A (3 x 10) in the column order of ``REGRESSOR_LABELS``."""
+    A = np.zeros((3, 10))
+    for k, (i, j) in A_LAYOUT.items():
+        A[i, j] = params[k]
+    A[1, 7] = -params["mad"]          # -m_alphadot p beta
+    return A
+
+
+def b_matrix(params: AircraftParams) -> np.ndarray:
+    """B (3 x 3): rows p', q', r'; columns aileron, rudder, elevator."""
+    B = np.zeros((3, 3))
+    for k, (i, j) in B_LAYOUT.items():
+        B[i, j] = params[k]
+    return B
+
+
+def structure_masks():
+    """Structurally nonzero entries of A and B: the ones worth adapting."""
+    A = np.zeros((3, 10), dtype=bool)
+    for i, j in A_LAYOUT.values():
+        A[i, j] = True
+    A[1, 7] = True
+    B = np.zeros((3, 3), dtype=bool)
+    for i, j in B_LAYOUT.values():
+        B[i, j] = True
+    return A, B
+
+
+def structured_model(params: AircraftParams) -> StructuredModel:
+    """The aircraft as a core :class:`StructuredModel` (analytic J_inv and J_dot)."""
+    return StructuredModel(euler_J, make_regressor(params), make_H(params), J_dot=euler_J_dot,
+                           J_inv=euler_J_inv)
+
+
+def alpha_beta_rates(params: AircraftParams, x) -> np.ndarray:
+    """alpha' and beta' of the paper's model (stability axes)."""
+    phi, theta, _, p, q, r, alpha, beta = x
+    da = alpha - params.alpha0
+    G = gravity_term(params, phi, theta)
+    alpha_dot = q - p * beta + params["za"] * da + G
+    beta_dot = (params["yb"] * beta + p * (math.sin(params.alpha0) + da) - r * math.cos(params.alpha0)
+                + params.g_over_V * math.cos(theta) * math.sin(phi))
+    return np.array([alpha_dot, beta_dot])
+
+
+def state_derivative(params: AircraftParams, x, surfaces, d=None) -> np.ndarray:
+    """Full 8-state right-hand side written term by term from the paper's listing."""
+    phi, theta, psi, p, q, r, alpha, beta = x
+    P = params.derivatives
+    da = alpha - params.alpha0
+    b = beta
+    G = gravity_term(params, phi, theta)
+    dA, dR, dE = surfaces
+    p_dot = (P["lb"] * b + P["lq"] * q + P["lr"] * r + (P["lba"] * b + P["lra"] * r) * da + P["lp"] * p
+             - P["i1"] * q * r + P["lda"] * dA + P["ldr"] * dR)
+    q_dot = P["mba"] * da + P["mbq"] * q + P["i2"] * p * r - P["mad"] * p * b + P["mad"] * G + P["mde"] * dE
+    r_dot = (P["nb"] * b + P["nr"] * r + P["np"] * p + P["npa"] * p * da - P["i3"] * p * q + P["nq"] * q
+             + P["nda"] * dA + P["ndr"] * dR)
+    rates = np.array([p_dot, q_dot, r_dot])
+    if d is not None:
+        rates = rates + d
+    sigma_dot = euler_J(x[:3]) @ np.array([p, q, r])
+    return np.concatenate([sigma_dot, rates, alpha_beta_rates(params, x)])

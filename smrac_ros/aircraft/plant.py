@@ -1,0 +1,63 @@
+"""The simulated airplane: perturbed 8-state model, actuator limits, constant disturbance."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smrac_ros.aircraft import model as ac
+
+
+class AircraftPlant:
+    """The true airplane, stepped with a zero-order-hold surface command.
+
+    Parameters
+    ----------
+    params : AircraftParams
+        True (perturbed) derivatives and the actuator limits (rad, rad/s; inf = none).
+    x0 : ndarray (8,)
+        Initial state [phi, theta, psi, p, q, r, alpha, beta].
+    d : ndarray (3,)
+        Constant disturbance on p', q', r' [rad/s^2].
+    substeps : int
+        RK4 substeps per control period.
+    """
+
+    def __init__(self, params: ac.AircraftParams, x0, d, substeps: int = 4) -> None:
+        self.params = params
+        self.x = np.array(x0, dtype=float)
+        self.d = np.array(d, dtype=float)
+        self.substeps = int(substeps)
+        self.surfaces = np.zeros(3)          # actuator positions [rad]
+        self._first = True
+
+    def actuate(self, command, dt: float) -> np.ndarray:
+        """Surface positions held over the next period: rate-limited, then position-limited.
+
+        The first command is taken as the initial actuator position (trimmed start).
+        """
+        P = self.params
+        cmd = np.asarray(command, dtype=float)
+        if self._first:
+            target = cmd
+            self._first = False
+        else:
+            step = np.clip(cmd - self.surfaces, -P.surface_rate * dt, P.surface_rate * dt)
+            target = self.surfaces + step
+        self.surfaces = np.clip(target, P.surface_min, P.surface_max)
+        return self.surfaces
+
+    def step(self, command, dt: float) -> np.ndarray:
+        """Apply ``command`` [rad] for ``dt`` seconds; returns the new state."""
+        u = self.actuate(command, dt)
+        P, d = self.params, self.d
+        f = lambda x: ac.state_derivative(P, x, u, d)
+        h = dt / self.substeps
+        x = self.x
+        for _ in range(self.substeps):
+            k1 = f(x)
+            k2 = f(x + 0.5 * h * k1)
+            k3 = f(x + 0.5 * h * k2)
+            k4 = f(x + h * k3)
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        self.x = x
+        return x

@@ -1,0 +1,232 @@
+"""The scenario: one YAML file, read by the in-process simulators and, as ROS parameters, by every node.
+
+File format (a standard ROS 2 parameters file, so ``--ros-args --params-file`` reads it)::
+
+    /**:
+      ros__parameters:
+        aircraft: {parameter_set: A}
+        perturbation: {fraction: 0.3, seed: 1}
+        ...
+
+Nested keys are flattened with dots ("perturbation.fraction"), as ROS does. ``SCHEMA`` lists
+every key with its type, default, range and description; the nodes declare their parameters
+from it. Nothing runs on a half-valid file: every problem raises ``ScenarioError`` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Iterable, Optional, Tuple
+
+import numpy as np
+import yaml
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario: the message names the key and the value."""
+
+
+@dataclass(frozen=True)
+class Field:
+    key: str
+    kind: str                    # "float", "int", "bool", "str", "floats"
+    default: Any
+    description: str
+    low: Optional[float] = None  # inclusive bounds (for floats: every element)
+    high: Optional[float] = None
+    length: Optional[int] = None  # for "floats"; None: any length
+    choices: Optional[Tuple[str, ...]] = None
+
+
+DERIVATIVES_PERTURBED_DEFAULT = ("lb", "lq", "lr", "lba", "lra", "lp", "lda", "ldr", "mba", "mbq",
+                                 "mad", "mde", "nb", "nr", "np", "npa", "nq", "nda", "ndr")
+
+SCHEMA: Tuple[Field, ...] = (
+    Field("scenario.name", "str", "custom", "Label carried into recordings and reports"),
+    Field("scenario.duration", "float", 20.0, "Simulated time [s]", 0.01, 36000.0),
+    Field("scenario.control_rate_hz", "float", 100.0, "Controller rate; the plant steps at the same rate [Hz]", 1.0, 10000.0),
+    Field("scenario.plant_substeps", "int", 4, "RK4 substeps of the plant per control period", 1, 1000),
+    Field("aircraft.parameter_set", "str", "A", "Derivative set of shared/aircraft/README.md", choices=("A", "B")),
+    Field("perturbation.fraction", "float", 0.3, "Plant derivative error: nominal*(1 + fraction*U(-1,1))", 0.0, 0.95),
+    Field("perturbation.seed", "int", 1, "Seed of the perturbation draw", 0, 2**31 - 1),
+    Field("perturbation.mode", "str", "uniform", "uniform: U(-1,1) factors; signs: exactly +-fraction", choices=("uniform", "signs")),
+    Field("perturbation.include_well_known", "bool", False, "Also perturb z_alpha and y_beta (harder variant)"),
+    Field("initial_errors.attitude_deg", "floats", [0.0, 0.0, 0.0], "phi, theta, psi plant minus reference at t=0 [deg]", -90.0, 90.0, 3),
+    Field("initial_errors.body_rates_dps", "floats", [0.0, 0.0, 0.0], "p, q, r plant minus reference at t=0 [deg/s]", -180.0, 180.0, 3),
+    Field("initial_errors.air_data_deg", "floats", [0.0, 0.0], "alpha, beta plant minus reference at t=0 [deg]", -30.0, 30.0, 2),
+    Field("disturbance.accel_dps2", "floats", [0.0, 0.0, 0.0], "Constant d on p', q', r' [deg/s^2]", -1000.0, 1000.0, 3),
+    Field("actuators.min_deg", "floats", [], "Surface lower limits aileron, rudder, elevator [deg]; [] = the set's", -90.0, 90.0),
+    Field("actuators.max_deg", "floats", [], "Surface upper limits [deg]; [] = the set's", -90.0, 90.0),
+    Field("actuators.rate_dps", "floats", [], "Surface rate limits [deg/s]; [] = the set's, 0 = none", 0.0, 10000.0),
+    Field("controller.Am_diag", "floats", [-6.0, -6.0, -6.0], "Diagonal of the Hurwitz A_m", -1e4, 0.0, 3),
+    Field("controller.lam", "float", 2.0, "lambda of y = s' + lambda s", 1e-6, 1e4),
+    Field("controller.R_diag", "floats", [1.0, 1.0, 1.0], "Diagonal of R in P A_m + A_m^T P = -R", 1e-12, 1e12, 3),
+    Field("controller.Gamma1_diag", "floats", [1000.0, 1000.0, 1000.0], "Diagonal of Gamma1 (Eq. 21)", 1e-12, 1e12, 3),
+    Field("controller.Gamma2_diag", "floats", [1e4, 1e4, 1e4], "Diagonal of Gamma2 (Eq. 22)", 1e-12, 1e12, 3),
+    Field("controller.adapt", "bool", True, "Adaptation on (False: the dynamic-inversion baseline)"),
+    Field("controller.nu", "float", 0.0, "Fixed-nu leakage (Eqs. 24-25)", 0.0, 1e3),
+    Field("controller.dead_zone", "floats", [0.0, 0.0, 0.0], "Dead-zone half-widths y_dz^0 (Eq. 32) [rad/s]", 0.0, 10.0, 3),
+    Field("controller.b_floor", "float", 0.0, "B_hat projection floor eps in (0,1); 0 = off", 0.0, 0.999),
+    Field("controller.propagate_inverse", "bool", False, "Propagate M = B_hat^-1 instead of solving"),
+    Field("controller.alpha_beta_loop", "bool", False, "Modify q_r, r_r from alpha/beta errors (paper, Ref. 24)"),
+    Field("controller.k_alpha", "float", 1.0, "alpha-loop gain: q_r -= k_alpha (alpha - alpha_r) [1/s]", 0.0, 100.0),
+    Field("controller.k_beta", "float", 1.0, "beta-loop gain: r_r += k_beta (beta - beta_r) [1/s]", 0.0, 100.0),
+    Field("maneuver.load_factor", "float", 9.0, "Load factor of the level turn [g]", 1.0001, 15.0),
+    Field("maneuver.heading_change_deg", "float", 180.0, "Heading change [deg]", 1.0, 720.0),
+    Field("maneuver.roll_in_start", "float", 1.0, "Start of the roll-in [s]", 0.0, 1e4),
+    Field("maneuver.roll_duration", "float", 2.0, "Duration of the roll-in and the roll-out [s]", 0.1, 100.0),
+    Field("maneuver.duration", "float", 20.0, "Length of the maneuver timeline [s]; the reference holds after it", 1.0, 36000.0),
+    Field("ros.watchdog_s", "float", 10.0, "Wall-clock seconds without a peer's message before failing", 0.1, 3600.0),
+)
+FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
+
+
+def _check(field: Field, value: Any) -> Any:
+    k = field.key
+    if field.kind == "bool":
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{k}: expected true/false, got {value!r}")
+        return value
+    if field.kind == "str":
+        if not isinstance(value, str):
+            raise ScenarioError(f"{k}: expected a string, got {value!r}")
+        if field.choices and value not in field.choices:
+            raise ScenarioError(f"{k}: must be one of {list(field.choices)}, got {value!r}")
+        return value
+    if field.kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{k}: expected an integer, got {value!r}")
+        vals = [value]
+    elif field.kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{k}: expected a number, got {value!r}")
+        value = float(value)
+        vals = [value]
+    else:
+        if not isinstance(value, (list, tuple)) or any(
+                isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+            raise ScenarioError(f"{k}: expected a list of numbers, got {value!r}")
+        value = [float(v) for v in value]
+        if field.length is not None and len(value) != field.length:
+            raise ScenarioError(f"{k}: expected {field.length} numbers, got {len(value)}: {value}")
+        vals = value
+    for v in vals:
+        if not math.isfinite(v):
+            raise ScenarioError(f"{k}: must be finite, got {value!r}")
+        if (field.low is not None and v < field.low) or (field.high is not None and v > field.high):
+            raise ScenarioError(f"{k}: {value!r} is outside [{field.low}, {field.high}]")
+    return value
+
+
+def flatten(tree: dict, prefix: str = "") -> Dict[str, Any]:
+    """Nested dict -> {"a.b": value}."""
+    out = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def ros_parameters_section(doc: Any, source: str) -> dict:
+    """The ``ros__parameters`` mapping of a ROS params file (under "/**" or any node name)."""
+    if not isinstance(doc, dict) or not doc:
+        raise ScenarioError(f"{source}: expected a ROS parameters file ('/**: ros__parameters: ...')")
+    merged = {}
+    for node, body in doc.items():
+        if not isinstance(body, dict) or "ros__parameters" not in body:
+            raise ScenarioError(f"{source}: top-level key {node!r} has no 'ros__parameters' section")
+        section = body["ros__parameters"]
+        if not isinstance(section, dict):
+            raise ScenarioError(f"{source}: {node}.ros__parameters must be a mapping")
+        merged.update(section)
+    return merged
+
+
+class Scenario:
+    """Validated scenario values, flat keys as in ``SCHEMA``."""
+
+    def __init__(self, values: Dict[str, Any]) -> None:
+        self.values = values
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    @classmethod
+    def from_flat(cls, flat: Dict[str, Any], overrides: Optional[Dict[str, Any]] = None) -> "Scenario":
+        """Validate a flat mapping (unknown keys are errors; missing keys take defaults)."""
+        merged = dict(flat)
+        merged.update(overrides or {})
+        values = {}
+        for key in merged:
+            if key not in FIELDS:
+                raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
+        for f in SCHEMA:
+            values[f.key] = _check(f, merged[f.key]) if f.key in merged else f.default
+        _check_consistency(values)
+        return cls(values)
+
+    @classmethod
+    def from_yaml(cls, path, overrides: Optional[Dict[str, Any]] = None) -> "Scenario":
+        """Read and validate a scenario file; ``overrides`` are flat keys."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+        try:
+            doc = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ScenarioError(f"{path}: not valid YAML ({exc.__class__.__name__})") from None
+        return cls.from_flat(flatten(ros_parameters_section(doc, str(path))), overrides)
+
+    def to_ros_yaml(self) -> str:
+        """The scenario as a ROS parameters file (all keys, nested)."""
+        tree: dict = {}
+        for key, value in self.values.items():
+            node = tree
+            parts = key.split(".")
+            for part in parts[:-1]:
+                node = node.setdefault(part, {})
+            node[parts[-1]] = value
+        return yaml.safe_dump({"/**": {"ros__parameters": tree}}, sort_keys=False)
+
+    @property
+    def dt_ns(self) -> int:
+        """Control period in integer nanoseconds (sim time is k * dt_ns, never a float sum)."""
+        return int(round(1e9 / self.values["scenario.control_rate_hz"]))
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods in the run."""
+        return int(round(self.values["scenario.duration"] * 1e9 / self.dt_ns))
+
+
+def _check_consistency(v: Dict[str, Any]) -> None:
+    for key in ("actuators.min_deg", "actuators.max_deg", "actuators.rate_dps"):
+        if v[key] and len(v[key]) != 3:
+            raise ScenarioError(f"{key}: expected [] or 3 numbers, got {v[key]}")
+    if v["actuators.min_deg"] and v["actuators.max_deg"]:
+        if any(lo >= hi for lo, hi in zip(v["actuators.min_deg"], v["actuators.max_deg"])):
+            raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
+                                f"{v['actuators.min_deg']} / {v['actuators.max_deg']}")
+    if v["maneuver.roll_in_start"] + 2 * v["maneuver.roll_duration"] >= v["maneuver.duration"]:
+        raise ScenarioError(f"maneuver.roll_duration: roll-in and roll-out ({v['maneuver.roll_duration']} s each, "
+                            f"from {v['maneuver.roll_in_start']} s) do not fit in maneuver.duration "
+                            f"{v['maneuver.duration']} s")
+
+
+def parse_overrides(items: Iterable[str]) -> Dict[str, Any]:
+    """``["controller.nu:=0.1", ...]`` (ROS ``-p`` syntax, YAML values) -> flat dict."""
+    out = {}
+    for item in items:
+        if ":=" not in item:
+            raise ScenarioError(f"{item}: an override is key:=value")
+        key, text = item.split(":=", 1)
+        key = key.split(".", 1)[1] if key.split(".", 1)[0].endswith("_node") else key
+        out[key.strip()] = yaml.safe_load(text)
+    return out

@@ -1,0 +1,1 @@
+"""In-process simulators over core + aircraft (no ROS)."""

@@ -1,0 +1,107 @@
+"""Turn a validated Scenario into the pure objects of a run (shared by simulators and nodes)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from smrac_ros.aircraft import model as ac
+from smrac_ros.aircraft.controller import AircraftController
+from smrac_ros.aircraft.maneuver import Maneuver, ManeuverSpec
+from smrac_ros.aircraft.plant import AircraftPlant
+from smrac_ros.core import SmracGains
+from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, Scenario, ScenarioError
+
+
+def nominal_params(sc: Scenario) -> ac.AircraftParams:
+    """The nominal airplane with the scenario's actuator limits (the controller's knowledge)."""
+    P = ac.parameter_set(sc["aircraft.parameter_set"])
+    if sc["actuators.min_deg"]:
+        P.surface_min = np.radians(sc["actuators.min_deg"])
+    if sc["actuators.max_deg"]:
+        P.surface_max = np.radians(sc["actuators.max_deg"])
+    if sc["actuators.rate_dps"]:
+        rate = np.radians(sc["actuators.rate_dps"])
+        P.surface_rate = np.where(rate == 0.0, np.inf, rate)
+    if np.any(P.surface_min >= P.surface_max):
+        raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
+                            f"{np.degrees(P.surface_min).tolist()} / {np.degrees(P.surface_max).tolist()}")
+    return P
+
+
+def perturbed_params(sc: Scenario, nominal: ac.AircraftParams) -> ac.AircraftParams:
+    """The true plant: each perturbed derivative times (1 + fraction * xi), xi seeded."""
+    names = list(DERIVATIVES_PERTURBED_DEFAULT) + (list(ac.WELL_KNOWN) if sc["perturbation.include_well_known"] else [])
+    rng = np.random.default_rng(sc["perturbation.seed"])
+    if sc["perturbation.mode"] == "uniform":
+        xi = rng.uniform(-1.0, 1.0, len(names))
+    else:
+        xi = rng.choice([-1.0, 1.0], len(names))
+    d = dict(nominal.derivatives)
+    for name, factor in zip(names, xi):
+        d[name] = d[name] * (1.0 + sc["perturbation.fraction"] * factor)
+    return nominal.with_derivatives(d)
+
+
+def maneuver(sc: Scenario, nominal: ac.AircraftParams) -> Maneuver:
+    """The reference maneuver of the scenario, from the nominal model."""
+    spec = ManeuverSpec(load_factor=sc["maneuver.load_factor"],
+                        heading_change=math.radians(sc["maneuver.heading_change_deg"]),
+                        roll_in_start=sc["maneuver.roll_in_start"], roll_duration=sc["maneuver.roll_duration"],
+                        duration=sc["maneuver.duration"])
+    try:
+        return Maneuver(nominal, spec)
+    except ValueError as exc:
+        raise ScenarioError(f"maneuver: {exc}") from None
+
+
+def gains(sc: Scenario) -> SmracGains:
+    """SmracGains from the controller.* keys (errors re-raised naming the scenario key)."""
+    floor = sc["controller.b_floor"]
+    try:
+        return SmracGains(np.diag(sc["controller.Am_diag"]), sc["controller.lam"], np.diag(sc["controller.R_diag"]),
+                          np.diag(sc["controller.Gamma1_diag"]), np.diag(sc["controller.Gamma2_diag"]),
+                          nu=sc["controller.nu"], dead_zone=np.array(sc["controller.dead_zone"]),
+                          adapt=sc["controller.adapt"], b_floor=floor if floor > 0 else None,
+                          propagate_inverse=sc["controller.propagate_inverse"])
+    except ValueError as exc:
+        raise ScenarioError(f"controller.{exc}") from None
+
+
+def controller(sc: Scenario, nominal: ac.AircraftParams) -> AircraftController:
+    return AircraftController(nominal, gains(sc), sc["controller.alpha_beta_loop"],
+                              sc["controller.k_alpha"], sc["controller.k_beta"])
+
+
+def initial_state(sc: Scenario, man: Maneuver) -> np.ndarray:
+    """Reference state at t=0 plus the configured initial-condition errors."""
+    err = np.radians(np.concatenate([sc["initial_errors.attitude_deg"], sc["initial_errors.body_rates_dps"],
+                                     sc["initial_errors.air_data_deg"]]))
+    return man.initial_state() + err
+
+
+def disturbance(sc: Scenario) -> np.ndarray:
+    return np.radians(sc["disturbance.accel_dps2"])
+
+
+@dataclass
+class RunObjects:
+    """Everything a run needs, built once from a scenario."""
+
+    scenario: Scenario
+    nominal: ac.AircraftParams
+    truth: ac.AircraftParams
+    maneuver: Maneuver
+    plant: AircraftPlant
+    controller: AircraftController
+
+
+def build(sc: Scenario) -> RunObjects:
+    """All pure objects of a run."""
+    nominal = nominal_params(sc)
+    truth = perturbed_params(sc, nominal)
+    man = maneuver(sc, nominal)
+    plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"])
+    return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal))

@@ -1,0 +1,50 @@
+"""The aircraft's structured form equals the paper's 8-state model term by term."""
+
+import numpy as np
+import pytest
+
+from smrac_ros.aircraft import model as ac
+
+
+@pytest.mark.parametrize("name", ["A", "B"])
+def test_structured_form_equals_paper_equations(name):
+    params = ac.parameter_set(name)
+    sm = ac.structured_model(params)
+    A, B = ac.a_matrix(params), ac.b_matrix(params)
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        x = rng.uniform(-1, 1, 8) * np.array([1.5, 0.6, 3, 2, 1, 1, 0.4, 0.2])
+        u = rng.uniform(-0.4, 0.4, 3)
+        d = rng.standard_normal(3)
+        full = ac.state_derivative(params, x, u, d)
+        sigma, omega, eta = x[:3], x[3:6], x[6:]
+        np.testing.assert_allclose(sm.omega_dot(A, B, sigma, omega, eta, u, d), full[3:6], rtol=0, atol=1e-12)
+        # J(sigma) omega equals the paper's Euler-rate equations, written out
+        phi, th = sigma[0], sigma[1]
+        p, q, r = omega
+        euler = [p + q * np.tan(th) * np.sin(phi) + r * np.tan(th) * np.cos(phi),
+                 q * np.cos(phi) - r * np.sin(phi),
+                 (q * np.sin(phi) + r * np.cos(phi)) / np.cos(th)]
+        np.testing.assert_allclose(sm.J(sigma) @ omega, euler, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(full[:3], euler, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(sm.J_inv(sigma) @ sm.J(sigma), np.eye(3), atol=1e-12)
+
+
+def test_analytic_J_dot_matches_numeric():
+    from smrac_ros.core import StructuredModel
+    numeric = StructuredModel(ac.euler_J, lambda *a: None, lambda *a: None)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        s, sd = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)
+        np.testing.assert_allclose(ac.euler_J_dot(s, sd), numeric.J_dot(s, sd), atol=1e-9)
+
+
+def test_set_A_numbers_and_tags():
+    params = ac.parameter_set("A")
+    B = ac.b_matrix(params)
+    assert np.linalg.det(B) == pytest.approx(8264.7, rel=1e-4)        # shared/aircraft/README.md
+    assert np.linalg.cond(B) == pytest.approx(7.4, abs=0.05)
+    tags = ac.source_tags("A")
+    assert set(tags.values()) <= {"V", "D", "A"} and tags["nq"] == "A" and tags["lb"] == "V"
+    with pytest.raises(ValueError, match="aircraft.parameter_set"):
+        ac.parameter_set("C")
