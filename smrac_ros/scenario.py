@@ -57,9 +57,9 @@ SCHEMA: Tuple[Field, ...] = (
     Field("initial_errors.body_rates_dps", "floats", [0.0, 0.0, 0.0], "p, q, r plant minus reference at t=0 [deg/s]", -180.0, 180.0, 3),
     Field("initial_errors.air_data_deg", "floats", [0.0, 0.0], "alpha, beta plant minus reference at t=0 [deg]", -30.0, 30.0, 2),
     Field("disturbance.accel_dps2", "floats", [0.0, 0.0, 0.0], "Constant d on p', q', r' [deg/s^2]", -1000.0, 1000.0, 3),
-    Field("actuators.min_deg", "floats", [], "Surface lower limits aileron, rudder, elevator [deg]; [] = the set's", -90.0, 90.0),
-    Field("actuators.max_deg", "floats", [], "Surface upper limits [deg]; [] = the set's", -90.0, 90.0),
-    Field("actuators.rate_dps", "floats", [], "Surface rate limits [deg/s]; [] = the set's, 0 = none", 0.0, 10000.0),
+    Field("actuators.min_deg", "floats", [-25.0, -30.0, -24.0], "Surface lower limits aileron, rudder, elevator [deg] (Set A's)", -90.0, 90.0, 3),
+    Field("actuators.max_deg", "floats", [25.0, 30.0, 24.0], "Surface upper limits [deg] (Set A's)", -90.0, 90.0, 3),
+    Field("actuators.rate_dps", "floats", [0.0, 0.0, 0.0], "Surface rate limits [deg/s]; 0 = none (Set A's source gives none)", 0.0, 10000.0, 3),
     Field("controller.Am_diag", "floats", [-6.0, -6.0, -6.0], "Diagonal of the Hurwitz A_m", -1e4, 0.0, 3),
     Field("controller.lam", "float", 2.0, "lambda of y = s' + lambda s", 1e-6, 1e4),
     Field("controller.R_diag", "floats", [1.0, 1.0, 1.0], "Diagonal of R in P A_m + A_m^T P = -R", 1e-12, 1e12, 3),
@@ -78,6 +78,7 @@ SCHEMA: Tuple[Field, ...] = (
     Field("maneuver.roll_in_start", "float", 1.0, "Start of the roll-in [s]", 0.0, 1e4),
     Field("maneuver.roll_duration", "float", 2.0, "Duration of the roll-in and the roll-out [s]", 0.1, 100.0),
     Field("maneuver.duration", "float", 20.0, "Length of the maneuver timeline [s]; the reference holds after it", 1.0, 36000.0),
+    Field("ros.expected_recorders", "int", 0, "Recorders every publisher waits for before the run starts", 0, 16),
     Field("ros.watchdog_s", "float", 10.0, "Wall-clock seconds without a peer's message before failing", 0.1, 3600.0),
 )
 FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
@@ -207,10 +208,7 @@ class Scenario:
 
 
 def _check_consistency(v: Dict[str, Any]) -> None:
-    for key in ("actuators.min_deg", "actuators.max_deg", "actuators.rate_dps"):
-        if v[key] and len(v[key]) != 3:
-            raise ScenarioError(f"{key}: expected [] or 3 numbers, got {v[key]}")
-    if v["actuators.min_deg"] and v["actuators.max_deg"]:
+    if True:
         if any(lo >= hi for lo, hi in zip(v["actuators.min_deg"], v["actuators.max_deg"])):
             raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
                                 f"{v['actuators.min_deg']} / {v['actuators.max_deg']}")

@@ -1,0 +1,87 @@
+"""plant_node: the simulated airplane and the only clock master.
+
+Publishes /clock and /aircraft/{attitude, body_rates, air_data, state} for step k, then waits for
+/controller/surfaces stamped t_k before integrating to t_k+1.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import Vector3Stamped
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+
+from smrac_ros.ros.conversions import STATE_LAYOUT, labelled_array, stamp_ns, time_msg, vector3_stamped, vector3_to_array
+from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
+from smrac_ros.sim.build import build
+
+
+class PlantNode(LockstepNode):
+    """Clock master: step k -> k+1 only after the command stamped t_k."""
+
+    def __init__(self, **kw) -> None:
+        super().__init__("plant_node", **kw)
+        self.objects = build(self.scenario)
+        self.plant = self.objects.plant
+        self.dt = self.dt_ns * 1e-9
+        q = LOCKSTEP_QOS
+        self.pub_clock = self.create_publisher(Clock, "/clock", q)
+        self.pub_att = self.create_publisher(Vector3Stamped, "/aircraft/attitude", q)
+        self.pub_rates = self.create_publisher(Vector3Stamped, "/aircraft/body_rates", q)
+        self.pub_air = self.create_publisher(Vector3Stamped, "/aircraft/air_data", q)
+        self.pub_state = self.create_publisher(Float64MultiArray, "/aircraft/state", q)
+        self.create_subscription(Vector3Stamped, "/controller/surfaces", self._on_surfaces, q)
+        self.k = 0
+        self.started = False
+        # publishers and the peers they need before step 0 (plus the recorders)
+        self._needs = {"clock": (self.pub_clock, 1), "state": (self.pub_state, 1)}
+        self.progress("controller_node and reference_node (discovery)")
+        self._start_timer = self.create_timer(0.02, self._try_start, clock=self._wall)
+
+    def _try_start(self) -> None:
+        if self.started:
+            return
+        if self.publishers_matched(self._needs) and self.count_publishers("/controller/surfaces") >= 1 \
+                and self.count_publishers("/reference/state") >= 1:
+            self.started = True
+            self._start_timer.cancel()
+            self._publish_step()
+
+    def _publish_step(self) -> None:
+        t_ns = self.k * self.dt_ns
+        x = self.plant.x
+        self.pub_clock.publish(Clock(clock=time_msg(t_ns)))
+        self.pub_att.publish(vector3_stamped(t_ns, "world_euler", x[0:3]))
+        self.pub_rates.publish(vector3_stamped(t_ns, "body_stability", x[3:6]))
+        self.pub_air.publish(vector3_stamped(t_ns, "air_data", [x[6], x[7], self.objects.truth.airspeed]))
+        self.pub_state.publish(labelled_array(STATE_LAYOUT, t_ns, list(x) + list(self.plant.surfaces)))
+        self.progress("controller_node on /controller/surfaces")
+
+    def _on_surfaces(self, msg: Vector3Stamped) -> None:
+        if not self.started or self.finished:
+            return
+        t_ns = stamp_ns(msg.header.stamp)
+        expected = self.k * self.dt_ns
+        if t_ns != expected:
+            self.get_logger().error(f"/controller/surfaces: stamp {t_ns} ns refused (expected {expected} ns)")
+            return
+        u = vector3_to_array(msg)
+        if not all(map(lambda v: v == v and abs(v) != float("inf"), u)):
+            self.get_logger().error(f"/controller/surfaces: non-finite command {list(u)} refused")
+            return
+        if self.k >= self.steps:
+            self.plant.actuate(u, self.dt)
+            self.finished = True
+            return
+        self.plant.step(u, self.dt)
+        self.k += 1
+        self._publish_step()
+
+
+def main(args=None) -> int:
+    return run_node(PlantNode, "plant_node", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""reference_node: publishes the reference maneuver sample for every /clock tick."""
+
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import Vector3Stamped
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+
+from smrac_ros.ros.conversions import REFERENCE_LAYOUT, labelled_array, stamp_ns, vector3_stamped
+from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
+from smrac_ros.sim.build import maneuver, nominal_params
+
+
+class ReferenceNode(LockstepNode):
+    """sigma_r, omega_r, omega_r_dot and the full sample at each sim time t_k."""
+
+    def __init__(self, **kw) -> None:
+        super().__init__("reference_node", **kw)
+        self.maneuver = maneuver(self.scenario, nominal_params(self.scenario))
+        q = LOCKSTEP_QOS
+        self.pub_att = self.create_publisher(Vector3Stamped, "/reference/attitude", q)
+        self.pub_rates = self.create_publisher(Vector3Stamped, "/reference/body_rates", q)
+        self.pub_accel = self.create_publisher(Vector3Stamped, "/reference/body_accel", q)
+        self.pub_state = self.create_publisher(Float64MultiArray, "/reference/state", q)
+        self.create_subscription(Clock, "/clock", self._on_clock, q)
+        self.next_k = 0
+        self.progress("plant_node on /clock")
+
+    def _on_clock(self, msg: Clock) -> None:
+        t_ns = stamp_ns(msg.clock)
+        if t_ns != self.next_k * self.dt_ns:
+            self.get_logger().error(f"/clock: {t_ns} ns refused (expected {self.next_k * self.dt_ns} ns)")
+            return
+        r = self.maneuver.sample(t_ns * 1e-9)
+        self.pub_att.publish(vector3_stamped(t_ns, "world_euler", r.sigma_r))
+        self.pub_rates.publish(vector3_stamped(t_ns, "body_stability", r.omega_r))
+        self.pub_accel.publish(vector3_stamped(t_ns, "body_stability", r.omega_r_dot))
+        self.pub_state.publish(labelled_array(REFERENCE_LAYOUT, t_ns, r.as_vector()))
+        self.next_k += 1
+        if self.next_k > self.steps:
+            self.finished = True
+        self.progress("plant_node on /clock")
+
+
+def main(args=None) -> int:
+    return run_node(ReferenceNode, "reference_node", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

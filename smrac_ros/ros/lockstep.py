@@ -1,0 +1,147 @@
+"""Shared machinery of the three nodes: QoS, parameters, wall-clock watchdog, the Jazzy main idiom.
+
+Lockstep protocol (one step k, sim time t_k = k * dt_ns):
+  plant      publishes /clock(t_k) and /aircraft/* stamped t_k
+  reference  on /clock(t_k): publishes /reference/* stamped t_k
+  controller when /aircraft/state(t_k) and /reference/state(t_k) are both in: publishes
+             /controller/surfaces, /estimates, /diagnostics stamped t_k, then steps its estimates
+  plant      on /controller/surfaces(t_k): integrates to t_k+1 and goes on with step k+1
+Every step is triggered by a message, never by a timer, so a run is deterministic.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from typing import Callable, Dict, List, Optional
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from smrac_ros.ros.params import declare_scenario, scenario_from_parameters
+from smrac_ros.scenario import Scenario, ScenarioError
+
+# Reliable, and transient-local with a short history so that a subscriber matched a moment
+# late still receives the first messages of the run.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+TOPICS = {
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/aircraft/attitude": "geometry_msgs/msg/Vector3Stamped",
+    "/aircraft/body_rates": "geometry_msgs/msg/Vector3Stamped",
+    "/aircraft/air_data": "geometry_msgs/msg/Vector3Stamped",
+    "/aircraft/state": "std_msgs/msg/Float64MultiArray",
+    "/reference/attitude": "geometry_msgs/msg/Vector3Stamped",
+    "/reference/body_rates": "geometry_msgs/msg/Vector3Stamped",
+    "/reference/body_accel": "geometry_msgs/msg/Vector3Stamped",
+    "/reference/state": "std_msgs/msg/Float64MultiArray",
+    "/controller/surfaces": "geometry_msgs/msg/Vector3Stamped",
+    "/controller/estimates": "std_msgs/msg/Float64MultiArray",
+    "/controller/diagnostics": "std_msgs/msg/Float64MultiArray",
+}
+
+
+def scenario_overrides(sc: Scenario) -> List[Parameter]:
+    """A Scenario as ``parameter_overrides`` (for nodes built in-process)."""
+    return [Parameter(k, value=v) for k, v in sc.values.items()] + [Parameter("use_sim_time", value=True)]
+
+
+class LockstepNode(Node):
+    """Base of our nodes: declares the scenario, owns a wall-clock watchdog and a 'finished' flag."""
+
+    def __init__(self, name: str, parameter_overrides: Optional[List[Parameter]] = None, **kw) -> None:
+        super().__init__(name, parameter_overrides=parameter_overrides or [], **kw)
+        if not self.has_parameter("use_sim_time"):
+            self.declare_parameter("use_sim_time", True)
+        self.set_parameters([Parameter("use_sim_time", value=True)])
+        declare_scenario(self)
+        self.scenario = scenario_from_parameters(self)
+        self.dt_ns = self.scenario.dt_ns
+        self.steps = self.scenario.steps
+        self.finished = False
+        self.failure: Optional[str] = None
+        self._waiting_for = "startup"
+        self._last_progress = time.monotonic()
+        self._watchdog_s = self.scenario["ros.watchdog_s"]
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._watchdog = self.create_timer(0.1, self._check_watchdog, clock=self._wall)
+
+    def progress(self, waiting_for: str) -> None:
+        """Record progress; ``waiting_for`` names the peer/topic the node waits on next."""
+        self._last_progress = time.monotonic()
+        self._waiting_for = waiting_for
+
+    def fail(self, reason: str) -> None:
+        self.get_logger().error(reason)
+        self.failure = reason
+
+    def _check_watchdog(self) -> None:
+        if self.finished or self.failure:
+            return
+        idle = time.monotonic() - self._last_progress
+        if idle > self._watchdog_s:
+            self.fail(f"watchdog: nothing from {self._waiting_for} for {idle:.1f} s (ros.watchdog_s = {self._watchdog_s})")
+
+    def publishers_matched(self, publishers: Dict[str, object], extra: int = 0) -> bool:
+        """True when every publisher has its expected subscribers (peers + recorders)."""
+        need = self.scenario["ros.expected_recorders"]
+        return all(p.get_subscription_count() >= need + n for p, n in publishers.values())
+
+
+def make_executor(context=None):
+    """EventsExecutor (much faster for lockstep traffic here) unless SMRAC_EXECUTOR=single."""
+    if os.environ.get("SMRAC_EXECUTOR", "events") == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor(context=context)
+        except ImportError:
+            pass
+    return SingleThreadedExecutor(context=context)
+
+
+def spin_until_finished(executor, nodes, flush_s: float = 0.3) -> Optional[str]:
+    """Spin until every node is finished or one failed; returns the first failure (or None)."""
+    while True:
+        failures = [f"{n.get_name()}: {n.failure}" for n in nodes if n.failure]
+        if failures:
+            return failures[0]
+        if all(n.finished for n in nodes):
+            break
+        executor.spin_once(timeout_sec=0.05)
+    end = time.monotonic() + flush_s           # let reliable writers deliver the last messages
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+    return None
+
+
+def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
+    """The Jazzy main idiom for one node; exit status 0 done, 2 bad parameters, 3 failure, 130 interrupt."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        try:
+            node = factory()
+        except Exception as exc:  # ScenarioError, rclpy parameter type/range errors: all named
+
+            print(f"{name}: invalid parameter: {exc}", file=sys.stderr)
+            return 2
+        executor = make_executor()
+        executor.add_node(node)
+        failure = spin_until_finished(executor, [node])
+        if failure:
+            print(f"{name}: {failure}", file=sys.stderr)
+            code = 3
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,74 @@
+"""RecorderNode: every topic of a run to one MCAP file, serialized bytes straight to disk."""
+
+from __future__ import annotations
+
+import struct
+
+from rclpy.node import Node
+
+from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS
+from smrac_ros.ros.mcap_recorder import McapRecorder
+
+
+def sim_time_ns(type_name: str, data: bytes) -> int:
+    """The sim time of a serialized (CDR little-endian) message without deserializing it.
+
+    Vector3Stamped and Clock start with a builtin_interfaces/Time; our Float64MultiArray layouts
+    carry t_ns in data[0] (see smrac_ros.ros.conversions).
+    """
+    if not type_name.endswith("Float64MultiArray"):
+        sec, nsec = struct.unpack_from("<iI", data, 4)
+        return sec * 1_000_000_000 + nsec
+    o = 4
+    (ndim,) = struct.unpack_from("<I", data, o)
+    o += 4
+    for _ in range(ndim):
+        (strlen,) = struct.unpack_from("<I", data, o)
+        o += 4 + strlen
+        o += (-(o - 4)) % 4
+        o += 8                                   # size, stride
+    o += 4                                       # data_offset
+    (count,) = struct.unpack_from("<I", data, o)
+    o += 4
+    if count == 0:
+        return -1
+    o += (-(o - 4)) % 8
+    return int(struct.unpack_from("<d", data, o)[0])
+
+
+class RecorderNode(Node):
+    """Subscribes (raw) to every topic of the TOPICS table and writes it to ``path``."""
+
+    def __init__(self, path, steps: int, metadata=None, **kw) -> None:
+        super().__init__("smrac_recorder", **kw)
+        self.recorder = McapRecorder(path, metadata)
+        self.steps = steps
+        self.last_t = {t: -1 for t in TOPICS}
+        self.counts = {t: 0 for t in TOPICS}
+        self._subs = []
+        for topic, type_name in TOPICS.items():
+            self.recorder.add_topic(topic, type_name)
+            msg_cls = _message_class(type_name)
+            self._subs.append(self.create_subscription(
+                msg_cls, topic, lambda data, topic=topic, tn=type_name: self._on(topic, tn, data), LOCKSTEP_QOS, raw=True))
+
+    def _on(self, topic, type_name, data: bytes) -> None:
+        t_ns = sim_time_ns(type_name, data)
+        self.recorder.write(topic, data, max(t_ns, 0))
+        self.last_t[topic] = t_ns
+        self.counts[topic] += 1
+
+    @property
+    def complete(self) -> bool:
+        """All steps of the run are on file (the last command closes a run)."""
+        return self.counts["/controller/diagnostics"] >= self.steps + 1 and \
+            self.counts["/aircraft/state"] >= self.steps + 1
+
+    def close(self) -> None:
+        self.recorder.close()
+
+
+def _message_class(type_name: str):
+    import importlib
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)

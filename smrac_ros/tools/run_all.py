@@ -1,0 +1,162 @@
+"""run_all: the scenario end to end on the ROS 2 node stack, recorded to MCAP, with the report.
+
+    run_all [--config FILE] [--output DIR] [--in-process] [-p [node.]key:=value ...]
+
+Starts plant_node, reference_node and controller_node as separate processes (or, with
+--in-process, on one executor in this process), records every topic to DIR/run.mcap, and writes
+the report (figures, metrics.md, summary.json). A node that fails stops the run: the others are
+stopped, the MCAP is finalized, and the exit status is non-zero with a message naming the node.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides
+
+NODES = ("plant_node", "reference_node", "controller_node")
+
+
+def _fail(msg: str, code: int = 2) -> int:
+    print(f"run_all: {msg}", file=sys.stderr)
+    return code
+
+
+def _prepare_output(path: Path) -> None:
+    path.mkdir(parents=True, exist_ok=True)
+    probe = path / ".write_test"
+    probe.write_text("")
+    probe.unlink()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="run_all", description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="config/paper_disturbed.yaml")
+    ap.add_argument("--output", default="runs/latest")
+    ap.add_argument("--in-process", action="store_true", help="all nodes on one executor in this process")
+    ap.add_argument("-p", dest="overrides", action="append", default=[], help="key:=value (ROS -p syntax)")
+    ap.add_argument("--no-report", action="store_true", help="skip the figures and metrics")
+    args = ap.parse_args(argv)
+    # Everything is checked before any node starts.
+    try:
+        sc = Scenario.from_yaml(args.config, parse_overrides(args.overrides))
+        from smrac_ros.sim.build import build
+        objects = build(sc)
+    except ScenarioError as exc:
+        return _fail(f"invalid scenario: {exc}")
+    out = Path(args.output)
+    try:
+        _prepare_output(out)
+    except OSError as exc:
+        return _fail(f"output directory {out} is not writable: {exc.strerror}")
+    if args.in_process:
+        sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
+    else:
+        sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
+    params_file = out / "scenario.yaml"
+    params_file.write_text(sc.to_ros_yaml())
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    mcap_path = out / "run.mcap"
+    code, failure = _run(sc, params_file, mcap_path, args.in_process)
+    if failure:
+        print(f"run_all: {failure}", file=sys.stderr)
+    print(f"run_all: recording {mcap_path}")
+    if code == 0 and not args.no_report:
+        _report(sc, objects, mcap_path, out)
+    return code
+
+
+def _run(sc, params_file, mcap_path, in_process):
+    import rclpy
+    from smrac_ros.ros.lockstep import make_executor, scenario_overrides
+    from smrac_ros.ros.recorder import RecorderNode
+
+    rclpy.init(args=[])
+    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()})
+    executor = make_executor()
+    executor.add_node(recorder)
+    procs = {}
+    nodes = []
+    code, failure = 0, None
+    total = sc.steps + 1
+    t_start = time.monotonic()
+    last_print = 0.0
+    try:
+        if in_process:
+            from smrac_ros.nodes.controller_node import ControllerNode
+            from smrac_ros.nodes.plant_node import PlantNode
+            from smrac_ros.nodes.reference_node import ReferenceNode
+            ov = scenario_overrides(sc)
+            nodes = [ReferenceNode(parameter_overrides=ov), ControllerNode(parameter_overrides=ov),
+                     PlantNode(parameter_overrides=ov)]
+            for n in nodes:
+                executor.add_node(n)
+        else:
+            for name in NODES:
+                procs[name] = subprocess.Popen(
+                    [sys.executable, "-m", f"smrac_ros.nodes.{name}", "--ros-args", "--params-file", str(params_file)],
+                    stderr=subprocess.PIPE, text=True, start_new_session=True)
+        while not recorder.complete:
+            executor.spin_once(timeout_sec=0.05)
+            for n in nodes:
+                if n.failure:
+                    raise RuntimeError(f"{n.get_name()} failed: {n.failure}")
+            for name, p in procs.items():
+                rc = p.poll()
+                if rc is not None and not recorder.complete:
+                    err = (p.stderr.read() or "").strip().splitlines()
+                    raise RuntimeError(f"{name} exited with status {rc} before the run ended"
+                                       + (f": {err[-1]}" if err else ""))
+            now = time.monotonic()
+            if now - last_print > 1.0:
+                done = recorder.counts["/controller/diagnostics"]
+                rate = done / max(now - t_start, 1e-9)
+                print(f"run_all: sim {done * sc.dt_ns * 1e-9:7.2f} / {sc['scenario.duration']:.2f} s  "
+                      f"({rate:7.0f} steps/s)", flush=True)
+                last_print = now
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+        elapsed = time.monotonic() - t_start
+        print(f"run_all: {total} steps in {elapsed:.2f} s ({total / elapsed:.0f} steps/s)")
+    except KeyboardInterrupt:
+        code, failure = 130, "interrupted"
+    except RuntimeError as exc:
+        code, failure = 1, str(exc)
+    finally:
+        for name, p in procs.items():
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for name, p in procs.items():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        recorder.close()
+        for n in nodes:
+            n.destroy_node()
+        recorder.destroy_node()
+        rclpy.try_shutdown()
+    return code, failure
+
+
+def _report(sc, objects, mcap_path, out):
+    from smrac_ros.tools.mcap_run import record_from_mcap
+    from smrac_ros.tools.report import metrics_table, phases, write_report
+    rec = record_from_mcap(mcap_path, objects.truth)
+    pm = phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"], objects.maneuver.roll_out_start)
+    summary = write_report([rec], [sc["scenario.name"]], [pm], out)
+    print(metrics_table(summary[sc["scenario.name"]], sc["scenario.name"]))
+    print(f"run_all: report in {out} (summary.json, metrics.md, *.png)")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
