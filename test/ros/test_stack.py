@@ -1,0 +1,140 @@
+"""The node stack against the in-process sampled-data simulator, the recording, the watchdog."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+
+from smrac_ros.ros.conversions import LayoutError, STATE_LAYOUT, array_from_labelled, labelled_array
+from smrac_ros.ros.lockstep import TOPICS, make_executor, scenario_overrides, spin_until_finished
+from smrac_ros.ros.recorder import sim_time_ns
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.build import build
+from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.tools import run_all
+from smrac_ros.tools.mcap_run import read_topics, record_from_mcap
+
+REPO = Path(__file__).resolve().parents[2]
+SHORT = {"scenario.duration": 3.0}
+
+
+def _run_in_process(tmp_path, overrides, argv_extra=()):
+    out = tmp_path / "run"
+    code = run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
+                         "--in-process", "--no-report"] + [f"-p{k}:={v}" for k, v in overrides.items()]
+                        + list(argv_extra))
+    return code, out
+
+
+def test_in_process_stack_equals_sampled_simulator_and_records_every_topic(tmp_path):
+    code, out = _run_in_process(tmp_path, SHORT)
+    assert code == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    sim = run_sampled(sc)
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    assert rec.x.shape == sim.x.shape == (sc.steps + 1, 8)
+    np.testing.assert_allclose(rec.x, sim.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec.u, sim.u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec.A_hat, sim.A_hat, rtol=0, atol=1e-9)
+    # every topic, one message per step, log time = stamp = k * dt_ns
+    topics = read_topics(out / "run.mcap")
+    assert set(topics) == set(TOPICS)
+    for topic, msgs in topics.items():
+        times = [t for t, _ in msgs]
+        assert times == [k * sc.dt_ns for k in range(sc.steps + 1)], topic
+    att = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/aircraft/attitude"]])
+    np.testing.assert_array_equal(att, sim.x[:, :3])
+
+
+def test_recording_opens_in_rosbags_with_ros2_profile(tmp_path):
+    code, out = _run_in_process(tmp_path, {"scenario.duration": 0.5})
+    assert code == 0
+    from mcap.reader import make_reader
+    with open(out / "run.mcap", "rb") as fh:
+        reader = make_reader(fh)
+        header = reader.get_header()
+        summary = reader.get_summary()
+    assert header.profile == "ros2"
+    assert {s.name for s in summary.schemas.values()} == {
+        "rosgraph_msgs/msg/Clock", "geometry_msgs/msg/Vector3Stamped", "std_msgs/msg/Float64MultiArray"}
+    assert all(s.encoding == "ros2msg" for s in summary.schemas.values())
+    assert all(c.message_encoding == "cdr" and "offered_qos_profiles" in c.metadata for c in summary.channels.values())
+    from rosbags.highlevel import AnyReader
+    with AnyReader([out / "run.mcap"]) as bag:
+        conns = [c for c in bag.connections if c.topic == "/controller/surfaces"]
+        msgs = [bag.deserialize(raw, c.msgtype) for c, t, raw in bag.messages(connections=conns)]
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    sim = run_sampled(sc)
+    np.testing.assert_array_equal(np.array([[m.vector.x, m.vector.y, m.vector.z] for m in msgs]), sim.u)
+
+
+def test_two_runs_give_identical_recordings_of_messages(tmp_path):
+    a = read_topics(_run_in_process(tmp_path / "a", {"scenario.duration": 0.5})[1] / "run.mcap")
+    b = read_topics(_run_in_process(tmp_path / "b", {"scenario.duration": 0.5})[1] / "run.mcap")
+    for topic in TOPICS:
+        assert [(t, list(getattr(m, "data", []))) for t, m in a[topic]] == \
+               [(t, list(getattr(m, "data", []))) for t, m in b[topic]]
+
+
+def test_watchdog_names_the_missing_peer():
+    from smrac_ros.nodes.controller_node import ControllerNode
+    from smrac_ros.nodes.plant_node import PlantNode
+    sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml", {"ros.watchdog_s": 1.0, **SHORT})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        nodes = [PlantNode(parameter_overrides=scenario_overrides(sc), context=ctx),
+                 ControllerNode(parameter_overrides=scenario_overrides(sc), context=ctx)]
+        ex = make_executor(context=ctx)
+        for n in nodes:
+            ex.add_node(n)
+        failure = spin_until_finished(ex, nodes)       # no reference_node: nothing may hang
+        assert failure is not None and "watchdog" in failure
+        assert "reference_node" in failure or "controller_node" in failure
+        for n in nodes:
+            n.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_malformed_arrays_are_refused_with_a_reason():
+    msg = labelled_array(STATE_LAYOUT, 0, [0.0] * 10)          # one short
+    with pytest.raises(LayoutError, match="expected 12 elements"):
+        array_from_labelled(msg, STATE_LAYOUT)
+    msg = labelled_array(STATE_LAYOUT, 0, [0.0] * 10 + [float("nan")])
+    with pytest.raises(LayoutError, match="non-finite values in \\['surface_elevator'\\]"):
+        array_from_labelled(msg, STATE_LAYOUT)
+
+
+def test_sim_time_parser_matches_deserialized_stamp():
+    from rclpy.serialization import serialize_message
+    for t_ns in (0, 10_000_000, 123_456_789_012):
+        msg = labelled_array(STATE_LAYOUT, t_ns, range(11))
+        assert sim_time_ns("std_msgs/msg/Float64MultiArray", serialize_message(msg)) == t_ns
+
+
+def test_run_all_separate_processes_end_to_end(tmp_path):
+    out = tmp_path / "procs"
+    proc = subprocess.run([sys.executable, "-m", "smrac_ros.tools.run_all", "--config",
+                           str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
+                           "-p", "scenario.duration:=1.0"], capture_output=True, text=True, timeout=240, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("run.mcap", "summary.json", "metrics.md", "fig1_reference.png", "controls.png"):
+        assert (out / name).is_file(), name
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    np.testing.assert_allclose(rec.x, run_sampled(sc).x, rtol=0, atol=1e-9)
+
+
+def test_run_all_refuses_bad_config_and_output_before_starting(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    controller: {nu: -1.0}\n")
+    assert run_all.main(["--config", str(bad), "--output", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    assert run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"),
+                         "--output", str(blocker / "out")]) == 2
