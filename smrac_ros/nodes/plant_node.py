@@ -34,15 +34,21 @@ class PlantNode(LockstepNode):
         self.create_subscription(Vector3Stamped, "/controller/surfaces", self._on_surfaces, q)
         self.k = 0
         self.started = False
+        self.recorders_ready = 0
+        from std_msgs.msg import Empty
+        self.create_subscription(Empty, "/smrac/recorder_ready", self._on_recorder_ready, q)
         # publishers and the peers they need before step 0 (plus the recorders)
         self._needs = {"clock": (self.pub_clock, 1), "state": (self.pub_state, 1)}
         self.progress("controller_node and reference_node (discovery)")
         self._start_timer = self.create_timer(0.02, self._try_start, clock=self._wall)
 
+    def _on_recorder_ready(self, _msg) -> None:
+        self.recorders_ready += 1
+
     def _try_start(self) -> None:
         if self.started:
             return
-        if self.publishers_matched(self._needs) and self.count_publishers("/controller/surfaces") >= 1 \
+        if self.recorders_ready >= self.scenario["ros.expected_recorders"] and self.publishers_matched(self._needs) and self.count_publishers("/controller/surfaces") >= 1 \
                 and self.count_publishers("/reference/state") >= 1:
             self.started = True
             self._start_timer.cancel()

@@ -46,11 +46,23 @@ class RecorderNode(Node):
         self.last_t = {t: -1 for t in TOPICS}
         self.counts = {t: 0 for t in TOPICS}
         self._subs = []
+        # Handshake: the plant starts step 0 only after this says every writer is matched.
+        from std_msgs.msg import Empty
+        self._ready_pub = self.create_publisher(Empty, "/smrac/recorder_ready", LOCKSTEP_QOS)
+        self._ready_sent = False
+        self._ready_timer = self.create_timer(0.02, self._announce_when_matched)
         for topic, type_name in TOPICS.items():
             self.recorder.add_topic(topic, type_name)
             msg_cls = _message_class(type_name)
             self._subs.append(self.create_subscription(
                 msg_cls, topic, lambda data, topic=topic, tn=type_name: self._on(topic, tn, data), LOCKSTEP_QOS, raw=True))
+
+    def _announce_when_matched(self) -> None:
+        if not self._ready_sent and all(sub.get_publisher_count() >= 1 for sub in self._subs):
+            from std_msgs.msg import Empty
+            self._ready_pub.publish(Empty())
+            self._ready_sent = True
+            self._ready_timer.cancel()
 
     def _on(self, topic, type_name, data: bytes) -> None:
         t_ns = sim_time_ns(type_name, data)

@@ -55,10 +55,8 @@ def main(argv=None) -> int:
         _prepare_output(out)
     except OSError as exc:
         return _fail(f"output directory {out} is not writable: {exc.strerror}")
-    if args.in_process:
-        sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
-    else:
-        sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
+    # every publisher waits for our recorder as well as for its peers
+    sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
     params_file = out / "scenario.yaml"
     params_file.write_text(sc.to_ros_yaml())
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
@@ -110,10 +108,20 @@ def _run(sc, params_file, mcap_path, in_process):
                     raise RuntimeError(f"{n.get_name()} failed: {n.failure}")
             for name, p in procs.items():
                 rc = p.poll()
-                if rc is not None and not recorder.complete:
+                # status 0: the node has done its part (the reference finishes before the last
+                # command is recorded); anything else is a failure of that node
+                if rc not in (None, 0):
                     err = (p.stderr.read() or "").strip().splitlines()
                     raise RuntimeError(f"{name} exited with status {rc} before the run ended"
                                        + (f": {err[-1]}" if err else ""))
+            if procs and all(p.poll() == 0 for p in procs.values()) and not recorder.complete:
+                # give the last messages a moment, then call the recording short
+                deadline = time.monotonic() + 2.0
+                while not recorder.complete and time.monotonic() < deadline:
+                    executor.spin_once(timeout_sec=0.05)
+                if not recorder.complete:
+                    raise RuntimeError("every node finished but the recording is incomplete "
+                                       f"({recorder.counts['/controller/diagnostics']} of {total} steps)")
             now = time.monotonic()
             if now - last_print > 1.0:
                 done = recorder.counts["/controller/diagnostics"]
