@@ -8,13 +8,9 @@ from smrac_ros.scenario import Scenario
 from smrac_ros.sim.continuous import run_continuous
 from smrac_ros.sim.sampled import run_sampled
 
+from smrac_ros.tools.report import errors_deg
+
 D = np.degrees
-
-
-def errors_deg(rec):
-    """Plant minus reference: [phi, theta, psi, p, q, r, alpha, beta] in deg, deg/s."""
-    ref8 = np.concatenate([rec.ref[:, :6], rec.ref[:, 12:14]], axis=1)
-    return D(rec.x - ref8)
 
 
 def test_reference_maneuver_meets_spec():

@@ -88,7 +88,7 @@ class LockstepNode(Node):
         if idle > self._watchdog_s:
             self.fail(f"watchdog: nothing from {self._waiting_for} for {idle:.1f} s (ros.watchdog_s = {self._watchdog_s})")
 
-    def publishers_matched(self, publishers: Dict[str, object], extra: int = 0) -> bool:
+    def publishers_matched(self, publishers: Dict[str, object]) -> bool:
         """True when every publisher has its expected subscribers (peers + recorders)."""
         need = self.scenario["ros.expected_recorders"]
         return all(p.get_subscription_count() >= need + n for p, n in publishers.values())

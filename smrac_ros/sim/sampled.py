@@ -12,6 +12,7 @@ from typing import Dict, List
 
 import numpy as np
 
+from smrac_ros.aircraft import model as ac
 from smrac_ros.sim.build import RunObjects, build
 from smrac_ros.scenario import Scenario
 
@@ -35,7 +36,6 @@ class RunRecord:
 
 def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
     """Run the scenario at its control rate; returns the per-step record (steps + 1 samples)."""
-    from smrac_ros.aircraft import model as ac
     o = objects or build(sc)
     dt_ns = sc.dt_ns
     dt = dt_ns * 1e-9
