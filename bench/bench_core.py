@@ -1,6 +1,7 @@
 """Cost per control step (command + estimate_rates) of the SMRAC core at the aircraft's size.
 
-Prints the core's figure beside a plain-numpy baseline of the same law (no classes, no checks),
+Prints the core's figure beside a plain-numpy baseline: the same law written term by term with @ (no
+classes, no checks, no fast path),
 both measured in this run.    python bench/bench_core.py
 """
 

@@ -25,7 +25,7 @@ def dead_zone_function(y: np.ndarray, y0: np.ndarray) -> np.ndarray:
     The paper states Eq. (32) with vector inequalities; we read them per component, which
     is the only reading that makes y_dz a function of y.
     """
-    return y - np.clip(y, -y0, y0)
+    return y - np.minimum(np.maximum(y, -y0), y0)      # np.clip is ~3x slower on 3-vectors
 
 
 class BHatProjection:

@@ -81,6 +81,29 @@ def error_signals(model: StructuredModel, lam: float, Am: np.ndarray, sigma, ome
                         phi=phi, psi=psi, J=J, J_inv=J_inv, g=model.g(sigma, omega, eta))
 
 
+class _LawSignals:
+    """What the adaptive law needs from the last ``command``: J(sigma), y and g."""
+
+    __slots__ = ("J", "y", "g")
+
+    def __init__(self, J, y, g):
+        self.J, self.y, self.g = J, y, g
+
+
+def _solve3(B: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """B^-1 b for 3 x 3 B by the adjugate, in Python floats (numpy's solve costs ~10 us per call)."""
+    (a, b_, c), (d, e, f), (g, h, i) = B.tolist()
+    x0, x1, x2 = b.tolist()
+    A0, A1, A2 = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A0 + b_ * A1 + c * A2
+    if det == 0.0:
+        return np.linalg.solve(B, b)          # raises LinAlgError naming the singular matrix
+    r = 1.0 / det
+    return np.array([(A0 * x0 + (c * h - b_ * i) * x1 + (b_ * f - c * e) * x2) * r,
+                     (A1 * x0 + (a * i - c * g) * x1 + (c * d - a * f) * x2) * r,
+                     (A2 * x0 + (b_ * g - a * h) * x1 + (a * e - b_ * d) * x2) * r])
+
+
 class SmracController:
     """The SMRAC controller: certainty-equivalence law (Eq. 17) with adaptive estimates.
 
@@ -139,10 +162,17 @@ class SmracController:
         self.projection = (BHatProjection(B_hat.copy(), gains.b_floor, gains.Gamma2, self.B_mask)
                            if gains.b_floor is not None else None)
         self.P = gains.P
+        self._lam = float(gains.lam)
+        self._Am = gains.Am
+        self._n3 = n == 3
+        self._limited = self.u_min is not None or self.u_max is not None
+        self._u_lo = self.u_min if self.u_min is not None else np.full(n, -np.inf)
+        self._u_hi = self.u_max if self.u_max is not None else np.full(n, np.inf)
+        self._PT_Gamma1 = None
         # Per-step products that do not change: Gamma_i P is not symmetric, keep both factors.
         self._half_nu = 0.5 * gains.nu
         self._use_dead_zone = bool(np.any(gains.dead_zone > 0))
-        self.last: Optional[ErrorSignals] = None
+        self.last: Optional[_LawSignals] = None
         self._last_inputs = None
         self.saturated = np.zeros(n, dtype=bool)
         self.projection_active = False
@@ -194,21 +224,48 @@ class SmracController:
     def command(self, sigma, omega, eta, sigma_r, omega_r, omega_r_dot) -> np.ndarray:
         """Control u = -B_hat^-1 [A_hat g - psi] (Eq. 17), clipped to the limits if set.
 
-        The signals are kept in ``self.last`` for :meth:`step_estimates` and diagnostics.
+        Evaluates only what the law needs, with Eq. (13) folded into psi (Eq. 8):
+        x + s~ = omega - J^-1 (J_r omega_r - lambda s), so the J' terms of Eq. (13) and of s~'
+        combine into J' omega, and A_m x cancels between phi and psi, leaving
+
+            psi = J^-1 (A_m y + sigma_r'' - lambda s' - J' omega) - H,
+            sigma_r'' = J_r omega_r' + J_r' omega_r.
+
+        :func:`error_signals` keeps the term-by-term form (all of s, x, y, s~, s~', phi, psi);
+        the tests hold the two to 1e-10. ``self.last`` keeps J, y and g for the adaptive law;
+        :meth:`signals` gives the full set on demand.
         """
-        sig = self.signals(sigma, omega, eta, sigma_r, omega_r, omega_r_dot)
         if not self._shapes_checked:
-            self._check_shapes(sig)
-        rhs = sig.psi - self.A_hat @ sig.g
-        u = self.M @ rhs if self.M is not None else np.linalg.solve(self.B_hat, rhs)
-        if not np.all(np.isfinite(u)):
+            self._check_shapes(self.signals(sigma, omega, eta, sigma_r, omega_r, omega_r_dot))
+        # ndarray.dot, not @: about half the per-call overhead on 3-vectors (the cost that dominates here)
+        m = self.model
+        lam = self._lam
+        J = m.J(sigma)
+        J_r = m.J(sigma_r)
+        sigma_dot = J.dot(omega)
+        sigma_r_dot = J_r.dot(omega_r)
+        s = sigma - sigma_r
+        s_dot = sigma_dot - sigma_r_dot                                  # Eq. (5)
+        y = s_dot + lam * s
+        v = (self._Am.dot(y) + J_r.dot(omega_r_dot) + m.J_dot(sigma_r, sigma_r_dot).dot(omega_r)
+             - lam * s_dot - m.J_dot(sigma, sigma_dot).dot(omega))
+        psi = m.J_inv(sigma).dot(v) - m.H(sigma, omega, eta)             # Eqs. (8), (13)
+        g = m.g(sigma, omega, eta)
+        rhs = psi - self.A_hat.dot(g)
+        if self.M is not None:
+            u = self.M.dot(rhs)
+        elif self._n3:
+            u = _solve3(self.B_hat, rhs)
+        else:
+            u = np.linalg.solve(self.B_hat, rhs)
+        if not np.isfinite(u.sum()):
             self._diagnose(sigma=sigma, omega=omega, eta=eta, sigma_r=sigma_r, omega_r=omega_r,
                            omega_r_dot=omega_r_dot)
-        if self.u_min is not None or self.u_max is not None:
-            u_clipped = np.clip(u, self.u_min, self.u_max)
+        if self._limited:
+            u_clipped = np.minimum(np.maximum(u, self._u_lo), self._u_hi)
             self.saturated = u_clipped != u
             u = u_clipped
-        self.last = sig
+        self.last = _LawSignals(J, y, g)
         # estimate_rates with these very arrays reuses J, y and g (the usual call pattern)
         self._last_inputs = (sigma, omega, eta, sigma_r, omega_r)
         return u
@@ -216,18 +273,18 @@ class SmracController:
     def _rates(self, J, y, g, u):
         """Eqs. (21)-(22) with fixed-nu leakage (24)-(25) and the dead zone (32)."""
         gains = self.gains
-        n = gains.n
         if not gains.adapt:
             self.dead_zone_active = False
+            n = gains.n
             return np.zeros((n, self.p)), np.zeros((n, n))
         if self._use_dead_zone:
             y_eff = dead_zone_function(y, gains.dead_zone)
-            self.dead_zone_active = bool(np.all(y_eff == 0.0))
+            self.dead_zone_active = not y_eff.any()
         else:
             y_eff = y
-        z = J.T @ (self.P @ y_eff)                              # J^T P pi(y)
-        A_dot = np.outer(gains.Gamma1 @ z, g)
-        B_dot = np.outer(gains.Gamma2 @ z, u)
+        z = self.P.dot(y_eff).dot(J)                            # J^T P pi(y)
+        A_dot = gains.Gamma1.dot(z)[:, None] * g                # Eq. (21): Gamma1 J^T P y g^T
+        B_dot = gains.Gamma2.dot(z)[:, None] * u                # Eq. (22): Gamma2 J^T P y u^T
         if self._half_nu:
             A_dot -= self._half_nu * self.A_hat
             B_dot -= self._half_nu * self.B_hat
@@ -254,7 +311,8 @@ class SmracController:
         """
         u = np.asarray(u, dtype=float)
         last = self._last_inputs
-        if last is not None and all(a is b for a, b in zip(last, (sigma, omega, eta, sigma_r, omega_r))):
+        if (last is not None and last[0] is sigma and last[1] is omega and last[2] is eta
+                and last[3] is sigma_r and last[4] is omega_r):
             return self._rates(self.last.J, self.last.y, self.last.g, u)
         J = self.model.J(sigma)
         y = J @ omega - self.model.J(sigma_r) @ omega_r + self.gains.lam * (sigma - sigma_r)

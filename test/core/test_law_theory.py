@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 
 from smrac_ros.core import SmracController, SmracGains
@@ -51,7 +52,7 @@ def test_ideal_adaptation_lyapunov_nonincreasing_and_tracking_converges(name):
     ctrl = SmracController(inst.model, gains, inst.A_r, inst.B_r)    # nominal = wrong estimates
     sig_r0, om_r0 = _offsets(inst)
     t_end = 40.0
-    t_eval = np.linspace(0.0, t_end, 401)
+    t_eval = np.linspace(0.0, t_end, 4001)        # dense enough for the L2 budget quadrature below
     sol, unpack, rhs = closed_loop(inst, ctrl, t_end, sig_r0, om_r0, t_eval=t_eval, rtol=1e-10, atol=1e-11)
     V = []
     for k in range(sol.t.size):
@@ -64,7 +65,7 @@ def test_ideal_adaptation_lyapunov_nonincreasing_and_tracking_converges(name):
 
     # dV/dt from the state derivative, at sampled states, against Eq. (20)
     m = inst.model
-    for k in range(0, sol.t.size, 40):
+    for k in range(0, sol.t.size, 400):
         t, z = sol.t[k], sol.y[:, k]
         sig, om, sig_r, om_r, A_hat, B_hat = unpack(z)
         dz = rhs(t, z)
@@ -78,15 +79,17 @@ def test_ideal_adaptation_lyapunov_nonincreasing_and_tracking_converges(name):
                  + 2 * np.trace(B_t.T @ np.linalg.solve(gains.Gamma2, d_B)))
         assert V_dot == pytest.approx(-y @ gains.R @ y, rel=1e-6, abs=1e-12)
 
-    # Barbalat gives y -> 0 but no rate (the reference is not persistently exciting and V is
-    # mostly parameter error, so the last 1e-3 go slowly): assert that |y|^2 is integrable (its
-    # second-half integral is a small fraction of the whole) and that the late position error is
-    # a small fraction of the initial one.
-    s_norm = np.array([np.linalg.norm(unpack(z)[0] - unpack(z)[2]) for z in sol.y.T])
-    y_sq = np.array([np.sum(y_of(inst, gains.lam, *unpack(z)[:4]) ** 2) for z in sol.y.T])
-    half = sol.t.size // 2
-    assert np.trapezoid(y_sq[half:], sol.t[half:]) < 0.02 * np.trapezoid(y_sq, sol.t)
-    assert s_norm[half:].max() < 0.05 * s_norm[0]
+    # y -> 0 by Barbalat: y is in L2 with the exact budget int_0^T y^T R y dt = V(0) - V(T)
+    # (Eq. 20 integrated), y' is bounded, and the error has fallen far below its initial value.
+    # Without persistent excitation the theory gives no rate, so no rate is asserted.
+    y = np.array([y_of(inst, gains.lam, *unpack(z)[:4]) for z in sol.y.T])
+    yRy = np.einsum("ki,ij,kj->k", y, gains.R, y)
+    budget = scipy.integrate.simpson(yRy, x=sol.t)
+    assert budget == pytest.approx(V[0] - V[-1], rel=2e-3)
+    y_norm = np.linalg.norm(y, axis=1)
+    quarter = sol.t.size // 4
+    assert y_norm[-quarter:].max() < 0.05 * y_norm[0]
+    assert np.trapezoid(yRy[2 * quarter:], sol.t[2 * quarter:]) < 0.02 * budget
 
 
 @pytest.mark.parametrize("name", INSTANCES)
@@ -113,6 +116,12 @@ def test_eq13_equals_direct_form(name):
         np.testing.assert_allclose(omega_dot_des, direct, rtol=0, atol=1e-10)
         # y = J (x + s~), text after Eq. (11)
         np.testing.assert_allclose(e.y, J @ (e.x + e.s_tilde), rtol=0, atol=1e-12)
+        # the controller's folded evaluation equals Eq. (17) on the term-by-term psi
+        A_hat = inst.A_r + 0.1 * rng.standard_normal(inst.A_r.shape)
+        ctrl = SmracController(m, gains, A_hat, inst.B_r)
+        u = ctrl.command(sig, om, None, sig_r, om_r, om_r_dot)
+        np.testing.assert_allclose(u, np.linalg.solve(inst.B_r, e.psi - A_hat @ e.g), rtol=0, atol=1e-10)
+        np.testing.assert_allclose(ctrl.last.y, e.y, rtol=0, atol=1e-12)
 
 
 def test_finite_difference_J_dot_matches_analytic():
