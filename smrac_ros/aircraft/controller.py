@@ -47,14 +47,11 @@ class AircraftController:
 
     def _rate_modification(self, x, ref: ReferenceSample):
         P = self.nominal
-        e_alpha = x[6] - ref.alpha_r
-        e_beta = x[7] - ref.beta_r
-        ab_dot = ac.alpha_beta_rates(P, x)
-        # beta_r' = 0 on the reference (it is held at zero)
-        e_alpha_dot = ab_dot[0] - ref.alpha_r_dot
-        e_beta_dot = ab_dot[1]
-        d_omega = np.array([0.0, -self.k_alpha * e_alpha, self.k_beta * e_beta])
-        d_omega_dot = np.array([0.0, -self.k_alpha * e_alpha_dot, self.k_beta * e_beta_dot])
+        e_ab = x[6:8] - np.array([ref.alpha_r, ref.beta_r])
+        # alpha_r', beta_r' from the nominal equations on the reference state (exact on both references)
+        e_ab_dot = ac.alpha_beta_rates(P, x) - ac.alpha_beta_rates(P, ref.state())
+        d_omega = np.array([0.0, -self.k_alpha * e_ab[0], self.k_beta * e_ab[1]])
+        d_omega_dot = np.array([0.0, -self.k_alpha * e_ab_dot[0], self.k_beta * e_ab_dot[1]])
         return d_omega, d_omega_dot
 
     def command(self, x, ref: ReferenceSample) -> np.ndarray:

@@ -1,5 +1,15 @@
 """The reference maneuver: a level, constant-speed, n-g turn with a prescribed heading change.
 
+Two references, both generated from the nominal model so that Eqs. (3)-(4) hold exactly:
+
+``Maneuver``, the continuous design (used by the continuous-time simulator) -- described below;
+``HeldInputReference``, the same maneuver as the nominal airplane flies it under a zero-order-hold
+input at the control rate (used by the sampled-data simulator and the reference node). The paper's
+reference is continuous; a ZOH controller cannot make the plant follow a reference whose u_r
+varies inside a period, which leaves a first-order tracking error (0.27 deg at 100 Hz) even with
+exact parameters. On the held reference u_r is constant over each period, so with exact
+parameters the sampled-data loop reproduces it to round-off.
+
 Generated from the nominal model so that Eqs. (3)-(4) hold exactly. The roll is about the
 velocity vector: the bank angle phi_r(t) follows quintic roll-in/roll-out profiles, and the rates
 are chosen so that
@@ -44,11 +54,21 @@ class ManeuverSpec:
 class ReferenceSample:
     """One reference sample: sigma_r, omega_r, omega_r_dot, u_r, alpha_r, beta_r (rad, rad/s)."""
 
-    __slots__ = ("t", "sigma_r", "omega_r", "omega_r_dot", "u_r", "alpha_r", "beta_r", "alpha_r_dot")
+    __slots__ = ("t", "sigma_r", "omega_r", "omega_r_dot", "u_r", "alpha_r", "beta_r")
 
-    def __init__(self, t, sigma_r, omega_r, omega_r_dot, u_r, alpha_r, beta_r, alpha_r_dot):
+    def __init__(self, t, sigma_r, omega_r, omega_r_dot, u_r, alpha_r, beta_r):
         self.t, self.sigma_r, self.omega_r, self.omega_r_dot = t, sigma_r, omega_r, omega_r_dot
-        self.u_r, self.alpha_r, self.beta_r, self.alpha_r_dot = u_r, alpha_r, beta_r, alpha_r_dot
+        self.u_r, self.alpha_r, self.beta_r = u_r, alpha_r, beta_r
+
+    def state(self) -> np.ndarray:
+        """The reference 8-state [sigma_r, omega_r, alpha_r, beta_r]."""
+        return np.concatenate([self.sigma_r, self.omega_r, [self.alpha_r, self.beta_r]])
+
+    @classmethod
+    def from_vector(cls, t: float, v) -> "ReferenceSample":
+        """Inverse of :meth:`as_vector` (the /reference/state layout without t_ns)."""
+        v = np.asarray(v, dtype=float)
+        return cls(t, v[0:3], v[3:6], v[6:9], v[9:12], float(v[12]), float(v[13]))
 
     def as_vector(self) -> np.ndarray:
         """[sigma_r(3), omega_r(3), omega_r_dot(3), u_r(3), alpha_r, beta_r] (the /reference/state layout)."""
@@ -167,9 +187,116 @@ class Maneuver:
         sigma = np.array([phi, P.theta0, psi])
         eta = np.array([P.alpha0 + da, 0.0])
         u_r = self.B_inv @ (omega_dot - self.A @ self._g(sigma, omega, eta) - self._H(sigma, omega, eta))
-        return ReferenceSample(float(t), sigma, omega, omega_dot, u_r, eta[0], 0.0, da_dot)
+        return ReferenceSample(float(t), sigma, omega, omega_dot, u_r, eta[0], 0.0)
 
     def initial_state(self) -> np.ndarray:
         """The reference's 8-state at t = 0."""
-        r = self.sample(0.0)
-        return np.concatenate([r.sigma_r, r.omega_r, [r.alpha_r, r.beta_r]])
+        return self.sample(0.0).state()
+
+
+class HeldInputReference:
+    """The maneuver flown by the nominal airplane with a surface command held over each period.
+
+    At t_k = k dt the known-parameter law (Eq. 9, exact nominal A and B, adaptation off) tracks the
+    continuous design ``Maneuver``; the resulting command u_r,k is applied through the same actuator
+    model and RK4 integrator as the plant (``AircraftPlant``, no disturbance) over [t_k, t_k+1).
+    The sample at t_k is the nominal state there, u_r,k, and omega_r_dot = A g + B u_r,k + H
+    (its right limit), so Eqs. (3)-(4) hold exactly on every period. Off-grid times integrate
+    from the previous grid point.
+
+    Generation is sequential and streaming: checkpoints every ``checkpoint_every`` periods keep
+    random access cheap while memory stays flat however long the run.
+
+    Parameters
+    ----------
+    design : Maneuver
+        The continuous design to follow (its nominal parameters are the reference model).
+    dt_ns : int
+        Control period [ns].
+    substeps : int
+        RK4 substeps per period (the plant's).
+    Am_diag, lam : float
+        Gains of the generating law (fast, so that the reference stays within a fraction of a
+        degree of the design; its heading change is exact once the roll-out has settled).
+    """
+
+    def __init__(self, design: Maneuver, dt_ns: int, substeps: int, Am_diag: float = -5.0,
+                 lam: float = 2.5, checkpoint_every: int = 500) -> None:
+        from smrac_ros.aircraft.plant import AircraftPlant
+        from smrac_ros.core import SmracController, SmracGains
+
+        self.design = design
+        self.params = design.params
+        self.spec = design.spec
+        self.roll_out_start = design.roll_out_start
+        self.dt_ns = int(dt_ns)
+        self.dt = self.dt_ns * 1e-9
+        self.substeps = int(substeps)
+        eye = np.eye(3)
+        gains = SmracGains(Am_diag * eye, lam, eye, eye, eye, adapt=False)
+        P = self.params
+        self._law = SmracController(ac.structured_model(P), gains, design.A, design.B,
+                                    u_min=P.surface_min, u_max=P.surface_max)
+        self._plant = AircraftPlant(P, design.initial_state(), np.zeros(3), self.substeps)
+        self._every = int(checkpoint_every)
+        self._checkpoints = {}
+        self._k = -1                 # grid index of the current (x, surfaces); -1: not started
+        self._u = None
+
+    def _restart(self, k: int) -> None:
+        """Go back to the last checkpoint at or before grid index ``k`` (or to t = 0)."""
+        c = max((i for i in self._checkpoints if i <= k), default=None)
+        if c is None:
+            self._plant.x = self.design.initial_state()
+            self._plant.surfaces = np.zeros(3)
+            self._plant._first = True
+            self._k, self._u = -1, None
+        else:
+            x, u = self._checkpoints[c]
+            self._plant.x, self._plant.surfaces, self._plant._first = x.copy(), u.copy(), False
+            self._k, self._u = c, u.copy()
+
+    def _command(self, k: int) -> np.ndarray:
+        x = self._plant.x
+        d = self.design.sample(k * self.dt_ns * 1e-9)
+        return self._law.command(x[0:3], x[3:6], x[6:8], d.sigma_r, d.omega_r, d.omega_r_dot)
+
+    def _grid(self, k: int):
+        """(x_k, u_k): the nominal state at t_k and the surfaces held over [t_k, t_k+1)."""
+        if k < self._k:
+            self._restart(k)
+        while self._k < k:
+            if self._k >= 0:
+                self._plant.integrate(self._u, self.dt)
+            self._k += 1
+            self._u = self._plant.actuate(self._command(self._k), self.dt).copy()
+            if self._k % self._every == 0:
+                self._checkpoints[self._k] = (self._plant.x.copy(), self._u.copy())
+        return self._plant.x, self._u
+
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at time ``t`` [s] (t < 0 is taken as 0)."""
+        t = max(float(t), 0.0)
+        k = int(math.floor(t / self.dt + 1e-9))
+        x, u = self._grid(k)
+        tau = t - k * self.dt
+        if tau > 1e-12:
+            n = max(1, int(math.ceil(self.substeps * tau / self.dt)))
+            x = _rk4(lambda z: ac.state_derivative(self.params, z, u), x, tau, n)
+        xd = ac.state_derivative(self.params, x, u)
+        return ReferenceSample(t, x[0:3].copy(), x[3:6].copy(), xd[3:6], u.copy(), float(x[6]), float(x[7]))
+
+    def initial_state(self) -> np.ndarray:
+        """The reference's 8-state at t = 0 (that of the design)."""
+        return self.design.initial_state()
+
+
+def _rk4(f, x, dt, n):
+    h = dt / n
+    for _ in range(n):
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x

@@ -48,7 +48,10 @@ class AircraftPlant:
 
     def step(self, command, dt: float) -> np.ndarray:
         """Apply ``command`` [rad] for ``dt`` seconds; returns the new state."""
-        u = self.actuate(command, dt)
+        return self.integrate(self.actuate(command, dt), dt)
+
+    def integrate(self, u, dt: float) -> np.ndarray:
+        """Integrate the state over ``dt`` with surface positions ``u`` held (RK4 substeps)."""
         P, d = self.params, self.d
         f = lambda x: ac.state_derivative(P, x, u, d)
         h = dt / self.substeps

@@ -9,7 +9,6 @@ from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64MultiArray
 
 from smrac_ros.aircraft.maneuver import ReferenceSample
-from smrac_ros.aircraft.model import alpha_beta_rates
 from smrac_ros.ros.conversions import (DIAGNOSTICS_LAYOUT, ESTIMATES_LAYOUT, REFERENCE_LAYOUT, STATE_LAYOUT,
                                        LayoutError, array_from_labelled, labelled_array, vector3_stamped)
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
@@ -65,11 +64,7 @@ class ControllerNode(LockstepNode):
                           else "plant_node on /aircraft/state")
             return
         t_ns = self.k * self.dt_ns
-        r = self.reference
-        ref = ReferenceSample(t_ns * 1e-9, r[0:3], r[3:6], r[6:9], r[9:12], r[12], r[13], 0.0)
-        if self.controller.alpha_beta_loop:
-            # alpha_r' is not on the wire; recover it from the nominal alpha equation on the reference
-            ref.alpha_r_dot = alpha_beta_rates(self.controller.nominal, np.concatenate([r[0:6], r[12:14]]))[0]
+        ref = ReferenceSample.from_vector(t_ns * 1e-9, self.reference)
         u = self.controller.command(self.state, ref)
         smrac = self.controller.smrac
         self.pub_surfaces.publish(vector3_stamped(t_ns, "surfaces", u))

@@ -9,7 +9,7 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.controller import AircraftController
-from smrac_ros.aircraft.maneuver import Maneuver, ManeuverSpec
+from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSpec
 from smrac_ros.aircraft.plant import AircraftPlant
 from smrac_ros.core import SmracGains
 from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, Scenario, ScenarioError
@@ -45,8 +45,8 @@ def perturbed_params(sc: Scenario, nominal: ac.AircraftParams) -> ac.AircraftPar
     return nominal.with_derivatives(d)
 
 
-def maneuver(sc: Scenario, nominal: ac.AircraftParams) -> Maneuver:
-    """The reference maneuver of the scenario, from the nominal model."""
+def design(sc: Scenario, nominal: ac.AircraftParams) -> Maneuver:
+    """The continuous reference maneuver of the scenario, from the nominal model."""
     spec = ManeuverSpec(load_factor=sc["maneuver.load_factor"],
                         heading_change=math.radians(sc["maneuver.heading_change_deg"]),
                         roll_in_start=sc["maneuver.roll_in_start"], roll_duration=sc["maneuver.roll_duration"],
@@ -55,6 +55,11 @@ def maneuver(sc: Scenario, nominal: ac.AircraftParams) -> Maneuver:
         return Maneuver(nominal, spec)
     except ValueError as exc:
         raise ScenarioError(f"maneuver: {exc}") from None
+
+
+def maneuver(sc: Scenario, nominal: ac.AircraftParams) -> HeldInputReference:
+    """The sampled-data reference: the design flown by the nominal airplane with ZOH at the control rate."""
+    return HeldInputReference(design(sc, nominal), sc.dt_ns, sc["scenario.plant_substeps"])
 
 
 def gains(sc: Scenario) -> SmracGains:
@@ -93,7 +98,7 @@ class RunObjects:
     scenario: Scenario
     nominal: ac.AircraftParams
     truth: ac.AircraftParams
-    maneuver: Maneuver
+    maneuver: HeldInputReference    # the sampled-data reference; maneuver.design is the continuous one
     plant: AircraftPlant
     controller: AircraftController
 

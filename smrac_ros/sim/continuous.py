@@ -1,6 +1,6 @@
 """Continuous-time simulator: the controller inside the ODE right-hand side (the theory's setting).
 
-Surface position limits are applied; rate limits need actuator states and are not modelled here.
+Tracks the continuous design reference (``Maneuver``). Surface position limits are applied; rate limits need actuator states and are not modelled here.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
         x = z[:8]
         smrac.A_hat = z[8:38].reshape(3, 10)
         smrac.B_hat = z[38:47].reshape(3, 3)
-        u = ctrl.command(x, o.maneuver.sample(t))
+        u = ctrl.command(x, o.maneuver.design.sample(t))
         if smrac.gains.adapt:
             A_dot, B_dot = smrac._rates(smrac.last.J, smrac.last.y, smrac.last.g, u)
         else:
