@@ -48,3 +48,20 @@ def test_set_A_numbers_and_tags():
     assert set(tags.values()) <= {"V", "D", "A"} and tags["nq"] == "A" and tags["lb"] == "V"
     with pytest.raises(ValueError, match="aircraft.parameter_set"):
         ac.parameter_set("C")
+
+
+def test_float_rhs_and_rk4_equal_the_term_by_term_model():
+    """The plant's fast right-hand side equals state_derivative; rk4_hold converges to the ODE."""
+    from scipy.integrate import solve_ivp
+    P = ac.parameter_set("A")
+    f = ac._float_rhs(P)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        x = rng.uniform(-0.6, 0.6, 8)
+        u, d = rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.1, 0.1, 3)
+        np.testing.assert_allclose(f(list(x), list(u), list(d)), ac.state_derivative(P, x, u, d), rtol=1e-13, atol=1e-13)
+    x0 = rng.uniform(-0.3, 0.3, 8)
+    exact = solve_ivp(lambda t, x: ac.state_derivative(P, x, u, d), (0, 0.01), x0, method="DOP853",
+                      rtol=1e-13, atol=1e-14).y[:, -1]
+    err = [np.abs(ac.rk4_hold(f, x0, u, d, 0.01, n) - exact).max() for n in (4, 8)]
+    assert err[0] < 1e-9 and err[1] < err[0] / 10          # fourth order: 16x per halving

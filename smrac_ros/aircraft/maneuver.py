@@ -33,6 +33,7 @@ from scipy.optimize import brentq
 from smrac_ros.aircraft import model as ac
 
 _RTOL, _ATOL = 1e-12, 1e-13
+_ROLL_OUT_START: dict = {}
 
 
 @dataclass(frozen=True)
@@ -106,7 +107,11 @@ class Maneuver:
         self._H = ac.make_H(params)
         if spec.roll_in_start + 2 * spec.roll_duration >= spec.duration:
             raise ValueError("maneuver: roll-in and roll-out do not fit in the duration")
-        self.roll_out_start = self._solve_roll_out_start()
+        # the design depends on the flight condition, z_alpha and the spec only: solve once per process
+        key = (params.alpha0, params.theta0, params.g_over_V, params["za"], spec)
+        if key not in _ROLL_OUT_START:
+            _ROLL_OUT_START[key] = self._solve_roll_out_start()
+        self.roll_out_start = _ROLL_OUT_START[key]
         self._segments = self._integrate(self.roll_out_start)
 
     # bank profile ---------------------------------------------------------------------------------
@@ -282,7 +287,7 @@ class HeldInputReference:
         tau = t - k * self.dt
         if tau > 1e-12:
             n = max(1, int(math.ceil(self.substeps * tau / self.dt)))
-            x = _rk4(lambda z: ac.state_derivative(self.params, z, u), x, tau, n)
+            x = ac.rk4_hold(self._plant._rhs, x, u, np.zeros(3), tau, n)
         xd = ac.state_derivative(self.params, x, u)
         return ReferenceSample(t, x[0:3].copy(), x[3:6].copy(), xd[3:6], u.copy(), float(x[6]), float(x[7]))
 
@@ -290,13 +295,3 @@ class HeldInputReference:
         """The reference's 8-state at t = 0 (that of the design)."""
         return self.design.initial_state()
 
-
-def _rk4(f, x, dt, n):
-    h = dt / n
-    for _ in range(n):
-        k1 = f(x)
-        k2 = f(x + 0.5 * h * k1)
-        k3 = f(x + 0.5 * h * k2)
-        k4 = f(x + h * k3)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x

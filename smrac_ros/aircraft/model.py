@@ -221,3 +221,54 @@ def state_derivative(params: AircraftParams, x, surfaces, d=None) -> np.ndarray:
         rates = rates + d
     sigma_dot = euler_J(x[:3]) @ np.array([p, q, r])
     return np.concatenate([sigma_dot, rates, alpha_beta_rates(params, x)])
+
+
+# -- fast integration (pure floats) -----------------------------------------------------------
+def _float_rhs(params: AircraftParams):
+    """``f(x, u, d) -> list`` equal to :func:`state_derivative`, in Python floats.
+
+    numpy's per-call overhead dominates on 8-vectors: this is ~4x faster, and the plant, the
+    reference generator and the nodes integrate with it. Tests hold it to state_derivative.
+    """
+    P = params.derivatives
+    lb, lq, lr, lba, lra, lp, i1, lda, ldr = (P[k] for k in ("lb", "lq", "lr", "lba", "lra", "lp", "i1", "lda", "ldr"))
+    mba, mbq, i2, mad, mde = (P[k] for k in ("mba", "mbq", "i2", "mad", "mde"))
+    nb, nr, np_, npa, i3, nq, nda, ndr = (P[k] for k in ("nb", "nr", "np", "npa", "i3", "nq", "nda", "ndr"))
+    za, yb = P["za"], P["yb"]
+    a0 = params.alpha0
+    sa0, ca0 = math.sin(a0), math.cos(a0)
+    gV, c0 = params.g_over_V, math.cos(params.theta0)
+    sin, cos = math.sin, math.cos
+
+    def f(x, u, d):
+        phi, theta, _, p, q, r, alpha, b = x
+        da = alpha - a0
+        sf, cf, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)
+        G = gV * (ct * cf - c0)
+        dA, dR, dE = u
+        tt = st / ct
+        return [p + (q * sf + r * cf) * tt,
+                q * cf - r * sf,
+                (q * sf + r * cf) / ct,
+                lb * b + lq * q + lr * r + (lba * b + lra * r) * da + lp * p - i1 * q * r + lda * dA + ldr * dR + d[0],
+                mba * da + mbq * q + i2 * p * r - mad * p * b + mad * G + mde * dE + d[1],
+                nb * b + nr * r + np_ * p + npa * p * da - i3 * p * q + nq * q + nda * dA + ndr * dR + d[2],
+                q - p * b + za * da + G,
+                yb * b + p * (sa0 + da) - r * ca0 + gV * ct * sf]
+    return f
+
+
+def rk4_hold(rhs, x, u, d, dt: float, substeps: int) -> np.ndarray:
+    """Integrate x' = rhs(x, u, d) over ``dt`` with u, d held: ``substeps`` classical RK4 steps."""
+    h = dt / substeps
+    h2, h6 = 0.5 * h, h / 6.0
+    x = list(map(float, x))
+    u = list(map(float, u))
+    d = list(map(float, d))
+    for _ in range(substeps):
+        k1 = rhs(x, u, d)
+        k2 = rhs([a + h2 * b for a, b in zip(x, k1)], u, d)
+        k3 = rhs([a + h2 * b for a, b in zip(x, k2)], u, d)
+        k4 = rhs([a + h * b for a, b in zip(x, k3)], u, d)
+        x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+    return np.array(x)

@@ -28,6 +28,7 @@ class AircraftPlant:
         self.d = np.array(d, dtype=float)
         self.substeps = int(substeps)
         self.surfaces = np.zeros(3)          # actuator positions [rad]
+        self._rhs = ac._float_rhs(params)
         self._first = True
 
     def actuate(self, command, dt: float) -> np.ndarray:
@@ -52,15 +53,5 @@ class AircraftPlant:
 
     def integrate(self, u, dt: float) -> np.ndarray:
         """Integrate the state over ``dt`` with surface positions ``u`` held (RK4 substeps)."""
-        P, d = self.params, self.d
-        f = lambda x: ac.state_derivative(P, x, u, d)
-        h = dt / self.substeps
-        x = self.x
-        for _ in range(self.substeps):
-            k1 = f(x)
-            k2 = f(x + 0.5 * h * k1)
-            k3 = f(x + 0.5 * h * k2)
-            k4 = f(x + h * k3)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        self.x = x
-        return x
+        self.x = ac.rk4_hold(self._rhs, self.x, u, self.d, dt, self.substeps)
+        return self.x

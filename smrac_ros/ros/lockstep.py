@@ -21,6 +21,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from smrac_ros.ros.params import declare_scenario, scenario_from_parameters
@@ -64,7 +65,8 @@ class LockstepNode(Node):
         self.scenario = scenario_from_parameters(self)
         self.dt_ns = self.scenario.dt_ns
         self.steps = self.scenario.steps
-        self.finished = False
+        self.on_change: Optional[Callable[[], None]] = None    # called when finished/failure change
+        self._finished = False
         self.failure: Optional[str] = None
         self._waiting_for = "startup"
         self._last_progress = time.monotonic()
@@ -77,9 +79,22 @@ class LockstepNode(Node):
         self._last_progress = time.monotonic()
         self._waiting_for = waiting_for
 
+    @property
+    def finished(self) -> bool:
+        """True once the node has done its part of the run."""
+        return self._finished
+
+    @finished.setter
+    def finished(self, value: bool) -> None:
+        self._finished = bool(value)
+        if self.on_change is not None:
+            self.on_change()
+
     def fail(self, reason: str) -> None:
         self.get_logger().error(reason)
         self.failure = reason
+        if self.on_change is not None:
+            self.on_change()
 
     def _check_watchdog(self) -> None:
         if self.finished or self.failure:
@@ -105,15 +120,36 @@ def make_executor(context=None):
     return SingleThreadedExecutor(context=context)
 
 
+def spin_until(executor, done: Callable[[], bool], watched, period_s: float = 0.5,
+               on_period: Optional[Callable[[], None]] = None) -> None:
+    """Spin until ``done()`` is true, re-checked whenever a watched node's state changes.
+
+    The executor spins in C++ (``spin_until_future_complete``) between changes: a per-event
+    ``spin_once`` loop in Python costs more than the lockstep traffic itself. ``on_period`` runs
+    every ``period_s`` (progress, child-process checks); it may raise to end the run.
+    """
+    future = Future()
+
+    def check() -> None:
+        if not future.done() and done():
+            future.set_result(True)
+    for n in watched:
+        n.on_change = check
+    check()
+    while not future.done():
+        executor.spin_until_future_complete(future, timeout_sec=period_s)
+        if on_period is not None:
+            on_period()
+        check()
+
+
 def spin_until_finished(executor, nodes, flush_s: float = 0.3) -> Optional[str]:
     """Spin until every node is finished or one failed; returns the first failure (or None)."""
-    while True:
-        failures = [f"{n.get_name()}: {n.failure}" for n in nodes if n.failure]
-        if failures:
-            return failures[0]
-        if all(n.finished for n in nodes):
-            break
-        executor.spin_once(timeout_sec=0.05)
+    def failures():
+        return [f"{n.get_name()}: {n.failure}" for n in nodes if n.failure]
+    spin_until(executor, lambda: bool(failures()) or all(n.finished for n in nodes), nodes)
+    if failures():
+        return failures()[0]
     end = time.monotonic() + flush_s           # let reliable writers deliver the last messages
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.02)

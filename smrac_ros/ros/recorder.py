@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+import time
 
 from rclpy.node import Node
 
@@ -36,6 +37,9 @@ def sim_time_ns(type_name: str, data: bytes) -> int:
     return int(struct.unpack_from("<d", data, o)[0])
 
 
+_CLOSING_TOPICS = ("/controller/diagnostics", "/aircraft/state")
+
+
 class RecorderNode(Node):
     """Subscribes (raw) to every topic of the TOPICS table and writes it to ``path``."""
 
@@ -45,6 +49,10 @@ class RecorderNode(Node):
         self.steps = steps
         self.last_t = {t: -1 for t in TOPICS}
         self.counts = {t: 0 for t in TOPICS}
+        self.on_change = None          # called when the recording completes
+        self.first_wall = self.last_wall = None    # monotonic time of the first / last message
+        self.failure = None
+        self.finished = False
         self._subs = []
         # Handshake: the plant starts step 0 only after this says every writer is matched.
         from std_msgs.msg import Empty
@@ -66,9 +74,14 @@ class RecorderNode(Node):
 
     def _on(self, topic, type_name, data: bytes) -> None:
         t_ns = sim_time_ns(type_name, data)
+        self.last_wall = time.monotonic()
+        if self.first_wall is None:
+            self.first_wall = self.last_wall
         self.recorder.write(topic, data, max(t_ns, 0))
         self.last_t[topic] = t_ns
         self.counts[topic] += 1
+        if self.on_change is not None and topic in _CLOSING_TOPICS and self.complete:
+            self.on_change()
 
     @property
     def complete(self) -> bool:

@@ -73,7 +73,7 @@ def main(argv=None) -> int:
 
 def _run(sc, params_file, mcap_path, in_process):
     import rclpy
-    from smrac_ros.ros.lockstep import make_executor, scenario_overrides
+    from smrac_ros.ros.lockstep import make_executor, scenario_overrides, spin_until
     from smrac_ros.ros.recorder import RecorderNode
 
     rclpy.init(args=[])
@@ -101,8 +101,9 @@ def _run(sc, params_file, mcap_path, in_process):
                 procs[name] = subprocess.Popen(
                     [sys.executable, "-m", f"smrac_ros.nodes.{name}", "--ros-args", "--params-file", str(params_file)],
                     stderr=subprocess.PIPE, text=True, start_new_session=True)
-        while not recorder.complete:
-            executor.spin_once(timeout_sec=0.05)
+        state = {"last_print": 0.0, "all_exited_at": None}
+
+        def on_period() -> None:
             for n in nodes:
                 if n.failure:
                     raise RuntimeError(f"{n.get_name()} failed: {n.failure}")
@@ -114,26 +115,30 @@ def _run(sc, params_file, mcap_path, in_process):
                     err = (p.stderr.read() or "").strip().splitlines()
                     raise RuntimeError(f"{name} exited with status {rc} before the run ended"
                                        + (f": {err[-1]}" if err else ""))
+            now = time.monotonic()
             if procs and all(p.poll() == 0 for p in procs.values()) and not recorder.complete:
-                # give the last messages a moment, then call the recording short
-                deadline = time.monotonic() + 2.0
-                while not recorder.complete and time.monotonic() < deadline:
-                    executor.spin_once(timeout_sec=0.05)
-                if not recorder.complete:
+                # every node is done: give the last messages a moment, then call the recording short
+                state["all_exited_at"] = state["all_exited_at"] or now
+                if now - state["all_exited_at"] > 2.0:
                     raise RuntimeError("every node finished but the recording is incomplete "
                                        f"({recorder.counts['/controller/diagnostics']} of {total} steps)")
-            now = time.monotonic()
-            if now - last_print > 1.0:
+            if now - state["last_print"] > 1.0:
                 done = recorder.counts["/controller/diagnostics"]
                 rate = done / max(now - t_start, 1e-9)
                 print(f"run_all: sim {done * sc.dt_ns * 1e-9:7.2f} / {sc['scenario.duration']:.2f} s  "
                       f"({rate:7.0f} steps/s)", flush=True)
-                last_print = now
+                state["last_print"] = now
+
+        spin_until(executor, lambda: recorder.complete or any(n.failure for n in nodes), [recorder, *nodes],
+                   period_s=0.25, on_period=on_period)
+        on_period()                      # a failure that ended the spin is raised here
         end = time.monotonic() + 0.3
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.02)
         elapsed = time.monotonic() - t_start
-        print(f"run_all: {total} steps in {elapsed:.2f} s ({total / elapsed:.0f} steps/s)")
+        stepping = max(recorder.last_wall - recorder.first_wall, 1e-9)
+        print(f"run_all: {total} steps in {stepping:.2f} s of stepping ({total / stepping:.0f} steps/s); "
+              f"{elapsed:.2f} s with startup and discovery")
     except KeyboardInterrupt:
         code, failure = 130, "interrupted"
     except RuntimeError as exc:
