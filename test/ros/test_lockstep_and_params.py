@@ -1,0 +1,85 @@
+"""Lockstep under slowed nodes, and node parameters as the ROS user sees them."""
+
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smrac_ros.nodes.controller_node import ControllerNode
+from smrac_ros.nodes.plant_node import PlantNode
+from smrac_ros.nodes.reference_node import ReferenceNode
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.build import build
+from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.tools import run_all
+from smrac_ros.tools.mcap_run import record_from_mcap
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _slowed(method, rng, max_s):
+    def wrapper(self, *args):
+        time.sleep(rng.uniform(0.0, max_s))
+        return method(self, *args)
+    return wrapper
+
+
+@pytest.mark.parametrize("slow", ["controller", "reference", "plant"])
+def test_lockstep_holds_when_a_node_is_slowed(tmp_path, monkeypatch, slow):
+    """Random 0-4 ms delays in one node's callbacks change nothing in the recorded run."""
+    rng = random.Random(7)
+    target = {"controller": (ControllerNode, "_maybe_act"), "reference": (ReferenceNode, "_on_clock"),
+              "plant": (PlantNode, "_on_surfaces")}[slow]
+    monkeypatch.setattr(target[0], target[1], _slowed(getattr(*target), rng, 0.004))
+    out = tmp_path / "run"
+    code = run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
+                         "--in-process", "--no-report", "-p", "scenario.duration:=0.5"])
+    assert code == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    sim = run_sampled(sc)
+    np.testing.assert_allclose(rec.x, sim.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec.u, sim.u, rtol=0, atol=1e-9)
+
+
+def _run_node(name, *ros_args, timeout=60):
+    return subprocess.run([sys.executable, "-m", f"smrac_ros.nodes.{name}", "--ros-args", *ros_args],
+                          capture_output=True, text=True, timeout=timeout, cwd=REPO)
+
+
+@pytest.mark.parametrize("name, param, value, words", [
+    ("controller_node", "controller.lam", "-1.0", ["controller.lam", "-1.0"]),          # below its range
+    ("plant_node", "scenario.control_rate_hz", "0.0", ["scenario.control_rate_hz"]),
+    ("reference_node", "aircraft.parameter_set", "Z", ["aircraft.parameter_set", "Z"]),  # not a choice
+    ("controller_node", "controller.Am_diag", "[1.0, -3.0, -3.0]", ["Am"]),            # not Hurwitz
+])
+def test_node_refuses_an_invalid_parameter_at_startup_naming_it(name, param, value, words):
+    proc = _run_node(name, "--params-file", str(REPO / "config/paper_disturbed.yaml"), "-p", f"{param}:={value}")
+    assert proc.returncode == 2, proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"{name}: invalid parameter")
+    for w in words:
+        assert w in last, last
+    assert "Traceback" not in proc.stderr
+
+
+def test_parameters_are_declared_with_descriptions_and_ranges():
+    import rclpy
+    from smrac_ros.ros.lockstep import scenario_overrides
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml")
+        node = ControllerNode(parameter_overrides=scenario_overrides(sc), context=ctx)
+        (lam,) = node.describe_parameters(["controller.lam"])
+        assert lam.description and lam.floating_point_range and lam.floating_point_range[0].from_value > 0
+        (rate,) = node.describe_parameters(["scenario.control_rate_hz"])
+        assert rate.floating_point_range
+        assert node.get_parameter("use_sim_time").value is True
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
