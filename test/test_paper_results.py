@@ -98,3 +98,13 @@ def test_paper_disturbed_and_no_adaptation(seed):
     assert np.abs(e_d[-1, 3:6]).max() < 0.15           # rate errors near zero at the end
     assert np.abs(e_d[-1, 6:8]).max() < 0.5            # alpha, beta near zero at the end
     assert np.abs(e_n[:, :3]).max() >= 1.5 * peak_d    # without adaptation: clearly worse
+
+
+def test_design_kinematics_in_blocks_equal_single_samples():
+    o = build(Scenario.from_yaml("config/paper_ideal.yaml"))
+    t = np.array([0.0, 0.5, 1.0, 2.345, 3.0, 7.7, o.maneuver.roll_out_start, 19.99, 20.0, 25.0])
+    sig, om, om_dot = o.maneuver.design.kinematics(t)
+    for j, tj in enumerate(t):
+        s = o.maneuver.design.sample(tj)
+        np.testing.assert_allclose(np.concatenate([sig[j], om[j], om_dot[j]]),
+                                   np.concatenate([s.sigma_r, s.omega_r, s.omega_r_dot]), rtol=0, atol=1e-14)

@@ -34,6 +34,7 @@ from smrac_ros.aircraft import model as ac
 
 _RTOL, _ATOL = 1e-12, 1e-13
 _ROLL_OUT_START: dict = {}
+_BLOCK = 256                  # grid points of the design evaluated at once by the held reference
 
 
 @dataclass(frozen=True)
@@ -194,6 +195,27 @@ class Maneuver:
         u_r = self.B_inv @ (omega_dot - self.A @ self._g(sigma, omega, eta) - self._H(sigma, omega, eta))
         return ReferenceSample(float(t), sigma, omega, omega_dot, u_r, eta[0], 0.0)
 
+    def kinematics(self, times) -> tuple:
+        """sigma_r, omega_r, omega_r_dot (each (N, 3)) at an array of times.
+
+        Equal to :meth:`sample` (tested), with one dense-output evaluation per segment instead of
+        one per time: the held reference asks for a block of grid times at once.
+        """
+        tc = np.clip(np.asarray(times, dtype=float), 0.0, self.spec.duration)
+        ends = np.array([seg[1] for seg in self._segments])
+        which = np.minimum(np.searchsorted(ends, tc, side="left"), len(ends) - 1)
+        z = np.empty((2, tc.size))
+        for i, (_, _, dense) in enumerate(self._segments):
+            sel = which == i
+            if sel.any():
+                z[:, sel] = dense(tc[sel])
+        sigma, omega, omega_dot = np.empty((tc.size, 3)), np.empty((tc.size, 3)), np.empty((tc.size, 3))
+        theta0 = self.params.theta0
+        for j in range(tc.size):
+            phi, omega[j], omega_dot[j], _, _ = self._rates(float(tc[j]), float(z[0, j]), self.roll_out_start)
+            sigma[j] = (phi, theta0, z[1, j])
+        return sigma, omega, omega_dot
+
     def initial_state(self) -> np.ndarray:
         """The reference's 8-state at t = 0."""
         return self.sample(0.0).state()
@@ -247,6 +269,7 @@ class HeldInputReference:
         self._checkpoints = {}
         self._k = -1                 # grid index of the current (x, surfaces); -1: not started
         self._u = None
+        self._block_start, self._block = -_BLOCK, None     # design kinematics on a block of the grid
 
     def _restart(self, k: int) -> None:
         """Go back to the last checkpoint at or before grid index ``k`` (or to t = 0)."""
@@ -263,8 +286,12 @@ class HeldInputReference:
 
     def _command(self, k: int) -> np.ndarray:
         x = self._plant.x
-        d = self.design.sample(k * self.dt_ns * 1e-9)
-        return self._law.command(x[0:3], x[3:6], x[6:8], d.sigma_r, d.omega_r, d.omega_r_dot)
+        i = k - self._block_start
+        if not 0 <= i < _BLOCK:
+            self._block_start, i = k, 0
+            self._block = self.design.kinematics(np.arange(k, k + _BLOCK) * self.dt_ns * 1e-9)
+        sig, om, om_dot = self._block
+        return self._law.command(x[0:3], x[3:6], x[6:8], sig[i], om[i], om_dot[i])
 
     def _grid(self, k: int):
         """(x_k, u_k): the nominal state at t_k and the surfaces held over [t_k, t_k+1)."""
@@ -288,8 +315,8 @@ class HeldInputReference:
         if tau > 1e-12:
             n = max(1, int(math.ceil(self.substeps * tau / self.dt)))
             x = ac.rk4_hold(self._plant._rhs, x, u, np.zeros(3), tau, n)
-        xd = ac.state_derivative(self.params, x, u)
-        return ReferenceSample(t, x[0:3].copy(), x[3:6].copy(), xd[3:6], u.copy(), float(x[6]), float(x[7]))
+        omega_dot = np.array(self._plant._rhs(x.tolist(), u.tolist(), (0.0, 0.0, 0.0))[3:6])
+        return ReferenceSample(t, x[0:3].copy(), x[3:6].copy(), omega_dot, u.copy(), float(x[6]), float(x[7]))
 
     def initial_state(self) -> np.ndarray:
         """The reference's 8-state at t = 0 (that of the design)."""

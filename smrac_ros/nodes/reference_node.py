@@ -26,6 +26,7 @@ class ReferenceNode(LockstepNode):
         self.pub_state = self.create_publisher(Float64MultiArray, "/reference/state", q)
         self.create_subscription(Clock, "/clock", self._on_clock, q)
         self.next_k = 0
+        self._next = self.maneuver.sample(0.0)
         self.progress("plant_node on /clock")
 
     def _on_clock(self, msg: Clock) -> None:
@@ -33,7 +34,7 @@ class ReferenceNode(LockstepNode):
         if t_ns != self.next_k * self.dt_ns:
             self.get_logger().error(f"/clock: {t_ns} ns refused (expected {self.next_k * self.dt_ns} ns)")
             return
-        r = self.maneuver.sample(t_ns * 1e-9)
+        r = self._next if self._next is not None and self._next.t == t_ns * 1e-9 else self.maneuver.sample(t_ns * 1e-9)
         self.pub_att.publish(vector3_stamped(t_ns, "world_euler", r.sigma_r))
         self.pub_rates.publish(vector3_stamped(t_ns, "body_stability", r.omega_r))
         self.pub_accel.publish(vector3_stamped(t_ns, "body_stability", r.omega_r_dot))
@@ -41,6 +42,9 @@ class ReferenceNode(LockstepNode):
         self.next_k += 1
         if self.next_k > self.steps:
             self.finished = True
+        else:
+            # sample the next step now, while the controller and the plant work on this one
+            self._next = self.maneuver.sample(self.next_k * self.dt_ns * 1e-9)
         self.progress("plant_node on /clock")
 
 

@@ -12,6 +12,7 @@ Every step is triggered by a message, never by a timer, so a run is deterministi
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from typing import Callable, Dict, List, Optional
@@ -22,8 +23,10 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from smrac_ros.ros.memory import RssMonitor
 from smrac_ros.ros.params import declare_scenario, scenario_from_parameters
 from smrac_ros.scenario import Scenario, ScenarioError
 
@@ -73,6 +76,8 @@ class LockstepNode(Node):
         self._watchdog_s = self.scenario["ros.watchdog_s"]
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(0.1, self._check_watchdog, clock=self._wall)
+        self.memory = RssMonitor()
+        self._memory_timer = self.create_timer(1.0, self.memory.sample, clock=self._wall)
 
     def progress(self, waiting_for: str) -> None:
         """Record progress; ``waiting_for`` names the peer/topic the node waits on next."""
@@ -143,11 +148,14 @@ def spin_until(executor, done: Callable[[], bool], watched, period_s: float = 0.
         check()
 
 
-def spin_until_finished(executor, nodes, flush_s: float = 0.3) -> Optional[str]:
-    """Spin until every node is finished or one failed; returns the first failure (or None)."""
+def spin_until_finished(executor, nodes, flush_s: float = 0.3, stop: Optional["StopSignals"] = None) -> Optional[str]:
+    """Spin until every node is finished, one failed or a stop signal came; returns the first failure."""
     def failures():
         return [f"{n.get_name()}: {n.failure}" for n in nodes if n.failure]
-    spin_until(executor, lambda: bool(failures()) or all(n.finished for n in nodes), nodes)
+    stopped = (lambda: stop.received is not None) if stop is not None else (lambda: False)
+    spin_until(executor, lambda: stopped() or bool(failures()) or all(n.finished for n in nodes), nodes)
+    if stopped():
+        return None
     if failures():
         return failures()[0]
     end = time.monotonic() + flush_s           # let reliable writers deliver the last messages
@@ -156,28 +164,66 @@ def spin_until_finished(executor, nodes, flush_s: float = 0.3) -> Optional[str]:
     return None
 
 
+class StopSignals:
+    """SIGINT/SIGTERM as a flag checked between spins, never an exception inside a C++ callback.
+
+    rclpy's own handler turns Ctrl-C into a KeyboardInterrupt that can surface inside the
+    executor's C++ code and abort the process; here the signal only sets ``received`` and the
+    spin loop ends at its next check (within ``spin_until``'s period).
+    """
+
+    EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+    def __init__(self) -> None:
+        self.received: Optional[int] = None
+        self.on_signal: Optional[Callable[[], None]] = None
+        self._previous = {sig: signal.signal(sig, self._handle) for sig in self.EXIT_CODES}
+
+    def restore(self) -> None:
+        """Put back the handlers that were there before."""
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def _handle(self, signum, _frame) -> None:
+        self.received = self.received or signum
+        if self.on_signal is not None:
+            self.on_signal()
+
+    @property
+    def exit_code(self) -> int:
+        return self.EXIT_CODES.get(self.received, 0)
+
+
 def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
-    """The Jazzy main idiom for one node; exit status 0 done, 2 bad parameters, 3 failure, 130 interrupt."""
-    rclpy.init(args=args)
+    """The Jazzy main idiom for one node.
+
+    Exit status: 0 done, 2 bad parameters, 3 failure (watchdog, peer), 130 SIGINT, 143 SIGTERM.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals()
     node = None
     code = 0
     try:
         try:
             node = factory()
         except Exception as exc:  # ScenarioError, rclpy parameter type/range errors: all named
-
             print(f"{name}: invalid parameter: {exc}", file=sys.stderr)
             return 2
         executor = make_executor()
         executor.add_node(node)
-        failure = spin_until_finished(executor, [node])
-        if failure:
+        failure = spin_until_finished(executor, [node], stop=stop)
+        if stop.received:
+            code = stop.exit_code
+        elif failure:
             print(f"{name}: {failure}", file=sys.stderr)
             code = 3
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
     finally:
+        # a second signal during cleanup must not abort the process half-way
+        signal.pthread_sigmask(signal.SIG_BLOCK, set(StopSignals.EXIT_CODES))
         if node is not None:
+            print(f"{name}: {node.memory.line()}", file=sys.stderr, flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -11,6 +11,7 @@ stopped, the MCAP is finalized, and the exit status is non-zero with a message n
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
 import subprocess
@@ -71,12 +72,41 @@ def main(argv=None) -> int:
     return code
 
 
+def _last_error_line(log: Path) -> str:
+    """The last line of a node's log that is not its memory report."""
+    try:
+        lines = [ln for ln in log.read_text(errors="replace").splitlines() if ln.strip() and ": memory: " not in ln]
+    except OSError:
+        return ""
+    return lines[-1].strip() if lines else ""
+
+
+def _memory_reports(log_dir: Path) -> dict:
+    """{node: memory summary} parsed from the nodes' logs."""
+    out = {}
+    for name in NODES:
+        try:
+            for ln in (log_dir / f"{name}.log").read_text(errors="replace").splitlines():
+                if ln.startswith(f"{name}: memory: "):
+                    out[name] = json.loads(ln.split("memory: ", 1)[1])
+        except (OSError, ValueError):
+            pass
+    return out
+
+
 def _run(sc, params_file, mcap_path, in_process):
     import rclpy
-    from smrac_ros.ros.lockstep import make_executor, scenario_overrides, spin_until
+    from rclpy.signals import SignalHandlerOptions
+
+    from smrac_ros.ros.lockstep import StopSignals, make_executor, scenario_overrides, spin_until
+    from smrac_ros.ros.memory import RssMonitor
     from smrac_ros.ros.recorder import RecorderNode
 
-    rclpy.init(args=[])
+    log_dir = mcap_path.parent / "logs"
+    memory = RssMonitor()
+    run_info = {"mode": "in-process" if in_process else "processes", "steps": sc.steps + 1}
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals()
     recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()})
     executor = make_executor()
     executor.add_node(recorder)
@@ -85,7 +115,6 @@ def _run(sc, params_file, mcap_path, in_process):
     code, failure = 0, None
     total = sc.steps + 1
     t_start = time.monotonic()
-    last_print = 0.0
     try:
         if in_process:
             from smrac_ros.nodes.controller_node import ControllerNode
@@ -97,13 +126,19 @@ def _run(sc, params_file, mcap_path, in_process):
             for n in nodes:
                 executor.add_node(n)
         else:
+            log_dir.mkdir(exist_ok=True)
             for name in NODES:
-                procs[name] = subprocess.Popen(
-                    [sys.executable, "-m", f"smrac_ros.nodes.{name}", "--ros-args", "--params-file", str(params_file)],
-                    stderr=subprocess.PIPE, text=True, start_new_session=True)
+                # stderr to a file, never a pipe: a chatty node must not block on a full pipe
+                with open(log_dir / f"{name}.log", "w") as log:
+                    procs[name] = subprocess.Popen(
+                        [sys.executable, "-m", f"smrac_ros.nodes.{name}", "--ros-args", "--params-file",
+                         str(params_file)], stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         state = {"last_print": 0.0, "all_exited_at": None}
 
         def on_period() -> None:
+            memory.sample()
+            if stop.received:
+                raise KeyboardInterrupt
             for n in nodes:
                 if n.failure:
                     raise RuntimeError(f"{n.get_name()} failed: {n.failure}")
@@ -112,9 +147,9 @@ def _run(sc, params_file, mcap_path, in_process):
                 # status 0: the node has done its part (the reference finishes before the last
                 # command is recorded); anything else is a failure of that node
                 if rc not in (None, 0):
-                    err = (p.stderr.read() or "").strip().splitlines()
+                    err = _last_error_line(log_dir / f"{name}.log")
                     raise RuntimeError(f"{name} exited with status {rc} before the run ended"
-                                       + (f": {err[-1]}" if err else ""))
+                                       + (f": {err}" if err else ""))
             now = time.monotonic()
             if procs and all(p.poll() == 0 for p in procs.values()) and not recorder.complete:
                 # every node is done: give the last messages a moment, then call the recording short
@@ -129,7 +164,8 @@ def _run(sc, params_file, mcap_path, in_process):
                       f"({rate:7.0f} steps/s)", flush=True)
                 state["last_print"] = now
 
-        spin_until(executor, lambda: recorder.complete or any(n.failure for n in nodes), [recorder, *nodes],
+        spin_until(executor, lambda: recorder.complete or stop.received or any(n.failure for n in nodes),
+                   [recorder, *nodes],
                    period_s=0.25, on_period=on_period)
         on_period()                      # a failure that ended the spin is raised here
         end = time.monotonic() + 0.3
@@ -139,11 +175,17 @@ def _run(sc, params_file, mcap_path, in_process):
         stepping = max(recorder.last_wall - recorder.first_wall, 1e-9)
         print(f"run_all: {total} steps in {stepping:.2f} s of stepping ({total / stepping:.0f} steps/s); "
               f"{elapsed:.2f} s with startup and discovery")
+        run_info.update(stepping_s=round(stepping, 3), steps_per_s=round(total / stepping, 1),
+                        wall_s=round(elapsed, 3))
     except KeyboardInterrupt:
         code, failure = 130, "interrupted"
     except RuntimeError as exc:
         code, failure = 1, str(exc)
     finally:
+        # a node that has done its part exits by itself after its flush: give it the time, then SIGINT
+        grace = time.monotonic() + (3.0 if code == 0 else 0.0)
+        while any(p.poll() is None for p in procs.values()) and time.monotonic() < grace:
+            executor.spin_once(timeout_sec=0.05)
         for name, p in procs.items():
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGINT)
@@ -158,6 +200,11 @@ def _run(sc, params_file, mcap_path, in_process):
             n.destroy_node()
         recorder.destroy_node()
         rclpy.try_shutdown()
+        stop.restore()
+        run_info["memory"] = {"run_all" + (" (all nodes)" if in_process else " (recorder)"): memory.summary(),
+                              **_memory_reports(log_dir)}
+        run_info["exit_status"] = code
+        (mcap_path.parent / "run.json").write_text(json.dumps(run_info, indent=2))
     return code, failure
 
 

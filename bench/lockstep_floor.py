@@ -1,0 +1,203 @@
+"""The transport floor: our lockstep message pattern on rclpy with no math.
+
+Same topics, types, sizes, QoS and executor as the node stack; the plant role integrates nothing,
+the reference role samples nothing, the controller role computes nothing, and the recorder role
+subscribes (raw) to every topic without writing a file. What is left is what rclpy and Fast DDS
+cost for one lockstep step.
+
+    python bench/lockstep_floor.py --steps 2000                 # four processes (the default)
+    python bench/lockstep_floor.py --steps 2000 --in-process    # one executor
+
+Prints one JSON line: steps, stepping seconds, steps/s and the peak RSS of every process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+ROLES = ("recorder", "reference", "controller", "plant")
+DT_NS = 10_000_000
+
+
+def _make_role(role: str, steps: int, context=None):
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+    from rclpy.node import Node
+
+    from smrac_ros.ros.conversions import (DIAGNOSTICS_LAYOUT, ESTIMATES_LAYOUT, REFERENCE_LAYOUT, STATE_LAYOUT,
+                                           labelled_array, stamp_ns, time_msg, vector3_stamped)
+    from smrac_ros.ros.lockstep import LOCKSTEP_QOS as Q, TOPICS
+
+    class Role(Node):
+        def __init__(self):
+            super().__init__(f"floor_{role}", context=context)
+            self.done = False
+            self.first = self.last = None
+            self.pubs = {}
+
+        def pub(self, topic, cls):
+            self.pubs[topic] = self.create_publisher(cls, topic, Q)
+            return self.pubs[topic]
+
+        def ready(self):
+            return all(p.get_subscription_count() >= 1 for p in self.pubs.values())
+
+    node = Role()
+    zeros3 = (0.0, 0.0, 0.0)
+    if role == "plant":
+        pc, pa, pr, pd, ps = (node.pub("/clock", Clock), node.pub("/aircraft/attitude", Vector3Stamped),
+                              node.pub("/aircraft/body_rates", Vector3Stamped),
+                              node.pub("/aircraft/air_data", Vector3Stamped), node.pub("/aircraft/state", Float64MultiArray))
+        node.k = 0
+
+        def publish_step():
+            t = node.k * DT_NS
+            pc.publish(Clock(clock=time_msg(t)))
+            pa.publish(vector3_stamped(t, "world_euler", zeros3))
+            pr.publish(vector3_stamped(t, "body_stability", zeros3))
+            pd.publish(vector3_stamped(t, "air_data", zeros3))
+            ps.publish(labelled_array(STATE_LAYOUT, t, [0.0] * (len(STATE_LAYOUT) - 1)))
+
+        def on_surfaces(msg):
+            if stamp_ns(msg.header.stamp) != node.k * DT_NS or node.done:
+                return
+            if node.k >= steps:
+                node.last = time.monotonic()
+                node.done = True
+                return
+            node.k += 1
+            publish_step()
+        node.create_subscription(Vector3Stamped, "/controller/surfaces", on_surfaces, Q)
+        node.start = lambda: (setattr(node, "first", time.monotonic()), publish_step())
+    elif role == "reference":
+        pa, pr, pc_, ps = (node.pub("/reference/attitude", Vector3Stamped), node.pub("/reference/body_rates", Vector3Stamped),
+                           node.pub("/reference/body_accel", Vector3Stamped), node.pub("/reference/state", Float64MultiArray))
+
+        def on_clock(msg):
+            t = stamp_ns(msg.clock)
+            pa.publish(vector3_stamped(t, "world_euler", zeros3))
+            pr.publish(vector3_stamped(t, "body_stability", zeros3))
+            pc_.publish(vector3_stamped(t, "body_stability", zeros3))
+            ps.publish(labelled_array(REFERENCE_LAYOUT, t, [0.0] * (len(REFERENCE_LAYOUT) - 1)))
+            node.done = t >= steps * DT_NS
+        node.create_subscription(Clock, "/clock", on_clock, Q)
+    elif role == "controller":
+        pu, pe, pg = (node.pub("/controller/surfaces", Vector3Stamped), node.pub("/controller/estimates", Float64MultiArray),
+                      node.pub("/controller/diagnostics", Float64MultiArray))
+        have = {}
+
+        def on(kind, msg):
+            t = int(msg.data[0])
+            have[kind] = t
+            if have.get("state") == have.get("ref") == t:
+                pu.publish(vector3_stamped(t, "surfaces", zeros3))
+                pe.publish(labelled_array(ESTIMATES_LAYOUT, t, [0.0] * (len(ESTIMATES_LAYOUT) - 1)))
+                pg.publish(labelled_array(DIAGNOSTICS_LAYOUT, t, [0.0] * (len(DIAGNOSTICS_LAYOUT) - 1)))
+                node.done = t >= steps * DT_NS
+        node.create_subscription(Float64MultiArray, "/aircraft/state", lambda m: on("state", m), Q)
+        node.create_subscription(Float64MultiArray, "/reference/state", lambda m: on("ref", m), Q)
+    else:
+        import importlib
+        node.count = 0
+        for topic, type_name in TOPICS.items():
+            pkg, _, name = type_name.split("/")
+            cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
+            node.create_subscription(cls, topic, lambda data: setattr(node, "count", node.count + 1), Q, raw=True)
+        node.expected = 12 * (steps + 1)
+        node.ready = lambda: all(s.get_publisher_count() >= 1 for s in node.subscriptions)
+    return node
+
+
+def run_role(role: str, steps: int) -> None:
+    import rclpy
+    rclpy.init()
+    node = _make_role(role, steps)
+    if role == "recorder":
+        node.done = False
+        from smrac_ros.ros.lockstep import make_executor
+        ex = make_executor()
+        ex.add_node(node)
+        while not node.ready():
+            ex.spin_once(timeout_sec=0.05)
+        while node.count < node.expected:
+            ex.spin_once(timeout_sec=0.05)
+    else:
+        from smrac_ros.ros.lockstep import make_executor
+        ex = make_executor()
+        ex.add_node(node)
+        while not node.ready():
+            ex.spin_once(timeout_sec=0.05)
+        if role == "plant":
+            node.start()
+        while not node.done:
+            ex.spin_once(timeout_sec=0.05)
+        if role == "plant":
+            print(json.dumps({"stepping_s": node.last - node.first}), flush=True)
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.02)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def run_in_process(steps: int) -> dict:
+    import rclpy
+    rclpy.init()
+    nodes = [_make_role(r, steps) for r in ROLES]
+    from smrac_ros.ros.lockstep import make_executor
+    ex = make_executor()
+    for n in nodes:
+        ex.add_node(n)
+    while not all(n.ready() for n in nodes):
+        ex.spin_once(timeout_sec=0.05)
+    plant, recorder = nodes[3], nodes[0]
+    plant.start()
+    while not (plant.done and recorder.count >= recorder.expected):
+        ex.spin_once(timeout_sec=0.05)
+    stepping = plant.last - plant.first
+    for n in nodes:
+        n.destroy_node()
+    rclpy.try_shutdown()
+    return {"mode": "in-process", "steps": steps + 1, "stepping_s": stepping, "steps_per_s": (steps + 1) / stepping,
+            "peak_rss_mb": {"all": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}
+
+
+def run_processes(steps: int) -> dict:
+    procs = {r: subprocess.Popen([sys.executable, __file__, "--role", r, "--steps", str(steps)],
+                                 stdout=subprocess.PIPE, text=True) for r in ROLES}
+    peak, out = {}, {}
+    for r, p in procs.items():
+        _, status, usage = os.wait4(p.pid, 0)           # reap ourselves: rusage per child
+        peak[r] = usage.ru_maxrss / 1024
+        out[r] = p.stdout.read()
+        if os.waitstatus_to_exitcode(status) != 0:
+            raise SystemExit(f"floor role {r} failed with status {os.waitstatus_to_exitcode(status)}")
+    stepping = json.loads(out["plant"].strip().splitlines()[-1])["stepping_s"]
+    return {"mode": "processes", "steps": steps + 1, "stepping_s": stepping, "steps_per_s": (steps + 1) / stepping,
+            "peak_rss_mb": peak}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--in-process", action="store_true")
+    ap.add_argument("--role", choices=ROLES, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if a.role:
+        run_role(a.role, a.steps)
+        return 0
+    print(json.dumps(run_in_process(a.steps) if a.in_process else run_processes(a.steps)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
