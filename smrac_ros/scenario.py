@@ -228,3 +228,18 @@ def parse_overrides(items: Iterable[str]) -> Dict[str, Any]:
         key = key.split(".", 1)[1] if key.split(".", 1)[0].endswith("_node") else key
         out[key.strip()] = yaml.safe_load(text)
     return out
+
+
+def shipped_config(name: str) -> str:
+    """Path of a config shipped with the package, e.g. ``paper_disturbed.yaml``.
+
+    Looks in the source tree (``<repo>/config``) and in a colcon/ament install
+    (``<prefix>/share/smrac_ros/config``), so the tools' defaults work from any directory.
+    """
+    here = Path(__file__).resolve().parent
+    candidates = [here.parent / "config" / name]
+    candidates += [p / "share" / "smrac_ros" / "config" / name for p in here.parents]
+    for c in candidates:
+        if c.is_file():
+            return str(c)
+    return str(Path("config") / name)

@@ -1,4 +1,4 @@
-"""Resident-memory tracking of a process (Linux /proc), to show that a long run stays flat."""
+"""Resident memory and CPU time of a process (Linux /proc), to show that a long run stays flat."""
 
 from __future__ import annotations
 
@@ -38,10 +38,12 @@ class RssMonitor:
     def summary(self) -> dict:
         """peak, after the first minute (None if the run was shorter), last, growth [MB]."""
         self.sample()
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0     # kB on Linux
-        growth = None if self.after_warmup is None else self.last - self.after_warmup
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        peak = usage.ru_maxrss / 1024.0     # kB on Linux
+        growth = None if self.after_warmup is None else round(self.last - self.after_warmup, 2)
         return {"peak_rss_mb": round(peak, 1), "rss_after_first_minute_mb": self.after_warmup,
-                "rss_last_mb": round(self.last, 1), "growth_after_first_minute_mb": growth}
+                "rss_last_mb": round(self.last, 1), "growth_after_first_minute_mb": growth,
+                "cpu_s": round(usage.ru_utime + usage.ru_stime, 2)}
 
     def line(self) -> str:
         """One log line, parsed back by run_all (``memory: {json}``)."""

@@ -1,14 +1,89 @@
-"""Read a run's MCAP back into a RunRecord (for reports and for the tests)."""
+"""Read a run's MCAP back: validation, the recorded scenario, raw messages, a RunRecord."""
 
 from __future__ import annotations
 
+import fnmatch
 from collections import defaultdict
+from pathlib import Path
+from typing import Iterable, Iterator, Optional, Sequence, Tuple
 
 import numpy as np
 from mcap.reader import make_reader
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.sim.sampled import RunRecord
+
+
+class RecordingError(ValueError):
+    """A file that is not a complete, readable MCAP recording of ours (one-line message)."""
+
+
+def check_recording(path) -> dict:
+    """Open ``path`` and read its summary; returns {topic: schema name}.
+
+    Raises
+    ------
+    RecordingError
+        Missing file, not MCAP, truncated (no summary/footer), or no channels.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise RecordingError(f"{p}: no such file")
+    try:
+        with open(p, "rb") as fh:
+            summary = make_reader(fh).get_summary()
+    except Exception as exc:          # the mcap library raises several unrelated types here
+        raise RecordingError(f"{p}: not a readable MCAP file (truncated or not MCAP: "
+                             f"{type(exc).__name__})") from None
+    if summary is None or not summary.channels:
+        raise RecordingError(f"{p}: MCAP file without a summary or channels (truncated recording?)")
+    return {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+
+
+def recorded_scenario(path):
+    """The Scenario the run was made with (stored in the file's ``smrac_ros`` metadata)."""
+    from smrac_ros.scenario import Scenario
+    import yaml
+    check_recording(path)
+    with open(path, "rb") as fh:
+        for meta in make_reader(fh).iter_metadata():
+            if meta.name == "smrac_ros" and "scenario" in meta.metadata:
+                doc = yaml.safe_load(meta.metadata["scenario"])
+                return Scenario.from_flat(_flatten(doc["/**"]["ros__parameters"]))
+    raise RecordingError(f"{path}: no smrac_ros scenario metadata (not recorded by run_all?)")
+
+
+def _flatten(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def select_topics(available: Iterable[str], include: Optional[Sequence[str]] = None,
+                  exclude: Optional[Sequence[str]] = None) -> list:
+    """Topics matching any ``include`` pattern (all if None) and no ``exclude`` pattern (fnmatch)."""
+    out = []
+    for t in available:
+        if include and not any(fnmatch.fnmatchcase(t, pat) for pat in include):
+            continue
+        if exclude and any(fnmatch.fnmatchcase(t, pat) for pat in exclude):
+            continue
+        out.append(t)
+    return sorted(out)
+
+
+def iter_raw(path, topics: Optional[Sequence[str]] = None) -> Iterator[Tuple[int, str, bytes]]:
+    """(log_time_ns, topic, serialized bytes) in log-time order (file order for equal times)."""
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        for _schema, channel, message in reader.iter_messages(topics=list(topics) if topics else None,
+                                                              log_time_order=True):
+            yield message.log_time, channel.topic, message.data
 
 
 def read_topics(path):
@@ -29,6 +104,10 @@ def read_topics(path):
 def record_from_mcap(path, truth: ac.AircraftParams) -> RunRecord:
     """The per-step arrays of a recorded run (same layout as the sampled simulator's)."""
     topics = read_topics(path)
+    for needed in ("/aircraft/state", "/reference/state", "/controller/estimates", "/controller/diagnostics",
+                   "/controller/surfaces"):
+        if not topics.get(needed):
+            raise RecordingError(f"{path}: no messages on {needed}")
     state = np.array([m.data for _, m in topics["/aircraft/state"]])
     ref = np.array([m.data for _, m in topics["/reference/state"]])
     est = np.array([m.data for _, m in topics["/controller/estimates"]])

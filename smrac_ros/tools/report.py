@@ -1,7 +1,11 @@
-"""Metrics and the paper's figures (as PNG) from a run record.
+"""report: metrics and the paper's figures (PNG) from recordings, offline (no ROS spinning).
 
-Usage: ``report`` is called by run_all and simulate; ``metrics(rec, maneuver_phases)`` and
-``figures(recs, outdir)`` are the library entry points.
+    report RUN.mcap [RUN2.mcap ...] [--label NAME ...] [--output DIR]
+
+Several runs are overlaid (e.g. with and without adaptation, the paper's Figs. 8-10). The
+scenario of each run is read from the recording itself, so the estimates' distance from the true
+parameters and the maneuver phases are exact. ``metrics``, ``figures`` and ``write_report`` are
+the library entry points (run_all and simulate call them).
 """
 
 from __future__ import annotations
@@ -158,3 +162,59 @@ def write_report(recs: Sequence, labels: Sequence[str], phase_masks_list, outdir
     (outdir / "metrics.md").write_text("\n".join(metrics_table(m, lab) for lab, m in summary.items()))
     figures(recs, labels, outdir)
     return summary
+
+
+def report_recordings(paths: Sequence, labels: Sequence[str], outdir: Path) -> dict:
+    """Read MCAP recordings (scenario from their metadata) and write the overlaid report."""
+    from smrac_ros.sim.build import build
+    from smrac_ros.tools.mcap_run import record_from_mcap, recorded_scenario
+    recs, pms = [], []
+    for p in paths:
+        sc = recorded_scenario(p)
+        o = build(sc)
+        rec = record_from_mcap(p, o.truth)
+        recs.append(rec)
+        pms.append(phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"], o.maneuver.roll_out_start))
+    return write_report(recs, labels, pms, outdir)
+
+
+def main(argv=None) -> int:
+    import argparse
+    import sys
+    from smrac_ros.scenario import ScenarioError
+    from smrac_ros.tools.mcap_run import RecordingError, check_recording, recorded_scenario
+    from smrac_ros.tools.output import OutputError, prepare_output_dir
+
+    ap = argparse.ArgumentParser(prog="report", description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", help="MCAP recordings (two or more are overlaid)")
+    ap.add_argument("--label", action="append", help="legend label per run (default: scenario name)")
+    ap.add_argument("--output", help="output directory (default: report/ beside the first run)")
+    args = ap.parse_args(argv)
+    if args.label and len(args.label) != len(args.runs):
+        print(f"report: --label given {len(args.label)} times for {len(args.runs)} runs", file=sys.stderr)
+        return 2
+    try:
+        labels = []
+        for p in args.runs:
+            check_recording(p)
+            labels.append(recorded_scenario(p)["scenario.name"])
+        labels = args.label or [lab if labels.count(lab) == 1 else f"{lab} ({Path(p).parent.name})"
+                                for lab, p in zip(labels, args.runs)]
+        out = prepare_output_dir(args.output or Path(args.runs[0]).parent / "report", create_parents=False)
+    except (RecordingError, OutputError, ScenarioError) as exc:
+        print(f"report: {exc}", file=sys.stderr)
+        return 2
+    try:
+        summary = report_recordings(args.runs, labels, out)
+    except RecordingError as exc:
+        print(f"report: {exc}", file=sys.stderr)
+        return 2
+    for lab, m in summary.items():
+        print(metrics_table(m, lab))
+    print(f"report: {out} (summary.json, metrics.md, *.png)")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

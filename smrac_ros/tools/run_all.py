@@ -19,9 +19,11 @@ import sys
 import time
 from pathlib import Path
 
-from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides
+from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides, shipped_config
+from smrac_ros.tools.output import OutputError, prepare_output_dir
 
 NODES = ("plant_node", "reference_node", "controller_node")
+DEFAULT_OUTPUT = "runs/latest"
 
 
 def _fail(msg: str, code: int = 2) -> int:
@@ -29,17 +31,11 @@ def _fail(msg: str, code: int = 2) -> int:
     return code
 
 
-def _prepare_output(path: Path) -> None:
-    path.mkdir(parents=True, exist_ok=True)
-    probe = path / ".write_test"
-    probe.write_text("")
-    probe.unlink()
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="run_all", description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="config/paper_disturbed.yaml")
-    ap.add_argument("--output", default="runs/latest")
+    ap.add_argument("--config", default=shipped_config("paper_disturbed.yaml"),
+                    help="scenario YAML (default: the shipped paper_disturbed.yaml)")
+    ap.add_argument("--output", default=None, help="output directory (default: runs/latest)")
     ap.add_argument("--in-process", action="store_true", help="all nodes on one executor in this process")
     ap.add_argument("-p", dest="overrides", action="append", default=[], help="key:=value (ROS -p syntax)")
     ap.add_argument("--no-report", action="store_true", help="skip the figures and metrics")
@@ -51,11 +47,10 @@ def main(argv=None) -> int:
         objects = build(sc)
     except ScenarioError as exc:
         return _fail(f"invalid scenario: {exc}")
-    out = Path(args.output)
     try:
-        _prepare_output(out)
-    except OSError as exc:
-        return _fail(f"output directory {out} is not writable: {exc.strerror}")
+        out = prepare_output_dir(args.output or DEFAULT_OUTPUT, create_parents=args.output is None)
+    except OutputError as exc:
+        return _fail(str(exc))
     # every publisher waits for our recorder as well as for its peers
     sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
     params_file = out / "scenario.yaml"

@@ -9,12 +9,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides
+from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides, shipped_config
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
 from smrac_ros.tools.report import metrics_table, phases, write_report
 
-DEFAULT_CONFIGS = ["config/paper_disturbed.yaml", "config/paper_no_adaptation.yaml"]
+DEFAULT_CONFIGS = [shipped_config("paper_disturbed.yaml"), shipped_config("paper_no_adaptation.yaml")]
 
 
 def run_with_phases(sc: Scenario):

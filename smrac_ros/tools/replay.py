@@ -1,0 +1,184 @@
+"""replay: republish a recorded run on its sim-time timeline, with /clock (like ``ros2 bag play --clock``).
+
+    replay RUN.mcap [--rate X] [--topics PAT ...] [--exclude PAT ...] [--loop] [--step-on TOPIC]
+
+/clock is published from the recording's timeline before the messages of each stamp; a recorded
+/clock is never replayed. ``--rate`` scales the timeline (2 = twice as fast); 0 replays as fast as
+the subscribers accept (each stamp waits until its messages are acknowledged). ``--step-on TOPIC``
+is lockstep replay for re-running a node against recorded data: the next stamp is published only
+once a live node has answered the current one on TOPIC, e.g.
+
+    controller_node --ros-args --params-file runs/latest/scenario.yaml &
+    replay runs/latest/run.mcap --topics '/aircraft/*' '/reference/*' --rate 0 --step-on /controller/surfaces
+
+Patterns are shell-style (fnmatch). Exit status: 0 done, 2 bad input (one line), 3 a peer went
+silent, 130 SIGINT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from itertools import groupby
+
+from smrac_ros.tools.mcap_run import RecordingError, check_recording, iter_raw, select_topics
+
+
+def _parse(argv):
+    ap = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
+    ap.add_argument("run", help="recorded MCAP file")
+    ap.add_argument("--rate", type=float, default=1.0, help="timeline rate factor; 0 = as fast as subscribers accept")
+    ap.add_argument("--topics", nargs="+", metavar="PAT", help="replay only these topics (patterns)")
+    ap.add_argument("--exclude", nargs="+", metavar="PAT", help="do not replay these topics (patterns)")
+    ap.add_argument("--loop", action="store_true", help="start again at the end (until Ctrl-C)")
+    ap.add_argument("--step-on", metavar="TOPIC", help="lockstep: wait for a live message on TOPIC stamped "
+                                                       "like each replayed stamp before going on")
+    ap.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for a peer (--step-on, acks)")
+    ap.add_argument("--discovery", type=float, default=3.0, metavar="S",
+                    help="wait up to S seconds for subscribers to be matched before the first message")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    args = ap.parse_args(argv)
+    if not args.rate >= 0.0:
+        ap.error(f"--rate: must be >= 0, got {args.rate}")
+    return args
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    try:
+        recorded = check_recording(args.run)
+    except RecordingError as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        return 2
+    topics = [t for t in select_topics(recorded, args.topics, args.exclude) if t != "/clock"]
+    if not topics:
+        print(f"replay: no recorded topic left to replay (have {sorted(recorded)})", file=sys.stderr)
+        return 2
+    return _replay(args, recorded, topics)
+
+
+class _Peer:
+    """Stamps seen on the --step-on topic (raw subscription, stamp parsed from the CDR bytes)."""
+
+    def __init__(self, node, topic, type_name, qos):
+        from smrac_ros.ros.recorder import _message_class, sim_time_ns
+        self.latest = -1
+        self.topic = topic
+        self._parse = lambda data: sim_time_ns(type_name, data)
+        self.sub = node.create_subscription(_message_class(type_name), topic, self._on, qos, raw=True)
+
+    def _on(self, data):
+        self.latest = max(self.latest, self._parse(data))
+
+
+def _replay(args, recorded, topics) -> int:
+    import rclpy
+    from rclpy.duration import Duration
+    from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
+
+    from smrac_ros.ros.conversions import time_msg
+    from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS, StopSignals, make_executor
+    from smrac_ros.ros.recorder import _message_class
+
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals()
+    node = rclpy.create_node("smrac_replay")
+    executor = make_executor()
+    executor.add_node(node)
+    pubs = {t: node.create_publisher(_message_class(recorded[t]), t, LOCKSTEP_QOS) for t in topics}
+    clock_pub = node.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+    peer = None
+    code = 0
+
+    def spin_until(cond, what, timeout):
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if stop.received:
+                raise KeyboardInterrupt
+            if time.monotonic() > deadline:
+                raise TimeoutError(what)
+            executor.spin_once(timeout_sec=0.005)
+
+    try:
+        if args.step_on:
+            type_name = recorded.get(args.step_on) or TOPICS.get(args.step_on)
+            if type_name is None:
+                raise ValueError(f"--step-on: unknown type for topic {args.step_on}")
+            peer = _Peer(node, args.step_on, type_name, LOCKSTEP_QOS)
+            # the live node must be up, and every subscription the graph shows on our topics matched,
+            # before the first stamp goes out
+            def matched():
+                return (peer.sub.get_publisher_count() >= 1
+                        and any(p.get_subscription_count() >= 1 for p in pubs.values())
+                        and all(p.get_subscription_count() >= node.count_subscribers(t) for t, p in pubs.items()))
+            spin_until(matched, f"no live publisher on {args.step_on} matched to the replayed topics", args.timeout)
+        else:
+            # watching: give subscribers that are already up the time to match (a bounded wait on
+            # the matched counts, not a sleep); transient-local history covers a late one further
+            everything = {**pubs, "/clock": clock_pub}
+            try:
+                spin_until(lambda: any(p.get_subscription_count() for p in everything.values()) and all(
+                    p.get_subscription_count() >= node.count_subscribers(t) for t, p in everything.items()),
+                    "", args.discovery)
+            except TimeoutError:
+                if not args.quiet:
+                    print(f"replay: no subscriber matched after {args.discovery} s; replaying anyway", flush=True)
+        first_pass = True
+        while first_pass or args.loop:
+            first_pass = False
+            t0 = None
+            wall0 = time.monotonic()
+            last_print = 0.0
+            count = 0
+            for t_ns, group in groupby(iter_raw(args.run, topics), key=lambda m: m[0]):
+                if stop.received:
+                    raise KeyboardInterrupt
+                t0 = t_ns if t0 is None else t0
+                if args.rate > 0:
+                    due = wall0 + (t_ns - t0) * 1e-9 / args.rate
+                    while time.monotonic() < due:
+                        if stop.received:
+                            raise KeyboardInterrupt
+                        executor.spin_once(timeout_sec=min(0.05, max(due - time.monotonic(), 0.0)))
+                clock_pub.publish(Clock(clock=time_msg(t_ns)))
+                used = []
+                for _, topic, data in group:
+                    pubs[topic].publish(data)
+                    used.append(topic)
+                    count += 1
+                if peer is not None:
+                    spin_until(lambda: peer.latest >= t_ns,
+                               f"{args.step_on}: no answer stamped {t_ns} ns within {args.timeout} s", args.timeout)
+                elif args.rate == 0:
+                    for topic in set(used):
+                        if not pubs[topic].wait_for_all_acked(Duration(seconds=args.timeout)):
+                            raise TimeoutError(f"{topic}: subscribers did not acknowledge within {args.timeout} s")
+                now = time.monotonic()
+                if not args.quiet and now - last_print > 1.0:
+                    print(f"replay: sim {t_ns * 1e-9:9.3f} s  ({count / max(now - wall0, 1e-9):8.0f} msgs/s)",
+                          flush=True)
+                    last_print = now
+            if not args.quiet:
+                print(f"replay: {count} messages of {len(topics)} topics replayed", flush=True)
+        end = time.monotonic() + 0.3                 # let reliable writers deliver the last messages
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+    except KeyboardInterrupt:
+        code = stop.exit_code or 130
+    except TimeoutError as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        code = 3
+    except (ValueError, RecordingError) as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        stop.restore()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

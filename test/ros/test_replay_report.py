@@ -1,0 +1,166 @@
+"""Replay (watching a run, re-running a controller against it) and offline reports."""
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+
+from smrac_ros.ros.lockstep import LOCKSTEP_QOS, make_executor
+from smrac_ros.ros.recorder import _message_class
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.build import build
+from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.tools import run_all
+from smrac_ros.tools.mcap_run import read_topics
+from smrac_ros.tools.report import metrics, phases
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A short recorded run of paper_disturbed (in-process stack, its own DDS domain)."""
+    out = tmp_path_factory.mktemp("rec") / "run"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ROS_DOMAIN_ID", "77")
+        mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        assert run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
+                             "--in-process", "--no-report", "-p", "scenario.duration:=1.0"]) == 0
+    return out
+
+
+class Listener:
+    """A test-side node collecting raw messages on some topics."""
+
+    def __init__(self, topics):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("test_listener", context=self.ctx)
+        self.got = {t: [] for t in topics}
+        self.subs = {t: self.node.create_subscription(_message_class(type_name), t,
+                                                      lambda data, t=t: self.got[t].append(data), LOCKSTEP_QOS,
+                                                      raw=True)
+                     for t, type_name in topics.items()}
+        self.ex = make_executor(context=self.ctx)
+        self.ex.add_node(self.node)
+
+    def wait_matched(self, topic, timeout=30):
+        """Discovery: wait until a publisher of ``topic`` is matched (never a guessed sleep)."""
+        end = time.monotonic() + timeout
+        while self.subs[topic].get_publisher_count() < 1:
+            assert time.monotonic() < end, f"no publisher on {topic}"
+            self.ex.spin_once(timeout_sec=0.02)
+
+    def spin_while(self, proc, timeout=120):
+        end = time.monotonic() + timeout
+        while proc.poll() is None and time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.02)
+        stop = time.monotonic() + 0.5
+        while time.monotonic() < stop:
+            self.ex.spin_once(timeout_sec=0.02)
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+def _tool(name, *args):
+    return subprocess.Popen([sys.executable, "-m", f"smrac_ros.tools.{name}", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+
+
+def _deserialize(raws, type_name):
+    from rclpy.serialization import deserialize_message
+    cls = _message_class(type_name)
+    return [deserialize_message(r, cls) for r in raws]
+
+
+def test_rerun_controller_against_recorded_data_reproduces_its_commands(recorded):
+    """Replay /aircraft/* and /reference/* in lockstep into a fresh controller_node: its
+    /controller/surfaces equal the recorded ones (the regression test after changing the law)."""
+    listener = Listener({"/controller/surfaces": "geometry_msgs/msg/Vector3Stamped"})
+    try:
+        ctrl = subprocess.Popen([sys.executable, "-m", "smrac_ros.nodes.controller_node", "--ros-args",
+                                 "--params-file", str(recorded / "scenario.yaml")],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+        listener.wait_matched("/controller/surfaces")
+        rep = _tool("replay", recorded / "run.mcap", "--topics", "/aircraft/*", "/reference/*", "--rate", "0",
+                    "--step-on", "/controller/surfaces", "--quiet")
+        listener.spin_while(rep)
+        assert rep.wait() == 0, rep.stderr.read()
+        assert ctrl.wait(timeout=30) == 0, ctrl.stderr.read()
+        live = _deserialize(listener.got["/controller/surfaces"], "geometry_msgs/msg/Vector3Stamped")
+    finally:
+        listener.close()
+    rec = read_topics(recorded / "run.mcap")["/controller/surfaces"]
+    assert len(live) == len(rec) == 101
+    v = lambda m: [m.vector.x, m.vector.y, m.vector.z]
+    assert [m.header.stamp.nanosec for m in live] == [m.header.stamp.nanosec for _, m in rec]
+    assert np.abs(np.array([v(m) for m in live]) - np.array([v(m) for _, m in rec])).max() <= 1e-12
+
+
+def test_replay_shows_a_subscriber_the_run_as_recorded_with_its_own_clock(recorded):
+    topics = {"/aircraft/attitude": "geometry_msgs/msg/Vector3Stamped", "/clock": "rosgraph_msgs/msg/Clock",
+              "/controller/estimates": "std_msgs/msg/Float64MultiArray"}
+    listener = Listener(topics)
+    try:
+        t0 = time.monotonic()
+        rep = _tool("replay", recorded / "run.mcap", "--rate", "2", "--exclude", "/reference/*", "--quiet")
+        # wait for the replayer to be matched is its job; the listener was up before it started
+        listener.spin_while(rep)
+        wall = time.monotonic() - t0
+        assert rep.wait() == 0, rep.stderr.read()
+    finally:
+        listener.close()
+    rec = read_topics(recorded / "run.mcap")
+    for topic in ("/aircraft/attitude", "/controller/estimates"):
+        live = _deserialize(listener.got[topic], topics[topic])
+        assert len(live) == len(rec[topic])
+        for a, (_, b) in zip(live, rec[topic]):
+            assert a == b, topic
+    clock = [c.clock.sec * 10**9 + c.clock.nanosec for c in _deserialize(listener.got["/clock"], topics["/clock"])]
+    assert clock == [t for t, _ in rec["/clock"]]              # one tick per stamp, not the recorded /clock too
+    assert wall >= 0.5                                         # 1 s of sim time at rate 2 is paced, not dumped
+
+
+@pytest.mark.parametrize("tool", ["replay", "report"])
+@pytest.mark.parametrize("kind", ["truncated", "not_mcap", "missing"])
+def test_bad_recording_is_a_one_line_error(recorded, tmp_path, tool, kind):
+    path = tmp_path / "bad.mcap"
+    if kind == "truncated":
+        path.write_bytes((recorded / "run.mcap").read_bytes()[:50_000])
+    elif kind == "not_mcap":
+        path.write_text("this is not an MCAP file\n")
+    proc = _tool(tool, path)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert len(err.strip().splitlines()) == 1 and str(path) in err and "Traceback" not in err
+
+
+def test_offline_report_equals_the_in_process_metrics_and_overlays_two_runs(recorded, tmp_path):
+    other = tmp_path / "noadapt"
+    assert run_all.main(["--config", str(REPO / "config/paper_no_adaptation.yaml"), "--output", str(other),
+                         "--in-process", "--no-report", "-p", "scenario.duration:=1.0"]) == 0
+    out = tmp_path / "report"
+    proc = _tool("report", recorded / "run.mcap", other / "run.mcap", "--output", out)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary) == {"paper_disturbed", "paper_no_adaptation"}
+    for name in ("fig1_reference.png", "errors_pqr_alpha.png", "errors_beta_phi_theta_psi.png", "controls.png"):
+        assert (out / name).stat().st_size > 10_000
+    sc = Scenario.from_yaml(recorded / "scenario.yaml")
+    o = build(sc)
+    sim = run_sampled(sc, o)
+    expected = metrics(sim, phases(sim.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"],
+                                   o.maneuver.roll_out_start))
+    got = summary["paper_disturbed"]
+    for phase, errs in expected["errors"].items():
+        for lab, v in errs.items():
+            assert got["errors"][phase][lab]["peak"] == pytest.approx(v["peak"], abs=1e-9), (phase, lab)
+    assert got["estimates"] == pytest.approx(expected["estimates"], abs=1e-9)
