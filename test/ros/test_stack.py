@@ -22,6 +22,7 @@ SHORT = {"scenario.duration": 3.0}
 
 
 def _run_in_process(tmp_path, overrides, argv_extra=()):
+    tmp_path.mkdir(parents=True, exist_ok=True)
     out = tmp_path / "run"
     code = run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
                          "--in-process", "--no-report"] + [f"-p{k}:={v}" for k, v in overrides.items()]
@@ -138,3 +139,7 @@ def test_run_all_refuses_bad_config_and_output_before_starting(tmp_path):
     blocker.write_text("not a directory")
     assert run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"),
                          "--output", str(blocker / "out")]) == 2
+    # a named output directory whose parent is missing is a typo, not a request for a new tree
+    assert run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"),
+                         "--output", str(tmp_path / "missing" / "out")]) == 2
+    assert not (tmp_path / "missing").exists()
