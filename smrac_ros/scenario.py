@@ -80,6 +80,8 @@ SCHEMA: Tuple[Field, ...] = (
     Field("maneuver.duration", "float", 20.0, "Length of the maneuver timeline [s]; the reference holds after it", 1.0, 36000.0),
     Field("ros.expected_recorders", "int", 0, "Recorders every publisher waits for before the run starts", 0, 16),
     Field("ros.watchdog_s", "float", 10.0, "Wall-clock seconds without a peer's message before failing", 0.1, 3600.0),
+    Field("ros.startup_timeout_s", "float", 60.0, "Wall-clock seconds to wait for the peers at startup (discovery) "
+          "before failing", 1.0, 3600.0),
 )
 FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
 

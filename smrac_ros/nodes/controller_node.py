@@ -31,7 +31,7 @@ class ControllerNode(LockstepNode):
         self.k = 0
         self.state = None
         self.reference = None
-        self.progress("plant_node on /aircraft/state")
+        self.progress("plant_node on /aircraft/state", startup=True)
 
     def _accept(self, topic, msg, layout):
         try:

@@ -39,7 +39,7 @@ class PlantNode(LockstepNode):
         self.create_subscription(Empty, "/smrac/recorder_ready", self._on_recorder_ready, q)
         # publishers and the peers they need before step 0 (plus the recorders)
         self._needs = {"clock": (self.pub_clock, 1), "state": (self.pub_state, 1)}
-        self.progress("controller_node and reference_node (discovery)")
+        self.progress("controller_node and reference_node (discovery)", startup=True)
         self._start_timer = self.create_timer(0.02, self._try_start, clock=self._wall)
 
     def _on_recorder_ready(self, _msg) -> None:

@@ -27,7 +27,7 @@ class ReferenceNode(LockstepNode):
         self.create_subscription(Clock, "/clock", self._on_clock, q)
         self.next_k = 0
         self._next = self.maneuver.sample(0.0)
-        self.progress("plant_node on /clock")
+        self.progress("plant_node on /clock", startup=True)
 
     def _on_clock(self, msg: Clock) -> None:
         t_ns = stamp_ns(msg.clock)

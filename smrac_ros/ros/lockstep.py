@@ -72,6 +72,7 @@ class LockstepNode(Node):
         self._finished = False
         self.failure: Optional[str] = None
         self._waiting_for = "startup"
+        self._in_startup = True
         self._last_progress = time.monotonic()
         self._watchdog_s = self.scenario["ros.watchdog_s"]
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -79,10 +80,16 @@ class LockstepNode(Node):
         self.memory = RssMonitor()
         self._memory_timer = self.create_timer(1.0, self.memory.sample, clock=self._wall)
 
-    def progress(self, waiting_for: str) -> None:
-        """Record progress; ``waiting_for`` names the peer/topic the node waits on next."""
+    def progress(self, waiting_for: str, startup: bool = False) -> None:
+        """Record progress; ``waiting_for`` names the peer/topic the node waits on next.
+
+        ``startup=True`` (before the first lockstep message) gives the peers
+        ``ros.startup_timeout_s`` instead of ``ros.watchdog_s``: discovery and the other
+        processes' imports take seconds on a loaded machine.
+        """
         self._last_progress = time.monotonic()
         self._waiting_for = waiting_for
+        self._in_startup = startup
 
     @property
     def finished(self) -> bool:
@@ -105,8 +112,10 @@ class LockstepNode(Node):
         if self.finished or self.failure:
             return
         idle = time.monotonic() - self._last_progress
-        if idle > self._watchdog_s:
-            self.fail(f"watchdog: nothing from {self._waiting_for} for {idle:.1f} s (ros.watchdog_s = {self._watchdog_s})")
+        key = "ros.startup_timeout_s" if self._in_startup else "ros.watchdog_s"
+        limit = self.scenario[key]
+        if idle > limit:
+            self.fail(f"watchdog: nothing from {self._waiting_for} for {idle:.1f} s ({key} = {limit})")
 
     def publishers_matched(self, publishers: Dict[str, object]) -> bool:
         """True when every publisher has its expected subscribers (peers + recorders)."""

@@ -83,7 +83,8 @@ def test_two_runs_give_identical_recordings_of_messages(tmp_path):
 def test_watchdog_names_the_missing_peer():
     from smrac_ros.nodes.controller_node import ControllerNode
     from smrac_ros.nodes.plant_node import PlantNode
-    sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml", {"ros.watchdog_s": 1.0, **SHORT})
+    sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml", {"ros.watchdog_s": 1.0, "ros.startup_timeout_s": 2.0,
+                                                                   **SHORT})
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:

@@ -1,0 +1,187 @@
+"""Faults: a node killed mid-run, Ctrl-C to run_all, malformed traffic on every subscribed topic."""
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+
+from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_array, vector3_stamped
+from smrac_ros.ros.lockstep import LOCKSTEP_QOS
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.build import build
+from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.tools import run_all
+from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_mcap
+
+REPO = Path(__file__).resolve().parents[2]
+WATCHDOG_S = 3.0
+
+
+def _shm():
+    return {f for f in os.listdir("/dev/shm") if f.startswith(("fastrtps", "sem.fastrtps"))}
+
+
+def _start_run_all(out, duration=120.0):
+    """run_all in separate processes; returns (process, {node: pid}) once it is stepping."""
+    proc = subprocess.Popen([sys.executable, "-m", "smrac_ros.tools.run_all", "--config",
+                             str(REPO / "config/paper_disturbed.yaml"), "--output", str(out), "--no-report",
+                             "-p", f"scenario.duration:={duration}", "-p", f"ros.watchdog_s:={WATCHDOG_S}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    pids = {}
+    deadline = time.monotonic() + 120
+    for line in proc.stdout:
+        m = re.match(r"run_all: started (\w+) \(pid (\d+)", line)
+        if m:
+            pids[m.group(1)] = int(m.group(2))
+        m = re.match(r"run_all: sim +([\d.]+) /", line)
+        if m and float(m.group(1)) > 0.5:
+            return proc, pids
+        assert time.monotonic() < deadline, "run_all did not start stepping"
+    raise AssertionError(f"run_all ended early: {proc.wait()} {proc.stderr.read()}")
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie is gone for our purposes; /proc tells
+    with open(f"/proc/{pid}/stat") as fh:
+        return fh.read().split()[2] != "Z"
+
+
+def _assert_readable_up_to_last_step(mcap):
+    check_recording(mcap)
+    sc = Scenario.from_yaml(mcap.parent / "scenario.yaml")
+    rec = record_from_mcap(mcap, build(sc).truth)
+    n = rec.t.size
+    assert n > 10
+    np.testing.assert_array_equal(np.round(rec.t / (sc.dt_ns * 1e-9)), np.arange(n))   # no gap
+    sim = run_sampled(Scenario.from_flat(sc.values, {"scenario.duration": (n - 1) * sc.dt_ns * 1e-9}))
+    np.testing.assert_allclose(rec.x, sim.x[:n], rtol=0, atol=1e-9)
+    return n
+
+
+@pytest.mark.parametrize("victim", ["plant_node", "reference_node", "controller_node"])
+def test_sigkill_of_a_node_stops_the_run_names_it_and_keeps_the_recording(tmp_path, victim):
+    shm_before = _shm()
+    out = tmp_path / "run"
+    proc, pids = _start_run_all(out)
+    os.kill(pids[victim], signal.SIGKILL)
+    t_kill = time.monotonic()
+    _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - t_kill < WATCHDOG_S + 5.0
+    assert proc.returncode not in (0, None)
+    assert victim in err.strip().splitlines()[-1] or any(victim in ln and "status -9" in ln for ln in err.splitlines())
+    assert not any(_alive(pid) for pid in pids.values())
+    _assert_readable_up_to_last_step(out / "run.mcap")
+    assert _shm() <= shm_before                         # the killed node's segments were cleaned
+
+
+def test_ctrl_c_to_run_all_stops_everything_finalizes_the_recording_and_exits_130(tmp_path):
+    shm_before = _shm()
+    out = tmp_path / "run"
+    proc, pids = _start_run_all(out)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert not any(_alive(pid) for pid in pids.values())
+    n = _assert_readable_up_to_last_step(out / "run.mcap")
+    assert n < 120 * 100                                  # it really was interrupted mid-run
+    assert _shm() <= shm_before                          # no Fast DDS shared-memory file of ours left
+
+
+class _Saboteur:
+    """Publishes malformed traffic on every topic the nodes subscribe to, at every /clock tick."""
+
+    def __init__(self, ctx):
+        from geometry_msgs.msg import Vector3Stamped
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64MultiArray
+        self.node = rclpy.create_node("saboteur", context=ctx)
+        q = LOCKSTEP_QOS
+        self.state = self.node.create_publisher(Float64MultiArray, "/aircraft/state", q)
+        self.ref = self.node.create_publisher(Float64MultiArray, "/reference/state", q)
+        self.surf = self.node.create_publisher(Vector3Stamped, "/controller/surfaces", q)
+        self.node.create_subscription(Clock, "/clock", self._on_clock, q)
+        self.dt_ns = 10_000_000
+        self.sent = 0
+
+    def _on_clock(self, msg):
+        t = msg.clock.sec * 10**9 + msg.clock.nanosec
+        k = t // self.dt_ns
+        if k % 7 != 3:
+            return
+        n_state, n_ref = len(STATE_LAYOUT) - 1, len(REFERENCE_LAYOUT) - 1
+        bad = [labelled_array(STATE_LAYOUT, t, [0.0] * (n_state - 2)),                 # wrong length
+               labelled_array(STATE_LAYOUT, t, [float("nan")] + [0.0] * (n_state - 1)),  # NaN
+               labelled_array(STATE_LAYOUT, t - self.dt_ns, [0.0] * n_state),           # stale / duplicate
+               labelled_array(STATE_LAYOUT, t + 50 * self.dt_ns, [0.0] * n_state)]      # from the future
+        for m in bad:
+            self.state.publish(m)
+        self.ref.publish(labelled_array(REFERENCE_LAYOUT, t, [float("inf")] * n_ref))
+        self.ref.publish(labelled_array(REFERENCE_LAYOUT, t - self.dt_ns, [0.0] * n_ref))
+        self.surf.publish(vector3_stamped(t, "surfaces", [float("nan"), 0.0, 0.0]))
+        self.surf.publish(vector3_stamped(t + 3 * self.dt_ns, "surfaces", [0.0, 0.0, 0.0]))
+        self.sent += 8
+
+
+def test_malformed_traffic_is_refused_and_the_run_stays_correct(tmp_path, capfd):
+    """Wrong length, NaN/Inf, stale, duplicate and future stamps on /aircraft/state,
+    /reference/state and /controller/surfaces: each refused with a log line naming topic and
+    reason; the controller's commands and estimates equal the clean run's."""
+    from smrac_ros.nodes.controller_node import ControllerNode
+    from smrac_ros.nodes.plant_node import PlantNode
+    from smrac_ros.nodes.reference_node import ReferenceNode
+    from smrac_ros.ros.lockstep import make_executor, scenario_overrides, spin_until_finished
+    from smrac_ros.ros.recorder import RecorderNode
+
+    sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml", {"scenario.duration": 1.0,
+                                                                   "ros.expected_recorders": 1})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    mcap = tmp_path / "run.mcap"
+    try:
+        ov = scenario_overrides(sc)
+        recorder = RecorderNode(mcap, sc.steps, {"scenario": sc.to_ros_yaml()}, context=ctx)
+        saboteur = _Saboteur(ctx)
+        nodes = [ReferenceNode(parameter_overrides=ov, context=ctx), ControllerNode(parameter_overrides=ov, context=ctx),
+                 PlantNode(parameter_overrides=ov, context=ctx)]
+        ex = make_executor(context=ctx)
+        for n in [recorder, saboteur.node, *nodes]:
+            ex.add_node(n)
+        assert spin_until_finished(ex, nodes) is None
+        recorder.close()
+        for n in [recorder, saboteur.node, *nodes]:
+            n.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    assert saboteur.sent > 0
+    logs = capfd.readouterr().err
+    for topic, reason in [("/aircraft/state", "expected 12 elements"), ("/aircraft/state", "non-finite"),
+                          ("/aircraft/state", "stale or duplicate"), ("/aircraft/state", "from the future"),
+                          ("/reference/state", "non-finite"), ("/reference/state", "stale or duplicate"),
+                          ("/controller/surfaces", "non-finite"), ("/controller/surfaces", "refused")]:
+        assert any(topic in ln and reason in ln for ln in logs.splitlines()), (topic, reason)
+    # the recording holds the saboteur's messages too: keep what the real nodes published (the
+    # garbage is malformed, non-finite or all-zero; no real message is all-zero)
+    def real(msgs, width):
+        vals = [np.asarray(m.data[1:]) if hasattr(m, "data") else np.array([m.vector.x, m.vector.y, m.vector.z])
+                for _, m in msgs]
+        return np.array([v for v in vals if v.size == width and np.all(np.isfinite(v)) and np.any(v != 0.0)])
+    sim = run_sampled(sc)
+    topics = read_topics(mcap)
+    u = real(topics["/controller/surfaces"], 3)
+    x = real(topics["/aircraft/state"], len(STATE_LAYOUT) - 1)
+    est = real(topics["/controller/estimates"], 39)
+    assert len(u) == len(x) == len(est) == sc.steps + 1
+    np.testing.assert_array_equal(u, sim.u)                        # commands from clean inputs only
+    np.testing.assert_array_equal(x[:, :8], sim.x)                 # the plant refused the bad commands
+    np.testing.assert_array_equal(est[:, :30].reshape(-1, 3, 10), sim.A_hat)   # estimates never fed garbage
