@@ -67,6 +67,17 @@ def main(argv=None) -> int:
     return code
 
 
+def _node_command(name: str) -> list:
+    """How to start a node: the installed executable beside this one in a colcon install
+    (``lib/smrac_ros/<node>``, what ``ros2 run`` starts), else this Python with ``-m``."""
+    here = Path(sys.argv[0]).resolve()
+    if here.parent.name == "smrac_ros" and here.parent.parent.name == "lib":
+        exe = here.parent / name
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return [str(exe)]
+    return [sys.executable, "-m", f"smrac_ros.nodes.{name}"]
+
+
 def _last_error_line(log: Path) -> str:
     """The last line of a node's log that is not its memory report."""
     try:
@@ -198,9 +209,10 @@ def _run(sc, params_file, mcap_path, in_process):
                 # stderr to a file, never a pipe: a chatty node must not block on a full pipe
                 with open(log_dir / f"{name}.log", "w") as log:
                     procs[name] = subprocess.Popen(
-                        [sys.executable, "-m", f"smrac_ros.nodes.{name}", "--ros-args", "--params-file",
-                         str(params_file)], stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-                print(f"run_all: started {name} (pid {procs[name].pid}, log {log_dir / (name + '.log')})", flush=True)
+                        _node_command(name) + ["--ros-args", "--params-file", str(params_file)],
+                        stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+                print(f"run_all: started {name} (pid {procs[name].pid}) from {procs[name].args[0]}, "
+                      f"log {log_dir / (name + '.log')}", flush=True)
             run_info["pids"] = {name: p.pid for name, p in procs.items()}
         state = {"last_print": 0.0, "all_exited_at": None}
 

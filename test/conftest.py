@@ -1,4 +1,4 @@
-"""ROS tests: each test gets its own DDS domain, localhost discovery and a log directory."""
+"""Every test gets its own DDS domain, localhost discovery and a log directory."""
 
 import itertools
 import os
