@@ -10,11 +10,14 @@ import sys
 
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Empty, Float64MultiArray, UInt64
 
 from smrac_ros.ros.conversions import STATE_LAYOUT, labelled_array, stamp_ns, time_msg, vector3_stamped, vector3_to_array
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.sim.build import build
+
+
+RECORDER_WINDOW = 50        # steps; below the depth (100) of every topic's reliable history
 
 
 class PlantNode(LockstepNode):
@@ -35,8 +38,12 @@ class PlantNode(LockstepNode):
         self.k = 0
         self.started = False
         self.recorders_ready = 0
-        from std_msgs.msg import Empty
         self.create_subscription(Empty, "/smrac/recorder_ready", self._on_recorder_ready, q)
+        # Flow control: stay at most RECORDER_WINDOW steps ahead of the slowest recorder, so a
+        # recorder that lags never loses a message off the publishers' depth-100 history.
+        self.recorded_through = -1
+        self.create_subscription(UInt64, "/smrac/recorder_progress", self._on_recorder_progress, q)
+        self._held = False
         # publishers and the peers they need before step 0 (plus the recorders)
         self._needs = {"clock": (self.pub_clock, 1), "state": (self.pub_state, 1)}
         self.progress("controller_node and reference_node (discovery)", startup=True)
@@ -45,6 +52,21 @@ class PlantNode(LockstepNode):
     def _on_recorder_ready(self, _msg) -> None:
         self.recorders_ready += 1
 
+    def _recorders_behind(self) -> bool:
+        """True when step k would run more than RECORDER_WINDOW steps ahead of the recorder.
+
+        Follows the progress reports on /smrac/recorder_progress (run_all's one recorder; with
+        several, the most advanced report is followed).
+        """
+        if self.scenario["ros.expected_recorders"] == 0:
+            return False
+        return self.k - self.recorded_through > RECORDER_WINDOW
+
+    def _on_recorder_progress(self, msg) -> None:
+        self.recorded_through = max(self.recorded_through, int(msg.data))
+        if self._held and not self._recorders_behind():
+            self._held = False
+            self._publish_step()
     def _try_start(self) -> None:
         if self.started:
             return
@@ -82,6 +104,10 @@ class PlantNode(LockstepNode):
             return
         self.plant.step(u, self.dt)
         self.k += 1
+        if self._recorders_behind():
+            self._held = True
+            self.progress("the recorder on /smrac/recorder_progress")
+            return
         self._publish_step()
 
 

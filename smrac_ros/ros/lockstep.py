@@ -19,6 +19,7 @@ from typing import Callable, Dict, List, Optional
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -170,6 +171,10 @@ def spin_until_finished(executor, nodes, flush_s: float = 0.3, stop: Optional["S
     end = time.monotonic() + flush_s           # let reliable writers deliver the last messages
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.02)
+    # and make sure they did: a process that exits with unacknowledged samples loses them
+    for n in nodes:
+        for pub in n.publishers:
+            pub.wait_for_all_acked(Duration(seconds=5.0))
     return None
 
 

@@ -6,6 +6,7 @@ import struct
 import time
 
 from rclpy.node import Node
+from std_msgs.msg import UInt64
 
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS
 from smrac_ros.ros.mcap_recorder import McapRecorder
@@ -38,15 +39,18 @@ def sim_time_ns(type_name: str, data: bytes) -> int:
 
 
 _CLOSING_TOPICS = ("/controller/diagnostics", "/aircraft/state")
+PROGRESS_EVERY = 10          # steps between /smrac/recorder_progress reports
 
 
 class RecorderNode(Node):
     """Subscribes (raw) to every topic of the TOPICS table and writes it to ``path``."""
 
-    def __init__(self, path, steps: int, metadata=None, **kw) -> None:
+    def __init__(self, path, steps: int, metadata=None, dt_ns: int = 0, **kw) -> None:
         super().__init__("smrac_recorder", **kw)
         self.recorder = McapRecorder(path, metadata)
         self.steps = steps
+        self.dt_ns = int(dt_ns)            # > 0: count stamps that do not follow t + dt_ns (lost messages)
+        self.gaps = {t: 0 for t in TOPICS}
         self.last_t = {t: -1 for t in TOPICS}
         self.counts = {t: 0 for t in TOPICS}
         self.on_change = None          # called when the recording completes
@@ -57,6 +61,9 @@ class RecorderNode(Node):
         # Handshake: the plant starts step 0 only after this says every writer is matched.
         from std_msgs.msg import Empty
         self._ready_pub = self.create_publisher(Empty, "/smrac/recorder_ready", LOCKSTEP_QOS)
+        # flow control: the plant stays within a window of the step recorded on every topic
+        self._progress_pub = self.create_publisher(UInt64, "/smrac/recorder_progress", LOCKSTEP_QOS)
+        self.recorded_through = -1
         self._ready_sent = False
         self._ready_timer = self.create_timer(0.02, self._announce_when_matched)
         for topic, type_name in TOPICS.items():
@@ -78,10 +85,17 @@ class RecorderNode(Node):
         if self.first_wall is None:
             self.first_wall = self.last_wall
         self.recorder.write(topic, data, max(t_ns, 0))
+        if self.dt_ns and t_ns != self.last_t[topic] + self.dt_ns and self.last_t[topic] >= 0:
+            self.gaps[topic] += 1
         self.last_t[topic] = t_ns
         self.counts[topic] += 1
-        if self.on_change is not None and topic in _CLOSING_TOPICS and self.complete:
-            self.on_change()
+        if topic in _CLOSING_TOPICS:
+            through = min(self.counts.values()) - 1          # every topic has this step on file
+            if through >= self.recorded_through + PROGRESS_EVERY or self.complete:
+                self.recorded_through = through
+                self._progress_pub.publish(UInt64(data=max(through, 0)))
+            if self.on_change is not None and self.complete:
+                self.on_change()
 
     @property
     def complete(self) -> bool:

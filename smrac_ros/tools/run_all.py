@@ -185,7 +185,7 @@ def _run(sc, params_file, mcap_path, in_process):
     run_info = {"mode": "in-process" if in_process else "processes", "steps": sc.steps + 1}
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
-    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()})
+    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, dt_ns=sc.dt_ns)
     executor = make_executor()
     executor.add_node(recorder)
     procs = {}
@@ -249,6 +249,9 @@ def _run(sc, params_file, mcap_path, in_process):
                    [recorder, *nodes],
                    period_s=0.25, on_period=on_period)
         on_period()                      # a failure that ended the spin is raised here
+        gaps = {t: n for t, n in recorder.gaps.items() if n}
+        if gaps:
+            raise RuntimeError(f"the recording lost messages (gaps per topic: {gaps})")
         end = time.monotonic() + 0.3
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.02)

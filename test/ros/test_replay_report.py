@@ -164,3 +164,31 @@ def test_offline_report_equals_the_in_process_metrics_and_overlays_two_runs(reco
         for lab, v in errs.items():
             assert got["errors"][phase][lab]["peak"] == pytest.approx(v["peak"], abs=1e-9), (phase, lab)
     assert got["estimates"] == pytest.approx(expected["estimates"], abs=1e-9)
+
+
+def test_replay_loop_restarts_the_timeline_until_ctrl_c(recorded):
+    import signal
+    listener = Listener({"/clock": "rosgraph_msgs/msg/Clock"})
+    try:
+        rep = _tool("replay", recorded / "run.mcap", "--rate", "0", "--loop", "--topics", "/aircraft/state",
+                    "--quiet")
+        end = time.monotonic() + 60
+        while len(listener.got["/clock"]) < 250 and time.monotonic() < end:   # 101 stamps per pass
+            listener.ex.spin_once(timeout_sec=0.02)
+        rep.send_signal(signal.SIGINT)
+        assert rep.wait(timeout=30) == 130
+        clock = [c.clock.sec * 10**9 + c.clock.nanosec for c in _deserialize(listener.got["/clock"],
+                                                                              "rosgraph_msgs/msg/Clock")]
+    finally:
+        listener.close()
+    restarts = sum(1 for a, b in zip(clock, clock[1:]) if b < a)
+    assert restarts >= 1 and clock.count(0) >= 2
+
+
+def test_report_refuses_an_output_directory_it_cannot_use(recorded, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    for out in (blocker, blocker / "sub", tmp_path / "missing" / "sub"):
+        proc = _tool("report", recorded / "run.mcap", "--output", out)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 2 and str(out) in err and len(err.strip().splitlines()) == 1

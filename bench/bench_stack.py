@@ -1,0 +1,98 @@
+"""Throughput of the node stack, side by side in one run (issue #4's benchmark).
+
+    python bench/bench_stack.py [--duration 20] [--config config/paper_disturbed.yaml]
+
+Measures, one after another on this machine, each in its own process and DDS domain:
+  sampled      the in-process sampled-data simulator (no ROS): the math alone
+  in-process   run_all --in-process (three nodes + recorder on one EventsExecutor)
+  processes    run_all (three node processes + the recorder in run_all)
+  floor-*      bench/lockstep_floor.py: the same message pattern on rclpy with no math
+steps/s counts the stepping phase only (first to last recorded message; startup and discovery
+excluded, and printed apart). Peak RSS per process from the kernel (wait4) or the nodes' reports.
+Targets of issue #4 at 100 Hz: processes >= 1000 steps/s and >= 70 % of floor-processes;
+in-process >= 2500 steps/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+_domain = iter(range(150, 200))
+
+
+def _env():
+    return dict(os.environ, ROS_DOMAIN_ID=str(next(_domain)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+def _run(cmd):
+    """Run ``cmd``; returns (stdout, peak RSS of that process in MB)."""
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(), cwd=REPO)
+    out, err = p.communicate()
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, cmd))} failed ({p.returncode}): {err.strip()[-500:]}")
+    return out
+
+
+def sampled(config, duration):
+    code = (f"import time, resource, json\nfrom smrac_ros.scenario import Scenario\n"
+            f"from smrac_ros.sim.build import build\nfrom smrac_ros.sim.sampled import run_sampled\n"
+            f"sc = Scenario.from_yaml({str(config)!r}, {{'scenario.duration': {duration}}})\no = build(sc)\n"
+            f"t0 = time.perf_counter(); rec = run_sampled(sc, o); dt = time.perf_counter() - t0\n"
+            f"print(json.dumps({{'steps_per_s': rec.t.size / dt, 'stepping_s': dt,"
+            f" 'rss': {{'python': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}}}))")
+    return json.loads(_run([sys.executable, "-c", code]).strip().splitlines()[-1])
+
+
+def run_all(config, duration, in_process):
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run"
+        cmd = [sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(config), "--output", str(out),
+               "--no-report", "-p", f"scenario.duration:={duration}"] + (["--in-process"] if in_process else [])
+        _run(cmd)
+        info = json.loads((out / "run.json").read_text())
+    rss = {name: m["peak_rss_mb"] for name, m in info["memory"].items()}
+    return {"steps_per_s": info["steps_per_s"], "stepping_s": info["stepping_s"], "wall_s": info["wall_s"], "rss": rss}
+
+
+def floor(steps, in_process):
+    cmd = [sys.executable, str(REPO / "bench" / "lockstep_floor.py"), "--steps", str(steps)]
+    r = json.loads(_run(cmd + (["--in-process"] if in_process else [])).strip().splitlines()[-1])
+    return {"steps_per_s": r["steps_per_s"], "stepping_s": r["stepping_s"], "rss": r["peak_rss_mb"]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=20.0, help="sim seconds per measurement")
+    ap.add_argument("--config", default=str(REPO / "config" / "paper_disturbed.yaml"))
+    a = ap.parse_args(argv)
+    steps = int(round(a.duration * 100))
+    rows = {
+        "sampled": sampled(a.config, a.duration),
+        "in-process": run_all(a.config, a.duration, True),
+        "processes": run_all(a.config, a.duration, False),
+        "floor-in-process": floor(steps, True),
+        "floor-processes": floor(steps, False),
+    }
+    fp, fi = rows["floor-processes"]["steps_per_s"], rows["floor-in-process"]["steps_per_s"]
+    print(f"{a.duration:.0f} s of sim time at 100 Hz ({steps + 1} steps), {os.cpu_count()} cores\n")
+    print(f"| run | steps/s | x real time | vs its floor | target | peak RSS per process [MB] |")
+    print(f"|---|---:|---:|---:|---|---|")
+    targets = {"processes": ">= 1000 and >= 70 % of floor", "in-process": ">= 2500"}
+    for name, r in rows.items():
+        rel = {"processes": r["steps_per_s"] / fp, "in-process": r["steps_per_s"] / fi}.get(name)
+        rss = ", ".join(f"{k} {v:.0f}" for k, v in r["rss"].items())
+        print(f"| {name} | {r['steps_per_s']:.0f} | {r['steps_per_s'] / 100:.1f} | "
+              f"{'' if rel is None else f'{100 * rel:.0f} %'} | {targets.get(name, '')} | {rss} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
