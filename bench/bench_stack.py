@@ -4,7 +4,8 @@
 
 Measures, one after another on this machine, each in its own process and DDS domain:
   sampled      the in-process sampled-data simulator (no ROS): the math alone
-  in-process   run_all --in-process (three nodes + recorder on one EventsExecutor)
+  in-process   run_all --in-process (three nodes + recorder on one EventsExecutor; and with
+               SMRAC_EXECUTOR=single, the SingleThreadedExecutor fallback)
   processes    run_all (three node processes + the recorder in run_all)
   floor-*      bench/lockstep_floor.py: the same message pattern on rclpy with no math
 steps/s counts the stepping phase only (first to last recorded message; startup and discovery
@@ -27,14 +28,14 @@ REPO = Path(__file__).resolve().parents[1]
 _domain = iter(range(150, 200))
 
 
-def _env():
+def _env(**extra):
     return dict(os.environ, ROS_DOMAIN_ID=str(next(_domain)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+                PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""), **extra)
 
 
-def _run(cmd):
-    """Run ``cmd``; returns (stdout, peak RSS of that process in MB)."""
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(), cwd=REPO)
+def _run(cmd, **env):
+    """Run ``cmd`` (extra environment ``env``); returns its stdout."""
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(**env), cwd=REPO)
     out, err = p.communicate()
     if p.returncode != 0:
         raise SystemExit(f"{' '.join(map(str, cmd))} failed ({p.returncode}): {err.strip()[-500:]}")
@@ -51,12 +52,12 @@ def sampled(config, duration):
     return json.loads(_run([sys.executable, "-c", code]).strip().splitlines()[-1])
 
 
-def run_all(config, duration, in_process):
+def run_all(config, duration, in_process, executor="events"):
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         cmd = [sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(config), "--output", str(out),
                "--no-report", "-p", f"scenario.duration:={duration}"] + (["--in-process"] if in_process else [])
-        _run(cmd)
+        _run(cmd, SMRAC_EXECUTOR=executor)
         info = json.loads((out / "run.json").read_text())
     rss = {name: m["peak_rss_mb"] for name, m in info["memory"].items()}
     return {"steps_per_s": info["steps_per_s"], "stepping_s": info["stepping_s"], "wall_s": info["wall_s"], "rss": rss}
@@ -77,6 +78,7 @@ def main(argv=None) -> int:
     rows = {
         "sampled": sampled(a.config, a.duration),
         "in-process": run_all(a.config, a.duration, True),
+        "in-process (SingleThreadedExecutor)": run_all(a.config, a.duration, True, executor="single"),
         "processes": run_all(a.config, a.duration, False),
         "floor-in-process": floor(steps, True),
         "floor-processes": floor(steps, False),

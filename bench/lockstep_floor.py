@@ -77,6 +77,13 @@ def _make_role(role: str, steps: int, context=None):
             publish_step()
         node.create_subscription(Vector3Stamped, "/controller/surfaces", on_surfaces, Q)
         node.start = lambda: (setattr(node, "first", time.monotonic()), publish_step())
+        # start only when the whole graph is up, as the stack's plant does (its recorder handshake):
+        # otherwise the stepping time would include discovery
+        subs_needed = {t: 1 for t in TOPICS}
+        subs_needed.update({"/clock": 2, "/aircraft/state": 2, "/reference/state": 2, "/controller/surfaces": 2})
+        node.ready = lambda: (all(p.get_subscription_count() >= subs_needed[t] for t, p in node.pubs.items())
+                              and all(node.count_publishers(t) >= 1 and node.count_subscribers(t) >= n
+                                      for t, n in subs_needed.items()))
     elif role == "reference":
         pa, pr, pc_, ps = (node.pub("/reference/attitude", Vector3Stamped), node.pub("/reference/body_rates", Vector3Stamped),
                            node.pub("/reference/body_accel", Vector3Stamped), node.pub("/reference/state", Float64MultiArray))
@@ -116,31 +123,41 @@ def _make_role(role: str, steps: int, context=None):
     return node
 
 
+def _spin_until(ex, cond, timeout_s=600.0):
+    """Spin in C++ (as the stack does) in 20 ms slices until ``cond()``; False on timeout."""
+    from rclpy.task import Future
+    never = Future()
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            return False
+        ex.spin_until_future_complete(never, timeout_sec=0.02)
+    return True
+
+
 def run_role(role: str, steps: int) -> None:
     import rclpy
+    from smrac_ros.ros.lockstep import make_executor
     rclpy.init()
     node = _make_role(role, steps)
+    ex = make_executor()
+    ex.add_node(node)
+    _spin_until(ex, node.ready)
+    if role == "plant":
+        node.start()
     if role == "recorder":
-        node.done = False
-        from smrac_ros.ros.lockstep import make_executor
-        ex = make_executor()
-        ex.add_node(node)
-        while not node.ready():
-            ex.spin_once(timeout_sec=0.05)
-        while node.count < node.expected:
-            ex.spin_once(timeout_sec=0.05)
+        # no flow control here: a recorder that falls > 100 messages behind loses some; stop when idle
+        last = [node.count, time.monotonic()]
+
+        def finished():
+            if node.count != last[0]:
+                last[:] = [node.count, time.monotonic()]
+            return node.count >= node.expected or time.monotonic() - last[1] > 3.0
+        _spin_until(ex, finished)
     else:
-        from smrac_ros.ros.lockstep import make_executor
-        ex = make_executor()
-        ex.add_node(node)
-        while not node.ready():
-            ex.spin_once(timeout_sec=0.05)
-        if role == "plant":
-            node.start()
-        while not node.done:
-            ex.spin_once(timeout_sec=0.05)
-        if role == "plant":
-            print(json.dumps({"stepping_s": node.last - node.first}), flush=True)
+        _spin_until(ex, lambda: node.done)
+    if role == "plant":
+        print(json.dumps({"stepping_s": node.last - node.first}), flush=True)
     end = time.monotonic() + 0.3
     while time.monotonic() < end:
         ex.spin_once(timeout_sec=0.02)
@@ -150,18 +167,16 @@ def run_role(role: str, steps: int) -> None:
 
 def run_in_process(steps: int) -> dict:
     import rclpy
+    from smrac_ros.ros.lockstep import make_executor
     rclpy.init()
     nodes = [_make_role(r, steps) for r in ROLES]
-    from smrac_ros.ros.lockstep import make_executor
     ex = make_executor()
     for n in nodes:
         ex.add_node(n)
-    while not all(n.ready() for n in nodes):
-        ex.spin_once(timeout_sec=0.05)
+    _spin_until(ex, lambda: all(n.ready() for n in nodes))
     plant, recorder = nodes[3], nodes[0]
     plant.start()
-    while not (plant.done and recorder.count >= recorder.expected):
-        ex.spin_once(timeout_sec=0.05)
+    _spin_until(ex, lambda: plant.done and recorder.count >= recorder.expected, timeout_s=120)
     stepping = plant.last - plant.first
     for n in nodes:
         n.destroy_node()
@@ -173,16 +188,17 @@ def run_in_process(steps: int) -> dict:
 def run_processes(steps: int) -> dict:
     procs = {r: subprocess.Popen([sys.executable, __file__, "--role", r, "--steps", str(steps)],
                                  stdout=subprocess.PIPE, text=True) for r in ROLES}
-    peak, out = {}, {}
+    peak, out, cpu = {}, {}, {}
     for r, p in procs.items():
         _, status, usage = os.wait4(p.pid, 0)           # reap ourselves: rusage per child
         peak[r] = usage.ru_maxrss / 1024
+        cpu[r] = round(usage.ru_utime + usage.ru_stime, 2)
         out[r] = p.stdout.read()
         if os.waitstatus_to_exitcode(status) != 0:
             raise SystemExit(f"floor role {r} failed with status {os.waitstatus_to_exitcode(status)}")
     stepping = json.loads(out["plant"].strip().splitlines()[-1])["stepping_s"]
     return {"mode": "processes", "steps": steps + 1, "stepping_s": stepping, "steps_per_s": (steps + 1) / stepping,
-            "peak_rss_mb": peak}
+            "peak_rss_mb": peak, "cpu_s": cpu}
 
 
 def main(argv=None) -> int:

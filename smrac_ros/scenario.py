@@ -181,11 +181,17 @@ class Scenario:
             text = path.read_text()
         except OSError as exc:
             raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+        return cls.from_yaml_text(text, str(path), overrides)
+
+    @classmethod
+    def from_yaml_text(cls, text: str, source: str = "<text>",
+                       overrides: Optional[Dict[str, Any]] = None) -> "Scenario":
+        """Validate a ROS params document given as text (e.g. stored in a recording)."""
         try:
             doc = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            raise ScenarioError(f"{path}: not valid YAML ({exc.__class__.__name__})") from None
-        return cls.from_flat(flatten(ros_parameters_section(doc, str(path))), overrides)
+            raise ScenarioError(f"{source}: not valid YAML ({exc.__class__.__name__})") from None
+        return cls.from_flat(flatten(ros_parameters_section(doc, source)), overrides)
 
     def to_ros_yaml(self) -> str:
         """The scenario as a ROS parameters file (all keys, nested)."""

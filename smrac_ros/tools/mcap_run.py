@@ -43,25 +43,12 @@ def check_recording(path) -> dict:
 def recorded_scenario(path):
     """The Scenario the run was made with (stored in the file's ``smrac_ros`` metadata)."""
     from smrac_ros.scenario import Scenario
-    import yaml
     check_recording(path)
     with open(path, "rb") as fh:
         for meta in make_reader(fh).iter_metadata():
             if meta.name == "smrac_ros" and "scenario" in meta.metadata:
-                doc = yaml.safe_load(meta.metadata["scenario"])
-                return Scenario.from_flat(_flatten(doc["/**"]["ros__parameters"]))
+                return Scenario.from_yaml_text(meta.metadata["scenario"], f"{path} (recorded scenario)")
     raise RecordingError(f"{path}: no smrac_ros scenario metadata (not recorded by run_all?)")
-
-
-def _flatten(d, prefix=""):
-    out = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
 
 
 def select_topics(available: Iterable[str], include: Optional[Sequence[str]] = None,

@@ -209,10 +209,15 @@ def main(argv=None) -> int:
     except RecordingError as exc:
         print(f"report: {exc}", file=sys.stderr)
         return 2
+    print_summary(summary, "report", out)
+    return 0
+
+
+def print_summary(summary: dict, tool: str, out) -> None:
+    """The metrics tables of a report on stdout, then where the files are."""
     for lab, m in summary.items():
         print(metrics_table(m, lab))
-    print(f"report: {out} (summary.json, metrics.md, *.png)")
-    return 0
+    print(f"{tool}: report in {out} (summary.json, metrics.md, *.png)")
 
 
 if __name__ == "__main__":

@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     try:
         sc = Scenario.from_yaml(args.config, parse_overrides(args.overrides))
         from smrac_ros.sim.build import build
-        objects = build(sc)
+        build(sc)                 # cross-field checks (limits, maneuver fit) before any node starts
     except ScenarioError as exc:
         return _fail(f"invalid scenario: {exc}")
     try:
@@ -63,7 +63,7 @@ def main(argv=None) -> int:
         print(f"run_all: {failure}", file=sys.stderr)
     print(f"run_all: recording {mcap_path}")
     if code == 0 and not args.no_report:
-        _report(sc, objects, mcap_path, out)
+        _report(sc, mcap_path, out)
     return code
 
 
@@ -298,14 +298,10 @@ def _run(sc, params_file, mcap_path, in_process):
     return code, failure
 
 
-def _report(sc, objects, mcap_path, out):
-    from smrac_ros.tools.mcap_run import record_from_mcap
-    from smrac_ros.tools.report import metrics_table, phases, write_report
-    rec = record_from_mcap(mcap_path, objects.truth)
-    pm = phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"], objects.maneuver.roll_out_start)
-    summary = write_report([rec], [sc["scenario.name"]], [pm], out)
-    print(metrics_table(summary[sc["scenario.name"]], sc["scenario.name"]))
-    print(f"run_all: report in {out} (summary.json, metrics.md, *.png)")
+def _report(sc, mcap_path, out):
+    """The offline report of the recording just made (what ``report RUN.mcap`` gives)."""
+    from smrac_ros.tools.report import print_summary, report_recordings
+    print_summary(report_recordings([mcap_path], [sc["scenario.name"]], out), "run_all", out)
 
 
 if __name__ == "__main__":

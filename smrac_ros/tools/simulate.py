@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides, shipped_config
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
-from smrac_ros.tools.report import metrics_table, phases, write_report
+from smrac_ros.tools.output import OutputError, prepare_output_dir
+from smrac_ros.tools.report import phases, print_summary, write_report
 
 DEFAULT_CONFIGS = [shipped_config("paper_disturbed.yaml"), shipped_config("paper_no_adaptation.yaml")]
 
@@ -28,7 +28,7 @@ def run_with_phases(sc: Scenario):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="simulate", description=__doc__.splitlines()[0])
     ap.add_argument("--config", action="append", help="scenario YAML (repeat to overlay runs)")
-    ap.add_argument("--output", default="runs/simulate", help="output directory")
+    ap.add_argument("--output", help="output directory (default: runs/simulate)")
     ap.add_argument("-p", dest="overrides", action="append", default=[], help="key:=value override")
     args = ap.parse_args(argv)
     try:
@@ -37,16 +37,14 @@ def main(argv=None) -> int:
     except ScenarioError as exc:
         print(f"simulate: {exc}", file=sys.stderr)
         return 2
-    recs, labels, pms = [], [], []
-    for sc in scenarios:
-        rec, pm = run_with_phases(sc)
-        recs.append(rec)
-        labels.append(sc["scenario.name"])
-        pms.append(pm)
-    summary = write_report(recs, labels, pms, Path(args.output))
-    for lab, m in summary.items():
-        print(metrics_table(m, lab))
-    print(f"simulate: report in {args.output}")
+    try:
+        out = prepare_output_dir(args.output or "runs/simulate", create_parents=args.output is None)
+    except OutputError as exc:
+        print(f"simulate: {exc}", file=sys.stderr)
+        return 2
+    runs = [run_with_phases(sc) for sc in scenarios]
+    summary = write_report([r for r, _ in runs], [sc["scenario.name"] for sc in scenarios], [p for _, p in runs], out)
+    print_summary(summary, "simulate", out)
     return 0
 
 
