@@ -31,6 +31,8 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from smrac_ros.aircraft import model as ac
+from smrac_ros.aircraft.plant import AircraftPlant
+from smrac_ros.core import SmracController, SmracGains
 
 _RTOL, _ATOL = 1e-12, 1e-13
 _ROLL_OUT_START: dict = {}
@@ -231,8 +233,8 @@ class HeldInputReference:
     (its right limit), so Eqs. (3)-(4) hold exactly on every period. Off-grid times integrate
     from the previous grid point.
 
-    Generation is sequential and streaming: checkpoints every ``checkpoint_every`` periods keep
-    random access cheap while memory stays flat however long the run.
+    Generation is sequential and streaming: one small checkpoint every ``checkpoint_every``
+    periods (about 0.2 kB) keeps random access cheap; nothing else is kept, however long the run.
 
     Parameters
     ----------
@@ -249,9 +251,6 @@ class HeldInputReference:
 
     def __init__(self, design: Maneuver, dt_ns: int, substeps: int, Am_diag: float = -5.0,
                  lam: float = 2.5, checkpoint_every: int = 500) -> None:
-        from smrac_ros.aircraft.plant import AircraftPlant
-        from smrac_ros.core import SmracController, SmracGains
-
         self.design = design
         self.params = design.params
         self.spec = design.spec

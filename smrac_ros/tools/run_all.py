@@ -240,9 +240,12 @@ def _run(sc, params_file, mcap_path, in_process):
                                        f"({recorder.counts['/controller/diagnostics']} of {total} steps)")
             if now - state["last_print"] > 1.0:
                 done = recorder.counts["/controller/diagnostics"]
-                rate = done / max(now - t_start, 1e-9)
-                print(f"run_all: sim {done * sc.dt_ns * 1e-9:7.2f} / {sc['scenario.duration']:.2f} s  "
-                      f"({rate:7.0f} steps/s)", flush=True)
+                if recorder.first_wall is None:
+                    print(f"run_all: waiting for the nodes (discovery, {now - t_start:.0f} s)", flush=True)
+                else:
+                    rate = done / max(now - recorder.first_wall, 1e-9)      # stepping only
+                    print(f"run_all: sim {done * sc.dt_ns * 1e-9:7.2f} / {sc['scenario.duration']:.2f} s  "
+                          f"({rate:7.0f} steps/s)", flush=True)
                 state["last_print"] = now
 
         spin_until(executor, lambda: recorder.complete or stop.received or any(n.failure for n in nodes),
