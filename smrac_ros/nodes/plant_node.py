@@ -70,11 +70,22 @@ class PlantNode(LockstepNode):
     def _try_start(self) -> None:
         if self.started:
             return
-        if self.recorders_ready >= self.scenario["ros.expected_recorders"] and self.publishers_matched(self._needs) and self.count_publishers("/controller/surfaces") >= 1 \
-                and self.count_publishers("/reference/state") >= 1:
-            self.started = True
-            self._start_timer.cancel()
-            self._publish_step()
+        recorders = self.scenario["ros.expected_recorders"]
+        missing = []
+        if self.count_publishers("/controller/surfaces") < 1:
+            missing.append("controller_node (/controller/surfaces)")
+        if self.count_publishers("/reference/state") < 1:
+            missing.append("reference_node (/reference/state)")
+        if not self.publishers_matched(self._needs):
+            missing.append("subscribers of /clock and /aircraft/state")
+        if self.recorders_ready < recorders:
+            missing.append(f"{recorders} recorder(s) on /smrac/recorder_ready (ros.expected_recorders)")
+        if missing:
+            self._waiting_for = ", ".join(missing)     # named by the startup watchdog if it fires
+            return
+        self.started = True
+        self._start_timer.cancel()
+        self._publish_step()
 
     def _publish_step(self) -> None:
         t_ns = self.k * self.dt_ns
