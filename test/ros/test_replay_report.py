@@ -42,9 +42,13 @@ class Listener:
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node("test_listener", context=self.ctx)
         self.got = {t: [] for t in topics}
+        self.arrival = {t: [] for t in topics}          # monotonic receive times
+
+        def on(t, data):
+            self.got[t].append(data)
+            self.arrival[t].append(time.monotonic())
         self.subs = {t: self.node.create_subscription(_message_class(type_name), t,
-                                                      lambda data, t=t: self.got[t].append(data), LOCKSTEP_QOS,
-                                                      raw=True)
+                                                      lambda data, t=t: on(t, data), LOCKSTEP_QOS, raw=True)
                      for t, type_name in topics.items()}
         self.ex = make_executor(context=self.ctx)
         self.ex.add_node(self.node)
@@ -109,12 +113,11 @@ def test_replay_shows_a_subscriber_the_run_as_recorded_with_its_own_clock(record
               "/controller/estimates": "std_msgs/msg/Float64MultiArray"}
     listener = Listener(topics)
     try:
-        t0 = time.monotonic()
         rep = _tool("replay", recorded / "run.mcap", "--rate", "2", "--exclude", "/reference/*", "--quiet")
-        # wait for the replayer to be matched is its job; the listener was up before it started
+        # waiting for the listener to be matched is the replayer's job (it was up before it started)
         listener.spin_while(rep)
-        wall = time.monotonic() - t0
         assert rep.wait() == 0, rep.stderr.read()
+        span = listener.arrival["/clock"][-1] - listener.arrival["/clock"][0]
     finally:
         listener.close()
     rec = read_topics(recorded / "run.mcap")
@@ -125,7 +128,7 @@ def test_replay_shows_a_subscriber_the_run_as_recorded_with_its_own_clock(record
             assert a == b, topic
     clock = [c.clock.sec * 10**9 + c.clock.nanosec for c in _deserialize(listener.got["/clock"], topics["/clock"])]
     assert clock == [t for t, _ in rec["/clock"]]              # one tick per stamp, not the recorded /clock too
-    assert wall >= 0.5                                         # 1 s of sim time at rate 2 is paced, not dumped
+    assert 0.45 <= span <= 2.0                                 # 1 s of sim time at rate 2: paced, not dumped
 
 
 @pytest.mark.parametrize("tool", ["replay", "report"])
