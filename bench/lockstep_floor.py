@@ -142,7 +142,9 @@ def run_role(role: str, steps: int) -> None:
     node = _make_role(role, steps)
     ex = make_executor()
     ex.add_node(node)
-    _spin_until(ex, node.ready)
+    limit = 60.0 + steps / 100.0             # a role never outlives a failed run for long
+    if not _spin_until(ex, node.ready, limit):
+        raise SystemExit(f"floor {role}: peers not matched within {limit:.0f} s")
     if role == "plant":
         node.start()
     if role == "recorder":
@@ -153,9 +155,9 @@ def run_role(role: str, steps: int) -> None:
             if node.count != last[0]:
                 last[:] = [node.count, time.monotonic()]
             return node.count >= node.expected or time.monotonic() - last[1] > 3.0
-        _spin_until(ex, finished)
-    else:
-        _spin_until(ex, lambda: node.done)
+        _spin_until(ex, finished, limit)
+    elif not _spin_until(ex, lambda: node.done, limit):
+        raise SystemExit(f"floor {role}: run not finished within {limit:.0f} s")
     if role == "plant":
         print(json.dumps({"stepping_s": node.last - node.first}), flush=True)
     end = time.monotonic() + 0.3
@@ -188,14 +190,23 @@ def run_in_process(steps: int) -> dict:
 def run_processes(steps: int) -> dict:
     procs = {r: subprocess.Popen([sys.executable, __file__, "--role", r, "--steps", str(steps)],
                                  stdout=subprocess.PIPE, text=True) for r in ROLES}
-    peak, out, cpu = {}, {}, {}
-    for r, p in procs.items():
-        _, status, usage = os.wait4(p.pid, 0)           # reap ourselves: rusage per child
-        peak[r] = usage.ru_maxrss / 1024
-        cpu[r] = round(usage.ru_utime + usage.ru_stime, 2)
-        out[r] = p.stdout.read()
-        if os.waitstatus_to_exitcode(status) != 0:
-            raise SystemExit(f"floor role {r} failed with status {os.waitstatus_to_exitcode(status)}")
+    peak, out, cpu, failed = {}, {}, {}, []
+    try:
+        for r, p in procs.items():
+            _, status, usage = os.wait4(p.pid, 0)           # reap ourselves: rusage per child
+            p.returncode = os.waitstatus_to_exitcode(status)
+            peak[r] = usage.ru_maxrss / 1024
+            cpu[r] = round(usage.ru_utime + usage.ru_stime, 2)
+            out[r] = p.stdout.read()
+            if p.returncode != 0:
+                failed.append(f"{r} ({p.returncode})")
+    finally:
+        for p in procs.values():                    # never leave a role behind (ours, by PID)
+            if p.returncode is None:
+                p.kill()
+                p.wait()
+    if failed:
+        raise SystemExit(f"floor roles failed: {', '.join(failed)}")
     stepping = json.loads(out["plant"].strip().splitlines()[-1])["stepping_s"]
     return {"mode": "processes", "steps": steps + 1, "stepping_s": stepping, "steps_per_s": (steps + 1) / stepping,
             "peak_rss_mb": peak, "cpu_s": cpu}
