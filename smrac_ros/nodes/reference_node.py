@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
+
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
@@ -11,6 +13,9 @@ from std_msgs.msg import Float64MultiArray
 from smrac_ros.ros.conversions import REFERENCE_LAYOUT, labelled_array, stamp_ns, vector3_stamped
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.sim.build import maneuver, nominal_params
+
+
+PLAN_STEPS = 6000          # samples planned before the run (60 s at 100 Hz, 0.7 MB)
 
 
 class ReferenceNode(LockstepNode):
@@ -26,7 +31,11 @@ class ReferenceNode(LockstepNode):
         self.pub_state = self.create_publisher(Float64MultiArray, "/reference/state", q)
         self.create_subscription(Clock, "/clock", self._on_clock, q)
         self.next_k = 0
-        self._next = self.maneuver.sample(0.0)
+        # Plan the first PLAN_STEPS samples now (during discovery), stream the rest: the same
+        # sequential generator either way, so the values are identical and memory stays bounded.
+        n_plan = min(self.steps, PLAN_STEPS) + 1
+        self._plan = np.array([self.maneuver.sample(k * self.dt_ns * 1e-9).as_vector() for k in range(n_plan)])
+        self._next = None
         self.progress("plant_node on /clock", startup=True)
 
     def _on_clock(self, msg: Clock) -> None:
@@ -34,17 +43,23 @@ class ReferenceNode(LockstepNode):
         if t_ns != self.next_k * self.dt_ns:
             self.get_logger().error(f"/clock: {t_ns} ns refused (expected {self.next_k * self.dt_ns} ns)")
             return
-        r = self._next if self._next is not None and self._next.t == t_ns * 1e-9 else self.maneuver.sample(t_ns * 1e-9)
-        self.pub_att.publish(vector3_stamped(t_ns, "world_euler", r.sigma_r))
-        self.pub_rates.publish(vector3_stamped(t_ns, "body_stability", r.omega_r))
-        self.pub_accel.publish(vector3_stamped(t_ns, "body_stability", r.omega_r_dot))
-        self.pub_state.publish(labelled_array(REFERENCE_LAYOUT, t_ns, r.as_vector()))
+        k = self.next_k
+        if k < len(self._plan):
+            v = self._plan[k]
+        elif self._next is not None and self._next[0] == k:
+            v = self._next[1]
+        else:
+            v = self.maneuver.sample(t_ns * 1e-9).as_vector()
+        self.pub_att.publish(vector3_stamped(t_ns, "world_euler", v[0:3]))
+        self.pub_rates.publish(vector3_stamped(t_ns, "body_stability", v[3:6]))
+        self.pub_accel.publish(vector3_stamped(t_ns, "body_stability", v[6:9]))
+        self.pub_state.publish(labelled_array(REFERENCE_LAYOUT, t_ns, v))
         self.next_k += 1
         if self.next_k > self.steps:
             self.finished = True
-        else:
-            # sample the next step now, while the controller and the plant work on this one
-            self._next = self.maneuver.sample(self.next_k * self.dt_ns * 1e-9)
+        elif self.next_k >= len(self._plan):
+            # past the plan: sample the next step now, while the controller and the plant work
+            self._next = (self.next_k, self.maneuver.sample(self.next_k * self.dt_ns * 1e-9).as_vector())
         self.progress("plant_node on /clock")
 
 

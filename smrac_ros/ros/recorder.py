@@ -89,13 +89,14 @@ class RecorderNode(Node):
             self.gaps[topic] += 1
         self.last_t[topic] = t_ns
         self.counts[topic] += 1
-        if topic in _CLOSING_TOPICS:
-            through = min(self.counts.values()) - 1          # every topic has this step on file
-            if through >= self.recorded_through + PROGRESS_EVERY or self.complete:
-                self.recorded_through = through
-                self._progress_pub.publish(UInt64(data=max(through, 0)))
-            if self.on_change is not None and self.complete:
-                self.on_change()
+        # Checked on every message, not only on a step's last topic: messages of one step come from
+        # several writers in no fixed order, and the plant may be holding for exactly this one.
+        through = min(self.counts.values()) - 1              # every topic has this step on file
+        if through >= self.recorded_through + PROGRESS_EVERY or (through > self.recorded_through and self.complete):
+            self.recorded_through = through
+            self._progress_pub.publish(UInt64(data=max(through, 0)))
+        if self.on_change is not None and topic in _CLOSING_TOPICS and self.complete:
+            self.on_change()
 
     @property
     def complete(self) -> bool:

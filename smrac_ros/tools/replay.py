@@ -1,6 +1,7 @@
 """replay: republish a recorded run on its sim-time timeline, with /clock (like ``ros2 bag play --clock``).
 
     replay RUN.mcap [--rate X] [--topics PAT ...] [--exclude PAT ...] [--loop] [--step-on TOPIC]
+                    [--wait-for TOPIC ...]
 
 /clock is published from the recording's timeline before the messages of each stamp; a recorded
 /clock is never replayed. ``--rate`` scales the timeline (2 = twice as fast); 0 replays as fast as
@@ -37,6 +38,8 @@ def _parse(argv):
     ap.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for a peer (--step-on, acks)")
     ap.add_argument("--discovery", type=float, default=3.0, metavar="S",
                     help="wait up to S seconds for subscribers to be matched before the first message")
+    ap.add_argument("--wait-for", nargs="+", metavar="TOPIC", default=[],
+                    help="do not start before each TOPIC has a matched subscriber (within --timeout)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
     if not args.rate >= 0.0:
@@ -115,9 +118,16 @@ def _replay(args, recorded, topics) -> int:
                         and all(p.get_subscription_count() >= node.count_subscribers(t) for t, p in pubs.items()))
             spin_until(matched, f"no live publisher on {args.step_on} matched to the replayed topics", args.timeout)
         else:
+            everything = {**pubs, "/clock": clock_pub}
+            unknown = [t for t in args.wait_for if t not in everything]
+            if unknown:
+                raise ValueError(f"--wait-for: {unknown} are not replayed topics")
+            if args.wait_for:
+                spin_until(lambda: all(everything[t].get_subscription_count() >= 1 for t in args.wait_for),
+                           f"--wait-for: no subscriber matched on {args.wait_for} within {args.timeout} s",
+                           args.timeout)
             # watching: give subscribers that are already up the time to match (a bounded wait on
             # the matched counts, not a sleep); transient-local history covers a late one further
-            everything = {**pubs, "/clock": clock_pub}
             try:
                 spin_until(lambda: any(p.get_subscription_count() for p in everything.values()) and all(
                     p.get_subscription_count() >= node.count_subscribers(t) for t, p in everything.items()),

@@ -21,7 +21,7 @@ from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_mcap
 
 REPO = Path(__file__).resolve().parents[2]
-WATCHDOG_S = 3.0
+WATCHDOG_S = 10.0          # the default; a run stalled by a DDS repair (heartbeat, ~3 s) is not a failure
 
 
 def _shm():
@@ -77,7 +77,7 @@ def test_sigkill_of_a_node_stops_the_run_names_it_and_keeps_the_recording(tmp_pa
     os.kill(pids[victim], signal.SIGKILL)
     t_kill = time.monotonic()
     _, err = proc.communicate(timeout=60)
-    assert time.monotonic() - t_kill < WATCHDOG_S + 5.0
+    assert time.monotonic() - t_kill < WATCHDOG_S          # measured: about 1.2 s
     assert proc.returncode not in (0, None)
     assert victim in err.strip().splitlines()[-1] or any(victim in ln and "status -9" in ln for ln in err.splitlines())
     assert not any(_alive(pid) for pid in pids.values())

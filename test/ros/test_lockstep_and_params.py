@@ -83,3 +83,17 @@ def test_parameters_are_declared_with_descriptions_and_ranges():
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_reference_past_its_plan_streams_the_same_samples(tmp_path, monkeypatch):
+    """The reference node plans PLAN_STEPS samples ahead and streams the rest: one sequence."""
+    import smrac_ros.nodes.reference_node as reference_node
+    monkeypatch.setattr(reference_node, "PLAN_STEPS", 37)
+    out = tmp_path / "run"
+    assert run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
+                         "--in-process", "--no-report", "-p", "scenario.duration:=1.0"]) == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    sim = run_sampled(sc)
+    np.testing.assert_array_equal(rec.ref, sim.ref)
+    np.testing.assert_array_equal(rec.x, sim.x)

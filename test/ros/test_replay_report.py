@@ -113,7 +113,8 @@ def test_replay_shows_a_subscriber_the_run_as_recorded_with_its_own_clock(record
               "/controller/estimates": "std_msgs/msg/Float64MultiArray"}
     listener = Listener(topics)
     try:
-        rep = _tool("replay", recorded / "run.mcap", "--rate", "2", "--exclude", "/reference/*", "--quiet")
+        rep = _tool("replay", recorded / "run.mcap", "--rate", "2", "--exclude", "/reference/*", "--quiet",
+                    "--wait-for", *topics)
         # waiting for the listener to be matched is the replayer's job (it was up before it started)
         listener.spin_while(rep)
         assert rep.wait() == 0, rep.stderr.read()
