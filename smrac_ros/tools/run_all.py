@@ -100,71 +100,10 @@ def _memory_reports(log_dir: Path) -> dict:
     return out
 
 
-SHM_DIR = Path("/dev/shm")
-
-
-def _shm_files() -> set:
-    """Fast DDS shared-memory files (segments, port files, their semaphores and locks)."""
-    try:
-        return {f.name for f in SHM_DIR.iterdir() if "fastrtps" in f.name}
-    except OSError:
-        return set()
-
-
-def _mapped_by_others() -> set:
-    """Names of /dev/shm files that a live process other than this one maps."""
-    names = set()
-    me = str(os.getpid())
-    for maps in Path("/proc").glob("[0-9]*/maps"):
-        if maps.parent.name == me:
-            continue
-        try:
-            for line in maps.read_text(errors="replace").splitlines():
-                if "/dev/shm/" in line:
-                    names.add(line.rsplit("/dev/shm/", 1)[1].split(" ")[0])
-        except OSError:
-            continue
-    return names
-
-
-def _lock_held(path: Path) -> bool:
-    """Fast DDS holds an exclusive flock on a segment's or port's ``_el`` file while its owner lives."""
-    import fcntl
-    try:
-        with open(path, "ab") as fh:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            fcntl.flock(fh, fcntl.LOCK_UN)
-        return False
-    except BlockingIOError:
-        return True
-    except OSError:
-        return False
-
-
 def _clean_shared_memory(killed, before: set) -> None:
-    """Remove the Fast DDS shared-memory files of this run that nobody removed.
-
-    Called once every node and this process's own DDS participant are gone. Candidates are only
-    files that appeared during this run; one is stale when no other live process maps it and, for
-    a file with an ``_el`` lock, when that lock is free (its owner is dead). This process may
-    still map a dead node's segment (Fast DDS caches it): unlinking is safe, the mapping stays
-    valid until exit.
-    """
-    new = _shm_files() - before
-    mapped = _mapped_by_others()
-    stale = []
-    for name in sorted(new):
-        if name in mapped:
-            continue
-        lock = SHM_DIR / (name if name.endswith(("_el", "_sl")) else f"{name}_el")
-        if lock.exists() and _lock_held(lock):
-            continue
-        stale.append(name)
-    for name in stale:
-        try:
-            (SHM_DIR / name).unlink()
-        except OSError:
-            pass
+    """Remove the Fast DDS shared-memory files of this run that nobody removed (see ``shm``)."""
+    from smrac_ros.ros.shm import remove_stale
+    stale = remove_stale(before)
     if stale:
         why = f"{', '.join(killed)} killed by a signal; " if killed else ""
         print(f"run_all: {why}removed {len(stale)} stale Fast DDS shared-memory file(s) of this run",
@@ -178,9 +117,10 @@ def _run(sc, params_file, mcap_path, in_process):
     from smrac_ros.ros.lockstep import StopSignals, make_executor, scenario_overrides, spin_until
     from smrac_ros.ros.memory import RssMonitor
     from smrac_ros.ros.recorder import RecorderNode
+    from smrac_ros.ros.shm import fastdds_files
 
     log_dir = mcap_path.parent / "logs"
-    shm_before = _shm_files()
+    shm_before = fastdds_files()
     memory = RssMonitor()
     run_info = {"mode": "in-process" if in_process else "processes", "steps": sc.steps + 1}
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)

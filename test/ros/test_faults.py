@@ -14,6 +14,7 @@ import rclpy
 
 from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_array, vector3_stamped
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS
+from smrac_ros.ros.shm import fastdds_files
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
@@ -22,10 +23,6 @@ from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_m
 
 REPO = Path(__file__).resolve().parents[2]
 WATCHDOG_S = 10.0          # the default; a run stalled by a DDS repair (heartbeat, ~3 s) is not a failure
-
-
-def _shm():
-    return {f for f in os.listdir("/dev/shm") if f.startswith(("fastrtps", "sem.fastrtps"))}
 
 
 def _start_run_all(out, duration=120.0):
@@ -71,7 +68,7 @@ def _assert_readable_up_to_last_step(mcap):
 
 @pytest.mark.parametrize("victim", ["plant_node", "reference_node", "controller_node"])
 def test_sigkill_of_a_node_stops_the_run_names_it_and_keeps_the_recording(tmp_path, victim):
-    shm_before = _shm()
+    shm_before = fastdds_files()
     out = tmp_path / "run"
     proc, pids = _start_run_all(out)
     os.kill(pids[victim], signal.SIGKILL)
@@ -82,11 +79,11 @@ def test_sigkill_of_a_node_stops_the_run_names_it_and_keeps_the_recording(tmp_pa
     assert victim in err.strip().splitlines()[-1] or any(victim in ln and "status -9" in ln for ln in err.splitlines())
     assert not any(_alive(pid) for pid in pids.values())
     _assert_readable_up_to_last_step(out / "run.mcap")
-    assert _shm() <= shm_before                         # the killed node's segments were cleaned
+    assert fastdds_files() <= shm_before                         # the killed node's segments were cleaned
 
 
 def test_ctrl_c_to_run_all_stops_everything_finalizes_the_recording_and_exits_130(tmp_path):
-    shm_before = _shm()
+    shm_before = fastdds_files()
     out = tmp_path / "run"
     proc, pids = _start_run_all(out)
     proc.send_signal(signal.SIGINT)
@@ -95,7 +92,7 @@ def test_ctrl_c_to_run_all_stops_everything_finalizes_the_recording_and_exits_13
     assert not any(_alive(pid) for pid in pids.values())
     n = _assert_readable_up_to_last_step(out / "run.mcap")
     assert n < 120 * 100                                  # it really was interrupted mid-run
-    assert _shm() <= shm_before                          # no Fast DDS shared-memory file of ours left
+    assert fastdds_files() <= shm_before                          # no Fast DDS shared-memory file of ours left
 
 
 class _Saboteur:

@@ -1,0 +1,73 @@
+"""Fast DDS shared-memory files in /dev/shm: which exist, and removing the stale ones of a run."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from pathlib import Path
+from typing import List
+
+SHM_DIR = Path("/dev/shm")
+
+
+def fastdds_files() -> set:
+    """Fast DDS shared-memory files (segments, port files, their semaphores and locks)."""
+    try:
+        return {f.name for f in SHM_DIR.iterdir() if "fastrtps" in f.name}
+    except OSError:
+        return set()
+
+
+def _mapped_by_others() -> set:
+    """Names of /dev/shm files that a live process other than this one maps."""
+    names = set()
+    me = str(os.getpid())
+    for maps in Path("/proc").glob("[0-9]*/maps"):
+        if maps.parent.name == me:
+            continue
+        try:
+            for line in maps.read_text(errors="replace").splitlines():
+                if "/dev/shm/" in line:
+                    names.add(line.rsplit("/dev/shm/", 1)[1].split(" ")[0])
+        except OSError:
+            continue
+    return names
+
+
+def _lock_held(path: Path) -> bool:
+    """Fast DDS holds an exclusive flock on a segment's or port's ``_el`` file while its owner lives."""
+    try:
+        with open(path, "ab") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fh, fcntl.LOCK_UN)
+        return False
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+
+
+def remove_stale(before: set) -> List[str]:
+    """Remove the Fast DDS files that appeared since ``before`` and that nobody uses any more.
+
+    Call it once every process of the run and this process's own DDS participant are gone. A
+    candidate is stale when no other live process maps it and, for a file with an ``_el`` lock,
+    when that lock is free (its owner is dead). This process may still map a dead node's segment
+    (Fast DDS caches it): unlinking is safe, the mapping stays valid until exit. Returns the
+    names removed.
+    """
+    mapped = _mapped_by_others()
+    stale = []
+    for name in sorted(fastdds_files() - before):
+        if name in mapped:
+            continue
+        lock = SHM_DIR / (name if name.endswith(("_el", "_sl")) else f"{name}_el")
+        if lock.exists() and _lock_held(lock):
+            continue
+        stale.append(name)
+    for name in stale:
+        try:
+            (SHM_DIR / name).unlink()
+        except OSError:
+            pass
+    return stale
