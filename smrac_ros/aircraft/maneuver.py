@@ -253,7 +253,6 @@ class HeldInputReference:
                  lam: float = 2.5, checkpoint_every: int = 500) -> None:
         self.design = design
         self.params = design.params
-        self.spec = design.spec
         self.roll_out_start = design.roll_out_start
         self.dt_ns = int(dt_ns)
         self.dt = self.dt_ns * 1e-9

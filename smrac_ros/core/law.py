@@ -168,8 +168,7 @@ class SmracController:
         self._limited = self.u_min is not None or self.u_max is not None
         self._u_lo = self.u_min if self.u_min is not None else np.full(n, -np.inf)
         self._u_hi = self.u_max if self.u_max is not None else np.full(n, np.inf)
-        self._PT_Gamma1 = None
-        # Per-step products that do not change: Gamma_i P is not symmetric, keep both factors.
+        # Constants of the adaptive law, looked up on every step
         self._half_nu = 0.5 * gains.nu
         self._use_dead_zone = bool(np.any(gains.dead_zone > 0))
         self.last: Optional[_LawSignals] = None

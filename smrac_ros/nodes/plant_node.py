@@ -6,6 +6,7 @@ Publishes /clock and /aircraft/{attitude, body_rates, air_data, state} for step 
 
 from __future__ import annotations
 
+import math
 import sys
 
 from geometry_msgs.msg import Vector3Stamped
@@ -67,6 +68,7 @@ class PlantNode(LockstepNode):
         if self._held and not self._recorders_behind():
             self._held = False
             self._publish_step()
+
     def _try_start(self) -> None:
         if self.started:
             return
@@ -106,7 +108,7 @@ class PlantNode(LockstepNode):
             self.get_logger().error(f"/controller/surfaces: stamp {t_ns} ns refused (expected {expected} ns)")
             return
         u = vector3_to_array(msg)
-        if not all(map(lambda v: v == v and abs(v) != float("inf"), u)):
+        if not all(map(math.isfinite, u)):
             self.get_logger().error(f"/controller/surfaces: non-finite command {list(u)} refused")
             return
         if self.k >= self.steps:

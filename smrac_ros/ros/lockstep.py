@@ -75,7 +75,6 @@ class LockstepNode(Node):
         self._waiting_for = "startup"
         self._in_startup = True
         self._last_progress = time.monotonic()
-        self._watchdog_s = self.scenario["ros.watchdog_s"]
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(0.1, self._check_watchdog, clock=self._wall)
         self.memory = RssMonitor()
@@ -190,7 +189,6 @@ class StopSignals:
 
     def __init__(self) -> None:
         self.received: Optional[int] = None
-        self.on_signal: Optional[Callable[[], None]] = None
         self._previous = {sig: signal.signal(sig, self._handle) for sig in self.EXIT_CODES}
 
     def restore(self) -> None:
@@ -200,8 +198,6 @@ class StopSignals:
 
     def _handle(self, signum, _frame) -> None:
         self.received = self.received or signum
-        if self.on_signal is not None:
-            self.on_signal()
 
     @property
     def exit_code(self) -> int:

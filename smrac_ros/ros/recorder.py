@@ -6,7 +6,7 @@ import struct
 import time
 
 from rclpy.node import Node
-from std_msgs.msg import UInt64
+from std_msgs.msg import Empty, UInt64
 
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS
 from smrac_ros.ros.mcap_recorder import McapRecorder
@@ -55,11 +55,8 @@ class RecorderNode(Node):
         self.counts = {t: 0 for t in TOPICS}
         self.on_change = None          # called when the recording completes
         self.first_wall = self.last_wall = None    # monotonic time of the first / last message
-        self.failure = None
-        self.finished = False
         self._subs = []
         # Handshake: the plant starts step 0 only after this says every writer is matched.
-        from std_msgs.msg import Empty
         self._ready_pub = self.create_publisher(Empty, "/smrac/recorder_ready", LOCKSTEP_QOS)
         # flow control: the plant stays within a window of the step recorded on every topic
         self._progress_pub = self.create_publisher(UInt64, "/smrac/recorder_progress", LOCKSTEP_QOS)
@@ -74,7 +71,6 @@ class RecorderNode(Node):
 
     def _announce_when_matched(self) -> None:
         if not self._ready_sent and all(sub.get_publisher_count() >= 1 for sub in self._subs):
-            from std_msgs.msg import Empty
             self._ready_pub.publish(Empty())
             self._ready_sent = True
             self._ready_timer.cancel()

@@ -67,12 +67,17 @@ class _Peer:
     def __init__(self, node, topic, type_name, qos):
         from smrac_ros.ros.recorder import _message_class, sim_time_ns
         self.latest = -1
-        self.topic = topic
         self._parse = lambda data: sim_time_ns(type_name, data)
         self.sub = node.create_subscription(_message_class(type_name), topic, self._on, qos, raw=True)
 
     def _on(self, data):
         self.latest = max(self.latest, self._parse(data))
+
+
+def _subscribers_matched(node, pubs) -> bool:
+    """Some subscriber is matched, and every subscription the graph shows on these topics is."""
+    return (any(p.get_subscription_count() >= 1 for p in pubs.values())
+            and all(p.get_subscription_count() >= node.count_subscribers(t) for t, p in pubs.items()))
 
 
 def _replay(args, recorded, topics) -> int:
@@ -95,7 +100,7 @@ def _replay(args, recorded, topics) -> int:
     peer = None
     code = 0
 
-    def spin_until(cond, what, timeout):
+    def wait_until(cond, what, timeout):
         deadline = time.monotonic() + timeout
         while not cond():
             if stop.received:
@@ -112,26 +117,21 @@ def _replay(args, recorded, topics) -> int:
             peer = _Peer(node, args.step_on, type_name, LOCKSTEP_QOS)
             # the live node must be up, and every subscription the graph shows on our topics matched,
             # before the first stamp goes out
-            def matched():
-                return (peer.sub.get_publisher_count() >= 1
-                        and any(p.get_subscription_count() >= 1 for p in pubs.values())
-                        and all(p.get_subscription_count() >= node.count_subscribers(t) for t, p in pubs.items()))
-            spin_until(matched, f"no live publisher on {args.step_on} matched to the replayed topics", args.timeout)
+            wait_until(lambda: peer.sub.get_publisher_count() >= 1 and _subscribers_matched(node, pubs),
+                       f"no live publisher on {args.step_on} matched to the replayed topics", args.timeout)
         else:
             everything = {**pubs, "/clock": clock_pub}
             unknown = [t for t in args.wait_for if t not in everything]
             if unknown:
                 raise ValueError(f"--wait-for: {unknown} are not replayed topics")
             if args.wait_for:
-                spin_until(lambda: all(everything[t].get_subscription_count() >= 1 for t in args.wait_for),
+                wait_until(lambda: all(everything[t].get_subscription_count() >= 1 for t in args.wait_for),
                            f"--wait-for: no subscriber matched on {args.wait_for} within {args.timeout} s",
                            args.timeout)
             # watching: give subscribers that are already up the time to match (a bounded wait on
             # the matched counts, not a sleep); transient-local history covers a late one further
             try:
-                spin_until(lambda: any(p.get_subscription_count() for p in everything.values()) and all(
-                    p.get_subscription_count() >= node.count_subscribers(t) for t, p in everything.items()),
-                    "", args.discovery)
+                wait_until(lambda: _subscribers_matched(node, everything), "", args.discovery)
             except TimeoutError:
                 if not args.quiet:
                     print(f"replay: no subscriber matched after {args.discovery} s; replaying anyway", flush=True)
@@ -159,7 +159,7 @@ def _replay(args, recorded, topics) -> int:
                     used.append(topic)
                     count += 1
                 if peer is not None:
-                    spin_until(lambda: peer.latest >= t_ns,
+                    wait_until(lambda: peer.latest >= t_ns,
                                f"{args.step_on}: no answer stamped {t_ns} ns within {args.timeout} s", args.timeout)
                 elif args.rate == 0:
                     for topic in set(used):
