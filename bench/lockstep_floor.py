@@ -1,6 +1,7 @@
 """The transport floor: our lockstep message pattern on rclpy with no math.
 
-Same topics, types, sizes, QoS and executor as the node stack; the plant role integrates nothing,
+Same topics, types, sizes, QoS, executor and wire codecs (serialized bytes published and taken
+raw, smrac_ros.ros.cdr) as the node stack; the plant role integrates nothing,
 the reference role samples nothing, the controller role computes nothing, and the recorder role
 subscribes (raw) to every topic without writing a file. What is left is what rclpy and Fast DDS
 cost for one lockstep step.
@@ -32,8 +33,8 @@ def _make_role(role: str, steps: int, context=None):
     from std_msgs.msg import Float64MultiArray
     from rclpy.node import Node
 
-    from smrac_ros.ros.conversions import (DIAGNOSTICS_LAYOUT, ESTIMATES_LAYOUT, REFERENCE_LAYOUT, STATE_LAYOUT,
-                                           labelled_array, stamp_ns, time_msg, vector3_stamped)
+    from smrac_ros.ros.cdr import decode_stamp, decode_vector3_stamped, encode_clock
+    from smrac_ros.ros.conversions import WIRE
     from smrac_ros.ros.lockstep import LOCKSTEP_QOS as Q, TOPICS
 
     class Role(Node):
@@ -52,6 +53,11 @@ def _make_role(role: str, steps: int, context=None):
 
     node = Role()
     zeros3 = (0.0, 0.0, 0.0)
+    STATE, REFERENCE, ESTIMATES, DIAGNOSTICS = (len(WIRE[t].layout) - 1 for t in (
+        "/aircraft/state", "/reference/state", "/controller/estimates", "/controller/diagnostics"))
+
+    def zeros(n):
+        return [0.0] * n
     if role == "plant":
         pc, pa, pr, pd, ps = (node.pub("/clock", Clock), node.pub("/aircraft/attitude", Vector3Stamped),
                               node.pub("/aircraft/body_rates", Vector3Stamped),
@@ -60,14 +66,14 @@ def _make_role(role: str, steps: int, context=None):
 
         def publish_step():
             t = node.k * DT_NS
-            pc.publish(Clock(clock=time_msg(t)))
-            pa.publish(vector3_stamped(t, "world_euler", zeros3))
-            pr.publish(vector3_stamped(t, "body_stability", zeros3))
-            pd.publish(vector3_stamped(t, "air_data", zeros3))
-            ps.publish(labelled_array(STATE_LAYOUT, t, [0.0] * (len(STATE_LAYOUT) - 1)))
+            pc.publish(encode_clock(t))
+            pa.publish(WIRE["/aircraft/attitude"].encode(t, *zeros3))
+            pr.publish(WIRE["/aircraft/body_rates"].encode(t, *zeros3))
+            pd.publish(WIRE["/aircraft/air_data"].encode(t, *zeros3))
+            ps.publish(WIRE["/aircraft/state"].encode(t, zeros(STATE)))
 
-        def on_surfaces(msg):
-            if stamp_ns(msg.header.stamp) != node.k * DT_NS or node.done:
+        def on_surfaces(data):
+            if decode_vector3_stamped(data)[0] != node.k * DT_NS or node.done:
                 return
             if node.k >= steps:
                 node.last = time.monotonic()
@@ -75,7 +81,7 @@ def _make_role(role: str, steps: int, context=None):
                 return
             node.k += 1
             publish_step()
-        node.create_subscription(Vector3Stamped, "/controller/surfaces", on_surfaces, Q)
+        node.create_subscription(Vector3Stamped, "/controller/surfaces", on_surfaces, Q, raw=True)
         node.start = lambda: (setattr(node, "first", time.monotonic()), publish_step())
         # start only when the whole graph is up, as the stack's plant does (its recorder handshake):
         # otherwise the stepping time would include discovery
@@ -88,29 +94,29 @@ def _make_role(role: str, steps: int, context=None):
         pa, pr, pc_, ps = (node.pub("/reference/attitude", Vector3Stamped), node.pub("/reference/body_rates", Vector3Stamped),
                            node.pub("/reference/body_accel", Vector3Stamped), node.pub("/reference/state", Float64MultiArray))
 
-        def on_clock(msg):
-            t = stamp_ns(msg.clock)
-            pa.publish(vector3_stamped(t, "world_euler", zeros3))
-            pr.publish(vector3_stamped(t, "body_stability", zeros3))
-            pc_.publish(vector3_stamped(t, "body_stability", zeros3))
-            ps.publish(labelled_array(REFERENCE_LAYOUT, t, [0.0] * (len(REFERENCE_LAYOUT) - 1)))
+        def on_clock(data):
+            t = decode_stamp(data)
+            pa.publish(WIRE["/reference/attitude"].encode(t, *zeros3))
+            pr.publish(WIRE["/reference/body_rates"].encode(t, *zeros3))
+            pc_.publish(WIRE["/reference/body_accel"].encode(t, *zeros3))
+            ps.publish(WIRE["/reference/state"].encode(t, zeros(REFERENCE)))
             node.done = t >= steps * DT_NS
-        node.create_subscription(Clock, "/clock", on_clock, Q)
+        node.create_subscription(Clock, "/clock", on_clock, Q, raw=True)
     elif role == "controller":
         pu, pe, pg = (node.pub("/controller/surfaces", Vector3Stamped), node.pub("/controller/estimates", Float64MultiArray),
                       node.pub("/controller/diagnostics", Float64MultiArray))
         have = {}
 
-        def on(kind, msg):
-            t = int(msg.data[0])
+        def on(kind, data):
+            t, _ = WIRE[kind].decode(data)              # validated on receipt, as the stack does
             have[kind] = t
-            if have.get("state") == have.get("ref") == t:
-                pu.publish(vector3_stamped(t, "surfaces", zeros3))
-                pe.publish(labelled_array(ESTIMATES_LAYOUT, t, [0.0] * (len(ESTIMATES_LAYOUT) - 1)))
-                pg.publish(labelled_array(DIAGNOSTICS_LAYOUT, t, [0.0] * (len(DIAGNOSTICS_LAYOUT) - 1)))
+            if have.get("/aircraft/state") == have.get("/reference/state") == t:
+                pu.publish(WIRE["/controller/surfaces"].encode(t, *zeros3))
+                pe.publish(WIRE["/controller/estimates"].encode(t, zeros(ESTIMATES)))
+                pg.publish(WIRE["/controller/diagnostics"].encode(t, zeros(DIAGNOSTICS)))
                 node.done = t >= steps * DT_NS
-        node.create_subscription(Float64MultiArray, "/aircraft/state", lambda m: on("state", m), Q)
-        node.create_subscription(Float64MultiArray, "/reference/state", lambda m: on("ref", m), Q)
+        for topic in ("/aircraft/state", "/reference/state"):
+            node.create_subscription(Float64MultiArray, topic, lambda d, topic=topic: on(topic, d), Q, raw=True)
     else:
         import importlib
         node.count = 0

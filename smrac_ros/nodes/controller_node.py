@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64MultiArray
 
 from smrac_ros.aircraft.maneuver import ReferenceSample
-from smrac_ros.ros.conversions import (DIAGNOSTICS_LAYOUT, ESTIMATES_LAYOUT, REFERENCE_LAYOUT, STATE_LAYOUT,
-                                       LayoutError, array_from_labelled, labelled_array, vector3_stamped)
+from smrac_ros.ros.conversions import WIRE, LayoutError
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.sim.build import controller, nominal_params
 
@@ -26,16 +24,19 @@ class ControllerNode(LockstepNode):
         self.pub_surfaces = self.create_publisher(Vector3Stamped, "/controller/surfaces", q)
         self.pub_estimates = self.create_publisher(Float64MultiArray, "/controller/estimates", q)
         self.pub_diag = self.create_publisher(Float64MultiArray, "/controller/diagnostics", q)
-        self.create_subscription(Float64MultiArray, "/aircraft/state", self._on_state, q)
-        self.create_subscription(Float64MultiArray, "/reference/state", self._on_reference, q)
+        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
+        self.create_subscription(Float64MultiArray, "/aircraft/state", self._on_state, q, raw=True)
+        self.create_subscription(Float64MultiArray, "/reference/state", self._on_reference, q, raw=True)
+        self._surfaces, self._estimates, self._diagnostics = (
+            WIRE["/controller/surfaces"], WIRE["/controller/estimates"], WIRE["/controller/diagnostics"])
         self.k = 0
         self.state = None
         self.reference = None
         self.progress("plant_node on /aircraft/state", startup=True)
 
-    def _accept(self, topic, msg, layout):
+    def _accept(self, topic, data: bytes):
         try:
-            t_ns, values = array_from_labelled(msg, layout)
+            t_ns, values = WIRE[topic].decode(data)
         except LayoutError as exc:
             self.get_logger().error(f"{topic}: refused: {exc}")
             return None
@@ -46,14 +47,14 @@ class ControllerNode(LockstepNode):
             return None
         return values
 
-    def _on_state(self, msg) -> None:
-        v = self._accept("/aircraft/state", msg, STATE_LAYOUT)
+    def _on_state(self, data: bytes) -> None:
+        v = self._accept("/aircraft/state", data)
         if v is not None:
             self.state = v[:8]
             self._maybe_act()
 
-    def _on_reference(self, msg) -> None:
-        v = self._accept("/reference/state", msg, REFERENCE_LAYOUT)
+    def _on_reference(self, data: bytes) -> None:
+        v = self._accept("/reference/state", data)
         if v is not None:
             self.reference = v
             self._maybe_act()
@@ -64,14 +65,14 @@ class ControllerNode(LockstepNode):
                           else "plant_node on /aircraft/state")
             return
         t_ns = self.k * self.dt_ns
+        self.set_sim_time(t_ns)
         ref = ReferenceSample.from_vector(t_ns * 1e-9, self.reference)
         u = self.controller.command(self.state, ref)
         smrac = self.controller.smrac
-        self.pub_surfaces.publish(vector3_stamped(t_ns, "surfaces", u))
-        self.pub_estimates.publish(labelled_array(ESTIMATES_LAYOUT, t_ns,
-                                                  np.concatenate([smrac.A_hat.ravel(), smrac.B_hat.ravel()])))
+        self.pub_surfaces.publish(self._surfaces.encode(t_ns, *u.tolist()))
+        self.pub_estimates.publish(self._estimates.encode(t_ns, smrac.A_hat.ravel().tolist() + smrac.B_hat.ravel().tolist()))
         self.controller.step_estimates(self.dt, u)
-        self.pub_diag.publish(labelled_array(DIAGNOSTICS_LAYOUT, t_ns, self.controller.diagnostics()))
+        self.pub_diag.publish(self._diagnostics.encode(t_ns, self.controller.diagnostics().tolist()))
         self.state = self.reference = None
         self.k += 1
         if self.k > self.steps:

@@ -9,11 +9,14 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
+
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Empty, Float64MultiArray, UInt64
 
-from smrac_ros.ros.conversions import STATE_LAYOUT, labelled_array, stamp_ns, time_msg, vector3_stamped, vector3_to_array
+from smrac_ros.ros.cdr import CdrError, decode_vector3_stamped, encode_clock
+from smrac_ros.ros.conversions import WIRE
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.sim.build import build
 
@@ -35,7 +38,10 @@ class PlantNode(LockstepNode):
         self.pub_rates = self.create_publisher(Vector3Stamped, "/aircraft/body_rates", q)
         self.pub_air = self.create_publisher(Vector3Stamped, "/aircraft/air_data", q)
         self.pub_state = self.create_publisher(Float64MultiArray, "/aircraft/state", q)
-        self.create_subscription(Vector3Stamped, "/controller/surfaces", self._on_surfaces, q)
+        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
+        self._wire = [WIRE[t] for t in ("/aircraft/attitude", "/aircraft/body_rates", "/aircraft/air_data",
+                                        "/aircraft/state")]
+        self.create_subscription(Vector3Stamped, "/controller/surfaces", self._on_surfaces, q, raw=True)
         self.k = 0
         self.started = False
         self.recorders_ready = 0
@@ -91,26 +97,32 @@ class PlantNode(LockstepNode):
 
     def _publish_step(self) -> None:
         t_ns = self.k * self.dt_ns
-        x = self.plant.x
-        self.pub_clock.publish(Clock(clock=time_msg(t_ns)))
-        self.pub_att.publish(vector3_stamped(t_ns, "world_euler", x[0:3]))
-        self.pub_rates.publish(vector3_stamped(t_ns, "body_stability", x[3:6]))
-        self.pub_air.publish(vector3_stamped(t_ns, "air_data", [x[6], x[7], self.objects.truth.airspeed]))
-        self.pub_state.publish(labelled_array(STATE_LAYOUT, t_ns, list(x) + list(self.plant.surfaces)))
+        x = self.plant.x.tolist()
+        att, rates, air, state = self._wire
+        self.set_sim_time(t_ns)
+        self.pub_clock.publish(encode_clock(t_ns))
+        self.pub_att.publish(att.encode(t_ns, x[0], x[1], x[2]))
+        self.pub_rates.publish(rates.encode(t_ns, x[3], x[4], x[5]))
+        self.pub_air.publish(air.encode(t_ns, x[6], x[7], self.objects.truth.airspeed))
+        self.pub_state.publish(state.encode(t_ns, x + self.plant.surfaces.tolist()))
         self.progress("controller_node on /controller/surfaces")
 
-    def _on_surfaces(self, msg: Vector3Stamped) -> None:
+    def _on_surfaces(self, data: bytes) -> None:
         if not self.started or self.finished:
             return
-        t_ns = stamp_ns(msg.header.stamp)
+        try:
+            t_ns, _frame, u = decode_vector3_stamped(data)
+        except CdrError as exc:
+            self.get_logger().error(f"/controller/surfaces: refused: {exc}")
+            return
         expected = self.k * self.dt_ns
         if t_ns != expected:
             self.get_logger().error(f"/controller/surfaces: stamp {t_ns} ns refused (expected {expected} ns)")
             return
-        u = vector3_to_array(msg)
         if not all(map(math.isfinite, u)):
             self.get_logger().error(f"/controller/surfaces: non-finite command {list(u)} refused")
             return
+        u = np.array(u)
         if self.k >= self.steps:
             self.plant.actuate(u, self.dt)
             self.finished = True

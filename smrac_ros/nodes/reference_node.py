@@ -10,7 +10,8 @@ from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from smrac_ros.ros.conversions import REFERENCE_LAYOUT, labelled_array, stamp_ns, vector3_stamped
+from smrac_ros.ros.cdr import CdrError, decode_stamp
+from smrac_ros.ros.conversions import WIRE
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.sim.build import maneuver, nominal_params
 
@@ -29,7 +30,10 @@ class ReferenceNode(LockstepNode):
         self.pub_rates = self.create_publisher(Vector3Stamped, "/reference/body_rates", q)
         self.pub_accel = self.create_publisher(Vector3Stamped, "/reference/body_accel", q)
         self.pub_state = self.create_publisher(Float64MultiArray, "/reference/state", q)
-        self.create_subscription(Clock, "/clock", self._on_clock, q)
+        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
+        self.create_subscription(Clock, "/clock", self._on_clock, q, raw=True)
+        self._wire = [WIRE[t] for t in ("/reference/attitude", "/reference/body_rates", "/reference/body_accel",
+                                        "/reference/state")]
         self.next_k = 0
         # Plan the first PLAN_STEPS samples now (during discovery), stream the rest: the same
         # sequential generator either way, so the values are identical and memory stays bounded.
@@ -38,11 +42,16 @@ class ReferenceNode(LockstepNode):
         self._next = None
         self.progress("plant_node on /clock", startup=True)
 
-    def _on_clock(self, msg: Clock) -> None:
-        t_ns = stamp_ns(msg.clock)
+    def _on_clock(self, data: bytes) -> None:
+        try:
+            t_ns = decode_stamp(data)
+        except CdrError as exc:
+            self.get_logger().error(f"/clock: refused: {exc}")
+            return
         if t_ns != self.next_k * self.dt_ns:
             self.get_logger().error(f"/clock: {t_ns} ns refused (expected {self.next_k * self.dt_ns} ns)")
             return
+        self.set_sim_time(t_ns)
         k = self.next_k
         if k < len(self._plan):
             v = self._plan[k]
@@ -50,10 +59,12 @@ class ReferenceNode(LockstepNode):
             v = self._next[1]
         else:
             v = self.maneuver.sample(t_ns * 1e-9).as_vector()
-        self.pub_att.publish(vector3_stamped(t_ns, "world_euler", v[0:3]))
-        self.pub_rates.publish(vector3_stamped(t_ns, "body_stability", v[3:6]))
-        self.pub_accel.publish(vector3_stamped(t_ns, "body_stability", v[6:9]))
-        self.pub_state.publish(labelled_array(REFERENCE_LAYOUT, t_ns, v))
+        v = v.tolist()
+        att, rates, accel, state = self._wire
+        self.pub_att.publish(att.encode(t_ns, v[0], v[1], v[2]))
+        self.pub_rates.publish(rates.encode(t_ns, v[3], v[4], v[5]))
+        self.pub_accel.publish(accel.encode(t_ns, v[6], v[7], v[8]))
+        self.pub_state.publish(state.encode(t_ns, v))
         self.next_k += 1
         if self.next_k > self.steps:
             self.finished = True

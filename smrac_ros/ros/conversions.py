@@ -1,9 +1,12 @@
-"""Pure message <-> array conversions (testable without spinning).
+"""Pure message <-> array conversions (testable without spinning), and the wire codec of each topic.
 
 Float64MultiArray layouts used on our topics: ``layout.dim[0].label`` holds the comma-separated
 element labels and ``dim[0].size`` their count; ``data[0]`` is always the sim time of the step in
 integer nanoseconds (exact as a float64 below 2^53 ns, about 104 days), so that every array can be
 joined by exact stamp like a header.
+
+The nodes publish and take serialized bytes (``WIRE``, see smrac_ros.ros.cdr); the message-object
+helpers below are for code that talks to us through ordinary rclpy messages (tests, tools).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from smrac_ros.aircraft.controller import DIAGNOSTIC_LABELS
 from smrac_ros.aircraft.model import REGRESSOR_LABELS, STATE_LABELS, SURFACE_LABELS
+from smrac_ros.ros.cdr import CdrError, LabelledArrayCodec, Vector3StampedCodec
 
 STATE_LAYOUT = ("t_ns",) + STATE_LABELS + tuple(f"surface_{s}" for s in SURFACE_LABELS)
 REFERENCE_LAYOUT = ("t_ns", "phi_r", "theta_r", "psi_r", "p_r", "q_r", "r_r", "p_r_dot", "q_r_dot", "r_r_dot",
@@ -26,8 +30,22 @@ ESTIMATES_LAYOUT = (("t_ns",) + tuple(f"A_hat[{r}][{c}]" for r in "pqr" for c in
 DIAGNOSTICS_LAYOUT = ("t_ns",) + DIAGNOSTIC_LABELS
 
 
-class LayoutError(ValueError):
-    """A Float64MultiArray that does not match the documented layout."""
+LayoutError = CdrError       # a received array that does not match its documented layout
+
+# The codec of every Vector3Stamped / Float64MultiArray topic: frame_id or layout, fixed per topic.
+WIRE = {
+    "/aircraft/attitude": Vector3StampedCodec("world_euler"),
+    "/aircraft/body_rates": Vector3StampedCodec("body_stability"),
+    "/aircraft/air_data": Vector3StampedCodec("air_data"),
+    "/aircraft/state": LabelledArrayCodec(STATE_LAYOUT),
+    "/reference/attitude": Vector3StampedCodec("world_euler"),
+    "/reference/body_rates": Vector3StampedCodec("body_stability"),
+    "/reference/body_accel": Vector3StampedCodec("body_stability"),
+    "/reference/state": LabelledArrayCodec(REFERENCE_LAYOUT),
+    "/controller/surfaces": Vector3StampedCodec("surfaces"),
+    "/controller/estimates": LabelledArrayCodec(ESTIMATES_LAYOUT),
+    "/controller/diagnostics": LabelledArrayCodec(DIAGNOSTICS_LAYOUT),
+}
 
 
 def time_msg(t_ns: int) -> Time:
@@ -55,17 +73,3 @@ def labelled_array(layout: Sequence[str], t_ns: int, values) -> Float64MultiArra
     msg.layout.dim = [MultiArrayDimension(label=",".join(layout), size=len(layout), stride=len(layout))]
     msg.data = [float(t_ns)] + [float(v) for v in values]
     return msg
-
-
-def array_from_labelled(msg: Float64MultiArray, layout: Sequence[str]):
-    """Return ``(t_ns, values)``; raises ``LayoutError`` with the reason on a malformed message."""
-    data = np.asarray(msg.data, dtype=float)
-    if data.size != len(layout):
-        raise LayoutError(f"expected {len(layout)} elements ({layout[1]}..), got {data.size}")
-    if not np.all(np.isfinite(data)):
-        bad = [layout[i] for i in np.flatnonzero(~np.isfinite(data))]
-        raise LayoutError(f"non-finite values in {bad}")
-    t = data[0]
-    if t < 0 or t != np.floor(t):
-        raise LayoutError(f"t_ns must be a non-negative integer, got {t}")
-    return int(t), data[1:]

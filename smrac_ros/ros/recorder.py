@@ -2,40 +2,14 @@
 
 from __future__ import annotations
 
-import struct
 import time
 
 from rclpy.node import Node
 from std_msgs.msg import Empty, UInt64
 
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS
+from smrac_ros.ros.cdr import sim_time_ns
 from smrac_ros.ros.mcap_recorder import McapRecorder
-
-
-def sim_time_ns(type_name: str, data: bytes) -> int:
-    """The sim time of a serialized (CDR little-endian) message without deserializing it.
-
-    Vector3Stamped and Clock start with a builtin_interfaces/Time; our Float64MultiArray layouts
-    carry t_ns in data[0] (see smrac_ros.ros.conversions).
-    """
-    if not type_name.endswith("Float64MultiArray"):
-        sec, nsec = struct.unpack_from("<iI", data, 4)
-        return sec * 1_000_000_000 + nsec
-    o = 4
-    (ndim,) = struct.unpack_from("<I", data, o)
-    o += 4
-    for _ in range(ndim):
-        (strlen,) = struct.unpack_from("<I", data, o)
-        o += 4 + strlen
-        o += (-(o - 4)) % 4
-        o += 8                                   # size, stride
-    o += 4                                       # data_offset
-    (count,) = struct.unpack_from("<I", data, o)
-    o += 4
-    if count == 0:
-        return -1
-    o += (-(o - 4)) % 8
-    return int(struct.unpack_from("<d", data, o)[0])
 
 
 _CLOSING_TOPICS = ("/controller/diagnostics", "/aircraft/state")

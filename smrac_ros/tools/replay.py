@@ -65,7 +65,8 @@ class _Peer:
     """Stamps seen on the --step-on topic (raw subscription, stamp parsed from the CDR bytes)."""
 
     def __init__(self, node, topic, type_name, qos):
-        from smrac_ros.ros.recorder import _message_class, sim_time_ns
+        from smrac_ros.ros.cdr import sim_time_ns
+        from smrac_ros.ros.recorder import _message_class
         self.latest = -1
         self._parse = lambda data: sim_time_ns(type_name, data)
         self.sub = node.create_subscription(_message_class(type_name), topic, self._on, qos, raw=True)
@@ -86,7 +87,7 @@ def _replay(args, recorded, topics) -> int:
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
-    from smrac_ros.ros.conversions import time_msg
+    from smrac_ros.ros.cdr import encode_clock
     from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS, StopSignals, make_executor
     from smrac_ros.ros.recorder import _message_class
 
@@ -152,7 +153,7 @@ def _replay(args, recorded, topics) -> int:
                         if stop.received:
                             raise KeyboardInterrupt
                         executor.spin_once(timeout_sec=min(0.05, max(due - time.monotonic(), 0.0)))
-                clock_pub.publish(Clock(clock=time_msg(t_ns)))
+                clock_pub.publish(encode_clock(t_ns))
                 used = []
                 for _, topic, data in group:
                     pubs[topic].publish(data)

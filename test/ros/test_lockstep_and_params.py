@@ -97,3 +97,40 @@ def test_reference_past_its_plan_streams_the_same_samples(tmp_path, monkeypatch)
     sim = run_sampled(sc)
     np.testing.assert_array_equal(rec.ref, sim.ref)
     np.testing.assert_array_equal(rec.x, sim.x)
+
+
+def test_node_clocks_run_on_sim_time_from_the_lockstep(monkeypatch):
+    """use_sim_time holds: each node's ROS clock reads t_k while it handles step k, at the end
+    t_N, and no node keeps a second /clock subscription of its own (only the reference's)."""
+    import rclpy
+    from smrac_ros.ros.lockstep import make_executor, scenario_overrides, spin_until_finished
+    seen = []
+    act = ControllerNode._maybe_act
+
+    def watched(self):
+        k = self.k
+        act(self)
+        if self.k == k + 1:                                          # it acted on step k
+            seen.append((k * self.dt_ns, self.get_clock().now().nanoseconds))
+    monkeypatch.setattr(ControllerNode, "_maybe_act", watched)
+    sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml",
+                            {"scenario.duration": 0.2, "ros.expected_recorders": 0})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        nodes = [cls(parameter_overrides=scenario_overrides(sc), context=ctx)
+                 for cls in (PlantNode, ReferenceNode, ControllerNode)]
+        ex = make_executor(context=ctx)
+        for n in nodes:
+            ex.add_node(n)
+        assert spin_until_finished(ex, nodes) is None
+        for n in nodes:
+            assert n.get_parameter("use_sim_time").value is True
+            assert n.get_clock().ros_time_is_active
+            assert n.get_clock().now().nanoseconds == sc.steps * sc.dt_ns, n.get_name()
+        assert nodes[0].count_subscribers("/clock") == 1            # the reference node's trigger
+        assert seen == [(k * sc.dt_ns, k * sc.dt_ns) for k in range(sc.steps + 1)]
+        for n in nodes:
+            n.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import rclpy
 
-from smrac_ros.ros.conversions import LayoutError, STATE_LAYOUT, array_from_labelled, labelled_array
+from smrac_ros.ros.conversions import WIRE, LayoutError, STATE_LAYOUT, labelled_array
 from smrac_ros.ros.lockstep import TOPICS, make_executor, scenario_overrides, spin_until_finished
-from smrac_ros.ros.recorder import sim_time_ns
+from smrac_ros.ros.cdr import sim_time_ns
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
@@ -103,19 +103,30 @@ def test_watchdog_names_the_missing_peer():
 
 
 def test_malformed_arrays_are_refused_with_a_reason():
+    """What a node does on receipt: decode the serialized bytes, refuse with the reason."""
+    from rclpy.serialization import serialize_message
+    codec = WIRE["/aircraft/state"]
     msg = labelled_array(STATE_LAYOUT, 0, [0.0] * 10)          # one short
     with pytest.raises(LayoutError, match="expected 12 elements"):
-        array_from_labelled(msg, STATE_LAYOUT)
+        codec.decode(serialize_message(msg))
     msg = labelled_array(STATE_LAYOUT, 0, [0.0] * 10 + [float("nan")])
     with pytest.raises(LayoutError, match="non-finite values in \\['surface_elevator'\\]"):
-        array_from_labelled(msg, STATE_LAYOUT)
+        codec.decode(serialize_message(msg))
+    msg = labelled_array(STATE_LAYOUT[:1] + ("x",) + STATE_LAYOUT[2:], 0, [0.0] * 11)   # same size, other labels
+    with pytest.raises(LayoutError, match="not the documented one"):
+        codec.decode(serialize_message(msg))
+    with pytest.raises(LayoutError, match="t_ns must be a non-negative integer"):
+        codec.decode(serialize_message(labelled_array(STATE_LAYOUT, 0.5, [0.0] * 11)))
+    with pytest.raises(LayoutError, match="truncated|malformed"):
+        codec.decode(serialize_message(labelled_array(STATE_LAYOUT, 0, [0.0] * 11))[:-9])
 
 
 def test_sim_time_parser_matches_deserialized_stamp():
     from rclpy.serialization import serialize_message
     for t_ns in (0, 10_000_000, 123_456_789_012):
-        msg = labelled_array(STATE_LAYOUT, t_ns, range(11))
-        assert sim_time_ns("std_msgs/msg/Float64MultiArray", serialize_message(msg)) == t_ns
+        for layout in (STATE_LAYOUT, ("t_ns",), ("t_ns", "a")):             # label paddings 0..3
+            msg = labelled_array(layout, t_ns, range(len(layout) - 1))
+            assert sim_time_ns("std_msgs/msg/Float64MultiArray", serialize_message(msg)) == t_ns
 
 
 def test_run_all_separate_processes_end_to_end(tmp_path):
