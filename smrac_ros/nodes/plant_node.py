@@ -100,11 +100,13 @@ class PlantNode(LockstepNode):
         x = self.plant.x.tolist()
         att, rates, air, state = self._wire
         self.set_sim_time(t_ns)
+        # what the next step waits on first (the reference's trigger, the controller's input), then
+        # the topics only the recorder and other users read
         self.pub_clock.publish(encode_clock(t_ns))
+        self.pub_state.publish(state.encode(t_ns, x + self.plant.surfaces.tolist()))
         self.pub_att.publish(att.encode(t_ns, x[0], x[1], x[2]))
         self.pub_rates.publish(rates.encode(t_ns, x[3], x[4], x[5]))
         self.pub_air.publish(air.encode(t_ns, x[6], x[7], self.objects.truth.airspeed))
-        self.pub_state.publish(state.encode(t_ns, x + self.plant.surfaces.tolist()))
         self.progress("controller_node on /controller/surfaces")
 
     def _on_surfaces(self, data: bytes) -> None:

@@ -61,10 +61,10 @@ class ReferenceNode(LockstepNode):
             v = self.maneuver.sample(t_ns * 1e-9).as_vector()
         v = v.tolist()
         att, rates, accel, state = self._wire
+        self.pub_state.publish(state.encode(t_ns, v))            # the controller's input first
         self.pub_att.publish(att.encode(t_ns, v[0], v[1], v[2]))
         self.pub_rates.publish(rates.encode(t_ns, v[3], v[4], v[5]))
         self.pub_accel.publish(accel.encode(t_ns, v[6], v[7], v[8]))
-        self.pub_state.publish(state.encode(t_ns, v))
         self.next_k += 1
         if self.next_k > self.steps:
             self.finished = True
