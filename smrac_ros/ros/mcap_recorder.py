@@ -8,10 +8,19 @@ exception inside a ``with`` block, so an interrupted run leaves a readable file.
 
 from __future__ import annotations
 
+import struct
+import zlib
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Dict, List, Optional, Tuple
 
-from mcap.writer import CompressionType, Writer
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, MessageIndex, Metadata,
+                          MetadataIndex, Schema, Statistics, SummaryOffset)
+
+MAGIC = b"\x89MCAP0\r\n"
+CHUNK_BYTES = 1 << 20            # uncompressed chunk size, as the mcap library's default
+_MESSAGE = struct.Struct("<BQHIQQ")   # Message record: opcode, length, channel, sequence, log/publish time
 
 _SEP = "=" * 80 + "\n"
 _DEFS = {
@@ -48,54 +57,154 @@ def full_definition(type_name: str) -> str:
 
 
 class McapRecorder:
-    """Write serialized ROS 2 messages to an MCAP file.
+    """Write serialized ROS 2 messages to an MCAP file, streaming, in chunks with message indexes.
+
+    The mcap library's ``Writer`` costs ~4 us per message here (a record object, a stream write
+    per field); a lockstep step has 12 messages. So message records are packed straight into the
+    chunk buffer (one ``struct.pack`` each) and everything else -- header, schemas, channels,
+    chunks, message and chunk indexes, statistics, metadata, summary offsets, footer -- is
+    written with the mcap library's own record classes. Tests read the files back with the mcap
+    reader (indexed and streaming) and with rosbags.
 
     Parameters
     ----------
     path : path-like
         Output file (its directory must exist and be writable).
+    metadata : dict, optional
+        One Metadata record named ``smrac_ros``.
     """
 
     def __init__(self, path, metadata: Optional[Dict[str, str]] = None) -> None:
         self.path = Path(path)
         self._fh = open(self.path, "wb")
-        self._writer = Writer(self._fh, compression=CompressionType.NONE)
-        self._writer.start(profile="ros2", library="smrac_ros")
-        self._schemas: Dict[str, int] = {}
-        self._channels: Dict[str, int] = {}
-        self._seq: Dict[str, int] = {}
-        self.count = 0
         self._closed = False
+        self._schemas: Dict[str, Schema] = {}
+        self._channels: Dict[str, Channel] = {}
+        self._seq: Dict[int, int] = {}
+        self._counts: Dict[int, int] = {}
+        self._chunk_indexes: List[ChunkIndex] = []
+        self._metadata_indexes: List[MetadataIndex] = []
+        self.count = 0
+        self._start = self._end = None           # log-time range of the whole file
+        self._new_chunk()
+        self._fh.write(MAGIC)
+        self._write_records([Header(profile="ros2", library="smrac_ros")])
         if metadata:
-            self._writer.add_metadata("smrac_ros", {k: str(v) for k, v in metadata.items()})
+            offset = self._fh.tell()
+            length = self._write_records([Metadata(name="smrac_ros", metadata={k: str(v) for k, v in metadata.items()})])
+            self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name="smrac_ros"))
+
+    def _write_records(self, records) -> int:
+        """Serialize ``records`` with mcap's RecordBuilder to the file; returns the bytes written."""
+        builder = RecordBuilder()
+        for r in records:
+            r.write(builder)
+        data = builder.end()
+        self._fh.write(data)
+        return len(data)
+
+    def _new_chunk(self) -> None:
+        self._chunk = bytearray()
+        self._chunk_index: Dict[int, List[Tuple[int, int]]] = {}
+        self._chunk_start = self._chunk_end = None
 
     def add_topic(self, topic: str, type_name: str) -> None:
         """Register ``topic`` of ``pkg/msg/Type`` (or ``pkg/Type``)."""
         pkg, _, name = type_name.replace("/msg/", "/").partition("/")
         short = f"{pkg}/{name}"
+        new = []
         if short not in self._schemas:
-            self._schemas[short] = self._writer.register_schema(
-                name=f"{pkg}/msg/{name}", encoding="ros2msg", data=full_definition(short).encode())
-        self._channels[topic] = self._writer.register_channel(
-            topic=topic, message_encoding="cdr", schema_id=self._schemas[short],
-            metadata={"offered_qos_profiles": RELIABLE_QOS_YAML})
-        self._seq[topic] = 0
+            self._schemas[short] = Schema(id=len(self._schemas) + 1, name=f"{pkg}/msg/{name}", encoding="ros2msg",
+                                          data=full_definition(short).encode())
+            new.append(self._schemas[short])
+        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding="cdr",
+                          schema_id=self._schemas[short].id, metadata={"offered_qos_profiles": RELIABLE_QOS_YAML})
+        self._channels[topic] = channel
+        self._seq[channel.id] = self._counts[channel.id] = 0
+        # in the data section before any message (a streaming reader meets them first) and again
+        # in the summary
+        self._write_records(new + [channel])
 
     def write(self, topic: str, data: bytes, t_ns: int) -> None:
         """Append one serialized message with log_time = publish_time = ``t_ns``."""
-        self._writer.add_message(channel_id=self._channels[topic], log_time=int(t_ns), data=data,
-                                 publish_time=int(t_ns), sequence=self._seq[topic])
-        self._seq[topic] += 1
+        cid = self._channels[topic].id
+        chunk = self._chunk
+        self._chunk_index.setdefault(cid, []).append((t_ns, len(chunk)))
+        chunk += _MESSAGE.pack(0x05, 22 + len(data), cid, self._seq[cid], t_ns, t_ns)
+        chunk += data
+        self._seq[cid] += 1
         self.count += 1
+        if self._chunk_start is None:
+            self._chunk_start = self._chunk_end = t_ns
+        elif t_ns < self._chunk_start:
+            self._chunk_start = t_ns
+        elif t_ns > self._chunk_end:
+            self._chunk_end = t_ns
+        if len(chunk) >= CHUNK_BYTES:
+            self._finish_chunk()
+
+    def _finish_chunk(self) -> None:
+        """Write the chunk in progress and its message indexes (as mcap's Writer lays them out)."""
+        if self._chunk_start is None:
+            return
+        data = bytes(self._chunk)
+        chunk_offset = self._fh.tell()
+        chunk_length = self._write_records([Chunk(compression="", data=data, message_start_time=self._chunk_start,
+                                                  message_end_time=self._chunk_end,
+                                                  uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))])
+        index_offsets, pos = {}, chunk_offset + chunk_length
+        builder = RecordBuilder()
+        for cid, records in self._chunk_index.items():
+            index_offsets[cid] = pos + builder.count
+            MessageIndex(channel_id=cid, records=records).write(builder)
+            self._counts[cid] += len(records)
+        index_data = builder.end()
+        self._fh.write(index_data)
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=chunk_offset,
+            chunk_length=chunk_length, message_index_offsets=index_offsets, message_index_length=len(index_data),
+            compression="", compressed_size=len(data), uncompressed_size=len(data)))
+        self._start = self._chunk_start if self._start is None else min(self._start, self._chunk_start)
+        self._end = self._chunk_end if self._end is None else max(self._end, self._chunk_end)
+        self._new_chunk()
 
     def close(self) -> None:
-        """Finalize the file (summary, index, footer); idempotent."""
-        if not self._closed:
-            self._closed = True
-            try:
-                self._writer.finish()
-            finally:
-                self._fh.close()
+        """Finalize the file (last chunk, summary, summary offsets, footer); idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._finish_chunk()
+            self._write_records([DataEnd(data_section_crc=0)])
+            summary_start = self._fh.tell()
+            groups = [(Opcode.SCHEMA, list(self._schemas.values())), (Opcode.CHANNEL, list(self._channels.values())),
+                      (Opcode.STATISTICS, [Statistics(
+                          message_count=self.count, schema_count=len(self._schemas),
+                          channel_count=len(self._channels), attachment_count=0,
+                          metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
+                          message_start_time=self._start or 0, message_end_time=self._end or 0,
+                          channel_message_counts=dict(self._counts))]),
+                      (Opcode.CHUNK_INDEX, self._chunk_indexes), (Opcode.METADATA_INDEX, self._metadata_indexes)]
+            builder, offsets = RecordBuilder(), []
+            for opcode, records in groups:
+                start = builder.count
+                for r in records:
+                    r.write(builder)
+                if records:
+                    offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                                 group_length=builder.count - start))
+            summary_offset_start = summary_start + builder.count
+            for o in offsets:
+                o.write(builder)
+            summary = builder.end()
+            crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start),
+                             zlib.crc32(summary))
+            self._fh.write(summary)
+            self._write_records([Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
+                                        summary_crc=crc)])
+            self._fh.write(MAGIC)
+        finally:
+            self._fh.close()
 
     def __enter__(self):
         return self
