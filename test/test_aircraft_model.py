@@ -65,3 +65,37 @@ def test_float_rhs_and_rk4_equal_the_term_by_term_model():
                       rtol=1e-13, atol=1e-14).y[:, -1]
     err = [np.abs(ac.rk4_hold(f, x0, u, d, 0.01, n) - exact).max() for n in (4, 8)]
     assert err[0] < 1e-9 and err[1] < err[0] / 10          # fourth order: 16x per halving
+    # the plant's fused integrator is the same RK4
+    fused = ac._float_rk4(P)
+    for n in (1, 4, 7):
+        np.testing.assert_allclose(fused(list(x0), list(u), list(d), 0.01, n), ac.rk4_hold(f, x0, u, d, 0.01, n),
+                                   rtol=0, atol=1e-13)
+    err = [np.abs(np.array(fused(list(x0), list(u), list(d), 0.01, n)) - exact).max() for n in (4, 8)]
+    assert err[0] < 1e-9 and err[1] < err[0] / 10
+
+
+def test_actuator_is_rate_then_position_limited():
+    """First command = initial position; then each period moves at most rate*dt, inside the limits."""
+    from smrac_ros.aircraft.plant import AircraftPlant
+    import dataclasses
+    P = dataclasses.replace(ac.parameter_set("A"), surface_rate=np.radians([40.0, 60.0, 30.0]))   # set A: no rate limit
+    plant = AircraftPlant(P, np.zeros(8), np.zeros(3))
+    dt = 0.01
+    start = 0.5 * P.surface_max
+    np.testing.assert_array_equal(plant.actuate(start, dt), start)                  # trimmed start
+    far = 10.0 * P.surface_max                                                       # beyond the limits
+    pos, expected = start, start
+    for _ in range(2000):
+        pos = plant.actuate(far, dt)
+        expected = np.minimum(expected + P.surface_rate * dt, P.surface_max)
+        np.testing.assert_allclose(pos, expected, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(pos, P.surface_max)                               # held at the stop
+    small = P.surface_max - 0.1 * P.surface_rate * dt                                # within one period's travel
+    np.testing.assert_allclose(plant.actuate(small, dt), small, rtol=0, atol=1e-15)
+    low = plant.actuate(10.0 * P.surface_min, dt)
+    np.testing.assert_allclose(low, small - P.surface_rate * dt, rtol=0, atol=1e-15)
+    # set A as shipped (no rate limit): position limits only
+    free = AircraftPlant(ac.parameter_set("A"), np.zeros(8), np.zeros(3))
+    free.actuate(np.zeros(3), dt)
+    np.testing.assert_array_equal(free.actuate(far, dt), P.surface_max)
+    np.testing.assert_allclose(free.actuate(-0.5 * P.surface_max, dt), -0.5 * P.surface_max, rtol=0, atol=1e-15)

@@ -312,7 +312,7 @@ class HeldInputReference:
         tau = t - k * self.dt
         if tau > 1e-12:
             n = max(1, int(math.ceil(self.substeps * tau / self.dt)))
-            x = ac.rk4_hold(self._plant._rhs, x, u, np.zeros(3), tau, n)
+            x = np.array(self._plant._rk4(x.tolist(), u.tolist(), [0.0, 0.0, 0.0], tau, n))
         omega_dot = np.array(self._plant._rhs(x.tolist(), u.tolist(), (0.0, 0.0, 0.0))[3:6])
         return ReferenceSample(t, x[0:3].copy(), x[3:6].copy(), omega_dot, u.copy(), float(x[6]), float(x[7]))
 

@@ -272,3 +272,63 @@ def rk4_hold(rhs, x, u, d, dt: float, substeps: int) -> np.ndarray:
         k4 = rhs([a + h * b for a, b in zip(x, k3)], u, d)
         x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
     return np.array(x)
+
+
+def _float_rk4(params: AircraftParams):
+    """``step(x, u, d, dt, substeps) -> list``: :func:`rk4_hold` of :func:`_float_rhs`, fused.
+
+    The plant's hot loop (16 right-hand sides per 100 Hz step). Same classical RK4 as
+    rk4_hold, but the right-hand side works on scalars (psi does not enter it), the stage
+    states are built inline, and the held surface/disturbance terms are summed once per call:
+    about half the cost. Tests hold it to rk4_hold (1e-13) and to fourth-order convergence.
+    """
+    P = params.derivatives
+    lb, lq, lr, lba, lra, lp, i1, lda, ldr = (P[k] for k in ("lb", "lq", "lr", "lba", "lra", "lp", "i1", "lda", "ldr"))
+    mba, mbq, i2, mad, mde = (P[k] for k in ("mba", "mbq", "i2", "mad", "mde"))
+    nb, nr, np_, npa, i3, nq, nda, ndr = (P[k] for k in ("nb", "nr", "np", "npa", "i3", "nq", "nda", "ndr"))
+    za, yb = P["za"], P["yb"]
+    a0 = params.alpha0
+    sa0, ca0 = math.sin(a0), math.cos(a0)
+    gV, c0 = params.g_over_V, math.cos(params.theta0)
+    sin, cos = math.sin, math.cos
+
+    def step(x, u, d, dt: float, substeps: int) -> list:
+        dA, dR, dE = u
+        fp = lda * dA + ldr * dR + d[0]            # held over the period
+        fq = mde * dE + d[1]
+        fr = nda * dA + ndr * dR + d[2]
+
+        def f(phi, theta, p, q, r, alpha, b):
+            da = alpha - a0
+            sf, cf, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)
+            G = gV * (ct * cf - c0)
+            w = q * sf + r * cf
+            return (p + w * st / ct, q * cf - r * sf, w / ct,
+                    lb * b + lq * q + lr * r + (lba * b + lra * r) * da + lp * p - i1 * q * r + fp,
+                    mba * da + mbq * q + i2 * p * r - mad * p * b + mad * G + fq,
+                    nb * b + nr * r + np_ * p + npa * p * da - i3 * p * q + nq * q + fr,
+                    q - p * b + za * da + G,
+                    yb * b + p * (sa0 + da) - r * ca0 + gV * ct * sf)
+
+        h = dt / substeps
+        h2, h6 = 0.5 * h, h / 6.0
+        phi, theta, psi, p, q, r, alpha, b = x
+        for _ in range(substeps):
+            k1 = f(phi, theta, p, q, r, alpha, b)
+            k2 = f(phi + h2 * k1[0], theta + h2 * k1[1], p + h2 * k1[3], q + h2 * k1[4], r + h2 * k1[5],
+                   alpha + h2 * k1[6], b + h2 * k1[7])
+            k3 = f(phi + h2 * k2[0], theta + h2 * k2[1], p + h2 * k2[3], q + h2 * k2[4], r + h2 * k2[5],
+                   alpha + h2 * k2[6], b + h2 * k2[7])
+            k4 = f(phi + h * k3[0], theta + h * k3[1], p + h * k3[3], q + h * k3[4], r + h * k3[5],
+                   alpha + h * k3[6], b + h * k3[7])
+            phi += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+            theta += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+            psi += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+            p += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+            q += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+            r += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+            alpha += h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+            b += h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+        return [phi, theta, psi, p, q, r, alpha, b]
+    return step
+

@@ -29,6 +29,8 @@ class AircraftPlant:
         self.substeps = int(substeps)
         self.surfaces = np.zeros(3)          # actuator positions [rad]
         self._rhs = ac._float_rhs(params)
+        self._rk4 = ac._float_rk4(params)
+        self._limits = [list(map(float, v)) for v in (params.surface_rate, params.surface_min, params.surface_max)]
         self._first = True
 
     def actuate(self, command, dt: float) -> np.ndarray:
@@ -36,15 +38,15 @@ class AircraftPlant:
 
         The first command is taken as the initial actuator position (trimmed start).
         """
-        P = self.params
-        cmd = np.asarray(command, dtype=float)
+        # per axis in floats (np.clip costs more than the whole limit logic on 3 values)
+        rate, lo, hi = self._limits
+        cmd = [float(c) for c in command]
         if self._first:
             target = cmd
             self._first = False
         else:
-            step = np.clip(cmd - self.surfaces, -P.surface_rate * dt, P.surface_rate * dt)
-            target = self.surfaces + step
-        self.surfaces = np.clip(target, P.surface_min, P.surface_max)
+            target = [s + min(max(c - s, -rt * dt), rt * dt) for c, s, rt in zip(cmd, self.surfaces.tolist(), rate)]
+        self.surfaces = np.array([min(max(t, a), b) for t, a, b in zip(target, lo, hi)])
         return self.surfaces
 
     def step(self, command, dt: float) -> np.ndarray:
@@ -53,5 +55,5 @@ class AircraftPlant:
 
     def integrate(self, u, dt: float) -> np.ndarray:
         """Integrate the state over ``dt`` with surface positions ``u`` held (RK4 substeps)."""
-        self.x = ac.rk4_hold(self._rhs, self.x, u, self.d, dt, self.substeps)
+        self.x = np.array(self._rk4(self.x.tolist(), list(map(float, u)), self.d.tolist(), dt, self.substeps))
         return self.x
