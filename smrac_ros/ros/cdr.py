@@ -192,24 +192,38 @@ def decode_float64_multi_array(data: bytes) -> Tuple[str, np.ndarray]:
     return first_label, arr.astype(float, copy=False)
 
 
-def sim_time_ns(type_name: str, data: bytes) -> int:
-    """The sim time of a serialized message on one of our topics (-1 when it carries none).
+def _array_stamp(data: bytes) -> int:
+    """t_ns = data[0] of one of our Float64MultiArray layouts, by offset arithmetic (-1: none).
 
-    Clock and Vector3Stamped open with a Time; our Float64MultiArray layouts carry t_ns in data[0].
-    Called by the recorder on every message, so the usual case (little-endian, one dimension)
-    is read by offset arithmetic without parsing the whole message.
+    The usual case (little-endian, one dimension) skips parsing the whole message; anything else
+    goes through :func:`decode_float64_multi_array`.
     """
-    if not type_name.endswith("Float64MultiArray"):
-        return decode_stamp(data)
-    if data[:4] == _HEADER_LE and len(data) >= 16 and struct.unpack_from("<I", data, 4)[0] == 1:
-        off = 8 + struct.unpack_from("<I", data, 8)[0]      # body offset after dim[0].label
+    if data[:4] == _HEADER_LE and len(data) >= 16 and _U32.unpack_from(data, 4)[0] == 1:
+        off = 8 + _U32.unpack_from(data, 8)[0]             # body offset after dim[0].label
         off += _pad(off, 4) + 12                            # size, stride, data_offset
         if 4 + off + 4 <= len(data):
-            count = struct.unpack_from("<I", data, 4 + off)[0]
+            count = _U32.unpack_from(data, 4 + off)[0]
             off += 4
             off += _pad(off, 8)
             if count and 4 + off + 8 <= len(data):
-                t = struct.unpack_from("<d", data, 4 + off)[0]
+                t = _F64.unpack_from(data, 4 + off)[0]
                 return int(t) if math.isfinite(t) else -1
     _, arr = decode_float64_multi_array(data)
     return int(arr[0]) if arr.size and math.isfinite(arr[0]) else -1
+
+
+_U32, _F64 = struct.Struct("<I"), struct.Struct("<d")
+
+
+def stamp_reader(type_name: str):
+    """``f(data) -> t_ns``: the sim time of a serialized message of ``type_name`` on our topics.
+
+    Clock and Vector3Stamped open with a Time; our Float64MultiArray layouts carry t_ns in
+    data[0] (-1 when the array is empty). The recorder resolves one per topic, once.
+    """
+    return _array_stamp if type_name.endswith("Float64MultiArray") else decode_stamp
+
+
+def sim_time_ns(type_name: str, data: bytes) -> int:
+    """The sim time of a serialized message on one of our topics (see :func:`stamp_reader`)."""
+    return stamp_reader(type_name)(data)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import time
 
 from rclpy.node import Node
 from std_msgs.msg import Empty, UInt64
 
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS
-from smrac_ros.ros.cdr import sim_time_ns
+from smrac_ros.ros.cdr import stamp_reader
 from smrac_ros.ros.mcap_recorder import McapRecorder
 
 
@@ -41,7 +42,7 @@ class RecorderNode(Node):
             self.recorder.add_topic(topic, type_name)
             msg_cls = _message_class(type_name)
             self._subs.append(self.create_subscription(
-                msg_cls, topic, lambda data, topic=topic, tn=type_name: self._on(topic, tn, data), LOCKSTEP_QOS, raw=True))
+                msg_cls, topic, functools.partial(self._on, topic, stamp_reader(type_name)), LOCKSTEP_QOS, raw=True))
 
     def _announce_when_matched(self) -> None:
         if not self._ready_sent and all(sub.get_publisher_count() >= 1 for sub in self._subs):
@@ -49,23 +50,27 @@ class RecorderNode(Node):
             self._ready_sent = True
             self._ready_timer.cancel()
 
-    def _on(self, topic, type_name, data: bytes) -> None:
-        t_ns = sim_time_ns(type_name, data)
+    def _on(self, topic, read_stamp, data: bytes) -> None:
+        t_ns = read_stamp(data)
         self.last_wall = time.monotonic()
         if self.first_wall is None:
             self.first_wall = self.last_wall
         self.recorder.write(topic, data, max(t_ns, 0))
-        if self.dt_ns and t_ns != self.last_t[topic] + self.dt_ns and self.last_t[topic] >= 0:
+        last = self.last_t[topic]
+        if self.dt_ns and t_ns != last + self.dt_ns and last >= 0:
             self.gaps[topic] += 1
         self.last_t[topic] = t_ns
-        self.counts[topic] += 1
+        count = self.counts[topic] = self.counts[topic] + 1
         # Checked on every message, not only on a step's last topic: messages of one step come from
         # several writers in no fixed order, and the plant may be holding for exactly this one.
-        through = min(self.counts.values()) - 1              # every topic has this step on file
-        if through >= self.recorded_through + PROGRESS_EVERY or (through > self.recorded_through and self.complete):
-            self.recorded_through = through
-            self._progress_pub.publish(UInt64(data=max(through, 0)))
-        if self.on_change is not None and topic in _CLOSING_TOPICS and self.complete:
+        # min(counts) - 1 (the step every topic has on file) can only reach the next report when
+        # this topic's own count does, or at the end of the run.
+        if count - 1 >= self.recorded_through + PROGRESS_EVERY or count >= self.steps + 1:
+            through = min(self.counts.values()) - 1
+            if through >= self.recorded_through + PROGRESS_EVERY or (through > self.recorded_through and self.complete):
+                self.recorded_through = through
+                self._progress_pub.publish(UInt64(data=max(through, 0)))
+        if self.on_change is not None and count >= self.steps + 1 and topic in _CLOSING_TOPICS and self.complete:
             self.on_change()
 
     @property

@@ -65,10 +65,10 @@ class _Peer:
     """Stamps seen on the --step-on topic (raw subscription, stamp parsed from the CDR bytes)."""
 
     def __init__(self, node, topic, type_name, qos):
-        from smrac_ros.ros.cdr import sim_time_ns
+        from smrac_ros.ros.cdr import stamp_reader
         from smrac_ros.ros.recorder import _message_class
         self.latest = -1
-        self._parse = lambda data: sim_time_ns(type_name, data)
+        self._parse = stamp_reader(type_name)
         self.sub = node.create_subscription(_message_class(type_name), topic, self._on, qos, raw=True)
 
     def _on(self, data):
