@@ -15,7 +15,7 @@ from typing import Dict, List, Optional, Tuple
 
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, MessageIndex, Metadata,
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata,
                           MetadataIndex, Schema, Statistics, SummaryOffset)
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -61,9 +61,9 @@ class McapRecorder:
 
     The mcap library's ``Writer`` costs ~4 us per message here (a record object, a stream write
     per field); a lockstep step has 12 messages. So message records are packed straight into the
-    chunk buffer (one ``struct.pack`` each) and everything else -- header, schemas, channels,
-    chunks, message and chunk indexes, statistics, metadata, summary offsets, footer -- is
-    written with the mcap library's own record classes. Tests read the files back with the mcap
+    chunk buffer (one ``struct.pack`` each), message indexes likewise (one pack per channel and
+    chunk), and everything else -- header, schemas, channels, chunks, chunk indexes, statistics,
+    metadata, summary offsets, footer -- is written with the mcap library's own record classes. Tests read the files back with the mcap
     reader (indexed and streaming) and with rosbags.
 
     Parameters
@@ -152,13 +152,16 @@ class McapRecorder:
         chunk_length = self._write_records([Chunk(compression="", data=data, message_start_time=self._chunk_start,
                                                   message_end_time=self._chunk_end,
                                                   uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data))])
-        index_offsets, pos = {}, chunk_offset + chunk_length
-        builder = RecordBuilder()
+        index_offsets, pos, parts = {}, chunk_offset + chunk_length, []
         for cid, records in self._chunk_index.items():
-            index_offsets[cid] = pos + builder.count
-            MessageIndex(channel_id=cid, records=records).write(builder)
+            # MessageIndex record: opcode, length, channel_id, then (log_time, offset) pairs
+            index_offsets[cid] = pos
+            flat = [v for pair in records for v in pair]
+            part = struct.pack(f"<BQHI{len(flat)}Q", 0x07, 6 + 8 * len(flat), cid, 8 * len(flat), *flat)
+            parts.append(part)
+            pos += len(part)
             self._counts[cid] += len(records)
-        index_data = builder.end()
+        index_data = b"".join(parts)
         self._fh.write(index_data)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=chunk_offset,
