@@ -1,6 +1,6 @@
 """Throughput of the node stack, side by side in one run (issue #4's benchmark).
 
-    python bench/bench_stack.py [--duration 20] [--config config/paper_disturbed.yaml]
+    python bench/bench_stack.py [--duration 20] [--repeat 3] [--config config/paper_disturbed.yaml]
 
 Measures, one after another on this machine, each in its own process and DDS domain:
   sampled      the in-process sampled-data simulator (no ROS): the math alone
@@ -10,6 +10,9 @@ Measures, one after another on this machine, each in its own process and DDS dom
   floor-*      bench/lockstep_floor.py: the same message pattern on rclpy with no math
 steps/s counts the stepping phase only (first to last recorded message; startup and discovery
 excluded, and printed apart). Peak RSS per process from the kernel (wait4) or the nodes' reports.
+The VM's speed drifts by up to 2x over minutes, so the runs are repeated round-robin (every
+measurement once per round) and the table gives the median and the range of each; "vs its floor"
+is the median of the per-round ratios (stack and floor measured a few seconds apart).
 Targets of issue #4 at 100 Hz: processes >= 1000 steps/s and >= 70 % of floor-processes;
 in-process >= 2500 steps/s.
 """
@@ -19,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -72,27 +76,39 @@ def floor(steps, in_process):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0, help="sim seconds per measurement")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds (each measurement once per round)")
     ap.add_argument("--config", default=str(REPO / "config" / "paper_disturbed.yaml"))
     a = ap.parse_args(argv)
     steps = int(round(a.duration * 100))
-    rows = {
-        "sampled": sampled(a.config, a.duration),
-        "in-process": run_all(a.config, a.duration, True),
-        "in-process (SingleThreadedExecutor)": run_all(a.config, a.duration, True, executor="single"),
-        "processes": run_all(a.config, a.duration, False),
-        "floor-in-process": floor(steps, True),
-        "floor-processes": floor(steps, False),
+    runs = {
+        "sampled": lambda: sampled(a.config, a.duration),
+        "in-process": lambda: run_all(a.config, a.duration, True),
+        "in-process (SingleThreadedExecutor)": lambda: run_all(a.config, a.duration, True, executor="single"),
+        "processes": lambda: run_all(a.config, a.duration, False),
+        "floor-in-process": lambda: floor(steps, True),
+        "floor-processes": lambda: floor(steps, False),
     }
-    fp, fi = rows["floor-processes"]["steps_per_s"], rows["floor-in-process"]["steps_per_s"]
-    print(f"{a.duration:.0f} s of sim time at 100 Hz ({steps + 1} steps), {os.cpu_count()} cores\n")
-    print(f"| run | steps/s | x real time | vs its floor | target | peak RSS per process [MB] |")
-    print(f"|---|---:|---:|---:|---|---|")
+    rounds = []
+    for i in range(a.repeat):
+        rounds.append({name: run() for name, run in runs.items()})
+        print(f"round {i + 1}/{a.repeat}: " + ", ".join(f"{n} {r['steps_per_s']:.0f}" for n, r in rounds[-1].items()),
+              file=sys.stderr, flush=True)
+    floors = {"processes": "floor-processes", "in-process": "floor-in-process"}
+    print(f"{a.duration:.0f} s of sim time at 100 Hz ({steps + 1} steps), {os.cpu_count()} cores, "
+          f"median of {a.repeat} round(s) [range]\n")
+    print("| run | steps/s | x real time | vs its floor | target | peak RSS per process [MB] |")
+    print("|---|---:|---:|---:|---|---|")
     targets = {"processes": ">= 1000 and >= 70 % of floor", "in-process": ">= 2500"}
-    for name, r in rows.items():
-        rel = {"processes": r["steps_per_s"] / fp, "in-process": r["steps_per_s"] / fi}.get(name)
-        rss = ", ".join(f"{k} {v:.0f}" for k, v in r["rss"].items())
-        print(f"| {name} | {r['steps_per_s']:.0f} | {r['steps_per_s'] / 100:.1f} | "
-              f"{'' if rel is None else f'{100 * rel:.0f} %'} | {targets.get(name, '')} | {rss} |")
+    for name in runs:
+        rates = [r[name]["steps_per_s"] for r in rounds]
+        rel = ""
+        if name in floors:
+            ratios = [r[name]["steps_per_s"] / r[floors[name]]["steps_per_s"] for r in rounds]
+            rel = f"{100 * statistics.median(ratios):.0f} % [{100 * min(ratios):.0f}-{100 * max(ratios):.0f}]"
+        rss = ", ".join(f"{k} {v:.0f}" for k, v in rounds[-1][name]["rss"].items())
+        med = statistics.median(rates)
+        print(f"| {name} | {med:.0f} [{min(rates):.0f}-{max(rates):.0f}] | {med / 100:.1f} | {rel} | "
+              f"{targets.get(name, '')} | {rss} |")
     return 0
 
 

@@ -71,5 +71,6 @@ class AircraftController:
         """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]."""
         c = self.smrac
         y = c.last.y
-        return np.concatenate([y, [float(y @ c.P @ y), float(c.dead_zone_active), float(c.projection_active)],
-                               c.saturated.astype(float), [c.min_singular_value_B_hat()]])
+        # assembled as a list: np.concatenate of five pieces cost as much as the SVD
+        return np.array(y.tolist() + [float(y.dot(c.P).dot(y)), float(c.dead_zone_active), float(c.projection_active)]
+                        + [float(s) for s in c.saturated.tolist()] + [c.min_singular_value_B_hat()])

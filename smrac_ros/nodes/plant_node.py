@@ -1,7 +1,8 @@
 """plant_node: the simulated airplane and the only clock master.
 
 Publishes /clock and /aircraft/{attitude, body_rates, air_data, state} for step k, then waits for
-/controller/surfaces stamped t_k before integrating to t_k+1.
+/controller/surfaces stamped t_k; on it, publishes /clock(t_k+1), integrates to t_k+1 and
+publishes the aircraft topics of step k+1.
 """
 
 from __future__ import annotations
@@ -96,13 +97,20 @@ class PlantNode(LockstepNode):
         self._publish_step()
 
     def _publish_step(self) -> None:
+        """Step k: /clock(t_k), then the aircraft topics."""
+        self._publish_clock()
+        self._publish_state()
+
+    def _publish_clock(self) -> None:
+        t_ns = self.k * self.dt_ns
+        self.set_sim_time(t_ns)
+        self.pub_clock.publish(encode_clock(t_ns))
+
+    def _publish_state(self) -> None:
         t_ns = self.k * self.dt_ns
         x = self.plant.x.tolist()
         att, rates, air, state = self._wire
-        self.set_sim_time(t_ns)
-        # what the next step waits on first (the reference's trigger, the controller's input), then
-        # the topics only the recorder and other users read
-        self.pub_clock.publish(encode_clock(t_ns))
+        # the controller's input first, then the topics only the recorder and other users read
         self.pub_state.publish(state.encode(t_ns, x + self.plant.surfaces.tolist()))
         self.pub_att.publish(att.encode(t_ns, x[0], x[1], x[2]))
         self.pub_rates.publish(rates.encode(t_ns, x[3], x[4], x[5]))
@@ -129,13 +137,18 @@ class PlantNode(LockstepNode):
             self.plant.actuate(u, self.dt)
             self.finished = True
             return
-        self.plant.step(u, self.dt)
+        held_u = self.plant.actuate(u, self.dt)
         self.k += 1
         if self._recorders_behind():
+            self.plant.integrate(held_u, self.dt)
             self._held = True
             self.progress("the recorder on /smrac/recorder_progress")
             return
-        self._publish_step()
+        # Sim time advances to t_k+1 now: /clock needs no state, so the reference node computes
+        # its sample for t_k+1 while this node integrates (the two ran one after the other before)
+        self._publish_clock()
+        self.plant.integrate(held_u, self.dt)
+        self._publish_state()
 
 
 def main(args=None) -> int:

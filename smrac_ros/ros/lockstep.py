@@ -5,7 +5,8 @@ Lockstep protocol (one step k, sim time t_k = k * dt_ns):
   reference  on /clock(t_k): publishes /reference/* stamped t_k
   controller when /aircraft/state(t_k) and /reference/state(t_k) are both in: publishes
              /controller/surfaces, /estimates, /diagnostics stamped t_k, then steps its estimates
-  plant      on /controller/surfaces(t_k): integrates to t_k+1 and goes on with step k+1
+  plant      on /controller/surfaces(t_k): publishes /clock(t_k+1) (so the reference works on
+             step k+1 while the plant integrates), integrates to t_k+1, publishes /aircraft/*
 Every step is triggered by a message, never by a timer, so a run is deterministic.
 """
 

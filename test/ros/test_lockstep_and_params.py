@@ -134,3 +134,31 @@ def test_node_clocks_run_on_sim_time_from_the_lockstep(monkeypatch):
             n.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_plant_holds_for_a_lagging_recorder_and_the_run_is_unchanged(tmp_path, monkeypatch):
+    """Flow control: with a window equal to the report interval the plant has to wait for
+    /smrac/recorder_progress again and again; the recording is still complete and exact."""
+    from smrac_ros.nodes import plant_node
+    from smrac_ros.ros import recorder
+    monkeypatch.setattr(plant_node, "RECORDER_WINDOW", 11)      # the least that cannot deadlock
+    monkeypatch.setattr(recorder, "PROGRESS_EVERY", 11)
+    releases = []
+    on_progress = PlantNode._on_recorder_progress
+
+    def counted(self, msg):
+        held = self._held
+        on_progress(self, msg)
+        if held and not self._held:
+            releases.append(self.k)
+    monkeypatch.setattr(PlantNode, "_on_recorder_progress", counted)
+    out = tmp_path / "run"
+    code = run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
+                         "--in-process", "--no-report", "-p", "scenario.duration:=1.0"])
+    assert code == 0
+    assert len(releases) >= 5, releases
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    sim = run_sampled(sc)
+    np.testing.assert_allclose(rec.x, sim.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec.u, sim.u, rtol=0, atol=1e-9)
