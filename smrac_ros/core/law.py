@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Optional
 
+import math
+
 import numpy as np
 
 from smrac_ros.core.adaptive import BHatProjection, dead_zone_function
@@ -102,6 +104,39 @@ def _solve3(B: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([(A0 * x0 + (c * h - b_ * i) * x1 + (b_ * f - c * e) * x2) * r,
                      (A1 * x0 + (a * i - c * g) * x1 + (c * d - a * f) * x2) * r,
                      (A2 * x0 + (b_ * g - a * h) * x1 + (a * e - b_ * d) * x2) * r])
+
+
+def _sigma_min3(B: np.ndarray) -> float:
+    """Smallest singular value of a 3 x 3 matrix, in Python floats (numpy's svd: ~6 us a call).
+
+    sigma_min = |det B| / (sigma_max sigma_mid), and sigma_max sigma_mid is the largest singular
+    value of adj(B) (whose singular values are the pairwise products): the largest eigenvalue
+    of adj(B)^T adj(B) by the closed-form symmetric 3 x 3 eigenvalues (trigonometric form),
+    which is the well-conditioned one. So no small eigenvalue is ever taken from the closed form
+    (where cancellation would ruin it), and the error stays at the svd's level, ~eps sigma_max.
+    Tests hold it to numpy's svd.
+    """
+    (a, b, c), (d, e, f), (g, h, i) = B.tolist()
+    # cofactors: adj(B)^T; its singular values are the same as adj(B)'s
+    A = ((e * i - f * h, f * g - d * i, d * h - e * g),
+         (c * h - b * i, a * i - c * g, b * g - a * h),
+         (b * f - c * e, c * d - a * f, a * e - b * d))
+    det = a * A[0][0] + b * A[0][1] + c * A[0][2]
+    if det == 0.0:
+        return 0.0
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = A
+    c00, c11, c22 = m00 * m00 + m10 * m10 + m20 * m20, m01 * m01 + m11 * m11 + m21 * m21, m02 * m02 + m12 * m12 + m22 * m22
+    c01, c02, c12 = m00 * m01 + m10 * m11 + m20 * m21, m00 * m02 + m10 * m12 + m20 * m22, m01 * m02 + m11 * m12 + m21 * m22
+    q = (c00 + c11 + c22) / 3.0
+    p2 = (c00 - q) ** 2 + (c11 - q) ** 2 + (c22 - q) ** 2 + 2.0 * (c01 * c01 + c02 * c02 + c12 * c12)
+    if p2 <= 1e-30 * q * q:                  # adj(B)^T adj(B) = q I
+        lam_max = q
+    else:
+        p = math.sqrt(p2 / 6.0)
+        b00, b11, b22, b01, b02, b12 = (c00 - q) / p, (c11 - q) / p, (c22 - q) / p, c01 / p, c02 / p, c12 / p
+        r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
+        lam_max = q + 2.0 * p * math.cos(math.acos(min(1.0, max(-1.0, r))) / 3.0)
+    return abs(det) / math.sqrt(lam_max)
 
 
 class SmracController:
@@ -350,4 +385,6 @@ class SmracController:
 
     def min_singular_value_B_hat(self) -> float:
         """Smallest singular value of the current B_hat."""
+        if self.B_hat.shape == (3, 3):
+            return _sigma_min3(self.B_hat)
         return float(np.linalg.svd(self.B_hat, compute_uv=False)[-1])

@@ -69,3 +69,27 @@ def test_non_finite_and_mis_shaped_inputs_are_named():
         SmracController(bad_g, SmracGains(**GOOD), inst.A_r, inst.B_r).command(z, z, None, z, z, z)
     with pytest.raises(ValueError, match="J: must be callable"):
         StructuredModel(None, inst.model.g, inst.model.H)
+
+
+def test_closed_form_sigma_min_matches_numpy_svd():
+    """The 3 x 3 fast path of min_singular_value_B_hat against numpy's svd, from well
+    conditioned to nearly singular and rank-deficient matrices."""
+    from smrac_ros.core.law import _sigma_min3
+    rng = np.random.default_rng(11)
+    for k in range(4000):
+        B = rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(-3, 3)
+        U, S, Vt = np.linalg.svd(B)
+        if k % 3 == 1:
+            S[2] = S[0] * 10.0 ** rng.uniform(-12, -2)                  # nearly singular
+        elif k % 3 == 2:
+            S[1] = S[0] * 10.0 ** rng.uniform(-6, -1)                   # two small
+            S[2] = S[1] * rng.uniform(0.1, 1.0)
+        B = U @ np.diag(S) @ Vt
+        sv = np.linalg.svd(B, compute_uv=False)
+        got = _sigma_min3(B)
+        assert abs(got - sv[-1]) <= 1e-9 * sv[0], (k, got, sv)
+        if sv[-1] > 1e-3 * sv[0]:
+            assert abs(got - sv[-1]) <= 1e-10 * sv[-1], (k, got, sv)
+    for B in (np.eye(3), np.diag([3.0, 2.0, 1.0]), np.diag([5.0, 5.0, 0.5]), np.zeros((3, 3)), np.diag([1.0, 0.0, 0.0]),
+              np.ones((3, 3))):
+        np.testing.assert_allclose(_sigma_min3(B), np.linalg.svd(B, compute_uv=False)[-1], rtol=1e-12, atol=1e-15)
