@@ -1,6 +1,6 @@
 """Throughput of the node stack, side by side in one run (issue #4's benchmark).
 
-    python bench/bench_stack.py [--duration 20] [--repeat 3] [--config config/paper_disturbed.yaml]
+    python bench/bench_stack.py [--duration 30] [--repeat 5] [--config config/paper_disturbed.yaml]
 
 Measures, one after another on this machine, each in its own process and DDS domain:
   sampled      the in-process sampled-data simulator (no ROS): the math alone
@@ -12,7 +12,8 @@ steps/s counts the stepping phase only (first to last recorded message; startup 
 excluded, and printed apart). Peak RSS per process from the kernel (wait4) or the nodes' reports.
 The VM's speed drifts by up to 2x over minutes, so the runs are repeated round-robin (every
 measurement once per round) and the table gives the median and the range of each; "vs its floor"
-is the median of the per-round ratios (stack and floor measured a few seconds apart).
+is the median of the per-round ratios (stack and floor measured a few seconds apart). The
+SingleThreadedExecutor fallback is measured once, after the rounds.
 Targets of issue #4 at 100 Hz: processes >= 1000 steps/s and >= 70 % of floor-processes;
 in-process >= 2500 steps/s.
 """
@@ -75,15 +76,14 @@ def floor(steps, in_process):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=20.0, help="sim seconds per measurement")
-    ap.add_argument("--repeat", type=int, default=3, help="rounds (each measurement once per round)")
+    ap.add_argument("--duration", type=float, default=30.0, help="sim seconds per measurement")
+    ap.add_argument("--repeat", type=int, default=5, help="rounds (each measurement once per round)")
     ap.add_argument("--config", default=str(REPO / "config" / "paper_disturbed.yaml"))
     a = ap.parse_args(argv)
     steps = int(round(a.duration * 100))
     runs = {
         "sampled": lambda: sampled(a.config, a.duration),
         "in-process": lambda: run_all(a.config, a.duration, True),
-        "in-process (SingleThreadedExecutor)": lambda: run_all(a.config, a.duration, True, executor="single"),
         "processes": lambda: run_all(a.config, a.duration, False),
         "floor-in-process": lambda: floor(steps, True),
         "floor-processes": lambda: floor(steps, False),
@@ -93,6 +93,10 @@ def main(argv=None) -> int:
         rounds.append({name: run() for name, run in runs.items()})
         print(f"round {i + 1}/{a.repeat}: " + ", ".join(f"{n} {r['steps_per_s']:.0f}" for n, r in rounds[-1].items()),
               file=sys.stderr, flush=True)
+    single = run_all(a.config, a.duration, True, executor="single")
+    for r in rounds:                                     # measured once: the same value in every round
+        r["in-process (SingleThreadedExecutor)"] = single
+    runs["in-process (SingleThreadedExecutor)"] = None
     floors = {"processes": "floor-processes", "in-process": "floor-in-process"}
     print(f"{a.duration:.0f} s of sim time at 100 Hz ({steps + 1} steps), {os.cpu_count()} cores, "
           f"median of {a.repeat} round(s) [range]\n")

@@ -73,11 +73,12 @@ def test_recording_opens_in_rosbags_with_ros2_profile(tmp_path):
 
 
 def test_two_runs_give_identical_recordings_of_messages(tmp_path):
-    a = read_topics(_run_in_process(tmp_path / "a", {"scenario.duration": 0.5})[1] / "run.mcap")
-    b = read_topics(_run_in_process(tmp_path / "b", {"scenario.duration": 0.5})[1] / "run.mcap")
-    for topic in TOPICS:
-        assert [(t, list(getattr(m, "data", []))) for t, m in a[topic]] == \
-               [(t, list(getattr(m, "data", []))) for t, m in b[topic]]
+    """Byte for byte: same messages, stamps and serialized bytes (our codecs zero the padding)."""
+    from smrac_ros.tools.mcap_run import iter_raw
+    a = sorted(iter_raw(_run_in_process(tmp_path / "a", {"scenario.duration": 0.5})[1] / "run.mcap"))
+    b = sorted(iter_raw(_run_in_process(tmp_path / "b", {"scenario.duration": 0.5})[1] / "run.mcap"))
+    assert len(a) == 51 * len(TOPICS)
+    assert a == b
 
 
 def test_watchdog_names_the_missing_peer():
