@@ -127,12 +127,23 @@ class McapRecorder:
 
     def write(self, topic: str, data: bytes, t_ns: int) -> None:
         """Append one serialized message with log_time = publish_time = ``t_ns``."""
+        self._write(self._channels[topic].id, data, t_ns)
+
+    def writer(self, topic: str):
+        """``write(data, t_ns)`` for one registered topic (the recorder's per-message call)."""
         cid = self._channels[topic].id
+        return lambda data, t_ns: self._write(cid, data, t_ns)
+
+    def _write(self, cid: int, data: bytes, t_ns: int) -> None:
         chunk = self._chunk
-        self._chunk_index.setdefault(cid, []).append((t_ns, len(chunk)))
-        chunk += _MESSAGE.pack(0x05, 22 + len(data), cid, self._seq[cid], t_ns, t_ns)
+        index = self._chunk_index.get(cid)
+        if index is None:
+            index = self._chunk_index[cid] = []
+        index.append((t_ns, len(chunk)))
+        seq = self._seq[cid]
+        chunk += _MESSAGE.pack(0x05, 22 + len(data), cid, seq, t_ns, t_ns)
         chunk += data
-        self._seq[cid] += 1
+        self._seq[cid] = seq + 1
         self.count += 1
         if self._chunk_start is None:
             self._chunk_start = self._chunk_end = t_ns

@@ -25,11 +25,10 @@ class RecorderNode(Node):
         self.recorder = McapRecorder(path, metadata)
         self.steps = steps
         self.dt_ns = int(dt_ns)            # > 0: count stamps that do not follow t + dt_ns (lost messages)
-        self.gaps = {t: 0 for t in TOPICS}
-        self.last_t = {t: -1 for t in TOPICS}
-        self.counts = {t: 0 for t in TOPICS}
+        # per topic: [last stamp, messages, gaps]; read through .counts / .gaps
+        self._topic_state = {t: [-1, 0, 0] for t in TOPICS}
         self.on_change = None          # called when the recording completes
-        self.first_wall = self.last_wall = None    # monotonic time of the first / last message
+        self.first_wall = self.last_wall = None    # monotonic time of the first message / last report or the end
         self._subs = []
         # Handshake: the plant starts step 0 only after this says every writer is matched.
         self._ready_pub = self.create_publisher(Empty, "/smrac/recorder_ready", LOCKSTEP_QOS)
@@ -42,7 +41,8 @@ class RecorderNode(Node):
             self.recorder.add_topic(topic, type_name)
             msg_cls = _message_class(type_name)
             self._subs.append(self.create_subscription(
-                msg_cls, topic, functools.partial(self._on, topic, stamp_reader(type_name)), LOCKSTEP_QOS, raw=True))
+                msg_cls, topic, functools.partial(self._on, topic, stamp_reader(type_name), self.recorder.writer(topic),
+                                                  self._topic_state[topic]), LOCKSTEP_QOS, raw=True))
 
     def _announce_when_matched(self) -> None:
         if not self._ready_sent and all(sub.get_publisher_count() >= 1 for sub in self._subs):
@@ -50,34 +50,45 @@ class RecorderNode(Node):
             self._ready_sent = True
             self._ready_timer.cancel()
 
-    def _on(self, topic, read_stamp, data: bytes) -> None:
+    @property
+    def counts(self):
+        """{topic: messages recorded}."""
+        return {t: st[1] for t, st in self._topic_state.items()}
+
+    @property
+    def gaps(self):
+        """{topic: stamps that did not follow the previous one by dt_ns (lost messages)}."""
+        return {t: st[2] for t, st in self._topic_state.items()}
+
+    def _on(self, topic, read_stamp, write, state, data: bytes) -> None:
         t_ns = read_stamp(data)
-        self.last_wall = time.monotonic()
         if self.first_wall is None:
-            self.first_wall = self.last_wall
-        self.recorder.write(topic, data, max(t_ns, 0))
-        last = self.last_t[topic]
-        if self.dt_ns and t_ns != last + self.dt_ns and last >= 0:
-            self.gaps[topic] += 1
-        self.last_t[topic] = t_ns
-        count = self.counts[topic] = self.counts[topic] + 1
+            self.first_wall = time.monotonic()
+        write(data, t_ns if t_ns > 0 else 0)
+        if self.dt_ns and t_ns != state[0] + self.dt_ns and state[0] >= 0:
+            state[2] += 1
+        state[0] = t_ns
+        count = state[1] = state[1] + 1
         # Checked on every message, not only on a step's last topic: messages of one step come from
         # several writers in no fixed order, and the plant may be holding for exactly this one.
         # min(counts) - 1 (the step every topic has on file) can only reach the next report when
         # this topic's own count does, or at the end of the run.
         if count - 1 >= self.recorded_through + PROGRESS_EVERY or count >= self.steps + 1:
-            through = min(self.counts.values()) - 1
+            through = min(st[1] for st in self._topic_state.values()) - 1
             if through >= self.recorded_through + PROGRESS_EVERY or (through > self.recorded_through and self.complete):
                 self.recorded_through = through
+                self.last_wall = time.monotonic()
                 self._progress_pub.publish(UInt64(data=max(through, 0)))
-        if self.on_change is not None and count >= self.steps + 1 and topic in _CLOSING_TOPICS and self.complete:
-            self.on_change()
+            if count >= self.steps + 1 and topic in _CLOSING_TOPICS and self.complete:
+                self.last_wall = time.monotonic()
+                if self.on_change is not None:
+                    self.on_change()
 
     @property
     def complete(self) -> bool:
         """All steps of the run are on file (the last command closes a run)."""
-        return self.counts["/controller/diagnostics"] >= self.steps + 1 and \
-            self.counts["/aircraft/state"] >= self.steps + 1
+        return self._topic_state["/controller/diagnostics"][1] >= self.steps + 1 and \
+            self._topic_state["/aircraft/state"][1] >= self.steps + 1
 
     def close(self) -> None:
         self.recorder.close()
