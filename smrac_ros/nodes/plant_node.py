@@ -10,8 +10,6 @@ from __future__ import annotations
 import math
 import sys
 
-import numpy as np
-
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Empty, Float64MultiArray, UInt64
@@ -103,8 +101,8 @@ class PlantNode(LockstepNode):
 
     def _publish_clock(self) -> None:
         t_ns = self.k * self.dt_ns
-        self.set_sim_time(t_ns)
         self.pub_clock.publish(encode_clock(t_ns))
+        self.set_sim_time(t_ns)
 
     def _publish_state(self) -> None:
         t_ns = self.k * self.dt_ns
@@ -132,22 +130,21 @@ class PlantNode(LockstepNode):
         if not all(map(math.isfinite, u)):
             self.get_logger().error(f"/controller/surfaces: non-finite command {list(u)} refused")
             return
-        u = np.array(u)
         if self.k >= self.steps:
             self.plant.actuate(u, self.dt)
             self.finished = True
             return
-        held_u = self.plant.actuate(u, self.dt)
         self.k += 1
-        if self._recorders_behind():
-            self.plant.integrate(held_u, self.dt)
+        held = self._recorders_behind()
+        if not held:
+            # Sim time advances to t_k+1 first: /clock needs no state, so the reference node
+            # computes its sample for t_k+1 while this node actuates and integrates
+            self._publish_clock()
+        self.plant.integrate(self.plant.actuate(u, self.dt), self.dt)
+        if held:
             self._held = True
             self.progress("the recorder on /smrac/recorder_progress")
             return
-        # Sim time advances to t_k+1 now: /clock needs no state, so the reference node computes
-        # its sample for t_k+1 while this node integrates (the two ran one after the other before)
-        self._publish_clock()
-        self.plant.integrate(held_u, self.dt)
         self._publish_state()
 
 
