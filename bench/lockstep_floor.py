@@ -8,6 +8,8 @@ cost for one lockstep step.
 
     python bench/lockstep_floor.py --steps 2000                 # four processes (the default)
     python bench/lockstep_floor.py --steps 2000 --in-process    # one executor
+    python bench/lockstep_floor.py --steps 2000 --work-us 100   # + 100 us of busy work per step
+                                                                # in the plant and controller roles
 
 Prints one JSON line: steps, stepping seconds, steps/s and the peak RSS of every process.
 """
@@ -23,6 +25,14 @@ import sys
 import time
 
 ROLES = ("recorder", "reference", "controller", "plant")
+WORK_S = float(os.environ.get("SMRAC_FLOOR_WORK_US", "0")) * 1e-6     # set by --work-us
+
+
+def _work() -> None:
+    """Stand-in for the math: spin WORK_S of wall time (a sensitivity check of the floor)."""
+    end = time.perf_counter() + WORK_S
+    while time.perf_counter() < end:
+        pass
 DT_NS = 10_000_000
 
 
@@ -80,6 +90,8 @@ def _make_role(role: str, steps: int, context=None):
                 node.done = True
                 return
             node.k += 1
+            if WORK_S:
+                _work()
             publish_step()
         node.create_subscription(Vector3Stamped, "/controller/surfaces", on_surfaces, Q, raw=True)
         node.start = lambda: (setattr(node, "first", time.monotonic()), publish_step())
@@ -111,6 +123,8 @@ def _make_role(role: str, steps: int, context=None):
             t, _ = WIRE[kind].decode(data)              # validated on receipt, as the stack does
             have[kind] = t
             if have.get("/aircraft/state") == have.get("/reference/state") == t:
+                if WORK_S:
+                    _work()
                 pu.publish(WIRE["/controller/surfaces"].encode(t, *zeros3))
                 pe.publish(WIRE["/controller/estimates"].encode(t, zeros(ESTIMATES)))
                 pg.publish(WIRE["/controller/diagnostics"].encode(t, zeros(DIAGNOSTICS)))
@@ -222,9 +236,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--in-process", action="store_true")
+    ap.add_argument("--work-us", type=float, default=0.0,
+                    help="busy work per step in the plant and controller roles (default 0: the bare floor)")
     ap.add_argument("--role", choices=ROLES, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if not a.role:                                    # the roles read it from their environment
+        global WORK_S
+        WORK_S = a.work_us * 1e-6
+        os.environ["SMRAC_FLOOR_WORK_US"] = str(a.work_us)
     if a.role:
         run_role(a.role, a.steps)
         return 0
