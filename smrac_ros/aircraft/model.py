@@ -224,11 +224,13 @@ def state_derivative(params: AircraftParams, x, surfaces, d=None) -> np.ndarray:
 
 
 # -- fast integration (pure floats) -----------------------------------------------------------
-def _float_rhs(params: AircraftParams):
-    """``f(x, u, d) -> list`` equal to :func:`state_derivative`, in Python floats.
+def _scalar_rhs(params: AircraftParams):
+    """``(f, forcing)``: the right-hand side of :func:`state_derivative` in Python floats.
 
-    numpy's per-call overhead dominates on 8-vectors: this is ~4x faster, and the plant, the
-    reference generator and the nodes integrate with it. Tests hold it to state_derivative.
+    ``f(phi, theta, p, q, r, alpha, beta, fp, fq, fr) -> tuple`` of the 8 derivatives (psi does
+    not enter them), with the surface and disturbance terms of p', q', r' passed in as
+    ``forcing(u, d) -> (fp, fq, fr)``: they are held over a control period, so the integrator
+    sums them once per step. numpy's per-call overhead dominates on 8-vectors; this is ~4x faster.
     """
     P = params.derivatives
     lb, lq, lr, lba, lra, lp, i1, lda, ldr = (P[k] for k in ("lb", "lq", "lr", "lba", "lra", "lp", "i1", "lda", "ldr"))
@@ -240,22 +242,35 @@ def _float_rhs(params: AircraftParams):
     gV, c0 = params.g_over_V, math.cos(params.theta0)
     sin, cos = math.sin, math.cos
 
-    def f(x, u, d):
-        phi, theta, _, p, q, r, alpha, b = x
+    def forcing(u, d):
+        dA, dR, dE = u
+        return lda * dA + ldr * dR + d[0], mde * dE + d[1], nda * dA + ndr * dR + d[2]
+
+    def f(phi, theta, p, q, r, alpha, b, fp, fq, fr):
         da = alpha - a0
         sf, cf, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)
         G = gV * (ct * cf - c0)
-        dA, dR, dE = u
-        tt = st / ct
-        return [p + (q * sf + r * cf) * tt,
-                q * cf - r * sf,
-                (q * sf + r * cf) / ct,
-                lb * b + lq * q + lr * r + (lba * b + lra * r) * da + lp * p - i1 * q * r + lda * dA + ldr * dR + d[0],
-                mba * da + mbq * q + i2 * p * r - mad * p * b + mad * G + mde * dE + d[1],
-                nb * b + nr * r + np_ * p + npa * p * da - i3 * p * q + nq * q + nda * dA + ndr * dR + d[2],
+        w = q * sf + r * cf
+        return (p + w * st / ct, q * cf - r * sf, w / ct,
+                lb * b + lq * q + lr * r + (lba * b + lra * r) * da + lp * p - i1 * q * r + fp,
+                mba * da + mbq * q + i2 * p * r - mad * p * b + mad * G + fq,
+                nb * b + nr * r + np_ * p + npa * p * da - i3 * p * q + nq * q + fr,
                 q - p * b + za * da + G,
-                yb * b + p * (sa0 + da) - r * ca0 + gV * ct * sf]
-    return f
+                yb * b + p * (sa0 + da) - r * ca0 + gV * ct * sf)
+    return f, forcing
+
+
+def _float_rhs(params: AircraftParams):
+    """``f(x, u, d) -> list`` equal to :func:`state_derivative`, in Python floats.
+
+    The reference generator evaluates omega_r' with it; tests hold it to state_derivative.
+    """
+    f, forcing = _scalar_rhs(params)
+
+    def rhs(x, u, d):
+        phi, theta, _, p, q, r, alpha, b = x
+        return list(f(phi, theta, p, q, r, alpha, b, *forcing(u, d)))
+    return rhs
 
 
 def rk4_hold(rhs, x, u, d, dt: float, substeps: int) -> np.ndarray:
@@ -282,45 +297,21 @@ def _float_rk4(params: AircraftParams):
     states are built inline, and the held surface/disturbance terms are summed once per call:
     about half the cost. Tests hold it to rk4_hold (1e-13) and to fourth-order convergence.
     """
-    P = params.derivatives
-    lb, lq, lr, lba, lra, lp, i1, lda, ldr = (P[k] for k in ("lb", "lq", "lr", "lba", "lra", "lp", "i1", "lda", "ldr"))
-    mba, mbq, i2, mad, mde = (P[k] for k in ("mba", "mbq", "i2", "mad", "mde"))
-    nb, nr, np_, npa, i3, nq, nda, ndr = (P[k] for k in ("nb", "nr", "np", "npa", "i3", "nq", "nda", "ndr"))
-    za, yb = P["za"], P["yb"]
-    a0 = params.alpha0
-    sa0, ca0 = math.sin(a0), math.cos(a0)
-    gV, c0 = params.g_over_V, math.cos(params.theta0)
-    sin, cos = math.sin, math.cos
+    f, forcing = _scalar_rhs(params)
 
     def step(x, u, d, dt: float, substeps: int) -> list:
-        dA, dR, dE = u
-        fp = lda * dA + ldr * dR + d[0]            # held over the period
-        fq = mde * dE + d[1]
-        fr = nda * dA + ndr * dR + d[2]
-
-        def f(phi, theta, p, q, r, alpha, b):
-            da = alpha - a0
-            sf, cf, st, ct = sin(phi), cos(phi), sin(theta), cos(theta)
-            G = gV * (ct * cf - c0)
-            w = q * sf + r * cf
-            return (p + w * st / ct, q * cf - r * sf, w / ct,
-                    lb * b + lq * q + lr * r + (lba * b + lra * r) * da + lp * p - i1 * q * r + fp,
-                    mba * da + mbq * q + i2 * p * r - mad * p * b + mad * G + fq,
-                    nb * b + nr * r + np_ * p + npa * p * da - i3 * p * q + nq * q + fr,
-                    q - p * b + za * da + G,
-                    yb * b + p * (sa0 + da) - r * ca0 + gV * ct * sf)
-
+        fp, fq, fr = forcing(u, d)                 # held over the period
         h = dt / substeps
         h2, h6 = 0.5 * h, h / 6.0
         phi, theta, psi, p, q, r, alpha, b = x
         for _ in range(substeps):
-            k1 = f(phi, theta, p, q, r, alpha, b)
+            k1 = f(phi, theta, p, q, r, alpha, b, fp, fq, fr)
             k2 = f(phi + h2 * k1[0], theta + h2 * k1[1], p + h2 * k1[3], q + h2 * k1[4], r + h2 * k1[5],
-                   alpha + h2 * k1[6], b + h2 * k1[7])
+                   alpha + h2 * k1[6], b + h2 * k1[7], fp, fq, fr)
             k3 = f(phi + h2 * k2[0], theta + h2 * k2[1], p + h2 * k2[3], q + h2 * k2[4], r + h2 * k2[5],
-                   alpha + h2 * k2[6], b + h2 * k2[7])
+                   alpha + h2 * k2[6], b + h2 * k2[7], fp, fq, fr)
             k4 = f(phi + h * k3[0], theta + h * k3[1], p + h * k3[3], q + h * k3[4], r + h * k3[5],
-                   alpha + h * k3[6], b + h * k3[7])
+                   alpha + h * k3[6], b + h * k3[7], fp, fq, fr)
             phi += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
             theta += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
             psi += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
