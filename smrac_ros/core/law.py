@@ -92,18 +92,24 @@ class _LawSignals:
         self.J, self.y, self.g = J, y, g
 
 
+def _adjugate3(B: np.ndarray):
+    """``(adj B, det B)`` of a 3 x 3 matrix in Python floats (rows of tuples; B^-1 = adj / det)."""
+    (a, b, c), (d, e, f), (g, h, i) = B.tolist()
+    A0, A1, A2 = e * i - f * h, f * g - d * i, d * h - e * g
+    adj = ((A0, c * h - b * i, b * f - c * e),
+           (A1, a * i - c * g, c * d - a * f),
+           (A2, b * g - a * h, a * e - b * d))
+    return adj, a * A0 + b * A1 + c * A2
+
+
 def _solve3(B: np.ndarray, b: np.ndarray) -> np.ndarray:
     """B^-1 b for 3 x 3 B by the adjugate, in Python floats (numpy's solve costs ~10 us per call)."""
-    (a, b_, c), (d, e, f), (g, h, i) = B.tolist()
-    x0, x1, x2 = b.tolist()
-    A0, A1, A2 = e * i - f * h, f * g - d * i, d * h - e * g
-    det = a * A0 + b_ * A1 + c * A2
+    adj, det = _adjugate3(B)
     if det == 0.0:
         return np.linalg.solve(B, b)          # raises LinAlgError naming the singular matrix
+    x0, x1, x2 = b.tolist()
     r = 1.0 / det
-    return np.array([(A0 * x0 + (c * h - b_ * i) * x1 + (b_ * f - c * e) * x2) * r,
-                     (A1 * x0 + (a * i - c * g) * x1 + (c * d - a * f) * x2) * r,
-                     (A2 * x0 + (b_ * g - a * h) * x1 + (a * e - b_ * d) * x2) * r])
+    return np.array([(m0 * x0 + m1 * x1 + m2 * x2) * r for m0, m1, m2 in adj])
 
 
 def _sigma_min3(B: np.ndarray) -> float:
@@ -116,15 +122,10 @@ def _sigma_min3(B: np.ndarray) -> float:
     (where cancellation would ruin it), and the error stays at the svd's level, ~eps sigma_max.
     Tests hold it to numpy's svd.
     """
-    (a, b, c), (d, e, f), (g, h, i) = B.tolist()
-    # cofactors: adj(B)^T; its singular values are the same as adj(B)'s
-    A = ((e * i - f * h, f * g - d * i, d * h - e * g),
-         (c * h - b * i, a * i - c * g, b * g - a * h),
-         (b * f - c * e, c * d - a * f, a * e - b * d))
-    det = a * A[0][0] + b * A[0][1] + c * A[0][2]
+    adj, det = _adjugate3(B)
     if det == 0.0:
         return 0.0
-    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = A
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = adj
     c00, c11, c22 = m00 * m00 + m10 * m10 + m20 * m20, m01 * m01 + m11 * m11 + m21 * m21, m02 * m02 + m12 * m12 + m22 * m22
     c01, c02, c12 = m00 * m01 + m10 * m11 + m20 * m21, m00 * m02 + m10 * m12 + m20 * m22, m01 * m02 + m11 * m12 + m21 * m22
     q = (c00 + c11 + c22) / 3.0
