@@ -96,14 +96,13 @@ def main(argv=None) -> int:
     single = run_all(a.config, a.duration, True, executor="single")
     for r in rounds:                                     # measured once: the same value in every round
         r["in-process (SingleThreadedExecutor)"] = single
-    runs["in-process (SingleThreadedExecutor)"] = None
     floors = {"processes": "floor-processes", "in-process": "floor-in-process"}
     print(f"{a.duration:.0f} s of sim time at 100 Hz ({steps + 1} steps), {os.cpu_count()} cores, "
           f"median of {a.repeat} round(s) [range]\n")
     print("| run | steps/s | x real time | vs its floor | target | peak RSS per process [MB] |")
     print("|---|---:|---:|---:|---|---|")
     targets = {"processes": ">= 1000 and >= 70 % of floor", "in-process": ">= 2500"}
-    for name in runs:
+    for name in rounds[0]:
         rates = [r[name]["steps_per_s"] for r in rounds]
         rel = ""
         if name in floors:

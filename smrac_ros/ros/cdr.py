@@ -177,7 +177,8 @@ def decode_float64_multi_array(data: bytes) -> Tuple[str, np.ndarray]:
         for i in range(ndim):
             (n,) = struct.unpack_from(e + "I", data, 4 + off)
             label = bytes(data[4 + off + 4:4 + off + 4 + n - 1]).decode()
-            first_label = first_label if i else label
+            if i == 0:
+                first_label = label
             off += 4 + n
             off += _pad(off, 4) + 8                     # size, stride
         off += 4                                        # data_offset
@@ -222,8 +223,3 @@ def stamp_reader(type_name: str):
     data[0] (-1 when the array is empty). The recorder resolves one per topic, once.
     """
     return _array_stamp if type_name.endswith("Float64MultiArray") else decode_stamp
-
-
-def sim_time_ns(type_name: str, data: bytes) -> int:
-    """The sim time of a serialized message on one of our topics (see :func:`stamp_reader`)."""
-    return stamp_reader(type_name)(data)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -52,20 +51,12 @@ def time_msg(t_ns: int) -> Time:
     return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
 
 
-def stamp_ns(stamp: Time) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def vector3_stamped(t_ns: int, frame_id: str, xyz) -> Vector3Stamped:
     msg = Vector3Stamped()
     msg.header.stamp = time_msg(t_ns)
     msg.header.frame_id = frame_id
     msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in xyz)
     return msg
-
-
-def vector3_to_array(msg: Vector3Stamped) -> np.ndarray:
-    return np.array([msg.vector.x, msg.vector.y, msg.vector.z])
 
 
 def labelled_array(layout: Sequence[str], t_ns: int, values) -> Float64MultiArray:

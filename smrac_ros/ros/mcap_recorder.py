@@ -80,11 +80,9 @@ class McapRecorder:
         self._closed = False
         self._schemas: Dict[str, Schema] = {}
         self._channels: Dict[str, Channel] = {}
-        self._seq: Dict[int, int] = {}
-        self._counts: Dict[int, int] = {}
+        self._seq: Dict[int, int] = {}          # per channel: next sequence = messages written
         self._chunk_indexes: List[ChunkIndex] = []
         self._metadata_indexes: List[MetadataIndex] = []
-        self.count = 0
         self._start = self._end = None           # log-time range of the whole file
         self._new_chunk()
         self._fh.write(MAGIC)
@@ -103,6 +101,11 @@ class McapRecorder:
         self._fh.write(data)
         return len(data)
 
+    @property
+    def count(self) -> int:
+        """Messages written so far."""
+        return sum(self._seq.values())
+
     def _new_chunk(self) -> None:
         self._chunk = bytearray()
         self._chunk_index: Dict[int, List[Tuple[int, int]]] = {}
@@ -120,7 +123,7 @@ class McapRecorder:
         channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding="cdr",
                           schema_id=self._schemas[short].id, metadata={"offered_qos_profiles": RELIABLE_QOS_YAML})
         self._channels[topic] = channel
-        self._seq[channel.id] = self._counts[channel.id] = 0
+        self._seq[channel.id] = 0
         # in the data section before any message (a streaming reader meets them first) and again
         # in the summary
         self._write_records(new + [channel])
@@ -144,7 +147,6 @@ class McapRecorder:
         chunk += _MESSAGE.pack(0x05, 22 + len(data), cid, seq, t_ns, t_ns)
         chunk += data
         self._seq[cid] = seq + 1
-        self.count += 1
         if self._chunk_start is None:
             self._chunk_start = self._chunk_end = t_ns
         elif t_ns < self._chunk_start:
@@ -171,7 +173,6 @@ class McapRecorder:
             part = struct.pack(f"<BQHI{len(flat)}Q", 0x07, 6 + 8 * len(flat), cid, 8 * len(flat), *flat)
             parts.append(part)
             pos += len(part)
-            self._counts[cid] += len(records)
         index_data = b"".join(parts)
         self._fh.write(index_data)
         self._chunk_indexes.append(ChunkIndex(
@@ -197,7 +198,7 @@ class McapRecorder:
                           channel_count=len(self._channels), attachment_count=0,
                           metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
                           message_start_time=self._start or 0, message_end_time=self._end or 0,
-                          channel_message_counts=dict(self._counts))]),
+                          channel_message_counts=dict(self._seq))]),
                       (Opcode.CHUNK_INDEX, self._chunk_indexes), (Opcode.METADATA_INDEX, self._metadata_indexes)]
             builder, offsets = RecordBuilder(), []
             for opcode, records in groups:

@@ -46,7 +46,7 @@ def test_labelled_array_encoder_and_decoder_match_rclpy(topic):
         assert len(data) == len(theirs) == codec.size
         t, got = codec.decode(theirs)
         assert t == t_ns and got.tolist() == values
-        assert cdr.sim_time_ns("std_msgs/msg/Float64MultiArray", theirs) == t_ns
+        assert cdr.stamp_reader("std_msgs/msg/Float64MultiArray")(theirs) == t_ns
 
 
 def test_clock_encoder_and_stamp_decoder():
@@ -54,7 +54,7 @@ def test_clock_encoder_and_stamp_decoder():
         data = cdr.encode_clock(t_ns)
         assert deserialize_message(data, Clock).clock == time_msg(t_ns)
         assert data == serialize_message(Clock(clock=time_msg(t_ns)))        # no padding in a Clock
-        assert cdr.decode_stamp(data) == cdr.sim_time_ns("rosgraph_msgs/msg/Clock", data) == t_ns
+        assert cdr.decode_stamp(data) == cdr.stamp_reader("rosgraph_msgs/msg/Clock")(data) == t_ns
         assert cdr.decode_stamp(serialize_message(vector3_stamped(t_ns, "f", (1, 2, 3)))) == t_ns
 
 
@@ -69,7 +69,7 @@ def test_big_endian_messages_decode():
     labels, data = cdr.decode_float64_multi_array(arr)
     assert labels == "t_ns,a" and data.tolist() == [30_000_000.0, 7.5]
     assert cdr.LabelledArrayCodec(("t_ns", "a")).decode(arr)[0] == 30_000_000
-    assert cdr.sim_time_ns("std_msgs/msg/Float64MultiArray", arr) == 30_000_000
+    assert cdr.stamp_reader("std_msgs/msg/Float64MultiArray")(arr) == 30_000_000
 
 
 @pytest.mark.parametrize("data, words", [

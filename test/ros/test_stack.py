@@ -10,7 +10,7 @@ import rclpy
 
 from smrac_ros.ros.conversions import WIRE, LayoutError, STATE_LAYOUT, labelled_array
 from smrac_ros.ros.lockstep import TOPICS, make_executor, scenario_overrides, spin_until_finished
-from smrac_ros.ros.cdr import sim_time_ns
+from smrac_ros.ros.cdr import stamp_reader
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
@@ -127,7 +127,7 @@ def test_sim_time_parser_matches_deserialized_stamp():
     for t_ns in (0, 10_000_000, 123_456_789_012):
         for layout in (STATE_LAYOUT, ("t_ns",), ("t_ns", "a")):             # label paddings 0..3
             msg = labelled_array(layout, t_ns, range(len(layout) - 1))
-            assert sim_time_ns("std_msgs/msg/Float64MultiArray", serialize_message(msg)) == t_ns
+            assert stamp_reader("std_msgs/msg/Float64MultiArray")(serialize_message(msg)) == t_ns
 
 
 def test_run_all_separate_processes_end_to_end(tmp_path):
