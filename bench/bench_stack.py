@@ -8,6 +8,8 @@ Measures, one after another on this machine, each in its own process and DDS dom
                SMRAC_EXECUTOR=single, the SingleThreadedExecutor fallback)
   processes    run_all (three node processes + the recorder in run_all)
   floor-*      bench/lockstep_floor.py: the same message pattern on rclpy with no math
+  (defaults)   processes and floor-processes again with Fast DDS's default profile instead of
+               the stack's config/fastdds_lockstep.xml (what that profile is worth to each)
 steps/s counts the stepping phase only (first to last recorded message; startup and discovery
 excluded, and printed apart). Peak RSS per process from the kernel (wait4) or the nodes' reports.
 The VM's speed drifts by up to 2x over minutes, so the runs are repeated round-robin (every
@@ -57,19 +59,21 @@ def sampled(config, duration):
     return json.loads(_run([sys.executable, "-c", code]).strip().splitlines()[-1])
 
 
-def run_all(config, duration, in_process, executor="events"):
+def run_all(config, duration, in_process, executor="events", dds_profile=None):
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         cmd = [sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(config), "--output", str(out),
                "--no-report", "-p", f"scenario.duration:={duration}"] + (["--in-process"] if in_process else [])
+        cmd += ["--dds-profile", dds_profile] if dds_profile else []
         _run(cmd, SMRAC_EXECUTOR=executor)
         info = json.loads((out / "run.json").read_text())
     rss = {name: m["peak_rss_mb"] for name, m in info["memory"].items()}
     return {"steps_per_s": info["steps_per_s"], "stepping_s": info["stepping_s"], "wall_s": info["wall_s"], "rss": rss}
 
 
-def floor(steps, in_process):
+def floor(steps, in_process, dds_profile=None):
     cmd = [sys.executable, str(REPO / "bench" / "lockstep_floor.py"), "--steps", str(steps)]
+    cmd += ["--dds-profile", dds_profile] if dds_profile else []
     r = json.loads(_run(cmd + (["--in-process"] if in_process else [])).strip().splitlines()[-1])
     return {"steps_per_s": r["steps_per_s"], "stepping_s": r["stepping_s"], "rss": r["peak_rss_mb"]}
 
@@ -87,6 +91,8 @@ def main(argv=None) -> int:
         "processes": lambda: run_all(a.config, a.duration, False),
         "floor-in-process": lambda: floor(steps, True),
         "floor-processes": lambda: floor(steps, False),
+        "processes (Fast DDS defaults)": lambda: run_all(a.config, a.duration, False, dds_profile="none"),
+        "floor-processes (Fast DDS defaults)": lambda: floor(steps, False, dds_profile="none"),
     }
     rounds = []
     for i in range(a.repeat):
@@ -96,9 +102,13 @@ def main(argv=None) -> int:
     single = run_all(a.config, a.duration, True, executor="single")
     for r in rounds:                                     # measured once: the same value in every round
         r["in-process (SingleThreadedExecutor)"] = single
-    floors = {"processes": "floor-processes", "in-process": "floor-in-process"}
+    floors = {"processes": "floor-processes", "in-process": "floor-in-process",
+              "processes (Fast DDS defaults)": "floor-processes (Fast DDS defaults)"}
+    from smrac_ros.ros.dds_profile import PROFILE_ENV, lockstep_profile
+    profile = os.environ.get(PROFILE_ENV[0], lockstep_profile())
     print(f"{a.duration:.0f} s of sim time at 100 Hz ({steps + 1} steps), {os.cpu_count()} cores, "
-          f"median of {a.repeat} round(s) [range]\n")
+          f"median of {a.repeat} round(s) [range]; Fast DDS profile {profile or 'none'} "
+          f"unless the row says otherwise\n")
     print("| run | steps/s | x real time | vs its floor | target | peak RSS per process [MB] |")
     print("|---|---:|---:|---:|---|---|")
     targets = {"processes": ">= 1000 and >= 70 % of floor", "in-process": ">= 2500"}

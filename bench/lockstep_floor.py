@@ -1,7 +1,7 @@
 """The transport floor: our lockstep message pattern on rclpy with no math.
 
-Same topics, types, sizes, QoS, executor and wire codecs (serialized bytes published and taken
-raw, smrac_ros.ros.cdr) as the node stack; the plant role integrates nothing,
+Same topics, types, sizes, QoS, Fast DDS profile, executor and wire codecs (serialized bytes
+published and taken raw, smrac_ros.ros.cdr) as the node stack; the plant role integrates nothing,
 the reference role samples nothing, the controller role computes nothing, and the recorder role
 subscribes (raw) to every topic without writing a file. What is left is what rclpy and Fast DDS
 cost for one lockstep step.
@@ -10,8 +10,10 @@ cost for one lockstep step.
     python bench/lockstep_floor.py --steps 2000 --in-process    # one executor
     python bench/lockstep_floor.py --steps 2000 --work-us 100   # + 100 us of busy work per step
                                                                 # in the plant and controller roles
+    python bench/lockstep_floor.py --steps 2000 --dds-profile none   # Fast DDS's defaults
 
-Prints one JSON line: steps, stepping seconds, steps/s and the peak RSS of every process.
+Prints one JSON line: steps, stepping seconds, steps/s, the peak RSS of every process and the
+Fast DDS profile (chosen as run_all chooses it: smrac_ros.ros.dds_profile).
 """
 
 from __future__ import annotations
@@ -238,6 +240,8 @@ def main(argv=None) -> int:
     ap.add_argument("--in-process", action="store_true")
     ap.add_argument("--work-us", type=float, default=0.0,
                     help="busy work per step in the plant and controller roles (default 0: the bare floor)")
+    ap.add_argument("--dds-profile", metavar="FILE", default=None,
+                    help="Fast DDS XML profile, or 'none' (default: as run_all, the shipped lockstep profile)")
     ap.add_argument("--role", choices=ROLES, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -245,10 +249,13 @@ def main(argv=None) -> int:
         global WORK_S
         WORK_S = a.work_us * 1e-6
         os.environ["SMRAC_FLOOR_WORK_US"] = str(a.work_us)
-    if a.role:
+    if a.role:                                        # the profile came with the environment
         run_role(a.role, a.steps)
         return 0
-    print(json.dumps(run_in_process(a.steps) if a.in_process else run_processes(a.steps)))
+    from smrac_ros.ros.dds_profile import use_dds_profile
+    profile = use_dds_profile(a.dds_profile)           # the roles inherit it
+    result = run_in_process(a.steps) if a.in_process else run_processes(a.steps)
+    print(json.dumps(dict(result, dds_profile=profile or None)))
     return 0
 
 

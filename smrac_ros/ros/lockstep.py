@@ -29,6 +29,7 @@ from rclpy.time import Time as RosTime
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
 from smrac_ros.ros.memory import RssMonitor
 from smrac_ros.ros.params import declare_scenario, scenario_from_parameters
 from smrac_ros.scenario import Scenario, ScenarioError
@@ -230,7 +231,14 @@ def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
     """The Jazzy main idiom for one node.
 
     Exit status: 0 done, 2 bad parameters, 3 failure (watchdog, peer), 130 SIGINT, 143 SIGTERM.
+    The node loads the stack's Fast DDS profile unless one is set in the environment (see
+    :mod:`smrac_ros.ros.dds_profile`).
     """
+    try:
+        dds_profile = use_dds_profile()
+    except DdsProfileError as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     node = None
@@ -241,6 +249,7 @@ def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
         except Exception as exc:  # ScenarioError, rclpy parameter type/range errors: all named
             print(f"{name}: invalid parameter: {exc}", file=sys.stderr)
             return 2
+        node.get_logger().info(f"Fast DDS profile: {dds_profile or 'none (Fast DDS defaults)'}")
         executor = make_executor()
         executor.add_node(node)
         failure = spin_until_finished(executor, [node], stop=stop)

@@ -1,6 +1,7 @@
 """run_all: the scenario end to end on the ROS 2 node stack, recorded to MCAP, with the report.
 
     run_all [--config FILE] [--output DIR] [--in-process] [-p [node.]key:=value ...]
+            [--no-report] [--dds-profile FILE|none]
 
 Starts plant_node, reference_node and controller_node as separate processes (or, with
 --in-process, on one executor in this process), records every topic to DIR/run.mcap, and writes
@@ -39,6 +40,10 @@ def main(argv=None) -> int:
     ap.add_argument("--in-process", action="store_true", help="all nodes on one executor in this process")
     ap.add_argument("-p", dest="overrides", action="append", default=[], help="key:=value (ROS -p syntax)")
     ap.add_argument("--no-report", action="store_true", help="skip the figures and metrics")
+    ap.add_argument("--dds-profile", metavar="FILE", default=None,
+                    help="Fast DDS XML profile of every process of the run, or 'none' for Fast DDS's defaults "
+                         "(default: $FASTRTPS_DEFAULT_PROFILES_FILE if set, else the shipped "
+                         "config/fastdds_lockstep.xml)")
     args = ap.parse_args(argv)
     # Everything is checked before any node starts.
     try:
@@ -47,10 +52,17 @@ def main(argv=None) -> int:
         build(sc)                 # cross-field checks (limits, maneuver fit) before any node starts
     except ScenarioError as exc:
         return _fail(f"invalid scenario: {exc}")
+    from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
+    try:
+        # before rclpy.init (Fast DDS reads it then); the node processes inherit it
+        dds_profile = use_dds_profile(args.dds_profile)
+    except DdsProfileError as exc:
+        return _fail(str(exc))
     try:
         out = prepare_output_dir(args.output or DEFAULT_OUTPUT, create_parents=args.output is None)
     except OutputError as exc:
         return _fail(str(exc))
+    print(f"run_all: Fast DDS profile: {dds_profile or 'none (Fast DDS defaults)'}", flush=True)
     # every publisher waits for our recorder as well as for its peers
     sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
     params_file = out / "scenario.yaml"
@@ -58,7 +70,7 @@ def main(argv=None) -> int:
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     mcap_path = out / "run.mcap"
-    code, failure = _run(sc, params_file, mcap_path, args.in_process)
+    code, failure = _run(sc, params_file, mcap_path, args.in_process, dds_profile)
     if failure:
         print(f"run_all: {failure}", file=sys.stderr)
     print(f"run_all: recording {mcap_path}")
@@ -110,7 +122,7 @@ def _clean_shared_memory(killed, before: set) -> None:
               file=sys.stderr)
 
 
-def _run(sc, params_file, mcap_path, in_process):
+def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -122,7 +134,8 @@ def _run(sc, params_file, mcap_path, in_process):
     log_dir = mcap_path.parent / "logs"
     shm_before = fastdds_files()
     memory = RssMonitor()
-    run_info = {"mode": "in-process" if in_process else "processes", "steps": sc.steps + 1}
+    run_info = {"mode": "in-process" if in_process else "processes", "steps": sc.steps + 1,
+                "dds_profile": dds_profile or None}
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, dt_ns=sc.dt_ns)

@@ -1,5 +1,6 @@
 """The node stack against the in-process sampled-data simulator, the recording, the watchdog."""
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -141,6 +142,11 @@ def test_run_all_separate_processes_end_to_end(tmp_path):
     sc = Scenario.from_yaml(out / "scenario.yaml")
     rec = record_from_mcap(out / "run.mcap", build(sc).truth)
     np.testing.assert_allclose(rec.x, run_sampled(sc).x, rtol=0, atol=1e-9)
+    # every process of the run on the stack's Fast DDS profile (run_all's and each node's own report)
+    shipped = str((REPO / "config" / "fastdds_lockstep.xml").resolve())
+    assert json.loads((out / "run.json").read_text())["dds_profile"] == shipped
+    for name in run_all.NODES:
+        assert f"Fast DDS profile: {shipped}" in (out / "logs" / f"{name}.log").read_text(), name
 
 
 def test_run_all_refuses_bad_config_and_output_before_starting(tmp_path):
