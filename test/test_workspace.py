@@ -33,8 +33,8 @@ def test_colcon_install_has_the_ament_layout(install):
         assert path.is_file() and os.access(path, os.X_OK), exe
     assert (pkg / "share" / "ament_index" / "resource_index" / "packages" / "smrac_ros").is_file()
     assert (pkg / "share" / "smrac_ros" / "package.xml").is_file()
-    shipped = {p.name for p in (REPO / "config").glob("*.yaml")}
-    assert {p.name for p in (pkg / "share" / "smrac_ros" / "config").glob("*.yaml")} == shipped
+    shipped = {p.name for p in (REPO / "config").glob("*.yaml")} | {"fastdds_lockstep.xml"}
+    assert {p.name for p in (pkg / "share" / "smrac_ros" / "config").glob("*.*")} == shipped
     assert (pkg / "lib" / "python3.11" / "site-packages" / "smrac_ros" / "aircraft" / "sets.yaml").is_file()
 
 
@@ -55,6 +55,9 @@ def test_installed_executables_run_a_short_scenario(install, tmp_path):
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     for node in ("plant_node", "reference_node", "controller_node"):
         assert f"started {node} (pid" in proc.stdout and f"from {lib / node}," in proc.stdout, node
+    # the Fast DDS profile from share/ too
+    profile = install / "smrac_ros" / "share" / "smrac_ros" / "config" / "fastdds_lockstep.xml"
+    assert f"Fast DDS profile: {profile.resolve()}" in proc.stdout
     for name in ("run.mcap", "summary.json", "metrics.md", "controls.png"):
         assert (out / name).is_file(), name
     # the installed node refuses a bad parameter like the source one
