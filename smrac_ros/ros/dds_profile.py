@@ -3,7 +3,8 @@
 Fast DDS reads its XML profiles file from an environment variable when the process creates its
 first participant, i.e. in ``rclpy.init()``. So the profile is chosen before that, in this
 process's environment, which the node processes started by run_all inherit. A profile the user
-has set (the variable present in the environment, even empty) is always kept.
+has in place is always kept: the variable present in the environment (even empty), or, with the
+variable unset, the file Fast DDS then loads from the working directory.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ from smrac_ros.scenario import shipped_config
 # Fast DDS 2.x (ROS 2 Jazzy) reads the first, Fast DDS 3.x the second; both are set alike.
 PROFILE_ENV = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 LOCKSTEP_PROFILE = "fastdds_lockstep.xml"
+# what Fast DDS 2.x / 3.x load from the working directory when the variable is unset
+CWD_PROFILES = ("DEFAULT_FASTRTPS_PROFILES.xml", "DEFAULT_FASTDDS_PROFILES.xml")
 
 
 class DdsProfileError(ValueError):
@@ -34,8 +37,8 @@ def use_dds_profile(choice: Optional[str] = None, option: str = "--dds-profile")
     Parameters
     ----------
     choice : str, optional
-        ``None``: keep a profile already set in the environment, else use the shipped
-        lockstep profile. A path: use that file. ``"none"``: Fast DDS's own defaults (the
+        ``None``: keep a profile already set in the environment (or a ``CWD_PROFILES`` file
+        in the working directory), else use the shipped lockstep profile. A path: use that file. ``"none"``: Fast DDS's own defaults (the
         variables are set empty, so that the nodes started from here keep them so).
     option : str
         Name of the option ``choice`` came from, for the error message.
@@ -54,6 +57,9 @@ def use_dds_profile(choice: Optional[str] = None, option: str = "--dds-profile")
         for name in PROFILE_ENV:
             if name in os.environ:
                 return os.environ[name]
+        for name in CWD_PROFILES:
+            if Path(name).is_file():
+                return str(Path(name).resolve())
         choice, option = lockstep_profile(), "the shipped profile"
     elif choice == "none":
         for name in PROFILE_ENV:

@@ -89,10 +89,14 @@ def _replay(args, recorded, topics) -> int:
 
     from smrac_ros.ros.cdr import encode_clock
     from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS, StopSignals, make_executor
-    from smrac_ros.ros.dds_profile import use_dds_profile
+    from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
     from smrac_ros.ros.recorder import _message_class
 
-    use_dds_profile()          # the stack's Fast DDS profile, unless one is set in the environment
+    try:
+        use_dds_profile()      # the stack's Fast DDS profile, unless one is set in the environment
+    except DdsProfileError as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        return 2
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     node = rclpy.create_node("smrac_replay")

@@ -42,6 +42,13 @@ def test_default_is_the_shipped_profile_and_a_profile_already_set_is_kept(tmp_pa
     assert use_dds_profile() == ""                               # 'none' survives into child processes
 
 
+def test_a_profile_fastdds_loads_from_the_working_directory_is_kept(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "DEFAULT_FASTRTPS_PROFILES.xml").write_text("<profiles/>")
+    assert use_dds_profile() == str((tmp_path / "DEFAULT_FASTRTPS_PROFILES.xml").resolve())
+    assert not any(name in os.environ for name in PROFILE_ENV)     # Fast DDS finds it by itself
+
+
 def test_a_missing_profile_is_refused_naming_the_option_and_the_value(tmp_path):
     with pytest.raises(DdsProfileError, match=r"--dds-profile: no such file: '.*nope\.xml'"):
         use_dds_profile(str(tmp_path / "nope.xml"))
