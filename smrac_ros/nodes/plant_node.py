@@ -140,7 +140,7 @@ class PlantNode(LockstepNode):
             # Sim time advances to t_k+1 first: /clock needs no state, so the reference node
             # computes its sample for t_k+1 while this node actuates and integrates
             self._publish_clock()
-        self.plant.integrate(self.plant.actuate(u, self.dt), self.dt)
+        self.plant.step(u, self.dt)                  # actuator limits, then RK4 over the period
         if held:
             self._held = True
             self.progress("the recorder on /smrac/recorder_progress")
