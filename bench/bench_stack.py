@@ -85,6 +85,9 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default=str(REPO / "config" / "paper_disturbed.yaml"))
     a = ap.parse_args(argv)
     steps = int(round(a.duration * 100))
+    from smrac_ros.ros.dds_profile import use_dds_profile
+    # chosen once here, as run_all and the floor would choose it; every run inherits it
+    profile = use_dds_profile()
     runs = {
         "sampled": lambda: sampled(a.config, a.duration),
         "in-process": lambda: run_all(a.config, a.duration, True),
@@ -104,8 +107,6 @@ def main(argv=None) -> int:
         r["in-process (SingleThreadedExecutor)"] = single
     floors = {"processes": "floor-processes", "in-process": "floor-in-process",
               "processes (Fast DDS defaults)": "floor-processes (Fast DDS defaults)"}
-    from smrac_ros.ros.dds_profile import PROFILE_ENV, lockstep_profile
-    profile = os.environ.get(PROFILE_ENV[0], lockstep_profile())
     print(f"{a.duration:.0f} s of sim time at 100 Hz ({steps + 1} steps), {os.cpu_count()} cores, "
           f"median of {a.repeat} round(s) [range]; Fast DDS profile {profile or 'none'} "
           f"unless the row says otherwise\n")

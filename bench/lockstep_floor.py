@@ -134,12 +134,11 @@ def _make_role(role: str, steps: int, context=None):
         for topic in ("/aircraft/state", "/reference/state"):
             node.create_subscription(Float64MultiArray, topic, lambda d, topic=topic: on(topic, d), Q, raw=True)
     else:
-        import importlib
+        from smrac_ros.ros.recorder import _message_class
         node.count = 0
         for topic, type_name in TOPICS.items():
-            pkg, _, name = type_name.split("/")
-            cls = getattr(importlib.import_module(f"{pkg}.msg"), name)
-            node.create_subscription(cls, topic, lambda data: setattr(node, "count", node.count + 1), Q, raw=True)
+            node.create_subscription(_message_class(type_name), topic,
+                                     lambda data: setattr(node, "count", node.count + 1), Q, raw=True)
         node.expected = 12 * (steps + 1)
         node.ready = lambda: all(s.get_publisher_count() >= 1 for s in node.subscriptions)
     return node
