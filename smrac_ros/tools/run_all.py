@@ -42,8 +42,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-report", action="store_true", help="skip the figures and metrics")
     ap.add_argument("--dds-profile", metavar="FILE", default=None,
                     help="Fast DDS XML profile of every process of the run, or 'none' for Fast DDS's defaults "
-                         "(default: $FASTRTPS_DEFAULT_PROFILES_FILE if set, else the shipped "
-                         "config/fastdds_lockstep.xml)")
+                         "(default: a profile already in place, i.e. $FASTRTPS_DEFAULT_PROFILES_FILE or "
+                         "./DEFAULT_FASTRTPS_PROFILES.xml, else the shipped config/fastdds_lockstep.xml)")
     args = ap.parse_args(argv)
     # Everything is checked before any node starts.
     try:
