@@ -48,6 +48,8 @@ SCHEMA: Tuple[Field, ...] = (
     Field("scenario.duration", "float", 20.0, "Simulated time [s]", 0.01, 36000.0),
     Field("scenario.control_rate_hz", "float", 100.0, "Controller rate; the plant steps at the same rate [Hz]", 1.0, 10000.0),
     Field("scenario.plant_substeps", "int", 4, "RK4 substeps of the plant per control period", 1, 1000),
+    Field("scenario.departure_deg", "float", 45.0, "Loss of control: an attitude error beyond this ends the run "
+          "as diverged [deg]", 1.0, 180.0),
     Field("aircraft.parameter_set", "str", "A", "Derivative set of shared/aircraft/README.md", choices=("A", "B")),
     Field("perturbation.fraction", "float", 0.3, "Plant derivative error: nominal*(1 + fraction*U(-1,1))", 0.0, 0.95),
     Field("perturbation.seed", "int", 1, "Seed of the perturbation draw", 0, 2**31 - 1),
@@ -60,6 +62,10 @@ SCHEMA: Tuple[Field, ...] = (
     Field("actuators.min_deg", "floats", [-25.0, -30.0, -24.0], "Surface lower limits aileron, rudder, elevator [deg] (Set A's)", -90.0, 90.0, 3),
     Field("actuators.max_deg", "floats", [25.0, 30.0, 24.0], "Surface upper limits [deg] (Set A's)", -90.0, 90.0, 3),
     Field("actuators.rate_dps", "floats", [0.0, 0.0, 0.0], "Surface rate limits [deg/s]; 0 = none (Set A's source gives none)", 0.0, 10000.0, 3),
+    Field("actuators.bandwidth_rad_s", "float", 0.0, "First-order lag of every surface, in front of the rate and "
+          "position limits [rad/s]; 0 = instantaneous", 0.0, 1e4),
+    Field("actuators.delay_steps", "int", 0, "Pure transport delay of the surface command, in front of the lag "
+          "[control steps]", 0, 10000),
     Field("controller.Am_diag", "floats", [-6.0, -6.0, -6.0], "Diagonal of the Hurwitz A_m", -1e4, 0.0, 3),
     Field("controller.lam", "float", 2.0, "lambda of y = s' + lambda s", 1e-6, 1e4),
     Field("controller.R_diag", "floats", [1.0, 1.0, 1.0], "Diagonal of R in P A_m + A_m^T P = -R", 1e-12, 1e12, 3),
@@ -70,6 +76,14 @@ SCHEMA: Tuple[Field, ...] = (
     Field("controller.dead_zone", "floats", [0.0, 0.0, 0.0], "Dead-zone half-widths y_dz^0 (Eq. 32) [rad/s]", 0.0, 10.0, 3),
     Field("controller.b_floor", "float", 0.0, "B_hat projection floor eps in (0,1); 0 = off", 0.0, 0.999),
     Field("controller.propagate_inverse", "bool", False, "Propagate M = B_hat^-1 instead of solving"),
+    Field("controller.hedge", "bool", False, "Pseudo-control hedging: adapt on the error the actuator shortfall did "
+          "not cause, regress on the measured surface positions"),
+    Field("controller.e_mod", "float", 0.0, "e-modification: leakage e_mod |y| (Theta_hat - Theta_0)", 0.0, 1e4),
+    Field("controller.normalize", "float", 0.0, "Normalised law: rates / (1 + kappa (|g|^2 + |u|^2)); 0 = off", 0.0, 1e6),
+    Field("controller.box_fraction", "float", 0.0, "Projection bounds: adapted entries within Theta_0 +- fraction "
+          "|Theta_0|; 0 = off", 0.0, 100.0),
+    Field("controller.filter_bandwidth_rad_s", "float", 0.0, "Low-pass filter on the adaptive part of the command "
+          "[rad/s]; 0 = off", 0.0, 1e4),
     Field("controller.alpha_beta_loop", "bool", False, "Modify q_r, r_r from alpha/beta errors (paper, Ref. 24)"),
     Field("controller.k_alpha", "float", 1.0, "alpha-loop gain: q_r -= k_alpha (alpha - alpha_r) [1/s]", 0.0, 100.0),
     Field("controller.k_beta", "float", 1.0, "beta-loop gain: r_r += k_beta (beta - beta_r) [1/s]", 0.0, 100.0),

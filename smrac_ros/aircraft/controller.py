@@ -32,18 +32,21 @@ class AircraftController:
         attitude and the air-data loops then share the error.
     k_alpha, k_beta : float
         Loop gains [1/s].
+    sample_time : float, optional
+        Control period [s] (the low-pass filter option needs it).
     """
 
     def __init__(self, nominal: ac.AircraftParams, gains: SmracGains, alpha_beta_loop: bool = False,
-                 k_alpha: float = 1.0, k_beta: float = 1.0) -> None:
+                 k_alpha: float = 1.0, k_beta: float = 1.0, sample_time=None) -> None:
         self.nominal = nominal
         A_mask, B_mask = ac.structure_masks()
         self.smrac = SmracController(ac.structured_model(nominal), gains, ac.a_matrix(nominal),
                                      ac.b_matrix(nominal), A_mask=A_mask, B_mask=B_mask,
-                                     u_min=nominal.surface_min, u_max=nominal.surface_max)
+                                     u_min=nominal.surface_min, u_max=nominal.surface_max, sample_time=sample_time)
         self.alpha_beta_loop = bool(alpha_beta_loop)
         self.k_alpha = float(k_alpha)
         self.k_beta = float(k_beta)
+        self._started = False
 
     def _rate_modification(self, x, ref: ReferenceSample):
         P = self.nominal
@@ -63,9 +66,16 @@ class AircraftController:
         self._omega_r_used = omega_r
         return self.smrac.command(x[0:3], x[3:6], x[6:8], ref.sigma_r, omega_r, omega_r_dot)
 
-    def step_estimates(self, dt: float, u) -> None:
-        """Advance A_hat, B_hat by the discrete rule of ``SmracController.step_estimates``."""
-        self.smrac.step_estimates(dt, u)
+    def step_estimates(self, dt: float, u, surfaces=None) -> None:
+        """Advance A_hat, B_hat by the discrete rule of ``SmracController.step_estimates``.
+
+        ``surfaces`` are the measured surface positions at this instant (the hedged law uses
+        them). On the first step the plant's actuators start on the first command (trimmed
+        start, ``AircraftPlant.actuate``), so that command is taken as their position.
+        """
+        if not self._started:
+            surfaces, self._started = u, True
+        self.smrac.step_estimates(dt, u, surfaces)
 
     def diagnostics(self) -> np.ndarray:
         """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]."""

@@ -290,28 +290,38 @@ def rk4_hold(rhs, x, u, d, dt: float, substeps: int) -> np.ndarray:
 
 
 def _float_rk4(params: AircraftParams):
-    """``step(x, u, d, dt, substeps) -> list``: :func:`rk4_hold` of :func:`_float_rhs`, fused.
+    """``step(x, u, d, dt, substeps, stage_u=None) -> list``: :func:`rk4_hold` of :func:`_float_rhs`, fused.
 
     The plant's hot loop (16 right-hand sides per 100 Hz step). Same classical RK4 as
     rk4_hold, but the right-hand side works on scalars (psi does not enter it), the stage
     states are built inline, and the held surface/disturbance terms are summed once per call:
     about half the cost. Tests hold it to rk4_hold (1e-13) and to fourth-order convergence.
+
+    ``stage_u``, when given, is the surface position at the 2 * substeps + 1 stage times
+    j * h / 2 of the period (a lagged actuator, ``smrac_ros.aircraft.actuator``): the RK4 of a
+    non-autonomous system, k1 at t, k2 and k3 at t + h/2, k4 at t + h. ``u`` is then unused.
     """
     f, forcing = _scalar_rhs(params)
 
-    def step(x, u, d, dt: float, substeps: int) -> list:
-        fp, fq, fr = forcing(u, d)                 # held over the period
+    def step(x, u, d, dt: float, substeps: int, stage_u=None) -> list:
+        if stage_u is None:
+            F1 = F2 = F4 = forcing(u, d)           # held over the period
+        else:
+            Fs = [forcing(us, d) for us in stage_u]
+            F4 = Fs[0]
         h = dt / substeps
         h2, h6 = 0.5 * h, h / 6.0
         phi, theta, psi, p, q, r, alpha, b = x
-        for _ in range(substeps):
-            k1 = f(phi, theta, p, q, r, alpha, b, fp, fq, fr)
+        for i in range(substeps):
+            if stage_u is not None:
+                F1, F2, F4 = F4, Fs[2 * i + 1], Fs[2 * i + 2]
+            k1 = f(phi, theta, p, q, r, alpha, b, *F1)
             k2 = f(phi + h2 * k1[0], theta + h2 * k1[1], p + h2 * k1[3], q + h2 * k1[4], r + h2 * k1[5],
-                   alpha + h2 * k1[6], b + h2 * k1[7], fp, fq, fr)
+                   alpha + h2 * k1[6], b + h2 * k1[7], *F2)
             k3 = f(phi + h2 * k2[0], theta + h2 * k2[1], p + h2 * k2[3], q + h2 * k2[4], r + h2 * k2[5],
-                   alpha + h2 * k2[6], b + h2 * k2[7], fp, fq, fr)
+                   alpha + h2 * k2[6], b + h2 * k2[7], *F2)
             k4 = f(phi + h * k3[0], theta + h * k3[1], p + h * k3[3], q + h * k3[4], r + h * k3[5],
-                   alpha + h * k3[6], b + h * k3[7], fp, fq, fr)
+                   alpha + h * k3[6], b + h * k3[7], *F4)
             phi += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
             theta += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
             psi += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
@@ -322,4 +332,3 @@ def _float_rk4(params: AircraftParams):
             b += h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
         return [phi, theta, psi, p, q, r, alpha, b]
     return step
-

@@ -1,10 +1,11 @@
-"""The simulated airplane: perturbed 8-state model, actuator limits, constant disturbance."""
+"""The simulated airplane: perturbed 8-state model, actuators, constant disturbance."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
+from smrac_ros.aircraft.actuator import ActuatorModel
 
 
 class AircraftPlant:
@@ -20,9 +21,14 @@ class AircraftPlant:
         Constant disturbance on p', q', r' [rad/s^2].
     substeps : int
         RK4 substeps per control period.
+    bandwidth : float
+        First-order actuator lag [rad/s] in front of the rate and position limits; 0 = none.
+    delay_steps : int
+        Transport delay of the command [control steps] in front of the lag; 0 = none.
     """
 
-    def __init__(self, params: ac.AircraftParams, x0, d, substeps: int = 4) -> None:
+    def __init__(self, params: ac.AircraftParams, x0, d, substeps: int = 4, bandwidth: float = 0.0,
+                 delay_steps: int = 0) -> None:
         self.params = params
         self.x = np.array(x0, dtype=float)
         self.d = np.array(d, dtype=float)
@@ -31,16 +37,33 @@ class AircraftPlant:
         self._rhs = ac._float_rhs(params)
         self._rk4 = ac._float_rk4(params)
         self._limits = [list(map(float, v)) for v in (params.surface_rate, params.surface_min, params.surface_max)]
+        self.actuator = ActuatorModel(bandwidth, delay_steps, *self._limits)
+        self._stage_times = [j * 0.5 / self.substeps for j in range(2 * self.substeps + 1)]   # x dt
+        self._stage_u = None          # lagged actuator: surfaces at the RK4 stage times of the period
         self._first = True
 
     def actuate(self, command, dt: float) -> np.ndarray:
-        """Surface positions held over the next period: rate-limited, then position-limited.
+        """Move the actuators over the next period; returns the surface positions at its end.
 
-        The first command is taken as the initial actuator position (trimmed start).
+        Instantaneous actuator (bandwidth 0): the surfaces are held over the period, rate-limited
+        per step, then position-limited. Lagged: they follow ``ActuatorModel`` continuously, and
+        the positions at the RK4 stage times are kept for :meth:`step`. The command passes the
+        transport delay first. The first command is taken as the initial actuator position
+        (trimmed start).
         """
+        act = self.actuator
+        cmd = act.delayed(command)
+        if act.lagged:
+            if self._first:
+                start = act.limited(cmd)
+                self._first = False
+            else:
+                start = self.surfaces.tolist()
+            self._stage_u = act.trajectory(start, cmd, [s * dt for s in self._stage_times])
+            self.surfaces = np.array(self._stage_u[-1])
+            return self.surfaces
         # per axis in floats (np.clip costs more than the whole limit logic on 3 values)
         rate, lo, hi = self._limits
-        cmd = [float(c) for c in command]
         if self._first:
             target = cmd
             self._first = False
@@ -51,7 +74,12 @@ class AircraftPlant:
 
     def step(self, command, dt: float) -> np.ndarray:
         """Apply ``command`` [rad] for ``dt`` seconds; returns the new state."""
-        return self.integrate(self.actuate(command, dt), dt)
+        u = self.actuate(command, dt)
+        if self._stage_u is not None:
+            self.x = np.array(self._rk4(self.x.tolist(), u.tolist(), self.d.tolist(), dt, self.substeps,
+                                        self._stage_u))
+            return self.x
+        return self.integrate(u, dt)
 
     def integrate(self, u, dt: float) -> np.ndarray:
         """Integrate the state over ``dt`` with surface positions ``u`` held (RK4 substeps)."""

@@ -58,6 +58,21 @@ class SmracGains:
     propagate_inverse : bool, default False
         Propagate M = B_hat^-1 by dM/dt = -M (dB_hat/dt) M (text after Eq. 22) instead of
         solving with B_hat at every step.
+
+    Beyond the paper: options against unmodelled actuator dynamics and delay (all off by default;
+    ``SmracController`` documents each law)
+
+    hedge : bool, default False
+        Pseudo-control hedging in the error space: the adaptive law sees the error the actuator
+        shortfall did not cause, and regresses on the applied surface positions.
+    e_mod : float, default 0
+        e-modification: leakage -e_mod |y| (Theta_hat - Theta_0) towards the initial estimates.
+    normalize : float, default 0
+        kappa of the normalised law: the rates are divided by 1 + kappa (|g|^2 + |u|^2).
+    box_fraction : float, optional
+        Projection bounds: every adapted entry stays within Theta_0 +- box_fraction |Theta_0|.
+    filter_bandwidth : float, default 0
+        Low-pass filter [rad/s] on the adaptive part of the command (the L1 idea); 0 is off.
     """
 
     def __init__(
@@ -72,6 +87,11 @@ class SmracGains:
         adapt: bool = True,
         b_floor: Optional[float] = None,
         propagate_inverse: bool = False,
+        hedge: bool = False,
+        e_mod: float = 0.0,
+        normalize: float = 0.0,
+        box_fraction: Optional[float] = None,
+        filter_bandwidth: float = 0.0,
     ) -> None:
         self.Am = _as_matrix("Am", Am)
         n = self.Am.shape[0]
@@ -109,6 +129,15 @@ class SmracGains:
                 raise ValueError(f"b_floor: must lie in (0, 1) or be None, got {b_floor}")
         self.b_floor = b_floor
         self.propagate_inverse = bool(propagate_inverse)
+        self.hedge = bool(hedge)
+        self.e_mod = _non_negative("e_mod", e_mod)
+        self.normalize = _non_negative("normalize", normalize)
+        self.filter_bandwidth = _non_negative("filter_bandwidth", filter_bandwidth)
+        if box_fraction is not None:
+            box_fraction = _finite_scalar("box_fraction", box_fraction)
+            if box_fraction <= 0:
+                raise ValueError(f"box_fraction: must be > 0 or None, got {box_fraction}")
+        self.box_fraction = box_fraction
         # P A_m + A_m^T P = -R  (after Eq. 22); scipy solves a X + X a^T = q with a = A_m^T.
         self.P = scipy.linalg.solve_continuous_lyapunov(self.Am.T, -self.R)
         self.P = 0.5 * (self.P + self.P.T)
@@ -126,4 +155,11 @@ def _finite_scalar(name: str, value) -> float:
         raise ValueError(f"{name}: expected a number, got {value!r}") from None
     if not np.isfinite(out):
         raise ValueError(f"{name}: must be finite, got {out}")
+    return out
+
+
+def _non_negative(name: str, value) -> float:
+    out = _finite_scalar(name, value)
+    if out < 0:
+        raise ValueError(f"{name}: must be >= 0, got {out}")
     return out

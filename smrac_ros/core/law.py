@@ -158,15 +158,39 @@ class SmracController:
     u_min, u_max : array_like (n,), optional
         Control limits. The command is clipped to them, ``saturated`` flags the clipped
         components, and the adaptive law uses the clipped (applied) u.
+    sample_time : float, optional
+        Control period [s]; needed by the discrete low-pass filter (``gains.filter_bandwidth``).
 
     Notes
     -----
     With A_hat = A and B_hat = B (and adaptation off) ``command`` is the known-parameter law
     of Eq. (9).
+
+    Options against unmodelled actuator dynamics and delay (``SmracGains``; beyond the paper,
+    Theta_0 = the initial A_hat, B_hat):
+
+    - ``hedge`` (pseudo-control hedging, Johnson and Calise, written in the error space): with
+      the surfaces at delta instead of the commanded u, the error dynamics of Eq. (18) read
+      y' = A_m y + J [A~ g + B~ delta] + J B_hat (delta - u). The last term is known: it is what
+      the actuator's shortfall does. The law keeps the hedge state e_h' = A_m e_h + J B_hat (delta - u)
+      (the reference model moved by the estimated shortfall) and adapts on y~ = y - e_h with the
+      regressor delta, so y~' = A_m y~ + J [A~ g + B~ delta] and Eq. (20) holds for y~ whatever the
+      actuator does: the adaptation no longer learns the actuator as model error. The command
+      itself still drives the real y. Needs the applied positions (``step_estimates(applied=)``).
+    - ``e_mod``: A_hat' -= e_mod |y| (A_hat - A_0) (Narendra and Annaswamy's e-modification, towards
+      the initial estimates rather than zero, so that it never shrinks B_hat towards singular).
+    - ``normalize``: every rate divided by 1 + kappa (|g|^2 + |u|^2) (normalised gradient law).
+    - ``box_fraction``: after each step every adapted entry is clipped to
+      Theta_0 +- box_fraction |Theta_0| (with the diagonal Gammas the masks already need, this is
+      the projection in the Gamma metric, so V does not increase). An entry whose initial
+      estimate is 0 stays 0.
+    - ``filter_bandwidth``: u = u_0 + C(z)[u - u_0], u_0 the command of the initial estimates and
+      C a first-order low-pass (exact discretisation at ``sample_time``): the adaptive part of the
+      command gets no bandwidth beyond the filter's (the L1 idea).
     """
 
     def __init__(self, model: StructuredModel, gains: SmracGains, A_hat, B_hat,
-                 A_mask=None, B_mask=None, u_min=None, u_max=None) -> None:
+                 A_mask=None, B_mask=None, u_min=None, u_max=None, sample_time=None) -> None:
         if not isinstance(model, StructuredModel):
             raise ValueError(f"model: expected a StructuredModel, got {type(model).__name__}")
         if not isinstance(gains, SmracGains):
@@ -194,6 +218,20 @@ class SmracController:
             raise ValueError(f"u_min/u_max: need u_min < u_max, got {self.u_min.tolist()} / {self.u_max.tolist()}")
         self.A_hat = A_hat
         self.B_hat = B_hat
+        self.A_0, self.B_0 = A_hat.copy(), B_hat.copy()
+        self._box = None
+        if gains.box_fraction is not None:
+            f = gains.box_fraction
+            self._box = [(M - f * np.abs(M), M + f * np.abs(M)) for M in (self.A_0, self.B_0)]
+        self._filter_gain = 0.0
+        if gains.filter_bandwidth > 0:
+            if sample_time is None or not float(sample_time) > 0:
+                raise ValueError(f"sample_time: the low-pass filter (filter_bandwidth {gains.filter_bandwidth}) "
+                                 f"needs the control period > 0, got {sample_time!r}")
+            self._filter_gain = 1.0 - math.exp(-gains.filter_bandwidth * float(sample_time))
+        self._u_ad = np.zeros(n)          # filtered adaptive part of the command (committed per step)
+        self._u_ad_next = self._u_ad
+        self.e_h = np.zeros(n)            # hedge state (error caused by the actuator shortfall)
         self.M = np.linalg.inv(B_hat) if gains.propagate_inverse else None
         self.projection = (BHatProjection(B_hat.copy(), gains.b_floor, gains.Gamma2, self.B_mask)
                            if gains.b_floor is not None else None)
@@ -286,13 +324,11 @@ class SmracController:
              - lam * s_dot - m.J_dot(sigma, sigma_dot).dot(omega))
         psi = m.J_inv(sigma).dot(v) - m.H(sigma, omega, eta)             # Eqs. (8), (13)
         g = m.g(sigma, omega, eta)
-        rhs = psi - self.A_hat.dot(g)
-        if self.M is not None:
-            u = self.M.dot(rhs)
-        elif self._n3:
-            u = _solve3(self.B_hat, rhs)
-        else:
-            u = np.linalg.solve(self.B_hat, rhs)
+        u = self._solve(psi - self.A_hat.dot(g))
+        if self._filter_gain:
+            u_0 = self._solve(psi - self.A_0.dot(g), self.B_0)
+            self._u_ad_next = self._u_ad + self._filter_gain * ((u - u_0) - self._u_ad)
+            u = u_0 + self._u_ad_next
         if not np.isfinite(u.sum()):
             self._diagnose(sigma=sigma, omega=omega, eta=eta, sigma_r=sigma_r, omega_r=omega_r,
                            omega_r_dot=omega_r_dot)
@@ -305,8 +341,22 @@ class SmracController:
         self._last_inputs = (sigma, omega, eta, sigma_r, omega_r)
         return u
 
+    def _solve(self, rhs, B=None):
+        """B_hat^-1 rhs (or B^-1 rhs)."""
+        if B is None:
+            if self.M is not None:
+                return self.M.dot(rhs)
+            B = self.B_hat
+        if self._n3:
+            return _solve3(B, rhs)
+        return np.linalg.solve(B, rhs)
+
     def _rates(self, J, y, g, u):
-        """Eqs. (21)-(22) with fixed-nu leakage (24)-(25) and the dead zone (32)."""
+        """Eqs. (21)-(22) with fixed-nu leakage (24)-(25), the dead zone (32) and the options.
+
+        ``y`` is the error the law adapts on (y, or y~ = y - e_h with ``hedge``) and ``u`` the
+        regressor (the applied command, or the surface positions with ``hedge``).
+        """
         gains = self.gains
         if not gains.adapt:
             self.dead_zone_active = False
@@ -318,11 +368,17 @@ class SmracController:
         else:
             y_eff = y
         z = self.P.dot(y_eff).dot(J)                            # J^T P pi(y)
+        if gains.normalize:
+            z = z / (1.0 + gains.normalize * (g.dot(g) + u.dot(u)))
         A_dot = gains.Gamma1.dot(z)[:, None] * g                # Eq. (21): Gamma1 J^T P y g^T
         B_dot = gains.Gamma2.dot(z)[:, None] * u                # Eq. (22): Gamma2 J^T P y u^T
         if self._half_nu:
             A_dot -= self._half_nu * self.A_hat
             B_dot -= self._half_nu * self.B_hat
+        if gains.e_mod:
+            leak = gains.e_mod * math.sqrt(y_eff.dot(y_eff))
+            A_dot -= leak * (self.A_hat - self.A_0)
+            B_dot -= leak * (self.B_hat - self.B_0)
         if self.A_mask is not None:
             A_dot *= self.A_mask
         if self.B_mask is not None:
@@ -353,18 +409,46 @@ class SmracController:
         y = J @ omega - self.model.J(sigma_r) @ omega_r + self.gains.lam * (sigma - sigma_r)
         return self._rates(J, y, self.model.g(sigma, omega, eta), u)
 
-    def step_estimates(self, dt: float, u) -> None:
-        """Advance the estimates by one forward-Euler step of length ``dt``.
+    def step_estimates(self, dt: float, u, applied=None) -> None:
+        """Advance the estimates (and the filter and hedge states) by one forward-Euler step.
 
-        Uses the signals of the last :meth:`command` call and the applied control ``u``. This is the discrete rule of the sampled-data simulator
-        and of the controller node.
+        Uses the signals of the last :meth:`command` call and the applied control ``u``. This is
+        the discrete rule of the sampled-data simulator and of the controller node.
+
+        Parameters
+        ----------
+        dt : float
+            Step length [s].
+        u : array_like (n,)
+            The command sent (as :meth:`command` returned it).
+        applied : array_like (n,), optional
+            The surface positions at this instant (measured): needed by ``gains.hedge``.
         """
         if self.last is None:
             raise RuntimeError("step_estimates: call command() first")
         sig = self.last
-        A_dot, B_dot = self._rates(sig.J, sig.y, sig.g, np.asarray(u, dtype=float))
-        self.A_hat = self.A_hat + dt * A_dot
+        u = np.asarray(u, dtype=float)
+        self._u_ad = self._u_ad_next
+        self.projection_active = False             # set again below by whichever projection acts
+        if self.gains.hedge:
+            if applied is None:
+                raise ValueError("applied: the hedged law (gains.hedge) needs the surface positions")
+            applied = np.asarray(applied, dtype=float)
+            A_dot, B_dot = self._rates(sig.J, sig.y - self.e_h, sig.g, applied)
+            # e_h' = A_m e_h + J B_hat (delta - u): the error the actuator shortfall causes
+            self.e_h = self.e_h + dt * (self._Am.dot(self.e_h) + sig.J.dot(self.B_hat.dot(applied - u)))
+        else:
+            A_dot, B_dot = self._rates(sig.J, sig.y, sig.g, u)
+        A_new = self.A_hat + dt * A_dot
         B_new = self.B_hat + dt * B_dot
+        boxed = False
+        if self._box is not None:
+            (A_lo, A_hi), (B_lo, B_hi) = self._box
+            A_box, B_box = np.minimum(np.maximum(A_new, A_lo), A_hi), np.minimum(np.maximum(B_new, B_lo), B_hi)
+            boxed = bool(np.any(A_box != A_new) or np.any(B_box != B_new))
+            self.projection_active = self.projection_active or boxed
+            A_new, B_new = A_box, B_box
+        self.A_hat = A_new
         if self.projection is not None:
             B_new, pulled = self.projection.pull_back(B_new)
             self.projection_active = self.projection_active or pulled
@@ -372,7 +456,7 @@ class SmracController:
             pulled = False
         if self.M is not None:
             # (d/dt) B_hat^-1 = -M (d/dt B_hat) M (text after Eq. 22); re-sync after a pull-back.
-            self.M = np.linalg.inv(B_new) if pulled else self.M - dt * (self.M @ B_dot @ self.M)
+            self.M = np.linalg.inv(B_new) if pulled or boxed else self.M - dt * (self.M @ B_dot @ self.M)
         self.B_hat = B_new
 
     def lyapunov(self, y, A, B) -> float:

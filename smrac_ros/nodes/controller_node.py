@@ -51,6 +51,7 @@ class ControllerNode(LockstepNode):
         v = self._accept("/aircraft/state", data)
         if v is not None:
             self.state = v[:8]
+            self.surfaces = v[8:11]                # measured positions at t_k (the hedged law uses them)
             self._maybe_act()
 
     def _on_reference(self, data: bytes) -> None:
@@ -71,7 +72,7 @@ class ControllerNode(LockstepNode):
         smrac = self.controller.smrac
         self.pub_surfaces.publish(self._surfaces.encode(t_ns, *u.tolist()))
         self.pub_estimates.publish(self._estimates.encode(t_ns, smrac.A_hat.ravel().tolist() + smrac.B_hat.ravel().tolist()))
-        self.controller.step_estimates(self.dt, u)
+        self.controller.step_estimates(self.dt, u, self.surfaces)
         self.pub_diag.publish(self._diagnostics.encode(t_ns, self.controller.diagnostics().tolist()))
         self.state = self.reference = None
         self.k += 1

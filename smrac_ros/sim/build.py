@@ -70,14 +70,17 @@ def gains(sc: Scenario) -> SmracGains:
                           np.diag(sc["controller.Gamma1_diag"]), np.diag(sc["controller.Gamma2_diag"]),
                           nu=sc["controller.nu"], dead_zone=np.array(sc["controller.dead_zone"]),
                           adapt=sc["controller.adapt"], b_floor=floor if floor > 0 else None,
-                          propagate_inverse=sc["controller.propagate_inverse"])
+                          propagate_inverse=sc["controller.propagate_inverse"], hedge=sc["controller.hedge"],
+                          e_mod=sc["controller.e_mod"], normalize=sc["controller.normalize"],
+                          box_fraction=sc["controller.box_fraction"] or None,
+                          filter_bandwidth=sc["controller.filter_bandwidth_rad_s"])
     except ValueError as exc:
         raise ScenarioError(f"controller.{exc}") from None
 
 
 def controller(sc: Scenario, nominal: ac.AircraftParams) -> AircraftController:
     return AircraftController(nominal, gains(sc), sc["controller.alpha_beta_loop"],
-                              sc["controller.k_alpha"], sc["controller.k_beta"])
+                              sc["controller.k_alpha"], sc["controller.k_beta"], sample_time=sc.dt_ns * 1e-9)
 
 
 def initial_state(sc: Scenario, man: Maneuver) -> np.ndarray:
@@ -108,5 +111,6 @@ def build(sc: Scenario) -> RunObjects:
     nominal = nominal_params(sc)
     truth = perturbed_params(sc, nominal)
     man = maneuver(sc, nominal)
-    plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"])
+    plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
+                          sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
     return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal))

@@ -1,13 +1,18 @@
 """Sampled-data simulator: the definition of what the ROS stack must reproduce.
 
-At t_k = k * dt_ns: the controller reads the plant state x_k and the reference sample r(t_k),
-computes u_k (Eq. 17), advances its estimates by one Euler step with u_k, and the plant
-integrates [t_k, t_k+1] with u_k held (after its rate and position limits).
+At t_k = k * dt_ns: the controller reads the plant state x_k (with the surface positions) and
+the reference sample r(t_k), computes u_k (Eq. 17), advances its estimates by one Euler step with
+u_k, and the plant integrates [t_k, t_k+1] with u_k through its actuators (delay, lag, rate and
+position limits).
+
+A run that loses control (an attitude error beyond ``scenario.departure_deg``, or a non-finite
+state) stops there with ``meta["status"] == "diverged"``: its record ends at the last step inside
+the limit, and every metric is taken on that part (``departure_index``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Dict, List
 
 import numpy as np
@@ -34,21 +39,59 @@ class RunRecord:
     meta: Dict[str, object] = field(default_factory=dict)
 
 
+def departed(x, sigma_r, limit_rad: float) -> bool:
+    """True when the state is non-finite or an attitude error exceeds ``limit_rad`` (loss of control)."""
+    return not (np.all(np.isfinite(x)) and np.max(np.abs(x[0:3] - sigma_r)) <= limit_rad)
+
+
+def departure_index(rec: "RunRecord", limit_deg: float):
+    """Index of the first step that is out of control (see :func:`departed`), or None."""
+    bad = ~np.all(np.isfinite(rec.x), axis=1)
+    with np.errstate(invalid="ignore"):
+        bad |= ~(np.max(np.abs(rec.x[:, 0:3] - rec.ref[:, 0:3]), axis=1) <= np.radians(limit_deg))
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def within_control(rec: "RunRecord") -> "RunRecord":
+    """The part of a record before its departure, with ``meta`` status and departure time.
+
+    A record of ``run_sampled`` already ends there; one read back from a recording (the ROS
+    stack runs to the end) is cut at the same step, so both give the same metrics.
+    """
+    limit = rec.meta.get("departure_deg")
+    cut = departure_index(rec, limit) if limit is not None else None
+    if cut is None:
+        return rec
+    arrays = {k: getattr(rec, k)[:cut] for k in ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")}
+    meta = dict(rec.meta, status="diverged", departure_time=float(rec.t[cut]))
+    return replace(rec, **arrays, meta=meta)
+
+
 def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
-    """Run the scenario at its control rate; returns the per-step record (steps + 1 samples)."""
+    """Run the scenario at its control rate; returns the per-step record (steps + 1 samples).
+
+    A run that departs (:func:`departed`) ends there: ``meta["status"]`` is "diverged",
+    ``meta["departure_time"]`` the time of the first step out of control, and the record holds
+    the steps before it. Otherwise the status is "ok".
+    """
     o = objects or build(sc)
     dt_ns = sc.dt_ns
     dt = dt_ns * 1e-9
     n = sc.steps
+    limit = np.radians(sc["scenario.departure_deg"])
+    meta = {"scenario": sc["scenario.name"], "dt": dt, "status": "ok", "departure_deg": sc["scenario.departure_deg"]}
     rec: Dict[str, List] = {k: [] for k in ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")}
     for k in range(n + 1):
         t = k * dt_ns * 1e-9
         x = o.plant.x
         ref = o.maneuver.sample(t)
+        if departed(x, ref.sigma_r, limit):
+            meta.update(status="diverged", departure_time=t)
+            break
         u = o.controller.command(x, ref)
         rec["A_hat"].append(o.controller.smrac.A_hat)
         rec["B_hat"].append(o.controller.smrac.B_hat)
-        o.controller.step_estimates(dt, u)
+        o.controller.step_estimates(dt, u, o.plant.surfaces)      # surfaces measured at t_k
         rec["diagnostics"].append(o.controller.diagnostics())
         rec["t"].append(t)
         rec["x"].append(x)
@@ -60,5 +103,4 @@ def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
             o.plant.actuate(u, dt)
         rec["surfaces"].append(o.plant.surfaces.copy())
     arrays = {k: np.array(v) for k, v in rec.items()}
-    return RunRecord(**arrays, A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth),
-                     meta={"scenario": sc["scenario.name"], "dt": dt})
+    return RunRecord(**arrays, A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta)

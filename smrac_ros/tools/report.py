@@ -38,7 +38,9 @@ def metrics(rec, phase_masks: Dict[str, np.ndarray], surface_min=None, surface_m
     """Peak, RMS and final errors per phase, control effort and rate, saturation time, estimates."""
     e = errors_deg(rec)
     dt = float(rec.t[1] - rec.t[0]) if rec.t.size > 1 else 0.0
-    out: dict = {"errors": {}}
+    out: dict = {"status": rec.meta.get("status", "ok"), "errors": {}}
+    if out["status"] == "diverged":
+        out["departure_time_s"] = rec.meta["departure_time"]
     for name, m in phase_masks.items():
         if not m.any():
             continue
@@ -67,7 +69,11 @@ def metrics(rec, phase_masks: Dict[str, np.ndarray], surface_min=None, surface_m
 
 def metrics_table(m: dict, name: str = "") -> str:
     """A Markdown table: peak / RMS / final per error, whole run, plus the per-phase peaks of angles."""
-    lines = [f"### {name}" if name else "", "", "| error | unit | peak | RMS | final |", "|---|---|---:|---:|---:|"]
+    lines = [f"### {name}" if name else "", ""]
+    if m.get("status") == "diverged":
+        lines += [f"**DIVERGED**: control lost at t = {m['departure_time_s']:.2f} s (an attitude error beyond "
+                  f"scenario.departure_deg); the figures below are up to then.", ""]
+    lines += ["| error | unit | peak | RMS | final |", "|---|---|---:|---:|---:|"]
     for lab, v in m["errors"]["all"].items():
         lines.append(f"| {lab} | {v['unit']} | {v['peak']:.3f} | {v['rms']:.3f} | {v['final']:.3f} |")
     lines += ["", "| phase | peak phi | peak theta | peak psi | peak beta |", "|---|---:|---:|---:|---:|"]
@@ -154,9 +160,16 @@ def figures(recs: Sequence, labels: Sequence[str], outdir: Path) -> List[Path]:
 
 
 def write_report(recs: Sequence, labels: Sequence[str], phase_masks_list, outdir: Path) -> dict:
-    """Figures, ``metrics.md`` and ``summary.json`` in ``outdir``; returns the summary."""
+    """Figures, ``metrics.md`` and ``summary.json`` in ``outdir``; returns the summary.
+
+    A run that lost control is reported up to its departure (``within_control``), with
+    ``status`` "diverged" and ``departure_time_s``; no metric or figure sees its diverged part.
+    """
+    from smrac_ros.sim.sampled import within_control
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
+    recs = [within_control(r) for r in recs]
+    phase_masks_list = [{k: m[:len(r.t)] for k, m in pm.items()} for r, pm in zip(recs, phase_masks_list)]
     summary = {lab: metrics(rec, pm) for rec, lab, pm in zip(recs, labels, phase_masks_list)}
     (outdir / "summary.json").write_text(json.dumps(summary, indent=2))
     (outdir / "metrics.md").write_text("\n".join(metrics_table(m, lab) for lab, m in summary.items()))
@@ -173,6 +186,7 @@ def report_recordings(paths: Sequence, labels: Sequence[str], outdir: Path) -> d
         sc = recorded_scenario(p)
         o = build(sc)
         rec = record_from_mcap(p, o.truth)
+        rec.meta["departure_deg"] = sc["scenario.departure_deg"]
         recs.append(rec)
         pms.append(phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"], o.maneuver.roll_out_start))
     return write_report(recs, labels, pms, outdir)
