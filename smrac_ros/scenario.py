@@ -98,6 +98,7 @@ SCHEMA: Tuple[Field, ...] = (
           "before failing", 1.0, 3600.0),
 )
 FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
+MAX_LAG_PER_SUBSTEP = 0.5        # actuator bandwidth x RK4 substep (the lag's stage sampling)
 
 
 def _check(field: Field, value: Any) -> Any:
@@ -234,6 +235,13 @@ def _check_consistency(v: Dict[str, Any]) -> None:
         if any(lo >= hi for lo, hi in zip(v["actuators.min_deg"], v["actuators.max_deg"])):
             raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
                                 f"{v['actuators.min_deg']} / {v['actuators.max_deg']}")
+    # the plant's RK4 samples the lagged surfaces at its stage times: they must resolve the lag
+    h = 1.0 / (v["scenario.control_rate_hz"] * v["scenario.plant_substeps"])
+    if v["actuators.bandwidth_rad_s"] * h > MAX_LAG_PER_SUBSTEP:
+        need = math.ceil(v["actuators.bandwidth_rad_s"] / (v["scenario.control_rate_hz"] * MAX_LAG_PER_SUBSTEP))
+        raise ScenarioError(f"actuators.bandwidth_rad_s: {v['actuators.bandwidth_rad_s']} rad/s is faster than "
+                            f"{v['scenario.plant_substeps']} RK4 substeps at {v['scenario.control_rate_hz']} Hz resolve "
+                            f"(bandwidth x substep <= {MAX_LAG_PER_SUBSTEP}); set scenario.plant_substeps >= {need}")
     if v["maneuver.roll_in_start"] + 2 * v["maneuver.roll_duration"] >= v["maneuver.duration"]:
         raise ScenarioError(f"maneuver.roll_duration: roll-in and roll-out ({v['maneuver.roll_duration']} s each, "
                             f"from {v['maneuver.roll_in_start']} s) do not fit in maneuver.duration "
