@@ -1,6 +1,6 @@
 """What each remedy buys against actuator lag and delay: peak errors and time-delay margins.
 
-    python bench/actuator_margins.py [--seeds 1-10] [--workers 2] [--max-delay 40]
+    python bench/actuator_margins.py [--seeds 1-10] [--workers 2] [--max-delay 40] [--figure PNG]
 
 Every row is the paper's disturbed case (``config/paper_disturbed.yaml``) with the F-16's
 actuator (20.2 rad/s first-order lag, rate limits aileron 80, rudder 120, elevator 60 deg/s) and
@@ -12,7 +12,8 @@ one option of the law. For each perturbation seed it measures, with the sampled-
   taken to be monotone: no bounded run above a diverging one is looked for).
 
 The last rows are the paper's three cases without the actuator, with and without the hedge, to
-show what the remedy changes where the paper's law already works.
+show what the remedy changes where the paper's law already works. ``--figure`` also draws the
+diverging and the repaired run of seed 1 (the README's figure).
 """
 
 from __future__ import annotations
@@ -85,11 +86,43 @@ def _member(args):
     return name, seed, with_actuator, peak_attitude_error(ov), margin
 
 
-def _fmt_peak(values):
-    v = np.array(values)
-    lost = int(np.sum(~np.isfinite(v)))
-    ok = v[np.isfinite(v)]
-    return (f"{ok.max():.2f}" if ok.size else "-") + (f" ({lost} diverged)" if lost else "")
+def _fmt_peak(rows):
+    """Worst peak over the seeds in control, and which seeds lost it."""
+    ok = [p for _, p, _ in rows if np.isfinite(p)]
+    lost = [s for s, p, _ in rows if not np.isfinite(p)]
+    text = f"{max(ok):.2f}" if ok else "-"
+    if lost:
+        text += f" (seed {', '.join(map(str, lost))} diverged)" if len(lost) <= 3 else f" ({len(lost)} seeds diverged)"
+    return text
+
+
+def figure(path) -> None:
+    """Roll error and aileron of seed 1 through the F-16 actuator: paper law, hedged law, no adaptation."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    runs = [("paper law (diverges)", "paper_disturbed", F16_ACTUATOR),
+            ("hedged law (paper_disturbed_actuators)", "paper_disturbed_actuators", {}),
+            ("no adaptation (paper_no_adaptation_actuators)", "paper_no_adaptation_actuators", {})]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for label, config, ov in runs:
+        rec = run_sampled(Scenario.from_yaml(REPO / "config" / f"{config}.yaml", ov))
+        e = errors_deg(rec)
+        if rec.meta["status"] != "ok":
+            label += f", control lost at {rec.meta['departure_time']:.2f} s"
+        axes[0].plot(rec.t, e[:, 0], label=label)
+        axes[1].plot(rec.t, e[:, 1], label=label)
+        axes[2].plot(rec.t, np.degrees(rec.surfaces[:, 0]), label=label)
+    for ax, name in zip(axes, ("roll error phi - phi_r [deg]", "pitch error theta - theta_r [deg]",
+                               "aileron position [deg]")):
+        ax.set_ylabel(name)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("paper_disturbed, seed 1, through the F-16 actuator (20.2 rad/s lag, 80/120/60 deg/s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
 
 
 def main(argv=None) -> int:
@@ -97,7 +130,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1-10", help="perturbation seeds, e.g. 1-10 or 1,2,5")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-delay", type=int, default=40, help="bisection bound [control steps]")
+    ap.add_argument("--figure", metavar="PNG", help="also draw the diverging and the repaired run (seed 1)")
     args = ap.parse_args(argv)
+    if args.figure:
+        figure(args.figure)
     if "-" in args.seeds:
         a, b = map(int, args.seeds.split("-"))
         seeds = list(range(a, b + 1))
@@ -120,17 +156,21 @@ def main(argv=None) -> int:
     print("|---|---:|---:|---:|")
     for name in REMEDIES:
         rows = by[(name, True)]
-        peaks = [p for _, p, _ in rows]
         ratio = min(noadapt[s] / p if np.isfinite(p) else 0.0 for s, p, _ in rows)
-        margins = np.array([m for _, _, m in rows]) * dt_ms
-        m_txt = "diverges with none" if margins.min() < 0 else f"{margins.min():.0f} / {np.median(margins):.0f}"
+        margins = np.array([m for _, _, m in rows])
+        held = margins[margins >= 0] * dt_ms
+        lost = [s for s, _, m in rows if m < 0]
+        m_txt = f"{held.min():.0f} / {np.median(held):.0f}" if held.size else "-"
+        if lost:
+            m_txt += f" (seed {', '.join(map(str, lost))}: diverges with none)" if len(lost) <= 3 else \
+                f" ({len(lost)} seeds diverge with none)"
         r_txt = "-" if name == "no adaptation" else f"{ratio:.2f}"
-        print(f"| {name} | {_fmt_peak(peaks)} | {r_txt} | {m_txt} |")
+        print(f"| {name} | {_fmt_peak(rows)} | {r_txt} | {m_txt} |")
     print("\n# the paper's disturbed case without the actuator (as in the paper)\n")
     print("| option | peak attitude error, worst seed [deg] |")
     print("|---|---:|")
     for name in ("paper law, shipped gains", "hedge (PCH)", "no adaptation"):
-        print(f"| {name} | {_fmt_peak([p for _, p, _ in by[(name, False)]])} |")
+        print(f"| {name} | {_fmt_peak(by[(name, False)])} |")
     return 0
 
 

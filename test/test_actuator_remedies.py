@@ -90,15 +90,17 @@ def test_hedged_ideal_case_stays_close_through_the_actuator():
     assert np.abs(e[-1, :3]).max() < 0.5 and np.abs(e[-1, 3:6]).max() < 0.1
 
 
-def test_hedge_keeps_lyapunov_nonincreasing_through_a_lagged_actuator():
-    """Continuous time, ideal case, 20.2 rad/s lag: V(y~) of Eq. (19) with y~ = y - e_h and the
-    regressor delta never increases (the hedged Eq. 20); V(y) of the unhedged law does."""
+@pytest.mark.parametrize("actuator", [{}, {"actuators.bandwidth_rad_s": 0.0, "actuators.delay_steps": 5}],
+                         ids=["lag 20.2 rad/s", "delay 50 ms"])
+def test_hedge_keeps_lyapunov_nonincreasing_through_the_actuator(actuator):
+    """Continuous time, ideal case: V(y~) of Eq. (19) with y~ = y - e_h and the regressor delta
+    never increases (the hedged Eq. 20); V(y) of the unhedged law does."""
     V = {}
     # the unhedged law only up to its roll-in: past it the run gets stiff (Gamma2 = 1e4 against the
     # lag) on its way to losing control
     for hedge, duration in ((True, 6.0), (False, 2.0)):
         sc = Scenario.from_yaml("config/paper_ideal_actuators.yaml",
-                                {"scenario.duration": duration, "controller.hedge": hedge})
+                                {**actuator, "scenario.duration": duration, "controller.hedge": hedge})
         sol, o = run_continuous(sc, t_eval=np.linspace(0.0, duration, int(duration * 100) + 1), rtol=1e-8, atol=1e-10)
         t = sol.t
         assert sol.status_text == "ok"
@@ -109,12 +111,28 @@ def test_hedge_keeps_lyapunov_nonincreasing_through_a_lagged_actuator():
             z = sol.y[:, i]
             smrac.A_hat, smrac.B_hat = z[8:38].reshape(3, 10), z[38:47].reshape(3, 3)
             o.controller.command(z[:8], o.maneuver.design.sample(ti))
-            y = smrac.last.y - (z[50:53] if hedge else 0.0)
+            y = smrac.last.y - (z[-3:] if hedge else 0.0)
             values.append(smrac.lyapunov(y, A, B))
         V[hedge] = np.array(values)
     assert np.diff(V[True]).max() <= 1e-9 * V[True][0]
     assert V[True][-1] < V[True][0]
     assert np.diff(V[False]).max() > 1e-6 * V[False][0]
+
+
+def test_continuous_delay_is_the_sampled_delay():
+    """The method-of-steps delay of the continuous simulator against the sampled delay line:
+    the no-adaptation loop with 100 ms of delay peaks alike (and far from its undelayed peak)."""
+    peaks = {}
+    for steps in (0, 10):
+        sc = Scenario.from_yaml("config/paper_no_adaptation.yaml",
+                                {"scenario.duration": 6.0, "actuators.delay_steps": steps})
+        sol, o = run_continuous(sc, t_eval=np.linspace(0.0, 6.0, 601), rtol=1e-8, atol=1e-10)
+        ref = np.array([o.maneuver.design.sample(ti).sigma_r for ti in sol.t])
+        sampled = np.abs(errors_deg(run_sampled(sc))[:, :3]).max()
+        peaks[steps] = (np.degrees(np.abs(sol.y[:3].T - ref)).max(), sampled)
+    (c0, s0), (c10, s10) = peaks[0], peaks[10]
+    assert abs(c10 - s10) < 0.1 * s10
+    assert c10 > c0 + 1.0 and s10 > s0 + 1.0
 
 
 def test_without_the_actuator_the_hedge_leaves_the_paper_results():

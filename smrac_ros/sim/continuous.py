@@ -2,10 +2,12 @@
 
 Tracks the continuous design reference (``Maneuver``). Surface position limits are applied. With
 ``actuators.bandwidth_rad_s`` > 0 the three actuator positions are states of the ODE,
-delta' = clip(w (clamp(u) - delta), -rate, rate) (the sampled plant's model, ``actuator.py``); the
-hedged law then also carries its hedge state e_h. Without a lag, rate limits need actuator states
-and are not modelled. A transport delay (``actuators.delay_steps``) and the discrete low-pass
-filter of the adaptive part are sampled-data constructs: they are refused here, naming the key.
+delta' = clip(w (clamp(u) - delta), -rate, rate) (the sampled plant's model, ``actuator.py``);
+without a lag, rate limits need actuator states and are not modelled. ``actuators.delay_steps``
+delays the command by that many control periods: a delay differential equation, integrated by
+the method of steps (one solve per delay interval, the previous interval's dense output giving the
+delayed state, hence the delayed command). The hedged law carries its hedge state e_h. The discrete
+low-pass filter of the adaptive part is a sampled-data construct and is refused here, naming the key.
 A run that loses control (an attitude error beyond ``scenario.departure_deg``) stops there, with
 ``sol.status_text`` "diverged" (else "ok"), as the sampled simulator does.
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.integrate._ivp.ivp import OdeResult
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario, ScenarioError
@@ -21,66 +24,95 @@ from smrac_ros.sim.build import build
 
 
 def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 1e-11):
-    """Integrate [x (8), A_hat (30), B_hat (9)] (+ delta (3) and e_h (3) with a lagged actuator).
+    """Integrate [x (8), A_hat (30), B_hat (9)] (+ delta (3) with a lag, + e_h (3) with the hedge).
 
-    Returns the solve_ivp solution and the run objects.
+    Returns the solution (``t``, ``y``, ``status_text``; ``t_eval`` points, or the solver's) and
+    the run objects.
     """
-    for key in ("actuators.delay_steps", "controller.filter_bandwidth_rad_s"):
-        if sc[key]:
-            raise ScenarioError(f"{key}: {sc[key]} is a sampled-data construct the continuous simulator does not "
-                                f"model; use run_sampled (simulate) or set it to 0")
+    if sc["controller.filter_bandwidth_rad_s"]:
+        raise ScenarioError(f"controller.filter_bandwidth_rad_s: {sc['controller.filter_bandwidth_rad_s']} is a "
+                            f"sampled-data construct the continuous simulator does not model; use run_sampled "
+                            f"(simulate) or set it to 0")
     o = build(sc)
     ctrl = o.controller
     smrac = ctrl.smrac
     truth, d = o.truth, o.plant.d
     act = o.plant.actuator
     lagged = act.lagged
+    tau = sc["actuators.delay_steps"] * sc.dt_ns * 1e-9
     hedge = smrac.gains.hedge
-    if hedge and not lagged:
-        raise ScenarioError("controller.hedge: the continuous simulator hedges only a lagged actuator "
-                            "(actuators.bandwidth_rad_s > 0); with an instantaneous one the surfaces are the command")
+    if hedge and not (lagged or tau):
+        raise ScenarioError("controller.hedge: in continuous time an instantaneous, undelayed actuator puts the "
+                            "command itself on the surfaces: nothing to hedge (set actuators.bandwidth_rad_s or "
+                            "actuators.delay_steps)")
     rate = np.array(act.rate)
     lo, hi = np.array(act.lo), np.array(act.hi)
+    design = o.maneuver.design
 
-    def rhs(t, z):
-        x = z[:8]
+    def command(t, z):
         smrac.A_hat = z[8:38].reshape(3, 10)
         smrac.B_hat = z[38:47].reshape(3, 3)
-        u = ctrl.command(x, o.maneuver.design.sample(t))
-        if not lagged:
-            delta, tail = u, []
-        else:
+        return ctrl.command(z[:8], design.sample(t))
+
+    z0 = [o.plant.x, smrac.A_hat.ravel(), smrac.B_hat.ravel()]
+    u0 = command(0.0, np.concatenate(z0))         # trimmed start: the actuators rest on the first command
+    if lagged:
+        z0.append(np.clip(u0, lo, hi))
+    if hedge:
+        z0.append(np.zeros(3))
+    z0 = np.concatenate(z0)
+
+    def rhs(t, z, past):
+        # the delayed command first, so that the law's signals (smrac.last) are those of time t
+        u_act = None
+        if tau:
+            u_act = u0 if t <= tau else command(t - tau, past(t - tau))
+        u = command(t, z)
+        if u_act is None:
+            u_act = u
+        tail = []
+        if lagged:
             delta = z[47:50]
-            delta_dot = np.clip(act.bandwidth * (np.clip(u, lo, hi) - delta), -rate, rate)
-            tail = [delta_dot]
+            tail.append(np.clip(act.bandwidth * (np.clip(u_act, lo, hi) - delta), -rate, rate))
+        else:
+            delta = u_act
         last = smrac.last
         if hedge:
-            e_h = z[50:53]
+            e_h = z[-3:]
             A_dot, B_dot = smrac._rates(last.J, last.y - e_h, last.g, delta)
             # e_h' = A_m e_h + J B_hat (delta - u) (SmracController: hedge)
             tail.append(smrac._Am.dot(e_h) + last.J.dot(smrac.B_hat.dot(delta - u)))
-        elif smrac.gains.adapt:
-            A_dot, B_dot = smrac._rates(last.J, last.y, last.g, u)
         else:
-            A_dot, B_dot = np.zeros((3, 10)), np.zeros((3, 3))
-        return np.concatenate([ac.state_derivative(truth, x, delta, d), A_dot.ravel(), B_dot.ravel(), *tail])
+            A_dot, B_dot = smrac._rates(last.J, last.y, last.g, u)
+        return np.concatenate([ac.state_derivative(truth, z[:8], delta, d), A_dot.ravel(), B_dot.ravel(), *tail])
 
-    z0 = [o.plant.x, smrac.A_hat.ravel(), smrac.B_hat.ravel()]
-    if lagged:
-        # trimmed start, as the sampled plant: the actuators rest on the first command
-        u0 = ctrl.command(o.plant.x, o.maneuver.design.sample(0.0))
-        z0.append(np.clip(u0, lo, hi))
-        if hedge:
-            z0.append(np.zeros(3))
     limit = np.radians(sc["scenario.departure_deg"])
 
     def departure(t, z):
-        return limit - np.max(np.abs(z[:3] - o.maneuver.design.sample(t).sigma_r))
+        return limit - np.max(np.abs(z[:3] - design.sample(t).sigma_r))
     departure.terminal = True
 
-    sol = solve_ivp(rhs, (0.0, sc["scenario.duration"]), np.concatenate(z0), method="DOP853", rtol=rtol, atol=atol,
-                    t_eval=t_eval, events=departure)
-    if not sol.success:
-        raise RuntimeError(f"continuous simulation failed: {sol.message}")
-    sol.status_text = "diverged" if sol.status == 1 else "ok"
-    return sol, o
+    T = sc["scenario.duration"]
+    edges = [0.0, T] if not tau else list(np.arange(0.0, T, tau)) + [T]
+    t_eval = None if t_eval is None else np.asarray(t_eval, dtype=float)
+    ts, ys, status, past = [], [], 0, None
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        seg_eval = None
+        if t_eval is not None:
+            last_seg = i == len(edges) - 2
+            seg_eval = t_eval[(t_eval >= a) & ((t_eval <= b) if last_seg else (t_eval < b))]
+        sol = solve_ivp(lambda t, z, p=past: rhs(t, z, p), (a, b), z0, method="DOP853", rtol=rtol, atol=atol,
+                        t_eval=seg_eval, events=departure, dense_output=bool(tau))
+        if not sol.success:
+            raise RuntimeError(f"continuous simulation failed: {sol.message}")
+        ts.append(sol.t)
+        ys.append(sol.y)
+        if sol.status == 1:
+            status = 1
+            break
+        if tau:
+            past, z0 = sol.sol, sol.sol(b)
+    out = OdeResult(t=np.concatenate(ts), y=np.concatenate(ys, axis=1), status=status, success=True,
+                    message="departure" if status else "done")
+    out.status_text = "diverged" if status == 1 else "ok"
+    return out, o

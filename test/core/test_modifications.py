@@ -5,7 +5,7 @@ import pytest
 
 from smrac_ros.core import SmracController, SmracGains, dead_zone_function
 from smrac_ros.core.adaptive import BHatProjection
-from support.systems import polar_mass, sampled_loop, scalar_spring
+from support.systems import polar_mass, reference_rates, sampled_loop, scalar_spring
 
 
 def test_dead_zone_function_is_eq32():
@@ -108,3 +108,83 @@ def test_inverse_propagation_tracks_B_hat_inverse():
     sampled_loop(inst, ctrl, 5.0, 0.001, sigma_r0=inst.sigma0 + 0.05)
     assert not np.allclose(ctrl.B_hat, inst.B_r, atol=1e-3)           # B_hat has moved
     np.testing.assert_allclose(ctrl.M @ ctrl.B_hat, np.eye(2), atol=1e-4)
+
+
+# -- options against unmodelled actuator dynamics (beyond the paper) ---------------------------
+def test_box_projection_keeps_every_adapted_entry_within_its_bounds():
+    inst, gains = _saturated_spring(box_fraction=0.25)
+    ctrl = SmracController(inst.model, gains, inst.A_r, inst.B_r, u_min=[-1.0], u_max=[1.0])
+    h = sampled_loop(inst, ctrl, 30.0, 0.01, sigma_r0=np.array([0.5]))
+    for M0, hist in ((inst.A_r, h["A_hat"]), (inst.B_r, h["B_hat"])):
+        assert np.all(hist >= M0 - 0.25 * np.abs(M0) - 1e-15) and np.all(hist <= M0 + 0.25 * np.abs(M0) + 1e-15)
+    # the unprojected law drifts without bound here (tests above); the box stopped it at a bound and said so
+    at_bound = [np.isclose(hist[-1], M0 + f * np.abs(M0), rtol=0, atol=1e-12).any()
+                for M0, hist in ((inst.A_r, h["A_hat"]), (inst.B_r, h["B_hat"])) for f in (-0.25, 0.25)]
+    assert any(at_bound)
+    assert np.any(h["projection"])
+
+
+def test_normalised_rates_are_the_plain_rates_over_one_plus_kappa_regressor_norm():
+    inst = polar_mass()
+    base = dict(Am=-2.0 * np.eye(2), lam=1.5, R=np.eye(2), Gamma1=5.0, Gamma2=0.5)
+    sig, om, sig_r, om_r = inst.sigma0 + 0.1, inst.omega0 - 0.05, inst.sigma0, inst.omega0
+    rates = {}
+    for kappa in (0.0, 3.0):
+        ctrl = SmracController(inst.model, SmracGains(**base, normalize=kappa), inst.A_r, inst.B_r)
+        u = ctrl.command(sig, om, inst.eta, sig_r, om_r, np.zeros(2))
+        rates[kappa] = ctrl.estimate_rates(sig, om, inst.eta, sig_r, om_r, u)
+    g = inst.model.g(sig, om, inst.eta)
+    scale = 1.0 + 3.0 * (g @ g + u @ u)
+    np.testing.assert_allclose(rates[3.0][0] * scale, rates[0.0][0], rtol=1e-12)
+    np.testing.assert_allclose(rates[3.0][1] * scale, rates[0.0][1], rtol=1e-12)
+
+
+def test_e_modification_leaks_towards_the_initial_estimates_in_proportion_to_the_error():
+    inst = polar_mass()
+    base = dict(Am=-2.0 * np.eye(2), lam=1.5, R=np.eye(2), Gamma1=5.0, Gamma2=0.5)
+    sig, om, sig_r, om_r = inst.sigma0 + 0.1, inst.omega0 - 0.05, inst.sigma0, inst.omega0
+    out = {}
+    for e_mod in (0.0, 0.7):
+        ctrl = SmracController(inst.model, SmracGains(**base, e_mod=e_mod), inst.A_r, inst.B_r)
+        ctrl.A_hat = inst.A_r + 0.3          # away from Theta_0 = the initial estimates
+        ctrl.B_hat = inst.B_r * 1.2
+        u = ctrl.command(sig, om, inst.eta, sig_r, om_r, np.zeros(2))
+        out[e_mod] = (ctrl.estimate_rates(sig, om, inst.eta, sig_r, om_r, u), np.linalg.norm(ctrl.last.y))
+    (A0_dot, B0_dot), _ = out[0.0]
+    (A_dot, B_dot), y_norm = out[0.7]
+    np.testing.assert_allclose(A0_dot - A_dot, 0.7 * y_norm * 0.3 * np.ones_like(A_dot), rtol=1e-12)
+    np.testing.assert_allclose(B0_dot - B_dot, 0.7 * y_norm * 0.2 * inst.B_r, rtol=1e-12, atol=1e-15)
+
+
+def test_low_pass_filters_the_adaptive_part_of_the_command():
+    """u - u_0 (u_0: the command of the initial estimates) is a first-order low-pass of the
+    unfiltered adaptive part: exact discretisation at the sample time."""
+    inst = polar_mass()
+    dt, w = 0.01, 4.0
+    gains = dict(Am=-2.0 * np.eye(2), lam=1.5, R=np.eye(2), Gamma1=5.0, Gamma2=0.5)
+    filtered = SmracController(inst.model, SmracGains(**gains, filter_bandwidth=w), inst.A_r, inst.B_r,
+                               sample_time=dt)
+    h = sampled_loop(inst, filtered, 3.0, dt, sigma_r0=inst.sigma0 + np.array([0.05, 0.04]))
+    plain = SmracController(inst.model, SmracGains(**gains), inst.A_r, inst.B_r)
+    nominal = SmracController(inst.model, SmracGains(**gains, adapt=False), inst.A_r, inst.B_r)
+    beta = 1.0 - np.exp(-w * dt)
+    z = np.zeros(2)
+    for k in range(len(h["t"])):
+        args = (h["sigma"][k], h["omega"][k], inst.eta, h["sigma_r"][k], h["omega_r"][k])
+        _, om_r_dot = reference_rates(inst, h["t"][k], h["sigma_r"][k], h["omega_r"][k])
+        plain.A_hat, plain.B_hat = h["A_hat"][k], h["B_hat"][k]
+        u_raw, u_0 = plain.command(*args, om_r_dot), nominal.command(*args, om_r_dot)
+        z = z + beta * (u_raw - u_0 - z)
+        np.testing.assert_allclose(h["u"][k], u_0 + z, rtol=0, atol=1e-12)
+    assert np.abs(h["A_hat"][-1] - inst.A_r).max() > 1e-3        # it adapted: the filter had work
+    with pytest.raises(ValueError, match="sample_time"):
+        SmracController(inst.model, SmracGains(**gains, filter_bandwidth=w), inst.A_r, inst.B_r)
+
+
+def test_hedged_rates_need_the_applied_surfaces():
+    inst = polar_mass()
+    ctrl = SmracController(inst.model, SmracGains(-2.0 * np.eye(2), 1.5, np.eye(2), 5.0, 0.5, hedge=True),
+                           inst.A_r, inst.B_r)
+    u = ctrl.command(inst.sigma0, inst.omega0, inst.eta, inst.sigma0, inst.omega0, np.zeros(2))
+    with pytest.raises(ValueError, match="applied"):
+        ctrl.step_estimates(0.01, u)

@@ -17,15 +17,16 @@ from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import read_topics, record_from_mcap
+from smrac_ros.tools.report import report_recordings
 
 REPO = Path(__file__).resolve().parents[2]
 SHORT = {"scenario.duration": 3.0}
 
 
-def _run_in_process(tmp_path, overrides, argv_extra=()):
+def _run_in_process(tmp_path, overrides, argv_extra=(), config="paper_disturbed.yaml"):
     tmp_path.mkdir(parents=True, exist_ok=True)
     out = tmp_path / "run"
-    code = run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
+    code = run_all.main(["--config", str(REPO / "config" / config), "--output", str(out),
                          "--in-process", "--no-report"] + [f"-p{k}:={v}" for k, v in overrides.items()]
                         + list(argv_extra))
     return code, out
@@ -49,6 +50,35 @@ def test_in_process_stack_equals_sampled_simulator_and_records_every_topic(tmp_p
         assert times == [k * sc.dt_ns for k in range(sc.steps + 1)], topic
     att = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/aircraft/attitude"]])
     np.testing.assert_array_equal(att, sim.x[:, :3])
+
+
+def test_stack_flies_through_the_actuators_as_the_sampled_simulator_does(tmp_path):
+    """The plant node applies the lag, the rate limits and a transport delay; the controller node
+    hedges with the surface positions it reads on /aircraft/state."""
+    code, out = _run_in_process(tmp_path, {"scenario.duration": 3.0, "actuators.delay_steps": 3},
+                                config="paper_disturbed_actuators.yaml")
+    assert code == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    assert sc["controller.hedge"] and sc["actuators.bandwidth_rad_s"] == 20.2
+    sim = run_sampled(sc)
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    np.testing.assert_array_equal(rec.x, sim.x)
+    np.testing.assert_array_equal(rec.u, sim.u)
+    np.testing.assert_array_equal(rec.B_hat, sim.B_hat)
+    np.testing.assert_array_equal(rec.surfaces[:-1], sim.surfaces[:-1])      # the actuator outputs
+
+
+def test_a_run_that_loses_control_is_reported_diverged_at_the_simulators_step(tmp_path):
+    ov = {"actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": "[80.0, 120.0, 60.0]", "scenario.duration": 4.0}
+    code, out = _run_in_process(tmp_path, ov)
+    assert code == 0
+    report_recordings([out / "run.mcap"], ["run"], out / "report")
+    text = (out / "report" / "summary.json").read_text()
+    sim = run_sampled(Scenario.from_yaml(out / "scenario.yaml"))
+    assert sim.meta["status"] == "diverged"
+    m = json.loads(text)["run"]
+    assert m["status"] == "diverged" and m["departure_time_s"] == sim.meta["departure_time"]
+    assert "NaN" not in text and "Infinity" not in text
 
 
 def test_recording_opens_in_rosbags_with_ros2_profile(tmp_path):
