@@ -164,7 +164,7 @@ def main(argv=None) -> int:
         if lost:
             m_txt += f" (seed {', '.join(map(str, lost))}: diverges with none)" if len(lost) <= 3 else \
                 f" ({len(lost)} seeds diverge with none)"
-        r_txt = "-" if name == "no adaptation" else f"{ratio:.2f}"
+        r_txt = "-" if name == "no adaptation" or ratio == 0.0 else f"{ratio:.2f}"
         print(f"| {name} | {_fmt_peak(rows)} | {r_txt} | {m_txt} |")
     print("\n# the paper's disturbed case without the actuator (as in the paper)\n")
     print("| option | peak attitude error, worst seed [deg] |")

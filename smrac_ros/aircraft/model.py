@@ -304,24 +304,26 @@ def _float_rk4(params: AircraftParams):
     f, forcing = _scalar_rhs(params)
 
     def step(x, u, d, dt: float, substeps: int, stage_u=None) -> list:
-        if stage_u is None:
-            F1 = F2 = F4 = forcing(u, d)           # held over the period
-        else:
+        staged = stage_u is not None
+        if staged:
             Fs = [forcing(us, d) for us in stage_u]
-            F4 = Fs[0]
+            cp, cq, cr = Fs[0]
+        else:                                      # held over the period: the same terms at every stage
+            ap, aq, ar = bp, bq, br = cp, cq, cr = forcing(u, d)
         h = dt / substeps
         h2, h6 = 0.5 * h, h / 6.0
         phi, theta, psi, p, q, r, alpha, b = x
         for i in range(substeps):
-            if stage_u is not None:
-                F1, F2, F4 = F4, Fs[2 * i + 1], Fs[2 * i + 2]
-            k1 = f(phi, theta, p, q, r, alpha, b, *F1)
+            if staged:                             # forcing at t, t + h/2 and t + h of this substep
+                ap, aq, ar = cp, cq, cr
+                (bp, bq, br), (cp, cq, cr) = Fs[2 * i + 1], Fs[2 * i + 2]
+            k1 = f(phi, theta, p, q, r, alpha, b, ap, aq, ar)
             k2 = f(phi + h2 * k1[0], theta + h2 * k1[1], p + h2 * k1[3], q + h2 * k1[4], r + h2 * k1[5],
-                   alpha + h2 * k1[6], b + h2 * k1[7], *F2)
+                   alpha + h2 * k1[6], b + h2 * k1[7], bp, bq, br)
             k3 = f(phi + h2 * k2[0], theta + h2 * k2[1], p + h2 * k2[3], q + h2 * k2[4], r + h2 * k2[5],
-                   alpha + h2 * k2[6], b + h2 * k2[7], *F2)
+                   alpha + h2 * k2[6], b + h2 * k2[7], bp, bq, br)
             k4 = f(phi + h * k3[0], theta + h * k3[1], p + h * k3[3], q + h * k3[4], r + h * k3[5],
-                   alpha + h * k3[6], b + h * k3[7], *F4)
+                   alpha + h * k3[6], b + h * k3[7], cp, cq, cr)
             phi += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
             theta += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
             psi += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])

@@ -38,6 +38,7 @@ class AircraftPlant:
         self._rk4 = ac._float_rk4(params)
         self._limits = [list(map(float, v)) for v in (params.surface_rate, params.surface_min, params.surface_max)]
         self.actuator = ActuatorModel(bandwidth, delay_steps, *self._limits)
+        self._lagged, self._delayed = self.actuator.lagged, self.actuator.delay_steps > 0
         self._stage_times = [j * 0.5 / self.substeps for j in range(2 * self.substeps + 1)]   # x dt
         self._stage_u = None          # lagged actuator: surfaces at the RK4 stage times of the period
         self._first = True
@@ -52,8 +53,8 @@ class AircraftPlant:
         (trimmed start).
         """
         act = self.actuator
-        cmd = act.delayed(command)
-        if act.lagged:
+        cmd = act.delayed(command) if self._delayed else [float(c) for c in command]
+        if self._lagged:
             if self._first:
                 start = act.limited(cmd)
                 self._first = False
