@@ -39,16 +39,19 @@ class RunRecord:
     meta: Dict[str, object] = field(default_factory=dict)
 
 
-def departed(x, sigma_r, limit_rad: float) -> bool:
-    """True when the state is non-finite or an attitude error exceeds ``limit_rad`` (loss of control)."""
-    return not (np.all(np.isfinite(x)) and np.max(np.abs(x[0:3] - sigma_r)) <= limit_rad)
+def departed(x, sigma_r, limit_rad: float):
+    """Loss of control: the state is non-finite or an attitude error exceeds ``limit_rad``.
+
+    ``x`` (..., 8) and ``sigma_r`` (..., 3): one step, or a record's steps at once.
+    """
+    with np.errstate(invalid="ignore"):
+        inside = np.all(np.isfinite(x), axis=-1) & (np.max(np.abs(x[..., 0:3] - sigma_r), axis=-1) <= limit_rad)
+    return ~inside
 
 
 def departure_index(rec: "RunRecord", limit_deg: float):
     """Index of the first step that is out of control (see :func:`departed`), or None."""
-    bad = ~np.all(np.isfinite(rec.x), axis=1)
-    with np.errstate(invalid="ignore"):
-        bad |= ~(np.max(np.abs(rec.x[:, 0:3] - rec.ref[:, 0:3]), axis=1) <= np.radians(limit_deg))
+    bad = departed(rec.x, rec.ref[:, 0:3], np.radians(limit_deg))
     return int(np.argmax(bad)) if bad.any() else None
 
 

@@ -124,34 +124,30 @@ def test_box_projection_keeps_every_adapted_entry_within_its_bounds():
     assert np.any(h["projection"])
 
 
-def test_normalised_rates_are_the_plain_rates_over_one_plus_kappa_regressor_norm():
+def _polar_mass_rates(A_shift=0.0, B_scale=1.0, **option):
+    """(instance, controller, u, (A_hat', B_hat')) at one off-reference point of the polar mass."""
     inst = polar_mass()
-    base = dict(Am=-2.0 * np.eye(2), lam=1.5, R=np.eye(2), Gamma1=5.0, Gamma2=0.5)
+    ctrl = SmracController(inst.model, SmracGains(-2.0 * np.eye(2), 1.5, np.eye(2), 5.0, 0.5, **option),
+                           inst.A_r, inst.B_r)
+    ctrl.A_hat, ctrl.B_hat = inst.A_r + A_shift, inst.B_r * B_scale      # Theta_0 stays the initial one
     sig, om, sig_r, om_r = inst.sigma0 + 0.1, inst.omega0 - 0.05, inst.sigma0, inst.omega0
-    rates = {}
-    for kappa in (0.0, 3.0):
-        ctrl = SmracController(inst.model, SmracGains(**base, normalize=kappa), inst.A_r, inst.B_r)
-        u = ctrl.command(sig, om, inst.eta, sig_r, om_r, np.zeros(2))
-        rates[kappa] = ctrl.estimate_rates(sig, om, inst.eta, sig_r, om_r, u)
-    g = inst.model.g(sig, om, inst.eta)
+    u = ctrl.command(sig, om, inst.eta, sig_r, om_r, np.zeros(2))
+    return inst, ctrl, u, ctrl.estimate_rates(sig, om, inst.eta, sig_r, om_r, u)
+
+
+def test_normalised_rates_are_the_plain_rates_over_one_plus_kappa_regressor_norm():
+    _, _, _, plain = _polar_mass_rates()
+    inst, ctrl, u, normalised = _polar_mass_rates(normalize=3.0)
+    g = ctrl.last.g
     scale = 1.0 + 3.0 * (g @ g + u @ u)
-    np.testing.assert_allclose(rates[3.0][0] * scale, rates[0.0][0], rtol=1e-12)
-    np.testing.assert_allclose(rates[3.0][1] * scale, rates[0.0][1], rtol=1e-12)
+    np.testing.assert_allclose(normalised[0] * scale, plain[0], rtol=1e-12)
+    np.testing.assert_allclose(normalised[1] * scale, plain[1], rtol=1e-12)
 
 
 def test_e_modification_leaks_towards_the_initial_estimates_in_proportion_to_the_error():
-    inst = polar_mass()
-    base = dict(Am=-2.0 * np.eye(2), lam=1.5, R=np.eye(2), Gamma1=5.0, Gamma2=0.5)
-    sig, om, sig_r, om_r = inst.sigma0 + 0.1, inst.omega0 - 0.05, inst.sigma0, inst.omega0
-    out = {}
-    for e_mod in (0.0, 0.7):
-        ctrl = SmracController(inst.model, SmracGains(**base, e_mod=e_mod), inst.A_r, inst.B_r)
-        ctrl.A_hat = inst.A_r + 0.3          # away from Theta_0 = the initial estimates
-        ctrl.B_hat = inst.B_r * 1.2
-        u = ctrl.command(sig, om, inst.eta, sig_r, om_r, np.zeros(2))
-        out[e_mod] = (ctrl.estimate_rates(sig, om, inst.eta, sig_r, om_r, u), np.linalg.norm(ctrl.last.y))
-    (A0_dot, B0_dot), _ = out[0.0]
-    (A_dot, B_dot), y_norm = out[0.7]
+    _, _, _, (A0_dot, B0_dot) = _polar_mass_rates(0.3, 1.2)
+    inst, ctrl, _, (A_dot, B_dot) = _polar_mass_rates(0.3, 1.2, e_mod=0.7)
+    y_norm = np.linalg.norm(ctrl.last.y)
     np.testing.assert_allclose(A0_dot - A_dot, 0.7 * y_norm * 0.3 * np.ones_like(A_dot), rtol=1e-12)
     np.testing.assert_allclose(B0_dot - B_dot, 0.7 * y_norm * 0.2 * inst.B_r, rtol=1e-12, atol=1e-15)
 
