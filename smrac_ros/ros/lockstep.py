@@ -30,6 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
+from smrac_ros.ros.domain import foreign_publishers
 from smrac_ros.ros.memory import RssMonitor
 from smrac_ros.ros.params import declare_scenario, scenario_from_parameters
 from smrac_ros.scenario import Scenario, ScenarioError
@@ -53,6 +54,9 @@ TOPICS = {
     "/controller/estimates": "std_msgs/msg/Float64MultiArray",
     "/controller/diagnostics": "std_msgs/msg/Float64MultiArray",
 }
+# every topic of a run has exactly one publisher (see smrac_ros.ros.domain.foreign_publishers)
+SINGLE_PUBLISHER_TOPICS = tuple(TOPICS) + ("/smrac/recorder_ready", "/smrac/recorder_progress")
+FOREIGN_CHECK_S = 0.5                # how often each node looks for a second publisher (wall clock)
 
 
 def scenario_overrides(sc: Scenario) -> List[Parameter]:
@@ -81,6 +85,7 @@ class LockstepNode(Node):
         self._last_progress = time.monotonic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(0.1, self._check_watchdog, clock=self._wall)
+        self._foreign_check = self.create_timer(FOREIGN_CHECK_S, self._check_foreign, clock=self._wall)
         self.memory = RssMonitor()
         self._memory_timer = self.create_timer(1.0, self.memory.sample, clock=self._wall)
 
@@ -139,6 +144,14 @@ class LockstepNode(Node):
         limit = self.scenario[key]
         if idle > limit:
             self.fail(f"watchdog: nothing from {self._waiting_for} for {idle:.1f} s ({key} = {limit})")
+
+    def _check_foreign(self) -> None:
+        """Fail on a second publisher on any topic of the run (another run, a stray node)."""
+        if self.finished or self.failure:
+            return
+        problem = foreign_publishers(self, SINGLE_PUBLISHER_TOPICS)
+        if problem:
+            self.fail(problem)
 
     def publishers_matched(self, publishers: Dict[str, object]) -> bool:
         """True when every publisher has its expected subscribers (peers + recorders)."""

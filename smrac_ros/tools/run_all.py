@@ -7,6 +7,10 @@ Starts plant_node, reference_node and controller_node as separate processes (or,
 --in-process, on one executor in this process), records every topic to DIR/run.mcap, and writes
 the report (figures, metrics.md, summary.json). A node that fails stops the run: the others are
 stopped, the MCAP is finalized, and the exit status is non-zero with a message naming the node.
+
+DDS domain: ``ROS_DOMAIN_ID`` if set (refused when another run of ours holds it), else one that no
+other run on this machine holds (``smrac_ros.ros.domain``). A second publisher on any topic of the
+run (another run, a stray node) stops it with a message naming the topic, the nodes and the domain.
 """
 
 from __future__ import annotations
@@ -58,16 +62,29 @@ def main(argv=None) -> int:
         dds_profile = use_dds_profile(args.dds_profile)
     except DdsProfileError as exc:
         return _fail(str(exc))
+    from smrac_ros.ros.domain import DomainInUse, lease_domain
+    try:
+        lease = lease_domain()
+    except DomainInUse as exc:
+        return _fail(str(exc))
+    try:
+        return _main(args, sc, dds_profile, lease)
+    finally:
+        lease.release()
+
+
+def _main(args, sc, dds_profile, lease) -> int:
     try:
         out = prepare_output_dir(args.output or DEFAULT_OUTPUT, create_parents=args.output is None)
     except OutputError as exc:
         return _fail(str(exc))
     print(f"run_all: Fast DDS profile: {dds_profile or 'none (Fast DDS defaults)'}", flush=True)
+    print(f"run_all: DDS domain {lease.domain}" + (" (free domain picked: ROS_DOMAIN_ID unset)" if lease.chosen
+                                                   else " (ROS_DOMAIN_ID)"), flush=True)
     # every publisher waits for our recorder as well as for its peers
     sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
     params_file = out / "scenario.yaml"
     params_file.write_text(sc.to_ros_yaml())
-    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     mcap_path = out / "run.mcap"
     code, failure = _run(sc, params_file, mcap_path, args.in_process, dds_profile)
@@ -126,7 +143,9 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from smrac_ros.ros.lockstep import StopSignals, make_executor, scenario_overrides, spin_until
+    from smrac_ros.ros.domain import foreign_publishers
+    from smrac_ros.ros.lockstep import (FOREIGN_CHECK_S, SINGLE_PUBLISHER_TOPICS, StopSignals, make_executor,
+                                        scenario_overrides, spin_until)
     from smrac_ros.ros.memory import RssMonitor
     from smrac_ros.ros.recorder import RecorderNode
     from smrac_ros.ros.shm import fastdds_files
@@ -135,7 +154,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     shm_before = fastdds_files()
     memory = RssMonitor()
     run_info = {"mode": "in-process" if in_process else "processes", "steps": sc.steps + 1,
-                "dds_profile": dds_profile or None}
+                "dds_profile": dds_profile or None, "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"])}
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, dt_ns=sc.dt_ns)
@@ -167,12 +186,17 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                 print(f"run_all: started {name} (pid {procs[name].pid}) from {procs[name].args[0]}, "
                       f"log {log_dir / (name + '.log')}", flush=True)
             run_info["pids"] = {name: p.pid for name, p in procs.items()}
-        state = {"last_print": 0.0, "all_exited_at": None}
+        state = {"last_print": 0.0, "all_exited_at": None, "last_foreign_check": 0.0}
 
         def on_period() -> None:
             memory.sample()
             if stop.received:
                 raise KeyboardInterrupt
+            if time.monotonic() - state["last_foreign_check"] >= FOREIGN_CHECK_S:
+                state["last_foreign_check"] = time.monotonic()
+                problem = foreign_publishers(recorder, SINGLE_PUBLISHER_TOPICS)
+                if problem:
+                    raise RuntimeError(problem)
             for n in nodes:
                 if n.failure:
                     raise RuntimeError(f"{n.get_name()} failed: {n.failure}")

@@ -1,0 +1,120 @@
+"""One run, one domain: domain leases, foreign-publisher detection, concurrent runs (issue #14, part 5)."""
+
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from smrac_ros.ros.domain import DomainInUse, lease_domain
+from smrac_ros.tools import run_all
+from smrac_ros.tools.mcap_run import iter_raw
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = str(REPO / "config/paper_disturbed.yaml")
+
+
+@pytest.fixture
+def lock_dir(tmp_path, monkeypatch):
+    d = tmp_path / "locks"
+    monkeypatch.setenv("SMRAC_LOCK_DIR", str(d))
+    return d
+
+
+def test_an_explicit_domain_held_by_another_run_is_refused_and_a_free_one_is_picked(lock_dir):
+    first = lease_domain({"ROS_DOMAIN_ID": "42"})
+    with pytest.raises(DomainInUse, match=rf"ROS_DOMAIN_ID=42: another smrac_ros run \(pid {os.getpid()}\)"):
+        lease_domain({"ROS_DOMAIN_ID": "42"})
+    env = {}
+    picked = lease_domain(env)
+    assert picked.chosen and env["ROS_DOMAIN_ID"] == str(picked.domain) and picked.domain != 42
+    other = lease_domain({})
+    assert other.domain not in (42, picked.domain)
+    first.release()
+    lease_domain({"ROS_DOMAIN_ID": "42"}).release()          # free again once released
+    with pytest.raises(DomainInUse, match="ROS_DOMAIN_ID: expected a domain number, got 'x'"):
+        lease_domain({"ROS_DOMAIN_ID": "x"})
+    picked.release()
+    other.release()
+
+
+def test_a_lease_ends_with_its_process_however_it_ends(lock_dir):
+    code = "from smrac_ros.ros.domain import lease_domain; import os; lease_domain({'ROS_DOMAIN_ID': '7'}); os._exit(9)"
+    assert subprocess.run([sys.executable, "-c", code], env=dict(os.environ)).returncode == 9
+    lease_domain({"ROS_DOMAIN_ID": "7"}).release()
+
+
+STRAY = textwrap.dedent("""
+    import sys, time, rclpy
+    from std_msgs.msg import Float64MultiArray
+    rclpy.init()
+    node = rclpy.create_node("stray_node")
+    node.create_publisher(Float64MultiArray, "/aircraft/state", 10)
+    print("ready", flush=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end and sys.stdin.readline() == "":
+        time.sleep(0.1)
+""")
+
+
+def test_a_stray_publisher_on_a_run_topic_stops_the_run_naming_topic_node_and_domain(tmp_path, lock_dir, capfd):
+    stray = subprocess.Popen([sys.executable, "-c", STRAY], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert stray.stdout.readline().strip() == "ready"
+        code = run_all.main(["--config", CONFIG, "--output", str(tmp_path / "run"), "--in-process", "--no-report"])
+    finally:
+        stray.stdin.write("quit\n")
+        stray.stdin.flush()
+        stray.wait(timeout=30)
+    err = capfd.readouterr().err
+    assert code == 1
+    domain = os.environ["ROS_DOMAIN_ID"]
+    assert "foreign traffic: /aircraft/state has 2 publishers" in err
+    assert "/stray_node" in err and "/plant_node" in err and f"ROS_DOMAIN_ID={domain}" in err
+    assert list(iter_raw(tmp_path / "run" / "run.mcap")) is not None        # the recording is still readable
+
+
+def _start_run_all(out, env, duration="2.0"):
+    return subprocess.Popen([sys.executable, "-m", "smrac_ros.tools.run_all", "--config", CONFIG, "--output", str(out),
+                             "--no-report", "-p", f"scenario.duration:={duration}"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
+
+
+def test_a_second_run_on_the_same_explicit_domain_is_refused_clearly(tmp_path, lock_dir):
+    env = dict(os.environ)
+    first = _start_run_all(tmp_path / "a", env, duration="4.0")
+    try:
+        line = first.stdout.readline()
+        while line and "DDS domain" not in line:
+            line = first.stdout.readline()
+        assert f"DDS domain {env['ROS_DOMAIN_ID']} (ROS_DOMAIN_ID)" in line
+        second = subprocess.run([sys.executable, "-m", "smrac_ros.tools.run_all", "--config", CONFIG,
+                                 "--output", str(tmp_path / "b")], capture_output=True, text=True, env=env,
+                                timeout=60, cwd=REPO)
+        assert second.returncode == 2
+        assert (f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}: another smrac_ros run (pid {first.pid}) is using this domain"
+                in second.stderr)
+        assert not (tmp_path / "b").exists()
+    finally:
+        out, err = first.communicate(timeout=240)
+    assert first.returncode == 0, err
+
+
+def test_two_runs_on_default_domains_both_succeed_bit_identical_to_a_solo_run(tmp_path, lock_dir):
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    solo = _start_run_all(tmp_path / "solo", env)
+    assert solo.wait(timeout=240) == 0, solo.stderr.read()
+    runs = [_start_run_all(tmp_path / name, env) for name in ("a", "b")]
+    domains = []
+    for p in runs:
+        out, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        domains.append(next(ln for ln in out.splitlines() if "DDS domain" in ln))
+    assert domains[0] != domains[1] and all("free domain picked" in d for d in domains)
+    reference = sorted(iter_raw(tmp_path / "solo" / "run.mcap"))
+    assert len(reference) > 0
+    for name in ("a", "b"):
+        assert sorted(iter_raw(tmp_path / name / "run.mcap")) == reference
