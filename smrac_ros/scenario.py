@@ -76,6 +76,10 @@ SCHEMA: Tuple[Field, ...] = (
     Field("controller.dead_zone", "floats", [0.0, 0.0, 0.0], "Dead-zone half-widths y_dz^0 (Eq. 32) [rad/s]", 0.0, 10.0, 3),
     Field("controller.b_floor", "float", 0.0, "B_hat projection floor eps in (0,1); 0 = off", 0.0, 0.999),
     Field("controller.propagate_inverse", "bool", False, "Propagate M = B_hat^-1 instead of solving"),
+    Field("controller.mode", "str", "lockstep", "lockstep: act on the exact-stamp join of our plant's steps; timer: "
+          "act at scenario.control_rate_hz on the node's ROS clock with the latest inputs", choices=("lockstep", "timer")),
+    Field("controller.max_input_age_s", "float", 0.05, "Timer mode: inputs older than this are stale (estimates "
+          "frozen, surfaces held, diagnostics ERROR) [s]", 1e-4, 3600.0),
     Field("controller.hedge", "bool", False, "Pseudo-control hedging: adapt on the error the actuator shortfall did "
           "not cause, regress on the measured surface positions"),
     Field("controller.e_mod", "float", 0.0, "e-modification: leakage e_mod |y| (Theta_hat - Theta_0)", 0.0, 1e4),

@@ -1,4 +1,19 @@
-"""controller_node: the SMRAC law on the exact-stamp join of /aircraft/state and /reference/state."""
+"""controller_node: the SMRAC law on /aircraft/state and /reference/state.
+
+Two modes (``controller.mode``):
+
+lockstep (default)
+    Acts on step k when the state and the reference stamped exactly t_k = k dt have both
+    arrived (our plant's lockstep): deterministic, equal to the sampled simulator.
+timer
+    Acts on a timer at ``scenario.control_rate_hz`` on its ROS clock (sim time from /clock with
+    ``use_sim_time``, else wall time) with the latest state and reference, taken from any
+    publisher (best-effort, volatile subscriptions). The estimates advance by the clock time
+    elapsed since the previous tick. Inputs older than ``controller.max_input_age_s`` (or none
+    yet) are stale: the estimates freeze, the surfaces hold the last command computed from fresh
+    inputs (zero before the first), /diagnostics goes to ERROR; it resumes by itself on fresh
+    inputs. Stamps are data[0] = t_ns on the node's clock, as our topics carry them.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +23,16 @@ from geometry_msgs.msg import Vector3Stamped
 from std_msgs.msg import Float64MultiArray
 
 from smrac_ros.aircraft.maneuver import ReferenceSample
+from smrac_ros.ros import diagnostics
 from smrac_ros.ros.conversions import WIRE, LayoutError
-from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
+from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.sim.build import controller, nominal_params
 
 
 class ControllerNode(LockstepNode):
-    """Acts on step k only when the state and the reference stamped t_k have both arrived."""
+    """The law on the exact-stamp join (lockstep) or on a timer with the latest inputs (timer)."""
+
+    MODE_KEY = "controller.mode"
 
     def __init__(self, **kw) -> None:
         super().__init__("controller_node", **kw)
@@ -24,15 +42,71 @@ class ControllerNode(LockstepNode):
         self.pub_surfaces = self.create_publisher(Vector3Stamped, "/controller/surfaces", q)
         self.pub_estimates = self.create_publisher(Float64MultiArray, "/controller/estimates", q)
         self.pub_diag = self.create_publisher(Float64MultiArray, "/controller/diagnostics", q)
-        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
-        self.create_subscription(Float64MultiArray, "/aircraft/state", self._on_state, q, raw=True)
-        self.create_subscription(Float64MultiArray, "/reference/state", self._on_reference, q, raw=True)
         self._surfaces, self._estimates, self._diagnostics = (
             WIRE["/controller/surfaces"], WIRE["/controller/estimates"], WIRE["/controller/diagnostics"])
         self.k = 0
         self.state = None
         self.reference = None
+        self._sigma_min_initial = self.controller.smrac.min_singular_value_B_hat()
+        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
+        if self.timer_mode:
+            self.max_input_age_ns = int(self.scenario["controller.max_input_age_s"] * 1e9)
+            self.latest = {"/aircraft/state": None, "/reference/state": None}     # (t_ns, values)
+            for topic in self.latest:
+                self.create_subscription(Float64MultiArray, topic, self._latest_taker(topic), LATEST_QOS, raw=True)
+            self._held_u = [0.0, 0.0, 0.0]
+            self._last_tick_ns = None
+            self.input_age_s = None
+            self.stale = True
+            self._timer = self.create_timer(self.dt_ns * 1e-9, self._tick)      # the node's ROS clock
+        else:
+            self.create_subscription(Float64MultiArray, "/aircraft/state", self._on_state, q, raw=True)
+            self.create_subscription(Float64MultiArray, "/reference/state", self._on_reference, q, raw=True)
         self.progress("plant_node on /aircraft/state", startup=True)
+
+    def diagnostic_report(self) -> diagnostics.Report:
+        if self.timer_mode:
+            return diagnostics.controller_report(self.controller, True, self.input_age_s,
+                                                 self.scenario["controller.max_input_age_s"], self.k,
+                                                 self._sigma_min_initial)
+        return diagnostics.controller_report(self.controller, False, None, 0.0, self.k, self._sigma_min_initial)
+
+    # -- timer mode -------------------------------------------------------------------------
+    def _latest_taker(self, topic: str):
+        codec = WIRE[topic]
+
+        def take(data: bytes) -> None:
+            try:
+                self.latest[topic] = codec.decode(data)
+            except LayoutError as exc:
+                self.get_logger().error(f"{topic}: refused: {exc}", throttle_duration_sec=1.0)
+        return take
+
+    def _tick(self) -> None:
+        """One control period on the timer: act on fresh inputs, hold on stale ones."""
+        now = self.get_clock().now().nanoseconds
+        dt = self.dt if self._last_tick_ns is None else (now - self._last_tick_ns) * 1e-9
+        self._last_tick_ns = now
+        self.progress("inputs on /aircraft/state and /reference/state")
+        state, ref = self.latest["/aircraft/state"], self.latest["/reference/state"]
+        self.input_age_s = None if state is None or ref is None else max(now - state[0], now - ref[0]) * 1e-9
+        stale = self.input_age_s is None or abs(self.input_age_s) * 1e9 > self.max_input_age_ns
+        if stale:
+            if not self.stale:
+                self.get_logger().error(f"inputs stale ({self.input_age_s} s > controller.max_input_age_s): "
+                                        f"estimates frozen, surfaces held")
+            self.stale = True
+            self.pub_surfaces.publish(self._surfaces.encode(now, *self._held_u))
+            return
+        if self.stale:
+            self.get_logger().info("fresh inputs: acting")
+        self.stale = False
+        (_, x), (t_ref, r) = state, ref
+        u = self.controller.command(x[:8], ReferenceSample.from_vector(t_ref * 1e-9, r))
+        self._held_u = u.tolist()
+        self._publish_step(now, u, dt, x[8:11])
+
+    # -- lockstep ---------------------------------------------------------------------------
 
     def _accept(self, topic, data: bytes):
         try:
@@ -69,16 +143,22 @@ class ControllerNode(LockstepNode):
         self.set_sim_time(t_ns)
         ref = ReferenceSample.from_vector(t_ns * 1e-9, self.reference)
         u = self.controller.command(self.state, ref)
-        smrac = self.controller.smrac
-        self.pub_surfaces.publish(self._surfaces.encode(t_ns, *u.tolist()))
-        self.pub_estimates.publish(self._estimates.encode(t_ns, smrac.A_hat.ravel().tolist() + smrac.B_hat.ravel().tolist()))
-        self.controller.step_estimates(self.dt, u, self.surfaces)
-        self.pub_diag.publish(self._diagnostics.encode(t_ns, self.controller.diagnostics().tolist()))
+        self._publish_step(t_ns, u, self.dt, self.surfaces)
         self.state = self.reference = None
-        self.k += 1
         if self.k > self.steps:
             self.finished = True
         self.progress("plant_node on /aircraft/state")
+
+
+    def _publish_step(self, t_ns: int, u, dt: float, surfaces) -> None:
+        """Publish the command and the estimates it used, step the estimates, publish the diagnostics."""
+        smrac = self.controller.smrac
+        self.pub_surfaces.publish(self._surfaces.encode(t_ns, *u.tolist()))
+        self.pub_estimates.publish(self._estimates.encode(t_ns, smrac.A_hat.ravel().tolist() + smrac.B_hat.ravel().tolist()))
+        self.controller.step_estimates(dt, u, surfaces)
+        self.pub_diag.publish(self._diagnostics.encode(t_ns, self.controller.diagnostics().tolist()))
+        self.k += 1
+        self.steps_done = self.k
 
 
 def main(args=None) -> int:

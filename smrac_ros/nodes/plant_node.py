@@ -14,6 +14,7 @@ from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Empty, Float64MultiArray, UInt64
 
+from smrac_ros.ros import diagnostics
 from smrac_ros.ros.cdr import CdrError, decode_vector3_stamped, encode_clock
 from smrac_ros.ros.conversions import WIRE
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
@@ -54,6 +55,9 @@ class PlantNode(LockstepNode):
         self._needs = {"clock": (self.pub_clock, 1), "state": (self.pub_state, 1)}
         self.progress("controller_node and reference_node (discovery)", startup=True)
         self._start_timer = self.create_timer(0.02, self._try_start, clock=self._wall)
+
+    def diagnostic_report(self) -> diagnostics.Report:
+        return diagnostics.plant_report(self.plant, self.k * self.dt_ns * 1e-9, self.k, self._held)
 
     def _on_recorder_ready(self, _msg) -> None:
         self.recorders_ready += 1

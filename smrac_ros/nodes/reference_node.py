@@ -66,6 +66,7 @@ class ReferenceNode(LockstepNode):
         self.pub_rates.publish(rates.encode(t_ns, v[3], v[4], v[5]))
         self.pub_accel.publish(accel.encode(t_ns, v[6], v[7], v[8]))
         self.next_k += 1
+        self.steps_done = self.next_k
         if self.next_k > self.steps:
             self.finished = True
         elif self.next_k >= len(self._plan):

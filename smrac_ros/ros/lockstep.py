@@ -29,6 +29,9 @@ from rclpy.time import Time as RosTime
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from diagnostic_msgs.msg import DiagnosticArray
+
+from smrac_ros.ros import diagnostics
 from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
 from smrac_ros.ros.domain import foreign_publishers
 from smrac_ros.ros.memory import RssMonitor
@@ -39,6 +42,10 @@ from smrac_ros.scenario import Scenario, ScenarioError
 # late still receives the first messages of the run.
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Timer mode takes the latest input from anyone's publisher: best effort and volatile match every
+# publisher (reliable or not, volatile or transient-local), depth 1 keeps only the newest sample.
+LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
 
 TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
@@ -65,16 +72,23 @@ def scenario_overrides(sc: Scenario) -> List[Parameter]:
 
 
 class LockstepNode(Node):
-    """Base of our nodes: declares the scenario, owns a wall-clock watchdog and a 'finished' flag."""
+    """Base of our nodes: declares the scenario, owns a wall-clock watchdog and a 'finished' flag.
+
+    A node whose ``MODE_KEY`` scenario key says "timer" runs free on its ROS clock instead
+    (``timer_mode``): ``use_sim_time`` is then the user's (sim time from /clock, or wall time),
+    and the watchdog is off (stale inputs are the node's own business).
+    """
+
+    MODE_KEY: Optional[str] = None
 
     def __init__(self, name: str, parameter_overrides: Optional[List[Parameter]] = None, **kw) -> None:
         super().__init__(name, parameter_overrides=parameter_overrides or [], **kw)
-        if not self.has_parameter("use_sim_time"):
-            self.declare_parameter("use_sim_time", True)
-        self.set_parameters([Parameter("use_sim_time", value=True)])
-        self._drive_clock_from_lockstep()
         declare_scenario(self)
         self.scenario = scenario_from_parameters(self)
+        self.timer_mode = self.MODE_KEY is not None and self.scenario[self.MODE_KEY] == "timer"
+        if not self.timer_mode:
+            self.set_parameters([Parameter("use_sim_time", value=True)])
+            self._drive_clock_from_lockstep()
         self.dt_ns = self.scenario.dt_ns
         self.steps = self.scenario.steps
         self.on_change: Optional[Callable[[], None]] = None    # called when finished/failure change
@@ -88,6 +102,20 @@ class LockstepNode(Node):
         self._foreign_check = self.create_timer(FOREIGN_CHECK_S, self._check_foreign, clock=self._wall)
         self.memory = RssMonitor()
         self._memory_timer = self.create_timer(1.0, self.memory.sample, clock=self._wall)
+        # /diagnostics at 1 Hz of wall time (not recorded: its timing is the machine's, not the run's)
+        self.steps_done = 0
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diagnostics_timer = self.create_timer(diagnostics.PERIOD_S, self.publish_diagnostics, clock=self._wall)
+
+    def diagnostic_report(self) -> diagnostics.Report:
+        """(level, message, values) of this node for /diagnostics; nodes add their own."""
+        return diagnostics.OK, "OK", {"sim_time_s": self.get_clock().now().nanoseconds * 1e-9,
+                                      "steps": self.steps_done}
+
+    def publish_diagnostics(self) -> None:
+        """One /diagnostics message with this node's status now."""
+        self._pub_diagnostics.publish(diagnostics.diagnostic_array(
+            self.get_clock().now().to_msg(), self.get_name(), self.diagnostic_report(), self.failure))
 
     def _drive_clock_from_lockstep(self) -> None:
         """Keep use_sim_time, but set the node's ROS clock from the step it handles, not from /clock.
@@ -137,7 +165,7 @@ class LockstepNode(Node):
             self.on_change()
 
     def _check_watchdog(self) -> None:
-        if self.finished or self.failure:
+        if self.finished or self.failure or self.timer_mode:
             return
         idle = time.monotonic() - self._last_progress
         key = "ros.startup_timeout_s" if self._in_startup else "ros.watchdog_s"
@@ -147,7 +175,7 @@ class LockstepNode(Node):
 
     def _check_foreign(self) -> None:
         """Fail on a second publisher on any topic of the run (another run, a stray node)."""
-        if self.finished or self.failure:
+        if self.finished or self.failure or self.timer_mode:      # timer mode: someone else's graph
             return
         problem = foreign_publishers(self, SINGLE_PUBLISHER_TOPICS)
         if problem:

@@ -1,0 +1,99 @@
+"""Standard ROS diagnostics (``/diagnostics``, ``diagnostic_msgs/DiagnosticArray``) of our nodes.
+
+Every node publishes one ``DiagnosticStatus`` at 1 Hz of wall time, named ``smrac_ros/<node>``,
+with its own key-value pairs. The levels and their thresholds (the README's table):
+
+controller_node
+    ERROR: inputs stale (timer mode: older than ``controller.max_input_age_s``), no input yet in
+    timer mode, or sigma_min(B_hat) below ``SIGMA_MIN_ERROR`` of its initial value.
+    WARN: a surface saturated at the last step, a projection acting, or sigma_min(B_hat) below
+    ``SIGMA_MIN_WARN`` of its initial value.
+plant_node
+    ERROR: a non-finite state. WARN: a surface on a position limit, or the run held for a lagging
+    recorder.
+reference_node
+    OK while it publishes.
+Any node that has failed (watchdog, foreign traffic) reports ERROR with the reason.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, List, Tuple
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+OK, WARN, ERROR = (int.from_bytes(v, "little") if isinstance(v, bytes) else int(v)
+                   for v in (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR))
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
+SIGMA_MIN_WARN = 0.2          # sigma_min(B_hat) / its initial value
+SIGMA_MIN_ERROR = 0.02
+PERIOD_S = 1.0                # wall-clock period of /diagnostics
+
+Report = Tuple[int, str, Dict[str, object]]        # (level, message, values)
+
+
+def worst(findings: List[Tuple[int, str]]) -> Tuple[int, str]:
+    """The highest level among ``findings`` and the messages at that level ("OK" when none)."""
+    if not findings:
+        return OK, "OK"
+    level = max(lvl for lvl, _ in findings)
+    return level, "; ".join(msg for lvl, msg in findings if lvl == level)
+
+
+def controller_report(ctrl, timer_mode: bool, input_age_s, max_input_age_s: float, steps: int,
+                      sigma_min_initial: float) -> Report:
+    """Level, message and values of the controller (``ctrl``: an ``AircraftController``)."""
+    smrac = ctrl.smrac
+    sigma_min = smrac.min_singular_value_B_hat()
+    findings = []
+    if timer_mode and input_age_s is None:
+        findings.append((ERROR, "no input yet on /aircraft/state and /reference/state"))
+    elif timer_mode and input_age_s > max_input_age_s:
+        findings.append((ERROR, f"inputs stale: {input_age_s:.3f} s old > controller.max_input_age_s "
+                                f"{max_input_age_s} s (estimates frozen, surfaces held)"))
+    if sigma_min < SIGMA_MIN_ERROR * sigma_min_initial:
+        findings.append((ERROR, f"sigma_min(B_hat) {sigma_min:.3g} below {SIGMA_MIN_ERROR:g} of its initial value"))
+    elif sigma_min < SIGMA_MIN_WARN * sigma_min_initial:
+        findings.append((WARN, f"sigma_min(B_hat) {sigma_min:.3g} below {SIGMA_MIN_WARN:g} of its initial value"))
+    saturated = [n for n, s in zip(("aileron", "rudder", "elevator"), smrac.saturated.tolist()) if s]
+    if saturated:
+        findings.append((WARN, f"saturated: {', '.join(saturated)}"))
+    if smrac.projection_active:
+        findings.append((WARN, "projection acting on the estimates"))
+    level, message = worst(findings)
+    values = {"adaptation": smrac.gains.adapt, "dead_zone_active": smrac.dead_zone_active,
+              "projection_active": smrac.projection_active, "sigma_min_B_hat": sigma_min,
+              "saturated": ",".join(saturated) or "none",
+              "input_age_s": "n/a" if input_age_s is None else input_age_s, "steps": steps}
+    return level, message, values
+
+
+def plant_report(plant, sim_time_s: float, steps: int, held: bool) -> Report:
+    """Level, message and values of the plant (``plant``: an ``AircraftPlant``)."""
+    import math
+    findings = []
+    if not all(map(math.isfinite, plant.x.tolist())):
+        findings.append((ERROR, "non-finite state"))
+    lo, hi = plant.params.surface_min, plant.params.surface_max
+    at_limit = [n for n, s, a, b in zip(("aileron", "rudder", "elevator"), plant.surfaces.tolist(), lo, hi)
+                if s <= a or s >= b]
+    if at_limit:
+        findings.append((WARN, f"on a position limit: {', '.join(at_limit)}"))
+    if held:
+        findings.append((WARN, "held for the recorder"))
+    level, message = worst(findings)
+    return level, message, {"sim_time_s": sim_time_s, "steps": steps, "surfaces_deg":
+                            ", ".join(f"{math.degrees(s):.2f}" for s in plant.surfaces.tolist())}
+
+
+def diagnostic_array(stamp, node_name: str, report: Report, failure=None) -> DiagnosticArray:
+    """One ``DiagnosticArray`` with the node's status (ERROR with the reason if it has failed)."""
+    level, message, values = report
+    if failure:
+        level, message = ERROR, f"failed: {failure}"
+    status = DiagnosticStatus(level=bytes([level]), name=f"smrac_ros/{node_name}", message=message,
+                              hardware_id="smrac_ros",
+                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = stamp
+    return msg

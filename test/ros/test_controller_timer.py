@@ -1,0 +1,146 @@
+"""controller_node in timer mode against a plant that is not ours (issue #14, part 1), and /diagnostics."""
+
+import random
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray
+
+from smrac_ros.nodes.controller_node import ControllerNode
+from smrac_ros.ros import diagnostics
+from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_array
+from smrac_ros.ros.lockstep import make_executor
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.build import build
+
+
+@pytest.fixture
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+def _timer_controller(**overrides):
+    sc = Scenario.from_yaml("config/paper_ideal.yaml", {"controller.mode": "timer", **overrides})
+    # use_sim_time false: the controller's clock is the wall clock, as on a vehicle
+    return sc, ControllerNode(parameter_overrides=[Parameter(k, value=v) for k, v in sc.values.items()])
+
+
+def test_timer_mode_keeps_its_rate_on_jittery_lossy_inputs_freezes_when_stale_and_resumes(ros):
+    sc, ctrl = _timer_controller(**{"controller.max_input_age_s": 0.05})
+    assert not ctrl.get_parameter("use_sim_time").value
+    o = build(sc)
+    x = (o.maneuver.initial_state() + np.radians([3.0, 2.0, -2.0, 0, 0, 0, 0, 0])).tolist() + [0.0, 0.0, 0.0]
+    ref = o.maneuver.sample(0.0).as_vector().tolist()
+    feeder = rclpy.create_node("someone_elses_plant")
+    # default QoS (reliable, volatile): what an ordinary publisher offers
+    pub_state = feeder.create_publisher(Float64MultiArray, "/aircraft/state", 10)
+    pub_ref = feeder.create_publisher(Float64MultiArray, "/reference/state", 10)
+    stamps, diag_levels = [], []
+    feeder.create_subscription(Vector3Stamped, "/controller/surfaces",
+                               lambda m: stamps.append((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec,
+                                                        (m.vector.x, m.vector.y, m.vector.z))), 1000)
+    feeder.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diag_levels.append(m.status[0].level[0]), 10)
+    ex = make_executor()
+    ex.add_node(ctrl)
+    ex.add_node(feeder)
+    rng = random.Random(3)
+    A_hat = []                         # (wall ns, A_hat) after each phase-relevant moment
+
+    def feed(seconds, publish=True):
+        end = time.monotonic() + seconds
+        next_pub = time.monotonic()
+        while time.monotonic() < end:
+            if publish and time.monotonic() >= next_pub:
+                if rng.random() > 0.1:                                    # 10 % dropped
+                    now = feeder.get_clock().now().nanoseconds
+                    pub_state.publish(labelled_array(STATE_LAYOUT, now, x))
+                    pub_ref.publish(labelled_array(REFERENCE_LAYOUT, now, ref))
+                next_pub += 0.01 + rng.uniform(-0.004, 0.004)             # 100 Hz with +-4 ms jitter
+            ex.spin_once(timeout_sec=0.002)
+        A_hat.append(ctrl.controller.smrac.A_hat.copy())
+
+    feed(0.5)                                          # discovery, first fresh inputs
+    t1 = ctrl.get_clock().now().nanoseconds
+    feed(3.0)
+    t2 = ctrl.get_clock().now().nanoseconds
+    ticks = [t for t, _ in stamps if t1 <= t < t2]
+    rate = len(ticks) / ((t2 - t1) * 1e-9)
+    assert rate == pytest.approx(sc["scenario.control_rate_hz"], rel=0.02)
+    assert not ctrl.stale and not np.array_equal(A_hat[0], A_hat[1])      # acting and adapting
+    # the plant goes silent: stale after max_input_age_s, estimates frozen, surfaces held, ERROR
+    feed(0.1, publish=False)
+    t_stale = ctrl.get_clock().now().nanoseconds
+    feed(0.6, publish=False)
+    assert ctrl.stale and np.array_equal(A_hat[2], A_hat[3])
+    held = {u for t, u in stamps if t >= t_stale}
+    assert len(held) == 1 and len([t for t, _ in stamps if t >= t_stale]) > 40      # still at its rate
+    assert ctrl.diagnostic_report()[0] == diagnostics.ERROR
+    assert diagnostics.ERROR in diag_levels
+    # fresh data again: it resumes by itself
+    feed(1.0)
+    assert not ctrl.stale and not np.array_equal(A_hat[3], A_hat[4])
+    # (a plant that never responds makes B_hat drift: sigma_min may WARN or ERROR, but not for staleness)
+    assert "stale" not in ctrl.diagnostic_report()[1]
+    ex.shutdown()
+    ctrl.destroy_node()
+    feeder.destroy_node()
+
+
+def test_timer_mode_without_inputs_holds_zero_surfaces_and_reports_error(ros):
+    _, ctrl = _timer_controller()
+    ex = make_executor()
+    ex.add_node(ctrl)
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+    level, message, values = ctrl.diagnostic_report()
+    assert level == diagnostics.ERROR and "no input yet" in message and values["input_age_s"] == "n/a"
+    assert ctrl.k == 0 and ctrl._held_u == [0.0, 0.0, 0.0]
+    ex.shutdown()
+    ctrl.destroy_node()
+
+
+def test_every_node_publishes_its_status_on_diagnostics(ros):
+    from smrac_ros.nodes.plant_node import PlantNode
+    from smrac_ros.nodes.reference_node import ReferenceNode
+    from smrac_ros.ros.lockstep import scenario_overrides
+    sc = Scenario.from_yaml("config/paper_disturbed.yaml", {"scenario.duration": 0.5})
+    nodes = [n(parameter_overrides=scenario_overrides(sc)) for n in (PlantNode, ReferenceNode, ControllerNode)]
+    listener = rclpy.create_node("diagnostics_listener")
+    got = {}
+    listener.create_subscription(DiagnosticArray, "/diagnostics",
+                                 lambda m: got.update({s.name: (s.level[0], s.message, {v.key: v.value for v in s.values})
+                                                       for s in m.status}), 10)
+    ex = make_executor()
+    for n in nodes + [listener]:
+        ex.add_node(n)
+    plant = nodes[0]
+    plant.plant.surfaces = plant.plant.params.surface_max.copy()          # every surface on its stop
+    deadline = time.monotonic() + 10.0
+    while len(got) < 3 and time.monotonic() < deadline:
+        for n in nodes:
+            n.publish_diagnostics()
+        ex.spin_once(timeout_sec=0.05)
+    assert set(got) == {"smrac_ros/plant_node", "smrac_ros/reference_node", "smrac_ros/controller_node"}
+    level, message, values = got["smrac_ros/plant_node"]
+    assert level == diagnostics.WARN and "aileron, rudder, elevator" in message and values["steps"] == "0"
+    level, _, values = got["smrac_ros/controller_node"]
+    assert level == diagnostics.OK and values["adaptation"] == "True"
+    assert float(values["sigma_min_B_hat"]) > 0
+    assert got["smrac_ros/reference_node"][0] == diagnostics.OK
+    nodes[2].fail("watchdog: test")
+    nodes[2].publish_diagnostics()
+    deadline = time.monotonic() + 5.0
+    while got["smrac_ros/controller_node"][0] != diagnostics.ERROR and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
+    assert got["smrac_ros/controller_node"][1] == "failed: watchdog: test"
+    ex.shutdown()
+    for n in nodes + [listener]:
+        n.destroy_node()
