@@ -80,6 +80,10 @@ SCHEMA: Tuple[Field, ...] = (
           "act at scenario.control_rate_hz on the node's ROS clock with the latest inputs", choices=("lockstep", "timer")),
     Field("controller.max_input_age_s", "float", 0.05, "Timer mode: inputs older than this are stale (estimates "
           "frozen, surfaces held, diagnostics ERROR) [s]", 1e-4, 3600.0),
+    Field("controller.initial_estimates_file", "str", "", "Start from the A_hat, B_hat saved in this YAML "
+          "(~/save_estimates) instead of the nominal model; empty = nominal"),
+    Field("controller.save_estimates_file", "str", "estimates.yaml", "Where ~/save_estimates writes A_hat, B_hat "
+          "(relative to the node's working directory)"),
     Field("controller.hedge", "bool", False, "Pseudo-control hedging: adapt on the error the actuator shortfall did "
           "not cause, regress on the measured surface positions"),
     Field("controller.e_mod", "float", 0.0, "e-modification: leakage e_mod |y| (Theta_hat - Theta_0)", 0.0, 1e4),
@@ -140,6 +144,13 @@ def _check(field: Field, value: Any) -> Any:
         if (field.low is not None and v < field.low) or (field.high is not None and v > field.high):
             raise ScenarioError(f"{k}: {value!r} is outside [{field.low}, {field.high}]")
     return value
+
+
+def check_value(key: str, value: Any) -> Any:
+    """One key's value validated as in a scenario file (``ScenarioError`` naming the key)."""
+    if key not in FIELDS:
+        raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
+    return _check(FIELDS[key], value)
 
 
 def flatten(tree: dict, prefix: str = "") -> Dict[str, Any]:

@@ -34,14 +34,16 @@ class AircraftController:
         Loop gains [1/s].
     sample_time : float, optional
         Control period [s] (the low-pass filter option needs it).
+    initial_estimates : (A_hat, B_hat), optional
+        Where the adaptation starts (e.g. what an earlier flight learned); default the nominal model.
     """
 
     def __init__(self, nominal: ac.AircraftParams, gains: SmracGains, alpha_beta_loop: bool = False,
-                 k_alpha: float = 1.0, k_beta: float = 1.0, sample_time=None) -> None:
+                 k_alpha: float = 1.0, k_beta: float = 1.0, sample_time=None, initial_estimates=None) -> None:
         self.nominal = nominal
         A_mask, B_mask = ac.structure_masks()
-        self.smrac = SmracController(ac.structured_model(nominal), gains, ac.a_matrix(nominal),
-                                     ac.b_matrix(nominal), A_mask=A_mask, B_mask=B_mask,
+        A_0, B_0 = initial_estimates if initial_estimates is not None else (ac.a_matrix(nominal), ac.b_matrix(nominal))
+        self.smrac = SmracController(ac.structured_model(nominal), gains, A_0, B_0, A_mask=A_mask, B_mask=B_mask,
                                      u_min=nominal.surface_min, u_max=nominal.surface_max, sample_time=sample_time)
         self.alpha_beta_loop = bool(alpha_beta_loop)
         self.k_alpha = float(k_alpha)
@@ -76,6 +78,10 @@ class AircraftController:
         if not self._started:
             surfaces, self._started = u, True
         self.smrac.step_estimates(dt, u, surfaces)
+
+    def reset_estimates(self) -> None:
+        """Back to the nominal model's A and B (the adaptation restarts from them)."""
+        self.smrac.reset_estimates(ac.a_matrix(self.nominal), ac.b_matrix(self.nominal))
 
     def diagnostics(self) -> np.ndarray:
         """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]."""

@@ -252,6 +252,48 @@ class SmracController:
         self.dead_zone_active = False
         self._shapes_checked = False
 
+    # -- changes while running ------------------------------------------------------------
+    RETUNABLE = ("adapt", "nu", "dead_zone", "Gamma1", "Gamma2")
+
+    def retune(self, **changes) -> None:
+        """Change adaptation on/off, nu, the dead zone or Gamma1/Gamma2 while running.
+
+        The estimates (and every other state) are kept. The new gains are validated as at
+        construction (``SmracGains``, diagonal Gammas with masks); on an error (``ValueError``
+        naming the field) nothing changes.
+        """
+        unknown = sorted(set(changes) - set(self.RETUNABLE))
+        if unknown:
+            raise ValueError(f"{unknown[0]}: cannot be changed while running (can: {', '.join(self.RETUNABLE)})")
+        g = self.gains
+        kw = dict(Am=g.Am, lam=g.lam, R=g.R, Gamma1=g.Gamma1, Gamma2=g.Gamma2, nu=g.nu, dead_zone=g.dead_zone,
+                  adapt=g.adapt, b_floor=g.b_floor, propagate_inverse=g.propagate_inverse, hedge=g.hedge,
+                  e_mod=g.e_mod, normalize=g.normalize, box_fraction=g.box_fraction,
+                  filter_bandwidth=g.filter_bandwidth)
+        kw.update(changes)
+        new = SmracGains(**kw)
+        self._mask("A_mask", self.A_mask, self.A_hat.shape, new.Gamma1)
+        self._mask("B_mask", self.B_mask, self.B_hat.shape, new.Gamma2)
+        self.gains = new
+        self._half_nu = 0.5 * new.nu
+        self._use_dead_zone = bool(np.any(new.dead_zone > 0))
+        if self.projection is not None:
+            self.projection.Gamma2 = new.Gamma2
+
+    def reset_estimates(self, A_hat, B_hat) -> None:
+        """Restart the adaptation from ``A_hat``, ``B_hat`` (hedge and filter states cleared)."""
+        A_hat, B_hat = np.array(A_hat, dtype=float), np.array(B_hat, dtype=float)
+        if A_hat.shape != self.A_hat.shape or B_hat.shape != self.B_hat.shape:
+            raise ValueError(f"A_hat, B_hat: expected shapes {self.A_hat.shape}, {self.B_hat.shape}, "
+                             f"got {A_hat.shape}, {B_hat.shape}")
+        if not (np.all(np.isfinite(A_hat)) and np.all(np.isfinite(B_hat))) or np.linalg.matrix_rank(B_hat) < B_hat.shape[0]:
+            raise ValueError("A_hat, B_hat: must be finite, and B_hat invertible")
+        self.A_hat, self.B_hat = A_hat, B_hat
+        if self.M is not None:
+            self.M = np.linalg.inv(B_hat)
+        self.e_h = np.zeros_like(self.e_h)
+        self._u_ad = self._u_ad_next = np.zeros_like(self._u_ad)
+
     # -- construction helpers -------------------------------------------------------------
     @staticmethod
     def _mask(name, mask, shape, Gamma):

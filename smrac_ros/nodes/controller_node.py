@@ -19,20 +19,33 @@ from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import Vector3Stamped
-from std_msgs.msg import Float64MultiArray
+from pathlib import Path
 
+import numpy as np
+from geometry_msgs.msg import Vector3Stamped
+from rcl_interfaces.msg import SetParametersResult
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from smrac_ros.aircraft.estimates import save_estimates
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.conversions import WIRE, LayoutError
 from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
+from smrac_ros.scenario import ScenarioError, check_value
 from smrac_ros.sim.build import controller, nominal_params
+
+# what ``ros2 param set`` may change while running: scenario key -> SmracController.retune argument
+RETUNE = {"controller.adapt": ("adapt", bool), "controller.nu": ("nu", float),
+          "controller.dead_zone": ("dead_zone", np.array), "controller.Gamma1_diag": ("Gamma1", np.diag),
+          "controller.Gamma2_diag": ("Gamma2", np.diag)}
 
 
 class ControllerNode(LockstepNode):
     """The law on the exact-stamp join (lockstep) or on a timer with the latest inputs (timer)."""
 
     MODE_KEY = "controller.mode"
+    MUTABLE_KEYS = tuple(RETUNE)
 
     def __init__(self, **kw) -> None:
         super().__init__("controller_node", **kw)
@@ -48,6 +61,9 @@ class ControllerNode(LockstepNode):
         self.state = None
         self.reference = None
         self._sigma_min_initial = self.controller.smrac.min_singular_value_B_hat()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_service(Trigger, "~/reset_estimates", self._on_reset_estimates)
+        self.create_service(Trigger, "~/save_estimates", self._on_save_estimates)
         # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
         if self.timer_mode:
             self.max_input_age_ns = int(self.scenario["controller.max_input_age_s"] * 1e9)
@@ -70,6 +86,48 @@ class ControllerNode(LockstepNode):
                                                  self.scenario["controller.max_input_age_s"], self.k,
                                                  self._sigma_min_initial)
         return diagnostics.controller_report(self.controller, False, None, 0.0, self.k, self._sigma_min_initial)
+
+    # -- changes while running --------------------------------------------------------------
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """Adaptation on/off, nu, the dead zone and the Gammas change live; a bad value is refused."""
+        changes, values = {}, {}
+        for p in params:
+            if p.name not in RETUNE:
+                continue                         # read-only keys are refused by rclpy itself
+            value = list(p.value) if isinstance(p.value, (list, tuple)) or hasattr(p.value, "tolist") else p.value
+            try:
+                values[p.name] = check_value(p.name, value)
+            except ScenarioError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            arg, convert = RETUNE[p.name]
+            changes[arg] = convert(values[p.name])
+        if changes:
+            try:
+                self.controller.smrac.retune(**changes)
+            except ValueError as exc:
+                return SetParametersResult(successful=False, reason=f"controller: {exc}")
+            self.scenario.values.update(values)
+            self.get_logger().info(f"changed while running: {values}")
+        return SetParametersResult(successful=True)
+
+    def _on_reset_estimates(self, _request, response):
+        self.controller.reset_estimates()
+        response.success, response.message = True, "A_hat, B_hat reset to the nominal model"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_save_estimates(self, _request, response):
+        smrac = self.controller.smrac
+        path = Path(self.scenario["controller.save_estimates_file"])
+        try:
+            written = save_estimates(path, smrac.A_hat, smrac.B_hat, scenario=self.scenario["scenario.name"],
+                                     t_s=self.get_clock().now().nanoseconds * 1e-9)
+        except OSError as exc:
+            response.success, response.message = False, f"{path}: cannot write ({exc.strerror})"
+        else:
+            response.success, response.message = True, f"A_hat, B_hat saved to {written.resolve()}"
+        self.get_logger().info(response.message)
+        return response
 
     # -- timer mode -------------------------------------------------------------------------
     def _latest_taker(self, topic: str):

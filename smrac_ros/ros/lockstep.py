@@ -80,10 +80,11 @@ class LockstepNode(Node):
     """
 
     MODE_KEY: Optional[str] = None
+    MUTABLE_KEYS: tuple = ()             # scenario keys that ``ros2 param set`` may change while running
 
     def __init__(self, name: str, parameter_overrides: Optional[List[Parameter]] = None, **kw) -> None:
         super().__init__(name, parameter_overrides=parameter_overrides or [], **kw)
-        declare_scenario(self)
+        declare_scenario(self, self.MUTABLE_KEYS)
         self.scenario = scenario_from_parameters(self)
         self.timer_mode = self.MODE_KEY is not None and self.scenario[self.MODE_KEY] == "timer"
         if not self.timer_mode:

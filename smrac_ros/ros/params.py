@@ -12,10 +12,14 @@ _TYPES = {"float": Parameter.Type.DOUBLE, "int": Parameter.Type.INTEGER, "bool":
           "str": Parameter.Type.STRING, "floats": Parameter.Type.DOUBLE_ARRAY}
 
 
-def declare_scenario(node: Node) -> None:
-    """Declare every scenario key on ``node`` with its default, description and range."""
+def declare_scenario(node: Node, mutable=()) -> None:
+    """Declare every scenario key on ``node`` with its default, description and range.
+
+    Every key is read-only except those in ``mutable`` (the node validates changes to them).
+    """
     for f in SCHEMA:
-        desc = ParameterDescriptor(description=f.description, type=_TYPES[f.kind].value, read_only=True)
+        desc = ParameterDescriptor(description=f.description, type=_TYPES[f.kind].value,
+                                   read_only=f.key not in mutable)
         if f.kind == "float" and f.low is not None:
             desc.floating_point_range = [FloatingPointRange(from_value=float(f.low), to_value=float(f.high))]
         if f.kind == "int" and f.low is not None:

@@ -9,6 +9,7 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.controller import AircraftController
+from smrac_ros.aircraft.estimates import EstimatesFileError, load_estimates
 from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSpec
 from smrac_ros.aircraft.plant import AircraftPlant
 from smrac_ros.core import SmracGains
@@ -79,8 +80,16 @@ def gains(sc: Scenario) -> SmracGains:
 
 
 def controller(sc: Scenario, nominal: ac.AircraftParams) -> AircraftController:
+    """The aircraft controller, starting from the nominal model or ``controller.initial_estimates_file``."""
+    initial = None
+    if sc["controller.initial_estimates_file"]:
+        try:
+            initial = load_estimates(sc["controller.initial_estimates_file"])
+        except EstimatesFileError as exc:
+            raise ScenarioError(f"controller.initial_estimates_file: {exc}") from None
     return AircraftController(nominal, gains(sc), sc["controller.alpha_beta_loop"],
-                              sc["controller.k_alpha"], sc["controller.k_beta"], sample_time=sc.dt_ns * 1e-9)
+                              sc["controller.k_alpha"], sc["controller.k_beta"], sample_time=sc.dt_ns * 1e-9,
+                              initial_estimates=initial)
 
 
 def initial_state(sc: Scenario, man: Maneuver) -> np.ndarray:
