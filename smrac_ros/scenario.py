@@ -78,6 +78,8 @@ SCHEMA: Tuple[Field, ...] = (
     Field("controller.propagate_inverse", "bool", False, "Propagate M = B_hat^-1 instead of solving"),
     Field("controller.mode", "str", "lockstep", "lockstep: act on the exact-stamp join of our plant's steps; timer: "
           "act at scenario.control_rate_hz on the node's ROS clock with the latest inputs", choices=("lockstep", "timer")),
+    Field("controller.managed", "bool", False, "Start unconfigured and wait for lifecycle transitions "
+          "(ros2 lifecycle set); false: configure and activate at start"),
     Field("controller.max_input_age_s", "float", 0.05, "Timer mode: inputs older than this are stale (estimates "
           "frozen, surfaces held, diagnostics ERROR) [s]", 1e-4, 3600.0),
     Field("controller.initial_estimates_file", "str", "", "Start from the A_hat, B_hat saved in this YAML "

@@ -13,6 +13,12 @@ timer
     yet) are stale: the estimates freeze, the surfaces hold the last command computed from fresh
     inputs (zero before the first), /diagnostics goes to ERROR; it resumes by itself on fresh
     inputs. Stamps are data[0] = t_ns on the node's clock, as our topics carry them.
+
+It is a managed (lifecycle) node. With ``controller.managed`` false (default) it configures and
+activates itself at start, as an ordinary node; with true it starts unconfigured and waits for
+``ros2 lifecycle set``: configure (validate the parameters, build the model, create the topics and
+services), activate (start acting), deactivate (stop publishing, keep the estimates and take
+inputs), cleanup (drop the model and the topics), shutdown.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from pathlib import Path
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -32,6 +39,7 @@ from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.conversions import WIRE, LayoutError
 from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
+from smrac_ros.ros.params import scenario_from_parameters
 from smrac_ros.scenario import ScenarioError, check_value
 from smrac_ros.sim.build import controller, nominal_params
 
@@ -41,46 +49,99 @@ RETUNE = {"controller.adapt": ("adapt", bool), "controller.nu": ("nu", float),
           "controller.Gamma2_diag": ("Gamma2", np.diag)}
 
 
-class ControllerNode(LockstepNode):
+class ControllerNode(LifecycleNodeMixin, LockstepNode):
     """The law on the exact-stamp join (lockstep) or on a timer with the latest inputs (timer)."""
 
     MODE_KEY = "controller.mode"
     MUTABLE_KEYS = tuple(RETUNE)
 
     def __init__(self, **kw) -> None:
-        super().__init__("controller_node", **kw)
-        self.controller = controller(self.scenario, nominal_params(self.scenario))
+        LockstepNode.__init__(self, "controller_node", **kw)
+        LifecycleNodeMixin.__init__(self)
         self.dt = self.dt_ns * 1e-9
+        self._surfaces, self._estimates, self._diagnostics = (
+            WIRE["/controller/surfaces"], WIRE["/controller/estimates"], WIRE["/controller/diagnostics"])
+        self.controller = None
+        self.active = False
+        self._entities = []                 # what configure created and cleanup destroys
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        if self.scenario["controller.managed"]:
+            self.paused = True              # no watchdog while a manager decides
+            self.get_logger().info("managed: unconfigured, waiting for 'ros2 lifecycle set /controller_node configure'")
+        else:
+            self.trigger_configure()
+            self.trigger_activate()
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        """Validate the parameters, build the model, create the topics, services and timer."""
+        try:
+            self.scenario = scenario_from_parameters(self)
+            self.controller = controller(self.scenario, nominal_params(self.scenario))
+        except ScenarioError as exc:
+            self.get_logger().error(f"configure: invalid parameter: {exc}")
+            return TransitionCallbackReturn.FAILURE
         q = LOCKSTEP_QOS
         self.pub_surfaces = self.create_publisher(Vector3Stamped, "/controller/surfaces", q)
         self.pub_estimates = self.create_publisher(Float64MultiArray, "/controller/estimates", q)
         self.pub_diag = self.create_publisher(Float64MultiArray, "/controller/diagnostics", q)
-        self._surfaces, self._estimates, self._diagnostics = (
-            WIRE["/controller/surfaces"], WIRE["/controller/estimates"], WIRE["/controller/diagnostics"])
+        self._entities = [self.pub_surfaces, self.pub_estimates, self.pub_diag,
+                          self.create_service(Trigger, "~/reset_estimates", self._on_reset_estimates),
+                          self.create_service(Trigger, "~/save_estimates", self._on_save_estimates)]
         self.k = 0
         self.state = None
         self.reference = None
         self._sigma_min_initial = self.controller.smrac.min_singular_value_B_hat()
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_service(Trigger, "~/reset_estimates", self._on_reset_estimates)
-        self.create_service(Trigger, "~/save_estimates", self._on_save_estimates)
         # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
         if self.timer_mode:
             self.max_input_age_ns = int(self.scenario["controller.max_input_age_s"] * 1e9)
             self.latest = {"/aircraft/state": None, "/reference/state": None}     # (t_ns, values)
             for topic in self.latest:
-                self.create_subscription(Float64MultiArray, topic, self._latest_taker(topic), LATEST_QOS, raw=True)
+                self._entities.append(self.create_subscription(Float64MultiArray, topic, self._latest_taker(topic),
+                                                               LATEST_QOS, raw=True))
             self._held_u = [0.0, 0.0, 0.0]
             self._last_tick_ns = None
             self.input_age_s = None
             self.stale = True
-            self._timer = self.create_timer(self.dt_ns * 1e-9, self._tick)      # the node's ROS clock
+            self._entities.append(self.create_timer(self.dt_ns * 1e-9, self._tick))      # the node's ROS clock
         else:
-            self.create_subscription(Float64MultiArray, "/aircraft/state", self._on_state, q, raw=True)
-            self.create_subscription(Float64MultiArray, "/reference/state", self._on_reference, q, raw=True)
+            self._entities += [
+                self.create_subscription(Float64MultiArray, "/aircraft/state", self._on_state, q, raw=True),
+                self.create_subscription(Float64MultiArray, "/reference/state", self._on_reference, q, raw=True)]
         self.progress("plant_node on /aircraft/state", startup=True)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self.active, self.paused = True, False
+        self.progress("plant_node on /aircraft/state", startup=self.k == 0)
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        """Stop publishing; the estimates (and the latest inputs) are kept."""
+        self.active, self.paused = False, True
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        """Drop the model, the topics, the services and the timer (back to unconfigured)."""
+        from rclpy.publisher import Publisher
+        from rclpy.service import Service
+        from rclpy.subscription import Subscription
+        destroy = {Publisher: self.destroy_publisher, Subscription: self.destroy_subscription,
+                   Service: self.destroy_service}
+        for entity in self._entities:
+            destroy.get(type(entity), self.destroy_timer)(entity)
+        self._entities = []
+        self.controller = None
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        self.active, self.paused = False, True
+        return self.on_cleanup(state) if self.controller is not None else TransitionCallbackReturn.SUCCESS
 
     def diagnostic_report(self) -> diagnostics.Report:
+        if self.controller is None or not self.active:
+            return (diagnostics.WARN, "inactive (lifecycle)" if self.controller is not None else "unconfigured (lifecycle)",
+                    {"steps": self.steps_done})
         if self.timer_mode:
             return diagnostics.controller_report(self.controller, True, self.input_age_s,
                                                  self.scenario["controller.max_input_age_s"], self.k,
@@ -91,6 +152,8 @@ class ControllerNode(LockstepNode):
     def _on_set_parameters(self, params) -> SetParametersResult:
         """Adaptation on/off, nu, the dead zone and the Gammas change live; a bad value is refused."""
         changes, values = {}, {}
+        if self.controller is None:          # unconfigured: checked at configure
+            return SetParametersResult(successful=True)
         for p in params:
             if p.name not in RETUNE:
                 continue                         # read-only keys are refused by rclpy itself
@@ -111,6 +174,9 @@ class ControllerNode(LockstepNode):
         return SetParametersResult(successful=True)
 
     def _on_reset_estimates(self, _request, response):
+        if self.controller is None:
+            response.success, response.message = False, "unconfigured"
+            return response
         self.controller.reset_estimates()
         response.success, response.message = True, "A_hat, B_hat reset to the nominal model"
         self.get_logger().info(response.message)
@@ -142,6 +208,9 @@ class ControllerNode(LockstepNode):
 
     def _tick(self) -> None:
         """One control period on the timer: act on fresh inputs, hold on stale ones."""
+        if not self.active:
+            self._last_tick_ns = None
+            return
         now = self.get_clock().now().nanoseconds
         dt = self.dt if self._last_tick_ns is None else (now - self._last_tick_ns) * 1e-9
         self._last_tick_ns = now
@@ -193,7 +262,7 @@ class ControllerNode(LockstepNode):
             self._maybe_act()
 
     def _maybe_act(self) -> None:
-        if self.state is None or self.reference is None or self.finished:
+        if self.state is None or self.reference is None or self.finished or not self.active:
             self.progress("reference_node on /reference/state" if self.reference is None
                           else "plant_node on /aircraft/state")
             return

@@ -93,6 +93,7 @@ class LockstepNode(Node):
         self.dt_ns = self.scenario.dt_ns
         self.steps = self.scenario.steps
         self.on_change: Optional[Callable[[], None]] = None    # called when finished/failure change
+        self.paused = False                  # no watchdog (e.g. a managed node that is not active)
         self._finished = False
         self.failure: Optional[str] = None
         self._waiting_for = "startup"
@@ -166,7 +167,7 @@ class LockstepNode(Node):
             self.on_change()
 
     def _check_watchdog(self) -> None:
-        if self.finished or self.failure or self.timer_mode:
+        if self.finished or self.failure or self.timer_mode or self.paused:
             return
         idle = time.monotonic() - self._last_progress
         key = "ros.startup_timeout_s" if self._in_startup else "ros.watchdog_s"

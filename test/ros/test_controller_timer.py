@@ -144,3 +144,71 @@ def test_every_node_publishes_its_status_on_diagnostics(ros):
     ex.shutdown()
     for n in nodes + [listener]:
         n.destroy_node()
+
+
+def test_managed_controller_walks_every_lifecycle_transition(ros):
+    from lifecycle_msgs.msg import State, Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    sc, ctrl = _timer_controller(**{"controller.managed": True})
+    o = build(sc)
+    x = (o.maneuver.initial_state() + np.radians([3.0, 2.0, -2.0, 0, 0, 0, 0, 0])).tolist() + [0.0] * 3
+    ref = o.maneuver.sample(0.0).as_vector().tolist()
+    manager = rclpy.create_node("lifecycle_manager")
+    pub_state = manager.create_publisher(Float64MultiArray, "/aircraft/state", 10)
+    pub_ref = manager.create_publisher(Float64MultiArray, "/reference/state", 10)
+    surfaces = []
+    manager.create_subscription(Vector3Stamped, "/controller/surfaces", surfaces.append, 1000)
+    ex = make_executor()
+    ex.add_node(ctrl)
+    ex.add_node(manager)
+
+    def call(srv_type, name, request):
+        cli = manager.create_client(srv_type, name)
+        deadline = time.monotonic() + 10.0
+        while not cli.service_is_ready() and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.02)
+        future = cli.call_async(request)
+        while not future.done() and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.02)
+        return future.result()
+
+    def transition(tid):
+        assert call(ChangeState, "/controller_node/change_state",
+                    ChangeState.Request(transition=Transition(id=tid))).success, tid
+        return call(GetState, "/controller_node/get_state", GetState.Request()).current_state.id
+
+    def feed(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            now = manager.get_clock().now().nanoseconds
+            pub_state.publish(labelled_array(STATE_LAYOUT, now, x))
+            pub_ref.publish(labelled_array(REFERENCE_LAYOUT, now, ref))
+            stop = time.monotonic() + 0.01
+            while time.monotonic() < stop:
+                ex.spin_once(timeout_sec=0.002)
+
+    assert call(GetState, "/controller_node/get_state", GetState.Request()).current_state.id == State.PRIMARY_STATE_UNCONFIGURED
+    assert ctrl.controller is None and ctrl.count_publishers("/controller/surfaces") == 0
+    assert transition(Transition.TRANSITION_CONFIGURE) == State.PRIMARY_STATE_INACTIVE
+    feed(0.4)
+    assert ctrl.controller is not None and surfaces == []                   # configured, not acting
+    assert transition(Transition.TRANSITION_ACTIVATE) == State.PRIMARY_STATE_ACTIVE
+    feed(0.5)
+    assert len(surfaces) > 20
+    assert transition(Transition.TRANSITION_DEACTIVATE) == State.PRIMARY_STATE_INACTIVE
+    kept = ctrl.controller.smrac.A_hat.copy()
+    n_before = len(surfaces)
+    feed(0.4)
+    assert len(surfaces) <= n_before + 1                                      # at most one in flight
+    np.testing.assert_array_equal(ctrl.controller.smrac.A_hat, kept)         # estimates kept
+    assert not np.array_equal(kept, ctrl.controller.smrac.A_0)               # ... and they had learned
+    assert transition(Transition.TRANSITION_ACTIVATE) == State.PRIMARY_STATE_ACTIVE
+    feed(0.3)
+    assert len(surfaces) > n_before + 10 and not np.array_equal(ctrl.controller.smrac.A_hat, kept)
+    assert transition(Transition.TRANSITION_DEACTIVATE) == State.PRIMARY_STATE_INACTIVE
+    assert transition(Transition.TRANSITION_CLEANUP) == State.PRIMARY_STATE_UNCONFIGURED
+    assert ctrl.controller is None and ctrl.count_publishers("/controller/surfaces") == 0
+    assert transition(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN) == State.PRIMARY_STATE_FINALIZED
+    ex.shutdown()
+    ctrl.destroy_node()
+    manager.destroy_node()
