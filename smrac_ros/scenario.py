@@ -50,6 +50,10 @@ SCHEMA: Tuple[Field, ...] = (
     Field("scenario.plant_substeps", "int", 4, "RK4 substeps of the plant per control period", 1, 1000),
     Field("scenario.departure_deg", "float", 45.0, "Loss of control: an attitude error beyond this ends the run "
           "as diverged [deg]", 1.0, 180.0),
+    Field("plant.real_time_factor", "float", 0.0, "0: lockstep (the plant steps on each command); > 0: the plant "
+          "runs free, paced at this multiple of real time, with the latest command (run_all --real-time)", 0.0, 1000.0),
+    Field("reference.mode", "str", "lockstep", "lockstep: a sample for each /clock tick of our plant; timer: on a "
+          "timer at scenario.control_rate_hz on the node's ROS clock", choices=("lockstep", "timer")),
     Field("aircraft.parameter_set", "str", "A", "Derivative set of shared/aircraft/README.md", choices=("A", "B")),
     Field("perturbation.fraction", "float", 0.3, "Plant derivative error: nominal*(1 + fraction*U(-1,1))", 0.0, 0.95),
     Field("perturbation.seed", "int", 1, "Seed of the perturbation draw", 0, 2**31 - 1),
@@ -223,11 +227,13 @@ class Scenario:
             doc = yaml.safe_load(text)
         except yaml.YAMLError as exc:
             raise ScenarioError(f"{source}: not valid YAML ({exc.__class__.__name__})") from None
-        return cls.from_flat(flatten(ros_parameters_section(doc, source)), overrides)
+        flat = flatten(ros_parameters_section(doc, source))
+        flat.pop("use_sim_time", None)          # a ROS parameter of every node, not a scenario key
+        return cls.from_flat(flat, overrides)
 
-    def to_ros_yaml(self) -> str:
-        """The scenario as a ROS parameters file (all keys, nested)."""
-        tree: dict = {}
+    def to_ros_yaml(self, use_sim_time: Optional[bool] = None) -> str:
+        """The scenario as a ROS parameters file (all keys, nested; ``use_sim_time`` too if given)."""
+        tree: dict = {} if use_sim_time is None else {"use_sim_time": bool(use_sim_time)}
         for key, value in self.values.items():
             node = tree
             parts = key.split(".")

@@ -232,6 +232,8 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
         u = self.controller.command(x[:8], ReferenceSample.from_vector(t_ref * 1e-9, r))
         self._held_u = u.tolist()
         self._publish_step(now, u, dt, x[8:11])
+        if self.scenario["plant.real_time_factor"] > 0 and now >= self.steps * self.dt_ns:
+            self.finished = True             # our free-running stack (sim time): the run ends
 
     # -- lockstep ---------------------------------------------------------------------------
 

@@ -3,6 +3,12 @@
 Publishes /clock and /aircraft/{attitude, body_rates, air_data, state} for step k, then waits for
 /controller/surfaces stamped t_k; on it, publishes /clock(t_k+1), integrates to t_k+1 and
 publishes the aircraft topics of step k+1.
+
+With ``plant.real_time_factor`` > 0 (``run_all --real-time``) it runs free instead: a wall-clock
+timer paces the steps at that multiple of real time, each step publishes /clock(t_k) and the
+aircraft topics and then integrates with the latest command (best-effort, from anyone; the trim
+surfaces of the nominal reference until the first arrives). The controller and the reference then
+run in timer mode on that /clock.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ from std_msgs.msg import Empty, Float64MultiArray, UInt64
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.cdr import CdrError, decode_vector3_stamped, encode_clock
 from smrac_ros.ros.conversions import WIRE
-from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
+from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.sim.build import build
 
 
@@ -41,7 +47,12 @@ class PlantNode(LockstepNode):
         # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
         self._wire = [WIRE[t] for t in ("/aircraft/attitude", "/aircraft/body_rates", "/aircraft/air_data",
                                         "/aircraft/state")]
-        self.create_subscription(Vector3Stamped, "/controller/surfaces", self._on_surfaces, q, raw=True)
+        self.free_factor = self.scenario["plant.real_time_factor"]
+        if self.free_factor > 0:
+            self._latest_u = self.objects.maneuver.sample(0.0).u_r.tolist()      # trim until a command arrives
+            self.create_subscription(Vector3Stamped, "/controller/surfaces", self._take_latest, LATEST_QOS, raw=True)
+        else:
+            self.create_subscription(Vector3Stamped, "/controller/surfaces", self._on_surfaces, q, raw=True)
         self.k = 0
         self.started = False
         self.recorders_ready = 0
@@ -96,7 +107,31 @@ class PlantNode(LockstepNode):
             return
         self.started = True
         self._start_timer.cancel()
+        if self.free_factor > 0:
+            self._free_timer = self.create_timer(self.dt / self.free_factor, self._free_step, clock=self._wall)
+            return
         self._publish_step()
+
+    # -- free running (plant.real_time_factor > 0) ---------------------------------------------
+    def _take_latest(self, data: bytes) -> None:
+        try:
+            _t, _frame, u = decode_vector3_stamped(data)
+        except CdrError as exc:
+            self.get_logger().error(f"/controller/surfaces: refused: {exc}", throttle_duration_sec=1.0)
+            return
+        if all(map(math.isfinite, u)):
+            self._latest_u = list(u)
+
+    def _free_step(self) -> None:
+        """One paced step: publish step k, then integrate to t_k+1 with the latest command."""
+        self._publish_step()
+        if self.k >= self.steps:
+            self.plant.actuate(self._latest_u, self.dt)
+            self._free_timer.cancel()
+            self.finished = True
+            return
+        self.plant.step(self._latest_u, self.dt)
+        self.k += 1
 
     def _publish_step(self) -> None:
         """Step k: /clock(t_k), then the aircraft topics."""

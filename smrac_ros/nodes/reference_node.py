@@ -1,4 +1,8 @@
-"""reference_node: publishes the reference maneuver sample for every /clock tick."""
+"""reference_node: publishes the reference maneuver sample for every /clock tick.
+
+With ``reference.mode: timer`` it publishes instead on a timer at ``scenario.control_rate_hz`` on its
+ROS clock (sim time from /clock with ``use_sim_time``, else wall time), sampled at the clock's time.
+"""
 
 from __future__ import annotations
 
@@ -22,6 +26,8 @@ PLAN_STEPS = 6000          # samples planned before the run (60 s at 100 Hz, 0.7
 class ReferenceNode(LockstepNode):
     """sigma_r, omega_r, omega_r_dot and the full sample at each sim time t_k."""
 
+    MODE_KEY = "reference.mode"
+
     def __init__(self, **kw) -> None:
         super().__init__("reference_node", **kw)
         self.maneuver = maneuver(self.scenario, nominal_params(self.scenario))
@@ -30,10 +36,15 @@ class ReferenceNode(LockstepNode):
         self.pub_rates = self.create_publisher(Vector3Stamped, "/reference/body_rates", q)
         self.pub_accel = self.create_publisher(Vector3Stamped, "/reference/body_accel", q)
         self.pub_state = self.create_publisher(Float64MultiArray, "/reference/state", q)
-        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
-        self.create_subscription(Clock, "/clock", self._on_clock, q, raw=True)
         self._wire = [WIRE[t] for t in ("/reference/attitude", "/reference/body_rates", "/reference/body_accel",
                                         "/reference/state")]
+        if self.timer_mode:
+            self._sim_time = self.get_parameter("use_sim_time").value
+            self._t0_ns = None               # wall time: the maneuver starts at the first tick
+            self.create_timer(self.dt_ns * 1e-9, self._tick)              # the node's ROS clock
+            return
+        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
+        self.create_subscription(Clock, "/clock", self._on_clock, q, raw=True)
         self.next_k = 0
         # Plan the first PLAN_STEPS samples now (during discovery), stream the rest: the same
         # sequential generator either way, so the values are identical and memory stays bounded.
@@ -59,12 +70,7 @@ class ReferenceNode(LockstepNode):
             v = self._next[1]
         else:
             v = self.maneuver.sample(t_ns * 1e-9).as_vector()
-        v = v.tolist()
-        att, rates, accel, state = self._wire
-        self.pub_state.publish(state.encode(t_ns, v))            # the controller's input first
-        self.pub_att.publish(att.encode(t_ns, v[0], v[1], v[2]))
-        self.pub_rates.publish(rates.encode(t_ns, v[3], v[4], v[5]))
-        self.pub_accel.publish(accel.encode(t_ns, v[6], v[7], v[8]))
+        self._publish(t_ns, v.tolist())
         self.next_k += 1
         self.steps_done = self.next_k
         if self.next_k > self.steps:
@@ -73,6 +79,28 @@ class ReferenceNode(LockstepNode):
             # past the plan: sample the next step now, while the controller and the plant work
             self._next = (self.next_k, self.maneuver.sample(self.next_k * self.dt_ns * 1e-9).as_vector())
         self.progress("plant_node on /clock")
+
+    def _tick(self) -> None:
+        """Timer mode: the sample at the clock's time (sim time; or wall time since the first tick).
+
+        With sim time the node's part ends at scenario.duration, as in lockstep.
+        """
+        t_ns = self.get_clock().now().nanoseconds
+        if self._t0_ns is None:
+            self._t0_ns = 0 if self._sim_time else t_ns
+        t_run = t_ns - self._t0_ns
+        self._publish(t_ns, self.maneuver.sample(t_run * 1e-9).as_vector().tolist())
+        self.steps_done += 1
+        self.progress("the clock")
+        if self._sim_time and t_run >= self.steps * self.dt_ns:
+            self.finished = True
+
+    def _publish(self, t_ns: int, v) -> None:
+        att, rates, accel, state = self._wire
+        self.pub_state.publish(state.encode(t_ns, v))            # the controller's input first
+        self.pub_att.publish(att.encode(t_ns, v[0], v[1], v[2]))
+        self.pub_rates.publish(rates.encode(t_ns, v[3], v[4], v[5]))
+        self.pub_accel.publish(accel.encode(t_ns, v[6], v[7], v[8]))
 
 
 def main(args=None) -> int:

@@ -20,8 +20,11 @@ PROGRESS_EVERY = 10          # steps between /smrac/recorder_progress reports
 class RecorderNode(Node):
     """Subscribes (raw) to every topic of the TOPICS table and writes it to ``path``."""
 
-    def __init__(self, path, steps: int, metadata=None, dt_ns: int = 0, **kw) -> None:
+    def __init__(self, path, steps: int, metadata=None, dt_ns: int = 0, paced: bool = False, **kw) -> None:
         super().__init__("smrac_recorder", **kw)
+        # paced (run_all --real-time): the controller and the reference act on their timers, so a
+        # run is complete when the plant's /clock has every step; other topics have what came
+        self.paced = bool(paced)
         self.recorder = McapRecorder(path, metadata)
         self.steps = steps
         self.dt_ns = int(dt_ns)            # > 0: count stamps that do not follow t + dt_ns (lost messages)
@@ -79,14 +82,16 @@ class RecorderNode(Node):
                 self.recorded_through = through
                 self.last_wall = time.monotonic()
                 self._progress_pub.publish(UInt64(data=max(through, 0)))
-            if count >= self.steps + 1 and topic in _CLOSING_TOPICS and self.complete:
+            if count >= self.steps + 1 and (topic in _CLOSING_TOPICS or self.paced) and self.complete:
                 self.last_wall = time.monotonic()
                 if self.on_change is not None:
                     self.on_change()
 
     @property
     def complete(self) -> bool:
-        """All steps of the run are on file (the last command closes a run)."""
+        """All steps of the run are on file (the last command closes a lockstep run)."""
+        if self.paced:
+            return self._topic_state["/clock"][1] >= self.steps + 1
         return self._topic_state["/controller/diagnostics"][1] >= self.steps + 1 and \
             self._topic_state["/aircraft/state"][1] >= self.steps + 1
 

@@ -44,6 +44,10 @@ def main(argv=None) -> int:
     ap.add_argument("--in-process", action="store_true", help="all nodes on one executor in this process")
     ap.add_argument("-p", dest="overrides", action="append", default=[], help="key:=value (ROS -p syntax)")
     ap.add_argument("--no-report", action="store_true", help="skip the figures and metrics")
+    ap.add_argument("--real-time", nargs="?", type=float, const=1.0, default=None, metavar="FACTOR",
+                    help="pace the stack against the wall clock at FACTOR x real time (default 1): the plant runs "
+                         "free, the controller and the reference act on timers on its /clock (to watch live in rqt "
+                         "or Foxglove; not deterministic, no lockstep report)")
     ap.add_argument("--dds-profile", metavar="FILE", default=None,
                     help="Fast DDS XML profile of every process of the run, or 'none' for Fast DDS's defaults "
                          "(default: a profile already in place, i.e. $FASTRTPS_DEFAULT_PROFILES_FILE or "
@@ -51,7 +55,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     # Everything is checked before any node starts.
     try:
-        sc = Scenario.from_yaml(args.config, parse_overrides(args.overrides))
+        overrides = parse_overrides(args.overrides)
+        if args.real_time is not None:
+            if not args.real_time > 0:
+                return _fail(f"--real-time: the factor must be > 0, got {args.real_time}")
+            overrides.update({"plant.real_time_factor": args.real_time, "controller.mode": "timer",
+                              "reference.mode": "timer"})
+        sc = Scenario.from_yaml(args.config, overrides)
         from smrac_ros.sim.build import build
         build(sc)                 # cross-field checks (limits, maneuver fit) before any node starts
     except ScenarioError as exc:
@@ -84,14 +94,19 @@ def _main(args, sc, dds_profile, lease) -> int:
     # every publisher waits for our recorder as well as for its peers
     sc = Scenario.from_flat(sc.values, {"ros.expected_recorders": 1})
     params_file = out / "scenario.yaml"
-    params_file.write_text(sc.to_ros_yaml())
+    paced = sc["plant.real_time_factor"] > 0
+    # paced: the timer-mode nodes take sim time from the plant's /clock (lockstep nodes force it anyway)
+    params_file.write_text(sc.to_ros_yaml(use_sim_time=True if paced else None))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     mcap_path = out / "run.mcap"
     code, failure = _run(sc, params_file, mcap_path, args.in_process, dds_profile)
     if failure:
         print(f"run_all: {failure}", file=sys.stderr)
     print(f"run_all: recording {mcap_path}")
-    if code == 0 and not args.no_report:
+    if code == 0 and paced:
+        print("run_all: paced run (--real-time): not lockstep, so no offline report; open run.mcap in Foxglove "
+              "(config/foxglove_layout.json)")
+    elif code == 0 and not args.no_report:
         _report(sc, mcap_path, out)
     return code
 
@@ -157,7 +172,9 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                 "dds_profile": dds_profile or None, "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"])}
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
-    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, dt_ns=sc.dt_ns)
+    paced = sc["plant.real_time_factor"] > 0
+    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, dt_ns=0 if paced else sc.dt_ns,
+                            paced=paced)
     executor = make_executor()
     executor.add_node(recorder)
     procs = {}

@@ -212,3 +212,26 @@ def test_managed_controller_walks_every_lifecycle_transition(ros):
     ex.shutdown()
     ctrl.destroy_node()
     manager.destroy_node()
+
+
+def test_run_all_real_time_paces_the_stack_on_the_plants_clock(tmp_path):
+    """--real-time 5: the plant runs free at 5x real time; the controller and the reference act on
+    their timers on its /clock, and the airplane still flies the maneuver."""
+    import json
+    from smrac_ros.tools import run_all
+    from smrac_ros.tools.mcap_run import read_topics
+    out = tmp_path / "paced"
+    code = run_all.main(["--config", "config/paper_disturbed.yaml", "--output", str(out), "--in-process",
+                         "--real-time", "5", "-p", "scenario.duration:=4.0"])
+    assert code == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    assert sc["controller.mode"] == sc["reference.mode"] == "timer" and sc["plant.real_time_factor"] == 5.0
+    info = json.loads((out / "run.json").read_text())
+    assert info["stepping_s"] == pytest.approx(4.0 / 5, rel=0.2)                 # paced by the wall clock
+    topics = read_topics(out / "run.mcap")
+    assert len(topics["/clock"]) == sc.steps + 1
+    assert len(topics["/controller/surfaces"]) >= 0.9 * sc.steps                 # a command (almost) every step
+    state = {m.data[0]: np.array(m.data[1:4]) for _, m in topics["/aircraft/state"]}
+    ref = {m.data[0]: np.array(m.data[1:4]) for _, m in topics["/reference/state"]}
+    errors = np.degrees([state[t] - ref[t] for t in sorted(set(state) & set(ref))])
+    assert len(errors) >= 0.9 * sc.steps and np.abs(errors).max() < 8.0

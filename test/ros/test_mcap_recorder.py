@@ -1,6 +1,7 @@
 """The streaming MCAP writer read back by the mcap library (indexed, streaming, CRCs) and rosbags."""
 
 import os
+from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
@@ -9,6 +10,8 @@ from mcap.stream_reader import StreamReader
 
 from smrac_ros.ros import mcap_recorder
 from smrac_ros.ros.lockstep import TOPICS
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _record(path, steps, chunk_bytes, monkeypatch, fail_at=None):
@@ -65,3 +68,35 @@ def test_a_failed_run_still_leaves_a_finalized_readable_file(tmp_path, monkeypat
     from rosbags.highlevel import AnyReader
     with AnyReader([path]) as bag:
         assert sum(1 for _ in bag.messages()) == 60 * len(TOPICS)
+
+
+def test_foxglove_layout_plots_only_recorded_fields_with_the_labels_they_carry():
+    """config/foxglove_layout.json: every plotted path is a recorded topic and a field it has, an
+    array index carries the label it shows, and the panel tree and the panels agree."""
+    import json
+    import re
+    from smrac_ros.ros.conversions import WIRE
+    from smrac_ros.ros.lockstep import TOPICS
+    layout = json.loads((REPO / "config" / "foxglove_layout.json").read_text())
+    panels = layout["configById"]
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+    assert sorted(leaves(layout["layout"])) == sorted(panels)
+    wanted = {"/aircraft/attitude", "/reference/attitude", "/aircraft/body_rates", "/aircraft/air_data",
+              "/controller/surfaces", "/controller/estimates", "/controller/diagnostics", "/aircraft/state"}
+    seen = set()
+    for panel in panels.values():
+        assert panel["paths"], panel["title"]
+        for path in panel["paths"]:
+            m = re.fullmatch(r"(/[\w/]+)\.(vector\.[xyz]|data\[(\d+)\])(\.@degrees)?", path["value"])
+            assert m, path["value"]
+            topic, field, index = m.group(1), m.group(2), m.group(3)
+            assert topic in TOPICS, topic
+            seen.add(topic)
+            if index is not None:
+                assert TOPICS[topic] == "std_msgs/msg/Float64MultiArray"
+                assert WIRE[topic].layout[int(index)] == path["label"], path
+            else:
+                assert TOPICS[topic] == "geometry_msgs/msg/Vector3Stamped"
+    assert wanted <= seen
