@@ -33,7 +33,7 @@ def test_colcon_install_has_the_ament_layout(install):
         assert path.is_file() and os.access(path, os.X_OK), exe
     assert (pkg / "share" / "ament_index" / "resource_index" / "packages" / "smrac_ros").is_file()
     assert (pkg / "share" / "smrac_ros" / "package.xml").is_file()
-    shipped = {p.name for p in (REPO / "config").glob("*.yaml")} | {"fastdds_lockstep.xml"}
+    shipped = {p.name for p in (REPO / "config").glob("*.yaml")} | {"fastdds_lockstep.xml", "foxglove_layout.json"}
     assert {p.name for p in (pkg / "share" / "smrac_ros" / "config").glob("*.*")} == shipped
     assert (pkg / "lib" / "python3.11" / "site-packages" / "smrac_ros" / "aircraft" / "sets.yaml").is_file()
 
