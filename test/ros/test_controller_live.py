@@ -1,7 +1,5 @@
 """controller_node changed while running, and learned estimates kept (issue #14, part 4)."""
 
-import time
-
 import numpy as np
 import pytest
 import rclpy
@@ -17,6 +15,7 @@ from smrac_ros.scenario import Scenario, ScenarioError
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
 from smrac_ros.tools.report import errors_deg
+from support.ros_calls import call_service
 
 
 @pytest.fixture
@@ -36,22 +35,10 @@ def node(tmp_path):
     rclpy.try_shutdown()
 
 
-def _call(ex, client_node, srv_type, name, request):
-    cli = client_node.create_client(srv_type, name)
-    deadline = time.monotonic() + 10.0
-    while not cli.service_is_ready() and time.monotonic() < deadline:
-        ex.spin_once(timeout_sec=0.05)
-    future = cli.call_async(request)
-    while not future.done() and time.monotonic() < deadline:
-        ex.spin_once(timeout_sec=0.05)
-    assert future.done(), name
-    return future.result()
-
-
 def _set(ex, client_node, name, value):
     """What ``ros2 param set /controller_node NAME VALUE`` does: the node's set_parameters service."""
     req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-    return _call(ex, client_node, SetParameters, "/controller_node/set_parameters", req).results[0]
+    return call_service(ex, client_node, SetParameters, "/controller_node/set_parameters", req).results[0]
 
 
 def test_param_set_changes_the_law_live_and_a_bad_value_is_refused_keeping_the_old(node):
@@ -85,12 +72,12 @@ def test_reset_and_save_estimates_services(node, tmp_path):
     nominal = n.controller.nominal
     smrac.A_hat = smrac.A_hat + 0.5
     smrac.B_hat = smrac.B_hat * 1.3
-    saved = _call(ex, client, Trigger, "/controller_node/save_estimates", Trigger.Request())
+    saved = call_service(ex, client, Trigger, "/controller_node/save_estimates", Trigger.Request())
     assert saved.success and str(tmp_path / "learned.yaml") in saved.message
     A, B = load_estimates(tmp_path / "learned.yaml")
     np.testing.assert_array_equal(A, smrac.A_hat)
     np.testing.assert_array_equal(B, smrac.B_hat)
-    reset = _call(ex, client, Trigger, "/controller_node/reset_estimates", Trigger.Request())
+    reset = call_service(ex, client, Trigger, "/controller_node/reset_estimates", Trigger.Request())
     assert reset.success
     np.testing.assert_array_equal(smrac.A_hat, ac.a_matrix(nominal))
     np.testing.assert_array_equal(smrac.B_hat, ac.b_matrix(nominal))

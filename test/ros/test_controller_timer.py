@@ -17,6 +17,7 @@ from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_a
 from smrac_ros.ros.lockstep import make_executor
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import build
+from support.ros_calls import call_service
 
 
 @pytest.fixture
@@ -163,14 +164,7 @@ def test_managed_controller_walks_every_lifecycle_transition(ros):
     ex.add_node(manager)
 
     def call(srv_type, name, request):
-        cli = manager.create_client(srv_type, name)
-        deadline = time.monotonic() + 10.0
-        while not cli.service_is_ready() and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.02)
-        future = cli.call_async(request)
-        while not future.done() and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.02)
-        return future.result()
+        return call_service(ex, manager, srv_type, name, request)
 
     def transition(tid):
         assert call(ChangeState, "/controller_node/change_state",
