@@ -103,6 +103,16 @@ def disturbance(sc: Scenario) -> np.ndarray:
     return np.radians(sc["disturbance.accel_dps2"])
 
 
+REFERENCE_KEYS = ("aircraft.parameter_set", "actuators.min_deg", "actuators.max_deg", "actuators.rate_dps",
+                  "maneuver.load_factor", "maneuver.heading_change_deg", "maneuver.roll_in_start",
+                  "maneuver.roll_duration", "maneuver.duration", "scenario.control_rate_hz", "scenario.plant_substeps")
+
+
+def reference_key(sc: Scenario) -> tuple:
+    """What the reference of a scenario depends on (the nominal model, the maneuver, the period)."""
+    return tuple(tuple(v) if isinstance(v, list) else v for v in (sc[k] for k in REFERENCE_KEYS))
+
+
 @dataclass
 class RunObjects:
     """Everything a run needs, built once from a scenario."""
@@ -115,11 +125,22 @@ class RunObjects:
     controller: AircraftController
 
 
-def build(sc: Scenario) -> RunObjects:
-    """All pure objects of a run."""
+def build(sc: Scenario, maneuvers=None) -> RunObjects:
+    """All pure objects of a run.
+
+    ``maneuvers``: an optional dict that keeps the reference of each distinct (nominal model,
+    maneuver, period) across calls (the batched simulator builds many members on one reference;
+    the design solve is most of a build's cost).
+    """
     nominal = nominal_params(sc)
     truth = perturbed_params(sc, nominal)
-    man = maneuver(sc, nominal)
+    if maneuvers is None:
+        man = maneuver(sc, nominal)
+    else:
+        key = reference_key(sc)
+        if key not in maneuvers:
+            maneuvers[key] = maneuver(sc, nominal)
+        man = maneuvers[key]
     plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
                           sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
     return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal))

@@ -1,0 +1,45 @@
+"""Members per second: the batched simulator beside run_sampled, measured side by side in one run.
+
+    python bench/bench_batched.py [--members 400] [--config config/paper_disturbed_actuators.yaml]
+
+Every member is the config with its own perturbation seed (20 s of flight each). run_sampled is
+timed on the first 5 members; run_batched on all of them at once (build, reference and stepping).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from smrac_ros.scenario import Scenario  # noqa: E402
+from smrac_ros.sim.batched import run_batched  # noqa: E402
+from smrac_ros.sim.sampled import run_sampled  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--members", type=int, default=400)
+    ap.add_argument("--config", default=str(REPO / "config" / "paper_disturbed_actuators.yaml"))
+    args = ap.parse_args(argv)
+    members = [Scenario.from_yaml(args.config, {"perturbation.seed": s}) for s in range(args.members)]
+    t0 = time.perf_counter()
+    for sc in members[:5]:
+        run_sampled(sc)
+    sampled = 5 / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    records = run_batched(members)
+    batched = len(members) / (time.perf_counter() - t0)
+    lost = sum(r.meta["status"] != "ok" for r in records)
+    print(f"{Path(args.config).name}, {args.members} members of {members[0]['scenario.duration']:.0f} s")
+    print(f"run_sampled: {sampled:7.2f} members/s")
+    print(f"run_batched: {batched:7.2f} members/s   ({batched / sampled:.1f}x; {lost} diverged)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,363 @@
+"""Batched sampled-data simulator: many perturbed airplanes stepped together as arrays.
+
+The definition of a run stays ``run_sampled``; this is its twin for campaigns (issue #13): member
+i of ``run_batched(scenarios)`` equals ``run_sampled(scenarios[i])`` in every recorded quantity
+(a test holds random members with every option to 1e-9). Per step, for all members at once:
+the reference sample (one sequence per distinct reference, shared), the law of Eq. (17) with the
+alpha/beta loop, the estimate update (Eqs. 21-25, 32, masks, the hedge, e-mod, normalisation,
+projection box, low-pass filter), and the plant's RK4 through its actuators (delay, lag, rate and
+position limits). A member that loses control (``sampled.departed``) is frozen there with status
+"diverged" and never touches the others.
+
+Members run batched when they share the control period, the run length and the RK4 substeps; a
+member with an option that is not vectorised (the B_hat projection floor, the propagated inverse)
+runs through ``run_sampled`` itself (``run_batched`` says which in ``meta["engine"]``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, List, Sequence
+
+import numpy as np
+
+from smrac_ros.aircraft import model as ac
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.build import RunObjects, build, reference_key
+from smrac_ros.sim.sampled import RunRecord, departed, run_sampled
+
+def vectorised(sc: Scenario) -> bool:
+    """True when every option of ``sc`` has a batched form here."""
+    return not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
+
+
+def run_batched(scenarios: Sequence[Scenario]) -> List[RunRecord]:
+    """One ``RunRecord`` per scenario, as ``run_sampled`` gives it; batched where possible."""
+    out: List[RunRecord] = [None] * len(scenarios)
+    groups: Dict[tuple, List[int]] = {}
+    for i, sc in enumerate(scenarios):
+        if vectorised(sc):
+            groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"]), []).append(i)
+        else:
+            out[i] = run_sampled(sc)
+            out[i].meta["engine"] = "run_sampled"
+    maneuvers: Dict[tuple, object] = {}
+    references: Dict[tuple, np.ndarray] = {}
+    for members in groups.values():
+        for i, rec in zip(members, _Batch([scenarios[i] for i in members], maneuvers, references).run()):
+            out[i] = rec
+    return out
+
+
+def _reference_samples(sc: Scenario, o: RunObjects, cache: Dict[tuple, np.ndarray]) -> np.ndarray:
+    """(steps + 1, 14) reference vectors, generated once per distinct reference and run length."""
+    key = reference_key(sc) + (sc.steps,)
+    if key not in cache:
+        cache[key] = np.array([o.maneuver.sample(k * sc.dt_ns * 1e-9).as_vector() for k in range(sc.steps + 1)])
+    return cache[key]
+
+
+def _euler(phi, theta):
+    """J, J^-1 (N, 3, 3) and the sines and cosines they use."""
+    sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+    tt = np.tan(theta)
+    one, zero = np.ones_like(phi), np.zeros_like(phi)
+    J = np.stack([np.stack([one, sf * tt, cf * tt], -1), np.stack([zero, cf, -sf], -1),
+                  np.stack([zero, sf / ct, cf / ct], -1)], -2)
+    J_inv = np.stack([np.stack([one, zero, -st], -1), np.stack([zero, cf, sf * ct], -1),
+                      np.stack([zero, -sf, cf * ct], -1)], -2)
+    return J, J_inv, (sf, cf, st, ct)
+
+
+def _euler_J_dot(trig, sigma_dot):
+    sf, cf, st, ct = trig
+    tt, sec2 = st / ct, 1.0 / (ct * ct)
+    fd, td = sigma_dot[:, 0], sigma_dot[:, 1]
+    zero = np.zeros_like(fd)
+    return np.stack([
+        np.stack([zero, cf * tt * fd + sf * sec2 * td, -sf * tt * fd + cf * sec2 * td], -1),
+        np.stack([zero, -sf * fd, -cf * fd], -1),
+        np.stack([zero, cf / ct * fd + sf * st * sec2 * td, -sf / ct * fd + cf * st * sec2 * td], -1)], -2)
+
+
+def _mv(M, v):
+    """Batched matrix-vector product."""
+    return np.einsum("nij,nj->ni", M, v)
+
+
+class _Batch:
+    """N members with a common period, length and substeps."""
+
+    def __init__(self, scenarios: Sequence[Scenario], maneuvers: Dict[tuple, object],
+                 references: Dict[tuple, np.ndarray]) -> None:
+        self.scenarios = list(scenarios)
+        sc0 = self.scenarios[0]
+        self.n, self.dt_ns, self.steps, self.substeps = len(self.scenarios), sc0.dt_ns, sc0.steps, sc0["scenario.plant_substeps"]
+        self.dt = self.dt_ns * 1e-9
+        objs = [build(sc, maneuvers) for sc in self.scenarios]
+        self.objects = objs
+        self.refs = np.stack([_reference_samples(sc, o, references) for sc, o in zip(self.scenarios, objs)], 1)
+
+        def col(values):
+            return np.array(values, dtype=float)
+        # truth (plant) and nominal (controller) parameters, one entry per member
+        self.truth = {k: col([o.truth[k] for o in objs]) for k in ac.DERIVATIVES}
+        self.t_alpha0 = col([o.truth.alpha0 for o in objs])
+        self.t_gV = col([o.truth.g_over_V for o in objs])
+        self.t_c0 = np.cos(col([o.truth.theta0 for o in objs]))
+        self.nom = {k: col([o.nominal[k] for o in objs]) for k in ("i1", "i2", "i3", "za", "yb")}
+        self.n_alpha0 = col([o.nominal.alpha0 for o in objs])
+        self.n_gV = col([o.nominal.g_over_V for o in objs])
+        self.n_c0 = np.cos(col([o.nominal.theta0 for o in objs]))
+        self.x = np.stack([o.plant.x for o in objs])
+        self.x0 = self.x.copy()
+        self.d = np.stack([o.plant.d for o in objs])
+        # actuators
+        self.lo = np.stack([o.truth.surface_min for o in objs])
+        self.hi = np.stack([o.truth.surface_max for o in objs])
+        self.rate = np.stack([o.truth.surface_rate for o in objs])
+        self.bw = col([o.plant.actuator.bandwidth for o in objs])
+        self.delay = np.array([o.plant.actuator.delay_steps for o in objs], dtype=int)
+        self.line = np.zeros((self.n, max(1, self.delay.max()) + 1, 3))
+        self.surfaces = np.zeros((self.n, 3))
+        # controller
+        smr = [o.controller.smrac for o in objs]
+        g = [s.gains for s in smr]
+        self.u_lo = np.stack([o.nominal.surface_min for o in objs])
+        self.u_hi = np.stack([o.nominal.surface_max for o in objs])
+        self.Am = np.stack([np.diag(x.Am) for x in g])
+        self.lam = col([x.lam for x in g])
+        self.P = np.stack([x.P for x in g])
+        self.G1 = np.stack([np.diag(x.Gamma1) for x in g])
+        self.G2 = np.stack([np.diag(x.Gamma2) for x in g])
+        self.half_nu = col([0.5 * x.nu for x in g])
+        self.dz = np.stack([x.dead_zone for x in g])
+        self.adapt = np.array([x.adapt for x in g])
+        self.hedge = np.array([x.hedge for x in g])
+        self.e_mod = col([x.e_mod for x in g])
+        self.kappa = col([x.normalize for x in g])
+        self.filter_gain = col([s._filter_gain for s in smr])
+        self.box = [s._box for s in smr]
+        self.A_mask, self.B_mask = smr[0].A_mask, smr[0].B_mask
+        self.A_hat = np.stack([s.A_hat for s in smr])
+        self.B_hat = np.stack([s.B_hat for s in smr])
+        self.A_0, self.B_0 = self.A_hat.copy(), self.B_hat.copy()
+        self.e_h = np.zeros((self.n, 3))
+        self.u_ad = np.zeros((self.n, 3))
+        self.ab_loop = np.array([o.controller.alpha_beta_loop for o in objs])
+        self.k_alpha = col([o.controller.k_alpha for o in objs])
+        self.k_beta = col([o.controller.k_beta for o in objs])
+        self.limit = np.radians(col([sc["scenario.departure_deg"] for sc in self.scenarios]))
+
+    # -- the law ----------------------------------------------------------------------------
+    def _alpha_beta_rates(self, x):
+        da = x[:, 6] - self.n_alpha0
+        G = self.n_gV * (np.cos(x[:, 1]) * np.cos(x[:, 0]) - self.n_c0)
+        a_dot = x[:, 4] - x[:, 3] * x[:, 7] + self.nom["za"] * da + G
+        b_dot = (self.nom["yb"] * x[:, 7] + x[:, 3] * (np.sin(self.n_alpha0) + da) - x[:, 5] * np.cos(self.n_alpha0)
+                 + self.n_gV * np.cos(x[:, 1]) * np.sin(x[:, 0]))
+        return np.stack([a_dot, b_dot], -1)
+
+    def command(self, x, ref):
+        """u (N, 3) of Eq. (17) as ``SmracController.command`` (plus the signals the update needs)."""
+        sigma, omega, eta = x[:, 0:3], x[:, 3:6], x[:, 6:8]
+        sigma_r, omega_r, omega_r_dot = ref[:, 0:3], ref[:, 3:6].copy(), ref[:, 6:9].copy()
+        if self.ab_loop.any():
+            ref_state = np.concatenate([ref[:, 0:6], ref[:, 12:14]], 1)
+            e_ab = x[:, 6:8] - ref[:, 12:14]
+            e_ab_dot = self._alpha_beta_rates(x) - self._alpha_beta_rates(ref_state)
+            on = self.ab_loop.astype(float)
+            omega_r[:, 1] -= on * self.k_alpha * e_ab[:, 0]
+            omega_r[:, 2] += on * self.k_beta * e_ab[:, 1]
+            omega_r_dot[:, 1] -= on * self.k_alpha * e_ab_dot[:, 0]
+            omega_r_dot[:, 2] += on * self.k_beta * e_ab_dot[:, 1]
+        J, J_inv, trig = _euler(sigma[:, 0], sigma[:, 1])
+        J_r, _, trig_r = _euler(sigma_r[:, 0], sigma_r[:, 1])
+        sigma_dot, sigma_r_dot = _mv(J, omega), _mv(J_r, omega_r)
+        s = sigma - sigma_r
+        s_dot = sigma_dot - sigma_r_dot
+        y = s_dot + self.lam[:, None] * s
+        v = (self.Am * y + _mv(J_r, omega_r_dot) + _mv(_euler_J_dot(trig_r, sigma_r_dot), omega_r)
+             - self.lam[:, None] * s_dot - _mv(_euler_J_dot(trig, sigma_dot), omega))
+        p, q, r = omega[:, 0], omega[:, 1], omega[:, 2]
+        H = np.stack([-self.nom["i1"] * q * r, self.nom["i2"] * p * r, -self.nom["i3"] * p * q], -1)
+        psi = _mv(J_inv, v) - H
+        da = eta[:, 0] - self.n_alpha0
+        b = eta[:, 1]
+        G = self.n_gV * (np.cos(sigma[:, 1]) * np.cos(sigma[:, 0]) - self.n_c0)
+        g = np.stack([b, q, r, b * da, r * da, p, da, p * b, G, p * da], -1)
+        u = np.linalg.solve(self.B_hat, (psi - _mv(self.A_hat, g))[..., None])[..., 0]
+        if self.filter_gain.any():
+            u_0 = np.linalg.solve(self.B_0, (psi - _mv(self.A_0, g))[..., None])[..., 0]
+            fg = self.filter_gain[:, None]
+            self.u_ad_next = np.where(fg > 0, self.u_ad + fg * ((u - u_0) - self.u_ad), 0.0)
+            u = np.where(fg > 0, u_0 + self.u_ad_next, u)
+        clipped = np.minimum(np.maximum(u, self.u_lo), self.u_hi)
+        self.saturated = clipped != u
+        return clipped, J, y, g
+
+    def step_estimates(self, u, J, y, g, applied):
+        """One Euler step of the estimates, as ``SmracController.step_estimates``."""
+        if self.filter_gain.any():
+            self.u_ad = self.u_ad_next
+        hedge = self.hedge[:, None]
+        y_t = np.where(hedge, y - self.e_h, y)
+        reg = np.where(hedge, applied, u)
+        y_eff = y_t - np.minimum(np.maximum(y_t, -self.dz), self.dz)                # Eq. (32), 0 width = off
+        self.dead_zone_active = np.where(self.dz.any(1), ~y_eff.any(1), False)
+        z = np.einsum("ni,nij->nj", _mv(self.P, y_eff), J)                          # J^T P pi(y)
+        norm = 1.0 + self.kappa * (np.einsum("ni,ni->n", g, g) + np.einsum("ni,ni->n", reg, reg))
+        z = np.where(self.kappa[:, None] > 0, z / norm[:, None], z)
+        A_dot = (self.G1 * z)[:, :, None] * g[:, None, :]
+        B_dot = (self.G2 * z)[:, :, None] * reg[:, None, :]
+        A_dot -= self.half_nu[:, None, None] * self.A_hat
+        B_dot -= self.half_nu[:, None, None] * self.B_hat
+        leak = self.e_mod * np.sqrt(np.einsum("ni,ni->n", y_eff, y_eff))
+        A_dot -= leak[:, None, None] * (self.A_hat - self.A_0)
+        B_dot -= leak[:, None, None] * (self.B_hat - self.B_0)
+        A_dot *= self.A_mask
+        B_dot *= self.B_mask
+        off = ~self.adapt
+        A_dot[off] = 0.0
+        B_dot[off] = 0.0
+        self.dead_zone_active = self.dead_zone_active & self.adapt
+        self.e_h = np.where(hedge, self.e_h + self.dt * (self.Am * self.e_h + _mv(J, _mv(self.B_hat, applied - u))),
+                            self.e_h)
+        A_new = self.A_hat + self.dt * A_dot
+        B_new = self.B_hat + self.dt * B_dot
+        self.projection_active = np.zeros(self.n, dtype=bool)
+        for i, box in enumerate(self.box):
+            if box is not None:
+                (A_lo, A_hi), (B_lo, B_hi) = box
+                A_b, B_b = np.minimum(np.maximum(A_new[i], A_lo), A_hi), np.minimum(np.maximum(B_new[i], B_lo), B_hi)
+                self.projection_active[i] = bool(np.any(A_b != A_new[i]) or np.any(B_b != B_new[i]))
+                A_new[i], B_new[i] = A_b, B_b
+        self.A_hat, self.B_hat = A_new, B_new
+
+    # -- the plant --------------------------------------------------------------------------
+    def _rhs(self, x, F):
+        """The 8 derivatives (N, 8) with the surface and disturbance terms F (N, 3) held."""
+        T = self.truth
+        phi, theta, p, q, r, alpha, b = x[:, 0], x[:, 1], x[:, 3], x[:, 4], x[:, 5], x[:, 6], x[:, 7]
+        da = alpha - self.t_alpha0
+        sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+        G = self.t_gV * (ct * cf - self.t_c0)
+        w = q * sf + r * cf
+        sa0, ca0 = np.sin(self.t_alpha0), np.cos(self.t_alpha0)
+        return np.stack([
+            p + w * st / ct, q * cf - r * sf, w / ct,
+            T["lb"] * b + T["lq"] * q + T["lr"] * r + (T["lba"] * b + T["lra"] * r) * da + T["lp"] * p
+            - T["i1"] * q * r + F[:, 0],
+            T["mba"] * da + T["mbq"] * q + T["i2"] * p * r - T["mad"] * p * b + T["mad"] * G + F[:, 1],
+            T["nb"] * b + T["nr"] * r + T["np"] * p + T["npa"] * p * da - T["i3"] * p * q + T["nq"] * q + F[:, 2],
+            q - p * b + T["za"] * da + G,
+            T["yb"] * b + p * (sa0 + da) - r * ca0 + self.t_gV * ct * sf], -1)
+
+    def _forcing(self, u):
+        T = self.truth
+        return np.stack([T["lda"] * u[:, 0] + T["ldr"] * u[:, 1] + self.d[:, 0], T["mde"] * u[:, 2] + self.d[:, 1],
+                         T["nda"] * u[:, 0] + T["ndr"] * u[:, 1] + self.d[:, 2]], -1)
+
+    def _lag(self, delta0, target, tau):
+        """``actuator.lag_position`` for every member and surface."""
+        w = np.where(self.bw > 0, self.bw, 1.0)[:, None]
+        e0 = target - delta0
+        knee = self.rate / w
+        sign = np.sign(e0)
+        abs_e0 = np.abs(e0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t1 = np.where(abs_e0 > knee, (abs_e0 - knee) / self.rate, 0.0)
+            on_rate = (abs_e0 > knee) & (tau <= t1)
+            after = np.where(abs_e0 > knee, target - sign * knee * np.exp(-w * (tau - t1)), target - e0 * np.exp(-w * tau))
+            out = np.where(on_rate, delta0 + sign * self.rate * tau, after)
+        return np.where(e0 == 0.0, delta0, out)
+
+    def actuate_and_step(self, u, k, integrate: bool):
+        """``AircraftPlant.actuate`` (+ RK4 when ``integrate``) for every member."""
+        dt = self.dt
+        # delay line: the command that acts now is the one of step k - D (the first one before that)
+        if k == 0:
+            self.line[:] = u[:, None, :]
+        slot = k % self.line.shape[1]
+        self.line[:, slot] = u
+        back = np.maximum(k - self.delay, 0) % self.line.shape[1]
+        cmd = self.line[np.arange(self.n), back]
+        lagged = self.bw > 0
+        first = k == 0
+        # instantaneous actuators: per-step rate limit, then position limits
+        if first:
+            held = cmd
+        else:
+            held = self.surfaces + np.minimum(np.maximum(cmd - self.surfaces, -self.rate * dt), self.rate * dt)
+        held = np.minimum(np.maximum(held, self.lo), self.hi)
+        target = np.minimum(np.maximum(cmd, self.lo), self.hi)
+        start = target if first else self.surfaces
+        h = dt / self.substeps
+        if lagged.any():
+            stages = [self._lag(start, target, j * 0.5 / self.substeps * dt) for j in range(2 * self.substeps + 1)]
+            stages = [np.where(lagged[:, None], s, held) for s in stages]
+        else:
+            stages = [held] * (2 * self.substeps + 1)
+        self.surfaces = stages[-1].copy()
+        if not integrate:
+            return
+        F = [self._forcing(s) for s in stages]
+        x = self.x
+        h2, h6 = 0.5 * h, h / 6.0
+        for i in range(self.substeps):
+            F1, F2, F4 = F[2 * i], F[2 * i + 1], F[2 * i + 2]
+            k1 = self._rhs(x, F1)
+            k2 = self._rhs(x + h2 * k1, F2)
+            k3 = self._rhs(x + h2 * k2, F2)
+            k4 = self._rhs(x + h * k3, F4)
+            x = x + h6 * (k1 + 2.0 * (k2 + k3) + k4)
+        self.x = np.where(self.alive[:, None], x, self.x)
+
+    # -- the run ----------------------------------------------------------------------------
+    def run(self) -> List[RunRecord]:
+        n, steps = self.n, self.steps
+        self.alive = np.ones(n, dtype=bool)
+        ends = np.full(n, steps + 1)
+        departure = np.full(n, np.nan)
+        keys = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")
+        rec = {k: [] for k in keys}
+        for k in range(steps + 1):
+            t = k * self.dt_ns * 1e-9
+            x, ref = self.x.copy(), self.refs[k]
+            out = departed(x, ref[:, 0:3], self.limit) & self.alive
+            if out.any():
+                # frozen: its record ends here; the arrays go on with harmless finite values
+                ends[out], departure[out] = k, t
+                self.alive &= ~out
+                self.x[out], self.A_hat[out], self.B_hat[out] = self.x0[out], self.A_0[out], self.B_0[out]
+                self.e_h[out], self.u_ad[out] = 0.0, 0.0
+                x = self.x.copy()
+            if not self.alive.any():
+                break
+            u, J, y, g = self.command(x, ref)
+            rec["A_hat"].append(self.A_hat.copy())
+            rec["B_hat"].append(self.B_hat.copy())
+            applied = u if k == 0 else self.surfaces
+            self.step_estimates(u, J, y, g, applied)
+            V = np.einsum("ni,nij,nj->n", y, self.P, y)
+            sigma_min = np.linalg.svd(self.B_hat, compute_uv=False)[:, -1]
+            rec["diagnostics"].append(np.concatenate([y, V[:, None], self.dead_zone_active[:, None].astype(float),
+                                                      self.projection_active[:, None].astype(float),
+                                                      self.saturated.astype(float), sigma_min[:, None]], 1))
+            rec["t"].append(np.full(n, t))
+            rec["x"].append(x)
+            rec["ref"].append(ref)
+            rec["u"].append(u)
+            self.actuate_and_step(u, k, integrate=k < steps)
+            rec["surfaces"].append(self.surfaces.copy())
+        arrays = {key: np.stack(v, 1) if v else np.zeros((n, 0)) for key, v in rec.items()}
+        records = []
+        for i, (sc, o) in enumerate(zip(self.scenarios, self.objects)):
+            m = int(ends[i])
+            meta = {"scenario": sc["scenario.name"], "dt": self.dt, "status": "ok",
+                    "departure_deg": sc["scenario.departure_deg"], "engine": "batched"}
+            if m <= steps:
+                meta.update(status="diverged", departure_time=float(departure[i]))
+            records.append(RunRecord(**{key: arrays[key][i, :m] for key in keys},
+                                     A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta))
+        return records

@@ -1,0 +1,50 @@
+"""The batched simulator is run_sampled, member by member (issue #13's engine)."""
+
+import numpy as np
+
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.batched import run_batched
+from smrac_ros.sim.sampled import run_sampled
+
+RECORDED = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")
+
+
+def _random_members(n, seed):
+    """Members with every option drawn at random (one of them loses control, one is not vectorised)."""
+    rng = np.random.default_rng(seed)
+    members = []
+    for i in range(n):
+        ov = {"scenario.duration": 4.0, "perturbation.seed": int(rng.integers(0, 1000)),
+              "aircraft.parameter_set": str(rng.choice(["A", "B"])),
+              "actuators.bandwidth_rad_s": float(rng.choice([0.0, 20.2, 40.0])),
+              "actuators.delay_steps": int(rng.integers(0, 4)),
+              "actuators.rate_dps": [float(v) for v in rng.choice([0.0, 60.0, 120.0], 3)],
+              "controller.hedge": bool(rng.random() < 0.5), "controller.e_mod": float(rng.choice([0.0, 0.3])),
+              "controller.normalize": float(rng.choice([0.0, 2.0])), "controller.box_fraction": float(rng.choice([0.0, 0.5])),
+              "controller.filter_bandwidth_rad_s": float(rng.choice([0.0, 8.0])), "controller.nu": float(rng.choice([0.0, 0.05])),
+              "controller.dead_zone": [float(rng.choice([0.0, 0.04]))] * 3, "controller.adapt": bool(rng.random() < 0.85),
+              "controller.alpha_beta_loop": bool(rng.random() < 0.5),
+              "controller.Gamma1_diag": [float(rng.choice([200.0, 1000.0]))] * 3,
+              "controller.Gamma2_diag": [float(rng.choice([2000.0, 10000.0]))] * 3}
+        members.append(Scenario.from_yaml("config/paper_disturbed.yaml", ov))
+    members.append(Scenario.from_yaml("config/paper_disturbed.yaml", {          # the paper's law diverges here
+        "scenario.duration": 4.0, "actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0]}))
+    members.append(Scenario.from_yaml("config/paper_disturbed.yaml", {"scenario.duration": 4.0, "controller.b_floor": 0.2}))
+    return members
+
+
+def test_every_member_equals_run_sampled_to_1e_9_with_every_option():
+    members = _random_members(8, seed=11)
+    batched = run_batched(members)
+    assert [r.meta["engine"] for r in batched].count("run_sampled") == 1          # the b_floor member
+    statuses = []
+    for sc, b in zip(members, batched):
+        s = run_sampled(sc)
+        assert b.meta["status"] == s.meta["status"]
+        assert b.meta.get("departure_time") == s.meta.get("departure_time")
+        for key in RECORDED:
+            got, want = getattr(b, key), getattr(s, key)
+            assert got.shape == want.shape, key
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9, err_msg=key)
+        statuses.append(b.meta["status"])
+    assert "diverged" in statuses and "ok" in statuses           # a diverged member did not poison the others
