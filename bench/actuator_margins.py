@@ -1,6 +1,7 @@
 """What each remedy buys against actuator lag and delay: peak errors and time-delay margins.
 
     python bench/actuator_margins.py [--seeds 1-10] [--workers 2] [--max-delay 40] [--figure PNG]
+                                     [--sweep N]
 
 Every row is the paper's disturbed case (``config/paper_disturbed.yaml``) with the F-16's
 actuator (20.2 rad/s first-order lag, rate limits aileron 80, rudder 120, elevator 60 deg/s) and
@@ -13,7 +14,9 @@ one option of the law. For each perturbation seed it measures, with the sampled-
 
 The last rows are the paper's three cases without the actuator, with and without the hedge, to
 show what the remedy changes where the paper's law already works. ``--figure`` also draws the
-diverging and the repaired run of seed 1 (the README's figure).
+diverging and the repaired run of seed 1 (the README's figure). ``--sweep N`` also flies seeds
+0..N-1 of the disturbed and the ideal case with the batched simulator (``smrac_ros.sim.batched``):
+how many lose control, the worst peak, how many peak above 8 deg.
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ REMEDIES = {
     "projection box +-50 %": {"controller.box_fraction": 0.5},
     "low-pass 5 rad/s on the adaptive part": {"controller.filter_bandwidth_rad_s": 5.0},
     "hedge (PCH)": {"controller.hedge": True},
-    "hedge + box +-50 %": {"controller.hedge": True, "controller.box_fraction": 0.5},
+    "hedge + box +-50 % (the _actuators configs)": {"controller.hedge": True, "controller.box_fraction": 0.5},
     "no adaptation": {"controller.adapt": False},
 }
 
@@ -102,7 +105,7 @@ def figure(path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     runs = [("paper law (diverges)", "paper_disturbed", F16_ACTUATOR),
-            ("hedged law (paper_disturbed_actuators)", "paper_disturbed_actuators", {}),
+            ("hedged law + box (paper_disturbed_actuators)", "paper_disturbed_actuators", {}),
             ("no adaptation (paper_no_adaptation_actuators)", "paper_no_adaptation_actuators", {})]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for label, config, ov in runs:
@@ -125,12 +128,31 @@ def figure(path) -> None:
     plt.close(fig)
 
 
+def sweep(n: int) -> None:
+    """Seeds 0..n-1 of the disturbed and the ideal case through the F-16 actuator, batched."""
+    from smrac_ros.sim.batched import run_batched
+    rows = ("paper law, shipped gains", "hedge (PCH)", "hedge + box +-50 % (the _actuators configs)", "no adaptation")
+    print(f"\n# seeds 0-{n - 1} through the F-16 actuator (batched simulator)\n")
+    print("| option | case | lost control | worst peak in control [deg] | peaks > 8 deg |")
+    print("|---|---|---:|---:|---:|")
+    for name in rows:
+        for config in ("paper_disturbed", "paper_ideal"):
+            members = [Scenario.from_yaml(REPO / "config" / f"{config}.yaml",
+                                          {**F16_ACTUATOR, **REMEDIES[name], "perturbation.seed": s}) for s in range(n)]
+            peaks = np.array([np.abs(errors_deg(r)[:, :3]).max() if r.meta["status"] == "ok" else np.inf
+                              for r in run_batched(members)])
+            ok = peaks[np.isfinite(peaks)]
+            print(f"| {name} | {config} | {int((~np.isfinite(peaks)).sum())} | {ok.max() if ok.size else float('nan'):.2f} "
+                  f"| {int((ok > 8.0).sum())} |", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="1-10", help="perturbation seeds, e.g. 1-10 or 1,2,5")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-delay", type=int, default=40, help="bisection bound [control steps]")
     ap.add_argument("--figure", metavar="PNG", help="also draw the diverging and the repaired run (seed 1)")
+    ap.add_argument("--sweep", type=int, default=0, metavar="N", help="also fly seeds 0..N-1 batched")
     args = ap.parse_args(argv)
     if args.figure:
         figure(args.figure)
@@ -141,7 +163,8 @@ def main(argv=None) -> int:
         seeds = [int(s) for s in args.seeds.split(",")]
     dt_ms = 1e3 / Scenario.from_yaml(REPO / "config" / "paper_disturbed.yaml")["scenario.control_rate_hz"]
     jobs = [(name, s, True, args.max_delay) for name in REMEDIES for s in seeds]
-    jobs += [(name, s, False, 0) for name in ("paper law, shipped gains", "hedge (PCH)", "no adaptation") for s in seeds]
+    no_actuator = ("paper law, shipped gains", "hedge (PCH)", "hedge + box +-50 % (the _actuators configs)", "no adaptation")
+    jobs += [(name, s, False, 0) for name in no_actuator for s in seeds]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(_member, jobs))
@@ -169,8 +192,10 @@ def main(argv=None) -> int:
     print("\n# the paper's disturbed case without the actuator (as in the paper)\n")
     print("| option | peak attitude error, worst seed [deg] |")
     print("|---|---:|")
-    for name in ("paper law, shipped gains", "hedge (PCH)", "no adaptation"):
+    for name in no_actuator:
         print(f"| {name} | {_fmt_peak(by[(name, False)])} |")
+    if args.sweep:
+        sweep(args.sweep)
     return 0
 
 

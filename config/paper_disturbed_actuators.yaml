@@ -1,7 +1,9 @@
 # The paper's Figs. 5-7 case (paper_disturbed.yaml) flown through the F-16's actuators: a first-order
 # lag of 20.2 rad/s and rate limits aileron 80, rudder 120, elevator 60 deg/s (issue #11). The paper's
 # law diverges here; pseudo-control hedging (controller.hedge) keeps the adaptation from learning the
-# actuator as model error (README, "Actuator dynamics and time delay").
+# actuator as model error, and a projection box of +-50 % around the nominal model (controller.box_fraction,
+# the 30 % error fits inside it) stops the rare seed that still runs away (README, "Actuator dynamics and
+# time delay").
 /**:
   ros__parameters:
     scenario: {name: paper_disturbed_actuators, duration: 20.0, control_rate_hz: 100.0, plant_substeps: 4}
@@ -21,4 +23,5 @@
       dead_zone: [0.04, 0.04, 0.04]
       b_floor: 0.0
       hedge: true
+      box_fraction: 0.5
     maneuver: {load_factor: 9.0, heading_change_deg: 180.0, roll_in_start: 1.0, roll_duration: 2.0, duration: 20.0}

@@ -99,8 +99,9 @@ def test_hedge_keeps_lyapunov_nonincreasing_through_the_actuator(actuator):
     # the unhedged law only up to its roll-in: past it the run gets stiff (Gamma2 = 1e4 against the
     # lag) on its way to losing control
     for hedge, duration in ((True, 6.0), (False, 2.0)):
-        sc = Scenario.from_yaml("config/paper_ideal_actuators.yaml",
-                                {**actuator, "scenario.duration": duration, "controller.hedge": hedge})
+        sc = Scenario.from_yaml("config/paper_ideal_actuators.yaml",             # the box is per step: off here
+                                {**actuator, "scenario.duration": duration, "controller.hedge": hedge,
+                                 "controller.box_fraction": 0.0})
         sol, o = run_continuous(sc, t_eval=np.linspace(0.0, duration, int(duration * 100) + 1), rtol=1e-8, atol=1e-10)
         t = sol.t
         assert sol.status_text == "ok"

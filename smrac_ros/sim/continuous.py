@@ -7,7 +7,8 @@ without a lag, rate limits need actuator states and are not modelled. ``actuator
 delays the command by that many control periods: a delay differential equation, integrated by
 the method of steps (one solve per delay interval, the previous interval's dense output giving the
 delayed state, hence the delayed command). The hedged law carries its hedge state e_h. The discrete
-low-pass filter of the adaptive part is a sampled-data construct and is refused here, naming the key.
+low-pass filter of the adaptive part and the per-step projection box are sampled-data constructs and
+are refused here, naming the key.
 A run that loses control (an attitude error beyond ``scenario.departure_deg``) stops there, with
 ``sol.status_text`` "diverged" (else "ok"), as the sampled simulator does.
 """
@@ -29,10 +30,10 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
     Returns the solution (``t``, ``y``, ``status_text``; ``t_eval`` points, or the solver's) and
     the run objects.
     """
-    if sc["controller.filter_bandwidth_rad_s"]:
-        raise ScenarioError(f"controller.filter_bandwidth_rad_s: {sc['controller.filter_bandwidth_rad_s']} is a "
-                            f"sampled-data construct the continuous simulator does not model; use run_sampled "
-                            f"(simulate) or set it to 0")
+    for key in ("controller.filter_bandwidth_rad_s", "controller.box_fraction"):
+        if sc[key]:
+            raise ScenarioError(f"{key}: {sc[key]} is a sampled-data construct (applied per control step) the "
+                                f"continuous simulator does not model; use run_sampled (simulate) or set it to 0")
     o = build(sc)
     ctrl = o.controller
     smrac = ctrl.smrac
