@@ -16,7 +16,6 @@ runs through ``run_sampled`` itself (``run_batched`` says which in ``meta["engin
 
 from __future__ import annotations
 
-import math
 from typing import Dict, List, Sequence
 
 import numpy as np

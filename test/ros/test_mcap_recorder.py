@@ -91,7 +91,7 @@ def test_foxglove_layout_plots_only_recorded_fields_with_the_labels_they_carry()
         for path in panel["paths"]:
             m = re.fullmatch(r"(/[\w/]+)\.(vector\.[xyz]|data\[(\d+)\])(\.@degrees)?", path["value"])
             assert m, path["value"]
-            topic, field, index = m.group(1), m.group(2), m.group(3)
+            topic, index = m.group(1), m.group(3)
             assert topic in TOPICS, topic
             seen.add(topic)
             if index is not None:
