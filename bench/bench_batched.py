@@ -3,7 +3,8 @@
     python bench/bench_batched.py [--members 400] [--config config/paper_disturbed_actuators.yaml]
 
 Every member is the config with its own perturbation seed (20 s of flight each). run_sampled is
-timed on the first 5 members; run_batched on all of them at once (build, reference and stepping).
+timed on the first 5 members; run_batched on all of them at once (build, reference and stepping),
+keeping full records, then keeping only the metrics (what a campaign keeps).
 """
 
 from __future__ import annotations
@@ -35,9 +36,14 @@ def main(argv=None) -> int:
     records = run_batched(members)
     batched = len(members) / (time.perf_counter() - t0)
     lost = sum(r.meta["status"] != "ok" for r in records)
+    del records
+    t0 = time.perf_counter()
+    run_batched(members, keep="metrics")
+    metrics = len(members) / (time.perf_counter() - t0)
     print(f"{Path(args.config).name}, {args.members} members of {members[0]['scenario.duration']:.0f} s")
-    print(f"run_sampled: {sampled:7.2f} members/s")
-    print(f"run_batched: {batched:7.2f} members/s   ({batched / sampled:.1f}x; {lost} diverged)")
+    print(f"run_sampled:                   {sampled:7.2f} members/s")
+    print(f"run_batched (records):         {batched:7.2f} members/s   ({batched / sampled:.1f}x; {lost} diverged)")
+    print(f"run_batched (metrics only):    {metrics:7.2f} members/s   ({metrics / sampled:.1f}x)")
     return 0
 
 

@@ -2,7 +2,9 @@
 
 The definition of a run stays ``run_sampled``; this is its twin for campaigns (issue #13): member
 i of ``run_batched(scenarios)`` equals ``run_sampled(scenarios[i])`` in every recorded quantity
-(a test holds random members with every option to 1e-9). Per step, for all members at once:
+(a test holds random members with every option to 1e-9; a member flying a saturated limit cycle
+amplifies round-off exponentially and parts from run_sampled at that level). Per step, for all
+members at once:
 the reference sample (one sequence per distinct reference, shared), the law of Eq. (17) with the
 alpha/beta loop, the estimate update (Eqs. 21-25, 32, masks, the hedge, e-mod, normalisation,
 projection box, low-pass filter), and the plant's RK4 through its actuators (delay, lag, rate and
@@ -30,22 +32,104 @@ def vectorised(sc: Scenario) -> bool:
     return not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
 
 
-def run_batched(scenarios: Sequence[Scenario]) -> List[RunRecord]:
-    """One ``RunRecord`` per scenario, as ``run_sampled`` gives it; batched where possible."""
-    out: List[RunRecord] = [None] * len(scenarios)
+def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
+    """One result per scenario, batched where possible.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+    keep : {"records", "metrics"}
+        "records": a ``RunRecord`` per member, as ``run_sampled`` gives it. "metrics": only what
+        ``report.metrics`` takes from a record (per-phase peak, RMS and final of every error,
+        saturation and dead-zone time, min sigma_min(B_hat)) plus the largest |A_hat|, |B_hat|
+        (Frobenius), accumulated step by step, so memory does not grow with the run (campaigns).
+    """
+    if keep not in ("records", "metrics"):
+        raise ValueError(f"keep: must be 'records' or 'metrics', got {keep!r}")
+    out: list = [None] * len(scenarios)
     groups: Dict[tuple, List[int]] = {}
     for i, sc in enumerate(scenarios):
         if vectorised(sc):
             groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"]), []).append(i)
         else:
-            out[i] = run_sampled(sc)
-            out[i].meta["engine"] = "run_sampled"
+            rec = run_sampled(sc)
+            rec.meta["engine"] = "run_sampled"
+            out[i] = rec if keep == "records" else record_metrics(rec, build(sc).maneuver.roll_out_start, sc)
     maneuvers: Dict[tuple, object] = {}
     references: Dict[tuple, np.ndarray] = {}
     for members in groups.values():
-        for i, rec in zip(members, _Batch([scenarios[i] for i in members], maneuvers, references).run()):
-            out[i] = rec
+        for i, res in zip(members, _Batch([scenarios[i] for i in members], maneuvers, references).run(keep)):
+            out[i] = res
     return out
+
+
+PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")
+
+
+def record_metrics(rec: RunRecord, roll_out_start: float, sc: Scenario) -> dict:
+    """The "metrics" result of one record (what the batch accumulates), from ``report.metrics``."""
+    from smrac_ros.tools.report import metrics, phases
+    m = metrics(rec, phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"], roll_out_start))
+    out = {"status": m["status"], "errors": m["errors"], "saturation_time_s": m["saturation_time_s"],
+           "sigma_min_B_hat_min": m["estimates"]["sigma_min_B_hat_min"],
+           "dead_zone_time_s": m["estimates"]["dead_zone_time_s"],
+           "A_hat_norm_max": float(np.linalg.norm(rec.A_hat, axis=(1, 2)).max()),
+           "B_hat_norm_max": float(np.linalg.norm(rec.B_hat, axis=(1, 2)).max())}
+    if "departure_time_s" in m:
+        out["departure_time_s"] = m["departure_time_s"]
+    return out
+
+
+class _Metrics:
+    """Per-member metrics accumulated step by step (the fields of ``record_metrics``)."""
+
+    def __init__(self, batch: "_Batch") -> None:
+        n = batch.n
+        sc = batch.scenarios
+        self.a = np.array([s["maneuver.roll_in_start"] for s in sc])
+        self.b = self.a + np.array([s["maneuver.roll_duration"] for s in sc])
+        self.c = np.array([o.maneuver.roll_out_start for o in batch.objects])
+        self.d = self.c + np.array([s["maneuver.roll_duration"] for s in sc])
+        shape = (n, len(PHASES), 8)
+        self.peak, self.sumsq, self.final = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self.count = np.zeros((n, len(PHASES)), dtype=int)
+        self.sat = np.zeros((n, 3), dtype=int)
+        self.dead_zone = np.zeros(n, dtype=int)
+        self.sigma_min = np.full(n, np.inf)
+        self.A_norm = np.zeros(n)
+        self.B_norm = np.zeros(n)
+
+    def add(self, alive, t, x, ref, A_hat, B_hat, diag) -> None:
+        e = np.degrees(x - np.concatenate([ref[:, :6], ref[:, 12:14]], 1))
+        phase = np.select([t < self.a, t < self.b, t < self.c, t < self.d], [0, 1, 2, 3], 4)
+        rows = np.flatnonzero(alive)
+        for p in (phase[rows], np.full(rows.size, 5)):
+            self.peak[rows, p] = np.maximum(self.peak[rows, p], np.abs(e[rows]))
+            self.sumsq[rows, p] += e[rows] ** 2
+            self.final[rows, p] = e[rows]
+            self.count[rows, p] += 1
+        self.sat[rows] += diag[rows, 6:9] > 0.5
+        self.dead_zone[rows] += diag[rows, 4] > 0.5
+        self.sigma_min[rows] = np.minimum(self.sigma_min[rows], diag[rows, 9])
+        self.A_norm[rows] = np.maximum(self.A_norm[rows], np.linalg.norm(A_hat[rows], axis=(1, 2)))
+        self.B_norm[rows] = np.maximum(self.B_norm[rows], np.linalg.norm(B_hat[rows], axis=(1, 2)))
+
+    def result(self, i: int, dt: float, meta: dict) -> dict:
+        from smrac_ros.tools.report import ERROR_LABELS, ERROR_UNITS
+        errors = {}
+        for j, name in enumerate(PHASES):
+            c = self.count[i, j]
+            if c:
+                errors[name] = {lab: {"peak": float(self.peak[i, j, q]), "rms": float(np.sqrt(self.sumsq[i, j, q] / c)),
+                                      "final": float(self.final[i, j, q]), "unit": ERROR_UNITS[q]}
+                                for q, lab in enumerate(ERROR_LABELS)}
+        out = {"status": meta["status"], "errors": errors,
+               "saturation_time_s": {n: float(self.sat[i, q] * dt) for q, n in enumerate(("aileron", "rudder", "elevator"))},
+               "sigma_min_B_hat_min": float(self.sigma_min[i]), "dead_zone_time_s": float(self.dead_zone[i] * dt),
+               "A_hat_norm_max": float(self.A_norm[i]), "B_hat_norm_max": float(self.B_norm[i])}
+        if "departure_time" in meta:
+            out["departure_time_s"] = meta["departure_time"]
+        return out
 
 
 def _reference_samples(sc: Scenario, o: RunObjects, cache: Dict[tuple, np.ndarray]) -> np.ndarray:
@@ -136,7 +220,12 @@ class _Batch:
         self.e_mod = col([x.e_mod for x in g])
         self.kappa = col([x.normalize for x in g])
         self.filter_gain = col([s._filter_gain for s in smr])
-        self.box = [s._box for s in smr]
+        # projection boxes as arrays (+-inf where a member has none)
+        inf_box = ((np.full((3, 10), -np.inf), np.full((3, 10), np.inf)), (np.full((3, 3), -np.inf), np.full((3, 3), np.inf)))
+        boxes = [s._box if s._box is not None else inf_box for s in smr]
+        self.has_box = any(s._box is not None for s in smr)
+        self.A_lo, self.A_hi = (np.stack([b[0][j] for b in boxes]) for j in (0, 1))
+        self.B_lo, self.B_hi = (np.stack([b[1][j] for b in boxes]) for j in (0, 1))
         self.A_mask, self.B_mask = smr[0].A_mask, smr[0].B_mask
         self.A_hat = np.stack([s.A_hat for s in smr])
         self.B_hat = np.stack([s.B_hat for s in smr])
@@ -225,12 +314,11 @@ class _Batch:
         A_new = self.A_hat + self.dt * A_dot
         B_new = self.B_hat + self.dt * B_dot
         self.projection_active = np.zeros(self.n, dtype=bool)
-        for i, box in enumerate(self.box):
-            if box is not None:
-                (A_lo, A_hi), (B_lo, B_hi) = box
-                A_b, B_b = np.minimum(np.maximum(A_new[i], A_lo), A_hi), np.minimum(np.maximum(B_new[i], B_lo), B_hi)
-                self.projection_active[i] = bool(np.any(A_b != A_new[i]) or np.any(B_b != B_new[i]))
-                A_new[i], B_new[i] = A_b, B_b
+        if self.has_box:
+            A_b = np.minimum(np.maximum(A_new, self.A_lo), self.A_hi)
+            B_b = np.minimum(np.maximum(B_new, self.B_lo), self.B_hi)
+            self.projection_active = (A_b != A_new).any(axis=(1, 2)) | (B_b != B_new).any(axis=(1, 2))
+            A_new, B_new = A_b, B_b
         self.A_hat, self.B_hat = A_new, B_new
 
     # -- the plant --------------------------------------------------------------------------
@@ -313,8 +401,9 @@ class _Batch:
         self.x = np.where(self.alive[:, None], x, self.x)
 
     # -- the run ----------------------------------------------------------------------------
-    def run(self) -> List[RunRecord]:
+    def run(self, keep: str = "records") -> list:
         n, steps = self.n, self.steps
+        acc = _Metrics(self) if keep == "metrics" else None
         self.alive = np.ones(n, dtype=bool)
         ends = np.full(n, steps + 1)
         departure = np.full(n, np.nan)
@@ -340,15 +429,20 @@ class _Batch:
             self.step_estimates(u, J, y, g, applied)
             V = np.einsum("ni,nij,nj->n", y, self.P, y)
             sigma_min = np.linalg.svd(self.B_hat, compute_uv=False)[:, -1]
-            rec["diagnostics"].append(np.concatenate([y, V[:, None], self.dead_zone_active[:, None].astype(float),
-                                                      self.projection_active[:, None].astype(float),
-                                                      self.saturated.astype(float), sigma_min[:, None]], 1))
-            rec["t"].append(np.full(n, t))
-            rec["x"].append(x)
-            rec["ref"].append(ref)
-            rec["u"].append(u)
+            diag = np.concatenate([y, V[:, None], self.dead_zone_active[:, None].astype(float),
+                                   self.projection_active[:, None].astype(float),
+                                   self.saturated.astype(float), sigma_min[:, None]], 1)
+            if acc is not None:
+                acc.add(self.alive, t, x, ref, rec["A_hat"].pop(), rec["B_hat"].pop(), diag)
+            else:
+                rec["diagnostics"].append(diag)
+                rec["t"].append(np.full(n, t))
+                rec["x"].append(x)
+                rec["ref"].append(ref)
+                rec["u"].append(u)
             self.actuate_and_step(u, k, integrate=k < steps)
-            rec["surfaces"].append(self.surfaces.copy())
+            if acc is None:
+                rec["surfaces"].append(self.surfaces.copy())
         arrays = {key: np.stack(v, 1) if v else np.zeros((n, 0)) for key, v in rec.items()}
         records = []
         for i, (sc, o) in enumerate(zip(self.scenarios, self.objects)):
@@ -357,6 +451,9 @@ class _Batch:
                     "departure_deg": sc["scenario.departure_deg"], "engine": "batched"}
             if m <= steps:
                 meta.update(status="diverged", departure_time=float(departure[i]))
+            if acc is not None:
+                records.append(acc.result(i, self.dt, meta))
+                continue
             records.append(RunRecord(**{key: arrays[key][i, :m] for key in keys},
                                      A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta))
         return records
