@@ -4,9 +4,9 @@ import numpy as np
 
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.batched import run_batched
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.sim.sampled import STEP_FIELDS, run_sampled
 
-RECORDED = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")
+RECORDED = STEP_FIELDS
 # A member flying a saturated limit cycle (bang-bang surfaces, tens of degrees of error) amplifies
 # round-off exponentially (measured: 1e-14 rad -> 5e-2 rad in 160 steps), so two correct programs
 # that sum in another order part ways. Members that stay this close are held to 1e-9.

@@ -25,7 +25,7 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import RunObjects, build, reference_key
-from smrac_ros.sim.sampled import RunRecord, departed, run_sampled
+from smrac_ros.sim.sampled import STEP_FIELDS, RunRecord, departed, run_sampled
 
 def vectorised(sc: Scenario) -> bool:
     """True when every option of ``sc`` has a batched form here."""
@@ -407,7 +407,7 @@ class _Batch:
         self.alive = np.ones(n, dtype=bool)
         ends = np.full(n, steps + 1)
         departure = np.full(n, np.nan)
-        keys = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")
+        keys = STEP_FIELDS
         rec = {k: [] for k in keys}
         for k in range(steps + 1):
             t = k * self.dt_ns * 1e-9

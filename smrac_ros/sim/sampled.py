@@ -22,6 +22,10 @@ from smrac_ros.sim.build import RunObjects, build
 from smrac_ros.scenario import Scenario
 
 
+# the per-step arrays of a RunRecord
+STEP_FIELDS = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")
+
+
 @dataclass
 class RunRecord:
     """Per-step arrays of a run (index k is time t_k)."""
@@ -65,7 +69,7 @@ def within_control(rec: "RunRecord") -> "RunRecord":
     cut = departure_index(rec, limit) if limit is not None else None
     if cut is None:
         return rec
-    arrays = {k: getattr(rec, k)[:cut] for k in ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")}
+    arrays = {k: getattr(rec, k)[:cut] for k in STEP_FIELDS}
     meta = dict(rec.meta, status="diverged", departure_time=float(rec.t[cut]))
     return replace(rec, **arrays, meta=meta)
 
@@ -83,7 +87,7 @@ def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
     n = sc.steps
     limit = np.radians(sc["scenario.departure_deg"])
     meta = {"scenario": sc["scenario.name"], "dt": dt, "status": "ok", "departure_deg": sc["scenario.departure_deg"]}
-    rec: Dict[str, List] = {k: [] for k in ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")}
+    rec: Dict[str, List] = {k: [] for k in STEP_FIELDS}
     for k in range(n + 1):
         t = k * dt_ns * 1e-9
         x = o.plant.x
