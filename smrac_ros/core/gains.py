@@ -142,6 +142,15 @@ class SmracGains:
         self.P = scipy.linalg.solve_continuous_lyapunov(self.Am.T, -self.R)
         self.P = 0.5 * (self.P + self.P.T)
 
+    def replaced(self, **changes) -> "SmracGains":
+        """A copy with some gains changed, validated as at construction."""
+        kw = dict(Am=self.Am, lam=self.lam, R=self.R, Gamma1=self.Gamma1, Gamma2=self.Gamma2, nu=self.nu,
+                  dead_zone=self.dead_zone, adapt=self.adapt, b_floor=self.b_floor,
+                  propagate_inverse=self.propagate_inverse, hedge=self.hedge, e_mod=self.e_mod,
+                  normalize=self.normalize, box_fraction=self.box_fraction, filter_bandwidth=self.filter_bandwidth)
+        kw.update(changes)
+        return SmracGains(**kw)
+
     @property
     def n(self) -> int:
         """Number of position (and velocity) coordinates."""

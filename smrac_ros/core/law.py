@@ -265,13 +265,7 @@ class SmracController:
         unknown = sorted(set(changes) - set(self.RETUNABLE))
         if unknown:
             raise ValueError(f"{unknown[0]}: cannot be changed while running (can: {', '.join(self.RETUNABLE)})")
-        g = self.gains
-        kw = dict(Am=g.Am, lam=g.lam, R=g.R, Gamma1=g.Gamma1, Gamma2=g.Gamma2, nu=g.nu, dead_zone=g.dead_zone,
-                  adapt=g.adapt, b_floor=g.b_floor, propagate_inverse=g.propagate_inverse, hedge=g.hedge,
-                  e_mod=g.e_mod, normalize=g.normalize, box_fraction=g.box_fraction,
-                  filter_bandwidth=g.filter_bandwidth)
-        kw.update(changes)
-        new = SmracGains(**kw)
+        new = self.gains.replaced(**changes)
         self._mask("A_mask", self.A_mask, self.A_hat.shape, new.Gamma1)
         self._mask("B_mask", self.B_mask, self.B_hat.shape, new.Gamma2)
         self.gains = new

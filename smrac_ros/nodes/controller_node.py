@@ -142,11 +142,10 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
         if self.controller is None or not self.active:
             return (diagnostics.WARN, "inactive (lifecycle)" if self.controller is not None else "unconfigured (lifecycle)",
                     {"steps": self.steps_done})
-        if self.timer_mode:
-            return diagnostics.controller_report(self.controller, True, self.input_age_s,
-                                                 self.scenario["controller.max_input_age_s"], self.k,
-                                                 self._sigma_min_initial)
-        return diagnostics.controller_report(self.controller, False, None, 0.0, self.k, self._sigma_min_initial)
+        return diagnostics.controller_report(self.controller, self.timer_mode,
+                                             self.input_age_s if self.timer_mode else None,
+                                             self.scenario["controller.max_input_age_s"], self.k,
+                                             self._sigma_min_initial)
 
     # -- changes while running --------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
