@@ -90,6 +90,8 @@ def test_metrics_only_mode_accumulates_what_report_metrics_takes_from_the_record
         for key, value in want.items():
             if isinstance(value, str):
                 assert have[key] == value, key
+            elif isinstance(value, np.ndarray):
+                np.testing.assert_allclose(have[key], value, rtol=0, atol=1e-9, err_msg=key)
             else:
                 assert abs(have[key] - value) <= 1e-9 * max(1.0, abs(value)), (key, have[key], value)
     assert {m["status"] for m in got} == {"ok", "diverged"}

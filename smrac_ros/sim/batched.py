@@ -42,7 +42,9 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
         "records": a ``RunRecord`` per member, as ``run_sampled`` gives it. "metrics": only what
         ``report.metrics`` takes from a record (per-phase peak, RMS and final of every error,
         saturation and dead-zone time, min sigma_min(B_hat)) plus the largest |A_hat|, |B_hat|
-        (Frobenius), accumulated step by step, so memory does not grow with the run (campaigns).
+        (Frobenius), accumulated step by step, and ``attitude_trace_deg``: |phi, theta, psi
+        error| every ``TRACE_PERIOD_S`` (NaN after a departure), for a campaign's envelope. Memory
+        per member is that trace, whatever else the run holds (campaigns).
     """
     if keep not in ("records", "metrics"):
         raise ValueError(f"keep: must be 'records' or 'metrics', got {keep!r}")
@@ -55,26 +57,43 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
             rec = run_sampled(sc)
             rec.meta["engine"] = "run_sampled"
             out[i] = rec if keep == "records" else record_metrics(rec, build(sc).maneuver.roll_out_start, sc)
-    maneuvers: Dict[tuple, object] = {}
-    references: Dict[tuple, np.ndarray] = {}
+    if len(_CACHE) > _CACHE_LIMIT:
+        _CACHE.clear()
     for members in groups.values():
-        for i, res in zip(members, _Batch([scenarios[i] for i in members], maneuvers, references).run(keep)):
+        for i, res in zip(members, _Batch([scenarios[i] for i in members], _CACHE).run(keep)):
             out[i] = res
     return out
 
 
+# References, their samples and gains of the distinct settings seen, kept across calls: a
+# campaign worker runs chunk after chunk of members that share them (build.build's cache).
+_CACHE: Dict[tuple, object] = {}
+_CACHE_LIMIT = 256
+
+
 PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")
+TRACE_PERIOD_S = 0.1     # the attitude-error trace of a metrics result: |phi, theta, psi error| every 0.1 s
+
+
+def trace_stride(dt: float) -> int:
+    """Control steps between two samples of the attitude-error trace."""
+    return max(1, int(round(TRACE_PERIOD_S / dt)))
 
 
 def record_metrics(rec: RunRecord, roll_out_start: float, sc: Scenario) -> dict:
     """The "metrics" result of one record (what the batch accumulates), from ``report.metrics``."""
-    from smrac_ros.tools.report import metrics, phases
+    from smrac_ros.tools.report import errors_deg, metrics, phases
     m = metrics(rec, phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"], roll_out_start))
     out = {"status": m["status"], "errors": m["errors"], "saturation_time_s": m["saturation_time_s"],
            "sigma_min_B_hat_min": m["estimates"]["sigma_min_B_hat_min"],
            "dead_zone_time_s": m["estimates"]["dead_zone_time_s"],
            "A_hat_norm_max": float(np.linalg.norm(rec.A_hat, axis=(1, 2)).max()),
            "B_hat_norm_max": float(np.linalg.norm(rec.B_hat, axis=(1, 2)).max())}
+    stride = trace_stride(rec.meta["dt"])
+    trace = np.full((sc.steps // stride + 1, 3), np.nan)
+    e = np.abs(errors_deg(rec)[::stride, :3])
+    trace[:len(e)] = e
+    out["attitude_trace_deg"] = trace
     if "departure_time_s" in m:
         out["departure_time_s"] = m["departure_time_s"]
     return out
@@ -98,21 +117,31 @@ class _Metrics:
         self.sigma_min = np.full(n, np.inf)
         self.A_norm = np.zeros(n)
         self.B_norm = np.zeros(n)
+        self.stride = trace_stride(batch.dt)
+        self.trace = np.full((n, batch.steps // self.stride + 1, 3), np.nan)
 
-    def add(self, alive, t, x, ref, A_hat, B_hat, diag) -> None:
+    def add(self, alive, k, t, x, ref, A_hat, B_hat, diag) -> None:
         e = np.degrees(x - np.concatenate([ref[:, :6], ref[:, 12:14]], 1))
+        if k % self.stride == 0:
+            self.trace[alive, k // self.stride] = np.abs(e[alive, :3])
         phase = np.select([t < self.a, t < self.b, t < self.c, t < self.d], [0, 1, 2, 3], 4)
-        rows = np.flatnonzero(alive)
-        for p in (phase[rows], np.full(rows.size, 5)):
-            self.peak[rows, p] = np.maximum(self.peak[rows, p], np.abs(e[rows]))
-            self.sumsq[rows, p] += e[rows] ** 2
+        if alive.all() and (phase == phase[0]).all():
+            rows = slice(None)                 # the usual step: every member alive, in the same phase
+            phases = (int(phase[0]), 5)
+        else:
+            rows = np.flatnonzero(alive)
+            phases = (phase[rows], np.full(rows.size, 5))
+        abs_e, sq = np.abs(e[rows]), e[rows] ** 2
+        for p in phases:
+            self.peak[rows, p] = np.maximum(self.peak[rows, p], abs_e)
+            self.sumsq[rows, p] += sq
             self.final[rows, p] = e[rows]
             self.count[rows, p] += 1
         self.sat[rows] += diag[rows, 6:9] > 0.5
         self.dead_zone[rows] += diag[rows, 4] > 0.5
         self.sigma_min[rows] = np.minimum(self.sigma_min[rows], diag[rows, 9])
-        self.A_norm[rows] = np.maximum(self.A_norm[rows], np.linalg.norm(A_hat[rows], axis=(1, 2)))
-        self.B_norm[rows] = np.maximum(self.B_norm[rows], np.linalg.norm(B_hat[rows], axis=(1, 2)))
+        self.A_norm[rows] = np.maximum(self.A_norm[rows], np.sqrt(np.einsum("nij,nij->n", A_hat[rows], A_hat[rows])))
+        self.B_norm[rows] = np.maximum(self.B_norm[rows], np.sqrt(np.einsum("nij,nij->n", B_hat[rows], B_hat[rows])))
 
     def result(self, i: int, dt: float, meta: dict) -> dict:
         from smrac_ros.tools.report import ERROR_LABELS, ERROR_UNITS
@@ -126,15 +155,16 @@ class _Metrics:
         out = {"status": meta["status"], "errors": errors,
                "saturation_time_s": {n: float(self.sat[i, q] * dt) for q, n in enumerate(("aileron", "rudder", "elevator"))},
                "sigma_min_B_hat_min": float(self.sigma_min[i]), "dead_zone_time_s": float(self.dead_zone[i] * dt),
-               "A_hat_norm_max": float(self.A_norm[i]), "B_hat_norm_max": float(self.B_norm[i])}
+               "A_hat_norm_max": float(self.A_norm[i]), "B_hat_norm_max": float(self.B_norm[i]),
+               "attitude_trace_deg": self.trace[i]}
         if "departure_time" in meta:
             out["departure_time_s"] = meta["departure_time"]
         return out
 
 
-def _reference_samples(sc: Scenario, o: RunObjects, cache: Dict[tuple, np.ndarray]) -> np.ndarray:
+def _reference_samples(sc: Scenario, o: RunObjects, cache: Dict[tuple, object]) -> np.ndarray:
     """(steps + 1, 14) reference vectors, generated once per distinct reference and run length."""
-    key = reference_key(sc) + (sc.steps,)
+    key = ("samples",) + reference_key(sc) + (sc.steps,)
     if key not in cache:
         cache[key] = np.array([o.maneuver.sample(k * sc.dt_ns * 1e-9).as_vector() for k in range(sc.steps + 1)])
     return cache[key]
@@ -163,6 +193,27 @@ def _euler_J_dot(trig, sigma_dot):
         np.stack([zero, cf / ct * fd + sf * st * sec2 * td, -sf / ct * fd + cf * st * sec2 * td], -1)], -2)
 
 
+def _sigma_min_3x3(B):
+    """Smallest singular value of each (N, 3, 3) matrix: the smallest eigenvalue of B^T B in closed form.
+
+    The trigonometric solution of the symmetric 3x3 eigenproblem (batched LAPACK SVD costs
+    about 1 us a matrix); a test holds it to ``np.linalg.svd``.
+    """
+    C = np.matmul(np.swapaxes(B, 1, 2), B)
+    q = np.trace(C, axis1=1, axis2=2) / 3.0
+    off = C[:, 0, 1] ** 2 + C[:, 0, 2] ** 2 + C[:, 1, 2] ** 2
+    dev = (C[:, 0, 0] - q) ** 2 + (C[:, 1, 1] - q) ** 2 + (C[:, 2, 2] - q) ** 2 + 2.0 * off
+    p = np.sqrt(dev / 6.0)
+    safe = np.where(p > 0.0, p, 1.0)
+    M = (C - q[:, None, None] * np.eye(3)) / safe[:, None, None]
+    det = (M[:, 0, 0] * (M[:, 1, 1] * M[:, 2, 2] - M[:, 1, 2] * M[:, 2, 1])
+           - M[:, 0, 1] * (M[:, 1, 0] * M[:, 2, 2] - M[:, 1, 2] * M[:, 2, 0])
+           + M[:, 0, 2] * (M[:, 1, 0] * M[:, 2, 1] - M[:, 1, 1] * M[:, 2, 0]))
+    half_det = np.clip(det / 2.0, -1.0, 1.0)
+    lam_min = q + 2.0 * p * np.cos(np.arccos(half_det) / 3.0 + 2.0 * np.pi / 3.0)
+    return np.sqrt(np.maximum(np.where(p > 0.0, lam_min, q), 0.0))
+
+
 def _mv(M, v):
     """Batched matrix-vector product."""
     return np.einsum("nij,nj->ni", M, v)
@@ -171,15 +222,14 @@ def _mv(M, v):
 class _Batch:
     """N members with a common period, length and substeps."""
 
-    def __init__(self, scenarios: Sequence[Scenario], maneuvers: Dict[tuple, object],
-                 references: Dict[tuple, np.ndarray]) -> None:
+    def __init__(self, scenarios: Sequence[Scenario], cache: Dict[tuple, object]) -> None:
         self.scenarios = list(scenarios)
         sc0 = self.scenarios[0]
         self.n, self.dt_ns, self.steps, self.substeps = len(self.scenarios), sc0.dt_ns, sc0.steps, sc0["scenario.plant_substeps"]
         self.dt = self.dt_ns * 1e-9
-        objs = [build(sc, maneuvers) for sc in self.scenarios]
+        objs = [build(sc, cache) for sc in self.scenarios]
         self.objects = objs
-        self.refs = np.stack([_reference_samples(sc, o, references) for sc, o in zip(self.scenarios, objs)], 1)
+        self.refs = np.stack([_reference_samples(sc, o, cache) for sc, o in zip(self.scenarios, objs)], 1)
 
         def col(values):
             return np.array(values, dtype=float)
@@ -188,6 +238,7 @@ class _Batch:
         self.t_alpha0 = col([o.truth.alpha0 for o in objs])
         self.t_gV = col([o.truth.g_over_V for o in objs])
         self.t_c0 = np.cos(col([o.truth.theta0 for o in objs]))
+        self.t_sa0, self.t_ca0 = np.sin(self.t_alpha0), np.cos(self.t_alpha0)
         self.nom = {k: col([o.nominal[k] for o in objs]) for k in ("i1", "i2", "i3", "za", "yb")}
         self.n_alpha0 = col([o.nominal.alpha0 for o in objs])
         self.n_gV = col([o.nominal.g_over_V for o in objs])
@@ -323,30 +374,38 @@ class _Batch:
 
     # -- the plant --------------------------------------------------------------------------
     def _rhs(self, x, F):
-        """The 8 derivatives (N, 8) with the surface and disturbance terms F (N, 3) held."""
+        """The 8 derivatives (8, N) of the states x (8, N), with the surface and disturbance terms F (3, N) held.
+
+        Component-major layout: each state is a contiguous row (the hot loop; same arithmetic,
+        in the same order, as ``model._scalar_rhs``).
+        """
         T = self.truth
-        phi, theta, p, q, r, alpha, b = x[:, 0], x[:, 1], x[:, 3], x[:, 4], x[:, 5], x[:, 6], x[:, 7]
+        phi, theta, _, p, q, r, alpha, b = x
         da = alpha - self.t_alpha0
         sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
         G = self.t_gV * (ct * cf - self.t_c0)
         w = q * sf + r * cf
-        sa0, ca0 = np.sin(self.t_alpha0), np.cos(self.t_alpha0)
-        return np.stack([
-            p + w * st / ct, q * cf - r * sf, w / ct,
-            T["lb"] * b + T["lq"] * q + T["lr"] * r + (T["lba"] * b + T["lra"] * r) * da + T["lp"] * p
-            - T["i1"] * q * r + F[:, 0],
-            T["mba"] * da + T["mbq"] * q + T["i2"] * p * r - T["mad"] * p * b + T["mad"] * G + F[:, 1],
-            T["nb"] * b + T["nr"] * r + T["np"] * p + T["npa"] * p * da - T["i3"] * p * q + T["nq"] * q + F[:, 2],
-            q - p * b + T["za"] * da + G,
-            T["yb"] * b + p * (sa0 + da) - r * ca0 + self.t_gV * ct * sf], -1)
+        out = np.empty_like(x)
+        out[0] = p + w * st / ct
+        out[1] = q * cf - r * sf
+        out[2] = w / ct
+        out[3] = (T["lb"] * b + T["lq"] * q + T["lr"] * r + (T["lba"] * b + T["lra"] * r) * da + T["lp"] * p
+                  - T["i1"] * q * r + F[0])
+        out[4] = T["mba"] * da + T["mbq"] * q + T["i2"] * p * r - T["mad"] * p * b + T["mad"] * G + F[1]
+        out[5] = T["nb"] * b + T["nr"] * r + T["np"] * p + T["npa"] * p * da - T["i3"] * p * q + T["nq"] * q + F[2]
+        out[6] = q - p * b + T["za"] * da + G
+        out[7] = T["yb"] * b + p * (self.t_sa0 + da) - r * self.t_ca0 + self.t_gV * ct * sf
+        return out
 
     def _forcing(self, u):
+        """Surface and disturbance terms (..., 3, N) of surface positions u (..., N, 3)."""
         T = self.truth
-        return np.stack([T["lda"] * u[:, 0] + T["ldr"] * u[:, 1] + self.d[:, 0], T["mde"] * u[:, 2] + self.d[:, 1],
-                         T["nda"] * u[:, 0] + T["ndr"] * u[:, 1] + self.d[:, 2]], -1)
+        a, r, e = u[..., 0], u[..., 1], u[..., 2]
+        return np.stack([T["lda"] * a + T["ldr"] * r + self.d[:, 0], T["mde"] * e + self.d[:, 1],
+                         T["nda"] * a + T["ndr"] * r + self.d[:, 2]], -2)
 
     def _lag(self, delta0, target, tau):
-        """``actuator.lag_position`` for every member and surface."""
+        """``actuator.lag_position`` for every member and surface; ``tau`` (S, 1, 1) gives all S stages at once."""
         w = np.where(self.bw > 0, self.bw, 1.0)[:, None]
         e0 = target - delta0
         knee = self.rate / w
@@ -381,15 +440,15 @@ class _Batch:
         start = target if first else self.surfaces
         h = dt / self.substeps
         if lagged.any():
-            stages = [self._lag(start, target, j * 0.5 / self.substeps * dt) for j in range(2 * self.substeps + 1)]
-            stages = [np.where(lagged[:, None], s, held) for s in stages]
+            tau = (np.arange(2 * self.substeps + 1) * (0.5 / self.substeps) * dt)[:, None, None]
+            stages = np.where(lagged[None, :, None], self._lag(start, target, tau), held[None])
         else:
-            stages = [held] * (2 * self.substeps + 1)
+            stages = np.broadcast_to(held, (2 * self.substeps + 1,) + held.shape)
         self.surfaces = stages[-1].copy()
         if not integrate:
             return
-        F = [self._forcing(s) for s in stages]
-        x = self.x
+        F = self._forcing(stages)                                # (stages, 3, N)
+        x = np.ascontiguousarray(self.x.T)
         h2, h6 = 0.5 * h, h / 6.0
         for i in range(self.substeps):
             F1, F2, F4 = F[2 * i], F[2 * i + 1], F[2 * i + 2]
@@ -398,7 +457,7 @@ class _Batch:
             k3 = self._rhs(x + h2 * k2, F2)
             k4 = self._rhs(x + h * k3, F4)
             x = x + h6 * (k1 + 2.0 * (k2 + k3) + k4)
-        self.x = np.where(self.alive[:, None], x, self.x)
+        self.x = np.where(self.alive[:, None], x.T, self.x)
 
     # -- the run ----------------------------------------------------------------------------
     def run(self, keep: str = "records") -> list:
@@ -428,12 +487,12 @@ class _Batch:
             applied = u if k == 0 else self.surfaces
             self.step_estimates(u, J, y, g, applied)
             V = np.einsum("ni,nij,nj->n", y, self.P, y)
-            sigma_min = np.linalg.svd(self.B_hat, compute_uv=False)[:, -1]
+            sigma_min = _sigma_min_3x3(self.B_hat)
             diag = np.concatenate([y, V[:, None], self.dead_zone_active[:, None].astype(float),
                                    self.projection_active[:, None].astype(float),
                                    self.saturated.astype(float), sigma_min[:, None]], 1)
             if acc is not None:
-                acc.add(self.alive, t, x, ref, rec["A_hat"].pop(), rec["B_hat"].pop(), diag)
+                acc.add(self.alive, k, t, x, ref, rec["A_hat"].pop(), rec["B_hat"].pop(), diag)
             else:
                 rec["diagnostics"].append(diag)
                 rec["t"].append(np.full(n, t))

@@ -63,8 +63,27 @@ def maneuver(sc: Scenario, nominal: ac.AircraftParams) -> HeldInputReference:
     return HeldInputReference(design(sc, nominal), sc.dt_ns, sc["scenario.plant_substeps"])
 
 
-def gains(sc: Scenario) -> SmracGains:
-    """SmracGains from the controller.* keys (errors re-raised naming the scenario key)."""
+GAIN_KEYS = ("controller.Am_diag", "controller.lam", "controller.R_diag", "controller.Gamma1_diag",
+             "controller.Gamma2_diag", "controller.nu", "controller.dead_zone", "controller.adapt", "controller.b_floor",
+             "controller.propagate_inverse", "controller.hedge", "controller.e_mod", "controller.normalize",
+             "controller.box_fraction", "controller.filter_bandwidth_rad_s")
+
+
+def _key(sc: Scenario, keys) -> tuple:
+    return tuple(tuple(v) if isinstance(v, list) else v for v in (sc[k] for k in keys))
+
+
+def gains(sc: Scenario, cache=None) -> SmracGains:
+    """SmracGains from the controller.* keys (errors re-raised naming the scenario key).
+
+    ``cache``: an optional dict keeping the gains of each distinct set of controller keys
+    (SmracGains is immutable; its construction solves the Lyapunov equation and checks it).
+    """
+    if cache is not None:
+        key = ("gains",) + _key(sc, GAIN_KEYS)
+        if key not in cache:
+            cache[key] = gains(sc)
+        return cache[key]
     floor = sc["controller.b_floor"]
     try:
         return SmracGains(np.diag(sc["controller.Am_diag"]), sc["controller.lam"], np.diag(sc["controller.R_diag"]),
@@ -79,7 +98,7 @@ def gains(sc: Scenario) -> SmracGains:
         raise ScenarioError(f"controller.{exc}") from None
 
 
-def controller(sc: Scenario, nominal: ac.AircraftParams) -> AircraftController:
+def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None) -> AircraftController:
     """The aircraft controller, starting from the nominal model or ``controller.initial_estimates_file``."""
     initial = None
     if sc["controller.initial_estimates_file"]:
@@ -87,7 +106,7 @@ def controller(sc: Scenario, nominal: ac.AircraftParams) -> AircraftController:
             initial = load_estimates(sc["controller.initial_estimates_file"])
         except EstimatesFileError as exc:
             raise ScenarioError(f"controller.initial_estimates_file: {exc}") from None
-    return AircraftController(nominal, gains(sc), sc["controller.alpha_beta_loop"],
+    return AircraftController(nominal, gains(sc, cache), sc["controller.alpha_beta_loop"],
                               sc["controller.k_alpha"], sc["controller.k_beta"], sample_time=sc.dt_ns * 1e-9,
                               initial_estimates=initial)
 
@@ -110,7 +129,7 @@ REFERENCE_KEYS = ("aircraft.parameter_set", "actuators.min_deg", "actuators.max_
 
 def reference_key(sc: Scenario) -> tuple:
     """What the reference of a scenario depends on (the nominal model, the maneuver, the period)."""
-    return tuple(tuple(v) if isinstance(v, list) else v for v in (sc[k] for k in REFERENCE_KEYS))
+    return _key(sc, REFERENCE_KEYS)
 
 
 @dataclass
@@ -125,22 +144,23 @@ class RunObjects:
     controller: AircraftController
 
 
-def build(sc: Scenario, maneuvers=None) -> RunObjects:
+def build(sc: Scenario, cache=None) -> RunObjects:
     """All pure objects of a run.
 
-    ``maneuvers``: an optional dict that keeps the reference of each distinct (nominal model,
-    maneuver, period) across calls (the batched simulator builds many members on one reference;
-    the design solve is most of a build's cost).
+    ``cache``: an optional dict that keeps, across calls, the reference of each distinct
+    (nominal model, maneuver, period) and the gains of each distinct controller setting (the
+    batched simulator builds many members on one reference; the design solve is most of a
+    build's cost, the gains' Lyapunov solve most of the rest).
     """
     nominal = nominal_params(sc)
     truth = perturbed_params(sc, nominal)
-    if maneuvers is None:
+    if cache is None:
         man = maneuver(sc, nominal)
     else:
-        key = reference_key(sc)
-        if key not in maneuvers:
-            maneuvers[key] = maneuver(sc, nominal)
-        man = maneuvers[key]
+        key = ("maneuver",) + reference_key(sc)
+        if key not in cache:
+            cache[key] = maneuver(sc, nominal)
+        man = cache[key]
     plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
                           sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
-    return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal))
+    return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache))

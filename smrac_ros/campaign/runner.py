@@ -1,0 +1,126 @@
+"""The work of one campaign task: a chunk of members, run together, reduced to table columns.
+
+These functions run on Dask workers (or in the calling process): they take the campaign as plain
+data (``CampaignSpec.payload``) and member indices, and return columns plus the chunk's part of
+the attitude-error envelope. A member's row depends on (spec, index) alone, never on the chunk
+it ran in (a test holds chunkings bit for bit).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+from typing import Dict, List, Sequence
+
+import numpy as np
+
+from smrac_ros.campaign.metrics import flat_metrics, metric_names, passes
+from smrac_ros.campaign.spec import CampaignSpec
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.batched import record_metrics, run_batched, trace_stride
+
+ENGINES = ("batched", "sampled")
+# the envelope: per trace sample and axis, a histogram of |attitude error| over log-spaced bins
+# (0, 1e-3 deg, ..., 180 deg; 2.3 % wide), summable over chunks, so percentile bands over time
+# need no member's history.
+ENVELOPE_EDGES = np.concatenate([[0.0], np.geomspace(1e-3, 180.0, 520)])
+
+
+def _metrics(scenarios: Sequence[Scenario], engine: str) -> List[dict]:
+    if engine == "batched":
+        return run_batched(scenarios, keep="metrics")
+    from smrac_ros.sim.build import build
+    from smrac_ros.sim.sampled import run_sampled
+    out = []
+    for sc in scenarios:            # member by member (a plant that cannot be vectorised)
+        o = build(sc)
+        out.append(record_metrics(run_sampled(sc, o), o.maneuver.roll_out_start, sc))
+    return out
+
+
+def envelope_counts(traces: np.ndarray) -> np.ndarray:
+    """(T, 3, bins) counts of the traces (members, T, 3); NaN samples (after a departure) are not counted."""
+    n_bins = len(ENVELOPE_EDGES) - 1
+    m, T, _ = traces.shape
+    idx = np.clip(np.searchsorted(ENVELOPE_EDGES, traces, side="right") - 1, 0, n_bins - 1)
+    valid = np.isfinite(traces)
+    flat = (np.arange(T)[None, :, None] * 3 + np.arange(3)[None, None, :]) * n_bins + idx
+    counts = np.bincount(flat[valid].ravel(), minlength=T * 3 * n_bins)
+    return counts.reshape(T, 3, n_bins)
+
+
+def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") -> dict:
+    """Run members ``indices`` of the campaign; their table columns and envelope counts.
+
+    Returns
+    -------
+    dict
+        ``columns``: {"member", draws..., "status", "passed", metrics...} (lists, one entry a member);
+        ``envelope``: (T, 3, bins) int counts; ``dt``; ``elapsed_s``, ``worker`` (host:pid).
+    """
+    t0 = time.perf_counter()
+    spec = CampaignSpec.from_payload(payload)
+    indices = [int(i) for i in indices]
+    scenarios = spec.member_scenarios(indices)
+    results = _metrics(scenarios, engine)
+    rows = [flat_metrics(r) for r in results]
+    cols: Dict[str, list] = {"member": indices}
+    cols.update(spec.draw_columns(indices))
+    cols["status"] = [r["status"] for r in results]
+    cols["passed"] = [passes(row, spec.criteria) for row in rows]
+    for name in metric_names():
+        cols[name] = [row[name] for row in rows]
+    T = spec.base().steps // trace_stride(spec.base().dt_ns * 1e-9) + 1
+    traces = np.full((len(results), T, 3), np.nan)       # a dispersed duration: cut or padded to the base's
+    for row, r in zip(traces, results):
+        tr = r["attitude_trace_deg"][:T]
+        row[:len(tr)] = tr
+    return {"columns": cols, "envelope": envelope_counts(traces), "dt": scenarios[0].dt_ns * 1e-9,
+            "elapsed_s": time.perf_counter() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool], pass0: Sequence[bool],
+                       engine: str = "batched") -> dict:
+    """The time-delay margins of members ``indices``, by bisection with all of them in one batch.
+
+    For every member, the largest extra ``actuators.delay_steps`` (on top of its own) with which
+    it stays in control over the whole run ("bounded"), and the largest with which it still
+    passes the criteria, searched in 0 .. ``tdm_max_extra_steps``. ``ok0`` / ``pass0``: whether
+    it is in control / passes with no extra delay (from the campaign run); a member that is not
+    has no margin (-1 steps, NaN s). Bisection assumes a member that fails at a delay fails at
+    every longer one. A margin equal to the search limit is censored (at least that much).
+    """
+    t0 = time.perf_counter()
+    spec = CampaignSpec.from_payload(payload)
+    indices = [int(i) for i in indices]
+    base = spec.member_scenarios(indices)
+    top = spec.tdm_max_extra_steps
+    n = len(indices)
+    lo = {"bounded": np.where(ok0, 0, -1), "pass": np.where(pass0, 0, -1)}
+    hi = {k: np.full(n, top + 1) for k in lo}
+    iterations = 0
+    while True:
+        jobs = [(kind, j, (lo[kind][j] + hi[kind][j]) // 2) for kind in lo for j in range(n)
+                if lo[kind][j] >= 0 and hi[kind][j] - lo[kind][j] > 1]
+        if not jobs:
+            break
+        iterations += 1
+        scenarios = [Scenario.from_flat(base[j].values, {"actuators.delay_steps": base[j]["actuators.delay_steps"] + int(mid)})
+                     for _, j, mid in jobs]
+        for (kind, j, mid), r in zip(jobs, _metrics(scenarios, engine)):
+            good = r["status"] == "ok" if kind == "bounded" else passes(flat_metrics(r), spec.criteria)
+            if good:
+                lo[kind][j] = mid
+            else:
+                hi[kind][j] = mid
+    dt = base[0].dt_ns * 1e-9
+    cols: Dict[str, list] = {"member": indices}
+    for kind in ("bounded", "pass"):
+        steps = lo[kind]
+        cols[f"tdm_{kind}_steps"] = [int(s) for s in steps]
+        cols[f"tdm_{kind}_s"] = [float(s) * dt if s >= 0 else math.nan for s in steps]
+        cols[f"tdm_{kind}_censored"] = [bool(s == top) for s in steps]
+    return {"columns": cols, "iterations": iterations, "elapsed_s": time.perf_counter() - t0,
+            "worker": f"{socket.gethostname()}:{os.getpid()}"}

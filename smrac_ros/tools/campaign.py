@@ -1,0 +1,399 @@
+"""``campaign``: a Monte Carlo robustness campaign of the SMRAC stack on a Dask cluster.
+
+    campaign [--config config/campaign_paper.yaml] [--runs N] [--output DIR]
+             [--scheduler tcp://host:8786 | --workers N] [--resume]
+             [--time-delay-margin] [--resilience KEY=v1,v2,...] [--export-member I]
+
+By default a local Dask cluster of one single-threaded worker process per core runs the chunks;
+``--scheduler`` attaches to a running cluster instead (``dask scheduler`` / ``dask worker``, with
+this package installed on every worker); ``--workers 0`` runs them in this process, no Dask.
+Results stream to ``DIR/chunks`` as each chunk finishes; ``--resume`` runs only what is missing.
+``--export-member I`` writes member I's effective scenario (stdout, or the file ``--output``),
+which ``run_all --config`` and ``simulate --config`` take.
+
+Exit status: 0 done, 1 a task failed on every retry, 2 bad input (nothing ran), 130 interrupted
+(the finished chunks are on disk and in ``members.parquet``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import signal
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Iterator, List, Optional, Sequence
+
+import yaml
+
+from smrac_ros.campaign import runner
+from smrac_ros.campaign.metrics import severity
+from smrac_ros.campaign.spec import CampaignError, CampaignSpec
+from smrac_ros.campaign.store import CampaignStore
+from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
+from smrac_ros.scenario import check_value, ScenarioError, shipped_config
+
+CONNECT_TIMEOUT_S = 5.0
+TASK_RETRIES = 3
+MIN_CHUNK, MAX_CHUNK = 64, 2000
+
+
+class EngineError(RuntimeError):
+    """The cluster cannot be reached or started (exit 2) or a task failed on every retry (exit 1)."""
+
+
+class Engine:
+    """Where chunks run: a Dask cluster (local or remote), or this process (``workers == 0``)."""
+
+    def __init__(self, scheduler: Optional[str], workers: Optional[int]) -> None:
+        self.client = self.cluster = None
+        self.workers = 1
+        if scheduler is None and workers == 0:
+            return
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")          # one BLAS thread per worker process
+        from distributed import Client, LocalCluster
+        if scheduler is not None:
+            try:
+                self.client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise EngineError(f"--scheduler {scheduler}: cannot reach it within {CONNECT_TIMEOUT_S:.0f} s "
+                                  f"({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
+            self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+            return
+        n = workers or len(os.sched_getaffinity(0))
+        self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                    silence_logs=logging.ERROR)
+        self.client = Client(self.cluster)
+        self.workers = n
+
+    def describe(self) -> str:
+        if self.client is None:
+            return "in this process (--workers 0)"
+        where = "local cluster" if self.cluster is not None else f"cluster {self.client.scheduler.address}"
+        return f"Dask {where}, {self.workers} worker(s)"
+
+    def map(self, fn, payload: dict, chunks: Sequence[Sequence[int]], *extra) -> Iterator[dict]:
+        """Results of ``fn(payload, chunk, *extra_for_chunk)`` as they finish (any order)."""
+        if self.client is None:
+            for j, chunk in enumerate(chunks):
+                yield fn(payload, chunk, *(e[j] for e in extra))
+            return
+        from distributed import as_completed
+        remote = self.client.scatter(payload, broadcast=True)
+        tag = uuid.uuid4().hex[:8]
+        futures = [self.client.submit(fn, remote, list(chunk), *(e[j] for e in extra), retries=TASK_RETRIES,
+                                      pure=False, key=f"{fn.__name__}-{chunk[0]}-{tag}")
+                   for j, chunk in enumerate(chunks)]
+        try:
+            for fut in as_completed(futures):
+                if fut.status == "error":
+                    exc = fut.exception()
+                    raise EngineError(f"a chunk from member {fut.key.split('-')[1]} failed on every retry: "
+                                      f"{exc.__class__.__name__}: {exc}")
+                result = fut.result()
+                fut.release()
+                yield result
+        finally:
+            for fut in futures:
+                if not fut.done():
+                    fut.cancel()
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close(timeout=5)
+        if self.cluster is not None:
+            self.cluster.close(timeout=5)
+
+
+def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
+    return [list(indices[i:i + size]) for i in range(0, len(indices), size)]
+
+
+def chunk_size(spec: CampaignSpec, todo: int, workers: int) -> int:
+    """The campaign's chunk_size, or: four tasks per worker, 64 to 2000 members each (>= 1 s of work)."""
+    if spec.chunk_size:
+        return spec.chunk_size
+    return max(MIN_CHUNK, min(MAX_CHUNK, math.ceil(todo / (4 * workers))))
+
+
+class Progress:
+    """A tqdm bar on stderr: members/s and the running pass rate."""
+
+    def __init__(self, total: int, done: int, passed: int, desc: str, enabled: bool) -> None:
+        from tqdm import tqdm
+        self.passed, self.seen = passed, done
+        self.bar = tqdm(total=total, initial=done, unit="member", desc=desc, disable=not enabled, file=sys.stderr,
+                        dynamic_ncols=True, mininterval=0.5, smoothing=0.1)
+
+    def update(self, n: int, passed: int) -> None:
+        self.passed += passed
+        self.seen += n
+        self.bar.set_postfix_str(f"pass {self.passed / max(1, self.seen):.1%}", refresh=False)
+        self.bar.update(n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def run_stage(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: bool, engine_name: str,
+              desc: str = "members") -> dict:
+    """Run every missing member of the campaign into ``store``; returns timing facts."""
+    todo = store.missing(range(spec.runs))
+    done = spec.runs - len(todo)
+    passed_before = 0
+    if done:
+        t = store.table("members")
+        passed_before = int(sum(t.column("passed").to_pylist()))
+    bar = Progress(spec.runs, done, passed_before, desc, progress)
+    t0 = time.perf_counter()
+    try:
+        if todo:
+            size = chunk_size(spec, len(todo), engine.workers)
+            chunks = chunked(todo, size)
+            for res in engine.map(runner.run_members, spec.payload(), chunks, [engine_name] * len(chunks)):
+                store.write_chunk("members", res["columns"], res["envelope"])
+                bar.update(len(res["columns"]["member"]), sum(res["columns"]["passed"]))
+    finally:
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    return {"members_run": len(todo), "elapsed_s": elapsed, "members_per_s": len(todo) / elapsed if todo else None}
+
+
+def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: bool, engine_name: str) -> dict:
+    """The time-delay margin of every member (chunks of the members table, bisection inside each)."""
+    t = store.table("members")
+    done = store.done("tdm")
+    rows = [(m, s == "ok", p) for m, s, p in zip(t.column("member").to_pylist(), t.column("status").to_pylist(),
+                                                 t.column("passed").to_pylist()) if m not in done]
+    bar = Progress(t.num_rows, len(done), 0, "time-delay margin", progress)
+    t0 = time.perf_counter()
+    try:
+        if rows:
+            size = chunk_size(spec, len(rows), engine.workers)
+            chunks = chunked([r[0] for r in rows], size)
+            ok = chunked([r[1] for r in rows], size)
+            pas = chunked([r[2] for r in rows], size)
+            for res in engine.map(runner.time_delay_margins, spec.payload(), chunks, ok, pas,
+                                  [engine_name] * len(chunks)):
+                store.write_chunk("tdm", res["columns"])
+                bar.update(len(res["columns"]["member"]), 0)
+    finally:
+        bar.close()
+    return {"members_run": len(rows), "elapsed_s": time.perf_counter() - t0}
+
+
+def finish(spec: CampaignSpec, store: CampaignStore, complete: bool, facts: dict, worst: bool = True) -> Optional[dict]:
+    """members.parquet, the worst members re-simulated, summary.json and the plots (what exists so far)."""
+    table = store.consolidate()
+    if table is None:
+        return None
+    extra = {"run": facts}
+    if worst and spec.worst_k and complete:
+        extra["worst"] = worst_members(spec, table, store.root / "worst")
+    summary = finite_or_none(summarize(spec, table, complete, extra))
+    if complete:
+        from smrac_ros.sim.batched import trace_stride
+        dt = spec.base().dt_ns * 1e-9
+        summary["plots"] = [str(p.relative_to(store.root)) for p in
+                            plots(spec, table, store.envelope(), trace_stride(dt) * dt, store.root / "plots")]
+    (store.root / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
+    return summary
+
+
+def worst_members(spec: CampaignSpec, table, outdir: Path) -> List[dict]:
+    """The ``worst_k`` members by severity, re-simulated with full time histories into ``outdir``."""
+    from smrac_ros.campaign.metrics import metric_names
+    from smrac_ros.sim.batched import run_batched
+    from smrac_ros.sim.build import build
+    from smrac_ros.tools.report import phases, write_report
+    names = ["departed", "departure_time_s", spec.rank_by]
+    cols = {n: table.column(n).to_pylist() for n in dict.fromkeys(names) if n in metric_names()}
+    members = table.column("member").to_pylist()
+    ranked = sorted(range(len(members)), key=lambda j: -severity({n: cols[n][j] for n in cols}, spec.rank_by))
+    picked = [members[j] for j in ranked[:spec.worst_k]]
+    outdir.mkdir(parents=True, exist_ok=True)
+    scenarios = spec.member_scenarios(picked)
+    recs = run_batched(scenarios, keep="records")
+    masks = []
+    for sc, rec in zip(scenarios, recs):
+        (outdir / f"member_{sc['scenario.name'].rsplit('_', 1)[1]}.yaml").write_text(
+            export_text(spec, int(sc["scenario.name"].rsplit("_", 1)[1])))
+        masks.append(phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"],
+                            build(sc).maneuver.roll_out_start))
+    write_report(recs, [f"member {i}" for i in picked], masks, outdir)
+    return [{"member": i, "status": r.meta["status"], spec.rank_by: cols[spec.rank_by][members.index(i)]}
+            for i, r in zip(picked, recs)]
+
+
+def export_text(spec: CampaignSpec, i: int) -> str:
+    """Member i's effective scenario as a ROS parameters file (run_all / simulate --config)."""
+    if not 0 <= i < spec.runs:
+        raise CampaignError(f"--export-member: {i} is not a member (0 .. {spec.runs - 1})")
+    sc = spec.member_scenarios([i])[0]
+    draws = spec.member_overrides([i])[0]
+    head = [f"# Member {i} of campaign {spec.name!r} (base {spec.base_source}, master seed {spec.master_seed}, "
+            f"sampler {spec.sampler}, {spec.runs} runs).",
+            "# Its draws: " + (json.dumps(draws) if draws else "none (member 0 is the base scenario)")]
+    return "\n".join(head) + "\n" + sc.to_ros_yaml()
+
+
+def parse_resilience(text: str, spec: CampaignSpec):
+    """``KEY=v1,v2,...`` -> (key, [values]), each value valid for the key."""
+    if "=" not in text:
+        raise CampaignError(f"--resilience: expected KEY=v1,v2,..., got {text!r}")
+    key, vals = text.split("=", 1)
+    key = key.strip()
+    values = [yaml.safe_load(v) for v in vals.split(",") if v.strip()]
+    if len(values) < 2:
+        raise CampaignError(f"--resilience {key}: give at least two values, got {vals!r}")
+    for v in values:
+        try:
+            check_value(key, v)
+        except ScenarioError as exc:
+            raise CampaignError(f"--resilience {exc}") from None
+        spec.with_overrides({key: v})
+    return key, values
+
+
+def run_resilience(spec: CampaignSpec, key: str, values: list, root: Path, engine: Engine, progress: bool,
+                   engine_name: str) -> dict:
+    """A campaign per value of ``key``, with and without adaptation; resilience.json and .png."""
+    points = []
+    for v in values:
+        for variant, extra in (("adaptive", {}), ("no_adaptation", {"controller.adapt": False})):
+            sub = spec.with_overrides({key: v, **extra}, name=f"{spec.name}.{key}={v}.{variant}")
+            store = CampaignStore(root / "resilience" / f"{key}={v}" / variant, sub, resume=True)
+            facts = run_stage(sub, store, engine, progress, engine_name, desc=f"{key}={v} {variant}")
+            s = summarize(sub, store.consolidate(), True, {"run": facts})
+            points.append({"value": v, "variant": variant, "completed": s["completed"], "pass_rate": s["pass_rate"],
+                           "pass_rate_ci95": s["pass_rate_ci95"], "metrics": {spec.rank_by: s["metrics"][spec.rank_by]},
+                           "departed": s["departed"]})
+    out = finite_or_none({"key": key, "rank_by": spec.rank_by, "runs_per_point": spec.runs, "points": points})
+    (root / "resilience.json").write_text(json.dumps(out, indent=1, allow_nan=False))
+    resilience_plot(key, points, spec.rank_by, root / "resilience.png")
+    return out
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="campaign", description=__doc__.splitlines()[0])
+    ap.add_argument("--config", help="campaign YAML (default: the shipped campaign_paper.yaml)")
+    ap.add_argument("--runs", type=int, help="members (overrides campaign.runs)")
+    ap.add_argument("--output", help="output directory (default runs/campaign_<name>); with --export-member, a file")
+    ap.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://host:8786")
+    ap.add_argument("--workers", type=int, help="local cluster size (default: the cores); 0: no Dask, this process")
+    ap.add_argument("--resume", action="store_true", help="continue the campaign in --output (runs what is missing)")
+    ap.add_argument("--time-delay-margin", action="store_true", help="also bisect every member's time-delay margin")
+    ap.add_argument("--resilience", metavar="KEY=v1,v2,...", help="pass rate against one uncertainty's size, "
+                    "with and without adaptation (a campaign per value)")
+    ap.add_argument("--export-member", type=int, metavar="I", help="write member I's scenario YAML and exit")
+    ap.add_argument("--engine", choices=runner.ENGINES, default="batched",
+                    help="batched (default) or sampled: member by member through run_sampled")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    try:
+        if args.workers is not None and args.workers < 0:
+            raise CampaignError(f"--workers: expected 0 or more, got {args.workers}")
+        if args.workers is not None and args.scheduler:
+            raise CampaignError("--workers: sizes the local cluster; with --scheduler the cluster's workers run it")
+        spec = CampaignSpec.from_yaml(args.config or shipped_config("campaign_paper.yaml"), runs=args.runs)
+        if args.export_member is not None:
+            text = export_text(spec, args.export_member)
+            if args.output:
+                Path(args.output).write_text(text)
+            else:
+                sys.stdout.write(text)
+            return 0
+        resilience = parse_resilience(args.resilience, spec) if args.resilience else None
+        root = Path(args.output or f"runs/campaign_{spec.name}")
+        if args.output is None:
+            root.parent.mkdir(parents=True, exist_ok=True)
+        if resilience:
+            store = None
+            if root.is_dir() and any(root.iterdir()) and not args.resume:
+                raise CampaignError(f"--output {root}: exists and is not empty; pass --resume to continue it")
+            root.mkdir(exist_ok=True)
+        else:
+            store = CampaignStore(root, spec, args.resume)
+    except CampaignError as exc:
+        print(f"campaign: {exc}", file=sys.stderr)
+        return 2
+    t_start = time.perf_counter()
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    engine = None
+    try:
+        try:
+            engine = Engine(args.scheduler, args.workers)
+        except EngineError as exc:
+            print(f"campaign: {exc}", file=sys.stderr)
+            return 2
+        print(f"campaign {spec.name}: {spec.runs} members on {engine.describe()} -> {root}", file=sys.stderr)
+        progress = not args.no_progress
+        if resilience:
+            out = run_resilience(spec, resilience[0], resilience[1], root, engine, progress, args.engine)
+            for p in out["points"]:
+                print(f"  {out['key']}={p['value']} {p['variant']:>13}: pass {p['pass_rate']:.2%} "
+                      f"[{p['pass_rate_ci95'][0]:.2%}, {p['pass_rate_ci95'][1]:.2%}]")
+            print(f"campaign: resilience curve in {root / 'resilience.png'}")
+            return 0
+        facts = {"engine": engine.describe(), "members": run_stage(spec, store, engine, progress, args.engine)}
+        if args.time_delay_margin:
+            facts["time_delay_margin"] = run_tdm(spec, store, engine, progress, args.engine)
+        facts["wall_s_including_cluster"] = time.perf_counter() - t_start
+        summary = finish(spec, store, True, facts)
+        print_summary(summary, root)
+        return 0
+    except KeyboardInterrupt:
+        if store is not None:
+            s = finish(spec, store, False, {"interrupted": True}, worst=False)
+            n = s["completed"] if s else 0
+            print(f"\ncampaign: interrupted; {n} of {spec.runs} members are in {root / 'members.parquet'} "
+                  f"(--resume runs the rest)", file=sys.stderr)
+        else:
+            print("\ncampaign: interrupted", file=sys.stderr)
+        return 130
+    except EngineError as exc:
+        print(f"campaign: {exc}", file=sys.stderr)
+        if store is not None:
+            finish(spec, store, False, {"failed": str(exc)}, worst=False)
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if engine is not None:
+            try:
+                engine.close()
+            except Exception:   # closing a cluster while interrupted: the results are already on disk
+                pass
+
+
+def print_summary(s: dict, root: Path) -> None:
+    lo, hi = s["pass_rate_ci95"]
+    print(f"campaign {s['campaign']}: {s['passed']} of {s['completed']} passed ({s['pass_rate']:.2%}, 95 % CI "
+          f"[{lo:.2%}, {hi:.2%}]), {s['departed']} lost control")
+    if s.get("zero_failure_reliability"):
+        print(f"  {s['zero_failure_reliability']['statement']}")
+    m = s["metrics"]["all.attitude.peak"]
+    print(f"  max attitude error: median {m['p50']:.2f} deg, 95th {m['p95']:.2f}, worst {m['max']:.2f}")
+    if "time_delay_margin" in s:
+        t = s["time_delay_margin"]["bounded"]
+        if t.get("p50") is not None:
+            print(f"  time-delay margin (bounded): min {1e3 * t['min']:.0f} ms, median {1e3 * t['p50']:.0f} ms, "
+                  f"{t['censored']} at the search limit")
+    run = s["run"]["members"]
+    if run["members_per_s"]:
+        print(f"  {run['members_run']} members in {run['elapsed_s']:.1f} s ({run['members_per_s']:.0f} members/s); "
+              f"{s['run']['wall_s_including_cluster']:.1f} s wall including the cluster")
+    print(f"campaign: results in {root} (members.parquet, summary.json, plots/, worst/)")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
