@@ -170,27 +170,43 @@ def _reference_samples(sc: Scenario, o: RunObjects, cache: Dict[tuple, object]) 
     return cache[key]
 
 
-def _euler(phi, theta):
-    """J, J^-1 (N, 3, 3) and the sines and cosines they use."""
-    sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
-    tt = np.tan(theta)
-    one, zero = np.ones_like(phi), np.zeros_like(phi)
-    J = np.stack([np.stack([one, sf * tt, cf * tt], -1), np.stack([zero, cf, -sf], -1),
-                  np.stack([zero, sf / ct, cf / ct], -1)], -2)
-    J_inv = np.stack([np.stack([one, zero, -st], -1), np.stack([zero, cf, sf * ct], -1),
-                      np.stack([zero, -sf, cf * ct], -1)], -2)
-    return J, J_inv, (sf, cf, st, ct)
+class _Kinematics:
+    """The 3-2-1 Euler kinematics of N attitudes, component by component (no 3x3 matrices formed).
 
+    ``J`` maps body rates to Euler-angle rates (sigma' = J(sigma) omega, ``model.euler_J``).
+    """
 
-def _euler_J_dot(trig, sigma_dot):
-    sf, cf, st, ct = trig
-    tt, sec2 = st / ct, 1.0 / (ct * ct)
-    fd, td = sigma_dot[:, 0], sigma_dot[:, 1]
-    zero = np.zeros_like(fd)
-    return np.stack([
-        np.stack([zero, cf * tt * fd + sf * sec2 * td, -sf * tt * fd + cf * sec2 * td], -1),
-        np.stack([zero, -sf * fd, -cf * fd], -1),
-        np.stack([zero, cf / ct * fd + sf * st * sec2 * td, -sf / ct * fd + cf * st * sec2 * td], -1)], -2)
+    def __init__(self, phi, theta):
+        self.sf, self.cf, self.st, self.ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
+        self.tt = self.st / self.ct
+        self.sec = 1.0 / self.ct
+
+    def J(self, w):
+        """J w for w (N, 3)."""
+        p, q, r = w[:, 0], w[:, 1], w[:, 2]
+        a = q * self.sf + r * self.cf
+        return np.stack([p + a * self.tt, q * self.cf - r * self.sf, a * self.sec], -1)
+
+    def JT(self, w):
+        """J^T w."""
+        a, b, c = w[:, 0], w[:, 1], w[:, 2]
+        return np.stack([a, a * self.sf * self.tt + b * self.cf + c * self.sf * self.sec,
+                         a * self.cf * self.tt - b * self.sf + c * self.cf * self.sec], -1)
+
+    def J_inv(self, v):
+        """J^-1 v."""
+        a, b, c = v[:, 0], v[:, 1], v[:, 2]
+        return np.stack([a - self.st * c, self.cf * b + self.sf * self.ct * c, -self.sf * b + self.cf * self.ct * c], -1)
+
+    def J_dot(self, sigma_dot, w):
+        """J'(sigma, sigma') w (the time derivative of J along sigma')."""
+        fd, td = sigma_dot[:, 0], sigma_dot[:, 1]
+        q, r = w[:, 1], w[:, 2]
+        sf, cf, tt, sec = self.sf, self.cf, self.tt, self.sec
+        sec2 = sec * sec
+        return np.stack([(cf * tt * fd + sf * sec2 * td) * q + (-sf * tt * fd + cf * sec2 * td) * r,
+                         -sf * fd * q - cf * fd * r,
+                         (cf * sec * fd + sf * tt * sec * td) * q + (-sf * sec * fd + cf * tt * sec * td) * r], -1)
 
 
 def _sigma_min_3x3(B):
@@ -287,6 +303,19 @@ class _Batch:
         self.k_alpha = col([o.controller.k_alpha for o in objs])
         self.k_beta = col([o.controller.k_beta for o in objs])
         self.limit = np.radians(col([sc["scenario.departure_deg"] for sc in self.scenarios]))
+        # which options any member uses (the others' terms are skipped for the whole batch)
+        self.any_ab_loop = bool(self.ab_loop.any())
+        self.any_filter = bool(self.filter_gain.any())
+        self.any_hedge = bool(self.hedge.any())
+        self.has_dead_zone = self.dz.any(1)
+        self.any_dead_zone = bool(self.has_dead_zone.any())
+        self.any_normalize = bool(self.kappa.any())
+        self.any_nu = bool(self.half_nu.any())
+        self.any_e_mod = bool(self.e_mod.any())
+        self.all_adapt = bool(self.adapt.all())
+        self.any_lag = bool((self.bw > 0).any())
+        diagonal = np.all(self.P == self.P * np.eye(3), axis=(1, 2))
+        self.P_diag = np.diagonal(self.P, axis1=1, axis2=2).copy() if diagonal.all() else None
 
     # -- the law ----------------------------------------------------------------------------
     def _alpha_beta_rates(self, x):
@@ -301,7 +330,7 @@ class _Batch:
         """u (N, 3) of Eq. (17) as ``SmracController.command`` (plus the signals the update needs)."""
         sigma, omega, eta = x[:, 0:3], x[:, 3:6], x[:, 6:8]
         sigma_r, omega_r, omega_r_dot = ref[:, 0:3], ref[:, 3:6].copy(), ref[:, 6:9].copy()
-        if self.ab_loop.any():
+        if self.any_ab_loop:
             ref_state = np.concatenate([ref[:, 0:6], ref[:, 12:14]], 1)
             e_ab = x[:, 6:8] - ref[:, 12:14]
             e_ab_dot = self._alpha_beta_rates(x) - self._alpha_beta_rates(ref_state)
@@ -310,58 +339,73 @@ class _Batch:
             omega_r[:, 2] += on * self.k_beta * e_ab[:, 1]
             omega_r_dot[:, 1] -= on * self.k_alpha * e_ab_dot[:, 0]
             omega_r_dot[:, 2] += on * self.k_beta * e_ab_dot[:, 1]
-        J, J_inv, trig = _euler(sigma[:, 0], sigma[:, 1])
-        J_r, _, trig_r = _euler(sigma_r[:, 0], sigma_r[:, 1])
-        sigma_dot, sigma_r_dot = _mv(J, omega), _mv(J_r, omega_r)
+        K = _Kinematics(sigma[:, 0], sigma[:, 1])
+        K_r = _Kinematics(sigma_r[:, 0], sigma_r[:, 1])
+        sigma_dot, sigma_r_dot = K.J(omega), K_r.J(omega_r)
         s = sigma - sigma_r
         s_dot = sigma_dot - sigma_r_dot
         y = s_dot + self.lam[:, None] * s
-        v = (self.Am * y + _mv(J_r, omega_r_dot) + _mv(_euler_J_dot(trig_r, sigma_r_dot), omega_r)
-             - self.lam[:, None] * s_dot - _mv(_euler_J_dot(trig, sigma_dot), omega))
+        v = (self.Am * y + K_r.J(omega_r_dot) + K_r.J_dot(sigma_r_dot, omega_r)
+             - self.lam[:, None] * s_dot - K.J_dot(sigma_dot, omega))
         p, q, r = omega[:, 0], omega[:, 1], omega[:, 2]
         H = np.stack([-self.nom["i1"] * q * r, self.nom["i2"] * p * r, -self.nom["i3"] * p * q], -1)
-        psi = _mv(J_inv, v) - H
+        psi = K.J_inv(v) - H
         da = eta[:, 0] - self.n_alpha0
         b = eta[:, 1]
         G = self.n_gV * (np.cos(sigma[:, 1]) * np.cos(sigma[:, 0]) - self.n_c0)
         g = np.stack([b, q, r, b * da, r * da, p, da, p * b, G, p * da], -1)
         u = np.linalg.solve(self.B_hat, (psi - _mv(self.A_hat, g))[..., None])[..., 0]
-        if self.filter_gain.any():
+        if self.any_filter:
             u_0 = np.linalg.solve(self.B_0, (psi - _mv(self.A_0, g))[..., None])[..., 0]
             fg = self.filter_gain[:, None]
             self.u_ad_next = np.where(fg > 0, self.u_ad + fg * ((u - u_0) - self.u_ad), 0.0)
             u = np.where(fg > 0, u_0 + self.u_ad_next, u)
         clipped = np.minimum(np.maximum(u, self.u_lo), self.u_hi)
         self.saturated = clipped != u
-        return clipped, J, y, g
+        return clipped, K, y, g
 
-    def step_estimates(self, u, J, y, g, applied):
-        """One Euler step of the estimates, as ``SmracController.step_estimates``."""
-        if self.filter_gain.any():
+    def step_estimates(self, u, K, y, g, applied):
+        """One Euler step of the estimates, as ``SmracController.step_estimates``.
+
+        An option no member uses is skipped (its term would be zero or the identity for all).
+        """
+        if self.any_filter:
             self.u_ad = self.u_ad_next
-        hedge = self.hedge[:, None]
-        y_t = np.where(hedge, y - self.e_h, y)
-        reg = np.where(hedge, applied, u)
-        y_eff = y_t - np.minimum(np.maximum(y_t, -self.dz), self.dz)                # Eq. (32), 0 width = off
-        self.dead_zone_active = np.where(self.dz.any(1), ~y_eff.any(1), False)
-        z = np.einsum("ni,nij->nj", _mv(self.P, y_eff), J)                          # J^T P pi(y)
-        norm = 1.0 + self.kappa * (np.einsum("ni,ni->n", g, g) + np.einsum("ni,ni->n", reg, reg))
-        z = np.where(self.kappa[:, None] > 0, z / norm[:, None], z)
+        if self.any_hedge:
+            hedge = self.hedge[:, None]
+            y_t = np.where(hedge, y - self.e_h, y)
+            reg = np.where(hedge, applied, u)
+        else:
+            y_t, reg = y, u
+        if self.any_dead_zone:
+            y_eff = y_t - np.minimum(np.maximum(y_t, -self.dz), self.dz)           # Eq. (32), 0 width = off
+            self.dead_zone_active = self.has_dead_zone & ~y_eff.any(1) & self.adapt
+        else:
+            y_eff = y_t
+            self.dead_zone_active = np.zeros(self.n, dtype=bool)
+        Py = self.P_diag * y_eff if self.P_diag is not None else _mv(self.P, y_eff)
+        z = K.JT(Py)                                                                # J^T P pi(y), Eqs. (21-22)
+        if self.any_normalize:
+            norm = 1.0 + self.kappa * (np.einsum("ni,ni->n", g, g) + np.einsum("ni,ni->n", reg, reg))
+            z = np.where(self.kappa[:, None] > 0, z / norm[:, None], z)
         A_dot = (self.G1 * z)[:, :, None] * g[:, None, :]
         B_dot = (self.G2 * z)[:, :, None] * reg[:, None, :]
-        A_dot -= self.half_nu[:, None, None] * self.A_hat
-        B_dot -= self.half_nu[:, None, None] * self.B_hat
-        leak = self.e_mod * np.sqrt(np.einsum("ni,ni->n", y_eff, y_eff))
-        A_dot -= leak[:, None, None] * (self.A_hat - self.A_0)
-        B_dot -= leak[:, None, None] * (self.B_hat - self.B_0)
+        if self.any_nu:                                                             # Eqs. (24-25)
+            A_dot -= self.half_nu[:, None, None] * self.A_hat
+            B_dot -= self.half_nu[:, None, None] * self.B_hat
+        if self.any_e_mod:
+            leak = self.e_mod * np.sqrt(np.einsum("ni,ni->n", y_eff, y_eff))
+            A_dot -= leak[:, None, None] * (self.A_hat - self.A_0)
+            B_dot -= leak[:, None, None] * (self.B_hat - self.B_0)
         A_dot *= self.A_mask
         B_dot *= self.B_mask
-        off = ~self.adapt
-        A_dot[off] = 0.0
-        B_dot[off] = 0.0
-        self.dead_zone_active = self.dead_zone_active & self.adapt
-        self.e_h = np.where(hedge, self.e_h + self.dt * (self.Am * self.e_h + _mv(J, _mv(self.B_hat, applied - u))),
-                            self.e_h)
+        if not self.all_adapt:
+            off = ~self.adapt
+            A_dot[off] = 0.0
+            B_dot[off] = 0.0
+        if self.any_hedge:
+            self.e_h = np.where(hedge, self.e_h + self.dt * (self.Am * self.e_h + K.J(_mv(self.B_hat, applied - u))),
+                                self.e_h)
         A_new = self.A_hat + self.dt * A_dot
         B_new = self.B_hat + self.dt * B_dot
         self.projection_active = np.zeros(self.n, dtype=bool)
@@ -439,7 +483,7 @@ class _Batch:
         target = np.minimum(np.maximum(cmd, self.lo), self.hi)
         start = target if first else self.surfaces
         h = dt / self.substeps
-        if lagged.any():
+        if self.any_lag:
             tau = (np.arange(2 * self.substeps + 1) * (0.5 / self.substeps) * dt)[:, None, None]
             stages = np.where(lagged[None, :, None], self._lag(start, target, tau), held[None])
         else:
