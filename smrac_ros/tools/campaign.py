@@ -268,7 +268,9 @@ def run_resilience(spec: CampaignSpec, key: str, values: list, root: Path, engin
     for v in values:
         for variant, extra in (("adaptive", {}), ("no_adaptation", {"controller.adapt": False})):
             sub = spec.with_overrides({key: v, **extra}, name=f"{spec.name}.{key}={v}.{variant}")
-            store = CampaignStore(root / "resilience" / f"{key}={v}" / variant, sub, resume=True)
+            point_dir = root / "resilience" / f"{key}={v}" / variant
+            point_dir.parent.mkdir(parents=True, exist_ok=True)
+            store = CampaignStore(point_dir, sub, resume=True)
             facts = run_stage(sub, store, engine, progress, engine_name, desc=f"{key}={v} {variant}")
             s = summarize(sub, store.consolidate(), True, {"run": facts})
             points.append({"value": v, "variant": variant, "completed": s["completed"], "pass_rate": s["pass_rate"],
