@@ -221,7 +221,10 @@ class CampaignSpec:
         ov = dict(self.overrides)
         ov.update(extra)
         spec = CampaignSpec(**{**self.__dict__, "overrides": ov, "name": name or self.name})
-        spec.base()                                   # validate now
+        try:
+            spec.base()                               # validate now
+        except ScenarioError as exc:
+            raise CampaignError(f"{exc}") from None
         return spec
 
     def payload(self) -> dict:

@@ -36,7 +36,7 @@ from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
 from smrac_ros.ros.domain import foreign_publishers
 from smrac_ros.ros.memory import RssMonitor
 from smrac_ros.ros.params import declare_scenario, scenario_from_parameters
-from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.scenario import Scenario
 
 # Reliable, and transient-local with a short history so that a subscriber matched a moment
 # late still receives the first messages of the run.

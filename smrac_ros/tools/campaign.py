@@ -2,7 +2,7 @@
 
     campaign [--config config/campaign_paper.yaml] [--runs N] [--output DIR]
              [--scheduler tcp://host:8786 | --workers N] [--resume]
-             [--time-delay-margin] [--resilience KEY=v1,v2,...] [--export-member I]
+             [--time-delay-margin] [--resilience KEY=v1,v2,...] [--export-member I] [-p key:=value ...]
 
 By default a local Dask cluster of one single-threaded worker process per core runs the chunks;
 ``--scheduler`` attaches to a running cluster instead (``dask scheduler`` / ``dask worker``, with
@@ -36,11 +36,12 @@ from smrac_ros.campaign.metrics import severity
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
-from smrac_ros.scenario import check_value, ScenarioError, shipped_config
+from smrac_ros.scenario import ScenarioError, check_value, parse_overrides, shipped_config
 
 CONNECT_TIMEOUT_S = 5.0
 TASK_RETRIES = 3
-MIN_CHUNK, MAX_CHUNK = 64, 2000
+MIN_CHUNK, MAX_CHUNK, TASKS_PER_WORKER = 64, 4000, 3
+WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 2**27, "OMP_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1, "MKL_NUM_THREADS": 1}
 
 
 class EngineError(RuntimeError):
@@ -55,9 +56,12 @@ class Engine:
         self.workers = 1
         if scheduler is None and workers == 0:
             return
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ.setdefault(var, "1")          # one BLAS thread per worker process
+        import dask
         from distributed import Client, LocalCluster
+        # Workers get one BLAS thread each (Dask's default too) and glibc's usual trim threshold:
+        # Dask's default (64 KiB) hands every freed temporary back to the kernel, and the batched
+        # simulator's arrays then page-fault at each step (measured: 6x the page faults, 20 % slower).
+        dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_ENVIRON.items()})
         if scheduler is not None:
             try:
                 self.client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
@@ -85,7 +89,7 @@ class Engine:
                 yield fn(payload, chunk, *(e[j] for e in extra))
             return
         from distributed import as_completed
-        remote = self.client.scatter(payload, broadcast=True)
+        remote = self.client.scatter([payload], broadcast=True)[0]      # once per worker, not per task
         tag = uuid.uuid4().hex[:8]
         futures = [self.client.submit(fn, remote, list(chunk), *(e[j] for e in extra), retries=TASK_RETRIES,
                                       pure=False, key=f"{fn.__name__}-{chunk[0]}-{tag}")
@@ -104,6 +108,20 @@ class Engine:
                 if not fut.done():
                     fut.cancel()
 
+    def peak_memory_mb(self) -> dict:
+        """Peak resident memory of this process and of each worker process [MiB]."""
+        import resource
+
+        def rss() -> float:
+            return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        out = {"client": rss()}
+        if self.client is not None:
+            try:
+                out["workers"] = sorted(self.client.run(rss).values())
+            except Exception:            # a worker gone: its memory is not known
+                pass
+        return out
+
     def close(self) -> None:
         if self.client is not None:
             self.client.close(timeout=5)
@@ -116,10 +134,15 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
 
 
 def chunk_size(spec: CampaignSpec, todo: int, workers: int) -> int:
-    """The campaign's chunk_size, or: four tasks per worker, 64 to 2000 members each (>= 1 s of work)."""
+    """The campaign's chunk_size, or: three tasks per worker, 64 to 4000 members each.
+
+    A batch gets cheaper per member as it grows (1250 members: 77 members/s, 5000: 96, on one
+    core of this machine, 5-s runs), and 64 paper members are already a few seconds of work;
+    three tasks per worker keep the progress bar moving and bound what a killed worker redoes.
+    """
     if spec.chunk_size:
         return spec.chunk_size
-    return max(MIN_CHUNK, min(MAX_CHUNK, math.ceil(todo / (4 * workers))))
+    return max(MIN_CHUNK, min(MAX_CHUNK, math.ceil(todo / (TASKS_PER_WORKER * workers))))
 
 
 class Progress:
@@ -136,6 +159,20 @@ class Progress:
         self.seen += n
         self.bar.set_postfix_str(f"pass {self.passed / max(1, self.seen):.1%}", refresh=False)
         self.bar.update(n)
+
+    def peak_memory_mb(self) -> dict:
+        """Peak resident memory of this process and of each worker process [MiB]."""
+        import resource
+
+        def rss() -> float:
+            return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        out = {"client": rss()}
+        if self.client is not None:
+            try:
+                out["workers"] = sorted(self.client.run(rss).values())
+            except Exception:            # a worker gone: its memory is not known
+                pass
+        return out
 
     def close(self) -> None:
         self.bar.close()
@@ -300,6 +337,8 @@ def main(argv=None) -> int:
     ap.add_argument("--export-member", type=int, metavar="I", help="write member I's scenario YAML and exit")
     ap.add_argument("--engine", choices=runner.ENGINES, default="batched",
                     help="batched (default) or sampled: member by member through run_sampled")
+    ap.add_argument("-p", dest="overrides", action="append", default=[],
+                    help="key:=value override of the base scenario (as run_all -p)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     try:
@@ -308,6 +347,11 @@ def main(argv=None) -> int:
         if args.workers is not None and args.scheduler:
             raise CampaignError("--workers: sizes the local cluster; with --scheduler the cluster's workers run it")
         spec = CampaignSpec.from_yaml(args.config or shipped_config("campaign_paper.yaml"), runs=args.runs)
+        if args.overrides:
+            try:
+                spec = spec.with_overrides(parse_overrides(args.overrides))
+            except ScenarioError as exc:
+                raise CampaignError(f"-p {exc}") from None
         if args.export_member is not None:
             text = export_text(spec, args.export_member)
             if args.output:
@@ -351,6 +395,7 @@ def main(argv=None) -> int:
         if args.time_delay_margin:
             facts["time_delay_margin"] = run_tdm(spec, store, engine, progress, args.engine)
         facts["wall_s_including_cluster"] = time.perf_counter() - t_start
+        facts["peak_memory_mb"] = engine.peak_memory_mb()
         summary = finish(spec, store, True, facts)
         print_summary(summary, root)
         return 0
