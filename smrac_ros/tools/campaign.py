@@ -40,7 +40,7 @@ from smrac_ros.scenario import ScenarioError, check_value, parse_overrides, ship
 
 CONNECT_TIMEOUT_S = 5.0
 TASK_RETRIES = 3
-MIN_CHUNK, MAX_CHUNK, TASKS_PER_WORKER = 64, 4000, 3
+MIN_CHUNK, MAX_CHUNK = 64, 2000
 WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 2**27, "OMP_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1, "MKL_NUM_THREADS": 1}
 
 
@@ -71,8 +71,12 @@ class Engine:
             self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
             return
         n = workers or len(os.sched_getaffinity(0))
-        self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                    silence_logs=logging.ERROR)
+        try:
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                        silence_logs=logging.ERROR)
+        except Exception as exc:   # Dask raises RuntimeError("Nanny failed to start") and others
+            raise EngineError(f"cannot start a local Dask cluster of {n} workers ({exc.__class__.__name__}: {exc}); "
+                              f"a script that starts one must do so under `if __name__ == '__main__':`") from None
         self.client = Client(self.cluster)
         self.workers = n
 
@@ -110,9 +114,16 @@ class Engine:
 
     def peak_memory_mb(self) -> dict:
         """Peak resident memory of this process and of each worker process [MiB]."""
-        import resource
-
         def rss() -> float:
+            # VmHWM: this process image's peak (ru_maxrss would carry a forking parent's over exec)
+            try:
+                with open("/proc/self/status") as fh:
+                    for line in fh:
+                        if line.startswith("VmHWM:"):
+                            return int(line.split()[1]) / 1024.0
+            except OSError:
+                pass
+            import resource
             return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         out = {"client": rss()}
         if self.client is not None:
@@ -134,15 +145,17 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
 
 
 def chunk_size(spec: CampaignSpec, todo: int, workers: int) -> int:
-    """The campaign's chunk_size, or: three tasks per worker, 64 to 4000 members each.
+    """The campaign's chunk_size, or: as few tasks as keep every worker busy, at most 2000 members each.
 
-    A batch gets cheaper per member as it grows (1250 members: 77 members/s, 5000: 96, on one
-    core of this machine, 5-s runs), and 64 paper members are already a few seconds of work;
-    three tasks per worker keep the progress bar moving and bound what a killed worker redoes.
+    A batch gets cheaper per member as it grows (paper members on one core of this machine: 100
+    members 32 members/s, 1000 99/s, 10,000 134/s), so the members are split into the fewest
+    equal chunks that give every worker the same number of tasks (no worker idles at the end);
+    the 2000 cap keeps the progress bar moving and bounds what a killed worker's task redoes.
     """
     if spec.chunk_size:
         return spec.chunk_size
-    return max(MIN_CHUNK, min(MAX_CHUNK, math.ceil(todo / (TASKS_PER_WORKER * workers))))
+    tasks = workers * math.ceil(todo / (workers * MAX_CHUNK))
+    return max(MIN_CHUNK, math.ceil(todo / tasks))
 
 
 class Progress:
@@ -162,9 +175,16 @@ class Progress:
 
     def peak_memory_mb(self) -> dict:
         """Peak resident memory of this process and of each worker process [MiB]."""
-        import resource
-
         def rss() -> float:
+            # VmHWM: this process image's peak (ru_maxrss would carry a forking parent's over exec)
+            try:
+                with open("/proc/self/status") as fh:
+                    for line in fh:
+                        if line.startswith("VmHWM:"):
+                            return int(line.split()[1]) / 1024.0
+            except OSError:
+                pass
+            import resource
             return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         out = {"client": rss()}
         if self.client is not None:
