@@ -96,3 +96,14 @@ def test_metrics_only_mode_accumulates_what_report_metrics_takes_from_the_record
                 assert abs(have[key] - value) <= 1e-9 * max(1.0, abs(value)), (key, have[key], value)
     assert {m["status"] for m in got} == {"ok", "diverged"}
     assert held >= len(members) - 1
+
+
+def test_closed_form_sigma_min_equals_the_svd():
+    from smrac_ros.sim.batched import _sigma_min_3x3
+    rng = np.random.default_rng(5)
+    B = rng.normal(size=(500, 3, 3)) * rng.uniform(0.1, 30.0, (500, 3, 1))
+    B[0] = np.diag([2.0, 2.0, 2.0])                       # equal singular values (the closed form's corner)
+    B[1] = np.diag([5.0, 5.0, 0.5])
+    B[2, 2] = B[2, 1]                                     # singular
+    want = np.linalg.svd(B, compute_uv=False)[:, -1]
+    np.testing.assert_allclose(_sigma_min_3x3(B), want, rtol=1e-9, atol=1e-7)

@@ -136,3 +136,11 @@ def test_a_member_scenario_is_a_valid_scenario_file(tmp_path):
     assert sc.values == spec.member_scenarios([13])[0].values
     with pytest.raises(CampaignError, match="--export-member: 20 is not a member"):
         export_text(spec, 20)
+
+
+def test_the_shipped_dask_worker_config_sets_what_the_local_cluster_sets():
+    import yaml
+    from smrac_ros.scenario import shipped_config
+    from smrac_ros.tools.campaign import WORKER_ENVIRON
+    doc = yaml.safe_load(open(shipped_config("dask_worker.yaml")))
+    assert doc["distributed"]["nanny"]["pre-spawn-environ"] == WORKER_ENVIRON

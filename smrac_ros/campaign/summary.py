@@ -116,11 +116,17 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
     passed = np.array(table.column("passed").to_pylist(), dtype=bool)
     shown = ["all.attitude.peak", "all.rate.peak", "all.air_data.peak", "all.attitude.rms", "level_out.attitude.final",
              "sigma_min_B_hat_min", "B_hat_norm_max", "A_hat_norm_max", "saturation_time_s.elevator"]
+    in_control = _col(table, "departed") == 0
     fig, axes = plt.subplots(3, 3, figsize=(12, 9))
     for ax, name in zip(axes.ravel(), shown):
-        v = _col(table, name)
+        v = _col(table, name)[in_control]
         v = v[np.isfinite(v)]
-        ax.hist(v, bins=50, color="tab:blue", alpha=0.8)
+        if v.size:
+            lo, hi = np.percentile(v, [0.0, 99.9])
+            beyond = int((v > hi).sum())
+            ax.hist(v, bins=50, range=(lo, hi if hi > lo else lo + 1.0), color="tab:blue", alpha=0.8)
+            if beyond:
+                ax.text(0.98, 0.95, f"{beyond} above {hi:.3g}", transform=ax.transAxes, ha="right", va="top", fontsize=8)
         for c in spec.criteria:
             if c.metric == name:
                 for bound in (c.low, c.high):
@@ -128,7 +134,8 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
                         ax.axvline(bound, color="tab:red", ls="--", lw=1)
         ax.set_title(name, fontsize=9)
         ax.grid(True, alpha=0.3)
-    fig.suptitle(f"{spec.name}: {table.num_rows} members, pass rate {passed.mean():.2%}")
+    fig.suptitle(f"{spec.name}: {int(in_control.sum())} of {table.num_rows} members in control (histograms); "
+                 f"pass rate {passed.mean():.2%}")
     fig.tight_layout()
     paths.append(outdir / "metric_histograms.png")
     fig.savefig(paths[-1], dpi=90)
@@ -164,7 +171,8 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8, ncol=4)
         axes[-1].set_xlabel("time [s]")
-        fig.suptitle(f"{spec.name}: envelope of attitude errors over {table.num_rows} members (members in control)")
+        fig.suptitle(f"{spec.name}: envelope of |attitude error| over {table.num_rows} members "
+                     f"(a member that departs leaves it then)")
         fig.tight_layout()
         paths.append(outdir / "attitude_envelope.png")
         fig.savefig(paths[-1], dpi=90)

@@ -41,7 +41,8 @@ from smrac_ros.scenario import ScenarioError, check_value, parse_overrides, ship
 CONNECT_TIMEOUT_S = 5.0
 TASK_RETRIES = 3
 MIN_CHUNK, MAX_CHUNK = 64, 2000
-WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 2**27, "OMP_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1, "MKL_NUM_THREADS": 1}
+WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 2**28, "MALLOC_MMAP_THRESHOLD_": 2**28, "OMP_NUM_THREADS": 1,
+                  "OPENBLAS_NUM_THREADS": 1, "MKL_NUM_THREADS": 1}
 
 
 class EngineError(RuntimeError):
@@ -58,10 +59,12 @@ class Engine:
             return
         import dask
         from distributed import Client, LocalCluster
-        # Workers get one BLAS thread each (Dask's default too) and glibc's usual trim threshold:
-        # Dask's default (64 KiB) hands every freed temporary back to the kernel, and the batched
-        # simulator's arrays then page-fault at each step (measured: 6x the page faults, 20 % slower).
-        dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_ENVIRON.items()})
+        # Workers get one BLAS thread each (as Dask does) and large malloc thresholds: Dask sets
+        # MALLOC_TRIM_THRESHOLD_ (64 KiB), which hands freed temporaries back to the kernel and,
+        # being set, also freezes glibc's mmap threshold at 128 KiB, so every array of a batch of
+        # over ~2000 members is mmapped and unmapped at each use. Measured: a third of a worker's
+        # CPU in page faults. config/dask_worker.yaml holds the same for workers started by hand.
+        dask.config.set({"distributed.nanny.pre-spawn-environ": dict(WORKER_ENVIRON)})
         if scheduler is not None:
             try:
                 self.client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
