@@ -136,10 +136,7 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{spec.name}: {int(in_control.sum())} of {table.num_rows} members in control (histograms); "
                  f"pass rate {passed.mean():.2%}")
-    fig.tight_layout()
-    paths.append(outdir / "metric_histograms.png")
-    fig.savefig(paths[-1], dpi=90)
-    plt.close(fig)
+    paths.append(_save(fig, outdir / "metric_histograms.png"))
 
     top = most_influential(spec, table)
     if len(top) == 2:
@@ -152,10 +149,7 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         ax.set_title(f"pass/fail over the two dispersions most rank-correlated with {spec.rank_by}", fontsize=9)
         ax.legend()
         ax.grid(True, alpha=0.3)
-        fig.tight_layout()
-        paths.append(outdir / "pass_fail.png")
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        paths.append(_save(fig, outdir / "pass_fail.png"))
 
     if envelope is not None:
         qs = (50, 90, 99, 100)
@@ -173,10 +167,7 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         axes[-1].set_xlabel("time [s]")
         fig.suptitle(f"{spec.name}: envelope of |attitude error| over {table.num_rows} members "
                      f"(a member that departs leaves it then)")
-        fig.tight_layout()
-        paths.append(outdir / "attitude_envelope.png")
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        paths.append(_save(fig, outdir / "attitude_envelope.png"))
 
     if "tdm_bounded_s" in table.column_names:
         fig, ax = plt.subplots(figsize=(8, 5))
@@ -192,11 +183,16 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         ax.set_title(f"{spec.name}: time-delay margin")
         ax.legend()
         ax.grid(True, alpha=0.3)
-        fig.tight_layout()
-        paths.append(outdir / "tdm_histogram.png")
-        fig.savefig(paths[-1], dpi=90)
-        plt.close(fig)
+        paths.append(_save(fig, outdir / "tdm_histogram.png"))
     return paths
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
 
 
 def resilience_plot(key: str, points: List[dict], rank_by: str, path: Path) -> Path:
@@ -226,10 +222,7 @@ def resilience_plot(key: str, points: List[dict], rank_by: str, path: Path) -> P
     a2.legend(fontsize=8)
     a2.grid(True, alpha=0.3)
     fig.suptitle(f"resilience to {key}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, Path(path))
 
 
 def finite_or_none(obj):

@@ -49,6 +49,23 @@ class EngineError(RuntimeError):
     """The cluster cannot be reached or started (exit 2) or a task failed on every retry (exit 1)."""
 
 
+def peak_rss_mb() -> float:
+    """This process's peak resident memory [MiB].
+
+    VmHWM, the peak of this process image: ``ru_maxrss`` would carry a forking parent's peak
+    over exec (a campaign started from a benchmark that had used 2.6 GB reported 2.6 GB).
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 class Engine:
     """Where chunks run: a Dask cluster (local or remote), or this process (``workers == 0``)."""
 
@@ -117,21 +134,10 @@ class Engine:
 
     def peak_memory_mb(self) -> dict:
         """Peak resident memory of this process and of each worker process [MiB]."""
-        def rss() -> float:
-            # VmHWM: this process image's peak (ru_maxrss would carry a forking parent's over exec)
-            try:
-                with open("/proc/self/status") as fh:
-                    for line in fh:
-                        if line.startswith("VmHWM:"):
-                            return int(line.split()[1]) / 1024.0
-            except OSError:
-                pass
-            import resource
-            return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-        out = {"client": rss()}
+        out = {"client": peak_rss_mb()}
         if self.client is not None:
             try:
-                out["workers"] = sorted(self.client.run(rss).values())
+                out["workers"] = sorted(self.client.run(peak_rss_mb).values())
             except Exception:            # a worker gone: its memory is not known
                 pass
         return out
@@ -175,27 +181,6 @@ class Progress:
         self.seen += n
         self.bar.set_postfix_str(f"pass {self.passed / max(1, self.seen):.1%}", refresh=False)
         self.bar.update(n)
-
-    def peak_memory_mb(self) -> dict:
-        """Peak resident memory of this process and of each worker process [MiB]."""
-        def rss() -> float:
-            # VmHWM: this process image's peak (ru_maxrss would carry a forking parent's over exec)
-            try:
-                with open("/proc/self/status") as fh:
-                    for line in fh:
-                        if line.startswith("VmHWM:"):
-                            return int(line.split()[1]) / 1024.0
-            except OSError:
-                pass
-            import resource
-            return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-        out = {"client": rss()}
-        if self.client is not None:
-            try:
-                out["workers"] = sorted(self.client.run(rss).values())
-            except Exception:            # a worker gone: its memory is not known
-                pass
-        return out
 
     def close(self) -> None:
         self.bar.close()
