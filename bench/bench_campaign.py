@@ -7,6 +7,8 @@ Member-steps/s of
 - the per-run loop: ``run_sampled`` member after member (the definition of a run);
 - the batch on one worker: ``run_batched(keep="metrics")`` of N members of the campaign in this
   process (build, reference and stepping included), for every N of --sizes;
+- the batch on all cores: the same N members as the campaign's chunks on a local Dask cluster
+  of one worker per core, started once (as the campaign command splits them);
 - the campaign command on all cores: ``scripts/campaign`` on a fresh local Dask cluster (cluster
   start, chunking, Parquet, summary, plots and the worst members included), for N >= 1000,
   with the peak resident memory of the client and of each worker (flat in N: a chunk's members
@@ -61,6 +63,23 @@ def main(argv=None) -> int:
         rate = n * steps / (time.perf_counter() - t0)
         print(f"{'batch, one worker, N = ' + format(n, ','):34s} {rate:12,.0f} member-steps/s {rate / loop:6.1f}x"
               f"   ({rate / steps:6.1f} members/s)")
+
+    from smrac_ros.campaign import runner
+    from smrac_ros.tools.campaign import Engine, chunk_size, chunked
+    engine = Engine(None, None)
+    try:
+        payload = spec.payload()
+        list(engine.map(runner.run_members, payload, [[1], [2]]))            # every worker's reference cache
+        for n in sizes:
+            todo = list(range(1, n + 1))
+            chunks = chunked(todo, chunk_size(spec, n, engine.workers))
+            t0 = time.perf_counter()
+            list(engine.map(runner.run_members, payload, chunks))
+            rate = n * steps / (time.perf_counter() - t0)
+            print(f"{'batch, all cores, N = ' + format(n, ','):34s} {rate:12,.0f} member-steps/s {rate / loop:6.1f}x"
+                  f"   ({rate / steps:6.1f} members/s; {len(chunks)} chunk(s) on {engine.workers} workers)")
+    finally:
+        engine.close()
 
     for n in [s for s in sizes if s >= 1000]:
         with tempfile.TemporaryDirectory() as tmp:

@@ -113,7 +113,10 @@ class Engine:
                 yield fn(payload, chunk, *(e[j] for e in extra))
             return
         from distributed import as_completed
-        remote = self.client.scatter([payload], broadcast=True)[0]      # once per worker, not per task
+        # once per worker, not per task; a key of its own (hash=False): the same payload scattered
+        # again by the next stage would otherwise share the key, and releasing one stage's future
+        # cancels the next stage's tasks ("lost dependencies")
+        remote = self.client.scatter([payload], broadcast=True, hash=False)[0]
         tag = uuid.uuid4().hex[:8]
         futures = [self.client.submit(fn, remote, list(chunk), *(e[j] for e in extra), retries=TASK_RETRIES,
                                       pure=False, key=f"{fn.__name__}-{chunk[0]}-{tag}")
