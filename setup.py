@@ -11,7 +11,7 @@ from setuptools import find_packages, setup
 PACKAGE = "smrac_ros"
 
 NODES = ["reference_node", "plant_node", "controller_node"]
-TOOLS = ["run_all", "simulate", "replay", "report", "campaign"]
+TOOLS = ["run_all", "simulate", "replay", "report", "campaign", "identify"]
 
 
 def _entry(name, module):

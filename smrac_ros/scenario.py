@@ -51,6 +51,10 @@ SCHEMA: Tuple[Field, ...] = (
           "as diverged [deg]", 1.0, 180.0),
     Field("plant.real_time_factor", "float", 0.0, "0: lockstep (the plant steps on each command); > 0: the plant "
           "runs free, paced at this multiple of real time, with the latest command (run_all --real-time)", 0.0, 1000.0),
+    Field("plant.backend", "str", "structured", "structured: our 8-state model with perturbed derivatives; jsbsim: "
+          "JSBSim's F-16 (its own aerodynamics) with surfaces commanded directly", choices=("structured", "jsbsim")),
+    Field("flight.altitude_ft", "float", 5000.0, "jsbsim backend: altitude of the level trim and the turn [ft]", 0.0, 50000.0),
+    Field("flight.airspeed_fps", "float", 900.0, "jsbsim backend: airspeed, held by the autothrottle [ft/s]", 300.0, 2000.0),
     Field("reference.mode", "str", "lockstep", "lockstep: a sample for each /clock tick of our plant; timer: on a "
           "timer at scenario.control_rate_hz on the node's ROS clock", choices=("lockstep", "timer")),
     Field("aircraft.parameter_set", "str", "A", "Derivative set of shared/aircraft/README.md", choices=("A", "B")),
@@ -111,6 +115,13 @@ SCHEMA: Tuple[Field, ...] = (
           "before failing", 1.0, 3600.0),
 )
 FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
+# Defaults that depend on the plant backend: JSBSim's F-16 flies with its actuators (first order,
+# 20.2 rad/s; rate limits aileron 80, rudder 120, elevator 60 deg/s) and its surface ranges
+# (aileron +-0.375, rudder +-0.524, elevator +-0.436 rad), unless the scenario sets them.
+F16_RANGE_DEG = [21.486, 30.023, 24.981]
+BACKEND_DEFAULTS: Dict[str, Dict[str, Any]] = {
+    "jsbsim": {"actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0],
+               "actuators.min_deg": [-v for v in F16_RANGE_DEG], "actuators.max_deg": list(F16_RANGE_DEG)}}
 MAX_LAG_PER_SUBSTEP = 0.5        # actuator bandwidth x RK4 substep (the lag's stage sampling)
 
 
@@ -203,8 +214,9 @@ class Scenario:
         for key in merged:
             if key not in FIELDS:
                 raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
+        defaults = BACKEND_DEFAULTS.get(merged.get("plant.backend", "structured"), {})
         for f in SCHEMA:
-            values[f.key] = _check(f, merged[f.key]) if f.key in merged else f.default
+            values[f.key] = _check(f, merged[f.key]) if f.key in merged else defaults.get(f.key, f.default)
         _check_consistency(values)
         return cls(values)
 

@@ -8,35 +8,21 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.actuator import ActuatorModel
 
 
-class AircraftPlant:
-    """The true airplane, stepped with a zero-order-hold surface command.
+class ActuatedPlant:
+    """What every plant backend shares: the surfaces behind ``ActuatorModel`` (delay, lag, limits).
 
     Parameters
     ----------
-    params : AircraftParams
-        True (perturbed) derivatives and the actuator limits (rad, rad/s; inf = none).
-    x0 : ndarray (8,)
-        Initial state [phi, theta, psi, p, q, r, alpha, beta].
-    d : ndarray (3,)
-        Constant disturbance on p', q', r' [rad/s^2].
-    substeps : int
-        RK4 substeps per control period.
-    bandwidth : float
-        First-order actuator lag [rad/s] in front of the rate and position limits; 0 = none.
-    delay_steps : int
-        Transport delay of the command [control steps] in front of the lag; 0 = none.
+    surface_rate, surface_min, surface_max : array (3,)
+        Actuator limits [rad/s, rad] (inf = none).
+    substeps, bandwidth, delay_steps : as ``AircraftPlant``.
     """
 
-    def __init__(self, params: ac.AircraftParams, x0, d, substeps: int = 4, bandwidth: float = 0.0,
-                 delay_steps: int = 0) -> None:
-        self.params = params
-        self.x = np.array(x0, dtype=float)
-        self.d = np.array(d, dtype=float)
+    def __init__(self, surface_rate, surface_min, surface_max, substeps: int, bandwidth: float,
+                 delay_steps: int) -> None:
         self.substeps = int(substeps)
         self.surfaces = np.zeros(3)          # actuator positions [rad]
-        self._rhs = ac._float_rhs(params)
-        self._rk4 = ac._float_rk4(params)
-        self._limits = [list(map(float, v)) for v in (params.surface_rate, params.surface_min, params.surface_max)]
+        self._limits = [list(map(float, v)) for v in (surface_rate, surface_min, surface_max)]
         self.actuator = ActuatorModel(bandwidth, delay_steps, *self._limits)
         self._lagged, self._delayed = self.actuator.lagged, self.actuator.delay_steps > 0
         self._stage_times = [j * 0.5 / self.substeps for j in range(2 * self.substeps + 1)]   # x dt
@@ -72,6 +58,40 @@ class AircraftPlant:
             target = [s + min(max(c - s, -rt * dt), rt * dt) for c, s, rt in zip(cmd, self.surfaces.tolist(), rate)]
         self.surfaces = np.array([min(max(t, a), b) for t, a, b in zip(target, lo, hi)])
         return self.surfaces
+
+
+class AircraftPlant(ActuatedPlant):
+    """The true airplane, stepped with a zero-order-hold surface command.
+
+    Parameters
+    ----------
+    params : AircraftParams
+        True (perturbed) derivatives and the actuator limits (rad, rad/s; inf = none).
+    x0 : ndarray (8,)
+        Initial state [phi, theta, psi, p, q, r, alpha, beta].
+    d : ndarray (3,)
+        Constant disturbance on p', q', r' [rad/s^2].
+    substeps : int
+        RK4 substeps per control period.
+    bandwidth : float
+        First-order actuator lag [rad/s] in front of the rate and position limits; 0 = none.
+    delay_steps : int
+        Transport delay of the command [control steps] in front of the lag; 0 = none.
+    """
+
+    def __init__(self, params: ac.AircraftParams, x0, d, substeps: int = 4, bandwidth: float = 0.0,
+                 delay_steps: int = 0) -> None:
+        super().__init__(params.surface_rate, params.surface_min, params.surface_max, substeps, bandwidth, delay_steps)
+        self.params = params
+        self.x = np.array(x0, dtype=float)
+        self.d = np.array(d, dtype=float)
+        self._rhs = ac._float_rhs(params)
+        self._rk4 = ac._float_rk4(params)
+
+    @property
+    def airspeed(self) -> float:
+        """Airspeed [ft/s]: constant in the 8-state model (the paper's assumption)."""
+        return self.params.airspeed
 
     def step(self, command, dt: float) -> np.ndarray:
         """Apply ``command`` [rad] for ``dt`` seconds; returns the new state."""

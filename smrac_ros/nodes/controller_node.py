@@ -41,7 +41,7 @@ from smrac_ros.ros.conversions import WIRE, LayoutError
 from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.ros.params import scenario_from_parameters
 from smrac_ros.scenario import ScenarioError, check_value
-from smrac_ros.sim.build import controller, nominal_params
+from smrac_ros.sim.build import controller, known_params
 
 # what ``ros2 param set`` may change while running: scenario key -> SmracController.retune argument
 RETUNE = {"controller.adapt": ("adapt", bool), "controller.nu": ("nu", float),
@@ -77,7 +77,7 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
         """Validate the parameters, build the model, create the topics, services and timer."""
         try:
             self.scenario = scenario_from_parameters(self)
-            self.controller = controller(self.scenario, nominal_params(self.scenario))
+            self.controller = controller(self.scenario, known_params(self.scenario))
         except ScenarioError as exc:
             self.get_logger().error(f"configure: invalid parameter: {exc}")
             return TransitionCallbackReturn.FAILURE

@@ -151,7 +151,7 @@ class PlantNode(LockstepNode):
         self.pub_state.publish(state.encode(t_ns, x + self.plant.surfaces.tolist()))
         self.pub_att.publish(att.encode(t_ns, x[0], x[1], x[2]))
         self.pub_rates.publish(rates.encode(t_ns, x[3], x[4], x[5]))
-        self.pub_air.publish(air.encode(t_ns, x[6], x[7], self.objects.truth.airspeed))
+        self.pub_air.publish(air.encode(t_ns, x[6], x[7], self.plant.airspeed))
         self.progress("controller_node on /controller/surfaces")
 
     def _on_surfaces(self, data: bytes) -> None:

@@ -17,7 +17,7 @@ from std_msgs.msg import Float64MultiArray
 from smrac_ros.ros.cdr import CdrError, decode_stamp
 from smrac_ros.ros.conversions import WIRE
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
-from smrac_ros.sim.build import maneuver, nominal_params
+from smrac_ros.sim.build import maneuver, known_params
 
 
 PLAN_STEPS = 6000          # samples planned before the run (60 s at 100 Hz, 0.7 MB)
@@ -30,7 +30,7 @@ class ReferenceNode(LockstepNode):
 
     def __init__(self, **kw) -> None:
         super().__init__("reference_node", **kw)
-        self.maneuver = maneuver(self.scenario, nominal_params(self.scenario))
+        self.maneuver = maneuver(self.scenario, known_params(self.scenario))
         q = LOCKSTEP_QOS
         self.pub_att = self.create_publisher(Vector3Stamped, "/reference/attitude", q)
         self.pub_rates = self.create_publisher(Vector3Stamped, "/reference/body_rates", q)

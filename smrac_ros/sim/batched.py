@@ -13,7 +13,7 @@ position limits). A member that loses control (``sampled.departed``) is frozen t
 
 Members run batched when they share the control period, the run length and the RK4 substeps; a
 member with an option that is not vectorised (the B_hat projection floor, the propagated inverse)
-runs through ``run_sampled`` itself (``run_batched`` says which in ``meta["engine"]``).
+or a JSBSim plant runs through ``run_sampled`` itself (``run_batched`` says which in ``meta["engine"]``).
 """
 
 from __future__ import annotations
@@ -28,8 +28,9 @@ from smrac_ros.sim.build import RunObjects, build, reference_key
 from smrac_ros.sim.sampled import STEP_FIELDS, RunRecord, departed, run_sampled
 
 def vectorised(sc: Scenario) -> bool:
-    """True when every option of ``sc`` has a batched form here."""
-    return not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
+    """True when every option of ``sc`` has a batched form here (JSBSim's plant runs member by member)."""
+    return (not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
+            and sc["plant.backend"] == "structured")
 
 
 def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:

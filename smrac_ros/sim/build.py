@@ -16,9 +16,34 @@ from smrac_ros.core import SmracGains
 from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, Scenario, ScenarioError
 
 
+def identified_f16(sc: Scenario):
+    """The jsbsim backend's nominal model: JSBSim's F-16 identified at the scenario's flight condition.
+
+    Refuses (``ScenarioError``) a condition that cannot be trimmed level, or a turn of
+    ``maneuver.load_factor`` there that the engine cannot sustain, naming what is missing.
+    """
+    from smrac_ros.aircraft import identify as ident
+    from smrac_ros.aircraft.jsbsim_f16 import JSBSimModelError
+    h, V = sc["flight.altitude_ft"], sc["flight.airspeed_fps"]
+    try:
+        result = ident.identified(h, V)
+        ident.sustained_turn(h, V, sc["maneuver.load_factor"])
+    except ident.TrimError as exc:
+        raise ScenarioError(str(exc)) from None
+    except JSBSimModelError as exc:
+        raise ScenarioError(str(exc)) from None
+    return result
+
+
 def nominal_params(sc: Scenario) -> ac.AircraftParams:
-    """The nominal airplane with the scenario's actuator limits (the controller's knowledge)."""
-    P = ac.parameter_set(sc["aircraft.parameter_set"])
+    """The nominal airplane with the scenario's actuator limits.
+
+    structured backend: the parameter set (the controller's knowledge; the plant is it perturbed).
+    jsbsim backend: the F-16's identified model (the controller knows it perturbed; the plant is
+    JSBSim).
+    """
+    P = identified_f16(sc).params if sc["plant.backend"] == "jsbsim" else ac.parameter_set(sc["aircraft.parameter_set"])
+    P = P.with_derivatives(P.derivatives)
     if sc["actuators.min_deg"]:
         P.surface_min = np.radians(sc["actuators.min_deg"])
     if sc["actuators.max_deg"]:
@@ -44,6 +69,24 @@ def perturbed_params(sc: Scenario, nominal: ac.AircraftParams) -> ac.AircraftPar
     for name, factor in zip(names, xi):
         d[name] = d[name] * (1.0 + sc["perturbation.fraction"] * factor)
     return nominal.with_derivatives(d)
+
+
+def known_and_true(sc: Scenario):
+    """(what the controller knows, the true airplane) of a scenario.
+
+    structured backend: the parameter set, and the plant's perturbed copy of it. jsbsim backend:
+    the plant is JSBSim, so the paper's error is in what the controller knows (its initial
+    estimates and the model the reference is designed on): the identified model perturbed, and
+    the identified model itself standing for the truth (records' A_true, B_true).
+    """
+    nominal = nominal_params(sc)
+    perturbed = perturbed_params(sc, nominal)
+    return (perturbed, nominal) if sc["plant.backend"] == "jsbsim" else (nominal, perturbed)
+
+
+def known_params(sc: Scenario) -> ac.AircraftParams:
+    """The model the controller and the reference generator start from (``known_and_true``)."""
+    return known_and_true(sc)[0]
 
 
 def design(sc: Scenario, nominal: ac.AircraftParams) -> Maneuver:
@@ -122,14 +165,18 @@ def disturbance(sc: Scenario) -> np.ndarray:
     return np.radians(sc["disturbance.accel_dps2"])
 
 
-REFERENCE_KEYS = ("aircraft.parameter_set", "actuators.min_deg", "actuators.max_deg", "actuators.rate_dps",
+REFERENCE_KEYS = ("plant.backend", "flight.altitude_ft", "flight.airspeed_fps", "aircraft.parameter_set", "actuators.min_deg", "actuators.max_deg", "actuators.rate_dps",
                   "maneuver.load_factor", "maneuver.heading_change_deg", "maneuver.roll_in_start",
                   "maneuver.roll_duration", "maneuver.duration", "scenario.control_rate_hz", "scenario.plant_substeps")
 
 
+# the jsbsim backend designs the reference on the perturbed identified model
+PERTURBATION_KEYS = ("perturbation.seed", "perturbation.fraction", "perturbation.mode", "perturbation.include_well_known")
+
+
 def reference_key(sc: Scenario) -> tuple:
     """What the reference of a scenario depends on (the nominal model, the maneuver, the period)."""
-    return _key(sc, REFERENCE_KEYS)
+    return _key(sc, REFERENCE_KEYS + (PERTURBATION_KEYS if sc["plant.backend"] == "jsbsim" else ()))
 
 
 @dataclass
@@ -152,8 +199,7 @@ def build(sc: Scenario, cache=None) -> RunObjects:
     batched simulator builds many members on one reference; the design solve is most of a
     build's cost, the gains' Lyapunov solve most of the rest).
     """
-    nominal = nominal_params(sc)
-    truth = perturbed_params(sc, nominal)
+    nominal, truth = known_and_true(sc)
     if cache is None:
         man = maneuver(sc, nominal)
     else:
@@ -161,6 +207,12 @@ def build(sc: Scenario, cache=None) -> RunObjects:
         if key not in cache:
             cache[key] = maneuver(sc, nominal)
         man = cache[key]
-    plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
-                          sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
+    if sc["plant.backend"] == "jsbsim":
+        from smrac_ros.aircraft.jsbsim_plant import JSBSimPlant
+        plant = JSBSimPlant(identified_f16(sc).trim, initial_state(sc, man), disturbance(sc), sc.dt_ns * 1e-9,
+                            sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"],
+                            truth.surface_rate, truth.surface_min, truth.surface_max)
+    else:
+        plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
+                              sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
     return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache))

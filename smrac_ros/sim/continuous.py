@@ -30,6 +30,9 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
     Returns the solution (``t``, ``y``, ``status_text``; ``t_eval`` points, or the solver's) and
     the run objects.
     """
+    if sc["plant.backend"] != "structured":
+        raise ScenarioError(f"plant.backend: {sc['plant.backend']} steps its own integrator at fixed steps; the "
+                            f"continuous simulator needs the structured plant's ODE (use run_sampled / simulate)")
     for key in ("controller.filter_bandwidth_rad_s", "controller.box_fraction"):
         if sc[key]:
             raise ScenarioError(f"{key}: {sc[key]} is a sampled-data construct (applied per control step) the "

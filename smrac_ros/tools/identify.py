@@ -1,0 +1,40 @@
+"""``identify``: the F-16's structured-model derivatives from JSBSim at a flight condition.
+
+    identify [--altitude-ft 5000] [--airspeed-fps 900] [--output FILE]
+
+Trims the F-16 level at the condition and identifies every derivative the 8-state model, the
+reference and the controller need (``smrac_ros.aircraft.identify``), each tagged with how it
+was obtained; prints the YAML, or writes it to FILE. Exit 2 for a condition that cannot be trimmed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Optional
+
+from smrac_ros.aircraft.identify import TrimError, identify, to_yaml
+from smrac_ros.aircraft.jsbsim_f16 import JSBSimModelError
+
+
+def main(argv: Optional[list] = None) -> int:
+    ap = argparse.ArgumentParser(prog="identify", description="The F-16's structured-model derivatives from JSBSim")
+    ap.add_argument("--altitude-ft", type=float, default=5000.0)
+    ap.add_argument("--airspeed-fps", type=float, default=900.0)
+    ap.add_argument("--output", help="write the YAML here (default: print it)")
+    args = ap.parse_args(argv)
+    try:
+        text = to_yaml(identify(args.altitude_ft, args.airspeed_fps))
+    except (TrimError, JSBSimModelError) as exc:
+        print(f"identify: {exc}", file=sys.stderr)
+        return 2
+    if args.output:
+        with open(args.output, "w") as fh:
+            fh.write(text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""JSBSim's F-16 as a plant backend: the derived file, the bypass, trim, identification, the plant (issue #12)."""
+
+import math
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smrac_ros.aircraft import identify as I
+from smrac_ros.aircraft import jsbsim_f16 as J
+from smrac_ros.aircraft.jsbsim_plant import JSBSimPlant
+from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.sim.build import build
+from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.tools import run_all
+from smrac_ros.tools.mcap_run import record_from_mcap
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def level():
+    return I.identified(5000.0, 900.0)
+
+
+def test_the_derived_file_keeps_aerodynamics_mass_and_engine_of_the_installed_one():
+    installed = (J.installed_root() / "aircraft" / "f16" / "f16.xml").read_text()
+    root = J.direct_model()
+    derived = (root / "aircraft" / J.MODEL / f"{J.MODEL}.xml").read_text()
+    a, b = J.section_texts(installed), J.section_texts(derived)
+    assert set(a) == set(J.UNTOUCHED_SECTIONS) and a == b
+    # nothing of f16.xml is in the repository: the derived copy lives in the cache, which git ignores
+    # when it falls inside the checkout (CI runs with HOME set to it)
+    tracked = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True).stdout.splitlines()
+    assert not [f for f in tracked if "f16" in f and f.endswith(".xml")]
+    if REPO in root.resolve().parents:
+        assert subprocess.run(["git", "check-ignore", "-q", str(root)], cwd=REPO).returncode == 0
+
+
+def test_written_surfaces_reach_the_aerodynamics_and_stay_within_the_stock_ranges():
+    fdm = J.new_fdm(0.01)
+    trim = I.trim_level(fdm, 5000.0, 900.0)
+    for cmd in ((0.05, 0.0, trim.elevator), (0.0, 0.05, trim.elevator), (0.0, 0.0, trim.elevator + 0.05), (1.0, -1.0, 1.0)):
+        I._set_state(fdm, 5000.0, 900.0, trim.alpha)
+        I._set_controls(fdm, *cmd, trim.throttle)
+        fdm.run()                                       # the stock FCS would overwrite these here
+        got = [fdm[f"fcs/{s}-pos-rad"] for s in J.SURFACES]
+        want = [min(max(c, -J.STOCK_RANGE[s]), J.STOCK_RANGE[s]) for c, s in zip(cmd, J.SURFACES)]
+        assert got == pytest.approx(want, abs=1e-12)
+    # signs of the F-16 (and our Set B): +aileron -> +p', +rudder -> -r', +elevator (TED) -> -q'
+    base = I._rates(fdm, trim)
+    assert I._rates(fdm, trim, aileron=0.02)[0] > base[0]
+    assert I._rates(fdm, trim, rudder=0.02)[2] < base[2]
+    assert I._rates(fdm, trim, elevator=0.02)[1] < base[1]
+
+
+def test_our_level_trim_is_jsbsims_own_and_refuses_what_cannot_be_flown():
+    fdm = J.new_fdm(0.01)
+    t = I.trim_level(fdm, 5000.0, 900.0)
+    assert max(map(abs, t.residual)) < I.TRIM_TOL
+    # JSBSim's own level trim (do_trim(1)) of the installed, stock F-16 at the same condition (its
+    # trim drives the stock elevator channel; the aerodynamics are the same)
+    import jsbsim
+    ref = jsbsim.FGFDMExec(None)
+    ref.set_debug_level(0)
+    assert ref.load_model("f16")
+    ref["propulsion/fuel_freeze"] = 1
+    ref["gear/gear-cmd-norm"] = 0.0
+    ref["gear/gear-pos-norm"] = 0.0
+    I._set_state(ref, 5000.0, 900.0, 0.0)
+    ref["fcs/throttle-cmd-norm"] = 0.5
+    ref.run_ic()
+    ref.get_propulsion().init_running(-1)
+    ref.do_trim(1)
+    assert math.degrees(t.alpha) == pytest.approx(math.degrees(ref["aero/alpha-rad"]), abs=0.02)
+    assert t.throttle == pytest.approx(ref["fcs/throttle-cmd-norm"], abs=0.005)
+    assert t.elevator == pytest.approx(ref["fcs/elevator-pos-rad"], abs=math.radians(0.05))
+    # the 9-g turn at 5,000 ft is sustainable (about 90 % throttle), at 10,000 ft it is not
+    thr, alpha = I.turn_throttle(fdm, 5000.0, 900.0, 9.0, t)
+    assert 0.85 < thr < 0.95 and 8.0 < math.degrees(alpha) < 10.0
+    with pytest.raises(I.TrimError, match="maneuver.load_factor 9 at flight.altitude_ft 10000.*cannot sustain"):
+        I.turn_throttle(fdm, 10000.0, 900.0, 9.0, I.trim_level(fdm, 10000.0, 900.0))
+    with pytest.raises(ScenarioError, match="flight.altitude_ft 10000.*cannot sustain"):
+        build(Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml", {"flight.altitude_ft": 10000.0}))
+    with pytest.raises(ScenarioError, match=r"flight.altitude_ft 45000.*cannot be trimmed|flight.altitude_ft 45000"):
+        build(Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml",
+                                 {"flight.altitude_ft": 45000.0, "flight.airspeed_fps": 320.0}))
+
+
+def test_identified_derivatives_predict_jsbsims_response_to_a_small_combined_perturbation(level):
+    """The central differences are a model: their linear prediction of p', q', r' for a new small
+    state and surface offset matches JSBSim to second order."""
+    P, trim = level.params, level.trim
+    fdm = J.new_fdm(0.01)
+    base = I._rates(fdm, trim)
+    d = {"beta": math.radians(0.3), "p": 0.004, "q": 0.003, "r": -0.002, "aileron": 0.004, "rudder": -0.003,
+         "elevator": 0.002}
+    got = I._rates(fdm, trim, **d) - base
+    pred = [P["lb"] * d["beta"] + P["lq"] * d["q"] + P["lr"] * d["r"] + P["lp"] * d["p"] + P["lda"] * d["aileron"]
+            + P["ldr"] * d["rudder"],
+            P["mbq"] * d["q"] + P["mde"] * d["elevator"],
+            P["nb"] * d["beta"] + P["nq"] * d["q"] + P["nr"] * d["r"] + P["np"] * d["p"] + P["nda"] * d["aileron"]
+            + P["ndr"] * d["rudder"]]
+    np.testing.assert_allclose(got[:3], pred, rtol=0.05, atol=2e-3)
+    assert level.tags["mad"].startswith("structural") and "central difference" in level.tags["lb"]
+    assert P.alpha0 == trim.alpha and P.airspeed == 900.0
+
+
+def test_the_plant_holds_trim_applies_the_disturbance_exactly_and_repeats_bit_for_bit(level):
+    trim = level.trim
+    x0 = np.array([0.0, trim.alpha, 0.0, 0.0, 0.0, 0.0, trim.alpha, 0.0])
+    p = JSBSimPlant(trim, x0, np.zeros(3), 0.01, 4)
+    for _ in range(200):
+        p.step([0.0, 0.0, trim.elevator], 0.01)
+    assert abs(p.airspeed - 900.0) < 0.05 and np.abs(p.x[[0, 3, 4, 5, 7]]).max() < 1e-4
+    for axis in range(3):                       # d enters as I d: JSBSim's omega' moves by exactly d
+        d = np.zeros(3)
+        d[axis] = 0.1
+        a, b = JSBSimPlant(trim, x0, d, 0.01, 4), JSBSimPlant(trim, x0, np.zeros(3), 0.01, 4)
+        a.fdm.run_ic()
+        b.fdm.run_ic()
+        diff = [a.fdm[f"accelerations/{c}dot-rad_sec2"] - b.fdm[f"accelerations/{c}dot-rad_sec2"] for c in "pqr"]
+        np.testing.assert_allclose(diff, d, atol=1e-12)
+    runs = []
+    for _ in range(2):
+        q = JSBSimPlant(trim, x0 + 0.01, np.radians([6.0, 6.0, 6.0]), 0.01, 4, 20.2, 2, np.radians([80, 120, 60]))
+        runs.append(np.array([q.step([0.02 * math.sin(k / 10), -0.01, trim.elevator - 0.01], 0.01) for k in range(100)]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_f16_disturbed_keeps_control_and_beats_no_adaptation():
+    """Issue #12's targets on f16_disturbed (seed 1): no loss of control, max attitude error <= 8 deg,
+    >= 1.5x better than no adaptation. The last-2-s target (< 2 deg) is not met yet: see README."""
+    from smrac_ros.tools.report import errors_deg
+    peaks = {}
+    for name in ("f16_disturbed", "f16_no_adaptation"):
+        rec = run_sampled(Scenario.from_yaml(REPO / "config" / f"{name}.yaml"))
+        assert rec.meta["status"] == "ok", name
+        peaks[name] = np.abs(errors_deg(rec)[:, :3]).max()
+    assert peaks["f16_disturbed"] <= 8.0
+    assert peaks["f16_no_adaptation"] >= 1.5 * peaks["f16_disturbed"]
+
+
+def test_the_ros_stack_on_jsbsim_reproduces_the_in_process_run(tmp_path):
+    out = tmp_path / "run"
+    assert run_all.main(["--config", str(REPO / "config" / "f16_disturbed.yaml"), "--output", str(out), "--in-process",
+                         "--no-report", "-pscenario.duration:=2.0"]) == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    assert sc["plant.backend"] == "jsbsim"
+    sim = run_sampled(sc)
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    np.testing.assert_array_equal(rec.x, sim.x)
+    np.testing.assert_array_equal(rec.u, sim.u)
+    np.testing.assert_array_equal(rec.A_hat, sim.A_hat)
+
+
+def test_a_jsbsim_scenario_is_refused_by_the_continuous_simulator_and_batched_member_by_member():
+    from smrac_ros.sim.batched import run_batched
+    from smrac_ros.sim.continuous import run_continuous
+    sc = Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml", {"scenario.duration": 0.5})
+    with pytest.raises(ScenarioError, match="plant.backend: jsbsim"):
+        run_continuous(sc)
+    (res,) = run_batched([sc])
+    assert res.meta["engine"] == "run_sampled"
+    np.testing.assert_array_equal(res.x, run_sampled(sc).x)
+
+
+def test_backend_defaults_put_the_f16_actuators_in_unless_the_scenario_sets_them():
+    sc = Scenario.from_flat({"plant.backend": "jsbsim"})
+    assert sc["actuators.bandwidth_rad_s"] == 20.2 and sc["actuators.rate_dps"] == [80.0, 120.0, 60.0]
+    assert Scenario.from_flat({"plant.backend": "jsbsim", "actuators.bandwidth_rad_s": 0.0})["actuators.bandwidth_rad_s"] == 0.0
+    assert Scenario.from_flat({})["actuators.bandwidth_rad_s"] == 0.0            # the structured default unchanged
+    with pytest.raises(ScenarioError, match="plant.backend: must be one of"):
+        Scenario.from_flat({"plant.backend": "xplane"})
