@@ -79,7 +79,7 @@ def test_a_worker_killed_mid_campaign_loses_and_duplicates_no_member(tmp_path):
 
 
 def test_ctrl_c_exits_130_with_the_results_so_far_readable_and_resume_finishes(tmp_path):
-    cfg = campaign_yaml(tmp_path, runs=60, duration=2.0, chunk_size=3)
+    cfg = campaign_yaml(tmp_path, runs=60, duration=2.0, chunk_size=2)
     out = tmp_path / "out"
     camp = subprocess.Popen(campaign_cmd("--config", cfg, "--output", out, "--workers", 1), cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

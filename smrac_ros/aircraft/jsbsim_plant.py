@@ -23,9 +23,10 @@ from smrac_ros.aircraft import jsbsim_f16 as J
 from smrac_ros.aircraft.identify import TrimPoint, _set_controls, _set_state, _settle
 from smrac_ros.aircraft.plant import ActuatedPlant
 
-AUTOTHROTTLE_KP = 0.02          # throttle per ft/s of airspeed error
-AUTOTHROTTLE_KI = 0.01          # throttle per ft of integrated airspeed error
-AUTOTHROTTLE_N2 = 0.012         # feed-forward: throttle per (n^2 - 1)
+AUTOTHROTTLE_KP = 0.1           # throttle per ft/s of airspeed error
+AUTOTHROTTLE_KI = 0.05          # throttle per ft of integrated airspeed error
+# With the feed-forward from the turn trim and these gains, V stays within 1.6 ft/s of 900 through
+# the paper's turn (f16_disturbed; 0.02 / 0.01 gave 5.8 ft/s); the attitude errors do not change.
 
 
 class JSBSimPlant(ActuatedPlant):
@@ -43,14 +44,19 @@ class JSBSimPlant(ActuatedPlant):
         Control period [s].
     substeps, bandwidth, delay_steps, surface_rate, surface_min, surface_max :
         as ``ActuatedPlant`` (the F-16's ranges and rates are the scenario's defaults).
+    throttle_per_n2 : float
+        Autothrottle feed-forward, throttle per (n^2 - 1): (turn-trim throttle - level-trim
+        throttle) / (n^2 - 1) of the scenario's turn (``identify.sustained_turn``).
     """
 
     def __init__(self, trim: TrimPoint, x0, d, dt: float, substeps: int = 4, bandwidth: float = 0.0,
-                 delay_steps: int = 0, surface_rate=(math.inf,) * 3, surface_min=None, surface_max=None) -> None:
+                 delay_steps: int = 0, surface_rate=(math.inf,) * 3, surface_min=None, surface_max=None,
+                 throttle_per_n2: float = 0.0) -> None:
         lim = np.array([J.STOCK_RANGE[s] for s in J.SURFACES])
         super().__init__(surface_rate, -lim if surface_min is None else surface_min,
                          lim if surface_max is None else surface_max, substeps, bandwidth, delay_steps)
         self.trim = trim
+        self.throttle_per_n2 = float(throttle_per_n2)
         self.dt = float(dt)
         self.d = np.array(d, dtype=float)
         self.fdm = J.new_fdm(self.dt / self.substeps)
@@ -94,7 +100,7 @@ class JSBSimPlant(ActuatedPlant):
         err = self.trim.airspeed_fps - f["velocities/vt-fps"]
         self._v_integral += err * dt
         n = f["accelerations/Nz"]
-        thr = (self.trim.throttle + AUTOTHROTTLE_N2 * (n * n - 1.0) + AUTOTHROTTLE_KP * err
+        thr = (self.trim.throttle + self.throttle_per_n2 * (n * n - 1.0) + AUTOTHROTTLE_KP * err
                + AUTOTHROTTLE_KI * self._v_integral)
         self.throttle = min(max(thr, 0.0), 1.0)
         if self.throttle != thr:                          # anti-windup: hold the integral at a limit

@@ -17,7 +17,8 @@ from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, Scenario, Scenario
 
 
 def identified_f16(sc: Scenario):
-    """The jsbsim backend's nominal model: JSBSim's F-16 identified at the scenario's flight condition.
+    """The jsbsim backend's nominal model (JSBSim's F-16 identified at the scenario's flight condition)
+    and the autothrottle's feed-forward (throttle per n^2 - 1, from the trim of the scenario's turn).
 
     Refuses (``ScenarioError``) a condition that cannot be trimmed level, or a turn of
     ``maneuver.load_factor`` there that the engine cannot sustain, naming what is missing.
@@ -27,12 +28,12 @@ def identified_f16(sc: Scenario):
     h, V = sc["flight.altitude_ft"], sc["flight.airspeed_fps"]
     try:
         result = ident.identified(h, V)
-        ident.sustained_turn(h, V, sc["maneuver.load_factor"])
+        turn = ident.sustained_turn(h, V, sc["maneuver.load_factor"])
     except ident.TrimError as exc:
         raise ScenarioError(str(exc)) from None
     except JSBSimModelError as exc:
         raise ScenarioError(str(exc)) from None
-    return result
+    return result, (turn - result.trim.throttle) / (sc["maneuver.load_factor"] ** 2 - 1.0)
 
 
 def nominal_params(sc: Scenario) -> ac.AircraftParams:
@@ -42,7 +43,7 @@ def nominal_params(sc: Scenario) -> ac.AircraftParams:
     jsbsim backend: the F-16's identified model (the controller knows it perturbed; the plant is
     JSBSim).
     """
-    P = identified_f16(sc).params if sc["plant.backend"] == "jsbsim" else ac.parameter_set(sc["aircraft.parameter_set"])
+    P = identified_f16(sc)[0].params if sc["plant.backend"] == "jsbsim" else ac.parameter_set(sc["aircraft.parameter_set"])
     P = P.with_derivatives(P.derivatives)
     if sc["actuators.min_deg"]:
         P.surface_min = np.radians(sc["actuators.min_deg"])
@@ -209,9 +210,10 @@ def build(sc: Scenario, cache=None) -> RunObjects:
         man = cache[key]
     if sc["plant.backend"] == "jsbsim":
         from smrac_ros.aircraft.jsbsim_plant import JSBSimPlant
-        plant = JSBSimPlant(identified_f16(sc).trim, initial_state(sc, man), disturbance(sc), sc.dt_ns * 1e-9,
+        ident, throttle_per_n2 = identified_f16(sc)
+        plant = JSBSimPlant(ident.trim, initial_state(sc, man), disturbance(sc), sc.dt_ns * 1e-9,
                             sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"],
-                            truth.surface_rate, truth.surface_min, truth.surface_max)
+                            truth.surface_rate, truth.surface_min, truth.surface_max, throttle_per_n2)
     else:
         plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
                               sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])

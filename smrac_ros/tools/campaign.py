@@ -24,6 +24,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -207,6 +208,7 @@ def run_stage(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress
             for res in engine.map(runner.run_members, spec.payload(), chunks, [engine_name] * len(chunks)):
                 store.write_chunk("members", res["columns"], res["envelope"])
                 bar.update(len(res["columns"]["member"]), sum(res["columns"]["passed"]))
+                _check_stop()
     finally:
         bar.close()
     elapsed = time.perf_counter() - t0
@@ -231,6 +233,7 @@ def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: 
                                   [engine_name] * len(chunks)):
                 store.write_chunk("tdm", res["columns"])
                 bar.update(len(res["columns"]["member"]), 0)
+                _check_stop()
     finally:
         bar.close()
     return {"members_run": len(rows), "elapsed_s": time.perf_counter() - t0}
@@ -330,8 +333,18 @@ def run_resilience(spec: CampaignSpec, key: str, values: list, root: Path, engin
     return out
 
 
+_STOP = threading.Event()
+
+
 def _interrupt(signum, frame):
+    """Ctrl-C / SIGTERM: stop. The flag also stops the stage loops should a library swallow the exception."""
+    _STOP.set()
     raise KeyboardInterrupt
+
+
+def _check_stop() -> None:
+    if _STOP.is_set():
+        raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
@@ -385,7 +398,8 @@ def main(argv=None) -> int:
         print(f"campaign: {exc}", file=sys.stderr)
         return 2
     t_start = time.perf_counter()
-    previous = signal.signal(signal.SIGTERM, _interrupt)
+    _STOP.clear()
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     engine = None
     try:
         try:
@@ -405,6 +419,7 @@ def main(argv=None) -> int:
         facts = {"engine": engine.describe(), "members": run_stage(spec, store, engine, progress, args.engine)}
         if args.time_delay_margin:
             facts["time_delay_margin"] = run_tdm(spec, store, engine, progress, args.engine)
+        _check_stop()
         facts["wall_s_including_cluster"] = time.perf_counter() - t_start
         facts["peak_memory_mb"] = engine.peak_memory_mb()
         summary = finish(spec, store, True, facts)
@@ -425,7 +440,8 @@ def main(argv=None) -> int:
             finish(spec, store, False, {"failed": str(exc)}, worst=False)
         return 1
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if engine is not None:
             try:
                 engine.close()
