@@ -99,7 +99,7 @@ def test_metrics_only_mode_accumulates_what_report_metrics_takes_from_the_record
 
 
 def test_closed_form_sigma_min_equals_the_svd():
-    from smrac_ros.sim.batched import _sigma_min_3x3
+    from smrac_ros.sim.plant_kernel import sigma_min_3x3 as _sigma_min_3x3
     rng = np.random.default_rng(5)
     B = rng.normal(size=(500, 3, 3)) * rng.uniform(0.1, 30.0, (500, 3, 1))
     B[0] = np.diag([2.0, 2.0, 2.0])                       # equal singular values (the closed form's corner)
@@ -107,3 +107,21 @@ def test_closed_form_sigma_min_equals_the_svd():
     B[2, 2] = B[2, 1]                                     # singular
     want = np.linalg.svd(B, compute_uv=False)[:, -1]
     np.testing.assert_allclose(_sigma_min_3x3(B), want, rtol=1e-9, atol=1e-7)
+
+
+def test_the_compiled_plant_sines_are_libms_to_an_ulp():
+    from smrac_ros.sim.plant_kernel import sincos_array
+    x = np.concatenate([np.random.default_rng(2).uniform(-7.0, 7.0, 100_000), [0.0, -0.0, np.pi / 4, np.pi / 2, -np.pi, 1e-300]])
+    s, c = sincos_array(x)
+    np.testing.assert_allclose(s, np.sin(x), rtol=0, atol=2.3e-16)
+    np.testing.assert_allclose(c, np.cos(x), rtol=0, atol=2.3e-16)
+
+
+def test_the_compiled_3x3_solve_is_numpys():
+    from smrac_ros.sim.plant_kernel import solve_3x3
+    rng = np.random.default_rng(8)
+    M = rng.normal(size=(2000, 3, 3)) * rng.uniform(0.1, 30.0, (2000, 3, 1))
+    M[0] = [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 2.0]]          # needs pivoting
+    v = rng.normal(size=(2000, 3))
+    want = np.linalg.solve(M, v[..., None])[..., 0]
+    np.testing.assert_allclose(solve_3x3(M, v), want, rtol=1e-9, atol=1e-12)

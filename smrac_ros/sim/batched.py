@@ -8,7 +8,7 @@ members at once:
 the reference sample (one sequence per distinct reference, shared), the law of Eq. (17) with the
 alpha/beta loop, the estimate update (Eqs. 21-25, 32, masks, the hedge, e-mod, normalisation,
 projection box, low-pass filter), and the plant's RK4 through its actuators (delay, lag, rate and
-position limits). A member that loses control (``sampled.departed``) is frozen there with status
+position limits; the RK4 itself is a compiled loop over the members, ``plant_kernel``). A member that loses control (``sampled.departed``) is frozen there with status
 "diverged" and never touches the others.
 
 Members run batched when they share the control period, the run length and the RK4 substeps; a
@@ -25,6 +25,7 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import RunObjects, build, reference_key
+from smrac_ros.sim.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
 from smrac_ros.sim.sampled import STEP_FIELDS, RunRecord, departed, run_sampled
 
 def vectorised(sc: Scenario) -> bool:
@@ -210,27 +211,6 @@ class _Kinematics:
                          (cf * sec * fd + sf * tt * sec * td) * q + (-sf * sec * fd + cf * tt * sec * td) * r], -1)
 
 
-def _sigma_min_3x3(B):
-    """Smallest singular value of each (N, 3, 3) matrix: the smallest eigenvalue of B^T B in closed form.
-
-    The trigonometric solution of the symmetric 3x3 eigenproblem (batched LAPACK SVD costs
-    about 1 us a matrix); a test holds it to ``np.linalg.svd``.
-    """
-    C = np.matmul(np.swapaxes(B, 1, 2), B)
-    q = np.trace(C, axis1=1, axis2=2) / 3.0
-    off = C[:, 0, 1] ** 2 + C[:, 0, 2] ** 2 + C[:, 1, 2] ** 2
-    dev = (C[:, 0, 0] - q) ** 2 + (C[:, 1, 1] - q) ** 2 + (C[:, 2, 2] - q) ** 2 + 2.0 * off
-    p = np.sqrt(dev / 6.0)
-    safe = np.where(p > 0.0, p, 1.0)
-    M = (C - q[:, None, None] * np.eye(3)) / safe[:, None, None]
-    det = (M[:, 0, 0] * (M[:, 1, 1] * M[:, 2, 2] - M[:, 1, 2] * M[:, 2, 1])
-           - M[:, 0, 1] * (M[:, 1, 0] * M[:, 2, 2] - M[:, 1, 2] * M[:, 2, 0])
-           + M[:, 0, 2] * (M[:, 1, 0] * M[:, 2, 1] - M[:, 1, 1] * M[:, 2, 0]))
-    half_det = np.clip(det / 2.0, -1.0, 1.0)
-    lam_min = q + 2.0 * p * np.cos(np.arccos(half_det) / 3.0 + 2.0 * np.pi / 3.0)
-    return np.sqrt(np.maximum(np.where(p > 0.0, lam_min, q), 0.0))
-
-
 def _mv(M, v):
     """Batched matrix-vector product."""
     return np.einsum("nij,nj->ni", M, v)
@@ -256,6 +236,7 @@ class _Batch:
         self.t_gV = col([o.truth.g_over_V for o in objs])
         self.t_c0 = np.cos(col([o.truth.theta0 for o in objs]))
         self.t_sa0, self.t_ca0 = np.sin(self.t_alpha0), np.cos(self.t_alpha0)
+        self.coef = coefficient_rows(self.truth)
         self.nom = {k: col([o.nominal[k] for o in objs]) for k in ("i1", "i2", "i3", "za", "yb")}
         self.n_alpha0 = col([o.nominal.alpha0 for o in objs])
         self.n_gV = col([o.nominal.g_over_V for o in objs])
@@ -355,9 +336,9 @@ class _Batch:
         b = eta[:, 1]
         G = self.n_gV * (np.cos(sigma[:, 1]) * np.cos(sigma[:, 0]) - self.n_c0)
         g = np.stack([b, q, r, b * da, r * da, p, da, p * b, G, p * da], -1)
-        u = np.linalg.solve(self.B_hat, (psi - _mv(self.A_hat, g))[..., None])[..., 0]
+        u = solve_3x3(self.B_hat, psi - _mv(self.A_hat, g))
         if self.any_filter:
-            u_0 = np.linalg.solve(self.B_0, (psi - _mv(self.A_0, g))[..., None])[..., 0]
+            u_0 = solve_3x3(self.B_0, psi - _mv(self.A_0, g))
             fg = self.filter_gain[:, None]
             self.u_ad_next = np.where(fg > 0, self.u_ad + fg * ((u - u_0) - self.u_ad), 0.0)
             u = np.where(fg > 0, u_0 + self.u_ad_next, u)
@@ -418,30 +399,6 @@ class _Batch:
         self.A_hat, self.B_hat = A_new, B_new
 
     # -- the plant --------------------------------------------------------------------------
-    def _rhs(self, x, F):
-        """The 8 derivatives (8, N) of the states x (8, N), with the surface and disturbance terms F (3, N) held.
-
-        Component-major layout: each state is a contiguous row (the hot loop; same arithmetic,
-        in the same order, as ``model._scalar_rhs``).
-        """
-        T = self.truth
-        phi, theta, _, p, q, r, alpha, b = x
-        da = alpha - self.t_alpha0
-        sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
-        G = self.t_gV * (ct * cf - self.t_c0)
-        w = q * sf + r * cf
-        out = np.empty_like(x)
-        out[0] = p + w * st / ct
-        out[1] = q * cf - r * sf
-        out[2] = w / ct
-        out[3] = (T["lb"] * b + T["lq"] * q + T["lr"] * r + (T["lba"] * b + T["lra"] * r) * da + T["lp"] * p
-                  - T["i1"] * q * r + F[0])
-        out[4] = T["mba"] * da + T["mbq"] * q + T["i2"] * p * r - T["mad"] * p * b + T["mad"] * G + F[1]
-        out[5] = T["nb"] * b + T["nr"] * r + T["np"] * p + T["npa"] * p * da - T["i3"] * p * q + T["nq"] * q + F[2]
-        out[6] = q - p * b + T["za"] * da + G
-        out[7] = T["yb"] * b + p * (self.t_sa0 + da) - r * self.t_ca0 + self.t_gV * ct * sf
-        return out
-
     def _forcing(self, u):
         """Surface and disturbance terms (..., 3, N) of surface positions u (..., N, 3)."""
         T = self.truth
@@ -492,17 +449,9 @@ class _Batch:
         self.surfaces = stages[-1].copy()
         if not integrate:
             return
-        F = self._forcing(stages)                                # (stages, 3, N)
-        x = np.ascontiguousarray(self.x.T)
-        h2, h6 = 0.5 * h, h / 6.0
-        for i in range(self.substeps):
-            F1, F2, F4 = F[2 * i], F[2 * i + 1], F[2 * i + 2]
-            k1 = self._rhs(x, F1)
-            k2 = self._rhs(x + h2 * k1, F2)
-            k3 = self._rhs(x + h2 * k2, F2)
-            k4 = self._rhs(x + h * k3, F4)
-            x = x + h6 * (k1 + 2.0 * (k2 + k3) + k4)
-        self.x = np.where(self.alive[:, None], x.T, self.x)
+        F = np.ascontiguousarray(self._forcing(stages))         # (stages, 3, N)
+        self.x = rk4_period(self.x, F, self.coef, self.t_alpha0, self.t_sa0, self.t_ca0, self.t_gV, self.t_c0,
+                            h, self.substeps, self.alive)
 
     # -- the run ----------------------------------------------------------------------------
     def run(self, keep: str = "records") -> list:
@@ -532,7 +481,7 @@ class _Batch:
             applied = u if k == 0 else self.surfaces
             self.step_estimates(u, J, y, g, applied)
             V = np.einsum("ni,nij,nj->n", y, self.P, y)
-            sigma_min = _sigma_min_3x3(self.B_hat)
+            sigma_min = sigma_min_3x3(self.B_hat)
             diag = np.concatenate([y, V[:, None], self.dead_zone_active[:, None].astype(float),
                                    self.projection_active[:, None].astype(float),
                                    self.saturated.astype(float), sigma_min[:, None]], 1)
