@@ -17,7 +17,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- the campaign tool also needs dask[distributed], pyarrow and tqdm (requirements.txt pins them; pip) -->
+  <!-- the campaign tool also needs dask[distributed], pyarrow, tqdm and numba, and plant.backend jsbsim the
+       jsbsim package (requirements.txt pins them; pip) -->
 
   <test_depend>python3-pytest</test_depend>
 
