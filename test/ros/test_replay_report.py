@@ -185,8 +185,10 @@ def test_replay_loop_restarts_the_timeline_until_ctrl_c(recorded):
                                                                               "rosgraph_msgs/msg/Clock")]
     finally:
         listener.close()
-    restarts = sum(1 for a, b in zip(clock, clock[1:]) if b < a)
-    assert restarts >= 1 and clock.count(0) >= 2
+    # every time the clock goes back, it goes back to the recording's start (the first pass's own
+    # 0 can be published before this listener is matched, so it is not counted)
+    restarts = [b for a, b in zip(clock, clock[1:]) if b < a]
+    assert len(restarts) >= 1 and set(restarts) == {0}
 
 
 def test_report_refuses_an_output_directory_it_cannot_use(recorded, tmp_path):
