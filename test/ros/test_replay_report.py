@@ -185,10 +185,11 @@ def test_replay_loop_restarts_the_timeline_until_ctrl_c(recorded):
                                                                               "rosgraph_msgs/msg/Clock")]
     finally:
         listener.close()
-    # every time the clock goes back, it goes back to the recording's start (the first pass's own
-    # 0 can be published before this listener is matched, so it is not counted)
+    # every time the clock goes back, it goes back to the recording's start. At --rate 0 the
+    # listener can miss samples (its history overflows between spins; seen in CI: a restart first
+    # seen at 10 ms), so "the start" is the first tenth of the timeline, not exactly 0
     restarts = [b for a, b in zip(clock, clock[1:]) if b < a]
-    assert len(restarts) >= 1 and set(restarts) == {0}
+    assert len(restarts) >= 1 and all(b <= 0.1 * max(clock) for b in restarts), restarts
 
 
 def test_report_refuses_an_output_directory_it_cannot_use(recorded, tmp_path):
