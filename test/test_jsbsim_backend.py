@@ -173,3 +173,14 @@ def test_backend_defaults_put_the_f16_actuators_in_unless_the_scenario_sets_them
     assert Scenario.from_flat({})["actuators.bandwidth_rad_s"] == 0.0            # the structured default unchanged
     with pytest.raises(ScenarioError, match="plant.backend: must be one of"):
         Scenario.from_flat({"plant.backend": "xplane"})
+
+
+def test_the_plant_nodes_diagnostics_read_either_backend():
+    """/diagnostics of plant_node reads the plant's limits (a JSBSim plant has no structured params)."""
+    from smrac_ros.ros.diagnostics import OK, WARN, plant_report
+    for config in ("f16_disturbed.yaml", "paper_disturbed_actuators.yaml"):
+        plant = build(Scenario.from_yaml(REPO / "config" / config)).plant
+        level, _, values = plant_report(plant, 0.0, 0, False)
+        assert level == OK and values["steps"] == 0
+        plant.surfaces = np.array(plant.surface_max)
+        assert plant_report(plant, 0.0, 0, False)[0] == WARN

@@ -29,6 +29,15 @@ class ActuatedPlant:
         self._stage_u = None          # lagged actuator: surfaces at the RK4 stage times of the period
         self._first = True
 
+    @property
+    def surface_min(self) -> list:
+        """Position limits of the surfaces [rad] (aileron, rudder, elevator)."""
+        return self._limits[1]
+
+    @property
+    def surface_max(self) -> list:
+        return self._limits[2]
+
     def actuate(self, command, dt: float) -> np.ndarray:
         """Move the actuators over the next period; returns the surface positions at its end.
 

@@ -69,12 +69,12 @@ def controller_report(ctrl, timer_mode: bool, input_age_s, max_input_age_s: floa
 
 
 def plant_report(plant, sim_time_s: float, steps: int, held: bool) -> Report:
-    """Level, message and values of the plant (``plant``: an ``AircraftPlant``)."""
+    """Level, message and values of the plant (``plant``: an ``ActuatedPlant``, either backend)."""
     import math
     findings = []
     if not all(map(math.isfinite, plant.x.tolist())):
         findings.append((ERROR, "non-finite state"))
-    lo, hi = plant.params.surface_min, plant.params.surface_max
+    lo, hi = plant.surface_min, plant.surface_max
     at_limit = [n for n, s, a, b in zip(("aileron", "rudder", "elevator"), plant.surfaces.tolist(), lo, hi)
                 if s <= a or s >= b]
     if at_limit:
