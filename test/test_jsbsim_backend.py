@@ -2,6 +2,7 @@
 
 import math
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -184,3 +185,18 @@ def test_the_plant_nodes_diagnostics_read_either_backend():
         assert level == OK and values["steps"] == 0
         plant.surfaces = np.array(plant.surface_max)
         assert plant_report(plant, 0.0, 0, False)[0] == WARN
+
+
+def test_run_all_in_separate_processes_flies_the_f16_as_the_in_process_simulator(tmp_path):
+    """The three node processes on the jsbsim backend (each builds the F-16 itself), recorded."""
+    import os
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(REPO / "config" / "f16_disturbed.yaml"),
+                        "--output", str(out), "--no-report", "-pscenario.duration:=3.0"], cwd=REPO, env=dict(os.environ),
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    sim = run_sampled(sc)
+    np.testing.assert_array_equal(rec.x, sim.x)
+    np.testing.assert_array_equal(rec.u, sim.u)
