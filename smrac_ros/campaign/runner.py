@@ -19,7 +19,7 @@ import numpy as np
 from smrac_ros.campaign.metrics import flat_metrics, metric_names, passes
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.batched import record_metrics, run_batched, trace_stride
+from smrac_ros.sim.batched import run_batched, sampled_member, trace_stride
 
 ENGINES = ("batched", "sampled")
 # the envelope: per trace sample and axis, a histogram of |attitude error| over log-spaced bins
@@ -31,13 +31,7 @@ ENVELOPE_EDGES = np.concatenate([[0.0], np.geomspace(1e-3, 180.0, 520)])
 def _metrics(scenarios: Sequence[Scenario], engine: str) -> List[dict]:
     if engine == "batched":
         return run_batched(scenarios, keep="metrics")
-    from smrac_ros.sim.build import build
-    from smrac_ros.sim.sampled import run_sampled
-    out = []
-    for sc in scenarios:            # member by member (a plant that cannot be vectorised)
-        o = build(sc)
-        out.append(record_metrics(run_sampled(sc, o), o.maneuver.roll_out_start, sc))
-    return out
+    return [sampled_member(sc, "metrics") for sc in scenarios]     # member by member, through run_sampled
 
 
 def envelope_counts(traces: np.ndarray) -> np.ndarray:
@@ -67,7 +61,7 @@ def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") 
     results = _metrics(scenarios, engine)
     rows = [flat_metrics(r) for r in results]
     cols: Dict[str, list] = {"member": indices}
-    cols.update(spec.draw_columns(indices))
+    cols.update(spec.draw_columns(scenarios))
     cols["status"] = [r["status"] for r in results]
     cols["passed"] = [passes(row, spec.criteria) for row in rows]
     for name in metric_names():

@@ -197,13 +197,13 @@ class CampaignSpec:
             out.append(sc)
         return out
 
-    def draw_columns(self, indices: Sequence[int]) -> Dict[str, list]:
-        """One column per dispersed scalar (``key`` or ``key[i]``; a direction gives 3), the value drawn."""
+    def draw_columns(self, scenarios: Sequence[Scenario]) -> Dict[str, list]:
+        """One column per dispersed scalar (``key`` or ``key[i]``; a direction gives 3): the value each
+        member's scenario (``member_scenarios``) holds."""
         cols: Dict[str, list] = {}
-        base = self.base()
-        for ov in self.member_overrides(indices):
+        for sc in scenarios:
             for d in self.dimensions:
-                value = ov.get(d.key, base[d.key])
+                value = sc[d.key]
                 if d.dist == "direction":
                     for j in range(3):
                         cols.setdefault(f"{d.key}[{j}]", []).append(float(value[j]))

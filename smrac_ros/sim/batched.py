@@ -56,9 +56,7 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
         if vectorised(sc):
             groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"]), []).append(i)
         else:
-            rec = run_sampled(sc)
-            rec.meta["engine"] = "run_sampled"
-            out[i] = rec if keep == "records" else record_metrics(rec, build(sc).maneuver.roll_out_start, sc)
+            out[i] = sampled_member(sc, keep)
     if len(_CACHE) > _CACHE_LIMIT:
         _CACHE.clear()
     for members in groups.values():
@@ -80,6 +78,14 @@ TRACE_PERIOD_S = 0.1     # the attitude-error trace of a metrics result: |phi, t
 def trace_stride(dt: float) -> int:
     """Control steps between two samples of the attitude-error trace."""
     return max(1, int(round(TRACE_PERIOD_S / dt)))
+
+
+def sampled_member(sc: Scenario, keep: str = "records"):
+    """One member through ``run_sampled`` itself (built once): its record, or its metrics result."""
+    o = build(sc)
+    rec = run_sampled(sc, o)
+    rec.meta["engine"] = "run_sampled"
+    return rec if keep == "records" else record_metrics(rec, o.maneuver.roll_out_start, sc)
 
 
 def record_metrics(rec: RunRecord, roll_out_start: float, sc: Scenario) -> dict:

@@ -267,19 +267,19 @@ def worst_members(spec: CampaignSpec, table, outdir: Path) -> List[dict]:
     cols = {n: table.column(n).to_pylist() for n in dict.fromkeys(names) if n in metric_names()}
     members = table.column("member").to_pylist()
     ranked = sorted(range(len(members)), key=lambda j: -severity({n: cols[n][j] for n in cols}, spec.rank_by))
-    picked = [members[j] for j in ranked[:spec.worst_k]]
+    rows = ranked[:spec.worst_k]
+    picked = [members[j] for j in rows]
     outdir.mkdir(parents=True, exist_ok=True)
     scenarios = spec.member_scenarios(picked)
     recs = run_batched(scenarios, keep="records")
     masks = []
-    for sc, rec in zip(scenarios, recs):
-        (outdir / f"member_{sc['scenario.name'].rsplit('_', 1)[1]}.yaml").write_text(
-            export_text(spec, int(sc["scenario.name"].rsplit("_", 1)[1])))
+    for i, sc, rec in zip(picked, scenarios, recs):
+        (outdir / f"member_{i}.yaml").write_text(export_text(spec, i))
         masks.append(phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"],
                             build(sc).maneuver.roll_out_start))
     write_report(recs, [f"member {i}" for i in picked], masks, outdir)
-    return [{"member": i, "status": r.meta["status"], spec.rank_by: cols[spec.rank_by][members.index(i)]}
-            for i, r in zip(picked, recs)]
+    return [{"member": members[j], "status": r.meta["status"], spec.rank_by: cols[spec.rank_by][j]}
+            for j, r in zip(rows, recs)]
 
 
 def export_text(spec: CampaignSpec, i: int) -> str:
