@@ -101,6 +101,15 @@ SCHEMA: Tuple[Field, ...] = (
           "|Theta_0|; 0 = off", 0.0, 100.0),
     Field("controller.filter_bandwidth_rad_s", "float", 0.0, "Low-pass filter on the adaptive part of the command "
           "[rad/s]; 0 = off", 0.0, 1e4),
+    Field("controller.pitch_terms", "str", "none", "Extra regressor columns of the pitch row (the class allows "
+          "any g): bias = a constant 1 (an unmodelled pitching moment); hinges = max(0, alpha - alpha_k) at "
+          "controller.pitch_hinges_deg; bias_hinges = both", choices=("none", "bias", "hinges", "bias_hinges")),
+    Field("controller.pitch_hinges_deg", "floats", [0.0, 5.0, 10.0], "Breakpoints alpha_k of the hinge terms, absolute "
+          "alpha [deg] (JSBSim F-16: its C_m(alpha) table's, identified there; structured plant: nominal 0)",
+          -20.0, 45.0),
+    Field("controller.pitch_terms_max_dps2", "float", 60.0, "The most an extra pitch term may add to q' (a hinge: "
+          "10 deg past its breakpoint); with box_fraction, the least half-width of its coefficient's box [deg/s^2]",
+          0.0, 1e4),
     Field("controller.alpha_beta_loop", "bool", False, "Modify q_r, r_r from alpha/beta errors (paper, Ref. 24)"),
     Field("controller.k_alpha", "float", 1.0, "alpha-loop gain: q_r -= k_alpha (alpha - alpha_r) [1/s]", 0.0, 100.0),
     Field("controller.k_beta", "float", 1.0, "beta-loop gain: r_r += k_beta (beta - beta_r) [1/s]", 0.0, 100.0),
@@ -269,6 +278,11 @@ def _check_consistency(v: Dict[str, Any]) -> None:
         if any(lo >= hi for lo, hi in zip(v["actuators.min_deg"], v["actuators.max_deg"])):
             raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
                                 f"{v['actuators.min_deg']} / {v['actuators.max_deg']}")
+    if v["controller.pitch_terms"] in ("hinges", "bias_hinges"):
+        hinges = v["controller.pitch_hinges_deg"]
+        if not hinges or len(set(hinges)) != len(hinges):
+            raise ScenarioError(f"controller.pitch_hinges_deg: controller.pitch_terms {v['controller.pitch_terms']} "
+                                f"needs one or more distinct breakpoints, got {hinges}")
     # the plant's RK4 samples the lagged surfaces at its stage times: they must resolve the lag
     h = 1.0 / (v["scenario.control_rate_hz"] * v["scenario.plant_substeps"])
     if v["actuators.bandwidth_rad_s"] * h > MAX_LAG_PER_SUBSTEP:

@@ -130,17 +130,51 @@ def test_the_plant_holds_trim_applies_the_disturbance_exactly_and_repeats_bit_fo
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
-def test_f16_disturbed_keeps_control_and_beats_no_adaptation():
-    """Issue #12's targets on f16_disturbed (seed 1): no loss of control, max attitude error <= 8 deg,
-    >= 1.5x better than no adaptation. The last-2-s target (< 2 deg) is not met yet: see README."""
+def _attitude(name, **overrides):
     from smrac_ros.tools.report import errors_deg
-    peaks = {}
-    for name in ("f16_disturbed", "f16_no_adaptation"):
-        rec = run_sampled(Scenario.from_yaml(REPO / "config" / f"{name}.yaml"))
-        assert rec.meta["status"] == "ok", name
-        peaks[name] = np.abs(errors_deg(rec)[:, :3]).max()
-    assert peaks["f16_disturbed"] <= 8.0
-    assert peaks["f16_no_adaptation"] >= 1.5 * peaks["f16_disturbed"]
+    rec = run_sampled(Scenario.from_yaml(REPO / "config" / f"{name}.yaml", overrides))
+    e = np.abs(errors_deg(rec)[:, :3]).max(axis=1)
+    return rec.meta["status"], float(e.max()), float(e[rec.t >= rec.t[-1] - 2.0].max())
+
+
+def test_f16_configs_meet_issue_12s_targets_with_the_richer_pitch_regressor():
+    """f16_disturbed (seed 1, pitch_terms bias_hinges): no loss of control, max attitude error <= 8 deg,
+    below 2 deg over the last 2 s, >= 1.5x better than no adaptation; f16_ideal likewise."""
+    status, peak, last = _attitude("f16_disturbed")
+    assert status == "ok" and peak <= 8.0 and last < 2.0, (peak, last)
+    status_na, peak_na, _ = _attitude("f16_no_adaptation")
+    assert status_na == "ok" and peak_na >= 1.5 * peak, (peak_na, peak)
+    status, peak, last = _attitude("f16_ideal")
+    assert status == "ok" and peak <= 8.0 and last < 2.0, (peak, last)
+
+
+def test_the_paper_regressor_on_the_f16_keeps_control_but_leaves_a_pitch_offset():
+    """pitch_terms none: the targets that hold (control, <= 8 deg, >= 1.5x) hold; the offset the bias
+    term removes is there (README: theta about 2.7 deg over the last 2 s, regressor columns ~0 in level flight)."""
+    status, peak, last = _attitude("f16_disturbed", **{"controller.pitch_terms": "none"})
+    _, peak_na, _ = _attitude("f16_no_adaptation", **{"controller.pitch_terms": "none"})
+    assert status == "ok" and peak <= 8.0 and peak_na >= 1.5 * peak
+    assert last > _attitude("f16_disturbed")[2]
+
+
+def test_hinge_slopes_predict_jsbsims_pitch_acceleration_past_the_breakpoints(level):
+    """The identified hinges are a model: q'(alpha) - q'(trim) at 3, 8 and 13 deg (points off the fit's
+    sweep; trim controls, level) is predicted by m_alpha da + sum h_k max(0, alpha - alpha_k) within
+    2 deg/s^2, where m_alpha alone is off by more than 10 deg/s^2 at 8 and 13 deg."""
+    trim, P = level.trim, level.params
+    bps = tuple(math.radians(a) for a in (0.0, 5.0, 10.0))
+    h, tags = I.hinge_slopes(5000.0, 900.0, bps)
+    assert set(h) == {"m_hinge_0", "m_hinge_5", "m_hinge_10"} and "least squares" in tags["m_hinge_5"]
+    fdm = J.new_fdm(0.01)
+    q0 = I._rates(fdm, trim)[1]
+    for deg in (3.0, 8.0, 13.0):
+        a = math.radians(deg)
+        got = I._rates(fdm, trim, alpha=a - trim.alpha)[1] - q0
+        linear = P["mba"] * (a - trim.alpha)
+        hinged = linear + sum(h[f"m_hinge_{math.degrees(b):g}"] * max(0.0, a - b) for b in bps)
+        assert abs(hinged - got) < math.radians(2.0), (deg, got, hinged)
+        if deg > 5.0:
+            assert abs(linear - got) > math.radians(10.0), (deg, got, linear)
 
 
 def test_the_ros_stack_on_jsbsim_reproduces_the_in_process_run(tmp_path):

@@ -11,6 +11,8 @@ from smrac_ros.core import SmracController, SmracGains
 DIAGNOSTIC_LABELS = ("y_p", "y_q", "y_r", "V_y", "dead_zone_active", "projection_active",
                      "sat_aileron", "sat_rudder", "sat_elevator", "sigma_min_B_hat")
 
+HINGE_SPAN = np.radians(10.0)     # a hinge's pitch_terms_max is what it adds 10 deg past its breakpoint
+
 
 class AircraftController:
     """SMRAC on sigma = [phi, theta, psi], omega = [p, q, r], eta = [alpha, beta].
@@ -34,15 +36,24 @@ class AircraftController:
         Control period [s] (the low-pass filter option needs it).
     initial_estimates : (A_hat, B_hat), optional
         Where the adaptation starts (e.g. what an earlier flight learned); default the nominal model.
+    pitch_terms_max : float
+        Extra pitch terms of ``nominal`` (``AircraftParams.pitch_terms``): the most each may add to
+        q' [rad/s^2] (a hinge over 10 deg past its breakpoint). With ``gains.box_fraction`` it is
+        the least half-width of their coefficients' box, which a zero nominal would otherwise close.
     """
 
     def __init__(self, nominal: ac.AircraftParams, gains: SmracGains, alpha_beta_loop: bool = False,
-                 k_alpha: float = 1.0, k_beta: float = 1.0, sample_time=None, initial_estimates=None) -> None:
+                 k_alpha: float = 1.0, k_beta: float = 1.0, sample_time=None, initial_estimates=None,
+                 pitch_terms_max: float = 1.0) -> None:
         self.nominal = nominal
-        A_mask, B_mask = ac.structure_masks()
+        A_mask, B_mask = ac.structure_masks(nominal)
         A_0, B_0 = initial_estimates if initial_estimates is not None else (ac.a_matrix(nominal), ac.b_matrix(nominal))
+        half = np.zeros(A_mask.shape)
+        for j, term in enumerate(nominal.pitch_terms):
+            half[1, 10 + j] = pitch_terms_max if term.breakpoint is None else pitch_terms_max / HINGE_SPAN
         self.smrac = SmracController(ac.structured_model(nominal), gains, A_0, B_0, A_mask=A_mask, B_mask=B_mask,
-                                     u_min=nominal.surface_min, u_max=nominal.surface_max, sample_time=sample_time)
+                                     u_min=nominal.surface_min, u_max=nominal.surface_max, sample_time=sample_time,
+                                     A_box_halfwidth=half)
         self.alpha_beta_loop = bool(alpha_beta_loop)
         self.k_alpha = float(k_alpha)
         self.k_beta = float(k_beta)

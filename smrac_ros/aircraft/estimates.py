@@ -2,7 +2,7 @@
 
 The file is YAML::
 
-    A_hat: [[...10 numbers...], [...], [...]]      # 3 x 10, rad/s^2 per regressor entry
+    A_hat: [[...10 numbers...], [...], [...]]      # 3 x 10 (+ extra pitch terms), rad/s^2 per regressor entry
     B_hat: [[...3...], [...], [...]]               # 3 x 3
     scenario: paper_disturbed                      # where it was learned (information only)
     t_s: 20.0
@@ -21,7 +21,7 @@ class EstimatesFileError(ValueError):
 
 
 def save_estimates(path, A_hat, B_hat, **info) -> Path:
-    """Write ``A_hat`` (3 x 10) and ``B_hat`` (3 x 3) to ``path``; returns the path written."""
+    """Write ``A_hat`` (3 x p) and ``B_hat`` (3 x 3) to ``path``; returns the path written."""
     path = Path(path)
     doc = {"A_hat": np.asarray(A_hat, dtype=float).tolist(), "B_hat": np.asarray(B_hat, dtype=float).tolist(), **info}
     tmp = path.with_name(path.name + ".tmp")
@@ -30,8 +30,10 @@ def save_estimates(path, A_hat, B_hat, **info) -> Path:
     return path
 
 
-def load_estimates(path):
+def load_estimates(path, columns: int = 10):
     """``(A_hat, B_hat)`` from a file written by :func:`save_estimates`.
+
+    ``columns``: the regressor's length the controller uses (10, or more with extra pitch terms).
 
     Raises
     ------
@@ -48,7 +50,7 @@ def load_estimates(path):
     if not isinstance(doc, dict):
         raise EstimatesFileError(f"{path}: expected a mapping with A_hat and B_hat")
     out = []
-    for key, shape in (("A_hat", (3, 10)), ("B_hat", (3, 3))):
+    for key, shape in (("A_hat", (3, columns)), ("B_hat", (3, 3))):
         if key not in doc:
             raise EstimatesFileError(f"{path}: {key} is missing")
         try:

@@ -251,6 +251,34 @@ def identify(altitude_ft: float, airspeed_fps: float, fdm=None) -> Identified:
     return Identified(params, tags, trim)
 
 
+HINGE_SWEEP_STEP = math.radians(0.5)
+
+
+@lru_cache(maxsize=32)
+def hinge_slopes(altitude_ft: float, airspeed_fps: float, breakpoints: Tuple[float, ...]) -> Tuple[Dict[str, float], Dict[str, str]]:
+    """Coefficients h_k of the hinge terms max(0, alpha - alpha_k) of q' (``controller.pitch_terms``), tagged.
+
+    q'(alpha) - q'(trim) of JSBSim, at the level trim's speed, altitude and controls, is swept in
+    0.5-deg steps from 2 deg below the trim to 5 deg past the last breakpoint; with m_alpha fixed (the
+    paper's linear term, already identified), the h_k are the least-squares fit of the rest:
+    q' - q'_trim - m_alpha (alpha - alpha0) = sum_k h_k max(0, alpha - alpha_k). ``breakpoints``:
+    absolute alpha [rad]. Keys ``m_hinge_<deg>``; each tag names the fit and its rms residual.
+    """
+    base = identified(altitude_ft, airspeed_fps)
+    trim, fdm = base.trim, J.new_fdm(0.01)
+    bps = sorted(breakpoints)
+    alphas = np.arange(trim.alpha - math.radians(2.0), bps[-1] + math.radians(5.0) + 1e-9, HINGE_SWEEP_STEP)
+    q0 = _rates(fdm, trim)[1]
+    rest = np.array([_rates(fdm, trim, alpha=a - trim.alpha)[1] - q0 for a in alphas]) - base.params["mba"] * (alphas - trim.alpha)
+    columns = np.maximum(0.0, alphas[:, None] - np.array(bps)[None, :])
+    h, *_ = np.linalg.lstsq(columns, rest, rcond=None)
+    rms = math.degrees(float(np.sqrt(np.mean((columns @ h - rest) ** 2))))
+    names = [f"m_hinge_{math.degrees(a):g}" for a in bps]
+    tag = (f"least squares on a sweep of JSBSim's q'(alpha), {math.degrees(alphas[0]):.1f} to {math.degrees(alphas[-1]):.1f} deg "
+           f"in 0.5-deg steps, level trim's controls, m_alpha fixed (rms residual {rms:.2f} deg/s^2)")
+    return dict(zip(names, map(float, h))), {n: tag for n in names}
+
+
 def to_yaml(ident: Identified) -> str:
     import yaml
     t = ident.trim

@@ -9,6 +9,12 @@ eta = [alpha, beta], H = [-i1 q r, i2 p r, -i3 p q], and A g collects the rest w
 
 Paper note: its first listing multiplies the gravity term of q' by m_alpha; its second listing
 and its derivation use m_alphadot. We implement m_alphadot (``mad``).
+
+Optional pitch terms (issue #12; the class allows any g): ``AircraftParams.pitch_terms`` appends
+columns to g that only the pitch row of A uses, a constant 1 (an unmodelled pitching moment: thrust
+line, trim offset) and hinges max(0, alpha - alpha_k) at the breakpoints of a tabulated C_m(alpha).
+Their coefficients live in ``derivatives`` under the terms' names. The 8-state plant, the kernels
+and the reference design are the paper's model and ignore them (``paper_structure``).
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Dict
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 import yaml
@@ -40,6 +46,33 @@ A_LAYOUT = {"lb": (0, 0), "lq": (0, 1), "lr": (0, 2), "lba": (0, 3), "lra": (0, 
 B_LAYOUT = {"lda": (0, 0), "ldr": (0, 1), "mde": (1, 2), "nda": (2, 0), "ndr": (2, 1)}
 
 
+@dataclass(frozen=True)
+class PitchTerm:
+    """An extra column of g used by the pitch row only: 1 (``breakpoint`` None) or max(0, alpha - breakpoint)."""
+
+    name: str                           # its coefficient's key in AircraftParams.derivatives
+    breakpoint: Optional[float] = None  # rad, absolute alpha
+
+    @property
+    def label(self) -> str:
+        if self.breakpoint is None:
+            return "1"
+        return f"max(0,alpha-{math.degrees(self.breakpoint):g}deg)"
+
+    def value(self, alpha: float) -> float:
+        return 1.0 if self.breakpoint is None else max(0.0, alpha - self.breakpoint)
+
+
+def make_pitch_terms(kind: str, hinges_deg=()) -> Tuple[PitchTerm, ...]:
+    """The terms of ``controller.pitch_terms``: "none", "bias", "hinges" or "bias_hinges"."""
+    out = []
+    if kind in ("bias", "bias_hinges"):
+        out.append(PitchTerm("m_bias"))
+    if kind in ("hinges", "bias_hinges"):
+        out += [PitchTerm(f"m_hinge_{a:g}", math.radians(a)) for a in hinges_deg]
+    return tuple(out)
+
+
 @lru_cache(maxsize=None)
 def _sets() -> dict:
     with open(Path(__file__).with_name("sets.yaml")) as fh:
@@ -59,6 +92,7 @@ class AircraftParams:
     surface_max: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))    # rad
     surface_rate: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))   # rad/s
     name: str = "A"
+    pitch_terms: Tuple[PitchTerm, ...] = ()   # extra pitch-row columns of g (module docstring)
 
     @property
     def g_over_V(self) -> float:
@@ -71,7 +105,19 @@ class AircraftParams:
         """A copy with other derivative values (e.g. the perturbed plant)."""
         return AircraftParams(dict(derivatives), self.airspeed, self.g0, self.alpha0, self.theta0,
                               self.surface_min.copy(), self.surface_max.copy(),
-                              self.surface_rate.copy(), self.name)
+                              self.surface_rate.copy(), self.name, self.pitch_terms)
+
+    def with_pitch_terms(self, terms: Tuple[PitchTerm, ...], values: Dict[str, float]) -> "AircraftParams":
+        """A copy whose regressor has the extra pitch ``terms``, their coefficients from ``values`` (default 0)."""
+        d = {k: v for k, v in self.derivatives.items() if k in DERIVATIVES}
+        d.update({t.name: float(values.get(t.name, 0.0)) for t in terms})
+        out = self.with_derivatives(d)
+        out.pitch_terms = tuple(terms)
+        return out
+
+    def paper_structure(self) -> "AircraftParams":
+        """The same airplane in the paper's structure (no extra pitch terms)."""
+        return self.with_pitch_terms((), {})
 
 
 def parameter_set(name: str) -> AircraftParams:
@@ -134,9 +180,15 @@ def gravity_term(params: AircraftParams, phi: float, theta: float) -> float:
     return params.g_over_V * (math.cos(theta) * math.cos(phi) - math.cos(params.theta0))
 
 
+def regressor_labels(params: AircraftParams) -> Tuple[str, ...]:
+    """The columns of g (and of A): ``REGRESSOR_LABELS`` and any extra pitch terms."""
+    return REGRESSOR_LABELS + tuple(t.label for t in params.pitch_terms)
+
+
 def make_regressor(params: AircraftParams):
-    """g(sigma, omega, eta) with eta = [alpha, beta]."""
+    """g(sigma, omega, eta) with eta = [alpha, beta] (plus the extra pitch terms' columns, if any)."""
     alpha0, gV, c0 = params.alpha0, params.g_over_V, math.cos(params.theta0)
+    terms = params.pitch_terms
 
     def g(sigma, omega, eta):
         p, q, r = omega
@@ -144,7 +196,10 @@ def make_regressor(params: AircraftParams):
         b = eta[1]
         G = gV * (math.cos(sigma[1]) * math.cos(sigma[0]) - c0)
         return np.array([b, q, r, b * da, r * da, p, da, p * b, G, p * da])
-    return g
+
+    def g_extended(sigma, omega, eta):
+        return np.array(g(sigma, omega, eta).tolist() + [t.value(eta[0]) for t in terms])
+    return g_extended if terms else g
 
 
 def make_H(params: AircraftParams):
@@ -158,11 +213,13 @@ def make_H(params: AircraftParams):
 
 
 def a_matrix(params: AircraftParams) -> np.ndarray:
-    """A (3 x 10) in the column order of ``REGRESSOR_LABELS``."""
-    A = np.zeros((3, 10))
+    """A (3 x 10, or 3 x 10+k with k extra pitch terms) in the column order of ``regressor_labels``."""
+    A = np.zeros((3, 10 + len(params.pitch_terms)))
     for k, (i, j) in A_LAYOUT.items():
         A[i, j] = params[k]
     A[1, 7] = -params["mad"]          # -m_alphadot p beta
+    for j, t in enumerate(params.pitch_terms):
+        A[1, 10 + j] = params[t.name]
     return A
 
 
@@ -174,12 +231,14 @@ def b_matrix(params: AircraftParams) -> np.ndarray:
     return B
 
 
-def structure_masks():
-    """Structurally nonzero entries of A and B: the ones worth adapting."""
-    A = np.zeros((3, 10), dtype=bool)
+def structure_masks(params: Optional[AircraftParams] = None):
+    """Structurally nonzero entries of A and B: the ones worth adapting (``params``: its extra pitch terms)."""
+    extra = len(params.pitch_terms) if params is not None else 0
+    A = np.zeros((3, 10 + extra), dtype=bool)
     for i, j in A_LAYOUT.values():
         A[i, j] = True
     A[1, 7] = True
+    A[1, 10:] = True
     B = np.zeros((3, 3), dtype=bool)
     for i, j in B_LAYOUT.values():
         B[i, j] = True

@@ -160,6 +160,9 @@ class SmracController:
         components, and the adaptive law uses the clipped (applied) u.
     sample_time : float, optional
         Control period [s]; needed by the discrete low-pass filter (``gains.filter_bandwidth``).
+    A_box_halfwidth : array_like (n, p), optional
+        With ``gains.box_fraction``: the least half-width of each A entry's box, so that an entry
+        with no nominal value (a regressor term the nominal model lacks) can still be adapted.
 
     Notes
     -----
@@ -183,14 +186,15 @@ class SmracController:
     - ``box_fraction``: after each step every adapted entry is clipped to
       Theta_0 +- box_fraction |Theta_0| (with the diagonal Gammas the masks already need, this is
       the projection in the Gamma metric, so V does not increase). An entry whose initial
-      estimate is 0 stays 0.
+      estimate is 0 stays 0, unless ``A_box_halfwidth`` gives it a half-width of its own.
     - ``filter_bandwidth``: u = u_0 + C(z)[u - u_0], u_0 the command of the initial estimates and
       C a first-order low-pass (exact discretisation at ``sample_time``): the adaptive part of the
       command gets no bandwidth beyond the filter's (the L1 idea).
     """
 
     def __init__(self, model: StructuredModel, gains: SmracGains, A_hat, B_hat,
-                 A_mask=None, B_mask=None, u_min=None, u_max=None, sample_time=None) -> None:
+                 A_mask=None, B_mask=None, u_min=None, u_max=None, sample_time=None,
+                 A_box_halfwidth=None) -> None:
         if not isinstance(model, StructuredModel):
             raise ValueError(f"model: expected a StructuredModel, got {type(model).__name__}")
         if not isinstance(gains, SmracGains):
@@ -222,7 +226,13 @@ class SmracController:
         self._box = None
         if gains.box_fraction is not None:
             f = gains.box_fraction
-            self._box = [(M - f * np.abs(M), M + f * np.abs(M)) for M in (self.A_0, self.B_0)]
+            half = [f * np.abs(self.A_0), f * np.abs(self.B_0)]
+            if A_box_halfwidth is not None:
+                floor = np.array(A_box_halfwidth, dtype=float)
+                if floor.shape != A_hat.shape or not np.all(floor >= 0):
+                    raise ValueError(f"A_box_halfwidth: expected {A_hat.shape} non-negative numbers, got {floor.tolist()}")
+                half[0] = np.maximum(half[0], floor)
+            self._box = [(M - h, M + h) for M, h in zip((self.A_0, self.B_0), half)]
         self._filter_gain = 0.0
         if gains.filter_bandwidth > 0:
             if sample_time is None or not float(sample_time) > 0:

@@ -34,10 +34,12 @@ from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.estimates import save_estimates
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.ros import diagnostics
-from smrac_ros.ros.conversions import WIRE, LayoutError
+from smrac_ros.ros.cdr import LabelledArrayCodec
+from smrac_ros.ros.conversions import WIRE, LayoutError, estimates_layout
 from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.ros.params import scenario_from_parameters
 from smrac_ros.scenario import ScenarioError, check_value
@@ -77,7 +79,10 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
         """Validate the parameters, build the model, create the topics, services and timer."""
         try:
             self.scenario = scenario_from_parameters(self)
-            self.controller = controller(self.scenario, known_params(self.scenario))
+            nominal = known_params(self.scenario)
+            self.controller = controller(self.scenario, nominal)
+            # the estimates' layout follows the regressor (extra pitch terms add columns to A_hat)
+            self._estimates = LabelledArrayCodec(estimates_layout(ac.regressor_labels(nominal)))
         except ScenarioError as exc:
             self.get_logger().error(f"configure: invalid parameter: {exc}")
             return TransitionCallbackReturn.FAILURE

@@ -24,8 +24,15 @@ from smrac_ros.ros.cdr import CdrError, LabelledArrayCodec, Vector3StampedCodec
 STATE_LAYOUT = ("t_ns",) + STATE_LABELS + tuple(f"surface_{s}" for s in SURFACE_LABELS)
 REFERENCE_LAYOUT = ("t_ns", "phi_r", "theta_r", "psi_r", "p_r", "q_r", "r_r", "p_r_dot", "q_r_dot", "r_r_dot",
                     "u_r_aileron", "u_r_rudder", "u_r_elevator", "alpha_r", "beta_r")
-ESTIMATES_LAYOUT = (("t_ns",) + tuple(f"A_hat[{r}][{c}]" for r in "pqr" for c in REGRESSOR_LABELS)
-                    + tuple(f"B_hat[{r}][{c}]" for r in "pqr" for c in SURFACE_LABELS))
+
+
+def estimates_layout(regressor_labels=REGRESSOR_LABELS) -> tuple:
+    """Labels of /controller/estimates: t_ns, A_hat row by row over the regressor's columns, B_hat."""
+    return (("t_ns",) + tuple(f"A_hat[{r}][{c}]" for r in "pqr" for c in regressor_labels)
+            + tuple(f"B_hat[{r}][{c}]" for r in "pqr" for c in SURFACE_LABELS))
+
+
+ESTIMATES_LAYOUT = estimates_layout()     # the paper's regressor (controller.pitch_terms: none)
 DIAGNOSTICS_LAYOUT = ("t_ns",) + DIAGNOSTIC_LABELS
 
 

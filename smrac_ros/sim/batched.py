@@ -29,9 +29,10 @@ from smrac_ros.sim.plant_kernel import coefficient_rows, rk4_period, sigma_min_3
 from smrac_ros.sim.sampled import STEP_FIELDS, RunRecord, departed, run_sampled
 
 def vectorised(sc: Scenario) -> bool:
-    """True when every option of ``sc`` has a batched form here (JSBSim's plant runs member by member)."""
+    """True when every option of ``sc`` has a batched form here (JSBSim's plant and the extra pitch terms
+    run member by member)."""
     return (not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
-            and sc["plant.backend"] == "structured")
+            and sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none")
 
 
 def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:

@@ -41,10 +41,21 @@ def nominal_params(sc: Scenario) -> ac.AircraftParams:
 
     structured backend: the parameter set (the controller's knowledge; the plant is it perturbed).
     jsbsim backend: the F-16's identified model (the controller knows it perturbed; the plant is
-    JSBSim).
+    JSBSim). With ``controller.pitch_terms``, the regressor's extra pitch columns and their
+    nominal coefficients (the F-16's hinge slopes identified from JSBSim; otherwise 0).
     """
-    P = identified_f16(sc)[0].params if sc["plant.backend"] == "jsbsim" else ac.parameter_set(sc["aircraft.parameter_set"])
+    jsbsim = sc["plant.backend"] == "jsbsim"
+    P = identified_f16(sc)[0].params if jsbsim else ac.parameter_set(sc["aircraft.parameter_set"])
     P = P.with_derivatives(P.derivatives)
+    terms = ac.make_pitch_terms(sc["controller.pitch_terms"], sc["controller.pitch_hinges_deg"])
+    if terms:
+        # the F-16's hinge slopes are identified from JSBSim; the structured plant has none (0), nor a bias
+        values = {}
+        if jsbsim:
+            from smrac_ros.aircraft import identify as ident
+            values = ident.hinge_slopes(sc["flight.altitude_ft"], sc["flight.airspeed_fps"],
+                                        tuple(t.breakpoint for t in terms if t.breakpoint is not None))[0]
+        P = P.with_pitch_terms(terms, values)
     if sc["actuators.min_deg"]:
         P.surface_min = np.radians(sc["actuators.min_deg"])
     if sc["actuators.max_deg"]:
@@ -61,6 +72,7 @@ def nominal_params(sc: Scenario) -> ac.AircraftParams:
 def perturbed_params(sc: Scenario, nominal: ac.AircraftParams) -> ac.AircraftParams:
     """The true plant: each perturbed derivative times (1 + fraction * xi), xi seeded."""
     names = list(DERIVATIVES_PERTURBED_DEFAULT) + (list(ac.WELL_KNOWN) if sc["perturbation.include_well_known"] else [])
+    names += [t.name for t in nominal.pitch_terms]     # drawn after the paper's: their draws stay as they were
     rng = np.random.default_rng(sc["perturbation.seed"])
     if sc["perturbation.mode"] == "uniform":
         xi = rng.uniform(-1.0, 1.0, len(names))
@@ -97,7 +109,7 @@ def design(sc: Scenario, nominal: ac.AircraftParams) -> Maneuver:
                         roll_in_start=sc["maneuver.roll_in_start"], roll_duration=sc["maneuver.roll_duration"],
                         duration=sc["maneuver.duration"])
     try:
-        return Maneuver(nominal, spec)
+        return Maneuver(nominal.paper_structure(), spec)   # the extra pitch terms are the controller's alone
     except ValueError as exc:
         raise ScenarioError(f"maneuver: {exc}") from None
 
@@ -147,12 +159,12 @@ def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None) -> Aircraft
     initial = None
     if sc["controller.initial_estimates_file"]:
         try:
-            initial = load_estimates(sc["controller.initial_estimates_file"])
+            initial = load_estimates(sc["controller.initial_estimates_file"], len(ac.regressor_labels(nominal)))
         except EstimatesFileError as exc:
             raise ScenarioError(f"controller.initial_estimates_file: {exc}") from None
     return AircraftController(nominal, gains(sc, cache), sc["controller.alpha_beta_loop"],
                               sc["controller.k_alpha"], sc["controller.k_beta"], sample_time=sc.dt_ns * 1e-9,
-                              initial_estimates=initial)
+                              initial_estimates=initial, pitch_terms_max=math.radians(sc["controller.pitch_terms_max_dps2"]))
 
 
 def initial_state(sc: Scenario, man: Maneuver) -> np.ndarray:

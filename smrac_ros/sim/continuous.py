@@ -25,7 +25,7 @@ from smrac_ros.sim.build import build
 
 
 def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 1e-11):
-    """Integrate [x (8), A_hat (30), B_hat (9)] (+ delta (3) with a lag, + e_h (3) with the hedge).
+    """Integrate [x (8), A_hat (30, or 3 x 10+k), B_hat (9)] (+ delta (3) with a lag, + e_h (3) with the hedge).
 
     Returns the solution (``t``, ``y``, ``status_text``; ``t_eval`` points, or the solver's) and
     the run objects.
@@ -53,9 +53,12 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
     lo, hi = np.array(act.lo), np.array(act.hi)
     design = o.maneuver.design
 
+    nA = smrac.A_hat.size                    # 30, or more with the extra pitch terms
+    iB = 8 + nA
+
     def command(t, z):
-        smrac.A_hat = z[8:38].reshape(3, 10)
-        smrac.B_hat = z[38:47].reshape(3, 3)
+        smrac.A_hat = z[8:iB].reshape(smrac.A_hat.shape)
+        smrac.B_hat = z[iB:iB + 9].reshape(3, 3)
         return ctrl.command(z[:8], design.sample(t))
 
     z0 = [o.plant.x, smrac.A_hat.ravel(), smrac.B_hat.ravel()]
@@ -76,7 +79,7 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
             u_act = u
         tail = []
         if lagged:
-            delta = z[47:50]
+            delta = z[iB + 9:iB + 12]
             tail.append(np.clip(act.bandwidth * (np.clip(u_act, lo, hi) - delta), -rate, rate))
         else:
             delta = u_act
