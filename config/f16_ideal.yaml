@@ -12,7 +12,6 @@
     initial_errors: {attitude_deg: [0.0, 0.0, 0.0], body_rates_dps: [0.0, 0.0, 0.0], air_data_deg: [0.0, 0.0]}
     disturbance: {accel_dps2: [0.0, 0.0, 0.0]}
     controller:
-      pitch_terms: bias_hinges      # pitch row: + 1 and max(0, alpha - alpha_k), alpha_k 0, 5, 10 deg (README)
       Am_diag: [-3.0, -3.0, -3.0]
       lam: 1.5
       R_diag: [1.0, 1.0, 1.0]

@@ -53,6 +53,8 @@ SCHEMA: Tuple[Field, ...] = (
           "runs free, paced at this multiple of real time, with the latest command (run_all --real-time)", 0.0, 1000.0),
     Field("plant.backend", "str", "structured", "structured: our 8-state model with perturbed derivatives; jsbsim: "
           "JSBSim's F-16 (its own aerodynamics) with surfaces commanded directly", choices=("structured", "jsbsim")),
+    Field("plant.aircraft", "str", "f16", "jsbsim backend: the JSBSim aircraft flown (f16, the one with a "
+          "direct-surface model and an identified structured model here)"),
     Field("flight.altitude_ft", "float", 5000.0, "jsbsim backend: altitude of the level trim and the turn [ft]", 0.0, 50000.0),
     Field("flight.airspeed_fps", "float", 900.0, "jsbsim backend: airspeed, held by the autothrottle [ft/s]", 300.0, 2000.0),
     Field("reference.mode", "str", "lockstep", "lockstep: a sample for each /clock tick of our plant; timer: on a "

@@ -113,7 +113,7 @@ def test_the_plant_holds_trim_applies_the_disturbance_exactly_and_repeats_bit_fo
     x0 = np.array([0.0, trim.alpha, 0.0, 0.0, 0.0, 0.0, trim.alpha, 0.0])
     p = JSBSimPlant(trim, x0, np.zeros(3), 0.01, 4)
     for _ in range(200):
-        p.step([0.0, 0.0, trim.elevator], 0.01)
+        p.step([0.0, 0.0, 0.0], 0.01)            # commands are deviations from the trim's surfaces
     assert abs(p.airspeed - 900.0) < 0.05 and np.abs(p.x[[0, 3, 4, 5, 7]]).max() < 1e-4
     for axis in range(3):                       # d enters as I d: JSBSim's omega' moves by exactly d
         d = np.zeros(3)
@@ -126,7 +126,7 @@ def test_the_plant_holds_trim_applies_the_disturbance_exactly_and_repeats_bit_fo
     runs = []
     for _ in range(2):
         q = JSBSimPlant(trim, x0 + 0.01, np.radians([6.0, 6.0, 6.0]), 0.01, 4, 20.2, 2, np.radians([80, 120, 60]))
-        runs.append(np.array([q.step([0.02 * math.sin(k / 10), -0.01, trim.elevator - 0.01], 0.01) for k in range(100)]))
+        runs.append(np.array([q.step([0.02 * math.sin(k / 10), -0.01, -0.01], 0.01) for k in range(100)]))
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
@@ -137,8 +137,8 @@ def _attitude(name, **overrides):
     return rec.meta["status"], float(e.max()), float(e[rec.t >= rec.t[-1] - 2.0].max())
 
 
-def test_f16_configs_meet_issue_12s_targets_with_the_richer_pitch_regressor():
-    """f16_disturbed (seed 1, pitch_terms bias_hinges): no loss of control, max attitude error <= 8 deg,
+def test_f16_configs_meet_issue_12s_targets():
+    """f16_disturbed (seed 1, the paper's regressor): no loss of control, max attitude error <= 8 deg,
     below 2 deg over the last 2 s, >= 1.5x better than no adaptation; f16_ideal likewise."""
     status, peak, last = _attitude("f16_disturbed")
     assert status == "ok" and peak <= 8.0 and last < 2.0, (peak, last)
@@ -148,13 +148,13 @@ def test_f16_configs_meet_issue_12s_targets_with_the_richer_pitch_regressor():
     assert status == "ok" and peak <= 8.0 and last < 2.0, (peak, last)
 
 
-def test_the_paper_regressor_on_the_f16_keeps_control_but_leaves_a_pitch_offset():
-    """pitch_terms none: the targets that hold (control, <= 8 deg, >= 1.5x) hold; the offset the bias
-    term removes is there (README: theta about 2.7 deg over the last 2 s, regressor columns ~0 in level flight)."""
-    status, peak, last = _attitude("f16_disturbed", **{"controller.pitch_terms": "none"})
-    _, peak_na, _ = _attitude("f16_no_adaptation", **{"controller.pitch_terms": "none"})
-    assert status == "ok" and peak <= 8.0 and peak_na >= 1.5 * peak
-    assert last > _attitude("f16_disturbed")[2]
+def test_the_richer_pitch_regressor_meets_them_too():
+    """controller.pitch_terms bias_hinges (the F-16's hinge slopes identified) on f16_disturbed, against
+    no adaptation with the same nominal model."""
+    over = {"controller.pitch_terms": "bias_hinges"}
+    status, peak, last = _attitude("f16_disturbed", **over)
+    _, peak_na, _ = _attitude("f16_no_adaptation", **over)
+    assert status == "ok" and peak <= 8.0 and last < 2.0 and peak_na >= 1.5 * peak, (peak, last, peak_na)
 
 
 def test_hinge_slopes_predict_jsbsims_pitch_acceleration_past_the_breakpoints(level):
@@ -178,16 +178,18 @@ def test_hinge_slopes_predict_jsbsims_pitch_acceleration_past_the_breakpoints(le
 
 
 def test_the_ros_stack_on_jsbsim_reproduces_the_in_process_run(tmp_path):
+    """With the extra pitch terms too: /controller/estimates carries A_hat 3 x 14 (labelled), the reader follows."""
     out = tmp_path / "run"
     assert run_all.main(["--config", str(REPO / "config" / "f16_disturbed.yaml"), "--output", str(out), "--in-process",
-                         "--no-report", "-pscenario.duration:=2.0"]) == 0
+                         "--no-report", "-pscenario.duration:=2.0", "-pcontroller.pitch_terms:=bias_hinges"]) == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
-    assert sc["plant.backend"] == "jsbsim"
+    assert sc["plant.backend"] == "jsbsim" and sc["controller.pitch_terms"] == "bias_hinges"
     sim = run_sampled(sc)
     rec = record_from_mcap(out / "run.mcap", build(sc).truth)
     np.testing.assert_array_equal(rec.x, sim.x)
     np.testing.assert_array_equal(rec.u, sim.u)
     np.testing.assert_array_equal(rec.A_hat, sim.A_hat)
+    assert rec.A_hat.shape[1:] == (3, 14) and np.ptp(rec.A_hat[:, 1, 10]) > 0      # the bias adapts
 
 
 def test_a_jsbsim_scenario_is_refused_by_the_continuous_simulator_and_batched_member_by_member():
@@ -234,3 +236,36 @@ def test_run_all_in_separate_processes_flies_the_f16_as_the_in_process_simulator
     sim = run_sampled(sc)
     np.testing.assert_array_equal(rec.x, sim.x)
     np.testing.assert_array_equal(rec.u, sim.u)
+
+
+@pytest.mark.parametrize("mode", ["processes", "in-process"])
+def test_a_plant_failure_in_the_node_ends_run_all_naming_it_and_keeps_a_readable_recording(tmp_path, mode):
+    """At 300 ft the turn (nothing holds altitude) puts the F-16's wing on the ground near 10.7 s: plant_node
+    fails naming why and when, run_all exits non-zero saying so, and the MCAP holds every step up to
+    there, equal to run_sampled's record of the same failure."""
+    import os
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(REPO / "config" / "f16_disturbed.yaml"),
+           "--output", str(out), "--no-report", "-pflight.altitude_ft:=300.0", "-pscenario.duration:=12.0"]
+    r = subprocess.run(cmd + (["--in-process"] if mode == "in-process" else []), cwd=REPO, env=dict(os.environ),
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode not in (0, 2), r.stderr[-3000:]
+    last = r.stderr.strip().splitlines()[-1]
+    assert "plant_node" in last and "touched the ground" in last and "t = 10.7" in last, r.stderr[-3000:]
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    sim = run_sampled(sc)
+    assert sim.meta["status"] == "failed" and "touched the ground" in sim.meta["failure"]
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    n = len(rec.t)
+    assert n >= len(sim.t) - 2
+    np.testing.assert_array_equal(rec.x, sim.x[:n])
+
+
+def test_an_unknown_aircraft_is_refused_before_any_node_starts(tmp_path):
+    for name, says in (("c172x", "is installed with JSBSim, but only"), ("x15x", "is not an aircraft of the installed")):
+        out = tmp_path / name
+        assert run_all.main(["--config", str(REPO / "config" / "f16_disturbed.yaml"), "--output", str(out),
+                             "--no-report", f"-pplant.aircraft:={name}"]) == 2
+        assert not (out / "run.mcap").exists()
+        with pytest.raises(ScenarioError, match=f"plant.aircraft: '{name}' {says}"):
+            build(Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml", {"plant.aircraft": name}))

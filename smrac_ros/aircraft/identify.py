@@ -54,6 +54,11 @@ class TrimPoint:
     mach: float
     thrust_lbf: float
 
+    @property
+    def surfaces(self) -> np.ndarray:
+        """[aileron, rudder, elevator] of the trim [rad]: the origin of the identified model's u."""
+        return np.array([0.0, 0.0, self.elevator])
+
 
 def _set_state(fdm, h, V, alpha, beta=0.0, theta=None, phi=0.0, p=0.0, q=0.0, r=0.0):
     fdm["ic/h-sl-ft"] = h

@@ -52,6 +52,22 @@ def installed_root() -> Path:
     return Path(jsbsim.get_default_root_dir())
 
 
+SUPPORTED_AIRCRAFT = ("f16",)
+
+
+def check_aircraft(name: str) -> None:
+    """Refuse (``JSBSimModelError``) an aircraft this backend cannot fly, saying whether JSBSim has it at all."""
+    if name in SUPPORTED_AIRCRAFT:
+        return
+    installed = sorted(p.name for p in (installed_root() / "aircraft").iterdir() if (p / f"{p.name}.xml").is_file())
+    if name in installed:
+        raise JSBSimModelError(f"plant.aircraft: {name!r} is installed with JSBSim, but only {list(SUPPORTED_AIRCRAFT)} "
+                               f"has a direct-surface model and an identified structured model here")
+    raise JSBSimModelError(f"plant.aircraft: {name!r} is not an aircraft of the installed JSBSim "
+                           f"({installed_root() / 'aircraft'}: {', '.join(installed[:12])}{', ...' if len(installed) > 12 else ''}); "
+                           f"supported: {list(SUPPORTED_AIRCRAFT)}")
+
+
 def cache_root() -> Path:
     base = os.environ.get("SMRAC_CACHE") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
                                                        os.path.expanduser("~/.cache"), "smrac_ros")

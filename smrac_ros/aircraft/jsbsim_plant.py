@@ -1,6 +1,9 @@
 """JSBSim's F-16 as a plant: the interface of ``AircraftPlant``, a structure that is not ours (issue #12).
 
-The controller's surfaces pass our actuator model (``ActuatedPlant``: delay, lag, rate and position
+Surfaces are in deviation from the level trim's (``TrimPoint.surfaces``), the coordinates of the
+identified model (its derivatives are deviations from that trim), of the reference's u_r, the
+controller's command and every record; the plant adds the trim surfaces before JSBSim sees them,
+and its position limits are the F-16's ranges minus the trim. The controller's surfaces pass our actuator model (``ActuatedPlant``: delay, lag, rate and position
 limits) and go straight to the aerodynamics (``jsbsim_f16.direct_model``). JSBSim integrates at
 ``dt / substeps``; within a control period the surfaces it sees are the actuator's positions at
 each JSBSim step's midpoint. The disturbance d (rad/s^2 on p', q', r') is applied as the body
@@ -21,7 +24,7 @@ import numpy as np
 
 from smrac_ros.aircraft import jsbsim_f16 as J
 from smrac_ros.aircraft.identify import TrimPoint, _set_controls, _set_state, _settle
-from smrac_ros.aircraft.plant import ActuatedPlant
+from smrac_ros.aircraft.plant import ActuatedPlant, PlantFailure
 
 AUTOTHROTTLE_KP = 0.1           # throttle per ft/s of airspeed error
 AUTOTHROTTLE_KI = 0.05          # throttle per ft of integrated airspeed error
@@ -35,7 +38,8 @@ class JSBSimPlant(ActuatedPlant):
     Parameters
     ----------
     trim : TrimPoint
-        The level trim the run starts from (altitude, airspeed, throttle).
+        The level trim the run starts from (altitude, airspeed, throttle); commands and limits are
+        deviations from its surfaces.
     x0 : array (8,)
         Initial state [phi, theta, psi, p, q, r, alpha, beta] (the reference's, plus errors).
     d : array (3,)
@@ -53,8 +57,10 @@ class JSBSimPlant(ActuatedPlant):
                  delay_steps: int = 0, surface_rate=(math.inf,) * 3, surface_min=None, surface_max=None,
                  throttle_per_n2: float = 0.0) -> None:
         lim = np.array([J.STOCK_RANGE[s] for s in J.SURFACES])
-        super().__init__(surface_rate, -lim if surface_min is None else surface_min,
-                         lim if surface_max is None else surface_max, substeps, bandwidth, delay_steps)
+        self.trim_surfaces = trim.surfaces
+        super().__init__(surface_rate, -lim - self.trim_surfaces if surface_min is None else surface_min,
+                         lim - self.trim_surfaces if surface_max is None else surface_max, substeps, bandwidth,
+                         delay_steps)
         self.trim = trim
         self.throttle_per_n2 = float(throttle_per_n2)
         self.dt = float(dt)
@@ -108,16 +114,25 @@ class JSBSimPlant(ActuatedPlant):
         f["fcs/throttle-cmd-norm"] = self.throttle
 
     def step(self, command, dt: float) -> np.ndarray:
-        """Apply ``command`` [rad] for ``dt`` seconds (one control period); returns the new state."""
+        """Apply ``command`` [rad, from the trim's surfaces] for ``dt`` seconds (one control period); returns the new state."""
         u = self.actuate(command, dt)
         self._autothrottle(dt)
         f = self.fdm
         for i in range(self.substeps):
             pos = self._stage_u[2 * i + 1] if self._stage_u is not None else u
-            for name, v in zip(J.SURFACES, pos):
-                f[f"smrac/{name}-cmd-rad"] = float(v)
+            for name, v, v0 in zip(J.SURFACES, pos, self.trim_surfaces):
+                f[f"smrac/{name}-cmd-rad"] = float(v + v0)
             if not f.run():
-                raise RuntimeError("JSBSim stopped the run (FGFDMExec.run returned false)")
-        self.x = self._read()
+                raise PlantFailure("JSBSim stopped the run (FGFDMExec.run returned false)")
+        x = self._read()
+        if not np.all(np.isfinite(x)):
+            raise PlantFailure(f"JSBSim returned a non-finite state {x.tolist()}")
+        contact = [f[f"forces/fb{c}-gear-lbs"] for c in "xyz"]
+        if any(contact):
+            # nothing of the paper's turn touches the ground: the run is over, not a departure to fly through
+            raise PlantFailure(f"the airframe touched the ground (ground reactions {max(map(abs, contact)):.0f} lbf; "
+                               f"it started at flight.altitude_ft {self.trim.altitude_ft:g}, and nothing holds "
+                               f"altitude: the turn descends)")
+        self.x = x
         self.airspeed = f["velocities/vt-fps"]
         return self.x

@@ -8,6 +8,14 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.actuator import ActuatorModel
 
 
+class PlantFailure(RuntimeError):
+    """The plant cannot go on (JSBSim stopped the run, a non-finite state, the airframe on the ground).
+
+    The message says why; the simulators and plant_node add when, end the run there and keep
+    what was recorded.
+    """
+
+
 class ActuatedPlant:
     """What every plant backend shares: the surfaces behind ``ActuatorModel`` (delay, lag, limits).
 

@@ -20,6 +20,7 @@ from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Empty, Float64MultiArray, UInt64
 
+from smrac_ros.aircraft.plant import PlantFailure
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.cdr import CdrError, decode_vector3_stamped, encode_clock
 from smrac_ros.ros.conversions import WIRE
@@ -130,8 +131,20 @@ class PlantNode(LockstepNode):
             self._free_timer.cancel()
             self.finished = True
             return
-        self.plant.step(self._latest_u, self.dt)
-        self.k += 1
+        if self._step_plant(self._latest_u, self.k):
+            self.k += 1
+
+    def _step_plant(self, u, k: int) -> bool:
+        """Integrate period k; a plant that cannot go on (``PlantFailure``) fails the node, naming why."""
+        try:
+            self.plant.step(u, self.dt)
+            return True
+        except PlantFailure as exc:
+            timer = getattr(self, "_free_timer", None)
+            if timer is not None:
+                timer.cancel()
+            self.fail(f"plant: in the step from t = {k * self.dt_ns * 1e-9:.2f} s: {exc}")
+            return False
 
     def _publish_step(self) -> None:
         """Step k: /clock(t_k), then the aircraft topics."""
@@ -179,7 +192,8 @@ class PlantNode(LockstepNode):
             # Sim time advances to t_k+1 first: /clock needs no state, so the reference node
             # computes its sample for t_k+1 while this node actuates and integrates
             self._publish_clock()
-        self.plant.step(u, self.dt)                  # actuator limits, then RK4 over the period
+        if not self._step_plant(u, self.k - 1):      # actuator limits, then RK4 over the period
+            return
         if held:
             self._held = True
             self.progress("the recorder on /smrac/recorder_progress")

@@ -299,7 +299,7 @@ def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
         if stop.received:
             code = stop.exit_code
         elif failure:
-            print(f"{name}: {failure}", file=sys.stderr)
+            print(failure if failure.startswith(f"{name}: ") else f"{name}: {failure}", file=sys.stderr)   # named once
             code = 3
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130

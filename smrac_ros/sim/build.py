@@ -24,9 +24,11 @@ def identified_f16(sc: Scenario):
     ``maneuver.load_factor`` there that the engine cannot sustain, naming what is missing.
     """
     from smrac_ros.aircraft import identify as ident
+    from smrac_ros.aircraft import jsbsim_f16 as J
     from smrac_ros.aircraft.jsbsim_f16 import JSBSimModelError
     h, V = sc["flight.altitude_ft"], sc["flight.airspeed_fps"]
     try:
+        J.check_aircraft(sc["plant.aircraft"])
         result = ident.identified(h, V)
         turn = ident.sustained_turn(h, V, sc["maneuver.load_factor"])
     except ident.TrimError as exc:
@@ -51,10 +53,10 @@ def nominal_params(sc: Scenario) -> ac.AircraftParams:
     if terms:
         # the F-16's hinge slopes are identified from JSBSim; the structured plant has none (0), nor a bias
         values = {}
-        if jsbsim:
+        hinges = tuple(t.breakpoint for t in terms if t.breakpoint is not None)
+        if jsbsim and hinges:
             from smrac_ros.aircraft import identify as ident
-            values = ident.hinge_slopes(sc["flight.altitude_ft"], sc["flight.airspeed_fps"],
-                                        tuple(t.breakpoint for t in terms if t.breakpoint is not None))[0]
+            values = ident.hinge_slopes(sc["flight.altitude_ft"], sc["flight.airspeed_fps"], hinges)[0]
         P = P.with_pitch_terms(terms, values)
     if sc["actuators.min_deg"]:
         P.surface_min = np.radians(sc["actuators.min_deg"])
@@ -63,6 +65,11 @@ def nominal_params(sc: Scenario) -> ac.AircraftParams:
     if sc["actuators.rate_dps"]:
         rate = np.radians(sc["actuators.rate_dps"])
         P.surface_rate = np.where(rate == 0.0, np.inf, rate)
+    if jsbsim:
+        # the identified model is in deviation from the level trim, its surfaces too (JSBSimPlant adds the
+        # trim's back); the scenario's limits are the airplane's absolute positions
+        trim_surfaces = identified_f16(sc)[0].trim.surfaces
+        P.surface_min, P.surface_max = P.surface_min - trim_surfaces, P.surface_max - trim_surfaces
     if np.any(P.surface_min >= P.surface_max):
         raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
                             f"{np.degrees(P.surface_min).tolist()} / {np.degrees(P.surface_max).tolist()}")

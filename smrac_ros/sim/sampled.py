@@ -7,7 +7,9 @@ position limits).
 
 A run that loses control (an attitude error beyond ``scenario.departure_deg``, or a non-finite
 state) stops there with ``meta["status"] == "diverged"``: its record ends at the last step inside
-the limit, and every metric is taken on that part (``departure_index``).
+the limit, and every metric is taken on that part (``departure_index``). A plant that cannot go on
+(``PlantFailure``: JSBSim stopped, the airframe on the ground) ends the run with ``meta["status"]
+== "failed"`` and the reason in ``meta["failure"]``; the record keeps every step up to it.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from typing import Dict, List
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
+from smrac_ros.aircraft.plant import PlantFailure
 from smrac_ros.sim.build import RunObjects, build
 from smrac_ros.scenario import Scenario
 
@@ -35,7 +38,7 @@ class RunRecord:
     ref: np.ndarray          # (N, 14) reference sample vector (ReferenceSample.as_vector)
     u: np.ndarray            # (N, 3) surface command
     surfaces: np.ndarray     # (N, 3) applied surface positions over [t_k, t_k+1)
-    A_hat: np.ndarray        # (N, 3, 10)
+    A_hat: np.ndarray        # (N, 3, 10), or (N, 3, 10+k) with k extra pitch terms
     B_hat: np.ndarray        # (N, 3, 3)
     diagnostics: np.ndarray  # (N, 10)
     A_true: np.ndarray
@@ -104,10 +107,17 @@ def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
         rec["x"].append(x)
         rec["ref"].append(ref.as_vector())
         rec["u"].append(u)
+        failure = None
         if k < n:
-            o.plant.step(u, dt)
+            try:
+                o.plant.step(u, dt)
+            except PlantFailure as exc:          # the run ends here; what it recorded is kept
+                failure = f"plant: in the step from t = {t:.2f} s: {exc}"
+                meta.update(status="failed", failure=failure, failure_time=t)
         else:
             o.plant.actuate(u, dt)
         rec["surfaces"].append(o.plant.surfaces.copy())
+        if failure:
+            break
     arrays = {k: np.array(v) for k, v in rec.items()}
     return RunRecord(**arrays, A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta)

@@ -41,6 +41,8 @@ def metrics(rec, phase_masks: Dict[str, np.ndarray], surface_min=None, surface_m
     out: dict = {"status": rec.meta.get("status", "ok"), "errors": {}}
     if out["status"] == "diverged":
         out["departure_time_s"] = rec.meta["departure_time"]
+    if out["status"] == "failed":
+        out["failure"] = rec.meta["failure"]
     for name, m in phase_masks.items():
         if not m.any():
             continue
@@ -73,6 +75,8 @@ def metrics_table(m: dict, name: str = "") -> str:
     if m.get("status") == "diverged":
         lines += [f"**DIVERGED**: control lost at t = {m['departure_time_s']:.2f} s (an attitude error beyond "
                   f"scenario.departure_deg); the figures below are up to then.", ""]
+    if m.get("status") == "failed":
+        lines += [f"**PLANT FAILED**: {m['failure']}; the figures below are up to then.", ""]
     lines += ["| error | unit | peak | RMS | final |", "|---|---|---:|---:|---:|"]
     for lab, v in m["errors"]["all"].items():
         lines.append(f"| {lab} | {v['unit']} | {v['peak']:.3f} | {v['rms']:.3f} | {v['final']:.3f} |")
