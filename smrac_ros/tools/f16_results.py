@@ -21,7 +21,6 @@ The Markdown is printed as well. Exit status 0, 2 on a bad scenario.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
@@ -111,12 +110,8 @@ def figures(runs: Dict[str, Tuple[RunRecord, Scenario]], mis: Dict[str, np.ndarr
         ax.set_ylabel(f"{lab} error [deg]")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle("JSBSim F-16, the paper's 9-g 180-deg turn through the F-16's actuators (seed 1)")
-    fig.tight_layout()
-    paths.append(outdir / "f16_attitude_errors.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(plt, fig, axes, "JSBSim F-16, the paper's 9-g 180-deg turn through the F-16's actuators (seed 1)",
+                       outdir / "f16_attitude_errors.png"))
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     D = np.degrees
@@ -128,13 +123,18 @@ def figures(runs: Dict[str, Tuple[RunRecord, Scenario]], mis: Dict[str, np.ndarr
         ax.set_ylabel(f"{lab} [deg/s^2]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle("Structural mismatch along f16_ideal: omega' of JSBSim's F-16 and of the identified structured model")
-    fig.tight_layout()
-    paths.append(outdir / "f16_structural_mismatch.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(plt, fig, axes, "Structural mismatch along f16_ideal: omega' of JSBSim's F-16 and of the "
+                       "identified structured model", outdir / "f16_structural_mismatch.png"))
     return paths
+
+
+def _save(plt, fig, axes, title: str, path: Path) -> Path:
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def main(argv=None) -> int:
