@@ -174,3 +174,22 @@ def test_resilience_sweeps_one_uncertainty_with_and_without_adaptation(tmp_path)
     r = run(campaign_cmd("--config", cfg, "--output", tmp_path / "x", "--workers", "0", "--resilience",
                          "perturbation.seed=1,2"))
     assert r.returncode == 2 and "perturbation.seed: is dispersed" in r.stderr
+
+
+def test_a_choice_of_strings_is_a_dispersion_like_any_other(tmp_path):
+    """controller.pitch_terms dispersed over none / bias: the column holds the strings each member flew,
+    and a member's row is its exported scenario's run (the batch runs pitch-term members one by one)."""
+    disp = "dispersions:\n  controller.pitch_terms: {dist: choice, values: [none, bias]}\n  perturbation.seed: {dist: seed}\n"
+    cfg = campaign_yaml(tmp_path, runs=6, duration=2.0, dispersions=disp, name="strings")
+    out = tmp_path / "out"
+    assert tool.main(["--config", str(cfg), "--output", str(out), "--workers", "0", "--no-progress"]) == 0
+    rows = _rows(out / "members.parquet")
+    assert rows["controller.pitch_terms"][0] == "none" and set(rows["controller.pitch_terms"]) == {"none", "bias"}
+    i = rows["controller.pitch_terms"].index("bias")
+    path = tmp_path / "m.yaml"
+    assert run(campaign_cmd("--config", cfg, "--export-member", i, "--output", path)).returncode == 0
+    sc = Scenario.from_yaml(path)
+    assert sc["controller.pitch_terms"] == "bias"
+    o = build(sc)
+    want = flat_metrics(record_metrics(run_sampled(sc, o), o.maneuver.roll_out_start, sc))
+    assert abs(rows["all.attitude.peak"][i] - want["all.attitude.peak"]) <= 1e-9

@@ -269,3 +269,18 @@ def test_an_unknown_aircraft_is_refused_before_any_node_starts(tmp_path):
         assert not (out / "run.mcap").exists()
         with pytest.raises(ScenarioError, match=f"plant.aircraft: '{name}' {says}"):
             build(Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml", {"plant.aircraft": name}))
+
+
+def test_the_identify_command_writes_the_model_and_the_hinge_slopes_and_refuses_an_untrimmable_condition(tmp_path, capfd):
+    import yaml
+    from smrac_ros.tools import identify as tool
+    out = tmp_path / "f16.yaml"
+    assert tool.main(["--pitch-hinges-deg", "10", "0", "5", "--output", str(out)]) == 0
+    doc = yaml.safe_load(out.read_text())
+    level = I.identified(5000.0, 900.0)
+    assert {k: v[0] for k, v in doc["derivatives"].items()} == level.params.derivatives
+    assert doc["flight_condition"]["trim_throttle"] == level.trim.throttle
+    slopes = I.hinge_slopes(5000.0, 900.0, tuple(math.radians(a) for a in (0.0, 5.0, 10.0)))[0]
+    assert {k: v[0] for k, v in doc["pitch_terms"].items()} == slopes
+    assert tool.main(["--altitude-ft", "45000", "--airspeed-fps", "320"]) == 2
+    assert "identify: flight.altitude_ft 45000" in capfd.readouterr().err

@@ -210,7 +210,8 @@ class CampaignSpec:
                 elif d.index is not None:
                     cols.setdefault(d.name, []).append(float(value[d.index]))
                 else:
-                    cols.setdefault(d.name, []).append(value if isinstance(value, (int, float)) else float(value))
+                    # numbers stay numbers (int or float), a choice of strings stays strings (e.g. controller.pitch_terms)
+                    cols.setdefault(d.name, []).append(value if isinstance(value, (int, float, str)) else float(value))
         return cols
 
     def with_overrides(self, extra: Dict[str, Any], name: Optional[str] = None) -> "CampaignSpec":

@@ -124,7 +124,9 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         if v.size:
             lo, hi = np.percentile(v, [0.0, 99.9])
             beyond = int((v > hi).sum())
-            ax.hist(v, bins=50, range=(lo, hi if hi > lo else lo + 1.0), color="tab:blue", alpha=0.8)
+            if hi - lo <= 1e-9 * max(1.0, abs(lo)):      # (about) one value: 50 bins of a zero range do not exist
+                lo, hi = lo - 0.5, lo + 0.5
+            ax.hist(v, bins=50, range=(lo, hi), color="tab:blue", alpha=0.8)
             if beyond:
                 ax.text(0.98, 0.95, f"{beyond} above {hi:.3g}", transform=ax.transAxes, ha="right", va="top", fontsize=8)
         for c in spec.criteria:
