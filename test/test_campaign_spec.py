@@ -1,5 +1,7 @@
 """A campaign file is validated like a scenario, and a member's draws depend on (master seed, index) alone."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -7,6 +9,7 @@ from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.summary import clopper_pearson, envelope_percentiles, zero_failure_reliability
 from smrac_ros.campaign.runner import ENVELOPE_EDGES, envelope_counts
 from smrac_ros.scenario import Scenario
+from smrac_ros.sim.build import build
 from support.campaigns import DISPERSIONS, campaign_cmd, campaign_yaml, run
 
 
@@ -144,3 +147,12 @@ def test_the_shipped_dask_worker_config_sets_what_the_local_cluster_sets():
     from smrac_ros.tools.campaign import WORKER_ENVIRON
     doc = yaml.safe_load(open(shipped_config("dask_worker.yaml")))
     assert doc["distributed"]["nanny"]["pre-spawn-environ"] == WORKER_ENVIRON
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[1] / "config").glob("campaign_*.yaml")),
+                         ids=lambda p: p.name)
+def test_every_shipped_campaign_is_valid_and_its_members_build(path):
+    spec = CampaignSpec.from_yaml(path)
+    assert spec.runs >= 100 and spec.criteria
+    for sc in spec.member_scenarios([0, 1]):
+        build(sc)
