@@ -284,3 +284,21 @@ def test_the_identify_command_writes_the_model_and_the_hinge_slopes_and_refuses_
     assert {k: v[0] for k, v in doc["pitch_terms"].items()} == slopes
     assert tool.main(["--altitude-ft", "45000", "--airspeed-fps", "320"]) == 2
     assert "identify: flight.altitude_ft 45000" in capfd.readouterr().err
+
+
+def test_the_autothrottle_holds_the_speed_through_the_turn_and_altitude_is_left_free():
+    """f16_disturbed, 20 s: V within 3 ft/s of 900 (measured 1.3) while the throttle goes from the level
+    trim's 0.35 to about the 9-g turn's 0.9; nothing holds altitude (it ends some hundred feet low)."""
+    sc = Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml")
+    o = build(sc)
+    dt = sc.dt_ns * 1e-9
+    V, thr = [], []
+    for k in range(sc.steps):
+        u = o.controller.command(o.plant.x, o.maneuver.sample(k * dt))
+        o.controller.step_estimates(dt, u, o.plant.surfaces)
+        o.plant.step(u, dt)
+        V.append(o.plant.airspeed)
+        thr.append(o.plant.throttle)
+    assert np.abs(np.array(V) - 900.0).max() < 3.0
+    assert max(thr) > 0.8 and abs(thr[-1] - o.plant.trim.throttle) < 0.1
+    assert 4000.0 < o.plant.fdm["position/h-sl-ft"] < 5000.0
