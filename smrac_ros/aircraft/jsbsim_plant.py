@@ -3,8 +3,9 @@
 Surfaces are in deviation from the level trim's (``TrimPoint.surfaces``), the coordinates of the
 identified model (its derivatives are deviations from that trim), of the reference's u_r, the
 controller's command and every record; the plant adds the trim surfaces before JSBSim sees them,
-and its position limits are the F-16's ranges minus the trim. The controller's surfaces pass our actuator model (``ActuatedPlant``: delay, lag, rate and position
-limits) and go straight to the aerodynamics (``jsbsim_f16.direct_model``). JSBSim integrates at
+and its position limits are the F-16's ranges minus the trim. The controller's surfaces pass our
+actuator model (``ActuatedPlant``: delay, lag, rate and position limits) and go straight to the
+aerodynamics (``jsbsim_f16.direct_model``). JSBSim integrates at
 ``dt / substeps``; within a control period the surfaces it sees are the actuator's positions at
 each JSBSim step's midpoint. The disturbance d (rad/s^2 on p', q', r') is applied as the body
 moment I d with the full inertia tensor, so JSBSim's omega' moves by exactly d. Speed is held,

@@ -49,6 +49,7 @@ class PlantNode(LockstepNode):
         self._wire = [WIRE[t] for t in ("/aircraft/attitude", "/aircraft/body_rates", "/aircraft/air_data",
                                         "/aircraft/state")]
         self.free_factor = self.scenario["plant.real_time_factor"]
+        self._free_timer = None                 # paced mode's stepping timer, made at the start
         if self.free_factor > 0:
             self._latest_u = self.objects.maneuver.sample(0.0).u_r.tolist()      # trim until a command arrives
             self.create_subscription(Vector3Stamped, "/controller/surfaces", self._take_latest, LATEST_QOS, raw=True)
@@ -140,10 +141,9 @@ class PlantNode(LockstepNode):
             self.plant.step(u, self.dt)
             return True
         except PlantFailure as exc:
-            timer = getattr(self, "_free_timer", None)
-            if timer is not None:
-                timer.cancel()
-            self.fail(f"plant: in the step from t = {k * self.dt_ns * 1e-9:.2f} s: {exc}")
+            if self._free_timer is not None:
+                self._free_timer.cancel()
+            self.fail(exc.during_step(k * self.dt_ns * 1e-9))
             return False
 
     def _publish_step(self) -> None:

@@ -31,9 +31,7 @@ def identified_f16(sc: Scenario):
         J.check_aircraft(sc["plant.aircraft"])
         result = ident.identified(h, V)
         turn = ident.sustained_turn(h, V, sc["maneuver.load_factor"])
-    except ident.TrimError as exc:
-        raise ScenarioError(str(exc)) from None
-    except JSBSimModelError as exc:
+    except (ident.TrimError, JSBSimModelError) as exc:
         raise ScenarioError(str(exc)) from None
     return result, (turn - result.trim.throttle) / (sc["maneuver.load_factor"] ** 2 - 1.0)
 
@@ -47,7 +45,8 @@ def nominal_params(sc: Scenario) -> ac.AircraftParams:
     nominal coefficients (the F-16's hinge slopes identified from JSBSim; otherwise 0).
     """
     jsbsim = sc["plant.backend"] == "jsbsim"
-    P = identified_f16(sc)[0].params if jsbsim else ac.parameter_set(sc["aircraft.parameter_set"])
+    ident_f16 = identified_f16(sc)[0] if jsbsim else None
+    P = ident_f16.params if jsbsim else ac.parameter_set(sc["aircraft.parameter_set"])
     P = P.with_derivatives(P.derivatives)
     terms = ac.make_pitch_terms(sc["controller.pitch_terms"], sc["controller.pitch_hinges_deg"])
     if terms:
@@ -68,7 +67,7 @@ def nominal_params(sc: Scenario) -> ac.AircraftParams:
     if jsbsim:
         # the identified model is in deviation from the level trim, its surfaces too (JSBSimPlant adds the
         # trim's back); the scenario's limits are the airplane's absolute positions
-        trim_surfaces = identified_f16(sc)[0].trim.surfaces
+        trim_surfaces = ident_f16.trim.surfaces
         P.surface_min, P.surface_max = P.surface_min - trim_surfaces, P.surface_max - trim_surfaces
     if np.any(P.surface_min >= P.surface_max):
         raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "

@@ -112,7 +112,7 @@ def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
             try:
                 o.plant.step(u, dt)
             except PlantFailure as exc:          # the run ends here; what it recorded is kept
-                failure = f"plant: in the step from t = {t:.2f} s: {exc}"
+                failure = exc.during_step(t)
                 meta.update(status="failed", failure=failure, failure_time=t)
         else:
             o.plant.actuate(u, dt)

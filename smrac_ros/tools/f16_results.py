@@ -29,7 +29,7 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
-from smrac_ros.sim.build import build
+from smrac_ros.sim.build import RunObjects, build
 from smrac_ros.sim.sampled import RunRecord, run_sampled
 from smrac_ros.tools.report import errors_deg, phases
 
@@ -75,9 +75,9 @@ def markdown(results: Sequence[Tuple[str, str, dict]]) -> str:
     return "\n".join(lines)
 
 
-def mismatch(rec: RunRecord, sc: Scenario) -> Dict[str, np.ndarray]:
+def mismatch(rec: RunRecord, o: RunObjects) -> Dict[str, np.ndarray]:
     """omega' along a JSBSim run: JSBSim's, the identified model's (paper structure), with its hinge terms."""
-    o = build(sc)
+    sc = o.scenario
     dt = float(rec.t[1] - rec.t[0])
     k = np.arange(1, len(rec.t) - 1)
     measured = (rec.x[k + 1, 3:6] - rec.x[k - 1, 3:6]) / (2.0 * dt)     # central differences, O(dt^2)
@@ -94,7 +94,7 @@ def mismatch(rec: RunRecord, sc: Scenario) -> Dict[str, np.ndarray]:
     return out
 
 
-def figures(runs: Dict[str, Tuple[RunRecord, Scenario]], mis: Dict[str, np.ndarray], outdir: Path) -> List[Path]:
+def figures(runs: Dict[str, Tuple[RunRecord, RunObjects]], mis: Dict[str, np.ndarray], outdir: Path) -> List[Path]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -143,16 +143,17 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     outdir = Path(args.output)
     outdir.mkdir(parents=True, exist_ok=True)
-    runs: Dict[str, Tuple[RunRecord, Scenario]] = {}
+    runs: Dict[str, Tuple[RunRecord, RunObjects]] = {}
     rows = []
     try:
         for label, config, over in RUNS:
             sc = Scenario.from_yaml(shipped_config(config), over)
-            rec = run_sampled(sc)
-            runs[label] = (rec, sc)
-            roll_out = build(sc).maneuver.roll_out_start
-            status = "in control" if rec.meta["status"] == "ok" else f"diverged at {rec.meta['departure_time']:.2f} s"
-            rows.append((label, status, phase_errors(rec, phase_masks(rec, sc, roll_out))))
+            o = build(sc)                            # once: a JSBSim build identifies and loads the F-16
+            rec = run_sampled(sc, o)
+            runs[label] = (rec, o)
+            status = {"ok": "in control", "diverged": f"diverged at {rec.meta.get('departure_time', 0.0):.2f} s",
+                      "failed": rec.meta.get("failure", "")}[rec.meta["status"]]
+            rows.append((label, status, phase_errors(rec, phase_masks(rec, sc, o.maneuver.roll_out_start))))
     except ScenarioError as exc:
         print(f"f16_results: {exc}", file=sys.stderr)
         return 2

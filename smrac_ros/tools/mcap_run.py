@@ -101,11 +101,12 @@ def record_from_mcap(path, truth: ac.AircraftParams) -> RunRecord:
     diag = np.array([m.data for _, m in topics["/controller/diagnostics"]])
     surf = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/controller/surfaces"]])
     n = min(len(state), len(ref), len(est), len(diag), len(surf))
-    p = ac.a_matrix(truth).shape[1]          # 10, or more with the extra pitch terms
+    A_true = ac.a_matrix(truth)
+    p = A_true.shape[1]                      # 10, or more with the extra pitch terms
     if est.shape[1] != 1 + 3 * p + 9:
         raise RecordingError(f"{path}: /controller/estimates has {est.shape[1]} numbers per message; its scenario's "
                              f"regressor needs {1 + 3 * p + 9} (t_ns, A_hat 3 x {p}, B_hat 3 x 3)")
     surfaces = np.vstack([state[1:n, 9:12], state[n - 1:n, 9:12]]) if n else np.zeros((0, 3))
     return RunRecord(t=state[:n, 0] * 1e-9, x=state[:n, 1:9], ref=ref[:n, 1:], u=surf[:n], surfaces=surfaces,
                      A_hat=est[:n, 1:1 + 3 * p].reshape(-1, 3, p), B_hat=est[:n, 1 + 3 * p:10 + 3 * p].reshape(-1, 3, 3),
-                     diagnostics=diag[:n, 1:], A_true=ac.a_matrix(truth), B_true=ac.b_matrix(truth))
+                     diagnostics=diag[:n, 1:], A_true=A_true, B_true=ac.b_matrix(truth))
