@@ -1,4 +1,4 @@
-"""JSBSim's F-16 with its surfaces commanded directly (issue #12 groundwork).
+"""JSBSim's F-16 with its surfaces commanded directly (the jsbsim plant backend).
 
 JSBSim (PyPI ``jsbsim``, LGPL) ships an F-16 (``aircraft/f16/f16.xml``, labelled GPL, built on NASA
 TP-1538 wind-tunnel tables). Its stock flight-control system (a stability augmentation with PIDs)
@@ -8,8 +8,9 @@ direct path ``position = clip(smrac/<surface>-cmd-rad)``, and adds three body mo
 scenario's disturbance; aerodynamics, mass balance, propulsion, ground reactions, the stock
 external forces and the other channels (flaps, leading-edge flap, gear, throttle, speedbrake)
 stay as installed (a test compares them). **Nothing derived from f16.xml is in this repository**:
-the copy is written into a cache folder (``$SMRAC_CACHE`` or ``~/.cache/smrac_ros``), keyed by a
-hash of the installed file.
+the copy is written into a cache folder (``$SMRAC_CACHE`` or ``~/.cache/smrac_ros``), with copies of
+the engine and system files it reads, keyed by a hash of all of them: an entry depends on no
+installation, so deleting or rebuilding a venv never breaks it.
 
 The stock Roll channel also writes ``fcs/flaperon-mix-rad``, which the lift and drag tables read:
 there it is -2.86 x the aileron (the left and right flaperon sums cancel the trailing-edge flap
@@ -21,14 +22,18 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Dict, Optional
 
+from smrac_ros.errors import SetupError
+
 MODEL = "f16_direct"
-TRANSFORM_VERSION = 2            # bump when the derived file changes: a new cache entry
+TRANSFORM_VERSION = 3            # bump when the derived entry changes: a new cache entry (3: copies, no links)
+COMPLETE_MARKER = ".smrac_complete"
 SURFACES = ("aileron", "rudder", "elevator")           # our order (u = [aileron, rudder, elevator])
 # the stock channels' ranges [rad] (the aerosurface_scale ranges of f16.xml), the hard stops
 STOCK_RANGE = {"aileron": 0.375, "elevator": 0.436, "rudder": 0.524}
@@ -39,31 +44,41 @@ UNTOUCHED_SECTIONS = ("metrics", "mass_balance", "propulsion", "aerodynamics", "
 DISTURBANCE_AXES = ("roll", "pitch", "yaw")
 
 
-class JSBSimModelError(RuntimeError):
-    """The installed JSBSim or its F-16 cannot be used (one-line message)."""
+class JSBSimSetupError(SetupError):
+    """The installed JSBSim, its F-16 or the cache of the derived file cannot be used (one-line message).
+
+    An environment problem, never a scenario's: the message names what failed and what to do.
+    """
+
+
+def _jsbsim():
+    """The jsbsim module, or a ``JSBSimSetupError`` naming the package and the fix."""
+    try:
+        import jsbsim
+    except ImportError as exc:
+        raise JSBSimSetupError(f"plant.backend jsbsim: the jsbsim package is not installed ({exc}); "
+                               f"install it with scripts/_bootstrap (requirements.txt pins it)") from None
+    return jsbsim
 
 
 def installed_root() -> Path:
     """JSBSim's data folder in the installed wheel."""
-    try:
-        import jsbsim
-    except ImportError as exc:
-        raise JSBSimModelError(f"plant.backend jsbsim: the jsbsim package is not installed ({exc})") from None
-    return Path(jsbsim.get_default_root_dir())
+    return Path(_jsbsim().get_default_root_dir())
 
 
 SUPPORTED_AIRCRAFT = ("f16",)
 
 
 def check_aircraft(name: str) -> None:
-    """Refuse (``JSBSimModelError``) an aircraft this backend cannot fly, saying whether JSBSim has it at all."""
+    """Refuse (``ScenarioError``: bad input) an aircraft this backend cannot fly, saying whether JSBSim has it at all."""
     if name in SUPPORTED_AIRCRAFT:
         return
+    from smrac_ros.scenario import ScenarioError     # here: the cache code needs no more than jsbsim and numpy
     installed = sorted(p.name for p in (installed_root() / "aircraft").iterdir() if (p / f"{p.name}.xml").is_file())
     if name in installed:
-        raise JSBSimModelError(f"plant.aircraft: {name!r} is installed with JSBSim, but only {list(SUPPORTED_AIRCRAFT)} "
+        raise ScenarioError(f"plant.aircraft: {name!r} is installed with JSBSim, but only {list(SUPPORTED_AIRCRAFT)} "
                                f"has a direct-surface model and an identified structured model here")
-    raise JSBSimModelError(f"plant.aircraft: {name!r} is not an aircraft of the installed JSBSim "
+    raise ScenarioError(f"plant.aircraft: {name!r} is not an aircraft of the installed JSBSim "
                            f"({installed_root() / 'aircraft'}: {', '.join(installed[:12])}{', ...' if len(installed) > 12 else ''}); "
                            f"supported: {list(SUPPORTED_AIRCRAFT)}")
 
@@ -95,11 +110,11 @@ def derive(stock_text: str) -> str:
     root = ET.fromstring(stock_text)
     fcs = root.find("flight_control")
     if fcs is None:
-        raise JSBSimModelError("f16.xml: no <flight_control> section (an unexpected JSBSim version)")
+        raise JSBSimSetupError("f16.xml: no <flight_control> section (an unexpected JSBSim version)")
     channels = {c.get("name"): c for c in fcs.findall("channel")}
     missing = [n for n in REPLACED_CHANNELS if n not in channels]
     if missing:
-        raise JSBSimModelError(f"f16.xml: no flight-control channel {missing[0]!r} (an unexpected JSBSim version)")
+        raise JSBSimSetupError(f"f16.xml: no flight-control channel {missing[0]!r} (an unexpected JSBSim version)")
     replacements = {
         "Roll": _direct_channel("Roll", "aileron", [("fcs/flaperon-mix-rad", "fcs/aileron-pos-rad", 0.0),
                                                    ("fcs/left-aileron-pos-rad", "fcs/aileron-pos-rad", 1.0),
@@ -134,43 +149,107 @@ def section_texts(text: str) -> Dict[str, str]:
             if el is not None}
 
 
-def direct_model(check: bool = True) -> Path:
-    """A JSBSim root folder holding ``aircraft/f16_direct`` (built once per installed f16.xml).
+def _copied_files(src: Path) -> Dict[str, Path]:
+    """What an entry copies from the installed wheel, by its path inside the entry.
 
-    The rest (engine, systems, the F-16's own Systems folder) links to the installed wheel.
-    ``check``: load the new file in a subprocess first (a JSBSim abort there cannot take this
-    process down).
+    Everything JSBSim reads for the F-16 besides its own file: the engine and system folders and
+    the F-16's Systems folder (pushback, hook). About 0.8 MB, copied rather than linked, so that
+    an entry never depends on the installation that made it (a deleted venv, a rebuilt one).
+    """
+    files: Dict[str, Path] = {}
+    for folder, dst in (("engine", "engine"), ("systems", "systems"),
+                        ("aircraft/f16/Systems", f"aircraft/{MODEL}/Systems")):
+        base = src / folder
+        if base.is_dir():
+            for f in sorted(base.rglob("*")):
+                if f.is_file():
+                    files[f"{dst}/{f.relative_to(base).as_posix()}"] = f
+    return files
+
+
+def _entry_key(stock_text: str, files: Dict[str, Path]) -> str:
+    """Hash of everything an entry holds: the same installed data (any installation) -> the same entry."""
+    h = hashlib.sha256(f"transform {TRANSFORM_VERSION}\n".encode())
+    h.update(stock_text.encode())
+    for rel, path in files.items():
+        h.update(f"\n{rel}\n".encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _is_complete(root: Path) -> bool:
+    """An entry is usable once its marker is there (written last, before the atomic rename)."""
+    return (root / COMPLETE_MARKER).is_file() and (root / "aircraft" / MODEL / f"{MODEL}.xml").is_file()
+
+
+def _cache_error(root: Path, exc: OSError) -> JSBSimSetupError:
+    return JSBSimSetupError(f"plant.backend jsbsim: cannot write the derived F-16 into the cache folder {root.parent} "
+                            f"({exc.strerror}); set SMRAC_CACHE to a writable folder")
+
+
+def direct_model(check: bool = True) -> Path:
+    """A JSBSim root folder holding ``aircraft/f16_direct`` (built once per installed JSBSim data).
+
+    The entry is self-contained: the derived file plus copies of the engine, system and F-16
+    Systems folders it needs, keyed by a hash of all of them, so any installation with the same
+    data shares it and none can break it by going away. It is built in a private temporary folder
+    and renamed into place (atomic), so concurrent runs never see half an entry; the first rename
+    wins and the others drop their copy. ``check``: load the new file in a subprocess first (a
+    JSBSim abort there cannot take this process down).
+
+    Raises
+    ------
+    JSBSimSetupError
+        jsbsim is not installed, its F-16 is not the expected one, or the cache cannot be written.
     """
     src = installed_root()
     stock = src / "aircraft" / "f16" / "f16.xml"
     try:
         stock_text = stock.read_text()
+        files = _copied_files(src)
+        key = _entry_key(stock_text, files)
     except OSError as exc:
-        raise JSBSimModelError(f"plant.backend jsbsim: cannot read {stock} ({exc.strerror})") from None
-    key = hashlib.sha256(stock_text.encode() + str(TRANSFORM_VERSION).encode()).hexdigest()[:16]
+        raise JSBSimSetupError(f"plant.backend jsbsim: cannot read the installed JSBSim data "
+                               f"({exc.filename}: {exc.strerror}); reinstall it (scripts/_bootstrap)") from None
     root = cache_root() / "jsbsim" / key
-    target = root / "aircraft" / MODEL / f"{MODEL}.xml"
-    if target.is_file():
+    if _is_complete(root):
         return root
-    tmp = root.with_name(root.name + f".tmp{os.getpid()}")
-    (tmp / "aircraft" / MODEL).mkdir(parents=True, exist_ok=True)
-    for name in ("engine", "systems"):
-        _link(src / name, tmp / name)
-    if (src / "aircraft" / "f16" / "Systems").is_dir():
-        _link(src / "aircraft" / "f16" / "Systems", tmp / "aircraft" / MODEL / "Systems")
-    (tmp / "aircraft" / MODEL / f"{MODEL}.xml").write_text(derive(stock_text))
-    if check:
-        _check_loads(tmp)
+    if root.exists():
+        _discard(root)            # a damaged entry (no marker): rebuilt below
+    tmp = root.with_name(f"{root.name}.tmp{os.getpid()}")
     try:
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        (tmp / "aircraft" / MODEL).mkdir(parents=True)
+        for rel, path in files.items():
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, tmp / rel)
+        (tmp / "aircraft" / MODEL / f"{MODEL}.xml").write_text(derive(stock_text))
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise _cache_error(root, exc) from None
+    try:
+        if check:
+            _check_loads(tmp)
+        (tmp / COMPLETE_MARKER).write_text(f"derived from {stock}\n")
         os.replace(tmp, root)
-    except OSError:               # another process made it first
-        pass
+    except OSError:
+        if not _is_complete(root):   # not another process's entry that got there first: a real failure
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise _cache_error(root, OSError(0, "the entry could not be renamed into place")) from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     return root
 
 
-def _link(src: Path, dst: Path) -> None:
-    if not dst.exists():
-        dst.symlink_to(src, target_is_directory=True)
+def _discard(root: Path) -> None:
+    """Move an entry aside (atomic, so a concurrent reader sees it whole or not at all), then delete it."""
+    aside = root.with_name(f"{root.name}.broken{os.getpid()}")
+    try:
+        os.replace(root, aside)
+    except OSError:              # another process moved it first, or it is already gone
+        return
+    shutil.rmtree(aside, ignore_errors=True)
 
 
 def _check_loads(root: Path) -> None:
@@ -180,18 +259,38 @@ def _check_loads(root: Path) -> None:
     r = subprocess.run([sys.executable, "-c", code, str(root)], capture_output=True, text=True, timeout=60)
     if r.returncode != 0:
         last = (r.stderr.strip().splitlines() or ["no message"])[-1]
-        raise JSBSimModelError(f"plant.backend jsbsim: the derived F-16 does not load in JSBSim ({last})")
+        raise JSBSimSetupError(f"plant.backend jsbsim: the derived F-16 does not load in JSBSim ({last})")
 
 
 def new_fdm(dt: float, root: Optional[Path] = None):
-    """An FGFDMExec of the direct-surface F-16 at time step ``dt`` [s], fuel frozen, quiet."""
+    """An FGFDMExec of the direct-surface F-16 at time step ``dt`` [s], fuel frozen, quiet.
+
+    ``root``: a JSBSim root folder holding ``aircraft/f16_direct``; default: the cache entry of
+    :func:`direct_model`. A cache entry that no longer loads (damaged by hand, say) is rebuilt once.
+
+    Raises
+    ------
+    JSBSimSetupError
+        the F-16 does not load, naming the folder and what to do.
+    """
     os.environ.setdefault("JSBSIM_DEBUG", "0")       # no start-up banner on stdout
-    import jsbsim
+    jsbsim = _jsbsim()
+    cached = root is None
     root = root or direct_model()
     fdm = jsbsim.FGFDMExec(str(root))
     fdm.set_debug_level(0)
-    if not fdm.load_model(MODEL):
-        raise JSBSimModelError(f"plant.backend jsbsim: JSBSim could not load {MODEL} from {root}")
+    loaded = fdm.load_model(MODEL)
+    if not loaded and cached:
+        _discard(root)
+        root = direct_model()
+        fdm = jsbsim.FGFDMExec(str(root))
+        fdm.set_debug_level(0)
+        loaded = fdm.load_model(MODEL)
+    if not loaded:
+        where = "the cache folder " if cached else ""
+        raise JSBSimSetupError(f"plant.backend jsbsim: JSBSim could not load {MODEL} from {where}{root}"
+                               + (f" even after rebuilding it; delete {root.parent} or set SMRAC_CACHE to another "
+                                  f"folder" if cached else ""))
     fdm.set_dt(dt)
     fdm["propulsion/fuel_freeze"] = 1
     fdm["gear/gear-cmd-norm"] = 0.0          # in flight: gear up (the file starts it down, on the ground)

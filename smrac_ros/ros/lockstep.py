@@ -31,6 +31,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from diagnostic_msgs.msg import DiagnosticArray
 
+from smrac_ros.errors import SetupError
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
 from smrac_ros.ros.domain import foreign_publishers
@@ -273,7 +274,8 @@ class StopSignals:
 def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
     """The Jazzy main idiom for one node.
 
-    Exit status: 0 done, 2 bad parameters, 3 failure (watchdog, peer), 130 SIGINT, 143 SIGTERM.
+    Exit status: 0 done, 2 bad parameters, 3 failure (watchdog, peer, an environment ``SetupError``),
+    130 SIGINT, 143 SIGTERM.
     The node loads the stack's Fast DDS profile unless one is set in the environment (see
     :mod:`smrac_ros.ros.dds_profile`).
     """
@@ -289,6 +291,9 @@ def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
     try:
         try:
             node = factory()
+        except SetupError as exc:  # the machine's (JSBSim missing, its cache unwritable), not a parameter's
+            print(f"{name}: {exc}", file=sys.stderr)
+            return 3
         except Exception as exc:  # ScenarioError, rclpy parameter type/range errors: all named
             print(f"{name}: invalid parameter: {exc}", file=sys.stderr)
             return 2

@@ -20,18 +20,19 @@ def identified_f16(sc: Scenario):
     """The jsbsim backend's nominal model (JSBSim's F-16 identified at the scenario's flight condition)
     and the autothrottle's feed-forward (throttle per n^2 - 1, from the trim of the scenario's turn).
 
-    Refuses (``ScenarioError``) a condition that cannot be trimmed level, or a turn of
-    ``maneuver.load_factor`` there that the engine cannot sustain, naming what is missing.
+    Refuses (``ScenarioError``) an aircraft the backend cannot fly, a condition that cannot be
+    trimmed level, or a turn of ``maneuver.load_factor`` there that the engine cannot sustain,
+    naming what is missing. A ``JSBSimSetupError`` (JSBSim missing, a cache that cannot be
+    written) is the environment's, not the scenario's, and is raised as it is.
     """
     from smrac_ros.aircraft import identify as ident
     from smrac_ros.aircraft import jsbsim_f16 as J
-    from smrac_ros.aircraft.jsbsim_f16 import JSBSimModelError
     h, V = sc["flight.altitude_ft"], sc["flight.airspeed_fps"]
+    J.check_aircraft(sc["plant.aircraft"])
     try:
-        J.check_aircraft(sc["plant.aircraft"])
         result = ident.identified(h, V)
         turn = ident.sustained_turn(h, V, sc["maneuver.load_factor"])
-    except (ident.TrimError, JSBSimModelError) as exc:
+    except ident.TrimError as exc:     # bad input; a JSBSimSetupError (the machine's) passes through
         raise ScenarioError(str(exc)) from None
     return result, (turn - result.trim.throttle) / (sc["maneuver.load_factor"] ** 2 - 1.0)
 

@@ -38,6 +38,7 @@ from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
 from smrac_ros.scenario import ScenarioError, check_value, parse_overrides, shipped_config
+from smrac_ros.errors import exits_on_setup_error
 
 CONNECT_TIMEOUT_S = 5.0
 TASK_RETRIES = 3
@@ -347,6 +348,7 @@ def _check_stop() -> None:
         raise KeyboardInterrupt
 
 
+@exits_on_setup_error("campaign")
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="campaign", description=__doc__.splitlines()[0])
     ap.add_argument("--config", help="campaign YAML (default: the shipped campaign_paper.yaml)")

@@ -32,6 +32,7 @@ from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
 from smrac_ros.sim.build import RunObjects, build
 from smrac_ros.sim.sampled import RunRecord, run_sampled
 from smrac_ros.tools.report import errors_deg, phases
+from smrac_ros.errors import exits_on_setup_error
 
 # (label, config, overrides)
 RUNS: Tuple[Tuple[str, str, dict], ...] = (
@@ -137,6 +138,7 @@ def _save(plt, fig, axes, title: str, path: Path) -> Path:
     return path
 
 
+@exits_on_setup_error("f16_results")
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="f16_results", description=__doc__.split("\n\n")[0])
     ap.add_argument("--output", default="docs", help="directory for f16_results.md and the figures (default docs)")

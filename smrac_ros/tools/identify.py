@@ -5,7 +5,7 @@
 Trims the F-16 level at the condition and identifies every derivative the 8-state model, the
 reference and the controller need (``smrac_ros.aircraft.identify``), each tagged with how it
 was obtained; with ``--pitch-hinges-deg``, also the hinge slopes of ``controller.pitch_terms``
-(``hinge_slopes``). Prints the YAML, or writes it to FILE. Exit 2 for a condition that cannot be trimmed.
+(``hinge_slopes``). Prints the YAML, or writes it to FILE. Exit 2 for a condition that cannot be trimmed, 1 when JSBSim or its cache cannot be used.
 """
 
 from __future__ import annotations
@@ -16,9 +16,10 @@ import sys
 from typing import Optional
 
 from smrac_ros.aircraft.identify import TrimError, hinge_slopes, identify, to_yaml
-from smrac_ros.aircraft.jsbsim_f16 import JSBSimModelError
+from smrac_ros.errors import exits_on_setup_error
 
 
+@exits_on_setup_error("identify")
 def main(argv: Optional[list] = None) -> int:
     ap = argparse.ArgumentParser(prog="identify", description="The F-16's structured-model derivatives from JSBSim")
     ap.add_argument("--altitude-ft", type=float, default=5000.0)
@@ -34,7 +35,7 @@ def main(argv: Optional[list] = None) -> int:
             values, tags = hinge_slopes(args.altitude_ft, args.airspeed_fps,
                                         tuple(math.radians(a) for a in sorted(set(args.pitch_hinges_deg))))
             text += yaml.safe_dump({"pitch_terms": {k: [v, tags[k]] for k, v in values.items()}}, sort_keys=False)
-    except (TrimError, JSBSimModelError) as exc:
+    except TrimError as exc:
         print(f"identify: {exc}", file=sys.stderr)
         return 2
     if args.output:

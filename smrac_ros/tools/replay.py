@@ -24,6 +24,7 @@ import time
 from itertools import groupby
 
 from smrac_ros.tools.mcap_run import RecordingError, check_recording, iter_raw, select_topics
+from smrac_ros.errors import exits_on_setup_error
 
 
 def _parse(argv):
@@ -47,6 +48,7 @@ def _parse(argv):
     return args
 
 
+@exits_on_setup_error("replay")
 def main(argv=None) -> int:
     args = _parse(argv)
     try:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Dict, List, Sequence
 
 import numpy as np
+from smrac_ros.errors import exits_on_setup_error
 
 ERROR_LABELS = ("phi", "theta", "psi", "p", "q", "r", "alpha", "beta")
 ERROR_UNITS = ("deg", "deg", "deg", "deg/s", "deg/s", "deg/s", "deg", "deg")
@@ -196,6 +197,7 @@ def report_recordings(paths: Sequence, labels: Sequence[str], outdir: Path) -> d
     return write_report(recs, labels, pms, outdir)
 
 
+@exits_on_setup_error("report")
 def main(argv=None) -> int:
     import argparse
     import sys

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides, shipped_config
 from smrac_ros.tools.output import OutputError, prepare_output_dir
+from smrac_ros.errors import exits_on_setup_error
 
 NODES = ("plant_node", "reference_node", "controller_node")
 DEFAULT_OUTPUT = "runs/latest"
@@ -36,6 +37,7 @@ def _fail(msg: str, code: int = 2) -> int:
     return code
 
 
+@exits_on_setup_error("run_all")
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="run_all", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=shipped_config("paper_disturbed.yaml"),

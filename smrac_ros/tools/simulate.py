@@ -13,6 +13,7 @@ from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
 from smrac_ros.tools.output import OutputError, prepare_output_dir
 from smrac_ros.tools.report import phases, print_summary, write_report
+from smrac_ros.errors import exits_on_setup_error
 
 DEFAULT_CONFIGS = [shipped_config("paper_disturbed.yaml"), shipped_config("paper_no_adaptation.yaml")]
 
@@ -25,6 +26,7 @@ def run_with_phases(sc: Scenario):
     return rec, pm
 
 
+@exits_on_setup_error("simulate")
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="simulate", description=__doc__.splitlines()[0])
     ap.add_argument("--config", action="append", help="scenario YAML (repeat to overlay runs)")

@@ -1,0 +1,35 @@
+"""Errors of the machine a run is on, as opposed to errors of its input.
+
+A bad scenario is a :class:`smrac_ros.scenario.ScenarioError` (exit status 2: fix the YAML or the
+``-p`` override). A :class:`SetupError` says that something outside the scenario cannot be used: a
+package that is not installed, a cache folder that cannot be written, a file of an installed
+package that does not load. Its message names what failed, where, and what the user can do; the
+tools exit 1 on it (a failed run), the nodes 3 (their failure status).
+"""
+
+import functools
+import sys
+
+
+class SetupError(RuntimeError):
+    """The environment, not the scenario, is at fault (one-line message: what, where, what to do)."""
+
+
+def exits_on_setup_error(prog: str):
+    """Decorate a tool's ``main(argv)``: a :class:`SetupError` becomes one line on stderr and exit 1.
+
+    Parameters
+    ----------
+    prog : str
+        The tool's name, which starts the line (``run_all: plant.backend jsbsim: ...``).
+    """
+    def wrap(main):
+        @functools.wraps(main)
+        def guarded(argv=None) -> int:
+            try:
+                return main(argv)
+            except SetupError as exc:
+                print(f"{prog}: {exc}", file=sys.stderr)
+                return 1
+        return guarded
+    return wrap
