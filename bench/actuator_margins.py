@@ -14,7 +14,7 @@ one option of the law. For each perturbation seed it measures, with the sampled-
 
 The last rows are the paper's three cases without the actuator, with and without the hedge, to
 show what the remedy changes where the paper's law already works. ``--figure`` also draws the
-diverging and the repaired run of seed 1 (the README's figure). ``--sweep N`` also flies seeds
+diverging and the repaired run of seed 1 (the manual's figure, doc/results/actuator_dynamics.png). ``--sweep N`` also flies seeds
 0..N-1 of the disturbed and the ideal case with the batched simulator (``smrac_ros.sim.batched``):
 how many lose control, the worst peak, how many peak above 8 deg.
 """

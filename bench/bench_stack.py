@@ -1,4 +1,4 @@
-"""Throughput of the node stack, side by side in one run (issue #4's benchmark).
+"""Throughput of the node stack, side by side in one run (the node stack's benchmark).
 
     python bench/bench_stack.py [--duration 30] [--repeat 5] [--config config/paper_disturbed.yaml]
 
@@ -16,7 +16,7 @@ The VM's speed drifts by up to 2x over minutes, so the runs are repeated round-r
 measurement once per round) and the table gives the median and the range of each; "vs its floor"
 is the median of the per-round ratios (stack and floor measured a few seconds apart). The
 SingleThreadedExecutor fallback is measured once, after the rounds.
-Targets of issue #4 at 100 Hz: processes >= 1000 steps/s and >= 70 % of floor-processes;
+The node stack's targets at 100 Hz: processes >= 1000 steps/s and >= 70 % of floor-processes;
 in-process >= 2500 steps/s.
 """
 

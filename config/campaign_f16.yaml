@@ -1,5 +1,5 @@
 # The paper's dispersions on JSBSim's F-16 (f16_disturbed.yaml: the identified model with a 30 % error
-# drawn by the seed, the F-16's actuators, hedge + box), against issue #12's targets. Run it as is (the
+# drawn by the seed, the F-16's actuators, hedge + box), against the F-16's targets (manual: JSBSim's F-16). Run it as is (the
 # paper's regressor) and with -p controller.pitch_terms:=bias_hinges to compare the two on the same
 # members. JSBSim members run one by one (about 1.3 s each), so 200 members take minutes, not seconds.
 campaign:

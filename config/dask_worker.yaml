@@ -1,4 +1,4 @@
-# Dask configuration for the workers of a campaign cluster (README, "Monte Carlo campaigns"):
+# Dask configuration for the workers of a campaign cluster (manual: "Monte Carlo campaigns"):
 #   DASK_CONFIG=config/dask_worker.yaml dask worker tcp://head:8786 --nthreads 1 --nworkers N
 # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 in each worker, which returns freed temporaries to
 # the kernel and freezes glibc's mmap threshold at 128 KiB: the batched simulator's arrays then

@@ -1,4 +1,4 @@
-# The paper's 9-g, 180-deg level turn on JSBSim's F-16 (plant.backend: jsbsim; README, "JSBSim's F-16"),
+# The paper's 9-g, 180-deg level turn on JSBSim's F-16 (plant.backend: jsbsim; manual: "JSBSim's F-16 as the plant"),
 # no initial-condition errors, no disturbance: the airframe's own structure is the only mismatch. The
 # controller knows the F-16's identified model with the paper's 30 % error (and the reference is
 # designed on it); the F-16's actuators (20.2 rad/s, rate limits 80/120/60 deg/s) are the backend's

@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
   Fast DDS profile of the smrac_ros node stack (loaded by run_all and the nodes unless
-  FASTRTPS_DEFAULT_PROFILES_FILE is already set; see README, "DDS profile").
+  FASTRTPS_DEFAULT_PROFILES_FILE is already set; see the manual, "Performance", "DDS profile").
 
   One change from Fast DDS's defaults, for reliable writers that publish a sample every lockstep
   step: the nack-suppression duration. After sending a sample, a reliable writer ignores NACKs

@@ -1,8 +1,8 @@
 # The paper's Figs. 5-7 case (paper_disturbed.yaml) flown through the F-16's actuators: a first-order
-# lag of 20.2 rad/s and rate limits aileron 80, rudder 120, elevator 60 deg/s (issue #11). The paper's
+# lag of 20.2 rad/s and rate limits aileron 80, rudder 120, elevator 60 deg/s. The paper's
 # law diverges here; pseudo-control hedging (controller.hedge) keeps the adaptation from learning the
 # actuator as model error, and a projection box of +-50 % around the nominal model (controller.box_fraction,
-# the 30 % error fits inside it) stops the rare seed that still runs away (README, "Actuator dynamics and
+# the 30 % error fits inside it) stops the rare seed that still runs away (manual: "Actuator dynamics and
 # time delay").
 /**:
   ros__parameters:

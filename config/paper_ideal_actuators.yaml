@@ -1,6 +1,6 @@
 # The paper's Figs. 2-4 case (paper_ideal.yaml) flown through the F-16's actuators: a first-order lag
 # of 20.2 rad/s and rate limits aileron 80, rudder 120, elevator 60 deg/s, with the hedged law and the
-# +-50 % projection box (README, "Actuator dynamics and time delay").
+# +-50 % projection box (manual: "Actuator dynamics and time delay").
 /**:
   ros__parameters:
     scenario: {name: paper_ideal_actuators, duration: 20.0, control_rate_hz: 100.0, plant_substeps: 4}

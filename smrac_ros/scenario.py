@@ -193,7 +193,7 @@ def flatten(tree: dict, prefix: str = "") -> Dict[str, Any]:
 
 
 def ros_parameters_section(doc: Any, source: str) -> dict:
-    """The ``ros__parameters`` mapping of a ROS params file (under "/**" or any node name)."""
+    """The ``ros__parameters`` mapping of a ROS params file (under ``/**`` or any node name)."""
     if not isinstance(doc, dict) or not doc:
         raise ScenarioError(f"{source}: expected a ROS parameters file ('/**: ros__parameters: ...')")
     merged = {}

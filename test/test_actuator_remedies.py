@@ -1,4 +1,4 @@
-"""Issue #11: the paper's law against actuator lag and delay, as it fails, and as the hedged law repairs it.
+"""Actuator dynamics and time delay: the paper's law against actuator lag and delay, as it fails, and as the hedged law repairs it.
 
 Every case here is the sampled-data simulator (what the ROS stack reproduces). The F-16's actuator
 is a 20.2 rad/s first-order lag with rate limits aileron 80, rudder 120, elevator 60 deg/s.
@@ -25,7 +25,7 @@ def _peak(config, **overrides):
     return rec.meta["status"], float(np.abs(errors_deg(rec)[:, :3]).max())
 
 
-# -- the failure (the issue's table) ---------------------------------------------------------
+# -- the failure (the manual's table) --------------------------------------------------------
 @pytest.mark.parametrize("seed, parameter_set", [(1, "A"), (2, "A"), (1, "B")])
 def test_paper_law_loses_control_with_the_f16_actuator_and_no_adaptation_does_not(seed, parameter_set):
     ov = {**F16, "perturbation.seed": seed, "aircraft.parameter_set": parameter_set}

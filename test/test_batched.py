@@ -1,4 +1,4 @@
-"""The batched simulator is run_sampled, member by member (issue #13's engine)."""
+"""The batched simulator is run_sampled, member by member (the campaigns' engine)."""
 
 import numpy as np
 

@@ -1,4 +1,4 @@
-"""JSBSim's F-16 as a plant backend: the derived file, the bypass, trim, identification, the plant (issue #12)."""
+"""JSBSim's F-16 as a plant backend: the derived file, the bypass, trim, identification, the plant."""
 
 import math
 import subprocess
@@ -137,7 +137,7 @@ def _attitude(name, **overrides):
     return rec.meta["status"], float(e.max()), float(e[rec.t >= rec.t[-1] - 2.0].max())
 
 
-def test_f16_configs_meet_issue_12s_targets():
+def test_f16_configs_meet_the_f16_targets():
     """f16_disturbed (seed 1, the paper's regressor): no loss of control, max attitude error <= 8 deg,
     below 2 deg over the last 2 s, >= 1.5x better than no adaptation; f16_ideal likewise."""
     status, peak, last = _attitude("f16_disturbed")

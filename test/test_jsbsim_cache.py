@@ -118,5 +118,5 @@ def test_a_missing_jsbsim_names_the_package_and_the_fix(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], env=_env(tmp_path / "cache"), capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 1, r.stderr
-    assert "the jsbsim package is not installed" in r.stderr and "scripts/_bootstrap" in r.stderr
+    assert "the jsbsim package is not installed" in r.stderr and "pip install -r requirements.txt" in r.stderr
     assert "invalid scenario" not in r.stderr

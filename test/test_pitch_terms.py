@@ -1,4 +1,4 @@
-"""The optional extra pitch terms of the regressor (controller.pitch_terms; issue #12), on the structured plant."""
+"""The optional extra pitch terms of the regressor (controller.pitch_terms), on the structured plant."""
 
 import math
 

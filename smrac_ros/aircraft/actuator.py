@@ -46,7 +46,7 @@ def lag_position(delta0: float, target: float, bandwidth: float, rate: float, ta
     Returns
     -------
     float
-        delta(tau). While |w e| > rate the surface moves at the rate limit; then the error
+        delta(tau). While ``|w e| > rate`` the surface moves at the rate limit; then the error
         decays as exp(-w t).
     """
     e0 = target - delta0

@@ -1,4 +1,4 @@
-"""The F-16's nominal model in our structured form, from JSBSim's own data (issue #12).
+"""The F-16's nominal model in our structured form, from JSBSim's own data.
 
 ``identify --altitude-ft 5000 --airspeed-fps 900 [--output FILE]`` (``smrac_ros.tools.identify``)
 prints or writes it.

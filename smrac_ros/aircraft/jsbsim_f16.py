@@ -57,7 +57,8 @@ def _jsbsim():
         import jsbsim
     except ImportError as exc:
         raise JSBSimSetupError(f"plant.backend jsbsim: the jsbsim package is not installed ({exc}); "
-                               f"install it with scripts/_bootstrap (requirements.txt pins it)") from None
+                               f"install the pinned requirements (pip install -r requirements.txt -c constraints.txt; "
+                               f"every scripts/ command does it on first use)") from None
     return jsbsim
 
 
@@ -210,7 +211,7 @@ def direct_model(check: bool = True) -> Path:
         key = _entry_key(stock_text, files)
     except OSError as exc:
         raise JSBSimSetupError(f"plant.backend jsbsim: cannot read the installed JSBSim data "
-                               f"({exc.filename}: {exc.strerror}); reinstall it (scripts/_bootstrap)") from None
+                               f"({exc.filename}: {exc.strerror}); reinstall the pinned jsbsim (pip install --force-reinstall -c constraints.txt jsbsim)") from None
     root = cache_root() / "jsbsim" / key
     if _is_complete(root):
         return root

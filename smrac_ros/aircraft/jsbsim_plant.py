@@ -1,4 +1,4 @@
-"""JSBSim's F-16 as a plant: the interface of ``AircraftPlant``, a structure that is not ours (issue #12).
+"""JSBSim's F-16 as a plant: the interface of ``AircraftPlant``, a structure that is not ours.
 
 Surfaces are in deviation from the level trim's (``TrimPoint.surfaces``), the coordinates of the
 identified model (its derivatives are deviations from that trim), of the reference's u_r, the

@@ -12,10 +12,12 @@ parameters the sampled-data loop reproduces it to round-off.
 
 Generated from the nominal model so that Eqs. (3)-(4) hold exactly. The roll is about the
 velocity vector: the bank angle phi_r(t) follows quintic roll-in/roll-out profiles, and the rates
-are chosen so that
-  * beta_r stays zero:     r cos(a0) = p (sin(a0) + da) + (g0/V) cos(theta) sin(phi)   (beta' = 0)
-  * theta_r stays theta0:  q = r tan(phi)                                            (theta' = 0)
-  * phi_r follows the profile: phi' = p + tan(theta)(q sin(phi) + r cos(phi)).
+are chosen so that::
+
+    beta_r stays zero:     r cos(a0) = p (sin(a0) + da) + (g0/V) cos(theta) sin(phi)   (beta' = 0)
+    theta_r stays theta0:  q = r tan(phi)                                            (theta' = 0)
+    phi_r follows the profile: phi' = p + tan(theta)(q sin(phi) + r cos(phi)).
+
 alpha_r then follows the level-turn load from alpha' = q + z_alpha da + G, and psi' =
 r / (cos(phi) cos(theta)). The roll-out start is solved for so that the heading change is exact.
 u_r = B^-1 (omega_r' - A g - H) by inverse dynamics (Eq. 4).

@@ -10,7 +10,7 @@ eta = [alpha, beta], H = [-i1 q r, i2 p r, -i3 p q], and A g collects the rest w
 Paper note: its first listing multiplies the gravity term of q' by m_alpha; its second listing
 and its derivation use m_alphadot. We implement m_alphadot (``mad``).
 
-Optional pitch terms (issue #12; the class allows any g): ``AircraftParams.pitch_terms`` appends
+Optional pitch terms (``controller.pitch_terms``; the class allows any g): ``AircraftParams.pitch_terms`` appends
 columns to g that only the pitch row of A uses, a constant 1 (an unmodelled pitching moment: thrust
 line, trim offset) and hinges max(0, alpha - alpha_k) at the breakpoints of a tabulated C_m(alpha).
 Their coefficients live in ``derivatives`` under the terms' names. The 8-state plant, the kernels

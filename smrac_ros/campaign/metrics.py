@@ -3,9 +3,9 @@
 Column names are ``{phase}.{quantity}.{stat}``:
 
 - phase: level_in, roll_in, turn, roll_out, level_out, all (``report.phases``);
-- quantity: attitude, rate, air_data (the largest |error| of phi/theta/psi, p/q/r, alpha/beta), and,
+- quantity: attitude, rate, air_data (the largest ``|error|`` of phi/theta/psi, p/q/r, alpha/beta), and,
   for the phase ``all`` only, each of phi, theta, psi, p, q, r, alpha, beta;
-- stat: peak (max |error|), rms, final (|error| at the phase's last step);
+- stat: peak (``max |error|``), rms, final (``|error|`` at the phase's last step);
   deg for attitudes and air data, deg/s for rates.
 
 and the run-wide ``departed`` (0/1), ``departure_time_s`` (NaN when in control),

@@ -74,7 +74,7 @@ def summarize(spec: CampaignSpec, table, complete: bool, extra: Optional[dict] =
 
 
 def most_influential(spec: CampaignSpec, table, k: int = 2) -> List[str]:
-    """The ``k`` dispersed columns with the largest |Spearman rank correlation| with ``rank_by``."""
+    """The ``k`` dispersed columns with the largest absolute Spearman rank correlation with ``rank_by``."""
     from scipy.stats import spearmanr
     target = _col(table, spec.rank_by)
     scores = []

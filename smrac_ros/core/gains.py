@@ -66,11 +66,11 @@ class SmracGains:
         Pseudo-control hedging in the error space: the adaptive law sees the error the actuator
         shortfall did not cause, and regresses on the applied surface positions.
     e_mod : float, default 0
-        e-modification: leakage -e_mod |y| (Theta_hat - Theta_0) towards the initial estimates.
+        e-modification: leakage ``-e_mod |y| (Theta_hat - Theta_0)`` towards the initial estimates.
     normalize : float, default 0
-        kappa of the normalised law: the rates are divided by 1 + kappa (|g|^2 + |u|^2).
+        kappa of the normalised law: the rates are divided by ``1 + kappa (|g|^2 + |u|^2)``.
     box_fraction : float, optional
-        Projection bounds: every adapted entry stays within Theta_0 +- box_fraction |Theta_0|.
+        Projection bounds: every adapted entry stays within ``Theta_0 +- box_fraction |Theta_0|``.
     filter_bandwidth : float, default 0
         Low-pass filter [rad/s] on the adaptive part of the command (the L1 idea); 0 is off.
     """

@@ -180,11 +180,11 @@ class SmracController:
       regressor delta, so y~' = A_m y~ + J [A~ g + B~ delta] and Eq. (20) holds for y~ whatever the
       actuator does: the adaptation no longer learns the actuator as model error. The command
       itself still drives the real y. Needs the applied positions (``step_estimates(applied=)``).
-    - ``e_mod``: A_hat' -= e_mod |y| (A_hat - A_0) (Narendra and Annaswamy's e-modification, towards
+    - ``e_mod``: ``A_hat' -= e_mod |y| (A_hat - A_0)`` (Narendra and Annaswamy's e-modification, towards
       the initial estimates rather than zero, so that it never shrinks B_hat towards singular).
-    - ``normalize``: every rate divided by 1 + kappa (|g|^2 + |u|^2) (normalised gradient law).
+    - ``normalize``: every rate divided by ``1 + kappa (|g|^2 + |u|^2)`` (normalised gradient law).
     - ``box_fraction``: after each step every adapted entry is clipped to
-      Theta_0 +- box_fraction |Theta_0| (with the diagonal Gammas the masks already need, this is
+      ``Theta_0 +- box_fraction |Theta_0|`` (with the diagonal Gammas the masks already need, this is
       the projection in the Gamma metric, so V does not increase). An entry whose initial
       estimate is 0 stays 0, unless ``A_box_halfwidth`` gives it a half-width of its own.
     - ``filter_bandwidth``: u = u_0 + C(z)[u - u_0], u_0 the command of the initial estimates and

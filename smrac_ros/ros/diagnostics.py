@@ -1,7 +1,7 @@
 """Standard ROS diagnostics (``/diagnostics``, ``diagnostic_msgs/DiagnosticArray``) of our nodes.
 
 Every node publishes one ``DiagnosticStatus`` at 1 Hz of wall time, named ``smrac_ros/<node>``,
-with its own key-value pairs. The levels and their thresholds (the README's table):
+with its own key-value pairs. The levels and their thresholds (the table in the manual's page on the controller in your own graph):
 
 controller_node
     ERROR: inputs stale (timer mode: older than ``controller.max_input_age_s``), no input yet in
@@ -13,6 +13,7 @@ plant_node
     recorder.
 reference_node
     OK while it publishes.
+
 Any node that has failed (watchdog, foreign traffic) reports ERROR with the reason.
 """
 

@@ -1,12 +1,14 @@
 """Shared machinery of the three nodes: QoS, parameters, wall-clock watchdog, the Jazzy main idiom.
 
-Lockstep protocol (one step k, sim time t_k = k * dt_ns):
+Lockstep protocol (one step k, sim time t_k = k * dt_ns)::
+
   plant      publishes /clock(t_k) and /aircraft/* stamped t_k
   reference  on /clock(t_k): publishes /reference/* stamped t_k
   controller when /aircraft/state(t_k) and /reference/state(t_k) are both in: publishes
              /controller/surfaces, /estimates, /diagnostics stamped t_k, then steps its estimates
   plant      on /controller/surfaces(t_k): publishes /clock(t_k+1) (so the reference works on
              step k+1 while the plant integrates), integrates to t_k+1, publishes /aircraft/*
+
 Every step is triggered by a message, never by a timer, so a run is deterministic.
 """
 
@@ -271,6 +273,23 @@ class StopSignals:
         return self.EXIT_CODES.get(self.received, 0)
 
 
+def _wants_help(args) -> bool:
+    """``-h``/``--help`` among the node's own arguments (those before or outside ``--ros-args``)."""
+    from rclpy.utilities import remove_ros_args
+    return any(a in ("-h", "--help") for a in remove_ros_args(sys.argv if args is None else args)[1:])
+
+
+def node_help(factory, name: str) -> str:
+    """The text of ``<node> --help``: what the node does (its module docstring), usage, exit status."""
+    doc = (sys.modules[factory.__module__].__doc__ or "").strip()
+    return (f"usage: ros2 run smrac_ros {name} [--ros-args --params-file SCENARIO.yaml] [--ros-args -p KEY:=VALUE ...]\n\n"
+            f"{doc}\n\n"
+            "Parameters: the scenario keys (every key of smrac_ros.scenario.SCHEMA, the manual's page 'Running it\n"
+            "and the scenario keys'), read-only unless the manual says otherwise, plus use_sim_time.\n"
+            "Exit status: 0 done, 2 bad parameters, 3 failure (watchdog, peer, the environment), 130 SIGINT,\n"
+            "143 SIGTERM.")
+
+
 def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
     """The Jazzy main idiom for one node.
 
@@ -279,6 +298,9 @@ def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
     The node loads the stack's Fast DDS profile unless one is set in the environment (see
     :mod:`smrac_ros.ros.dds_profile`).
     """
+    if _wants_help(args):
+        print(node_help(factory, name))
+        return 0
     try:
         dds_profile = use_dds_profile()
     except DdsProfileError as exc:

@@ -1,6 +1,6 @@
 """Batched sampled-data simulator: many perturbed airplanes stepped together as arrays.
 
-The definition of a run stays ``run_sampled``; this is its twin for campaigns (issue #13): member
+The definition of a run stays ``run_sampled``; this is its twin for the Monte Carlo campaigns: member
 i of ``run_batched(scenarios)`` equals ``run_sampled(scenarios[i])`` in every recorded quantity
 (a test holds random members with every option to 1e-9; a member flying a saturated limit cycle
 amplifies round-off exponentially and parts from run_sampled at that level). Per step, for all
@@ -44,9 +44,9 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
     keep : {"records", "metrics"}
         "records": a ``RunRecord`` per member, as ``run_sampled`` gives it. "metrics": only what
         ``report.metrics`` takes from a record (per-phase peak, RMS and final of every error,
-        saturation and dead-zone time, min sigma_min(B_hat)) plus the largest |A_hat|, |B_hat|
-        (Frobenius), accumulated step by step, and ``attitude_trace_deg``: |phi, theta, psi
-        error| every ``TRACE_PERIOD_S`` (NaN after a departure), for a campaign's envelope. Memory
+        saturation and dead-zone time, min sigma_min(B_hat)) plus the largest ``|A_hat|``, ``|B_hat|``
+        (Frobenius), accumulated step by step, and ``attitude_trace_deg``: ``|phi, theta, psi
+        error|`` every ``TRACE_PERIOD_S`` (NaN after a departure), for a campaign's envelope. Memory
         per member is that trace, whatever else the run holds (campaigns).
     """
     if keep not in ("records", "metrics"):

@@ -1,4 +1,4 @@
-"""f16_results: the README's JSBSim F-16 results, beside the structured plant's (issue #12).
+"""f16_results: the manual's JSBSim F-16 results, beside the structured plant's.
 
     f16_results [--output DIR]
 
@@ -6,7 +6,7 @@ Runs (in-process, ``run_sampled``) the three ``config/f16_*.yaml`` scenarios (th
 f16_disturbed again with the extra pitch terms (``controller.pitch_terms: bias_hinges``), and the
 structured plant's
 ``paper_*_actuators`` configs (the same hedged law, box and actuators). Writes to ``DIR`` (default
-``docs``):
+``doc/results``, which the manual's JSBSim page shows):
 
 - ``f16_results.md``: per maneuver phase, the max, RMS and final of the attitude, rate and alpha/beta
   errors (at each instant the largest component's magnitude), one table per group;
@@ -53,7 +53,7 @@ def phase_masks(rec: RunRecord, sc: Scenario, roll_out_start: float) -> Dict[str
 
 
 def phase_errors(rec: RunRecord, masks: Dict[str, np.ndarray]) -> Dict[str, Dict[str, Tuple[float, float, float]]]:
-    """{group: {phase: (max, RMS, final)}} of |e|_inf over each group's components."""
+    """{group: {phase: (max, RMS, final)}} of ``|e|_inf`` over each group's components."""
     e = np.abs(errors_deg(rec))
     out: Dict[str, Dict[str, Tuple[float, float, float]]] = {}
     for name, cols, _ in GROUPS:
@@ -141,7 +141,7 @@ def _save(plt, fig, axes, title: str, path: Path) -> Path:
 @exits_on_setup_error("f16_results")
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="f16_results", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--output", default="docs", help="directory for f16_results.md and the figures (default docs)")
+    ap.add_argument("--output", default="doc/results", help="directory for f16_results.md and the figures (default doc/results, which the manual shows)")
     args = ap.parse_args(argv)
     outdir = Path(args.output)
     outdir.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,4 @@
-"""controller_node changed while running, and learned estimates kept (issue #14, part 4)."""
+"""controller_node changed while running, and learned estimates kept (the controller in your own graph: live changes)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""controller_node in timer mode against a plant that is not ours (issue #14, part 1), and /diagnostics."""
+"""controller_node in timer mode against a plant that is not ours (the controller in your own graph: timer mode), and /diagnostics."""
 
 import random
 import time

@@ -1,4 +1,4 @@
-"""One run, one domain: domain leases, foreign-publisher detection, concurrent runs (issue #14, part 5)."""
+"""One run, one domain: domain leases, foreign-publisher detection, concurrent runs (faults: the DDS domain lease)."""
 
 import os
 import subprocess
