@@ -75,6 +75,34 @@ SCHEMA: Tuple[Field, ...] = (
           "position limits [rad/s]; 0 = instantaneous", 0.0, 1e4),
     Field("actuators.delay_steps", "int", 0, "Pure transport delay of the surface command, in front of the lag "
           "[control steps]", 0, 10000),
+    Field("sensors.noise_attitude_deg", "float", 0.0, "White noise on the measured phi, theta, psi, rms per "
+          "sample [deg]", 0.0, 90.0),
+    Field("sensors.noise_rates_dps", "float", 0.0, "White noise on the measured p, q, r, rms per sample [deg/s]",
+          0.0, 1000.0),
+    Field("sensors.noise_air_data_deg", "float", 0.0, "White noise on the measured alpha, beta, rms per sample [deg]",
+          0.0, 90.0),
+    Field("sensors.noise_surfaces_deg", "float", 0.0, "White noise on the measured surface positions, rms per "
+          "sample [deg]", 0.0, 90.0),
+    Field("sensors.bias_attitude_deg", "floats", [0.0, 0.0, 0.0], "Constant bias of the measured phi, theta, psi "
+          "[deg]", -90.0, 90.0, 3),
+    Field("sensors.bias_rates_dps", "floats", [0.0, 0.0, 0.0], "Constant bias of the measured p, q, r [deg/s]",
+          -1000.0, 1000.0, 3),
+    Field("sensors.bias_air_data_deg", "floats", [0.0, 0.0], "Constant bias of the measured alpha, beta [deg]",
+          -90.0, 90.0, 2),
+    Field("sensors.latency_steps", "int", 0, "What the controller sees is this many control steps old (a "
+          "sensor-side delay, which no law sees in its measured surfaces) [control steps]", 0, 10000),
+    Field("sensors.seed", "int", 0, "Seed of the sensor noise (the same draws under every law)", 0, 2**31 - 1),
+    Field("faults.time_s", "float", 6.0, "When the faults below happen (the paper's turn is under way at 6 s) [s]",
+          0.0, 36000.0),
+    Field("faults.effectiveness", "floats", [1.0, 1.0, 1.0], "Fraction of each surface's effect left after "
+          "faults.time_s (aileron, rudder, elevator): it scales B's column on the structured plant, the deflection "
+          "the aerodynamics see on JSBSim; the measured positions stay what the actuator did; 1 = no fault",
+          0.0, 1.0, 3),
+    Field("faults.stuck", "str", "none", "A surface frozen where it is at faults.time_s",
+          choices=("none", "aileron", "rudder", "elevator")),
+    Field("faults.derivatives_fraction", "float", 0.0, "Damage at faults.time_s: every perturbed derivative of the "
+          "true airplane times (1 + fraction U(-1,1)), a second draw (structured plant); 0 = none", 0.0, 0.95),
+    Field("faults.derivatives_seed", "int", 2, "Seed of the damage draw", 0, 2**31 - 1),
     Field("controller.Am_diag", "floats", [-6.0, -6.0, -6.0], "Diagonal of the Hurwitz A_m", -1e4, 0.0, 3),
     Field("controller.lam", "float", 2.0, "lambda of y = s' + lambda s", 1e-6, 1e4),
     Field("controller.R_diag", "floats", [1.0, 1.0, 1.0], "Diagonal of R in P A_m + A_m^T P = -R", 1e-12, 1e12, 3),
@@ -242,16 +270,27 @@ class Scenario:
         return cls.from_yaml_text(text, str(path), overrides)
 
     @classmethod
+    def from_files(cls, paths, overrides: Optional[Dict[str, Any]] = None) -> "Scenario":
+        """Read and validate a scenario from several parameter files, later ones winning key by key.
+
+        As ROS layers several ``--params-file`` arguments: a base scenario, then fragments such as a
+        sensor preset (``config/sensors_flight_grade.yaml``). ``overrides`` (flat keys) win over all.
+        """
+        flat: Dict[str, Any] = {}
+        for path in paths:
+            path = Path(path)
+            try:
+                text = path.read_text()
+            except OSError as exc:
+                raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+            flat.update(_flat_params(text, str(path)))
+        return cls.from_flat(flat, overrides)
+
+    @classmethod
     def from_yaml_text(cls, text: str, source: str = "<text>",
                        overrides: Optional[Dict[str, Any]] = None) -> "Scenario":
         """Validate a ROS params document given as text (e.g. stored in a recording)."""
-        try:
-            doc = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ScenarioError(f"{source}: not valid YAML ({exc.__class__.__name__})") from None
-        flat = flatten(ros_parameters_section(doc, source))
-        flat.pop("use_sim_time", None)          # a ROS parameter of every node, not a scenario key
-        return cls.from_flat(flat, overrides)
+        return cls.from_flat(_flat_params(text, source), overrides)
 
     def to_ros_yaml(self, use_sim_time: Optional[bool] = None) -> str:
         """The scenario as a ROS parameters file (all keys, nested; ``use_sim_time`` too if given)."""
@@ -273,6 +312,17 @@ class Scenario:
     def steps(self) -> int:
         """Number of control periods in the run."""
         return int(round(self.values["scenario.duration"] * 1e9 / self.dt_ns))
+
+
+def _flat_params(text: str, source: str) -> Dict[str, Any]:
+    """The flat scenario keys of a ROS parameters document."""
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{source}: not valid YAML ({exc.__class__.__name__})") from None
+    flat = flatten(ros_parameters_section(doc, source))
+    flat.pop("use_sim_time", None)          # a ROS parameter of every node, not a scenario key
+    return flat
 
 
 def _check_consistency(v: Dict[str, Any]) -> None:

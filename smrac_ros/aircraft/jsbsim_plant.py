@@ -121,8 +121,9 @@ class JSBSimPlant(ActuatedPlant):
         f = self.fdm
         for i in range(self.substeps):
             pos = self._stage_u[2 * i + 1] if self._stage_u is not None else u
-            for name, v, v0 in zip(J.SURFACES, pos, self.trim_surfaces):
-                f[f"smrac/{name}-cmd-rad"] = float(v + v0)
+            # a fault's lost effectiveness scales the absolute deflection the aerodynamics see
+            for name, v in zip(J.SURFACES, self.airframe_surfaces([v + v0 for v, v0 in zip(pos, self.trim_surfaces)])):
+                f[f"smrac/{name}-cmd-rad"] = float(v)
             if not f.run():
                 raise PlantFailure("JSBSim stopped the run (FGFDMExec.run returned false)")
         x = self._read()

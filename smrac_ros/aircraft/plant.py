@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Optional, Tuple
+
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
@@ -18,6 +21,33 @@ class PlantFailure(RuntimeError):
     def during_step(self, t: float) -> str:
         """The failure of the step from ``t`` [s], as run_sampled and plant_node report it."""
         return f"plant: in the step from t = {t:.2f} s: {self}"
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """What changes in flight, from the period that starts at step ``step`` on (``faults.*`` keys).
+
+    Attributes
+    ----------
+    step : int
+        First control period with the fault (t_k >= ``faults.time_s``).
+    effectiveness : tuple of 3 floats
+        Fraction of each surface's effect left (aileron, rudder, elevator): the airframe sees
+        ``effectiveness * delta`` while the surface sensors still read delta.
+    stuck : int or None
+        Index of a surface frozen at its position when the fault happens.
+    damaged : AircraftParams or None
+        The true airplane after the fault (a second draw of its derivatives), structured plant only.
+    """
+
+    step: int
+    effectiveness: Tuple[float, float, float] = (1.0, 1.0, 1.0)
+    stuck: Optional[int] = None
+    damaged: Optional[object] = None
+
+    @property
+    def scales(self) -> bool:
+        return any(e != 1.0 for e in self.effectiveness)
 
 
 class ActuatedPlant:
@@ -40,6 +70,20 @@ class ActuatedPlant:
         self._stage_times = [j * 0.5 / self.substeps for j in range(2 * self.substeps + 1)]   # x dt
         self._stage_u = None          # lagged actuator: surfaces at the RK4 stage times of the period
         self._first = True
+        self.fault: Optional[FaultSpec] = None      # set by the builder; None: nothing changes in flight
+        self._period = 0              # control periods actuated so far
+        self._stuck_at = None
+
+    @property
+    def fault_active(self) -> bool:
+        """True from the fault's first period on (during and after ``actuate`` of that period)."""
+        return self.fault is not None and self._period > self.fault.step
+
+    def airframe_surfaces(self, u):
+        """The deflections the airframe feels for measured positions ``u`` (effectiveness after a fault)."""
+        if self.fault_active and self.fault.scales:
+            return [float(v) * e for v, e in zip(u, self.fault.effectiveness)]
+        return u
 
     @property
     def surface_min(self) -> list:
@@ -59,6 +103,18 @@ class ActuatedPlant:
         transport delay first. The first command is taken as the initial actuator position
         (trimmed start).
         """
+        self._period += 1
+        if self.fault_active and self.fault.stuck is not None and self._stuck_at is None:
+            self._stuck_at = float(self.surfaces[self.fault.stuck])     # where it was when the fault came
+        surfaces = self._move(command, dt)
+        if self._stuck_at is not None:
+            i = self.fault.stuck
+            surfaces[i] = self._stuck_at
+            if self._stage_u is not None:
+                self._stage_u = [[self._stuck_at if j == i else v for j, v in enumerate(s)] for s in self._stage_u]
+        return surfaces
+
+    def _move(self, command, dt: float) -> np.ndarray:
         act = self.actuator
         cmd = act.delayed(command) if self._delayed else [float(c) for c in command]
         if self._lagged:
@@ -103,11 +159,9 @@ class AircraftPlant(ActuatedPlant):
     def __init__(self, params: ac.AircraftParams, x0, d, substeps: int = 4, bandwidth: float = 0.0,
                  delay_steps: int = 0) -> None:
         super().__init__(params.surface_rate, params.surface_min, params.surface_max, substeps, bandwidth, delay_steps)
-        self.params = params
         self.x = np.array(x0, dtype=float)
         self.d = np.array(d, dtype=float)
-        self._rhs = ac._float_rhs(params)
-        self._rk4 = ac._float_rk4(params)
+        self._use(params)
 
     @property
     def airspeed(self) -> float:
@@ -117,11 +171,19 @@ class AircraftPlant(ActuatedPlant):
     def step(self, command, dt: float) -> np.ndarray:
         """Apply ``command`` [rad] for ``dt`` seconds; returns the new state."""
         u = self.actuate(command, dt)
+        if self.fault_active and self.fault.damaged is not None and self.params is not self.fault.damaged:
+            self._use(self.fault.damaged)
         if self._stage_u is not None:
-            self.x = np.array(self._rk4(self.x.tolist(), u.tolist(), self.d.tolist(), dt, self.substeps,
-                                        self._stage_u))
+            stage_u = [self.airframe_surfaces(s) for s in self._stage_u] if self.fault_active else self._stage_u
+            self.x = np.array(self._rk4(self.x.tolist(), list(self.airframe_surfaces(u.tolist())), self.d.tolist(),
+                                        dt, self.substeps, stage_u))
             return self.x
-        return self.integrate(u, dt)
+        return self.integrate(self.airframe_surfaces(u), dt)
+
+    def _use(self, params: ac.AircraftParams) -> None:
+        self.params = params
+        self._rhs = ac._float_rhs(params)
+        self._rk4 = ac._float_rk4(params)
 
     def integrate(self, u, dt: float) -> np.ndarray:
         """Integrate the state over ``dt`` with surface positions ``u`` held (RK4 substeps)."""

@@ -4,7 +4,8 @@ File format (``config/campaign_paper.yaml``)::
 
     campaign:
       name: paper
-      base: paper_disturbed.yaml          # a shipped config, or a path (relative to this file)
+      base: paper_disturbed.yaml          # a shipped config, or a path (relative to this file); or a list
+                                          # layered in order: [paper_disturbed_actuators.yaml, sensors_mems.yaml]
       overrides: {scenario.duration: 20.0} # flat scenario keys applied to the base
       runs: 10000
       master_seed: 2026
@@ -273,11 +274,13 @@ class CampaignSpec:
             if key not in CAMPAIGN_KEYS:
                 raise CampaignError(f"campaign.{key}: unknown key (known: {', '.join(sorted(CAMPAIGN_KEYS))})")
         base_source = c.get("base")
-        if not isinstance(base_source, str) or not base_source:
-            raise CampaignError(f"campaign.base: expected a config name or path, got {base_source!r}")
-        base_path = _resolve_base(base_source, base_dir)
+        layers = base_source if isinstance(base_source, list) else [base_source]
+        if not layers or not all(isinstance(b, str) and b for b in layers):
+            raise CampaignError(f"campaign.base: expected a config name or path, or a list of them layered in "
+                                f"order (a base and fragments such as a sensor preset), got {base_source!r}")
+        base_paths = [_resolve_base(b, base_dir) for b in layers]
         try:
-            base = Scenario.from_yaml(base_path)
+            base = Scenario.from_files(base_paths)
         except ScenarioError as exc:
             raise CampaignError(f"campaign.base: {exc}") from None
         overrides = c.get("overrides") or {}
@@ -288,7 +291,7 @@ class CampaignSpec:
         except ScenarioError as exc:
             raise CampaignError(f"campaign.overrides.{exc}") from None
         runs = _int(c, "runs", 100, 1, 10_000_000) if runs is None else _check_int("--runs", runs, 1, 10_000_000)
-        spec = cls(name=_str(c, "name", Path(source).stem), base_source=base_source, base_values=dict(base.values),
+        spec = cls(name=_str(c, "name", Path(source).stem), base_source=" + ".join(layers), base_values=dict(base.values),
                    overrides=dict(overrides), runs=runs, master_seed=_int(c, "master_seed", 0, 0, 2**63 - 1),
                    sampler=_choice(c, "sampler", "random", SAMPLERS), dimensions=[], criteria=[],
                    rank_by=_str(c, "rank_by", "all.attitude.peak"), worst_k=_int(c, "worst_k", 5, 0, 1000),

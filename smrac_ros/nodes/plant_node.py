@@ -1,8 +1,10 @@
 """plant_node: the simulated airplane and the only clock master.
 
-Publishes /clock and /aircraft/{attitude, body_rates, air_data, state} for step k, then waits for
-/controller/surfaces stamped t_k; on it, publishes /clock(t_k+1), integrates to t_k+1 and
-publishes the aircraft topics of step k+1.
+Publishes /clock and /aircraft/{attitude, body_rates, air_data, state, truth} for step k, then
+waits for /controller/surfaces stamped t_k; on it, publishes /clock(t_k+1), integrates to t_k+1 and
+publishes the aircraft topics of step k+1. /aircraft/state and the three Vector3Stamped topics
+carry what the sensors measure (``sensors.*``: noise, bias, latency; by default the truth itself),
+/aircraft/truth the true state, which records and metrics are taken on.
 
 With ``plant.real_time_factor`` > 0 (``run_all --real-time``) it runs free instead: a wall-clock
 timer paces the steps at that multiple of real time, each step publishes /clock(t_k) and the
@@ -45,9 +47,11 @@ class PlantNode(LockstepNode):
         self.pub_rates = self.create_publisher(Vector3Stamped, "/aircraft/body_rates", q)
         self.pub_air = self.create_publisher(Vector3Stamped, "/aircraft/air_data", q)
         self.pub_state = self.create_publisher(Float64MultiArray, "/aircraft/state", q)
+        self.pub_truth = self.create_publisher(Float64MultiArray, "/aircraft/truth", q)
+        self.sensors = self.objects.sensors
         # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
         self._wire = [WIRE[t] for t in ("/aircraft/attitude", "/aircraft/body_rates", "/aircraft/air_data",
-                                        "/aircraft/state")]
+                                        "/aircraft/state", "/aircraft/truth")]
         self.free_factor = self.scenario["plant.real_time_factor"]
         self._free_timer = None                 # paced mode's stepping timer, made at the start
         if self.free_factor > 0:
@@ -158,10 +162,13 @@ class PlantNode(LockstepNode):
 
     def _publish_state(self) -> None:
         t_ns = self.k * self.dt_ns
-        x = self.plant.x.tolist()
-        att, rates, air, state = self._wire
+        truth = self.plant.x.tolist() + self.plant.surfaces.tolist()
+        x_seen, surfaces_seen = self.sensors.measure(self.plant.x, self.plant.surfaces)
+        x = x_seen.tolist()
+        att, rates, air, state, truth_codec = self._wire
         # the controller's input first, then the topics only the recorder and other users read
-        self.pub_state.publish(state.encode(t_ns, x + self.plant.surfaces.tolist()))
+        self.pub_state.publish(state.encode(t_ns, x + surfaces_seen.tolist()))
+        self.pub_truth.publish(truth_codec.encode(t_ns, truth))
         self.pub_att.publish(att.encode(t_ns, x[0], x[1], x[2]))
         self.pub_rates.publish(rates.encode(t_ns, x[3], x[4], x[5]))
         self.pub_air.publish(air.encode(t_ns, x[6], x[7], self.plant.airspeed))

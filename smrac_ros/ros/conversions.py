@@ -43,7 +43,8 @@ WIRE = {
     "/aircraft/attitude": Vector3StampedCodec("world_euler"),
     "/aircraft/body_rates": Vector3StampedCodec("body_stability"),
     "/aircraft/air_data": Vector3StampedCodec("air_data"),
-    "/aircraft/state": LabelledArrayCodec(STATE_LAYOUT),
+    "/aircraft/state": LabelledArrayCodec(STATE_LAYOUT),         # what the sensors measure
+    "/aircraft/truth": LabelledArrayCodec(STATE_LAYOUT),         # the true state, for records and metrics
     "/reference/attitude": Vector3StampedCodec("world_euler"),
     "/reference/body_rates": Vector3StampedCodec("body_stability"),
     "/reference/body_accel": Vector3StampedCodec("body_stability"),

@@ -56,6 +56,7 @@ TOPICS = {
     "/aircraft/body_rates": "geometry_msgs/msg/Vector3Stamped",
     "/aircraft/air_data": "geometry_msgs/msg/Vector3Stamped",
     "/aircraft/state": "std_msgs/msg/Float64MultiArray",
+    "/aircraft/truth": "std_msgs/msg/Float64MultiArray",
     "/reference/attitude": "geometry_msgs/msg/Vector3Stamped",
     "/reference/body_rates": "geometry_msgs/msg/Vector3Stamped",
     "/reference/body_accel": "geometry_msgs/msg/Vector3Stamped",

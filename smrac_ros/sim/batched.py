@@ -23,6 +23,7 @@ from typing import Dict, List, Sequence
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
+from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import RunObjects, build, reference_key
 from smrac_ros.sim.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
@@ -32,7 +33,14 @@ def vectorised(sc: Scenario) -> bool:
     """True when every option of ``sc`` has a batched form here (JSBSim's plant and the extra pitch terms
     run member by member)."""
     return (not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
-            and sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none")
+            and sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none"
+            and not _has_faults(sc))
+
+
+def _has_faults(sc: Scenario) -> bool:
+    """In-flight faults run member by member through run_sampled (no batched form yet)."""
+    return (any(e != 1.0 for e in sc["faults.effectiveness"]) or sc["faults.stuck"] != "none"
+            or sc["faults.derivatives_fraction"] > 0.0)
 
 
 def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
@@ -469,6 +477,7 @@ class _Batch:
         departure = np.full(n, np.nan)
         keys = STEP_FIELDS
         rec = {k: [] for k in keys}
+        sensors = BatchedSensors([SensorSpec.from_scenario(sc) for sc in self.scenarios])
         for k in range(steps + 1):
             t = k * self.dt_ns * 1e-9
             x, ref = self.x.copy(), self.refs[k]
@@ -482,10 +491,11 @@ class _Batch:
                 x = self.x.copy()
             if not self.alive.any():
                 break
-            u, J, y, g = self.command(x, ref)
+            x_seen, surfaces_seen = sensors.measure(x, self.surfaces)
+            u, J, y, g = self.command(x_seen, ref)
             rec["A_hat"].append(self.A_hat.copy())
             rec["B_hat"].append(self.B_hat.copy())
-            applied = u if k == 0 else self.surfaces
+            applied = u if k == 0 else surfaces_seen
             self.step_estimates(u, J, y, g, applied)
             V = np.einsum("ni,nij,nj->n", y, self.P, y)
             sigma_min = sigma_min_3x3(self.B_hat)
@@ -500,6 +510,7 @@ class _Batch:
                 rec["x"].append(x)
                 rec["ref"].append(ref)
                 rec["u"].append(u)
+                rec["measured"].append(np.concatenate([x_seen, surfaces_seen], 1))
             self.actuate_and_step(u, k, integrate=k < steps)
             if acc is None:
                 rec["surfaces"].append(self.surfaces.copy())

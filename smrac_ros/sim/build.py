@@ -11,7 +11,8 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.controller import AircraftController
 from smrac_ros.aircraft.estimates import EstimatesFileError, load_estimates
 from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSpec
-from smrac_ros.aircraft.plant import AircraftPlant
+from smrac_ros.aircraft.plant import AircraftPlant, FaultSpec
+from smrac_ros.aircraft.sensors import Sensors, SensorSpec
 from smrac_ros.core import SmracGains
 from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, Scenario, ScenarioError
 
@@ -76,19 +77,51 @@ def nominal_params(sc: Scenario) -> ac.AircraftParams:
     return P
 
 
+def _perturbed_names(sc: Scenario, nominal: ac.AircraftParams) -> list:
+    names = list(DERIVATIVES_PERTURBED_DEFAULT) + (list(ac.WELL_KNOWN) if sc["perturbation.include_well_known"] else [])
+    return names + [t.name for t in nominal.pitch_terms]     # drawn after the paper's: their draws stay as they were
+
+
+def _drawn(params: ac.AircraftParams, names, fraction: float, seed: int, mode: str) -> ac.AircraftParams:
+    """``params`` with each named derivative times (1 + fraction * xi), xi drawn from ``seed``."""
+    rng = np.random.default_rng(seed)
+    xi = rng.uniform(-1.0, 1.0, len(names)) if mode == "uniform" else rng.choice([-1.0, 1.0], len(names))
+    d = dict(params.derivatives)
+    for name, factor in zip(names, xi):
+        d[name] = d[name] * (1.0 + fraction * factor)
+    return params.with_derivatives(d)
+
+
 def perturbed_params(sc: Scenario, nominal: ac.AircraftParams) -> ac.AircraftParams:
     """The true plant: each perturbed derivative times (1 + fraction * xi), xi seeded."""
-    names = list(DERIVATIVES_PERTURBED_DEFAULT) + (list(ac.WELL_KNOWN) if sc["perturbation.include_well_known"] else [])
-    names += [t.name for t in nominal.pitch_terms]     # drawn after the paper's: their draws stay as they were
-    rng = np.random.default_rng(sc["perturbation.seed"])
-    if sc["perturbation.mode"] == "uniform":
-        xi = rng.uniform(-1.0, 1.0, len(names))
-    else:
-        xi = rng.choice([-1.0, 1.0], len(names))
-    d = dict(nominal.derivatives)
-    for name, factor in zip(names, xi):
-        d[name] = d[name] * (1.0 + sc["perturbation.fraction"] * factor)
-    return nominal.with_derivatives(d)
+    return _drawn(nominal, _perturbed_names(sc, nominal), sc["perturbation.fraction"], sc["perturbation.seed"],
+                  sc["perturbation.mode"])
+
+
+SURFACE_NAMES = ("aileron", "rudder", "elevator")
+
+
+def faults(sc: Scenario, truth: ac.AircraftParams):
+    """The in-flight faults of a scenario (``FaultSpec``), or None when ``faults.*`` change nothing.
+
+    The damage draw (``faults.derivatives_fraction``) multiplies the true airplane's perturbed
+    derivatives by (1 + fraction * xi), xi uniform from ``faults.derivatives_seed``; it needs the
+    structured plant, whose derivatives are its aerodynamics.
+    """
+    eff = tuple(float(e) for e in sc["faults.effectiveness"])
+    stuck = None if sc["faults.stuck"] == "none" else SURFACE_NAMES.index(sc["faults.stuck"])
+    fraction = sc["faults.derivatives_fraction"]
+    if all(e == 1.0 for e in eff) and stuck is None and fraction == 0.0:
+        return None
+    damaged = None
+    if fraction > 0.0:
+        if sc["plant.backend"] != "structured":
+            raise ScenarioError(f"faults.derivatives_fraction: {fraction}: a damage draw changes the structured "
+                                f"plant's derivatives; plant.backend {sc['plant.backend']} flies its own "
+                                f"aerodynamics (use faults.effectiveness or faults.stuck there)")
+        damaged = _drawn(truth, _perturbed_names(sc, truth), fraction, sc["faults.derivatives_seed"], "uniform")
+    step = int(math.ceil(sc["faults.time_s"] * 1e9 / sc.dt_ns - 1e-9))
+    return FaultSpec(step=step, effectiveness=eff, stuck=stuck, damaged=damaged)
 
 
 def known_and_true(sc: Scenario):
@@ -209,6 +242,7 @@ class RunObjects:
     maneuver: HeldInputReference    # the sampled-data reference; maneuver.design is the continuous one
     plant: AircraftPlant
     controller: AircraftController
+    sensors: Sensors                # what the controller is given of the plant's state (``measure``)
 
 
 def build(sc: Scenario, cache=None) -> RunObjects:
@@ -236,4 +270,5 @@ def build(sc: Scenario, cache=None) -> RunObjects:
     else:
         plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
                               sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
-    return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache))
+    plant.fault = faults(sc, truth)
+    return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache), Sensors(SensorSpec.from_scenario(sc)))

@@ -38,6 +38,14 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
             raise ScenarioError(f"{key}: {sc[key]} is a sampled-data construct (applied per control step) the "
                                 f"continuous simulator does not model; use run_sampled (simulate) or set it to 0")
     o = build(sc)
+    if not o.sensors.spec.ideal:
+        key = next(f"sensors.{k}" for k in ("noise_attitude_deg", "noise_rates_dps", "noise_air_data_deg",
+                                             "noise_surfaces_deg", "bias_attitude_deg", "bias_rates_dps",
+                                             "bias_air_data_deg", "latency_steps")
+                   if any(v != 0 for v in (sc[f"sensors.{k}"] if isinstance(sc[f"sensors.{k}"], list)
+                                          else [sc[f"sensors.{k}"]])))
+        raise ScenarioError(f"{key}: {sc[key]}: sensors are sampled per control step; the continuous simulator "
+                            f"sees the truth (use run_sampled / simulate, or set the sensors.* keys to 0)")
     ctrl = o.controller
     smrac = ctrl.smrac
     truth, d = o.truth, o.plant.d

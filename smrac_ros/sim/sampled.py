@@ -1,6 +1,7 @@
 """Sampled-data simulator: the definition of what the ROS stack must reproduce.
 
-At t_k = k * dt_ns: the controller reads the plant state x_k (with the surface positions) and
+At t_k = k * dt_ns: the controller reads what the sensors measure of the plant state x_k and of
+the surface positions (``aircraft.sensors``: noise, bias, latency; the truth itself by default) and
 the reference sample r(t_k), computes u_k (Eq. 17), advances its estimates by one Euler step with
 u_k, and the plant integrates [t_k, t_k+1] with u_k through its actuators (delay, lag, rate and
 position limits).
@@ -26,7 +27,7 @@ from smrac_ros.scenario import Scenario
 
 
 # the per-step arrays of a RunRecord
-STEP_FIELDS = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics")
+STEP_FIELDS = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics", "measured")
 
 
 @dataclass
@@ -34,13 +35,14 @@ class RunRecord:
     """Per-step arrays of a run (index k is time t_k)."""
 
     t: np.ndarray
-    x: np.ndarray            # (N, 8) plant state
+    x: np.ndarray            # (N, 8) the plant's true state (every metric is taken on it)
     ref: np.ndarray          # (N, 14) reference sample vector (ReferenceSample.as_vector)
     u: np.ndarray            # (N, 3) surface command
     surfaces: np.ndarray     # (N, 3) applied surface positions over [t_k, t_k+1)
     A_hat: np.ndarray        # (N, 3, 10), or (N, 3, 10+k) with k extra pitch terms
     B_hat: np.ndarray        # (N, 3, 3)
     diagnostics: np.ndarray  # (N, 10)
+    measured: np.ndarray     # (N, 11) what the controller was given: state (8) and surface positions (3)
     A_true: np.ndarray
     B_true: np.ndarray
     meta: Dict[str, object] = field(default_factory=dict)
@@ -98,10 +100,12 @@ def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
         if departed(x, ref.sigma_r, limit):
             meta.update(status="diverged", departure_time=t)
             break
-        u = o.controller.command(x, ref)
+        x_seen, surfaces_seen = o.sensors.measure(x, o.plant.surfaces)     # both at t_k
+        u = o.controller.command(x_seen, ref)
         rec["A_hat"].append(o.controller.smrac.A_hat)
         rec["B_hat"].append(o.controller.smrac.B_hat)
-        o.controller.step_estimates(dt, u, o.plant.surfaces)      # surfaces measured at t_k
+        o.controller.step_estimates(dt, u, surfaces_seen)
+        rec["measured"].append(np.concatenate([x_seen, surfaces_seen]))
         rec["diagnostics"].append(o.controller.diagnostics())
         rec["t"].append(t)
         rec["x"].append(x)

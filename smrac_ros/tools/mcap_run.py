@@ -95,12 +95,14 @@ def record_from_mcap(path, truth: ac.AircraftParams) -> RunRecord:
                    "/controller/surfaces"):
         if not topics.get(needed):
             raise RecordingError(f"{path}: no messages on {needed}")
-    state = np.array([m.data for _, m in topics["/aircraft/state"]])
+    measured = np.array([m.data for _, m in topics["/aircraft/state"]])
+    # the truth has a topic of its own since the sensor models; before, the state topic was the truth
+    state = np.array([m.data for _, m in topics["/aircraft/truth"]]) if topics.get("/aircraft/truth") else measured
     ref = np.array([m.data for _, m in topics["/reference/state"]])
     est = np.array([m.data for _, m in topics["/controller/estimates"]])
     diag = np.array([m.data for _, m in topics["/controller/diagnostics"]])
     surf = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/controller/surfaces"]])
-    n = min(len(state), len(ref), len(est), len(diag), len(surf))
+    n = min(len(state), len(measured), len(ref), len(est), len(diag), len(surf))
     A_true = ac.a_matrix(truth)
     p = A_true.shape[1]                      # 10, or more with the extra pitch terms
     if est.shape[1] != 1 + 3 * p + 9:
@@ -109,4 +111,4 @@ def record_from_mcap(path, truth: ac.AircraftParams) -> RunRecord:
     surfaces = np.vstack([state[1:n, 9:12], state[n - 1:n, 9:12]]) if n else np.zeros((0, 3))
     return RunRecord(t=state[:n, 0] * 1e-9, x=state[:n, 1:9], ref=ref[:n, 1:], u=surf[:n], surfaces=surfaces,
                      A_hat=est[:n, 1:1 + 3 * p].reshape(-1, 3, p), B_hat=est[:n, 1 + 3 * p:10 + 3 * p].reshape(-1, 3, 3),
-                     diagnostics=diag[:n, 1:], A_true=A_true, B_true=ac.b_matrix(truth))
+                     diagnostics=diag[:n, 1:], measured=measured[:n, 1:12], A_true=A_true, B_true=ac.b_matrix(truth))

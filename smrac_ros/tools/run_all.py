@@ -42,6 +42,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="run_all", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=shipped_config("paper_disturbed.yaml"),
                     help="scenario YAML (default: the shipped paper_disturbed.yaml)")
+    ap.add_argument("--params-file", dest="fragments", action="append", default=[], metavar="FRAGMENT",
+                    help="a parameters file layered over --config, key by key, as ROS layers several --params-file "
+                         "(e.g. config/sensors_flight_grade.yaml); repeatable, later ones win")
     ap.add_argument("--output", default=None, help="output directory (default: runs/latest)")
     ap.add_argument("--in-process", action="store_true", help="all nodes on one executor in this process")
     ap.add_argument("-p", dest="overrides", action="append", default=[], help="key:=value (ROS -p syntax)")
@@ -63,7 +66,7 @@ def main(argv=None) -> int:
                 return _fail(f"--real-time: the factor must be > 0, got {args.real_time}")
             overrides.update({"plant.real_time_factor": args.real_time, "controller.mode": "timer",
                               "reference.mode": "timer"})
-        sc = Scenario.from_yaml(args.config, overrides)
+        sc = Scenario.from_files([args.config] + args.fragments, overrides)
         from smrac_ros.sim.build import build
         build(sc)                 # cross-field checks (limits, maneuver fit) before any node starts
     except ScenarioError as exc:

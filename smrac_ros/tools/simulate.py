@@ -30,12 +30,14 @@ def run_with_phases(sc: Scenario):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="simulate", description=__doc__.splitlines()[0])
     ap.add_argument("--config", action="append", help="scenario YAML (repeat to overlay runs)")
+    ap.add_argument("--params-file", dest="fragments", action="append", default=[], metavar="FRAGMENT",
+                    help="a parameters file layered over every --config, key by key (e.g. a sensor preset)")
     ap.add_argument("--output", help="output directory (default: runs/simulate)")
     ap.add_argument("-p", dest="overrides", action="append", default=[], help="key:=value override")
     args = ap.parse_args(argv)
     try:
         overrides = parse_overrides(args.overrides)
-        scenarios = [Scenario.from_yaml(c, overrides) for c in (args.config or DEFAULT_CONFIGS)]
+        scenarios = [Scenario.from_files([c] + args.fragments, overrides) for c in (args.config or DEFAULT_CONFIGS)]
     except ScenarioError as exc:
         print(f"simulate: {exc}", file=sys.stderr)
         return 2

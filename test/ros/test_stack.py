@@ -192,3 +192,25 @@ def test_run_all_refuses_bad_config_and_output_before_starting(tmp_path):
     assert run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"),
                          "--output", str(tmp_path / "missing" / "out")]) == 2
     assert not (tmp_path / "missing").exists()
+
+
+def test_the_stack_measures_through_the_sensors_and_records_the_truth_apart(tmp_path):
+    """/aircraft/state and the Vector3Stamped topics carry what the sensors measure (noise, bias,
+    latency), /aircraft/truth the true state; both equal run_sampled's, and the record is the truth."""
+    ov = {"scenario.duration": 2.0, "sensors.noise_rates_dps": 0.5, "sensors.noise_air_data_deg": 0.3,
+          "sensors.bias_attitude_deg": "[0.2, -0.1, 0.0]", "sensors.latency_steps": 3, "sensors.seed": 4}
+    code, out = _run_in_process(tmp_path, ov, config="paper_disturbed_actuators.yaml")
+    assert code == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    assert sc["sensors.latency_steps"] == 3
+    sim = run_sampled(sc)
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    np.testing.assert_array_equal(rec.x, sim.x)
+    np.testing.assert_array_equal(rec.measured, sim.measured)
+    np.testing.assert_array_equal(rec.u, sim.u)
+    assert np.max(np.abs(rec.measured[:, :8] - rec.x)) > np.radians(0.5)
+    topics = read_topics(out / "run.mcap")
+    rates = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/aircraft/body_rates"]])
+    np.testing.assert_array_equal(rates, sim.measured[:, 3:6])
+    truth = np.array([m.data[1:9] for _, m in topics["/aircraft/truth"]])
+    np.testing.assert_array_equal(truth, sim.x)

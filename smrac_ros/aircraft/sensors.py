@@ -1,0 +1,153 @@
+"""What the controller measures of the airplane: sensor noise, constant biases and latency.
+
+A real airplane's controller never sees its true state. At each control step ``k`` the sensors
+take the true state x_k = [phi, theta, psi, p, q, r, alpha, beta] and the surface positions
+delta_k, and the controller is given
+
+    m_k = [x_k, delta_k] + bias + sigma * w_k,        w_k ~ N(0, I) (11 values),
+
+``sensors.latency_steps`` = L steps old: the controller at step k sees m_{k-L} (m_0 before there
+is one that old). The noise is white, ``sigma`` its rms per sample per channel group (attitude,
+rates, air data, surfaces); the biases are constant (the surface sensors have none). With every
+key at 0 the measurement *is* the truth (the same arrays, so every record stays bit for bit).
+
+The draws come from one generator seeded by ``sensors.seed`` alone, 11 values a step whether a
+group is noisy or not, so the same member sees the same noise under every law (common random
+numbers) and switching one group's noise on leaves the others' draws as they were.
+:class:`BatchedSensors` is the same for many members at once, equal draw for draw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence, Tuple
+
+import numpy as np
+
+N_CHANNELS = 11                   # phi, theta, psi, p, q, r, alpha, beta, aileron, rudder, elevator
+NOISE_BLOCK = 256                 # steps of noise drawn at once (the stream does not depend on it)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """The ``sensors.*`` keys in SI units (rad, rad/s)."""
+
+    noise_attitude: float = 0.0
+    noise_rates: float = 0.0
+    noise_air_data: float = 0.0
+    noise_surfaces: float = 0.0
+    bias_attitude: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    bias_rates: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    bias_air_data: Tuple[float, float] = (0.0, 0.0)
+    latency_steps: int = 0
+    seed: int = 0
+
+    @classmethod
+    def from_scenario(cls, sc) -> "SensorSpec":
+        """From a :class:`smrac_ros.scenario.Scenario` (its keys are in deg and deg/s)."""
+        r = np.radians
+        return cls(float(r(sc["sensors.noise_attitude_deg"])), float(r(sc["sensors.noise_rates_dps"])),
+                   float(r(sc["sensors.noise_air_data_deg"])), float(r(sc["sensors.noise_surfaces_deg"])),
+                   tuple(r(sc["sensors.bias_attitude_deg"]).tolist()), tuple(r(sc["sensors.bias_rates_dps"]).tolist()),
+                   tuple(r(sc["sensors.bias_air_data_deg"]).tolist()), int(sc["sensors.latency_steps"]),
+                   int(sc["sensors.seed"]))
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Noise rms per channel (11,)."""
+        return np.array([self.noise_attitude] * 3 + [self.noise_rates] * 3 + [self.noise_air_data] * 2
+                        + [self.noise_surfaces] * 3)
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Constant bias per channel (11,)."""
+        return np.array(list(self.bias_attitude) + list(self.bias_rates) + list(self.bias_air_data) + [0.0] * 3)
+
+    @property
+    def noisy(self) -> bool:
+        return bool(np.any(self.sigma > 0.0))
+
+    @property
+    def ideal(self) -> bool:
+        """The measurement is the truth: no noise, no bias, no latency."""
+        return not self.noisy and not np.any(self.bias != 0.0) and self.latency_steps == 0
+
+
+class Sensors:
+    """The sensors of one airplane: call :meth:`measure` once per control step, in order.
+
+    Parameters
+    ----------
+    spec : SensorSpec
+    """
+
+    def __init__(self, spec: SensorSpec) -> None:
+        self.spec = spec
+        self._sigma, self._bias = spec.sigma, spec.bias
+        self._rng = np.random.default_rng(spec.seed)
+        self._block = np.zeros((0, N_CHANNELS))
+        self._history: list = []          # the last latency_steps + 1 measurements, oldest first
+
+    def _noise(self) -> np.ndarray:
+        if not len(self._block):
+            self._block = self._rng.standard_normal((NOISE_BLOCK, N_CHANNELS))
+        w, self._block = self._block[0], self._block[1:]
+        return w
+
+    def measure(self, x, surfaces) -> Tuple[np.ndarray, np.ndarray]:
+        """(measured state (8,), measured surface positions (3,)) of this step's truth.
+
+        With :attr:`SensorSpec.ideal` the inputs are returned as they are.
+        """
+        if self.spec.ideal:
+            return x, surfaces
+        m = np.concatenate([x, surfaces]) + self._bias
+        if self.spec.noisy:
+            m = m + self._sigma * self._noise()
+        self._history.append(m)
+        if len(self._history) > self.spec.latency_steps + 1:
+            self._history.pop(0)
+        seen = self._history[0]
+        return seen[:8].copy(), seen[8:].copy()
+
+
+class BatchedSensors:
+    """:class:`Sensors` of many members at once; member i draws exactly what ``Sensors`` draws for it.
+
+    Parameters
+    ----------
+    specs : sequence of SensorSpec
+        One per member; their latencies may differ.
+    """
+
+    def __init__(self, specs: Sequence[SensorSpec]) -> None:
+        self.n = len(specs)
+        self.ideal = all(s.ideal for s in specs)
+        self._sigma = np.array([s.sigma for s in specs])
+        self._bias = np.array([s.bias for s in specs])
+        self._noisy = np.array([s.noisy for s in specs])
+        self._latency = np.array([s.latency_steps for s in specs], dtype=int)
+        self._rngs = [np.random.default_rng(s.seed) if s.noisy else None for s in specs]
+        self._blocks = np.zeros((self.n, 0, N_CHANNELS))
+        self._ring = np.zeros((self.n, int(self._latency.max(initial=0)) + 1, N_CHANNELS))
+        self._k = 0
+
+    def measure(self, x: np.ndarray, surfaces: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """(measured states (n, 8), measured surfaces (n, 3)) of this step's truths."""
+        if self.ideal:
+            return x, surfaces
+        if not self._blocks.shape[1]:
+            self._blocks = np.zeros((self.n, NOISE_BLOCK, N_CHANNELS))
+            for i, rng in enumerate(self._rngs):
+                if rng is not None:
+                    self._blocks[i] = rng.standard_normal((NOISE_BLOCK, N_CHANNELS))
+        w, self._blocks = self._blocks[:, 0], self._blocks[:, 1:]
+        m = np.concatenate([x, surfaces], 1) + self._bias
+        m = np.where(self._noisy[:, None], m + self._sigma * w, m)
+        size = self._ring.shape[1]
+        self._ring[:, self._k % size] = m
+        # step k sees step max(k - L, 0)
+        seen_k = np.maximum(self._k - self._latency, 0)
+        seen = self._ring[np.arange(self.n), seen_k % size]
+        self._k += 1
+        return seen[:, :8].copy(), seen[:, 8:].copy()

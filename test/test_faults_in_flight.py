@@ -1,0 +1,104 @@
+"""Faults in flight: a surface that loses effectiveness (B's column scaled; on JSBSim, the deflection the
+aerodynamics see), a stuck surface, and damage (a second draw of the derivatives), from faults.time_s on,
+in every plant; the measured surface positions stay what the actuator did."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smrac_ros.aircraft.plant import AircraftPlant
+from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
+from smrac_ros.sim.batched import run_batched
+from smrac_ros.sim.build import build
+from smrac_ros.sim.sampled import run_sampled
+
+ACT = shipped_config("paper_disturbed_actuators.yaml")
+
+
+def _sc(overrides, config=ACT):
+    return Scenario.from_yaml(config, dict({"scenario.duration": 4.0, "faults.time_s": 2.0}, **overrides))
+
+
+def test_without_a_fault_nothing_changes_and_with_one_nothing_changes_before_it():
+    assert build(_sc({})).plant.fault is None
+    clean = run_sampled(_sc({}))
+    hit = run_sampled(_sc({"faults.effectiveness": [0.3, 1.0, 0.6]}))
+    k = int(round(2.0 / clean.meta["dt"]))
+    for key in ("x", "u", "surfaces", "A_hat", "B_hat"):
+        np.testing.assert_array_equal(getattr(hit, key)[:k + 1], getattr(clean, key)[:k + 1])
+    assert not np.allclose(hit.x[k + 2:], clean.x[k + 2:])
+
+
+def test_lost_effectiveness_is_the_true_b_column_scaled():
+    sc = _sc({"faults.effectiveness": [0.4, 1.0, 0.7], "faults.time_s": 0.0})
+    o = build(sc)
+    # the same airplane with B's aileron and elevator columns scaled, no fault object
+    P = o.truth.with_derivatives(dict(o.truth.derivatives, lda=0.4 * o.truth["lda"], nda=0.4 * o.truth["nda"],
+                                      mde=0.7 * o.truth["mde"]))
+    twin = AircraftPlant(P, o.plant.x.copy(), o.plant.d.copy(), sc["scenario.plant_substeps"],
+                         sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        u = rng.uniform(-0.2, 0.2, 3)
+        o.plant.step(u, 0.01)
+        twin.step(u, 0.01)
+        np.testing.assert_allclose(o.plant.x, twin.x, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(o.plant.surfaces, twin.surfaces)   # the sensors read what moved
+
+
+def test_a_stuck_surface_stays_where_it_was_and_its_sensor_says_so():
+    rec = run_sampled(_sc({"faults.stuck": "rudder"}))
+    k = int(round(2.0 / rec.meta["dt"]))
+    assert np.all(rec.surfaces[k:, 1] == rec.surfaces[k - 1, 1])
+    assert np.ptp(rec.surfaces[k:, 0]) > 0 and np.ptp(rec.u[k:, 1]) > 0     # the others move, the law still asks
+    np.testing.assert_array_equal(rec.measured[k + 1:, 9], rec.surfaces[k:-1, 1])
+
+
+def test_damage_is_a_second_draw_of_the_derivatives_from_the_fault_on():
+    sc = _sc({"faults.derivatives_fraction": 0.3, "faults.derivatives_seed": 9}, shipped_config("paper_disturbed.yaml"))
+    o = build(sc)
+    damaged = o.plant.fault.damaged
+    ratios = [damaged[k] / o.truth[k] for k in ("lb", "mde", "ndr")]
+    assert all(0.7 <= r <= 1.3 for r in ratios) and len(set(ratios)) == 3
+    assert damaged["i1"] == o.truth["i1"]                          # only the perturbed derivatives
+    other = build(_sc({"faults.derivatives_fraction": 0.3, "faults.derivatives_seed": 10})).plant.fault.damaged
+    assert other["lb"] != damaged["lb"]
+    rec = run_sampled(sc)
+    k = int(round(2.0 / rec.meta["dt"]))
+    # after the fault the plant flies the damaged airplane: replay the record's surfaces through it
+    twin = AircraftPlant(damaged, rec.x[k], o.plant.d, sc["scenario.plant_substeps"])
+    assert sc["actuators.bandwidth_rad_s"] == 0         # surfaces held over the period: replayable
+    twin.integrate(rec.surfaces[k], rec.meta["dt"])
+    np.testing.assert_allclose(twin.x, rec.x[k + 1], rtol=0, atol=1e-12)
+    undamaged = AircraftPlant(o.truth, rec.x[k], o.plant.d, sc["scenario.plant_substeps"])
+    undamaged.integrate(rec.surfaces[k], rec.meta["dt"])
+    assert np.max(np.abs(undamaged.x - rec.x[k + 1])) > 1e-9
+    with pytest.raises(ScenarioError, match=r"faults.derivatives_fraction: 0.3: a damage draw changes"):
+        build(Scenario.from_yaml(shipped_config("f16_disturbed.yaml"), {"faults.derivatives_fraction": 0.3}))
+
+
+def test_a_member_with_faults_runs_member_by_member_in_the_batch_and_equals_run_sampled():
+    scs = [_sc({"faults.effectiveness": [0.5, 1.0, 1.0]}), _sc({})]
+    sims = [run_sampled(sc) for sc in scs]
+    for sim, bat in zip(sims, run_batched(scs)):
+        np.testing.assert_allclose(bat.x, sim.x, rtol=0, atol=1e-9)
+    assert run_batched(scs[:1])[0].meta["engine"] == "run_sampled"
+
+
+def test_on_jsbsim_the_aerodynamics_see_the_scaled_deflection_and_the_sensor_the_actuator():
+    sc = Scenario.from_yaml(shipped_config("f16_disturbed.yaml"),
+                            {"scenario.duration": 0.5, "faults.time_s": 0.2, "faults.effectiveness": [1.0, 1.0, 0.5]})
+    o = build(sc)
+    p = o.plant
+    for k in range(50):
+        u = np.array([0.0, 0.0, 0.02])
+        p.step(u, 0.01)
+        absolute = p.surfaces[2] + p.trim_surfaces[2]
+        seen = p.fdm["fcs/elevator-pos-rad"]
+        want = absolute * (0.5 if k >= 20 else 1.0)
+        if p._stage_u is None:
+            assert seen == pytest.approx(want, abs=1e-12), k
+        else:          # lagged: the last substep's stage position, scaled
+            stage = p._stage_u[-2][2] + p.trim_surfaces[2]
+            assert seen == pytest.approx(stage * (0.5 if k >= 20 else 1.0), abs=1e-12), k
