@@ -103,6 +103,25 @@ SCHEMA: Tuple[Field, ...] = (
     Field("faults.derivatives_fraction", "float", 0.0, "Damage at faults.time_s: every perturbed derivative of the "
           "true airplane times (1 + fraction U(-1,1)), a second draw (structured plant); 0 = none", 0.0, 0.95),
     Field("faults.derivatives_seed", "int", 2, "Seed of the damage draw", 0, 2**31 - 1),
+    Field("controller.law", "str", "smrac", "The inner law on SMRAC's outer loop: smrac (the paper's); indi "
+          "(incremental NDI: filtered rate derivative and surface positions, B of the known model); l1 (L1 adaptive "
+          "augmentation of dynamic inversion); dynamic_inversion (SMRAC with adaptation off, as controller.adapt "
+          "false)", choices=("smrac", "indi", "l1", "dynamic_inversion")),
+    Field("controller.indi_filter_rad_s", "float", 160.0, "INDI: natural frequency of the synchronised "
+          "second-order filters on the rates and the surface positions (bench/tune_laws.py's pick) [rad/s]", 1.0, 1e4),
+    Field("controller.indi_filter_damping", "float", 0.7, "INDI: damping ratio of those filters", 0.1, 2.0),
+    Field("controller.indi_surfaces", "str", "measured", "INDI: surface positions from the sensors (measured) "
+          "or from the law's own model of the scenario's actuator (model: an airplane without surface sensors)",
+          choices=("measured", "model")),
+    Field("controller.l1_bandwidth_rad_s", "float", 40.0, "L1: bandwidth w_c of the low-pass filter C(s) on the "
+          "adaptive part; 40 is safe with any actuator, the _actuators and F-16 L1 configs fly bench/tune_laws.py's "
+          "160, which loses control with an instantaneous actuator and the measured-surface predictor [rad/s]",
+          0.1, 1e4),
+    Field("controller.l1_predictor_pole_rad_s", "float", 3.0, "L1: pole a of the state predictor "
+          "omega_hat' = -a (omega_hat - omega) + ...; with piecewise-constant adaptation sigma_hat settles at "
+          "e^(-a T) of a constant uncertainty, so a T << 1 (bench/tune_laws.py's pick) [rad/s]", 0.1, 1e5),
+    Field("controller.l1_predictor_input", "str", "measured", "L1: what drives the predictor's B0 delta: the "
+          "measured surface positions, or the command (the classic form)", choices=("measured", "command")),
     Field("controller.Am_diag", "floats", [-6.0, -6.0, -6.0], "Diagonal of the Hurwitz A_m", -1e4, 0.0, 3),
     Field("controller.lam", "float", 2.0, "lambda of y = s' + lambda s", 1e-6, 1e4),
     Field("controller.R_diag", "floats", [1.0, 1.0, 1.0], "Diagonal of R in P A_m + A_m^T P = -R", 1e-12, 1e12, 3),

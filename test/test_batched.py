@@ -1,5 +1,7 @@
 """The batched simulator is run_sampled, member by member (the campaigns' engine)."""
 
+import math
+
 import numpy as np
 
 from smrac_ros.scenario import Scenario
@@ -90,8 +92,10 @@ def test_metrics_only_mode_accumulates_what_report_metrics_takes_from_the_record
         for key, value in want.items():
             if isinstance(value, str):
                 assert have[key] == value, key
-            elif isinstance(value, np.ndarray):
+            elif isinstance(value, (np.ndarray, tuple)):
                 np.testing.assert_allclose(have[key], value, rtol=0, atol=1e-9, err_msg=key)
+            elif math.isnan(value):             # e.g. the peak after faults.time_s of a run shorter than that
+                assert math.isnan(have[key]), key
             else:
                 assert abs(have[key] - value) <= 1e-9 * max(1.0, abs(value)), (key, have[key], value)
     assert {m["status"] for m in got} == {"ok", "diverged"}

@@ -78,12 +78,17 @@ def test_damage_is_a_second_draw_of_the_derivatives_from_the_fault_on():
         build(Scenario.from_yaml(shipped_config("f16_disturbed.yaml"), {"faults.derivatives_fraction": 0.3}))
 
 
-def test_a_member_with_faults_runs_member_by_member_in_the_batch_and_equals_run_sampled():
-    scs = [_sc({"faults.effectiveness": [0.5, 1.0, 1.0]}), _sc({})]
+@pytest.mark.parametrize("law", ["smrac", "indi", "l1", "dynamic_inversion"])
+def test_the_batch_flies_every_fault_under_every_law_as_run_sampled_does(law):
+    faults = [{"faults.effectiveness": [0.5, 1.0, 1.0]}, {"faults.effectiveness": [1.0, 0.3, 0.6]},
+              {"faults.stuck": "rudder"}, {"faults.stuck": "aileron", "faults.time_s": 0.0},
+              {"faults.derivatives_fraction": 0.3}, {}]
+    scs = [_sc(dict(f, **{"controller.law": law, "perturbation.seed": i + 1})) for i, f in enumerate(faults)]
     sims = [run_sampled(sc) for sc in scs]
     for sim, bat in zip(sims, run_batched(scs)):
-        np.testing.assert_allclose(bat.x, sim.x, rtol=0, atol=1e-9)
-    assert run_batched(scs[:1])[0].meta["engine"] == "run_sampled"
+        assert bat.meta["engine"] == "batched"
+        for key in ("x", "u", "surfaces", "A_hat", "B_hat", "diagnostics"):
+            np.testing.assert_allclose(getattr(bat, key), getattr(sim, key), rtol=0, atol=1e-9, err_msg=key)
 
 
 def test_on_jsbsim_the_aerodynamics_see_the_scaled_deflection_and_the_sensor_the_actuator():

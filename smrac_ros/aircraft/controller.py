@@ -17,6 +17,9 @@ HINGE_SPAN = np.radians(10.0)     # a hinge's pitch_terms_max is what it adds 10
 class AircraftController:
     """SMRAC on sigma = [phi, theta, psi], omega = [p, q, r], eta = [alpha, beta].
 
+    ``controller.law`` smrac and dynamic_inversion (adaptation off); the other laws on the same
+    outer loop are in :mod:`smrac_ros.aircraft.laws`.
+
     Parameters
     ----------
     nominal : AircraftParams
@@ -54,10 +57,16 @@ class AircraftController:
         self.smrac = SmracController(ac.structured_model(nominal), gains, A_0, B_0, A_mask=A_mask, B_mask=B_mask,
                                      u_min=nominal.surface_min, u_max=nominal.surface_max, sample_time=sample_time,
                                      A_box_halfwidth=half)
+        self.diagnostic_labels = DIAGNOSTIC_LABELS
         self.alpha_beta_loop = bool(alpha_beta_loop)
         self.k_alpha = float(k_alpha)
         self.k_beta = float(k_beta)
         self._started = False
+
+    @property
+    def estimates(self) -> SmracController:
+        """What the records, the node and /diagnostics read of the law's model: A_hat, B_hat, flags."""
+        return self.smrac
 
     def _rate_modification(self, x, ref: ReferenceSample):
         P = self.nominal

@@ -10,8 +10,13 @@ Column names are ``{phase}.{quantity}.{stat}``:
 
 and the run-wide ``departed`` (0/1), ``departure_time_s`` (NaN when in control),
 ``saturation_time_s.{aileron,rudder,elevator}``, ``sigma_min_B_hat_min``, ``A_hat_norm_max``,
-``B_hat_norm_max`` (Frobenius) and ``dead_zone_time_s``. A phase a departed member never
-reached is NaN (a criterion on NaN fails).
+``B_hat_norm_max`` (Frobenius) and ``dead_zone_time_s``; the surfaces' work,
+``surface_rate_rms_dps[.{surface}]`` and ``rate_limit_time_s[.{surface}]`` (the largest of the three
+without a surface; on a rate limit: at 99 % of ``actuators.rate_dps`` or more);
+``after_fault.attitude.peak`` (the largest attitude error from ``faults.time_s`` on, deg),
+``last_2s.attitude.peak`` (the largest over the run's last 2 s, deg; NaN for a member that departed) and
+``B_hat_error_initial`` / ``B_hat_error_final`` (``|B_hat - B_true|_F`` at the first and last step).
+A phase a departed member never reached is NaN (a criterion on NaN fails).
 """
 
 from __future__ import annotations
@@ -24,8 +29,11 @@ from smrac_ros.sim.batched import PHASES
 GROUPS = {"attitude": ("phi", "theta", "psi"), "rate": ("p", "q", "r"), "air_data": ("alpha", "beta")}
 STATS = ("peak", "rms", "final")
 SURFACES = ("aileron", "rudder", "elevator")
-RUN_WIDE = ("departed", "departure_time_s", "sigma_min_B_hat_min", "A_hat_norm_max", "B_hat_norm_max",
-            "dead_zone_time_s") + tuple(f"saturation_time_s.{s}" for s in SURFACES)
+RUN_WIDE = (("departed", "departure_time_s", "sigma_min_B_hat_min", "A_hat_norm_max", "B_hat_norm_max",
+             "dead_zone_time_s") + tuple(f"saturation_time_s.{s}" for s in SURFACES)
+            + ("surface_rate_rms_dps",) + tuple(f"surface_rate_rms_dps.{s}" for s in SURFACES)
+            + ("rate_limit_time_s",) + tuple(f"rate_limit_time_s.{s}" for s in SURFACES)
+            + ("after_fault.attitude.peak", "last_2s.attitude.peak", "B_hat_error_initial", "B_hat_error_final"))
 
 
 def metric_names() -> List[str]:
@@ -56,6 +64,13 @@ def flat_metrics(m: dict) -> Dict[str, float]:
     row["dead_zone_time_s"] = m["dead_zone_time_s"]
     for s in SURFACES:
         row[f"saturation_time_s.{s}"] = m["saturation_time_s"][s]
+    for key in ("surface_rate_rms_dps", "rate_limit_time_s"):
+        for s in SURFACES:
+            row[f"{key}.{s}"] = m[key][s]
+        row[key] = max(m[key][s] for s in SURFACES)
+    row["after_fault.attitude.peak"] = m["after_fault_attitude_peak_deg"]
+    row["last_2s.attitude.peak"] = m["last_attitude_peak_deg"]
+    row["B_hat_error_initial"], row["B_hat_error_final"] = m["B_hat_error_fro"]
     return row
 
 

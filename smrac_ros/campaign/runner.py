@@ -75,11 +75,18 @@ def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") 
             "elapsed_s": time.perf_counter() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
 
 
+MARGIN_KEYS = {"tdm": "actuators.delay_steps", "tlm": "sensors.latency_steps"}
+
+
 def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool], pass0: Sequence[bool],
-                       engine: str = "batched") -> dict:
+                       engine: str = "batched", prefix: str = "tdm") -> dict:
     """The time-delay margins of members ``indices``, by bisection with all of them in one batch.
 
-    For every member, the largest extra ``actuators.delay_steps`` (on top of its own) with which
+    ``prefix`` "tdm": the input delay, ``actuators.delay_steps`` (in front of the actuator: a law that
+    reads the surface sensors sees it there); "tlm": the sensor latency, ``sensors.latency_steps``
+    (no law sees it). The columns are named ``{prefix}_bounded_s`` and so on.
+
+    For every member, the largest extra delay steps (on top of its own) with which
     it stays in control over the whole run ("bounded"), and the largest with which it still
     passes the criteria, searched in 0 .. ``tdm_max_extra_steps``. ``ok0`` / ``pass0``: whether
     it is in control / passes with no extra delay (from the campaign run); a member that is not
@@ -101,8 +108,8 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
         if not jobs:
             break
         iterations += 1
-        scenarios = [Scenario.from_flat(base[j].values, {"actuators.delay_steps": base[j]["actuators.delay_steps"] + int(mid)})
-                     for _, j, mid in jobs]
+        key = MARGIN_KEYS[prefix]
+        scenarios = [Scenario.from_flat(base[j].values, {key: base[j][key] + int(mid)}) for _, j, mid in jobs]
         for (kind, j, mid), r in zip(jobs, _metrics(scenarios, engine)):
             good = r["status"] == "ok" if kind == "bounded" else passes(flat_metrics(r), spec.criteria)
             if good:
@@ -113,8 +120,8 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
     cols: Dict[str, list] = {"member": indices}
     for kind in ("bounded", "pass"):
         steps = lo[kind]
-        cols[f"tdm_{kind}_steps"] = [int(s) for s in steps]
-        cols[f"tdm_{kind}_s"] = [float(s) * dt if s >= 0 else math.nan for s in steps]
-        cols[f"tdm_{kind}_censored"] = [bool(s == top) for s in steps]
+        cols[f"{prefix}_{kind}_steps"] = [int(s) for s in steps]
+        cols[f"{prefix}_{kind}_s"] = [float(s) * dt if s >= 0 else math.nan for s in steps]
+        cols[f"{prefix}_{kind}_censored"] = [bool(s == top) for s in steps]
     return {"columns": cols, "iterations": iterations, "elapsed_s": time.perf_counter() - t0,
             "worker": f"{socket.gethostname()}:{os.getpid()}"}

@@ -25,7 +25,7 @@ import numpy as np
 
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 
-KINDS = ("members", "tdm")
+KINDS = ("members", "tdm", "tlm")        # tlm: the sensor-latency margins
 
 
 class CampaignStore:
@@ -127,9 +127,10 @@ class CampaignStore:
         t = self.table("members")
         if t is None:
             return None
-        tdm = self.table("tdm")
-        if tdm is not None:
-            t = t.join(tdm, "member", join_type="left outer").sort_by("member")
+        for kind in ("tdm", "tlm"):
+            margins = self.table(kind)
+            if margins is not None:
+                t = t.join(margins, "member", join_type="left outer").sort_by("member")
         tmp = self.root / ".members.parquet.tmp"
         pq.write_table(t, tmp)
         os.replace(tmp, self.root / "members.parquet")

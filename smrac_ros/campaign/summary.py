@@ -63,12 +63,13 @@ def summarize(spec: CampaignSpec, table, complete: bool, extra: Optional[dict] =
             "statement": f"no failure in {n} runs: P(pass) >= {zero_failure_reliability(n):.5f} at "
                          f"{CONFIDENCE:.0%} confidence"}
     out["metrics"] = {name: percentiles(_col(table, name)) for name in metric_names()}
-    if "tdm_bounded_s" in table.column_names:
-        out["time_delay_margin"] = {
-            kind: dict(percentiles(_col(table, f"tdm_{kind}_s")),
-                       censored=int(sum(table.column(f"tdm_{kind}_censored").to_pylist())),
-                       search_limit_s=spec.tdm_max_extra_steps * spec.base().dt_ns * 1e-9)
-            for kind in ("bounded", "pass")}
+    for prefix, name in (("tdm", "time_delay_margin"), ("tlm", "sensor_latency_margin")):
+        if f"{prefix}_bounded_s" in table.column_names:
+            out[name] = {
+                kind: dict(percentiles(_col(table, f"{prefix}_{kind}_s")),
+                           censored=int(sum(table.column(f"{prefix}_{kind}_censored").to_pylist())),
+                           search_limit_s=spec.tdm_max_extra_steps * spec.base().dt_ns * 1e-9)
+                for kind in ("bounded", "pass")}
     out.update(extra or {})
     return out
 

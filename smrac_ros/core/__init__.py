@@ -2,7 +2,7 @@
 
 from smrac_ros.core.model import StructuredModel
 from smrac_ros.core.gains import SmracGains
-from smrac_ros.core.law import SmracController, ErrorSignals, error_signals
+from smrac_ros.core.law import SmracController, ErrorSignals, desired_acceleration, error_signals
 from smrac_ros.core.adaptive import dead_zone_function
 
 __all__ = [
@@ -11,5 +11,6 @@ __all__ = [
     "SmracController",
     "ErrorSignals",
     "error_signals",
+    "desired_acceleration",
     "dead_zone_function",
 ]

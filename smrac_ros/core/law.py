@@ -83,6 +83,30 @@ def error_signals(model: StructuredModel, lam: float, Am: np.ndarray, sigma, ome
                         phi=phi, psi=psi, J=J, J_inv=J_inv, g=model.g(sigma, omega, eta))
 
 
+def desired_acceleration(model: StructuredModel, Am: np.ndarray, lam: float, sigma, omega, sigma_r, omega_r,
+                         omega_r_dot):
+    """SMRAC's outer loop as a desired angular acceleration: (J, y, nu).
+
+    y = s' + lambda s (Eqs. 5-6) and nu = omega' such that y' = A_m y (Eqs. 8, 13 without the
+    plant's terms):
+
+        nu = J^-1 (A_m y + sigma_r'' - lambda s' - J' omega),    sigma_r'' = J_r omega_r' + J_r' omega_r.
+
+    SMRAC asks A_hat g + B_hat u + H = nu (so psi = nu - H); the incremental (INDI) and L1 laws
+    take the same nu, so that only the inner law differs between them.
+    """
+    J = model.J(sigma)
+    J_r = model.J(sigma_r)
+    sigma_dot = J.dot(omega)
+    sigma_r_dot = J_r.dot(omega_r)
+    s = sigma - sigma_r
+    s_dot = sigma_dot - sigma_r_dot                                  # Eq. (5)
+    y = s_dot + lam * s
+    v = (Am.dot(y) + J_r.dot(omega_r_dot) + model.J_dot(sigma_r, sigma_r_dot).dot(omega_r)
+         - lam * s_dot - model.J_dot(sigma, sigma_dot).dot(omega))
+    return J, y, model.J_inv(sigma).dot(v)
+
+
 class _LawSignals:
     """What the adaptive law needs from the last ``command``: J(sigma), y and g."""
 
@@ -358,17 +382,8 @@ class SmracController:
             self._check_shapes(self.signals(sigma, omega, eta, sigma_r, omega_r, omega_r_dot))
         # ndarray.dot, not @: about half the per-call overhead on 3-vectors (the cost that dominates here)
         m = self.model
-        lam = self._lam
-        J = m.J(sigma)
-        J_r = m.J(sigma_r)
-        sigma_dot = J.dot(omega)
-        sigma_r_dot = J_r.dot(omega_r)
-        s = sigma - sigma_r
-        s_dot = sigma_dot - sigma_r_dot                                  # Eq. (5)
-        y = s_dot + lam * s
-        v = (self._Am.dot(y) + J_r.dot(omega_r_dot) + m.J_dot(sigma_r, sigma_r_dot).dot(omega_r)
-             - lam * s_dot - m.J_dot(sigma, sigma_dot).dot(omega))
-        psi = m.J_inv(sigma).dot(v) - m.H(sigma, omega, eta)             # Eqs. (8), (13)
+        J, y, nu = desired_acceleration(m, self._Am, self._lam, sigma, omega, sigma_r, omega_r, omega_r_dot)
+        psi = nu - m.H(sigma, omega, eta)                                # Eqs. (8), (13)
         g = m.g(sigma, omega, eta)
         u = self._solve(psi - self.A_hat.dot(g))
         if self._filter_gain:

@@ -81,8 +81,10 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
             self.scenario = scenario_from_parameters(self)
             nominal = known_params(self.scenario)
             self.controller = controller(self.scenario, nominal)
-            # the estimates' layout follows the regressor (extra pitch terms add columns to A_hat)
+            # the estimates' layout follows the regressor (extra pitch terms add columns to A_hat), the
+            # diagnostics' the law (INDI and L1 report their own signals after the common ten)
             self._estimates = LabelledArrayCodec(estimates_layout(ac.regressor_labels(nominal)))
+            self._diagnostics = LabelledArrayCodec(("t_ns",) + tuple(self.controller.diagnostic_labels))
         except ScenarioError as exc:
             self.get_logger().error(f"configure: invalid parameter: {exc}")
             return TransitionCallbackReturn.FAILURE
@@ -96,7 +98,7 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
         self.k = 0
         self.state = None
         self.reference = None
-        self._sigma_min_initial = self.controller.smrac.min_singular_value_B_hat()
+        self._sigma_min_initial = self.controller.estimates.min_singular_value_B_hat()
         # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
         if self.timer_mode:
             self.max_input_age_ns = int(self.scenario["controller.max_input_age_s"] * 1e9)
@@ -170,7 +172,7 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
             changes[arg] = convert(values[p.name])
         if changes:
             try:
-                self.controller.smrac.retune(**changes)
+                self.controller.estimates.retune(**changes)
             except ValueError as exc:
                 return SetParametersResult(successful=False, reason=f"controller: {exc}")
             self.scenario.values.update(values)
@@ -187,7 +189,7 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
         return response
 
     def _on_save_estimates(self, _request, response):
-        smrac = self.controller.smrac
+        smrac = self.controller.estimates
         path = Path(self.scenario["controller.save_estimates_file"])
         try:
             written = save_estimates(path, smrac.A_hat, smrac.B_hat, scenario=self.scenario["scenario.name"],
@@ -285,7 +287,7 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
 
     def _publish_step(self, t_ns: int, u, dt: float, surfaces) -> None:
         """Publish the command and the estimates it used, step the estimates, publish the diagnostics."""
-        smrac = self.controller.smrac
+        smrac = self.controller.estimates
         self.pub_surfaces.publish(self._surfaces.encode(t_ns, *u.tolist()))
         self.pub_estimates.publish(self._estimates.encode(t_ns, smrac.A_hat.ravel().tolist() + smrac.B_hat.ravel().tolist()))
         self.controller.step_estimates(dt, u, surfaces)

@@ -43,8 +43,8 @@ def worst(findings: List[Tuple[int, str]]) -> Tuple[int, str]:
 
 def controller_report(ctrl, timer_mode: bool, input_age_s, max_input_age_s: float, steps: int,
                       sigma_min_initial: float) -> Report:
-    """Level, message and values of the controller (``ctrl``: an ``AircraftController``)."""
-    smrac = ctrl.smrac
+    """Level, message and values of the controller (``ctrl``: an ``AircraftController`` or a law of ``aircraft.laws``)."""
+    smrac = ctrl.estimates
     sigma_min = smrac.min_singular_value_B_hat()
     findings = []
     if timer_mode and input_age_s is None:

@@ -25,7 +25,7 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import RunObjects, build, reference_key
+from smrac_ros.sim.build import RunObjects, build, gains, reference_key
 from smrac_ros.sim.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
 from smrac_ros.sim.sampled import STEP_FIELDS, RunRecord, departed, run_sampled
 
@@ -34,13 +34,12 @@ def vectorised(sc: Scenario) -> bool:
     run member by member)."""
     return (not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
             and sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none"
-            and not _has_faults(sc))
+            and not (sc["controller.law"] == "indi" and sc["controller.indi_surfaces"] == "model"))
 
 
-def _has_faults(sc: Scenario) -> bool:
-    """In-flight faults run member by member through run_sampled (no batched form yet)."""
-    return (any(e != 1.0 for e in sc["faults.effectiveness"]) or sc["faults.stuck"] != "none"
-            or sc["faults.derivatives_fraction"] > 0.0)
+def inner_law(sc: Scenario) -> str:
+    """The inner law a batch steps: smrac (also dynamic_inversion: SMRAC with adaptation off), indi or l1."""
+    return "smrac" if sc["controller.law"] == "dynamic_inversion" else sc["controller.law"]
 
 
 def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
@@ -63,7 +62,7 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
     groups: Dict[tuple, List[int]] = {}
     for i, sc in enumerate(scenarios):
         if vectorised(sc):
-            groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"]), []).append(i)
+            groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"], inner_law(sc)), []).append(i)
         else:
             out[i] = sampled_member(sc, keep)
     if len(_CACHE) > _CACHE_LIMIT:
@@ -81,6 +80,7 @@ _CACHE_LIMIT = 256
 
 
 PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")
+LAST_S = 2.0             # the "final" error: the largest over the last 2 s of the run
 TRACE_PERIOD_S = 0.1     # the attitude-error trace of a metrics result: |phi, theta, psi error| every 0.1 s
 
 
@@ -113,7 +113,35 @@ def record_metrics(rec: RunRecord, roll_out_start: float, sc: Scenario) -> dict:
     out["attitude_trace_deg"] = trace
     if "departure_time_s" in m:
         out["departure_time_s"] = m["departure_time_s"]
+    out.update(effort_and_learning(rec, sc))
     return out
+
+
+def effort_and_learning(rec: RunRecord, sc: Scenario) -> dict:
+    """What a record says of the surfaces' work, the attitude after the faults' time, and B_hat's error.
+
+    ``surface_rate_rms_dps`` and ``rate_limit_time_s`` per surface (the true actuator outputs; on a
+    rate limit: moving at 99 % of ``actuators.rate_dps`` or more), ``after_fault_attitude_peak_deg``
+    (the largest attitude error from ``faults.time_s`` on), ``last_attitude_peak_deg`` (the largest
+    over the last ``LAST_S`` seconds of a run in control; NaN for one that departed) and
+    ``B_hat_error_fro`` at the first
+    and the last step (against the true B).
+    """
+    dt = rec.meta["dt"]
+    rate = np.diff(rec.surfaces, axis=0) / dt if len(rec.surfaces) > 1 else np.zeros((0, 3))
+    limit = np.radians(np.asarray(sc["actuators.rate_dps"], dtype=float))
+    on = np.abs(rate) >= 0.99 * np.where(limit > 0, limit, np.inf)
+    e = np.abs(rec.x[:, :3] - rec.ref[:, :3]).max(1) if len(rec.x) else np.zeros(0)
+    after = e[rec.t >= sc["faults.time_s"] - 1e-12]
+    last = e[rec.t >= sc["scenario.duration"] - LAST_S - 1e-12] if rec.meta["status"] == "ok" else np.zeros(0)
+    names = ("aileron", "rudder", "elevator")
+    return {"surface_rate_rms_dps": {n: float(np.degrees(np.sqrt(np.mean(rate[:, i] ** 2)))) if len(rate) else 0.0
+                                     for i, n in enumerate(names)},
+            "rate_limit_time_s": {n: float(on[:, i].sum() * dt) for i, n in enumerate(names)},
+            "after_fault_attitude_peak_deg": float(np.degrees(after.max())) if len(after) else float("nan"),
+            "last_attitude_peak_deg": float(np.degrees(last.max())) if len(last) else float("nan"),
+            "B_hat_error_fro": (float(np.linalg.norm(rec.B_hat[0] - rec.B_true)),
+                                float(np.linalg.norm(rec.B_hat[-1] - rec.B_true)))}
 
 
 class _Metrics:
@@ -136,6 +164,27 @@ class _Metrics:
         self.B_norm = np.zeros(n)
         self.stride = trace_stride(batch.dt)
         self.trace = np.full((n, batch.steps // self.stride + 1, 3), np.nan)
+        self.dt = batch.dt
+        self.rate_limit = np.where(batch.rate > 0, 0.99 * batch.rate, np.inf)
+        self.rate_sumsq = np.zeros((n, 3))
+        self.rate_count = np.zeros(n, dtype=int)
+        self.on_limit = np.zeros((n, 3), dtype=int)
+        self.fault_time = np.array([s["faults.time_s"] for s in sc]) - 1e-12
+        self.after_peak = np.full(n, np.nan)
+        self.last_time = np.array([s["scenario.duration"] for s in sc]) - LAST_S - 1e-12
+        self.last_peak = np.full(n, np.nan)
+        self.B_true = np.stack([ac.b_matrix(o.truth) for o in batch.objects])
+        self.B_err = np.zeros((n, 2))
+
+    def add_surfaces(self, alive, k, before, after) -> None:
+        """The surfaces' motion over step k (k >= 1; the record's np.diff of its surface positions)."""
+        if k == 0:
+            return
+        rows = np.flatnonzero(alive)
+        rate = (after[rows] - before[rows]) / self.dt
+        self.rate_sumsq[rows] += rate ** 2
+        self.rate_count[rows] += 1
+        self.on_limit[rows] += np.abs(rate) >= self.rate_limit[rows]
 
     def add(self, alive, k, t, x, ref, A_hat, B_hat, diag) -> None:
         e = np.degrees(x - np.concatenate([ref[:, :6], ref[:, 12:14]], 1))
@@ -158,6 +207,15 @@ class _Metrics:
         self.dead_zone[rows] += diag[rows, 4] > 0.5
         self.sigma_min[rows] = np.minimum(self.sigma_min[rows], diag[rows, 9])
         self.A_norm[rows] = np.maximum(self.A_norm[rows], np.sqrt(np.einsum("nij,nij->n", A_hat[rows], A_hat[rows])))
+        att = np.abs(e[rows, :3]).max(1)
+        late = t >= self.fault_time[rows]
+        self.after_peak[rows] = np.where(late, np.fmax(self.after_peak[rows], att), self.after_peak[rows])
+        final = t >= self.last_time[rows]
+        self.last_peak[rows] = np.where(final, np.fmax(self.last_peak[rows], att), self.last_peak[rows])
+        B_err = np.sqrt(np.einsum("nij,nij->n", B_hat[rows] - self.B_true[rows], B_hat[rows] - self.B_true[rows]))
+        if k == 0:
+            self.B_err[rows, 0] = B_err
+        self.B_err[rows, 1] = B_err
         self.B_norm[rows] = np.maximum(self.B_norm[rows], np.sqrt(np.einsum("nij,nij->n", B_hat[rows], B_hat[rows])))
 
     def result(self, i: int, dt: float, meta: dict) -> dict:
@@ -176,6 +234,14 @@ class _Metrics:
                "attitude_trace_deg": self.trace[i]}
         if "departure_time" in meta:
             out["departure_time_s"] = meta["departure_time"]
+        names = ("aileron", "rudder", "elevator")
+        c = self.rate_count[i]
+        out["surface_rate_rms_dps"] = {n: float(np.degrees(np.sqrt(self.rate_sumsq[i, q] / c))) if c else 0.0
+                                       for q, n in enumerate(names)}
+        out["rate_limit_time_s"] = {n: float(self.on_limit[i, q] * dt) for q, n in enumerate(names)}
+        out["after_fault_attitude_peak_deg"] = float(self.after_peak[i])
+        out["last_attitude_peak_deg"] = float(self.last_peak[i]) if meta["status"] == "ok" else float("nan")
+        out["B_hat_error_fro"] = (float(self.B_err[i, 0]), float(self.B_err[i, 1]))
         return out
 
 
@@ -268,8 +334,9 @@ class _Batch:
         self.line = np.zeros((self.n, max(1, self.delay.max()) + 1, 3))
         self.surfaces = np.zeros((self.n, 3))
         # controller
-        smr = [o.controller.smrac for o in objs]
-        g = [s.gains for s in smr]
+        self.law = inner_law(sc0)
+        smr = [o.controller.estimates for o in objs]      # SMRAC's estimates, or a law's fixed model
+        g = [gains(sc, cache) for sc in self.scenarios]
         self.u_lo = np.stack([o.nominal.surface_min for o in objs])
         self.u_hi = np.stack([o.nominal.surface_max for o in objs])
         self.Am = np.stack([np.diag(x.Am) for x in g])
@@ -283,14 +350,20 @@ class _Batch:
         self.hedge = np.array([x.hedge for x in g])
         self.e_mod = col([x.e_mod for x in g])
         self.kappa = col([x.normalize for x in g])
-        self.filter_gain = col([s._filter_gain for s in smr])
+        smrac = self.law == "smrac"
+        if not smrac:                       # the laws on SMRAC's outer loop learn nothing here
+            self.adapt[:] = False
+        self.filter_gain = col([s._filter_gain if smrac else 0.0 for s in smr])
         # projection boxes as arrays (+-inf where a member has none)
         inf_box = ((np.full((3, 10), -np.inf), np.full((3, 10), np.inf)), (np.full((3, 3), -np.inf), np.full((3, 3), np.inf)))
-        boxes = [s._box if s._box is not None else inf_box for s in smr]
-        self.has_box = any(s._box is not None for s in smr)
+        boxes = [s._box if smrac and s._box is not None else inf_box for s in smr]
+        self.has_box = smrac and any(s._box is not None for s in smr)
         self.A_lo, self.A_hi = (np.stack([b[0][j] for b in boxes]) for j in (0, 1))
         self.B_lo, self.B_hi = (np.stack([b[1][j] for b in boxes]) for j in (0, 1))
-        self.A_mask, self.B_mask = smr[0].A_mask, smr[0].B_mask
+        if smrac:
+            self.A_mask, self.B_mask = smr[0].A_mask, smr[0].B_mask
+        self._init_law(objs)
+        self._init_faults(objs)
         self.A_hat = np.stack([s.A_hat for s in smr])
         self.B_hat = np.stack([s.B_hat for s in smr])
         self.A_0, self.B_0 = self.A_hat.copy(), self.B_hat.copy()
@@ -303,7 +376,7 @@ class _Batch:
         # which options any member uses (the others' terms are skipped for the whole batch)
         self.any_ab_loop = bool(self.ab_loop.any())
         self.any_filter = bool(self.filter_gain.any())
-        self.any_hedge = bool(self.hedge.any())
+        self.any_hedge = smrac and bool(self.hedge.any())
         self.has_dead_zone = self.dz.any(1)
         self.any_dead_zone = bool(self.has_dead_zone.any())
         self.any_normalize = bool(self.kappa.any())
@@ -313,6 +386,49 @@ class _Batch:
         self.any_lag = bool((self.bw > 0).any())
         diagonal = np.all(self.P == self.P * np.eye(3), axis=(1, 2))
         self.P_diag = np.diagonal(self.P, axis1=1, axis2=2).copy() if diagonal.all() else None
+
+    def _init_law(self, objs) -> None:
+        """The state of the INDI or L1 law of every member (``aircraft.laws``), as arrays."""
+        n = self.n
+        self.dead_zone_active = np.zeros(n, dtype=bool)
+        self.projection_active = np.zeros(n, dtype=bool)
+        self.saturated = np.zeros((n, 3), dtype=bool)
+        if self.law == "indi":
+            filters = [o.controller._rates for o in objs]        # rates and surfaces share the filter
+            self.f_Ad = np.stack([f.Ad for f in filters])          # (N, 2, 2)
+            self.f_Bd = np.stack([f.Bd for f in filters])          # (N, 2)
+            self.z_rates = np.zeros((n, 2, 3))
+            self.z_surf = np.zeros((n, 2, 3))
+            self.delta_f = None
+            self.nu_k = np.zeros((n, 3))
+            self.omega_dot_f = np.zeros((n, 3))
+        elif self.law == "l1":
+            ctrls = [o.controller for o in objs]
+            self.l1_a = np.array([c.a for c in ctrls])
+            self.l1_decay = np.array([c._decay for c in ctrls])
+            self.l1_gain = np.array([c._adapt_gain for c in ctrls])
+            self.l1_eta_decay = np.array([c._eta_decay for c in ctrls])
+            self.l1_command_input = np.array([c.predictor_input == "command" for c in ctrls])
+            self.omega_hat = None
+            self.sigma_hat, self.eta, self.omega_tilde = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+
+    def _init_faults(self, objs) -> None:
+        """In-flight faults (``FaultSpec``) as arrays: the step, effectiveness, a stuck surface, the damaged coefficients."""
+        faults = [o.plant.fault for o in objs]
+        self.any_fault = any(f is not None for f in faults)
+        if not self.any_fault:
+            return
+        never = self.steps + 10
+        self.fault_step = np.array([f.step if f is not None else never for f in faults])
+        self.fault_eff = np.stack([np.array(f.effectiveness if f is not None else (1.0, 1.0, 1.0)) for f in faults])
+        self.fault_stuck = np.array([f.stuck if f is not None and f.stuck is not None else -1 for f in faults])
+        self.stuck_at = np.zeros(self.n)
+        damaged = [f.damaged if f is not None and f.damaged is not None else o.truth for f, o in zip(faults, objs)]
+        self.any_damage = any(f is not None and f.damaged is not None for f in faults)
+        if self.any_damage:
+            self.truth_damaged = {k: np.array([P[k] for P in damaged], dtype=float) for k in ac.DERIVATIVES}
+            self.coef_damaged = coefficient_rows(self.truth_damaged)
+            self.has_damage = np.array([f is not None and f.damaged is not None for f in faults])
 
     # -- the law ----------------------------------------------------------------------------
     def _alpha_beta_rates(self, x):
@@ -346,12 +462,18 @@ class _Batch:
              - self.lam[:, None] * s_dot - K.J_dot(sigma_dot, omega))
         p, q, r = omega[:, 0], omega[:, 1], omega[:, 2]
         H = np.stack([-self.nom["i1"] * q * r, self.nom["i2"] * p * r, -self.nom["i3"] * p * q], -1)
-        psi = K.J_inv(v) - H
+        nu = K.J_inv(v)                                    # core.desired_acceleration
+        psi = nu - H
         da = eta[:, 0] - self.n_alpha0
         b = eta[:, 1]
         G = self.n_gV * (np.cos(sigma[:, 1]) * np.cos(sigma[:, 0]) - self.n_c0)
         g = np.stack([b, q, r, b * da, r * da, p, da, p * b, G, p * da], -1)
-        u = solve_3x3(self.B_hat, psi - _mv(self.A_hat, g))
+        if self.law == "indi":
+            u = self._indi_command(x, ref, nu)
+        elif self.law == "l1":
+            u = self._l1_command(x, nu, g, H)
+        else:
+            u = solve_3x3(self.B_hat, psi - _mv(self.A_hat, g))
         if self.any_filter:
             u_0 = solve_3x3(self.B_0, psi - _mv(self.A_0, g))
             fg = self.filter_gain[:, None]
@@ -361,11 +483,65 @@ class _Batch:
         self.saturated = clipped != u
         return clipped, K, y, g
 
+    # INDI and L1 (``aircraft.laws.IndiController``, ``L1Controller``), member for member
+    def _indi_command(self, x, ref, nu):
+        if self.delta_f is None:                  # the first step: no history; the filters start on it
+            self.omega_dot_f = np.zeros((self.n, 3))
+            delta_f = ref[:, 9:12]
+        else:
+            self.omega_dot_f = self.z_rates[:, 1].copy()
+            delta_f = self.delta_f
+        self.nu_k = nu
+        self._x_seen = x
+        return delta_f + solve_3x3(self.B_0, nu - self.omega_dot_f)
+
+    def _filter(self, z, u, first):
+        if first:
+            z[:, 0], z[:, 1] = u, 0.0
+        return np.einsum("nij,njk->nik", self.f_Ad, z) + self.f_Bd[:, :, None] * u[:, None, :]
+
+    def _indi_step(self, applied):
+        first = self.delta_f is None
+        self.z_rates = self._filter(self.z_rates, self._x_seen[:, 3:6], first)
+        self.z_surf = self._filter(self.z_surf, applied, first)
+        self.delta_f = self.z_surf[:, 0].copy()
+
+    def _l1_command(self, x, nu, g, H):
+        omega = x[:, 3:6]
+        if self.omega_hat is None:
+            self.omega_hat = omega.copy()
+        self.omega_tilde = self.omega_hat - omega
+        self.sigma_hat = self.l1_gain[:, None] * self.omega_tilde
+        e = self.l1_eta_decay[:, None]
+        self.eta = e * self.eta + (1.0 - e) * self.sigma_hat
+        self._l1_omega, self._l1_g, self._l1_H = omega.copy(), g, H
+        return solve_3x3(self.B_0, nu - _mv(self.A_0, g) - H - self.eta)
+
+    def _l1_step(self, u, applied):
+        delta = np.where(self.l1_command_input[:, None], u, applied)
+        f = _mv(self.A_0, self._l1_g) + _mv(self.B_0, delta) + self._l1_H + self.sigma_hat
+        d = self.l1_decay[:, None]
+        self.omega_hat = d * self.omega_hat + (1.0 - d) * (self._l1_omega + f / self.l1_a[:, None])
+
+    def law_diagnostics(self):
+        """The law's own columns after the common ten (``diagnostic_labels``)."""
+        if self.law == "indi":
+            delta_f = self.delta_f if self.delta_f is not None else np.zeros((self.n, 3))
+            return [self.nu_k, self.omega_dot_f, delta_f]
+        if self.law == "l1":
+            return [self.sigma_hat, self.eta, self.omega_tilde]
+        return []
+
     def step_estimates(self, u, K, y, g, applied):
-        """One Euler step of the estimates, as ``SmracController.step_estimates``.
+        """One Euler step of the estimates, as ``SmracController.step_estimates`` (INDI: its filters;
+        L1: its predictor).
 
         An option no member uses is skipped (its term would be zero or the identity for all).
         """
+        if self.law == "indi":
+            return self._indi_step(applied)
+        if self.law == "l1":
+            return self._l1_step(u, applied)
         if self.any_filter:
             self.u_ad = self.u_ad_next
         if self.any_hedge:
@@ -435,6 +611,17 @@ class _Batch:
             out = np.where(on_rate, delta0 + sign * self.rate * tau, after)
         return np.where(e0 == 0.0, delta0, out)
 
+    def _fault_surfaces(self, stages, k):
+        """A stuck surface stays where it was when its fault came (``ActuatedPlant.actuate``)."""
+        stuck = self.fault_stuck >= 0
+        if not stuck.any():
+            return stages
+        rows = np.flatnonzero(stuck & (k >= self.fault_step))
+        starting = rows[self.fault_step[rows] == k]
+        self.stuck_at[starting] = self.surfaces[starting, self.fault_stuck[starting]]
+        stages[:, rows, self.fault_stuck[rows]] = self.stuck_at[rows]
+        return stages
+
     def actuate_and_step(self, u, k, integrate: bool):
         """``AircraftPlant.actuate`` (+ RK4 when ``integrate``) for every member."""
         dt = self.dt
@@ -461,10 +648,22 @@ class _Batch:
             stages = np.where(lagged[None, :, None], self._lag(start, target, tau), held[None])
         else:
             stages = np.broadcast_to(held, (2 * self.substeps + 1,) + held.shape)
+        if self.any_fault:
+            stages = self._fault_surfaces(np.array(stages), k)
         self.surfaces = stages[-1].copy()
         if not integrate:
             return
-        F = np.ascontiguousarray(self._forcing(stages))         # (stages, 3, N)
+        if self.any_fault:
+            active = (k >= self.fault_step)[:, None]
+            felt = stages * np.where(active, self.fault_eff, 1.0)[None]     # what the airframe feels
+            if self.any_damage and (k == self.fault_step).any():
+                now = self.has_damage & (k == self.fault_step)
+                self.coef[:, now] = self.coef_damaged[:, now]
+                for key in ("lda", "ldr", "mde", "nda", "ndr"):
+                    self.truth[key] = np.where(now, self.truth_damaged[key], self.truth[key])
+            F = np.ascontiguousarray(self._forcing(felt))
+        else:
+            F = np.ascontiguousarray(self._forcing(stages))     # (stages, 3, N)
         self.x = rk4_period(self.x, F, self.coef, self.t_alpha0, self.t_sa0, self.t_ca0, self.t_gV, self.t_c0,
                             h, self.substeps, self.alive)
 
@@ -501,7 +700,7 @@ class _Batch:
             sigma_min = sigma_min_3x3(self.B_hat)
             diag = np.concatenate([y, V[:, None], self.dead_zone_active[:, None].astype(float),
                                    self.projection_active[:, None].astype(float),
-                                   self.saturated.astype(float), sigma_min[:, None]], 1)
+                                   self.saturated.astype(float), sigma_min[:, None]] + self.law_diagnostics(), 1)
             if acc is not None:
                 acc.add(self.alive, k, t, x, ref, rec["A_hat"].pop(), rec["B_hat"].pop(), diag)
             else:
@@ -511,7 +710,10 @@ class _Batch:
                 rec["ref"].append(ref)
                 rec["u"].append(u)
                 rec["measured"].append(np.concatenate([x_seen, surfaces_seen], 1))
+            before = self.surfaces.copy() if acc is not None else None
             self.actuate_and_step(u, k, integrate=k < steps)
+            if acc is not None:
+                acc.add_surfaces(self.alive, k, before, self.surfaces)
             if acc is None:
                 rec["surfaces"].append(self.surfaces.copy())
         arrays = {key: np.stack(v, 1) if v else np.zeros((n, 0)) for key, v in rec.items()}

@@ -11,7 +11,7 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.controller import AircraftController
 from smrac_ros.aircraft.estimates import EstimatesFileError, load_estimates
 from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSpec
-from smrac_ros.aircraft.plant import AircraftPlant, FaultSpec
+from smrac_ros.aircraft.plant import ActuatedPlant, AircraftPlant, FaultSpec
 from smrac_ros.aircraft.sensors import Sensors, SensorSpec
 from smrac_ros.core import SmracGains
 from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, Scenario, ScenarioError
@@ -159,7 +159,7 @@ def maneuver(sc: Scenario, nominal: ac.AircraftParams) -> HeldInputReference:
     return HeldInputReference(design(sc, nominal), sc.dt_ns, sc["scenario.plant_substeps"])
 
 
-GAIN_KEYS = ("controller.Am_diag", "controller.lam", "controller.R_diag", "controller.Gamma1_diag",
+GAIN_KEYS = ("controller.law", "controller.Am_diag", "controller.lam", "controller.R_diag", "controller.Gamma1_diag",
              "controller.Gamma2_diag", "controller.nu", "controller.dead_zone", "controller.adapt", "controller.b_floor",
              "controller.propagate_inverse", "controller.hedge", "controller.e_mod", "controller.normalize",
              "controller.box_fraction", "controller.filter_bandwidth_rad_s")
@@ -185,7 +185,7 @@ def gains(sc: Scenario, cache=None) -> SmracGains:
         return SmracGains(np.diag(sc["controller.Am_diag"]), sc["controller.lam"], np.diag(sc["controller.R_diag"]),
                           np.diag(sc["controller.Gamma1_diag"]), np.diag(sc["controller.Gamma2_diag"]),
                           nu=sc["controller.nu"], dead_zone=np.array(sc["controller.dead_zone"]),
-                          adapt=sc["controller.adapt"], b_floor=floor if floor > 0 else None,
+                          adapt=sc["controller.adapt"] and sc["controller.law"] != "dynamic_inversion", b_floor=floor if floor > 0 else None,
                           propagate_inverse=sc["controller.propagate_inverse"], hedge=sc["controller.hedge"],
                           e_mod=sc["controller.e_mod"], normalize=sc["controller.normalize"],
                           box_fraction=sc["controller.box_fraction"] or None,
@@ -194,8 +194,33 @@ def gains(sc: Scenario, cache=None) -> SmracGains:
         raise ScenarioError(f"controller.{exc}") from None
 
 
-def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None) -> AircraftController:
-    """The aircraft controller, starting from the nominal model or ``controller.initial_estimates_file``."""
+LAW_KEYS = ("controller.law", "controller.indi_filter_rad_s", "controller.indi_filter_damping",
+            "controller.indi_surfaces", "controller.l1_bandwidth_rad_s", "controller.l1_predictor_pole_rad_s",
+            "controller.l1_predictor_input")
+
+
+def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):
+    """The law of ``controller.law`` on the known model (an ``AircraftController`` for SMRAC and dynamic
+    inversion, starting from the nominal model or ``controller.initial_estimates_file``; an
+    ``IndiController`` or ``L1Controller`` otherwise)."""
+    law = sc["controller.law"]
+    if law in ("indi", "l1"):
+        from smrac_ros.aircraft import laws
+        loop = (nominal, gains(sc, cache), sc["controller.alpha_beta_loop"], sc["controller.k_alpha"],
+                sc["controller.k_beta"])
+        dt = sc.dt_ns * 1e-9
+        if law == "indi":
+            actuator = None
+            if sc["controller.indi_surfaces"] == "model":
+                actuator = ActuatedPlant(nominal.surface_rate, nominal.surface_min, nominal.surface_max,
+                                         sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"],
+                                         sc["actuators.delay_steps"])
+            return laws.IndiController(*loop, sample_time=dt, filter_bandwidth=sc["controller.indi_filter_rad_s"],
+                                       filter_damping=sc["controller.indi_filter_damping"],
+                                       surfaces=sc["controller.indi_surfaces"], actuator=actuator)
+        return laws.L1Controller(*loop, sample_time=dt, bandwidth=sc["controller.l1_bandwidth_rad_s"],
+                                 predictor_pole=sc["controller.l1_predictor_pole_rad_s"],
+                                 predictor_input=sc["controller.l1_predictor_input"])
     initial = None
     if sc["controller.initial_estimates_file"]:
         try:

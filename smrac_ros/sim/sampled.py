@@ -102,8 +102,8 @@ def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
             break
         x_seen, surfaces_seen = o.sensors.measure(x, o.plant.surfaces)     # both at t_k
         u = o.controller.command(x_seen, ref)
-        rec["A_hat"].append(o.controller.smrac.A_hat)
-        rec["B_hat"].append(o.controller.smrac.B_hat)
+        rec["A_hat"].append(o.controller.estimates.A_hat)
+        rec["B_hat"].append(o.controller.estimates.B_hat)
         o.controller.step_estimates(dt, u, surfaces_seen)
         rec["measured"].append(np.concatenate([x_seen, surfaces_seen]))
         rec["diagnostics"].append(o.controller.diagnostics())

@@ -216,13 +216,18 @@ def run_stage(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress
     return {"members_run": len(todo), "elapsed_s": elapsed, "members_per_s": len(todo) / elapsed if todo else None}
 
 
-def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: bool, engine_name: str) -> dict:
-    """The time-delay margin of every member (chunks of the members table, bisection inside each)."""
+def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: bool, engine_name: str,
+            prefix: str = "tdm") -> dict:
+    """The time-delay margin of every member (chunks of the members table, bisection inside each).
+
+    ``prefix`` "tdm": the input delay (``actuators.delay_steps``); "tlm": the sensor latency.
+    """
     t = store.table("members")
-    done = store.done("tdm")
+    done = store.done(prefix)
     rows = [(m, s == "ok", p) for m, s, p in zip(t.column("member").to_pylist(), t.column("status").to_pylist(),
                                                  t.column("passed").to_pylist()) if m not in done]
-    bar = Progress(t.num_rows, len(done), 0, "time-delay margin", progress)
+    bar = Progress(t.num_rows, len(done), 0, {"tdm": "time-delay margin", "tlm": "sensor-latency margin"}[prefix],
+                   progress)
     t0 = time.perf_counter()
     try:
         if rows:
@@ -231,8 +236,8 @@ def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: 
             ok = chunked([r[1] for r in rows], size)
             pas = chunked([r[2] for r in rows], size)
             for res in engine.map(runner.time_delay_margins, spec.payload(), chunks, ok, pas,
-                                  [engine_name] * len(chunks)):
-                store.write_chunk("tdm", res["columns"])
+                                  [engine_name] * len(chunks), [prefix] * len(chunks)):
+                store.write_chunk(prefix, res["columns"])
                 bar.update(len(res["columns"]["member"]), 0)
                 _check_stop()
     finally:
@@ -334,6 +339,72 @@ def run_resilience(spec: CampaignSpec, key: str, values: list, root: Path, engin
     return out
 
 
+def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Engine, progress: bool,
+                engine_name: str, resume: bool, margins: bool, faults: bool, resilience) -> dict:
+    """Every law on the same members (``campaign.compare``): the campaign, its margins, faults, a sweep.
+
+    ``DIR/<law>/`` holds each law's campaign (members.parquet, summary.json, plots/), with
+    ``faults/<case>/`` and ``resilience/<key>=<value>/`` below it; ``DIR/comparison.json``,
+    ``comparison.md`` and ``plots/`` the comparison.
+    """
+    from smrac_ros.campaign import compare
+    from smrac_ros.sim.batched import trace_stride
+    result = {"campaign": spec.name, "members": spec.runs, "laws": {}, "faults": {}, "resilience": None}
+    tables, envelopes = {}, {}
+    for law in laws:
+        sub = spec.with_overrides({"controller.law": law}, name=f"{spec.name}.{law}")
+        store = CampaignStore(root / law, sub, resume)
+        facts = {"members": run_stage(sub, store, engine, progress, engine_name, desc=f"{law}")}
+        if margins:
+            facts["input_delay_margin"] = run_tdm(sub, store, engine, progress, engine_name, "tdm")
+            facts["sensor_latency_margin"] = run_tdm(sub, store, engine, progress, engine_name, "tlm")
+        _check_stop()
+        finish(sub, store, True, facts, worst=False)
+        tables[law] = store.consolidate()
+        envelopes[law] = store.envelope()
+        result["laws"][law] = compare.law_row(tables[law])
+    if faults:
+        for case, over in compare.FAULT_CASES.items():
+            if "faults.derivatives_fraction" in over and spec.base()["plant.backend"] != "structured":
+                result.setdefault("faults_skipped", {})[case] = ("a damage draw changes the structured plant's "
+                                                                 "derivatives; JSBSim flies its own tables")
+                continue
+            result["faults"][case] = {}
+            for law in laws:
+                sub = spec.with_overrides(dict(over, **{"controller.law": law, "faults.time_s": compare.FAULT_TIME_S}),
+                                          name=f"{spec.name}.{law}.{case}")
+                folder = root / law / "faults" / case.replace(" ", "_").replace("%", "pct").replace(",", "")
+                folder.parent.mkdir(parents=True, exist_ok=True)
+                store = CampaignStore(folder, sub, resume)
+                run_stage(sub, store, engine, progress, engine_name, desc=f"{law}, {case}")
+                result["faults"][case][law] = compare.fault_row(store.consolidate())
+                _check_stop()
+    if resilience:
+        key, values = resilience
+        res = {"key": key, "values": values, "runs": spec.runs, "laws": {}}
+        for law in laws:
+            points = []
+            for v in values:
+                sub = spec.with_overrides({"controller.law": law, key: v}, name=f"{spec.name}.{law}.{key}={v}")
+                folder = root / law / "resilience" / f"{key}={v}"
+                folder.parent.mkdir(parents=True, exist_ok=True)
+                store = CampaignStore(folder, sub, resume)
+                run_stage(sub, store, engine, progress, engine_name, desc=f"{law}, {key}={v}")
+                t = store.consolidate()
+                points.append({"value": v, "members": t.num_rows,
+                               "in_control": int(t.num_rows - sum(t.column("departed").to_pylist())),
+                               "passed": int(sum(t.column("passed").to_pylist()))})
+                _check_stop()
+            res["laws"][law] = points
+        result["resilience"] = res
+    compare.write(root, result)
+    dt = spec.base().dt_ns * 1e-9
+    result["plots"] = [str(p.relative_to(root)) for p in
+                       compare.plots(root, tables, envelopes, trace_stride(dt) * dt, result["resilience"])]
+    compare.write(root, result)
+    return result
+
+
 _STOP = threading.Event()
 
 
@@ -366,6 +437,13 @@ def main(argv=None) -> int:
     ap.add_argument("-p", dest="overrides", action="append", default=[],
                     help="key:=value override of the base scenario (as run_all -p)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--compare", metavar="LAW,LAW,...", help="fly the same members (same draws, same noise) under "
+                    "each of these laws (smrac, indi, l1, dynamic_inversion): their campaigns, both time-delay "
+                    "margins (input delay, sensor latency), the fault cases and a sweep (--resilience, default "
+                    "perturbation.fraction=0.1,...,0.6); one table (comparison.md) and one set of figures")
+    ap.add_argument("--no-margins", action="store_true", help="with --compare: skip the two margins")
+    ap.add_argument("--no-faults", action="store_true", help="with --compare: skip the fault cases")
+    ap.add_argument("--no-resilience", action="store_true", help="with --compare: skip the sweep")
     args = ap.parse_args(argv)
     try:
         if args.workers is not None and args.workers < 0:
@@ -385,14 +463,28 @@ def main(argv=None) -> int:
             else:
                 sys.stdout.write(text)
             return 0
-        resilience = parse_resilience(args.resilience, spec) if args.resilience else None
-        root = Path(args.output or f"runs/campaign_{spec.name}")
+        compare_laws = None
+        if args.compare is not None:
+            from smrac_ros.campaign.compare import parse_laws
+            try:
+                compare_laws = parse_laws(args.compare)
+            except ValueError as exc:
+                raise CampaignError(str(exc)) from None
+        default_sweep = "perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"
+        if compare_laws is not None:
+            sweep = None if args.no_resilience else parse_resilience(args.resilience or default_sweep, spec)
+            resilience = None
+        else:
+            resilience = parse_resilience(args.resilience, spec) if args.resilience else None
+        root = Path(args.output or f"runs/{'compare' if compare_laws else 'campaign'}_{spec.name}")
         if args.output is None:
             root.parent.mkdir(parents=True, exist_ok=True)
-        if resilience:
+        if resilience or compare_laws:
             store = None
             if root.is_dir() and any(root.iterdir()) and not args.resume:
                 raise CampaignError(f"--output {root}: exists and is not empty; pass --resume to continue it")
+            if not root.parent.is_dir():
+                raise CampaignError(f"--output {root}: parent {root.parent} does not exist")
             root.mkdir(exist_ok=True)
         else:
             store = CampaignStore(root, spec, args.resume)
@@ -411,6 +503,12 @@ def main(argv=None) -> int:
             return 2
         print(f"campaign {spec.name}: {spec.runs} members on {engine.describe()} -> {root}", file=sys.stderr)
         progress = not args.no_progress
+        if compare_laws:
+            out = run_compare(spec, compare_laws, root, engine, progress, args.engine, args.resume,
+                              not args.no_margins, not args.no_faults, sweep)
+            sys.stdout.write((root / "comparison.md").read_text())
+            print(f"campaign: comparison in {root} (comparison.md, comparison.json, plots/, one folder per law)")
+            return 0
         if resilience:
             out = run_resilience(spec, resilience[0], resilience[1], root, engine, progress, args.engine)
             for p in out["points"]:

@@ -214,3 +214,19 @@ def test_the_stack_measures_through_the_sensors_and_records_the_truth_apart(tmp_
     np.testing.assert_array_equal(rates, sim.measured[:, 3:6])
     truth = np.array([m.data[1:9] for _, m in topics["/aircraft/truth"]])
     np.testing.assert_array_equal(truth, sim.x)
+
+
+@pytest.mark.parametrize("law", ["indi", "l1"])
+def test_the_stack_flies_every_law_as_the_sampled_simulator_does(tmp_path, law):
+    code, out = _run_in_process(tmp_path, {"scenario.duration": 2.0, "controller.law": law},
+                                config="paper_disturbed_actuators.yaml")
+    assert code == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    sim = run_sampled(sc)
+    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    np.testing.assert_array_equal(rec.x, sim.x)
+    np.testing.assert_array_equal(rec.u, sim.u)
+    np.testing.assert_array_equal(rec.diagnostics, sim.diagnostics)
+    msg = read_topics(out / "run.mcap")["/controller/diagnostics"][0][1]
+    labels = msg.layout.dim[0].label.split(",")
+    assert labels == ["t_ns"] + list(build(sc).controller.diagnostic_labels) and len(labels) == 20

@@ -1,0 +1,84 @@
+"""The written tuning procedure of the baseline laws (INDI, L1), on seeds that are never evaluated.
+
+    python bench/tune_laws.py [--seeds 1000-1009] [--config paper_disturbed_actuators.yaml]
+
+Procedure (the same for each law, stated in the manual's comparison page):
+
+1. Case: ``config/paper_disturbed_actuators.yaml`` (the F-16 actuator, the paper's 30 % error, its
+   initial errors and disturbance) with the flight-grade sensor preset
+   (``config/sensors_flight_grade.yaml``), perturbation and sensor seeds 1000-1009. The
+   comparison evaluates seeds below 1000 only.
+2. Grid: INDI's filter natural frequency omega_n in {20, 30, 40, 60, 80, 100, 120, 160} rad/s (damping 0.7,
+   the usual choice); L1's predictor pole a in {0.3, 1, 3, 10} rad/s by the filter bandwidth w_c
+   in {10, 20, 40, 80, 160} rad/s. SMRAC's outer loop (A_m, lambda) is every law's and is not tuned.
+3. Score of a setting: every seed in control, else it is out; then the worst peak attitude error
+   [deg] + the median final attitude error over the last 2 s [deg] + 0.05 x the median surface-rate
+   RMS [deg/s] (so that a setting cannot buy tracking with surface activity the sensors' noise
+   drives). The lowest score wins.
+4. A winner on the edge of its grid extends that axis once (so INDI's grid went past 100 rad/s to
+   120 and 160, L1's w_c past 80 to 160).
+
+Prints every setting's numbers and the winner of each law, side by side in one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+
+import numpy as np
+
+from smrac_ros.scenario import Scenario, shipped_config
+from smrac_ros.sim.sampled import run_sampled
+
+GRIDS = {
+    "indi": [{"controller.indi_filter_rad_s": w} for w in (20.0, 30.0, 40.0, 60.0, 80.0, 100.0, 120.0, 160.0)],
+    "l1": [{"controller.l1_predictor_pole_rad_s": a, "controller.l1_bandwidth_rad_s": wc}
+           for a, wc in itertools.product((0.3, 1.0, 3.0, 10.0), (10.0, 20.0, 40.0, 80.0, 160.0))],
+}
+RATE_WEIGHT = 0.05
+
+
+def member_numbers(sc: Scenario):
+    """(in control, peak attitude error, final error over the last 2 s [deg], surface-rate RMS [deg/s])."""
+    rec = run_sampled(sc)
+    e = np.degrees(np.abs(rec.x[:, :3] - rec.ref[:, :3]).max(1))
+    last = rec.t >= rec.t[-1] - 2.0
+    rate = np.degrees(np.diff(rec.surfaces, axis=0) / rec.meta["dt"])
+    return rec.meta["status"] == "ok", float(e.max()), float(e[last].max()), float(np.sqrt(np.mean(rate ** 2)))
+
+
+def score(rows) -> float:
+    if not all(r[0] for r in rows):
+        return float("inf")
+    return (max(r[1] for r in rows) + float(np.median([r[2] for r in rows]))
+            + RATE_WEIGHT * float(np.median([r[3] for r in rows])))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default="1000-1009", help="first-last (never evaluated: the comparison uses < 1000)")
+    ap.add_argument("--config", default="paper_disturbed_actuators.yaml")
+    ap.add_argument("--sensors", default="sensors_flight_grade.yaml")
+    ap.add_argument("--laws", default="indi,l1")
+    args = ap.parse_args()
+    lo, hi = (int(v) for v in args.seeds.split("-"))
+    files = [shipped_config(args.config), shipped_config(args.sensors)]
+    for law in args.laws.split(","):
+        t0 = time.time()
+        results = []
+        for setting in GRIDS[law]:
+            rows = [member_numbers(Scenario.from_files(files, dict(setting, **{
+                "controller.law": law, "perturbation.seed": s, "sensors.seed": s}))) for s in range(lo, hi + 1)]
+            results.append((score(rows), setting, rows))
+            print(f"{law} {setting}: in control {sum(r[0] for r in rows)}/{len(rows)}, worst peak "
+                  f"{max(r[1] for r in rows):.2f} deg, median final {np.median([r[2] for r in rows]):.3f} deg, "
+                  f"median surface rate {np.median([r[3] for r in rows]):.1f} deg/s, score {results[-1][0]:.3f}",
+                  flush=True)
+        best = min(results, key=lambda r: r[0])
+        print(f"== {law}: {best[1]} (score {best[0]:.3f}; {time.time() - t0:.0f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,30 @@
+# The comparison on the structured plant: the F-16's actuator (paper_disturbed_actuators.yaml: 20.2 rad/s
+# lag, rate limits aileron 80, rudder 120, elevator 60 deg/s) with the flight-grade sensor preset, the
+# paper's dispersions (perturbation seed, initial errors, disturbance direction) and the sensor noise
+# drawn per member. Every law flies the same members:
+#   scripts/campaign --config config/compare_actuators.yaml --compare smrac,indi,l1,dynamic_inversion
+# Evaluated members are indices 0..999 of this master seed; the laws were tuned on seeds 1000-1009
+# of the undispersed case (bench/tune_laws.py), which no member here uses as its perturbation draw.
+campaign:
+  name: compare_actuators
+  base: [paper_disturbed_actuators.yaml, sensors_flight_grade.yaml]
+  overrides:                       # each law as its _actuators config ships it (bench/tune_laws.py's picks)
+    controller.indi_filter_rad_s: 160.0
+    controller.l1_predictor_pole_rad_s: 3.0
+    controller.l1_bandwidth_rad_s: 160.0
+  runs: 1000
+  master_seed: 20261218
+  sampler: random
+  rank_by: all.attitude.peak
+  worst_k: 0
+  tdm_max_extra_steps: 40          # both margins search 0 .. 400 ms
+dispersions:
+  perturbation.seed: {dist: seed}
+  sensors.seed: {dist: seed}
+  initial_errors.attitude_deg: {dist: uniform, low: -5.0, high: 5.0}
+  initial_errors.body_rates_dps: {dist: uniform, low: -5.0, high: 5.0}
+  initial_errors.air_data_deg: {dist: uniform, low: -1.0, high: 1.0}
+  disturbance.accel_dps2: {dist: direction}
+criteria:
+  - {metric: departed, max: 0}                 # no loss of control
+  - {metric: all.attitude.peak, max: 8.0}      # max attitude error <= 8 deg

@@ -1,0 +1,29 @@
+# f16_disturbed.yaml with L1 adaptive control (controller.law: l1) in place of SMRAC: dynamic inversion with the
+# known model on SMRAC's outer loop, plus a rate predictor driven by the measured surfaces, piecewise-constant
+# adaptation at the control rate and C(s) = w_c / (s + w_c). Pole and bandwidth are bench/tune_laws.py's pick
+# on seeds 1000-1009 (flight-grade sensors). Manual: "Against the laws practitioners use".
+/**:
+  ros__parameters:
+    scenario: {name: f16_l1, duration: 20.0, control_rate_hz: 100.0, plant_substeps: 4}
+    plant: {backend: jsbsim}
+    flight: {altitude_ft: 5000.0, airspeed_fps: 900.0}
+    perturbation: {fraction: 0.3, seed: 1, mode: uniform, include_well_known: false}
+    initial_errors: {attitude_deg: [5.0, 3.0, -5.0], body_rates_dps: [5.0, -3.0, 2.0], air_data_deg: [1.0, -1.0]}
+    disturbance: {accel_dps2: [6.0, 6.0, 6.0]}
+    controller:
+      law: l1
+      l1_predictor_pole_rad_s: 3.0
+      l1_bandwidth_rad_s: 160.0
+      l1_predictor_input: measured
+      Am_diag: [-3.0, -3.0, -3.0]
+      lam: 1.5
+      R_diag: [1.0, 1.0, 1.0]
+      Gamma1_diag: [1000.0, 1000.0, 1000.0]
+      Gamma2_diag: [10000.0, 10000.0, 10000.0]
+      adapt: true
+      nu: 0.01
+      dead_zone: [0.04, 0.04, 0.04]
+      b_floor: 0.0
+      hedge: true
+      box_fraction: 0.5
+    maneuver: {load_factor: 9.0, heading_change_deg: 180.0, roll_in_start: 1.0, roll_duration: 2.0, duration: 20.0}

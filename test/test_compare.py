@@ -1,0 +1,131 @@
+"""campaign --compare: every law flies the same members and noise draws, and each row is its member's run."""
+
+import json
+import math
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from smrac_ros.campaign import runner
+from smrac_ros.campaign.compare import FAULT_CASES, parse_laws
+from smrac_ros.campaign.metrics import flat_metrics
+from smrac_ros.campaign.spec import CampaignSpec
+from smrac_ros.scenario import Scenario
+from smrac_ros.sim.batched import sampled_member
+from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.tools import campaign as tool
+
+RUNS, DURATION = 4, 7.5
+LAWS = ("smrac", "indi", "l1")
+COMPARE_YAML = """\
+campaign:
+  name: cmp
+  base: [paper_disturbed_actuators.yaml, sensors_mems.yaml]
+  overrides: {scenario.duration: %s}
+  runs: %d
+  master_seed: 11
+  worst_k: 0
+  tdm_max_extra_steps: 8
+dispersions:
+  perturbation.seed: {dist: seed}
+  sensors.seed: {dist: seed}
+  initial_errors.attitude_deg: {dist: uniform, low: -5.0, high: 5.0}
+criteria:
+  - {metric: departed, max: 0}
+""" % (DURATION, RUNS)
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("compare")
+    cfg = tmp / "cmp.yaml"
+    cfg.write_text(COMPARE_YAML)
+    out = tmp / "out"
+    code = tool.main(["--config", str(cfg), "--output", str(out), "--workers", "0", "--no-progress",
+                      "--compare", ",".join(LAWS), "--no-margins", "--resilience", "perturbation.fraction=0.2,0.6"])
+    assert code == 0
+    return cfg, out, json.loads((out / "comparison.json").read_text())
+
+
+def _table(path):
+    t = pq.read_table(path)
+    return {c: t.column(c).to_pylist() for c in t.column_names}
+
+
+def test_every_law_flies_the_same_members_with_the_same_noise(compared):
+    _cfg, out, result = compared
+    assert list(result["laws"]) == list(LAWS)
+    tables = {law: _table(out / law / "members.parquet") for law in LAWS}
+    for law in LAWS[1:]:
+        for col in ("member", "perturbation.seed", "sensors.seed", "initial_errors.attitude_deg[0]"):
+            assert tables[law][col] == tables["smrac"][col], (law, col)
+    assert len(set(tables["smrac"]["sensors.seed"][1:])) == RUNS - 1          # dispersed: a draw per member
+    assert set(result["faults"]) == set(FAULT_CASES) and all(set(v) == set(LAWS) for v in result["faults"].values())
+    assert [p["value"] for p in result["resilience"]["laws"]["indi"]] == [0.2, 0.6]
+    for name in ("compare_distributions.png", "compare_envelopes.png", "compare_resilience.png"):
+        assert (out / "plots" / name).stat().st_size > 10_000
+    md = (out / "comparison.md").read_text()
+    assert all(f"| {law} |" in md for law in LAWS) and "rudder stuck" in md
+
+
+def test_every_row_equals_run_sampled_of_the_exported_member(compared, tmp_path):
+    cfg, out, result = compared
+    for law in LAWS:
+        table = _table(out / law / "members.parquet")
+        for i in (0, RUNS - 1):
+            path = tmp_path / f"{law}_{i}.yaml"
+            assert tool.main(["--config", str(cfg), "--export-member", str(i), "--output", str(path),
+                              "-p", f"controller.law:={law}"]) == 0
+            sc = Scenario.from_yaml(path)
+            assert sc["controller.law"] == law
+            rec = run_sampled(sc)
+            e = np.degrees(np.abs(rec.x[:, :3] - rec.ref[:, :3]).max(1))
+            row = table["member"].index(i)
+            assert table["all.attitude.peak"][row] == pytest.approx(e.max(), abs=1e-9)
+            last = rec.t >= DURATION - 2.0 - 1e-12
+            assert table["last_2s.attitude.peak"][row] == pytest.approx(e[last].max(), abs=1e-9)
+            rate = np.degrees(np.sqrt(np.mean((np.diff(rec.surfaces, axis=0) / rec.meta["dt"]) ** 2, axis=0))).max()
+            assert table["surface_rate_rms_dps"][row] == pytest.approx(rate, abs=1e-9)
+        # and the comparison's numbers are this table's
+        assert result["laws"][law]["peak"]["max"] == pytest.approx(max(table["all.attitude.peak"]), abs=1e-12)
+
+
+def test_a_fault_row_is_the_member_flown_with_that_fault(compared):
+    cfg, out, result = compared
+    spec = CampaignSpec.from_yaml(cfg)
+    case, over = "aileron at 30 %", FAULT_CASES["aileron at 30 %"]
+    for law in ("smrac", "indi"):
+        folder = out / law / "faults" / "aileron_at_30_pct"
+        table = _table(folder / "members.parquet")
+        sc = spec.with_overrides(dict(over, **{"controller.law": law, "faults.time_s": 6.0})).member_scenarios([2])[0]
+        row = flat_metrics(sampled_member(sc, "metrics"))
+        k = table["member"].index(2)
+        assert table["after_fault.attitude.peak"][k] == pytest.approx(row["after_fault.attitude.peak"], abs=1e-9)
+        assert result["faults"][case][law]["members"] == RUNS
+
+
+def test_the_sensor_latency_margin_is_the_largest_latency_that_stays_in_control(compared):
+    cfg, _out, _result = compared
+    spec = CampaignSpec.from_yaml(cfg).with_overrides({"controller.law": "indi", "scenario.duration": 4.0})
+    res = runner.time_delay_margins(spec.payload(), [1, 2], [True, True], [True, True], "batched", "tlm")
+    for j, i in enumerate((1, 2)):
+        steps = res["columns"]["tlm_bounded_steps"][j]
+        assert 0 <= steps <= spec.tdm_max_extra_steps
+        sc = spec.member_scenarios([i])[0]
+        at = run_sampled(Scenario.from_flat(sc.values, {"sensors.latency_steps": sc["sensors.latency_steps"] + steps}))
+        assert at.meta["status"] == "ok"
+        if steps < spec.tdm_max_extra_steps:
+            past = Scenario.from_flat(sc.values, {"sensors.latency_steps": sc["sensors.latency_steps"] + steps + 1})
+            assert run_sampled(past).meta["status"] == "diverged"
+        else:
+            assert res["columns"]["tlm_bounded_censored"][j]
+
+
+def test_bad_law_lists_are_refused_naming_the_law(tmp_path, capsys):
+    with pytest.raises(ValueError, match="unknown law 'pid'"):
+        parse_laws("smrac,pid")
+    with pytest.raises(ValueError, match="distinct laws"):
+        parse_laws("smrac,smrac")
+    assert tool.main(["--compare", "smrac,pid", "--output", str(tmp_path / "x")]) == 2
+    assert "--compare: unknown law 'pid'" in capsys.readouterr().err
