@@ -101,7 +101,8 @@ SCHEMA: Tuple[Field, ...] = (
     Field("faults.stuck", "str", "none", "A surface frozen where it is at faults.time_s",
           choices=("none", "aileron", "rudder", "elevator")),
     Field("faults.derivatives_fraction", "float", 0.0, "Damage at faults.time_s: every perturbed derivative of the "
-          "true airplane times (1 + fraction U(-1,1)), a second draw (structured plant); 0 = none", 0.0, 0.95),
+          "true airplane times (1 + fraction U(-1,1)), a second draw (on JSBSim: the identified model's change as body "
+          "moments); 0 = none", 0.0, 0.95),
     Field("faults.derivatives_seed", "int", 2, "Seed of the damage draw", 0, 2**31 - 1),
     Field("controller.law", "str", "smrac", "The inner law on SMRAC's outer loop: smrac (the paper's); indi "
           "(incremental NDI: filtered rate derivative and surface positions, B of the known model); l1 (L1 adaptive "

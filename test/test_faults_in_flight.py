@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.plant import AircraftPlant
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
 from smrac_ros.sim.batched import run_batched
@@ -74,8 +75,14 @@ def test_damage_is_a_second_draw_of_the_derivatives_from_the_fault_on():
     undamaged = AircraftPlant(o.truth, rec.x[k], o.plant.d, sc["scenario.plant_substeps"])
     undamaged.integrate(rec.surfaces[k], rec.meta["dt"])
     assert np.max(np.abs(undamaged.x - rec.x[k + 1])) > 1e-9
-    with pytest.raises(ScenarioError, match=r"faults.derivatives_fraction: 0.3: a damage draw changes"):
-        build(Scenario.from_yaml(shipped_config("f16_disturbed.yaml"), {"faults.derivatives_fraction": 0.3}))
+    # the same draw as body moments: the angular acceleration it adds is the damaged model's minus the true one's
+    fault = o.plant.fault
+    x, delta = rec.x[k + 3], rec.surfaces[k + 3]
+    m_t, m_d = ac.structured_model(o.truth), ac.structured_model(damaged)
+    g_t, g_d = m_t.g(x[0:3], x[3:6], x[6:8]), m_d.g(x[0:3], x[3:6], x[6:8])
+    np.testing.assert_allclose(fault.damage_accel(x, delta),
+                               (ac.a_matrix(damaged).dot(g_d) + ac.b_matrix(damaged).dot(delta))
+                               - (ac.a_matrix(o.truth).dot(g_t) + ac.b_matrix(o.truth).dot(delta)), atol=1e-12)
 
 
 @pytest.mark.parametrize("law", ["smrac", "indi", "l1", "dynamic_inversion"])
@@ -107,3 +114,19 @@ def test_on_jsbsim_the_aerodynamics_see_the_scaled_deflection_and_the_sensor_the
         else:          # lagged: the last substep's stage position, scaled
             stage = p._stage_u[-2][2] + p.trim_surfaces[2]
             assert seen == pytest.approx(stage * (0.5 if k >= 20 else 1.0), abs=1e-12), k
+
+
+def test_on_jsbsim_damage_enters_as_the_identified_models_change_in_body_moments():
+    sc = Scenario.from_yaml(shipped_config("f16_disturbed.yaml"),
+                            {"scenario.duration": 0.3, "faults.time_s": 0.1, "faults.derivatives_fraction": 0.3})
+    o = build(sc)
+    p = o.plant
+    prop = "external_reactions/smrac_disturbance_{}/magnitude-lbsft"
+    u = np.array([0.01, -0.01, 0.02])
+    for k in range(30):
+        x = p.x.copy()
+        p.step(u, 0.01)
+        moments = np.array([p.fdm[prop.format(a)] for a in ("roll", "pitch", "yaw")])
+        accel = p.d + (p.fault.damage_accel(x, p.surfaces) if k >= 10 else 0.0)
+        np.testing.assert_allclose(moments, p._inertia @ accel, rtol=1e-12, atol=1e-9)
+    assert np.abs(p.fault.damage_accel(x, p.surfaces)).max() > 1e-4       # the draw changes something

@@ -78,15 +78,19 @@ class JSBSimPlant(ActuatedPlant):
         # the inertia tensor as JSBSim uses it (its ixz property is the off-diagonal element itself)
         inertia = np.array([[f["inertia/ixx-slugs_ft2"], 0.0, ixz], [0.0, f["inertia/iyy-slugs_ft2"], 0.0],
                             [ixz, 0.0, f["inertia/izz-slugs_ft2"]]])
-        for axis, m in zip(J.DISTURBANCE_AXES, inertia @ self.d):
-            f[f"external_reactions/smrac_disturbance_{axis}/magnitude-lbsft"] = float(m)
         self._inertia = inertia
+        self._set_moments(self.d)
         self._v_integral = 0.0
         self._psi_last = None
         self._psi_turns = 2 * math.pi * round((x0[2] - f["attitude/psi-rad"]) / (2 * math.pi))   # start at x0's psi
         self.x = self._read()
         self.airspeed = f["velocities/vt-fps"]
         self.throttle = trim.throttle
+
+    def _set_moments(self, accel) -> None:
+        """Body moments I accel [lbf ft] on the three disturbance channels (accel in rad/s^2 on p', q', r')."""
+        for axis, m in zip(J.DISTURBANCE_AXES, self._inertia @ np.asarray(accel, dtype=float)):
+            self.fdm[f"external_reactions/smrac_disturbance_{axis}/magnitude-lbsft"] = float(m)
 
     def _read(self) -> np.ndarray:
         f = self.fdm
@@ -119,6 +123,9 @@ class JSBSimPlant(ActuatedPlant):
         u = self.actuate(command, dt)
         self._autothrottle(dt)
         f = self.fdm
+        if self.fault_active and self.fault.damaged is not None:
+            # damage: the identified model's derivative changes as body moments, held over the period
+            self._set_moments(self.d + self.fault.damage_accel(self.x, u))
         for i in range(self.substeps):
             pos = self._stage_u[2 * i + 1] if self._stage_u is not None else u
             # a fault's lost effectiveness scales the absolute deflection the aerodynamics see

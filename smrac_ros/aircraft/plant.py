@@ -37,13 +37,26 @@ class FaultSpec:
     stuck : int or None
         Index of a surface frozen at its position when the fault happens.
     damaged : AircraftParams or None
-        The true airplane after the fault (a second draw of its derivatives), structured plant only.
+        The true airplane after the fault (a second draw of its derivatives). The structured plant
+        flies it; JSBSim, whose aerodynamics are its tables, gets the difference as body moments:
+        ``damage_accel(x, delta)`` = (A_damaged - A) g(x) + (B_damaged - B) delta, A and B the
+        identified model's.
+    regressor : callable or None
+        g(sigma, omega, eta) of the model the damage is drawn on (for ``damage_accel``).
     """
 
     step: int
     effectiveness: Tuple[float, float, float] = (1.0, 1.0, 1.0)
     stuck: Optional[int] = None
     damaged: Optional[object] = None
+    delta_A: Optional[np.ndarray] = None
+    delta_B: Optional[np.ndarray] = None
+    regressor: Optional[object] = None
+
+    def damage_accel(self, x, delta) -> np.ndarray:
+        """The angular acceleration the damage adds at state ``x`` (8,) and surfaces ``delta`` (3,) [rad/s^2]."""
+        x = np.asarray(x, dtype=float)
+        return self.delta_A.dot(self.regressor(x[0:3], x[3:6], x[6:8])) + self.delta_B.dot(np.asarray(delta, float))
 
     @property
     def scales(self) -> bool:

@@ -105,23 +105,22 @@ def faults(sc: Scenario, truth: ac.AircraftParams):
     """The in-flight faults of a scenario (``FaultSpec``), or None when ``faults.*`` change nothing.
 
     The damage draw (``faults.derivatives_fraction``) multiplies the true airplane's perturbed
-    derivatives by (1 + fraction * xi), xi uniform from ``faults.derivatives_seed``; it needs the
-    structured plant, whose derivatives are its aerodynamics.
+    derivatives by (1 + fraction * xi), xi uniform from ``faults.derivatives_seed``: the structured
+    plant flies the damaged derivatives; on JSBSim (the true airplane being its identified model
+    there) the difference enters as body moments, held over each control period.
     """
     eff = tuple(float(e) for e in sc["faults.effectiveness"])
     stuck = None if sc["faults.stuck"] == "none" else SURFACE_NAMES.index(sc["faults.stuck"])
     fraction = sc["faults.derivatives_fraction"]
     if all(e == 1.0 for e in eff) and stuck is None and fraction == 0.0:
         return None
-    damaged = None
+    extra = {}
     if fraction > 0.0:
-        if sc["plant.backend"] != "structured":
-            raise ScenarioError(f"faults.derivatives_fraction: {fraction}: a damage draw changes the structured "
-                                f"plant's derivatives; plant.backend {sc['plant.backend']} flies its own "
-                                f"aerodynamics (use faults.effectiveness or faults.stuck there)")
         damaged = _drawn(truth, _perturbed_names(sc, truth), fraction, sc["faults.derivatives_seed"], "uniform")
+        extra = {"damaged": damaged, "delta_A": ac.a_matrix(damaged) - ac.a_matrix(truth),
+                 "delta_B": ac.b_matrix(damaged) - ac.b_matrix(truth), "regressor": ac.make_regressor(truth)}
     step = int(math.ceil(sc["faults.time_s"] * 1e9 / sc.dt_ns - 1e-9))
-    return FaultSpec(step=step, effectiveness=eff, stuck=stuck, damaged=damaged)
+    return FaultSpec(step=step, effectiveness=eff, stuck=stuck, **extra)
 
 
 def known_and_true(sc: Scenario):

@@ -365,10 +365,6 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
         result["laws"][law] = compare.law_row(tables[law])
     if faults:
         for case, over in compare.FAULT_CASES.items():
-            if "faults.derivatives_fraction" in over and spec.base()["plant.backend"] != "structured":
-                result.setdefault("faults_skipped", {})[case] = ("a damage draw changes the structured plant's "
-                                                                 "derivatives; JSBSim flies its own tables")
-                continue
             result["faults"][case] = {}
             for law in laws:
                 sub = spec.with_overrides(dict(over, **{"controller.law": law, "faults.time_s": compare.FAULT_TIME_S}),
