@@ -127,6 +127,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     from smrac_ros.campaign.runner import ENVELOPE_EDGES
     out = root / "plots"
     out.mkdir(parents=True, exist_ok=True)
@@ -143,6 +144,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
             for law, v in values.items():
                 ax.hist(v[np.isfinite(v)], bins=bins, histtype="step", label=law, linewidth=1.5)
             ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(label)
         ax.set_ylabel("members")
     axes[0, 0].legend()
@@ -154,7 +156,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
     centres = np.concatenate([[0.0], np.sqrt(ENVELOPE_EDGES[1:-1] * ENVELOPE_EDGES[2:])])
-    for law, env in envelopes.items():
+    for j, (law, env) in enumerate(envelopes.items()):
         if env is None:
             continue
         worst_axis = env.sum(axis=1)                       # (T, bins): the three axes' samples together
@@ -162,7 +164,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
         t = np.arange(env.shape[0]) * trace_dt
         for q, style in ((0.5, "-"), (0.99, "--")):
             idx = np.argmax(cdf >= q, axis=1)
-            ax.plot(t, centres[idx], style, label=f"{law} {'median' if q == 0.5 else '99 %'}")
+            ax.plot(t, centres[idx], style, color=f"C{j}", label=f"{law} {'median' if q == 0.5 else '99 %'}")
     ax.set_yscale("log")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("|attitude error| per axis [deg]")
