@@ -144,3 +144,12 @@ def test_indi_without_surface_sensors_uses_its_own_actuator_model():
     b = run_sampled(Scenario.from_yaml(ACT, dict(over, **noisy, **{"controller.indi_surfaces": "model"})))
     np.testing.assert_allclose(b.u, model.u, atol=1e-12)
     assert np.abs(a.u - measured.u).max() > 1e-3
+    # vectorised in the batch like every law, with and without surface sensors, noisy or not
+    scs = [Scenario.from_yaml(ACT, dict(over, **extra)) for extra in (
+        {"controller.indi_surfaces": "model"}, {}, dict(noisy, **{"controller.indi_surfaces": "model"}),
+        dict(noisy, **{"controller.indi_surfaces": "model", "actuators.delay_steps": 3}))]
+    for bat, sc in zip(run_batched(scs), scs):
+        sim = run_sampled(sc)
+        assert bat.meta["engine"] == "batched"
+        for key in ("x", "u", "diagnostics"):
+            np.testing.assert_allclose(getattr(bat, key), getattr(sim, key), rtol=0, atol=1e-9, err_msg=key)

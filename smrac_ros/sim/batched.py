@@ -33,8 +33,7 @@ def vectorised(sc: Scenario) -> bool:
     """True when every option of ``sc`` has a batched form here (JSBSim's plant and the extra pitch terms
     run member by member)."""
     return (not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
-            and sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none"
-            and not (sc["controller.law"] == "indi" and sc["controller.indi_surfaces"] == "model"))
+            and sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none")
 
 
 def inner_law(sc: Scenario) -> str:
@@ -400,6 +399,11 @@ class _Batch:
             self.z_rates = np.zeros((n, 2, 3))
             self.z_surf = np.zeros((n, 2, 3))
             self.delta_f = None
+            # indi_surfaces "model": the law's own copy of the scenario's actuator, driven by its commands
+            self.model_surfaces = np.array([o.controller.surfaces_source == "model" for o in objs])
+            self.any_model_surfaces = bool(self.model_surfaces.any())
+            self.m_line, self.m_surfaces = np.zeros_like(self.line), np.zeros((n, 3))
+            self._k_law = 0
             self.nu_k = np.zeros((n, 3))
             self.omega_dot_f = np.zeros((n, 3))
         elif self.law == "l1":
@@ -500,8 +504,13 @@ class _Batch:
             z[:, 0], z[:, 1] = u, 0.0
         return np.einsum("nij,njk->nik", self.f_Ad, z) + self.f_Bd[:, :, None] * u[:, None, :]
 
-    def _indi_step(self, applied):
+    def _indi_step(self, u, applied):
         first = self.delta_f is None
+        if self.any_model_surfaces:
+            modelled = u if first else self.m_surfaces
+            self.m_surfaces = self._actuator_stages(u, self._k_law, self.m_line, self.m_surfaces)[-1].copy()
+            applied = np.where(self.model_surfaces[:, None], modelled, applied)
+        self._k_law += 1
         self.z_rates = self._filter(self.z_rates, self._x_seen[:, 3:6], first)
         self.z_surf = self._filter(self.z_surf, applied, first)
         self.delta_f = self.z_surf[:, 0].copy()
@@ -539,7 +548,7 @@ class _Batch:
         An option no member uses is skipped (its term would be zero or the identity for all).
         """
         if self.law == "indi":
-            return self._indi_step(applied)
+            return self._indi_step(u, applied)
         if self.law == "l1":
             return self._l1_step(u, applied)
         if self.any_filter:
@@ -622,32 +631,37 @@ class _Batch:
         stages[:, rows, self.fault_stuck[rows]] = self.stuck_at[rows]
         return stages
 
-    def actuate_and_step(self, u, k, integrate: bool):
-        """``AircraftPlant.actuate`` (+ RK4 when ``integrate``) for every member."""
+    def _actuator_stages(self, u, k, line, surfaces):
+        """``ActuatedPlant.actuate`` for every member: the positions (stages, N, 3) at the RK4 stage
+        times of period k for commands ``u``, from ``surfaces`` (the positions at t_k); ``line`` is
+        the delay line, updated in place."""
         dt = self.dt
         # delay line: the command that acts now is the one of step k - D (the first one before that)
         if k == 0:
-            self.line[:] = u[:, None, :]
-        slot = k % self.line.shape[1]
-        self.line[:, slot] = u
-        back = np.maximum(k - self.delay, 0) % self.line.shape[1]
-        cmd = self.line[np.arange(self.n), back]
+            line[:] = u[:, None, :]
+        slot = k % line.shape[1]
+        line[:, slot] = u
+        back = np.maximum(k - self.delay, 0) % line.shape[1]
+        cmd = line[np.arange(self.n), back]
         lagged = self.bw > 0
         first = k == 0
         # instantaneous actuators: per-step rate limit, then position limits
         if first:
             held = cmd
         else:
-            held = self.surfaces + np.minimum(np.maximum(cmd - self.surfaces, -self.rate * dt), self.rate * dt)
+            held = surfaces + np.minimum(np.maximum(cmd - surfaces, -self.rate * dt), self.rate * dt)
         held = np.minimum(np.maximum(held, self.lo), self.hi)
         target = np.minimum(np.maximum(cmd, self.lo), self.hi)
-        start = target if first else self.surfaces
-        h = dt / self.substeps
+        start = target if first else surfaces
         if self.any_lag:
             tau = (np.arange(2 * self.substeps + 1) * (0.5 / self.substeps) * dt)[:, None, None]
-            stages = np.where(lagged[None, :, None], self._lag(start, target, tau), held[None])
-        else:
-            stages = np.broadcast_to(held, (2 * self.substeps + 1,) + held.shape)
+            return np.where(lagged[None, :, None], self._lag(start, target, tau), held[None])
+        return np.broadcast_to(held, (2 * self.substeps + 1,) + held.shape)
+
+    def actuate_and_step(self, u, k, integrate: bool):
+        """``AircraftPlant.actuate`` (+ RK4 when ``integrate``) for every member."""
+        h = self.dt / self.substeps
+        stages = self._actuator_stages(u, k, self.line, self.surfaces)
         if self.any_fault:
             stages = self._fault_surfaces(np.array(stages), k)
         self.surfaces = stages[-1].copy()
