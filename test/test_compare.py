@@ -17,7 +17,7 @@ from smrac_ros.sim.sampled import run_sampled
 from smrac_ros.tools import campaign as tool
 
 RUNS, DURATION = 4, 7.5
-LAWS = ("smrac", "indi", "l1")
+LAWS = ("smrac", "l1")          # INDI flies the same code path (its batch and rows: test_laws)
 COMPARE_YAML = """\
 campaign:
   name: cmp
@@ -62,7 +62,7 @@ def test_every_law_flies_the_same_members_with_the_same_noise(compared):
             assert tables[law][col] == tables["smrac"][col], (law, col)
     assert len(set(tables["smrac"]["sensors.seed"][1:])) == RUNS - 1          # dispersed: a draw per member
     assert set(result["faults"]) == set(FAULT_CASES) and all(set(v) == set(LAWS) for v in result["faults"].values())
-    assert [p["value"] for p in result["resilience"]["laws"]["indi"]] == [0.2, 0.6]
+    assert [p["value"] for p in result["resilience"]["laws"]["l1"]] == [0.2, 0.6]
     for name in ("compare_distributions.png", "compare_envelopes.png", "compare_resilience.png"):
         assert (out / "plots" / name).stat().st_size > 10_000
     md = (out / "comparison.md").read_text()
@@ -95,7 +95,7 @@ def test_a_fault_row_is_the_member_flown_with_that_fault(compared):
     cfg, out, result = compared
     spec = CampaignSpec.from_yaml(cfg)
     case, over = "aileron at 30 %", FAULT_CASES["aileron at 30 %"]
-    for law in ("smrac", "indi"):
+    for law in LAWS:
         folder = out / law / "faults" / "aileron_at_30_pct"
         table = _table(folder / "members.parquet")
         sc = spec.with_overrides(dict(over, **{"controller.law": law, "faults.time_s": 6.0})).member_scenarios([2])[0]
