@@ -39,6 +39,7 @@ class Field:
     choices: Optional[Tuple[str, ...]] = None
 
 
+LAW_CHOICES = ("smrac", "indi", "l1", "dynamic_inversion")     # controller.law (smrac_ros.aircraft.laws)
 DERIVATIVES_PERTURBED_DEFAULT = ("lb", "lq", "lr", "lba", "lra", "lp", "lda", "ldr", "mba", "mbq",
                                  "mad", "mde", "nb", "nr", "np", "npa", "nq", "nda", "ndr")
 
@@ -107,7 +108,7 @@ SCHEMA: Tuple[Field, ...] = (
     Field("controller.law", "str", "smrac", "The inner law on SMRAC's outer loop: smrac (the paper's); indi "
           "(incremental NDI: filtered rate derivative and surface positions, B of the known model); l1 (L1 adaptive "
           "augmentation of dynamic inversion); dynamic_inversion (SMRAC with adaptation off, as controller.adapt "
-          "false)", choices=("smrac", "indi", "l1", "dynamic_inversion")),
+          "false)", choices=LAW_CHOICES),
     Field("controller.indi_filter_rad_s", "float", 160.0, "INDI: natural frequency of the synchronised "
           "second-order filters on the rates and the surface positions (bench/tune_laws.py's pick) [rad/s]", 1.0, 1e4),
     Field("controller.indi_filter_damping", "float", 0.7, "INDI: damping ratio of those filters", 0.1, 2.0),

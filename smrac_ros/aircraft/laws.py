@@ -31,8 +31,8 @@ augmented by an L1 adaptive element on the rates,
 with T the control period, a the predictor's pole (``predictor_pole``) and w_c the filter's
 bandwidth (``bandwidth``). With a constant uncertainty sigma the piecewise-constant law settles at
 sigma_hat = e^(-a T) sigma (omega_tilde is -Phi(T) sigma after every period), so a T must be small:
-at the control rate of 100 Hz a = 100 rad/s would leave 63 % of a disturbance unlearned. sigma_hat is the lumped uncertainty in angular acceleration: model
-error and disturbance alike. The predictor is driven by the measured surface positions by default
+at the control rate of 100 Hz a = 100 rad/s would leave 63 % of a disturbance unlearned.
+sigma_hat is the lumped uncertainty in angular acceleration: model error and disturbance alike. The predictor is driven by the measured surface positions by default
 (``predictor_input="measured"``), or by the command (the classic form, ``"command"``).
 """
 
@@ -49,8 +49,7 @@ from smrac_ros.aircraft.controller import DIAGNOSTIC_LABELS
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.core import SmracGains, desired_acceleration
 from smrac_ros.core.law import _sigma_min3, _solve3
-
-LAWS = ("smrac", "indi", "l1", "dynamic_inversion")
+from smrac_ros.scenario import LAW_CHOICES as LAWS       # controller.law's values, defined once
 
 
 class FixedEstimates:
@@ -118,13 +117,14 @@ class _OuterLoop:
         # the SMRAC wrapper supplies the alpha/beta loop's reference modification, the model and P
         self._outer = AircraftController(nominal, gains.replaced(adapt=False), alpha_beta_loop, k_alpha, k_beta)
         self.nominal = nominal
-        self.model = ac.structured_model(nominal)
+        self.model = self._outer.smrac.model
         self.A_0, self.B_0 = ac.a_matrix(nominal), ac.b_matrix(nominal)
         self.estimates = FixedEstimates(self.A_0, self.B_0, self.law)
         self._Am, self._lam, self._P = gains.Am, gains.lam, gains.P
         self._lo, self._hi = np.asarray(nominal.surface_min, float), np.asarray(nominal.surface_max, float)
         self.y = np.zeros(3)
-        self.alpha_beta_loop, self.k_alpha, self.k_beta = self._outer.alpha_beta_loop, self._outer.k_alpha, self._outer.k_beta
+        self.alpha_beta_loop = self._outer.alpha_beta_loop
+        self.k_alpha, self.k_beta = self._outer.k_alpha, self._outer.k_beta
 
     @property
     def diagnostic_labels(self) -> Tuple[str, ...]:

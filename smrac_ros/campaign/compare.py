@@ -16,9 +16,9 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from smrac_ros.aircraft.laws import LAWS
 from smrac_ros.campaign.summary import finite_or_none, percentiles
 
-LAWS = ("smrac", "indi", "l1", "dynamic_inversion")
 FAULT_TIME_S = 6.0
 # the fault cases: each surface at 50 % and 30 % at t = 6 s (in the turn), a stuck rudder, a damage draw
 FAULT_CASES: Dict[str, dict] = {}
