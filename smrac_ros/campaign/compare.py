@@ -17,12 +17,13 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from smrac_ros.aircraft.laws import LAWS
+from smrac_ros.aircraft.model import SURFACE_LABELS
 from smrac_ros.campaign.summary import finite_or_none, percentiles
 
 FAULT_TIME_S = 6.0
 # the fault cases: each surface at 50 % and 30 % at t = 6 s (in the turn), a stuck rudder, a damage draw
 FAULT_CASES: Dict[str, dict] = {}
-for _i, _surface in enumerate(("aileron", "rudder", "elevator")):
+for _i, _surface in enumerate(SURFACE_LABELS):
     for _left in (0.5, 0.3):
         _eff = [1.0, 1.0, 1.0]
         _eff[_i] = _left

@@ -133,7 +133,7 @@ def effort_and_learning(rec: RunRecord, sc: Scenario) -> dict:
     e = np.abs(rec.x[:, :3] - rec.ref[:, :3]).max(1) if len(rec.x) else np.zeros(0)
     after = e[rec.t >= sc["faults.time_s"] - 1e-12]
     last = e[rec.t >= sc["scenario.duration"] - LAST_S - 1e-12] if rec.meta["status"] == "ok" else np.zeros(0)
-    names = ("aileron", "rudder", "elevator")
+    names = ac.SURFACE_LABELS
     return {"surface_rate_rms_dps": {n: float(np.degrees(np.sqrt(np.mean(rate[:, i] ** 2)))) if len(rate) else 0.0
                                      for i, n in enumerate(names)},
             "rate_limit_time_s": {n: float(on[:, i].sum() * dt) for i, n in enumerate(names)},
@@ -227,13 +227,13 @@ class _Metrics:
                                       "final": float(self.final[i, j, q]), "unit": ERROR_UNITS[q]}
                                 for q, lab in enumerate(ERROR_LABELS)}
         out = {"status": meta["status"], "errors": errors,
-               "saturation_time_s": {n: float(self.sat[i, q] * dt) for q, n in enumerate(("aileron", "rudder", "elevator"))},
+               "saturation_time_s": {n: float(self.sat[i, q] * dt) for q, n in enumerate(ac.SURFACE_LABELS)},
                "sigma_min_B_hat_min": float(self.sigma_min[i]), "dead_zone_time_s": float(self.dead_zone[i] * dt),
                "A_hat_norm_max": float(self.A_norm[i]), "B_hat_norm_max": float(self.B_norm[i]),
                "attitude_trace_deg": self.trace[i]}
         if "departure_time" in meta:
             out["departure_time_s"] = meta["departure_time"]
-        names = ("aileron", "rudder", "elevator")
+        names = ac.SURFACE_LABELS
         c = self.rate_count[i]
         out["surface_rate_rms_dps"] = {n: float(np.degrees(np.sqrt(self.rate_sumsq[i, q] / c))) if c else 0.0
                                        for q, n in enumerate(names)}

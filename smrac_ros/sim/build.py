@@ -98,9 +98,6 @@ def perturbed_params(sc: Scenario, nominal: ac.AircraftParams) -> ac.AircraftPar
                   sc["perturbation.mode"])
 
 
-SURFACE_NAMES = ("aileron", "rudder", "elevator")
-
-
 def faults(sc: Scenario, truth: ac.AircraftParams):
     """The in-flight faults of a scenario (``FaultSpec``), or None when ``faults.*`` change nothing.
 
@@ -110,7 +107,7 @@ def faults(sc: Scenario, truth: ac.AircraftParams):
     there) the difference enters as body moments, held over each control period.
     """
     eff = tuple(float(e) for e in sc["faults.effectiveness"])
-    stuck = None if sc["faults.stuck"] == "none" else SURFACE_NAMES.index(sc["faults.stuck"])
+    stuck = None if sc["faults.stuck"] == "none" else ac.SURFACE_LABELS.index(sc["faults.stuck"])
     fraction = sc["faults.derivatives_fraction"]
     if all(e == 1.0 for e in eff) and stuck is None and fraction == 0.0:
         return None
@@ -191,11 +188,6 @@ def gains(sc: Scenario, cache=None) -> SmracGains:
                           filter_bandwidth=sc["controller.filter_bandwidth_rad_s"])
     except ValueError as exc:
         raise ScenarioError(f"controller.{exc}") from None
-
-
-LAW_KEYS = ("controller.law", "controller.indi_filter_rad_s", "controller.indi_filter_damping",
-            "controller.indi_surfaces", "controller.l1_bandwidth_rad_s", "controller.l1_predictor_pole_rad_s",
-            "controller.l1_predictor_input")
 
 
 def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):

@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 from scipy.integrate._ivp.ivp import OdeResult
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.scenario import SCHEMA, Scenario, ScenarioError
 from smrac_ros.sim.build import build
 
 
@@ -42,11 +42,8 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
                                 f"continuous simulator does not model; use run_sampled (simulate) or set it to 0")
     o = build(sc)
     if not o.sensors.spec.ideal:
-        key = next(f"sensors.{k}" for k in ("noise_attitude_deg", "noise_rates_dps", "noise_air_data_deg",
-                                             "noise_surfaces_deg", "bias_attitude_deg", "bias_rates_dps",
-                                             "bias_air_data_deg", "latency_steps")
-                   if any(v != 0 for v in (sc[f"sensors.{k}"] if isinstance(sc[f"sensors.{k}"], list)
-                                          else [sc[f"sensors.{k}"]])))
+        key = next(f.key for f in SCHEMA if f.key.startswith("sensors.") and f.key != "sensors.seed"
+                   and sc[f.key] != f.default)
         raise ScenarioError(f"{key}: {sc[key]}: sensors are sampled per control step; the continuous simulator "
                             f"sees the truth (use run_sampled / simulate, or set the sensors.* keys to 0)")
     ctrl = o.controller

@@ -318,18 +318,28 @@ def parse_resilience(text: str, spec: CampaignSpec):
     return key, values
 
 
+def run_variant(spec: CampaignSpec, overrides: dict, name: str, folder: Path, resume: bool, engine: Engine,
+                progress: bool, engine_name: str, desc: str):
+    """One sub-campaign of ``spec`` with ``overrides`` into ``folder`` (a sweep point, a law's fault case):
+    (the sub-campaign, its members table, the stage's timing facts)."""
+    sub = spec.with_overrides(overrides, name=name)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    store = CampaignStore(folder, sub, resume)
+    facts = run_stage(sub, store, engine, progress, engine_name, desc=desc)
+    _check_stop()
+    return sub, store.consolidate(), facts
+
+
 def run_resilience(spec: CampaignSpec, key: str, values: list, root: Path, engine: Engine, progress: bool,
                    engine_name: str) -> dict:
     """A campaign per value of ``key``, with and without adaptation; resilience.json and .png."""
     points = []
     for v in values:
         for variant, extra in (("adaptive", {}), ("no_adaptation", {"controller.adapt": False})):
-            sub = spec.with_overrides({key: v, **extra}, name=f"{spec.name}.{key}={v}.{variant}")
-            point_dir = root / "resilience" / f"{key}={v}" / variant
-            point_dir.parent.mkdir(parents=True, exist_ok=True)
-            store = CampaignStore(point_dir, sub, resume=True)
-            facts = run_stage(sub, store, engine, progress, engine_name, desc=f"{key}={v} {variant}")
-            s = summarize(sub, store.consolidate(), True, {"run": facts})
+            sub, table, facts = run_variant(spec, {key: v, **extra}, f"{spec.name}.{key}={v}.{variant}",
+                                            root / "resilience" / f"{key}={v}" / variant, True, engine, progress,
+                                            engine_name, f"{key}={v} {variant}")
+            s = summarize(sub, table, True, {"run": facts})
             points.append({"value": v, "variant": variant, "completed": s["completed"], "pass_rate": s["pass_rate"],
                            "pass_rate_ci95": s["pass_rate_ci95"], "metrics": {spec.rank_by: s["metrics"][spec.rank_by]},
                            "departed": s["departed"]})
@@ -367,30 +377,23 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
         for case, over in compare.FAULT_CASES.items():
             result["faults"][case] = {}
             for law in laws:
-                sub = spec.with_overrides(dict(over, **{"controller.law": law, "faults.time_s": compare.FAULT_TIME_S}),
-                                          name=f"{spec.name}.{law}.{case}")
                 folder = root / law / "faults" / case.replace(" ", "_").replace("%", "pct").replace(",", "")
-                folder.parent.mkdir(parents=True, exist_ok=True)
-                store = CampaignStore(folder, sub, resume)
-                run_stage(sub, store, engine, progress, engine_name, desc=f"{law}, {case}")
-                result["faults"][case][law] = compare.fault_row(store.consolidate())
-                _check_stop()
+                _sub, table, _facts = run_variant(
+                    spec, dict(over, **{"controller.law": law, "faults.time_s": compare.FAULT_TIME_S}),
+                    f"{spec.name}.{law}.{case}", folder, resume, engine, progress, engine_name, f"{law}, {case}")
+                result["faults"][case][law] = compare.fault_row(table)
     if resilience:
         key, values = resilience
         res = {"key": key, "values": values, "runs": spec.runs, "laws": {}}
         for law in laws:
             points = []
             for v in values:
-                sub = spec.with_overrides({"controller.law": law, key: v}, name=f"{spec.name}.{law}.{key}={v}")
-                folder = root / law / "resilience" / f"{key}={v}"
-                folder.parent.mkdir(parents=True, exist_ok=True)
-                store = CampaignStore(folder, sub, resume)
-                run_stage(sub, store, engine, progress, engine_name, desc=f"{law}, {key}={v}")
-                t = store.consolidate()
+                _sub, t, _facts = run_variant(spec, {"controller.law": law, key: v}, f"{spec.name}.{law}.{key}={v}",
+                                              root / law / "resilience" / f"{key}={v}", resume, engine, progress,
+                                              engine_name, f"{law}, {key}={v}")
                 points.append({"value": v, "members": t.num_rows,
                                "in_control": int(t.num_rows - sum(t.column("departed").to_pylist())),
                                "passed": int(sum(t.column("passed").to_pylist()))})
-                _check_stop()
             res["laws"][law] = points
         result["resilience"] = res
     compare.write(root, result)
