@@ -214,9 +214,18 @@ def test_run_all_real_time_paces_the_stack_on_the_plants_clock(tmp_path):
     import json
     from smrac_ros.tools import run_all
     from smrac_ros.tools.mcap_run import read_topics
+    import gc
     out = tmp_path / "paced"
-    code = run_all.main(["--config", "config/paper_disturbed.yaml", "--output", str(out), "--in-process",
-                         "--real-time", "5", "-p", "scenario.duration:=4.0"])
+    # 0.8 s of wall clock at 500 steps/s in this (long-lived) test process: a full garbage collection of
+    # what earlier tests left stalls the one executor for tens of steps (seen once in a full CI run:
+    # 325 of 400 commands). Collect first and hold the collector off while the paced run lasts.
+    gc.collect()
+    gc.disable()
+    try:
+        code = run_all.main(["--config", "config/paper_disturbed.yaml", "--output", str(out), "--in-process",
+                             "--real-time", "5", "-p", "scenario.duration:=4.0"])
+    finally:
+        gc.enable()
     assert code == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
     assert sc["controller.mode"] == sc["reference.mode"] == "timer" and sc["plant.real_time_factor"] == 5.0
