@@ -209,28 +209,28 @@ def test_managed_controller_walks_every_lifecycle_transition(ros):
 
 
 def test_run_all_real_time_paces_the_stack_on_the_plants_clock(tmp_path):
-    """--real-time 5: the plant runs free at 5x real time; the controller and the reference act on
+    """--real-time 2: the plant runs free at 2x real time; the controller and the reference act on
     their timers on its /clock, and the airplane still flies the maneuver."""
     import json
     from smrac_ros.tools import run_all
     from smrac_ros.tools.mcap_run import read_topics
     import gc
     out = tmp_path / "paced"
-    # 0.8 s of wall clock at 500 steps/s in this (long-lived) test process: a full garbage collection of
-    # what earlier tests left stalls the one executor for tens of steps (seen once in a full CI run:
-    # 325 of 400 commands). Collect first and hold the collector off while the paced run lasts.
+    # At 5x (500 steps/s on one executor in this long-lived test process) a stall of the executor (a
+    # garbage collection of what earlier tests left, the machine's other work) cost 75 of 400 commands
+    # once in a full CI run. 2x leaves each step 5 ms; the collector is also held off meanwhile.
     gc.collect()
     gc.disable()
     try:
         code = run_all.main(["--config", "config/paper_disturbed.yaml", "--output", str(out), "--in-process",
-                             "--real-time", "5", "-p", "scenario.duration:=4.0"])
+                             "--real-time", "2", "-p", "scenario.duration:=4.0"])
     finally:
         gc.enable()
     assert code == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
-    assert sc["controller.mode"] == sc["reference.mode"] == "timer" and sc["plant.real_time_factor"] == 5.0
+    assert sc["controller.mode"] == sc["reference.mode"] == "timer" and sc["plant.real_time_factor"] == 2.0
     info = json.loads((out / "run.json").read_text())
-    assert info["stepping_s"] == pytest.approx(4.0 / 5, rel=0.2)                 # paced by the wall clock
+    assert info["stepping_s"] == pytest.approx(4.0 / 2, rel=0.2)                 # paced by the wall clock
     topics = read_topics(out / "run.mcap")
     assert len(topics["/clock"]) == sc.steps + 1
     assert len(topics["/controller/surfaces"]) >= 0.9 * sc.steps                 # a command (almost) every step
