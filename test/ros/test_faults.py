@@ -130,7 +130,7 @@ class _Saboteur:
         self.sent += 8
 
 
-def test_malformed_traffic_is_refused_and_the_run_stays_correct(tmp_path, capfd):
+def test_malformed_traffic_is_refused_and_the_run_stays_correct(tmp_path, capfd, monkeypatch):
     """Wrong length, NaN/Inf, stale, duplicate and future stamps on /aircraft/state,
     /reference/state and /controller/surfaces: each refused with a log line naming topic and
     reason; the controller's commands and estimates equal the clean run's."""
@@ -139,6 +139,10 @@ def test_malformed_traffic_is_refused_and_the_run_stays_correct(tmp_path, capfd)
     from smrac_ros.nodes.reference_node import ReferenceNode
     from smrac_ros.ros.lockstep import make_executor, scenario_overrides, spin_until_finished
     from smrac_ros.ros.recorder import RecorderNode
+    from smrac_ros.ros import lockstep
+    # the saboteur is a second publisher on purpose: the one-publisher check (its own test, in
+    # test_foreign_traffic) would end this run whenever it lasts past its first 0.5-s look (seen in CI)
+    monkeypatch.setattr(lockstep, "FOREIGN_CHECK_S", 3600.0)
 
     sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml", {"scenario.duration": 1.0,
                                                                    "ros.expected_recorders": 1})
