@@ -129,3 +129,31 @@ def test_the_compiled_3x3_solve_is_numpys():
     v = rng.normal(size=(2000, 3))
     want = np.linalg.solve(M, v[..., None])[..., 0]
     np.testing.assert_allclose(solve_3x3(M, v), want, rtol=1e-9, atol=1e-12)
+
+
+def test_a_reference_read_back_from_its_memo_is_the_generated_one_bit_for_bit():
+    """The held reference keeps its on-grid samples; a second pass (a campaign's next run) reads them."""
+    from smrac_ros.sim.build import build, maneuver, nominal_params
+    sc = Scenario.from_yaml("config/paper_disturbed_actuators.yaml", {"scenario.duration": 3.0})
+    shared = build(sc).maneuver
+    times = [k * sc.dt_ns * 1e-9 for k in range(sc.steps + 1)]
+    first = [shared.sample(t).as_vector() for t in times]
+    again = [shared.sample(t).as_vector() for t in times + [0.4567, 1.0, 2.5]]      # memo, then off the grid
+    fresh = maneuver(sc, nominal_params(sc))
+    expected = [fresh.sample(t).as_vector() for t in times + [0.4567, 1.0, 2.5]]
+    assert all(np.array_equal(a, b) for a, b in zip(first, expected))
+    assert all(np.array_equal(a, b) for a, b in zip(again, expected))
+    s = shared.sample(1.0)
+    s.sigma_r[:] = 99.0                                   # a caller's change never reaches the memo
+    assert np.array_equal(shared.sample(1.0).as_vector(), expected[times.index(1.0)])
+
+
+def test_a_member_run_through_the_process_cache_equals_a_fresh_run_sampled():
+    from smrac_ros.sim.batched import sampled_member
+    sc = Scenario.from_files(["config/indi_actuators.yaml", "config/sensors_flight_grade.yaml"],
+                             {"scenario.duration": 3.0, "perturbation.seed": 7})
+    expected = run_sampled(sc)
+    for _ in range(2):                                    # the second one reads the cached reference
+        rec = sampled_member(sc)
+        for field in RECORDED:
+            assert np.array_equal(np.asarray(getattr(rec, field)), np.asarray(getattr(expected, field))), field

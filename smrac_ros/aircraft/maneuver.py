@@ -236,7 +236,10 @@ class HeldInputReference:
     from the previous grid point.
 
     Generation is sequential and streaming: one small checkpoint every ``checkpoint_every``
-    periods (about 0.2 kB) keeps random access cheap; nothing else is kept, however long the run.
+    periods (about 0.2 kB) keeps random access cheap. The on-grid samples of the first
+    ``memo_steps`` periods (0.1 kB each) are also kept, so that every later run on the same
+    reference (a campaign flies one per member and law, many times) reads them instead of
+    flying the nominal airplane again; the values are those the generation gives, bit for bit.
 
     Parameters
     ----------
@@ -249,10 +252,14 @@ class HeldInputReference:
     Am_diag, lam : float
         Gains of the generating law (fast, so that the reference stays within a fraction of a
         degree of the design; its heading change is exact once the roll-out has settled).
+    checkpoint_every : int
+        Periods between two checkpoints.
+    memo_steps : int
+        On-grid samples kept (the default, 2e5 periods, is 33 min at 100 Hz and at most 22 MB).
     """
 
     def __init__(self, design: Maneuver, dt_ns: int, substeps: int, Am_diag: float = -5.0,
-                 lam: float = 2.5, checkpoint_every: int = 500) -> None:
+                 lam: float = 2.5, checkpoint_every: int = 500, memo_steps: int = 200_000) -> None:
         self.design = design
         self.params = design.params
         self.roll_out_start = design.roll_out_start
@@ -270,6 +277,8 @@ class HeldInputReference:
         self._k = -1                 # grid index of the current (x, surfaces); -1: not started
         self._u = None
         self._block_start, self._block = -_BLOCK, None     # design kinematics on a block of the grid
+        self._memo_steps = int(memo_steps)
+        self._memo = []              # (sigma, omega, omega_dot, u, alpha, beta) at t_k, k = 0, 1, ...
 
     def _restart(self, k: int) -> None:
         """Go back to the last checkpoint at or before grid index ``k`` (or to t = 0)."""
@@ -310,13 +319,21 @@ class HeldInputReference:
         """The reference at time ``t`` [s] (t < 0 is taken as 0)."""
         t = max(float(t), 0.0)
         k = int(math.floor(t / self.dt + 1e-9))
-        x, u = self._grid(k)
         tau = t - k * self.dt
-        if tau > 1e-12:
+        on_grid = tau <= 1e-12
+        if on_grid and k < len(self._memo):
+            sigma, omega, omega_dot, u, alpha, beta = self._memo[k]
+            return ReferenceSample(t, sigma.copy(), omega.copy(), omega_dot.copy(), u.copy(), alpha, beta)
+        x, u = self._grid(k)
+        if not on_grid:
             n = max(1, int(math.ceil(self.substeps * tau / self.dt)))
             x = np.array(self._plant._rk4(x.tolist(), u.tolist(), [0.0, 0.0, 0.0], tau, n))
         omega_dot = np.array(self._plant._rhs(x.tolist(), u.tolist(), (0.0, 0.0, 0.0))[3:6])
-        return ReferenceSample(t, x[0:3].copy(), x[3:6].copy(), omega_dot, u.copy(), float(x[6]), float(x[7]))
+        sample = ReferenceSample(t, x[0:3].copy(), x[3:6].copy(), omega_dot, u.copy(), float(x[6]), float(x[7]))
+        if on_grid and k == len(self._memo) and k < self._memo_steps:
+            self._memo.append((sample.sigma_r.copy(), sample.omega_r.copy(), omega_dot.copy(), sample.u_r.copy(),
+                               sample.alpha_r, sample.beta_r))
+        return sample
 
     def initial_state(self) -> np.ndarray:
         """The reference's 8-state at t = 0 (that of the design)."""

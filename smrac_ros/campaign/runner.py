@@ -91,7 +91,8 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
     passes the criteria, searched in 0 .. ``tdm_max_extra_steps``. ``ok0`` / ``pass0``: whether
     it is in control / passes with no extra delay (from the campaign run); a member that is not
     has no margin (-1 steps, NaN s). Bisection assumes a member that fails at a delay fails at
-    every longer one. A margin equal to the search limit is censored (at least that much).
+    every longer one. A margin equal to the search limit is censored (at least that much). Both
+    searches start at the same midpoint and share every run they both ask for (``runs`` counts them).
     """
     t0 = time.perf_counter()
     spec = CampaignSpec.from_payload(payload)
@@ -101,18 +102,23 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
     n = len(indices)
     lo = {"bounded": np.where(ok0, 0, -1), "pass": np.where(pass0, 0, -1)}
     hi = {k: np.full(n, top + 1) for k in lo}
-    iterations = 0
+    iterations = runs = 0
+    key = MARGIN_KEYS[prefix]
+    seen: Dict[tuple, tuple] = {}        # (member, extra steps) -> (in control, passes): one run answers both searches
     while True:
         jobs = [(kind, j, (lo[kind][j] + hi[kind][j]) // 2) for kind in lo for j in range(n)
                 if lo[kind][j] >= 0 and hi[kind][j] - lo[kind][j] > 1]
         if not jobs:
             break
         iterations += 1
-        key = MARGIN_KEYS[prefix]
-        scenarios = [Scenario.from_flat(base[j].values, {key: base[j][key] + int(mid)}) for _, j, mid in jobs]
-        for (kind, j, mid), r in zip(jobs, _metrics(scenarios, engine)):
-            good = r["status"] == "ok" if kind == "bounded" else passes(flat_metrics(r), spec.criteria)
-            if good:
+        todo = sorted({(j, int(mid)) for _, j, mid in jobs if (j, int(mid)) not in seen})
+        scenarios = [Scenario.from_flat(base[j].values, {key: base[j][key] + mid}) for j, mid in todo]
+        for jm, r in zip(todo, _metrics(scenarios, engine)):
+            seen[jm] = (r["status"] == "ok", passes(flat_metrics(r), spec.criteria))
+        runs += len(todo)
+        for kind, j, mid in jobs:
+            ok, passed = seen[(j, int(mid))]
+            if (ok if kind == "bounded" else passed):
                 lo[kind][j] = mid
             else:
                 hi[kind][j] = mid
@@ -123,5 +129,5 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
         cols[f"{prefix}_{kind}_steps"] = [int(s) for s in steps]
         cols[f"{prefix}_{kind}_s"] = [float(s) * dt if s >= 0 else math.nan for s in steps]
         cols[f"{prefix}_{kind}_censored"] = [bool(s == top) for s in steps]
-    return {"columns": cols, "iterations": iterations, "elapsed_s": time.perf_counter() - t0,
+    return {"columns": cols, "iterations": iterations, "runs": runs, "elapsed_s": time.perf_counter() - t0,
             "worker": f"{socket.gethostname()}:{os.getpid()}"}

@@ -89,8 +89,15 @@ def trace_stride(dt: float) -> int:
 
 
 def sampled_member(sc: Scenario, keep: str = "records"):
-    """One member through ``run_sampled`` itself (built once): its record, or its metrics result."""
-    o = build(sc)
+    """One member through ``run_sampled`` itself (built once): its record, or its metrics result.
+
+    The reference and the gains come from the process's cache, shared with the batch: a JSBSim
+    member of a comparison flies about 40 times per law on one reference, which would otherwise
+    be a third of each run's cost.
+    """
+    if len(_CACHE) > _CACHE_LIMIT:
+        _CACHE.clear()
+    o = build(sc, _CACHE)
     rec = run_sampled(sc, o)
     rec.meta["engine"] = "run_sampled"
     return rec if keep == "records" else record_metrics(rec, o.maneuver.roll_out_start, sc)
