@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.batched import run_batched
@@ -157,3 +158,29 @@ def test_a_member_run_through_the_process_cache_equals_a_fresh_run_sampled():
         rec = sampled_member(sc)
         for field in RECORDED:
             assert np.array_equal(np.asarray(getattr(rec, field)), np.asarray(getattr(expected, field))), field
+
+
+def test_a_metrics_batch_that_drops_its_departed_members_still_equals_run_sampled(monkeypatch):
+    """Compaction (departed rows dropped mid-run) changes no member's metrics."""
+    from smrac_ros.sim import batched
+    from smrac_ros.sim.batched import sampled_member
+    monkeypatch.setattr(batched, "COMPACT_MIN_MEMBERS", 4)
+    members = []
+    for seed in range(12):        # dynamic inversion on a 60 %-wrong model: some depart, at various times
+        members.append(Scenario.from_files(["config/paper_disturbed_actuators.yaml",
+                                            "config/sensors_flight_grade.yaml"],
+                                           {"scenario.duration": 8.0, "perturbation.seed": seed, "sensors.seed": seed,
+                                            "perturbation.fraction": 0.6,
+                                            "controller.law": "dynamic_inversion"}))
+    got = run_batched(members, keep="metrics")
+    statuses = [r["status"] for r in got]
+    assert 3 <= statuses.count("diverged") <= 10, statuses          # the batch did drop rows, and kept some
+    for sc, r in zip(members, got):
+        want = sampled_member(sc, "metrics")
+        assert r["status"] == want["status"]
+        assert r.get("departure_time_s") == want.get("departure_time_s")
+        np.testing.assert_allclose(r["attitude_trace_deg"], want["attitude_trace_deg"], atol=1e-9, equal_nan=True)
+        for phase, errs in want["errors"].items():
+            for lab, m in errs.items():
+                for what in ("peak", "rms", "final"):
+                    assert r["errors"][phase][lab][what] == pytest.approx(m[what], abs=1e-9), (phase, lab, what)

@@ -18,6 +18,7 @@ or a JSBSim plant runs through ``run_sampled`` itself (``run_batched`` says whic
 
 from __future__ import annotations
 
+import math
 from typing import Dict, List, Sequence
 
 import numpy as np
@@ -301,6 +302,36 @@ class _Kinematics:
 def _mv(M, v):
     """Batched matrix-vector product."""
     return np.einsum("nij,nj->ni", M, v)
+
+
+# A metrics batch drops its departed members once they are this share of it (and it has at least
+# COMPACT_MIN_MEMBERS): a law whose members depart early (dynamic inversion on a wrong model)
+# would otherwise step their frozen rows to the end, where the per-run loop stops at once.
+COMPACT_DEAD_FRACTION = 0.25
+COMPACT_MIN_MEMBERS = 64
+_MEMBER_AXIS_1 = ("refs", "coef", "coef_damaged")        # (K, N, ...) arrays: members on the second axis
+
+
+def _keep_rows(obj, rows: np.ndarray, n: int) -> None:
+    """Keep members ``rows`` (of ``n``) in every per-member attribute of ``obj``.
+
+    Per-member attributes are arrays whose first axis has the members (or, for
+    ``_MEMBER_AXIS_1``, the second), lists of one entry a member, and dicts of such arrays;
+    ``obj.n`` follows. Only for batches of at least ``COMPACT_MIN_MEMBERS``, where no
+    constant array (3 x 10 masks and the like) has a first axis of ``n``.
+    """
+    for name, v in list(vars(obj).items()):
+        if name in _MEMBER_AXIS_1 and isinstance(v, np.ndarray):
+            setattr(obj, name, np.ascontiguousarray(v[:, rows]))
+        elif isinstance(v, np.ndarray) and v.ndim >= 1 and v.shape[0] == n:
+            setattr(obj, name, v[rows])
+        elif isinstance(v, list) and len(v) == n:
+            setattr(obj, name, [v[i] for i in rows])
+        elif (isinstance(v, dict) and v and all(isinstance(a, np.ndarray) and a.ndim >= 1 and a.shape[0] == n
+                                                for a in v.values())):
+            setattr(obj, name, {key: a[rows] for key, a in v.items()})
+    if getattr(obj, "n", None) == n:
+        obj.n = len(rows)
 
 
 class _Batch:
@@ -689,8 +720,18 @@ class _Batch:
                             h, self.substeps, self.alive)
 
     # -- the run ----------------------------------------------------------------------------
+    def _meta(self, i: int, departure_time: float) -> dict:
+        """The record meta of member ``i`` (diverged at ``departure_time`` unless that is NaN)."""
+        sc = self._members[i]
+        meta = {"scenario": sc["scenario.name"], "dt": self.dt, "status": "ok",
+                "departure_deg": sc["scenario.departure_deg"], "engine": "batched"}
+        if not math.isnan(departure_time):
+            meta.update(status="diverged", departure_time=departure_time)
+        return meta
+
     def run(self, keep: str = "records") -> list:
         n, steps = self.n, self.steps
+        self._members = tuple(self.scenarios)    # a tuple: compaction leaves it whole
         acc = _Metrics(self) if keep == "metrics" else None
         self.alive = np.ones(n, dtype=bool)
         ends = np.full(n, steps + 1)
@@ -698,17 +739,29 @@ class _Batch:
         keys = STEP_FIELDS
         rec = {k: [] for k in keys}
         sensors = BatchedSensors([SensorSpec.from_scenario(sc) for sc in self.scenarios])
+        index = np.arange(n)                  # the member of each row (rows drop out when compacted)
+        done: Dict[int, dict] = {}             # metrics results of the members dropped so far
         for k in range(steps + 1):
             t = k * self.dt_ns * 1e-9
             x, ref = self.x.copy(), self.refs[k]
             out = departed(x, ref[:, 0:3], self.limit) & self.alive
             if out.any():
                 # frozen: its record ends here; the arrays go on with harmless finite values
-                ends[out], departure[out] = k, t
+                ends[index[out]], departure[index[out]] = k, t
                 self.alive &= ~out
                 self.x[out], self.A_hat[out], self.B_hat[out] = self.x0[out], self.A_0[out], self.B_0[out]
                 self.e_h[out], self.u_ad[out] = 0.0, 0.0
                 x = self.x.copy()
+                if (acc is not None and self.n >= COMPACT_MIN_MEMBERS
+                        and (~self.alive).sum() >= COMPACT_DEAD_FRACTION * self.n and self.alive.any()):
+                    for row in np.flatnonzero(~self.alive):      # a departed member's metrics are final
+                        i = int(index[row])
+                        done[i] = acc.result(row, self.dt, self._meta(i, float(departure[i])))
+                    rows, m = np.flatnonzero(self.alive), self.n
+                    for obj in (self, acc, sensors):
+                        _keep_rows(obj, rows, m)
+                    index, x = index[rows], self.x.copy()
+                    ref = self.refs[k]
             if not self.alive.any():
                 break
             x_seen, surfaces_seen = sensors.measure(x, self.surfaces)
@@ -737,17 +790,15 @@ class _Batch:
                 acc.add_surfaces(self.alive, k, before, self.surfaces)
             if acc is None:
                 rec["surfaces"].append(self.surfaces.copy())
+        if acc is not None:
+            done.update({int(i): acc.result(row, self.dt, self._meta(int(i), float(departure[i])))
+                         for row, i in enumerate(index)})
+            return [done[i] for i in range(n)]
         arrays = {key: np.stack(v, 1) if v else np.zeros((n, 0)) for key, v in rec.items()}
         records = []
         for i, (sc, o) in enumerate(zip(self.scenarios, self.objects)):
             m = int(ends[i])
-            meta = {"scenario": sc["scenario.name"], "dt": self.dt, "status": "ok",
-                    "departure_deg": sc["scenario.departure_deg"], "engine": "batched"}
-            if m <= steps:
-                meta.update(status="diverged", departure_time=float(departure[i]))
-            if acc is not None:
-                records.append(acc.result(i, self.dt, meta))
-                continue
+            meta = self._meta(i, float(departure[i]))
             records.append(RunRecord(**{key: arrays[key][i, :m] for key in keys},
                                      A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta))
         return records
