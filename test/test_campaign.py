@@ -193,3 +193,15 @@ def test_a_choice_of_strings_is_a_dispersion_like_any_other(tmp_path):
     o = build(sc)
     want = flat_metrics(record_metrics(run_sampled(sc, o), o.maneuver.roll_out_start, sc))
     assert abs(rows["all.attitude.peak"][i] - want["all.attitude.peak"]) <= 1e-9
+
+
+def test_members_that_run_one_by_one_are_spread_over_every_worker():
+    """JSBSim members (not batched) get several small tasks a worker; batched members the fewest large ones."""
+    from smrac_ros.campaign.spec import CampaignSpec
+    from smrac_ros.tools.campaign import chunk_size
+    f16 = CampaignSpec.from_yaml("config/compare_f16.yaml", runs=32)
+    assert chunk_size(f16, 32, 2) == 4                         # 8 tasks: 4 a worker
+    assert chunk_size(f16, 3, 2) == 1
+    structured = CampaignSpec.from_yaml("config/compare_actuators.yaml", runs=1000)
+    assert chunk_size(structured, 1000, 2) == 500               # one batch a worker
+    assert chunk_size(structured, 1000, 2, "sampled") == 125    # run_sampled member by member

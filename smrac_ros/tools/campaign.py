@@ -39,10 +39,12 @@ from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
 from smrac_ros.scenario import ScenarioError, check_value, parse_overrides, shipped_config
 from smrac_ros.errors import exits_on_setup_error
+from smrac_ros.sim.batched import vectorised
 
 CONNECT_TIMEOUT_S = 5.0
 TASK_RETRIES = 3
 MIN_CHUNK, MAX_CHUNK = 64, 2000
+PER_MEMBER_TASKS = 4
 WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 2**28, "MALLOC_MMAP_THRESHOLD_": 2**28, "OMP_NUM_THREADS": 1,
                   "OPENBLAS_NUM_THREADS": 1, "MKL_NUM_THREADS": 1}
 
@@ -158,16 +160,23 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
     return [list(indices[i:i + size]) for i in range(0, len(indices), size)]
 
 
-def chunk_size(spec: CampaignSpec, todo: int, workers: int) -> int:
+def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "batched") -> int:
     """The campaign's chunk_size, or: as few tasks as keep every worker busy, at most 2000 members each.
 
     A batch gets cheaper per member as it grows (paper members on one core of this machine: 100
     members 32 members/s, 1000 99/s, 10,000 134/s), so the members are split into the fewest
     equal chunks that give every worker the same number of tasks (no worker idles at the end);
     the 2000 cap keeps the progress bar moving and bounds what a killed worker's task redoes.
+
+    Members that run one by one (JSBSim's, or ``--engine sampled``) gain nothing from a large
+    chunk: they get ``PER_MEMBER_TASKS`` tasks a worker, so that every worker is busy and the
+    members that cost more (a law that flies longer) even out. (One chunk of 32 JSBSim members
+    kept the second core of this machine idle for a whole comparison.)
     """
     if spec.chunk_size:
         return spec.chunk_size
+    if engine_name == "sampled" or not vectorised(spec.base()):
+        return max(1, math.ceil(todo / (workers * PER_MEMBER_TASKS)))
     tasks = workers * math.ceil(todo / (workers * MAX_CHUNK))
     return max(MIN_CHUNK, math.ceil(todo / tasks))
 
@@ -204,7 +213,7 @@ def run_stage(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress
     t0 = time.perf_counter()
     try:
         if todo:
-            size = chunk_size(spec, len(todo), engine.workers)
+            size = chunk_size(spec, len(todo), engine.workers, engine_name)
             chunks = chunked(todo, size)
             for res in engine.map(runner.run_members, spec.payload(), chunks, [engine_name] * len(chunks)):
                 store.write_chunk("members", res["columns"], res["envelope"])
@@ -231,7 +240,7 @@ def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: 
     t0 = time.perf_counter()
     try:
         if rows:
-            size = chunk_size(spec, len(rows), engine.workers)
+            size = chunk_size(spec, len(rows), engine.workers, engine_name)
             chunks = chunked([r[0] for r in rows], size)
             ok = chunked([r[1] for r in rows], size)
             pas = chunked([r[2] for r in rows], size)
