@@ -39,7 +39,7 @@ class Field:
     choices: Optional[Tuple[str, ...]] = None
 
 
-LAW_CHOICES = ("smrac", "indi", "l1", "dynamic_inversion")     # controller.law (smrac_ros.aircraft.laws)
+LAW_CHOICES = ("smrac", "indi", "l1", "dynamic_inversion", "incremental_smrac")     # controller.law (smrac_ros.aircraft.laws)
 DERIVATIVES_PERTURBED_DEFAULT = ("lb", "lq", "lr", "lba", "lra", "lp", "lda", "ldr", "mba", "mbq",
                                  "mad", "mde", "nb", "nr", "np", "npa", "nq", "nda", "ndr")
 
@@ -108,13 +108,22 @@ SCHEMA: Tuple[Field, ...] = (
     Field("controller.law", "str", "smrac", "The inner law on SMRAC's outer loop: smrac (the paper's); indi "
           "(incremental NDI: filtered rate derivative and surface positions, B of the known model); l1 (L1 adaptive "
           "augmentation of dynamic inversion); dynamic_inversion (SMRAC with adaptation off, as controller.adapt "
-          "false)", choices=LAW_CHOICES),
+          "false); incremental_smrac (INDI's inner law with B_hat from a least-squares fit of the structured "
+          "model to the filtered measurements: controller.rls_*)", choices=LAW_CHOICES),
     Field("controller.indi_filter_rad_s", "float", 160.0, "INDI: natural frequency of the synchronised "
           "second-order filters on the rates and the surface positions (bench/tune_laws.py's pick) [rad/s]", 1.0, 1e4),
     Field("controller.indi_filter_damping", "float", 0.7, "INDI: damping ratio of those filters", 0.1, 2.0),
     Field("controller.indi_surfaces", "str", "measured", "INDI: surface positions from the sensors (measured) "
           "or from the law's own model of the scenario's actuator (model: an airplane without surface sensors)",
           choices=("measured", "model")),
+    Field("controller.rls_filter_rad_s", "float", 40.0, "incremental_smrac: natural frequency of the "
+          "second-order filter on every signal of the model fit (rates, g, H, surfaces) [rad/s]", 1.0, 1e4),
+    Field("controller.rls_forgetting", "float", 0.998, "incremental_smrac: the fit's forgetting factor per "
+          "control step (memory about dt / (1 - factor): 5 s at 100 Hz)", 0.5, 1.0),
+    Field("controller.rls_prior_fraction", "float", 0.3, "incremental_smrac: the fit's prior, how far (a "
+          "fraction of each entry) the known model may be off", 1e-3, 10.0),
+    Field("controller.rls_box_fraction", "float", 0.8, "incremental_smrac: B_hat stays within B_0 +- this "
+          "fraction of |B_0| (below 1, no entry changes sign)", 0.0, 0.99),
     Field("controller.l1_bandwidth_rad_s", "float", 40.0, "L1: bandwidth w_c of the low-pass filter C(s) on the "
           "adaptive part; 40 is safe with any actuator, the _actuators and F-16 L1 configs fly bench/tune_laws.py's "
           "160, which loses control with an instantaneous actuator and the measured-surface predictor [rad/s]",

@@ -8,6 +8,7 @@ import pytest
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.laws import IndiController, L1Controller, SecondOrderFilter
+from smrac_ros.core.composite import FilteredRls
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
 from smrac_ros.sim.batched import run_batched
 from smrac_ros.sim.build import build
@@ -109,15 +110,16 @@ def test_dynamic_inversion_is_smrac_with_adaptation_off_bit_for_bit():
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
 
 
-@pytest.mark.parametrize("law", ["indi", "l1"])
+@pytest.mark.parametrize("law", ["indi", "l1", "incremental_smrac"])
 def test_every_law_reports_labelled_diagnostics_and_runs_in_every_in_process_simulator(law):
     over = {"controller.law": law, "scenario.duration": 3.0}
     sc = Scenario.from_yaml(ACT, over)
     rec = run_sampled(sc)
     o = build(sc)
-    assert rec.diagnostics.shape[1] == len(o.controller.diagnostic_labels) == 19
+    assert rec.diagnostics.shape[1] == len(o.controller.diagnostic_labels) == (22 if law == "incremental_smrac" else 19)
     assert o.controller.diagnostic_labels[:10] == build(Scenario.from_yaml(ACT)).controller.diagnostic_labels
-    np.testing.assert_array_equal(rec.A_hat[-1], ac.a_matrix(o.nominal))       # nothing learned
+    if law != "incremental_smrac":
+        np.testing.assert_array_equal(rec.A_hat[-1], ac.a_matrix(o.nominal))       # nothing learned
     others = [Scenario.from_yaml(ACT, dict(over, **{"perturbation.seed": 2, "sensors.noise_rates_dps": 0.2,
                                                      "sensors.latency_steps": 2, "sensors.seed": 2})),
               Scenario.from_yaml(ACT, dict(over, **{"perturbation.seed": 3, "controller.alpha_beta_loop": True}))]
@@ -153,3 +155,43 @@ def test_indi_without_surface_sensors_uses_its_own_actuator_model():
         assert bat.meta["engine"] == "batched"
         for key in ("x", "u", "diagnostics"):
             np.testing.assert_allclose(getattr(bat, key), getattr(sim, key), rtol=0, atol=1e-9, err_msg=key)
+
+
+def test_the_filtered_least_squares_recovers_a_known_member_of_the_class():
+    """omega' = A g + B u + H + d sampled finely: the fit of the filtered signals finds A, B and d."""
+    rng = np.random.default_rng(4)
+    A = np.array([[-2.0, 0.5], [0.3, -1.0]])
+    B = np.array([[4.0, 0.0], [1.0, 3.0]])
+    d = np.array([0.2, -0.1])
+    A_0, B_0 = 1.3 * A, 0.7 * B
+    dt = 1e-3
+    est = FilteredRls(A_0, B_0, A != 0, B != 0, dt, filter_bandwidth=20.0, forgetting=1.0, prior_fraction=1.0)
+    omega = np.zeros(2)
+    freqs = rng.uniform(0.5, 3.0, (2, 3))
+    for k in range(20000):                              # 20 s of two multisine inputs
+        t = k * dt
+        u = np.sin(freqs * t).sum(1)
+        g = np.array([omega[0], omega[1]])
+        H = np.array([0.1 * math.sin(omega[1]), 0.0])
+        est.update(omega, g, H, u)
+        f = lambda w: A.dot(w) + B.dot(u) + np.array([0.1 * math.sin(w[1]), 0.0]) + d
+        k1 = f(omega); k2 = f(omega + 0.5 * dt * k1); k3 = f(omega + 0.5 * dt * k2); k4 = f(omega + dt * k3)
+        omega = omega + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(est.A_hat, A, atol=0.02)
+    np.testing.assert_allclose(est.B_hat, B, atol=0.02)
+    np.testing.assert_allclose(est.d_hat, d, atol=0.01)
+    assert est.B_hat[0, 1] == 0.0                       # outside the structure: never learned
+
+
+def test_incremental_smrac_learns_the_airplane_and_the_disturbance_it_is_flying():
+    """Without sensor noise, the learned model ends 5x or more closer to the true airplane, and d_hat at d."""
+    for seed in (1, 2):
+        sc = Scenario.from_yaml(ACT, {"controller.law": "incremental_smrac", "perturbation.seed": seed})
+        o = build(sc)
+        rec = run_sampled(sc, o)
+        B_true, A_true = ac.b_matrix(o.truth), ac.a_matrix(o.truth)
+        assert np.linalg.norm(rec.B_hat[-1] - B_true) < 0.2 * np.linalg.norm(rec.B_hat[0] - B_true)
+        assert np.linalg.norm(rec.A_hat[-1] - A_true) < 0.2 * np.linalg.norm(rec.A_hat[0] - A_true)
+        labels = o.controller.diagnostic_labels
+        d_hat = rec.diagnostics[-1, labels.index("d_hat_p"):labels.index("d_hat_r") + 1]
+        np.testing.assert_allclose(np.degrees(d_hat), sc["disturbance.accel_dps2"], atol=0.5)

@@ -48,6 +48,7 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.controller import DIAGNOSTIC_LABELS
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.core import SmracGains, desired_acceleration
+from smrac_ros.core.composite import FilteredRls, SecondOrderFilter  # noqa: F401 (SecondOrderFilter: re-exported)
 from smrac_ros.core.law import _sigma_min3, _solve3
 from smrac_ros.scenario import LAW_CHOICES as LAWS       # controller.law's values, defined once
 
@@ -73,36 +74,6 @@ class FixedEstimates:
 
     def retune(self, **changes) -> None:
         raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(sorted(changes))})")
-
-
-class SecondOrderFilter:
-    """omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2) per channel, discretised exactly (zero-order hold).
-
-    :meth:`update` takes the input held over the coming period and returns (output, its
-    derivative) at the start of that period, i.e. the filtered signal and its rate up to the
-    previous sample, as a sampled INDI uses them.
-    """
-
-    def __init__(self, omega_n: float, zeta: float, dt: float, n: int = 3) -> None:
-        from scipy.linalg import expm
-        A = np.array([[0.0, 1.0], [-omega_n ** 2, -2.0 * zeta * omega_n]])
-        B = np.array([[0.0], [omega_n ** 2]])
-        M = expm(np.block([[A, B], [np.zeros((1, 3))]]) * dt)
-        self.Ad, self.Bd = M[:2, :2], M[:2, 2]
-        self.z = np.zeros((2, n))           # rows: output, derivative; a column per channel
-        self._started = False
-
-    def update(self, u) -> Tuple[np.ndarray, np.ndarray]:
-        u = np.asarray(u, dtype=float)
-        if not self._started:                # start at rest on the first input (a trimmed start)
-            self.z[0], self.z[1] = u, 0.0
-            self._started = True
-        out, rate = self.z[0].copy(), self.z[1].copy()
-        self.z = self.Ad.dot(self.z) + np.outer(self.Bd, u)
-        return out, rate
-
-    def peek(self) -> Tuple[np.ndarray, np.ndarray]:
-        return self.z[0].copy(), self.z[1].copy()
 
 
 class _OuterLoop:
@@ -147,7 +118,7 @@ class _OuterLoop:
     def _head(self) -> list:
         y = self.y
         e = self.estimates
-        return (y.tolist() + [float(y.dot(self._P).dot(y)), 0.0, 0.0]
+        return (y.tolist() + [float(y.dot(self._P).dot(y)), float(e.dead_zone_active), float(e.projection_active)]
                 + [float(s) for s in e.saturated.tolist()] + [e.min_singular_value_B_hat()])
 
     def reset_estimates(self) -> None:
@@ -203,7 +174,7 @@ class IndiController(_OuterLoop):
         self._omega_dot_f = self._rates.peek()[1] if self._rates._started else np.zeros(3)
         delta_f = ref.u_r if self._delta_f is None else self._delta_f    # the first step: start from trim
         self._nu_k = nu
-        u = delta_f + _solve3(self.B_0, nu - self._omega_dot_f)
+        u = delta_f + _solve3(self.estimates.B_hat, nu - self._omega_dot_f)   # INDI: B_0, constant
         return self._limit(u)
 
     def step_estimates(self, dt: float, u, surfaces=None) -> None:
@@ -230,6 +201,78 @@ class IndiController(_OuterLoop):
     def reset_estimates(self) -> None:
         self._rates._started = self._deflections._started = False
         self._delta_f = None
+
+
+class IncrementalSmracController(IndiController):
+    """SMRAC's structured outer loop and model, INDI's inner law, and B_hat learned from the plant.
+
+    The inner law is INDI's, u = delta_f + B_hat^-1 (nu - omega_dot_f), with nu SMRAC's desired
+    angular acceleration (y' = A_m y). B_hat is not the known B_0 but the B of a
+    :class:`smrac_ros.core.composite.FilteredRls` on the structured model, omega_dot_f - H_f =
+    A g_f + B delta_f + d: the class's own regression on what the sensors give, with SMRAC's
+    structure masks (only the entries the structure leaves free are learned), clipped to a box of
+    +- ``box_fraction`` |B_0| around the known model. A_hat and d_hat are learned alongside; they
+    serve no command here, but they are the learned model: recorded as ``A_hat``, ``B_hat`` and on
+    ``/controller/diagnostics``, so that the model can be monitored and compared with the truth.
+
+    Parameters
+    ----------
+    nominal, gains, alpha_beta_loop, k_alpha, k_beta, sample_time, filter_bandwidth, filter_damping, surfaces, actuator :
+        As :class:`IndiController` (its filters and surface source).
+    rls_filter_bandwidth : float
+        omega_n of the estimator's filter F(s) [rad/s].
+    forgetting : float
+        Its forgetting factor per sample.
+    prior_fraction : float
+        How far (a fraction of each entry) the known model is taken to be off.
+    box_fraction : float
+        B_hat stays within B_0 +- box_fraction |B_0| (below 1: no entry changes sign).
+    """
+
+    law = "incremental_smrac"
+    extra_labels = IndiController.extra_labels + ("d_hat_p", "d_hat_q", "d_hat_r")
+
+    def __init__(self, nominal, gains, alpha_beta_loop=False, k_alpha=1.0, k_beta=1.0, *, sample_time: float,
+                 filter_bandwidth: float = 160.0, filter_damping: float = 0.7, surfaces: str = "measured",
+                 actuator=None, rls_filter_bandwidth: float = 40.0, forgetting: float = 0.998,
+                 prior_fraction: float = 0.3, box_fraction: float = 0.8) -> None:
+        super().__init__(nominal, gains, alpha_beta_loop, k_alpha, k_beta, sample_time=sample_time,
+                         filter_bandwidth=filter_bandwidth, filter_damping=filter_damping, surfaces=surfaces,
+                         actuator=actuator)
+        A_mask, B_mask = ac.structure_masks(nominal)
+        self._rls_args = (self.A_0, self.B_0, A_mask, B_mask, self.dt, rls_filter_bandwidth, forgetting, prior_fraction)
+        self.rls = FilteredRls(*self._rls_args)
+        half = float(box_fraction) * np.abs(self.B_0)
+        self._B_lo, self._B_hi = self.B_0 - half, self.B_0 + half
+        self.estimates.gains = SimpleNamespace(adapt=True)
+
+    def step_estimates(self, dt: float, u, surfaces=None) -> None:
+        """INDI's filters, then one estimator sample on this step's measured state and surface positions."""
+        first = self._u_prev is None
+        if self.surfaces_source == "model":                  # the law's actuator model, before this period
+            delta = np.asarray(u if first else self._actuator.surfaces, dtype=float)
+        else:
+            delta = np.asarray(u if (first or surfaces is None) else surfaces, dtype=float)
+        x = self._x
+        sigma, omega, eta = x[0:3], x[3:6], x[6:8]
+        self.rls.update(omega, self.model.g(sigma, omega, eta), self.model.H(sigma, omega, eta), delta)
+        super().step_estimates(dt, u, surfaces)
+        e = self.estimates
+        e.A_hat = self.rls.A_hat.copy()
+        B_new = np.minimum(np.maximum(self.rls.B_hat, self._B_lo), self._B_hi)
+        e.projection_active = bool((B_new != self.rls.B_hat).any())
+        e.B_hat = B_new
+        e._sigma_min = _sigma_min3(B_new)
+
+    def diagnostics(self) -> np.ndarray:
+        return np.concatenate([super().diagnostics(), self.rls.d_hat])
+
+    def reset_estimates(self) -> None:
+        """Back to the known model: the estimator restarts from its prior, the filters from rest."""
+        super().reset_estimates()
+        self.rls = FilteredRls(*self._rls_args)
+        self.estimates.A_hat, self.estimates.B_hat = self.A_0.copy(), self.B_0.copy()
+        self.estimates._sigma_min = _sigma_min3(self.B_0)
 
 
 class L1Controller(_OuterLoop):

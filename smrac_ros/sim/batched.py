@@ -25,6 +25,7 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
+from smrac_ros.core.composite import rls_step
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import RunObjects, build, gains, reference_key
 from smrac_ros.sim.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
@@ -38,7 +39,8 @@ def vectorised(sc: Scenario) -> bool:
 
 
 def inner_law(sc: Scenario) -> str:
-    """The inner law a batch steps: smrac (also dynamic_inversion: SMRAC with adaptation off), indi or l1."""
+    """The inner law a batch steps: smrac (also dynamic_inversion: SMRAC with adaptation off), indi, l1 or
+    incremental_smrac."""
     return "smrac" if sc["controller.law"] == "dynamic_inversion" else sc["controller.law"]
 
 
@@ -299,6 +301,9 @@ class _Kinematics:
                          (cf * sec * fd + sf * tt * sec * td) * q + (-sf * sec * fd + cf * tt * sec * td) * r], -1)
 
 
+INCREMENTAL = ("indi", "incremental_smrac")      # the laws on INDI's inner law
+
+
 def _mv(M, v):
     """Batched matrix-vector product."""
     return np.einsum("nij,nj->ni", M, v)
@@ -430,7 +435,7 @@ class _Batch:
         self.dead_zone_active = np.zeros(n, dtype=bool)
         self.projection_active = np.zeros(n, dtype=bool)
         self.saturated = np.zeros((n, 3), dtype=bool)
-        if self.law == "indi":
+        if self.law in INCREMENTAL:
             filters = [o.controller._rates for o in objs]        # rates and surfaces share the filter
             self.f_Ad = np.stack([f.Ad for f in filters])          # (N, 2, 2)
             self.f_Bd = np.stack([f.Bd for f in filters])          # (N, 2)
@@ -444,6 +449,20 @@ class _Batch:
             self._k_law = 0
             self.nu_k = np.zeros((n, 3))
             self.omega_dot_f = np.zeros((n, 3))
+        if self.law == "incremental_smrac":            # core.composite.FilteredRls, member for member
+            est = [o.controller.rls for o in objs]
+            self.rls_theta = np.stack([e.theta for e in est])           # (N, 3, q)
+            self.rls_P = np.stack([e.P for e in est])                   # (N, 3, q, q)
+            self.rls_mask = est[0].mask                                 # the structure: one for the batch
+            self.rls_forget = np.array([e.forgetting for e in est])
+            self.rls_cap = np.stack([e.trace_cap for e in est])
+            self.rls_Ad = np.stack([e.filter.Ad for e in est])
+            self.rls_Bd = np.stack([e.filter.Bd for e in est])
+            self.rls_z = np.zeros((n, 2, est[0].filter.z.shape[1]))
+            self.rls_warmup = np.array([e.warmup for e in est])
+            self.rls_k = 0
+            self.rls_B_lo = np.stack([o.controller._B_lo for o in objs])
+            self.rls_B_hi = np.stack([o.controller._B_hi for o in objs])
         elif self.law == "l1":
             ctrls = [o.controller for o in objs]
             self.l1_a = np.array([c.a for c in ctrls])
@@ -510,7 +529,8 @@ class _Batch:
         b = eta[:, 1]
         G = self.n_gV * (np.cos(sigma[:, 1]) * np.cos(sigma[:, 0]) - self.n_c0)
         g = np.stack([b, q, r, b * da, r * da, p, da, p * b, G, p * da], -1)
-        if self.law == "indi":
+        if self.law in INCREMENTAL:
+            self._H = H
             u = self._indi_command(x, ref, nu)
         elif self.law == "l1":
             u = self._l1_command(x, nu, g, H)
@@ -535,23 +555,46 @@ class _Batch:
             delta_f = self.delta_f
         self.nu_k = nu
         self._x_seen = x
-        return delta_f + solve_3x3(self.B_0, nu - self.omega_dot_f)
+        return delta_f + solve_3x3(self.B_hat, nu - self.omega_dot_f)      # INDI: B_hat is B_0, constant
 
     def _filter(self, z, u, first):
         if first:
             z[:, 0], z[:, 1] = u, 0.0
         return np.einsum("nij,njk->nik", self.f_Ad, z) + self.f_Bd[:, :, None] * u[:, None, :]
 
-    def _indi_step(self, u, applied):
+    def _indi_step(self, u, applied, g):
         first = self.delta_f is None
         if self.any_model_surfaces:
             modelled = u if first else self.m_surfaces
             self.m_surfaces = self._actuator_stages(u, self._k_law, self.m_line, self.m_surfaces)[-1].copy()
             applied = np.where(self.model_surfaces[:, None], modelled, applied)
+        if self.law == "incremental_smrac":
+            self._rls_step(g, applied)
         self._k_law += 1
         self.z_rates = self._filter(self.z_rates, self._x_seen[:, 3:6], first)
         self.z_surf = self._filter(self.z_surf, applied, first)
         self.delta_f = self.z_surf[:, 0].copy()
+
+    def _rls_step(self, g, applied):
+        """``FilteredRls.update`` and the B_hat box of ``IncrementalSmracController``, member for member."""
+        signals = np.concatenate([self._x_seen[:, 3:6], g, applied, self._H], 1)
+        if self.rls_k == 0:
+            self.rls_z[:, 0], self.rls_z[:, 1] = signals, 0.0
+        out, rate = self.rls_z[:, 0].copy(), self.rls_z[:, 1].copy()
+        self.rls_z = np.einsum("nij,njk->nik", self.rls_Ad, self.rls_z) + self.rls_Bd[:, :, None] * signals[:, None, :]
+        self.rls_k += 1
+        learn = self.rls_k > self.rls_warmup
+        if learn.any():
+            phi = np.concatenate([out[:, 3:16], np.ones((self.n, 1))], 1)
+            theta, P, _ = rls_step(self.rls_theta, self.rls_P, self.rls_mask, phi, rate[:, 0:3] - out[:, 16:19],
+                                   self.rls_forget[:, None], self.rls_cap)
+            on = learn[:, None, None]
+            self.rls_theta = np.where(on, theta, self.rls_theta)
+            self.rls_P = np.where(on[..., None], P, self.rls_P)
+        self.A_hat = self.rls_theta[:, :, 0:10].copy()
+        rls_B = self.rls_theta[:, :, 10:13]
+        self.B_hat = np.minimum(np.maximum(rls_B, self.rls_B_lo), self.rls_B_hi)
+        self.projection_active = (self.B_hat != rls_B).any(axis=(1, 2))
 
     def _l1_command(self, x, nu, g, H):
         omega = x[:, 3:6]
@@ -572,8 +615,10 @@ class _Batch:
 
     def law_diagnostics(self):
         """The law's own columns after the common ten (``diagnostic_labels``)."""
-        if self.law == "indi":
+        if self.law in INCREMENTAL:
             delta_f = self.delta_f if self.delta_f is not None else np.zeros((self.n, 3))
+            if self.law == "incremental_smrac":
+                return [self.nu_k, self.omega_dot_f, delta_f, self.rls_theta[:, :, -1]]
             return [self.nu_k, self.omega_dot_f, delta_f]
         if self.law == "l1":
             return [self.sigma_hat, self.eta, self.omega_tilde]
@@ -585,8 +630,8 @@ class _Batch:
 
         An option no member uses is skipped (its term would be zero or the identity for all).
         """
-        if self.law == "indi":
-            return self._indi_step(u, applied)
+        if self.law in INCREMENTAL:
+            return self._indi_step(u, applied, g)
         if self.law == "l1":
             return self._l1_step(u, applied)
         if self.any_filter:

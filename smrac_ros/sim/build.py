@@ -195,20 +195,26 @@ def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):
     inversion, starting from the nominal model or ``controller.initial_estimates_file``; an
     ``IndiController`` or ``L1Controller`` otherwise)."""
     law = sc["controller.law"]
-    if law in ("indi", "l1"):
+    if law in ("indi", "l1", "incremental_smrac"):
         from smrac_ros.aircraft import laws
         loop = (nominal, gains(sc, cache), sc["controller.alpha_beta_loop"], sc["controller.k_alpha"],
                 sc["controller.k_beta"])
         dt = sc.dt_ns * 1e-9
-        if law == "indi":
+        if law in ("indi", "incremental_smrac"):
             actuator = None
             if sc["controller.indi_surfaces"] == "model":
                 actuator = ActuatedPlant(nominal.surface_rate, nominal.surface_min, nominal.surface_max,
                                          sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"],
                                          sc["actuators.delay_steps"])
-            return laws.IndiController(*loop, sample_time=dt, filter_bandwidth=sc["controller.indi_filter_rad_s"],
-                                       filter_damping=sc["controller.indi_filter_damping"],
-                                       surfaces=sc["controller.indi_surfaces"], actuator=actuator)
+            inner = dict(sample_time=dt, filter_bandwidth=sc["controller.indi_filter_rad_s"],
+                         filter_damping=sc["controller.indi_filter_damping"], surfaces=sc["controller.indi_surfaces"],
+                         actuator=actuator)
+            if law == "indi":
+                return laws.IndiController(*loop, **inner)
+            return laws.IncrementalSmracController(*loop, **inner, rls_filter_bandwidth=sc["controller.rls_filter_rad_s"],
+                                                   forgetting=sc["controller.rls_forgetting"],
+                                                   prior_fraction=sc["controller.rls_prior_fraction"],
+                                                   box_fraction=sc["controller.rls_box_fraction"])
         return laws.L1Controller(*loop, sample_time=dt, bandwidth=sc["controller.l1_bandwidth_rad_s"],
                                  predictor_pole=sc["controller.l1_predictor_pole_rad_s"],
                                  predictor_input=sc["controller.l1_predictor_input"])

@@ -216,7 +216,7 @@ def test_the_stack_measures_through_the_sensors_and_records_the_truth_apart(tmp_
     np.testing.assert_array_equal(truth, sim.x)
 
 
-@pytest.mark.parametrize("law", ["indi", "l1"])
+@pytest.mark.parametrize("law", ["indi", "l1", "incremental_smrac"])
 def test_the_stack_flies_every_law_as_the_sampled_simulator_does(tmp_path, law):
     code, out = _run_in_process(tmp_path, {"scenario.duration": 2.0, "controller.law": law},
                                 config="paper_disturbed_actuators.yaml")
@@ -229,4 +229,5 @@ def test_the_stack_flies_every_law_as_the_sampled_simulator_does(tmp_path, law):
     np.testing.assert_array_equal(rec.diagnostics, sim.diagnostics)
     msg = read_topics(out / "run.mcap")["/controller/diagnostics"][0][1]
     labels = msg.layout.dim[0].label.split(",")
-    assert labels == ["t_ns"] + list(build(sc).controller.diagnostic_labels) and len(labels) == 20
+    assert labels == ["t_ns"] + list(build(sc).controller.diagnostic_labels)
+    assert len(labels) == (23 if law == "incremental_smrac" else 20)          # d_hat: three more
