@@ -3,9 +3,12 @@
     python bench/bench_batched.py [--members 400] [--config config/paper_disturbed_actuators.yaml]
                                   [--params-file FRAGMENT] [--laws smrac,indi,l1,dynamic_inversion]
 
-Every member is the config with its own perturbation seed (20 s of flight each). run_sampled is
-timed on the first 5 members; run_batched on all of them at once (build, reference and stepping),
-keeping full records, then keeping only the metrics (what a campaign keeps).
+Every member is the config with its own perturbation seed (20 s of flight each). The per-run loop
+is timed on the first 5 members, two ways: ``run_sampled(sc)`` as a user's loop calls it (each run
+builds its own reference), and ``sampled_member`` as a campaign's ``--engine sampled`` calls it (the
+reference and gains from the process's cache, as the batch has them). run_batched is timed on all
+of them at once (build, reference and stepping), keeping full records, then keeping only the
+metrics (what a campaign keeps). Ratios are against the user's loop, with the cached loop's beside.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from smrac_ros.scenario import Scenario  # noqa: E402
-from smrac_ros.sim.batched import run_batched  # noqa: E402
+from smrac_ros.sim.batched import run_batched, sampled_member  # noqa: E402
 from smrac_ros.sim.sampled import run_sampled  # noqa: E402
 
 
@@ -40,6 +43,11 @@ def main(argv=None) -> int:
         for sc in members[:5]:
             run_sampled(sc)
         sampled = 5 / (time.perf_counter() - t0)
+        sampled_member(members[5])                       # the cache now holds this reference
+        t0 = time.perf_counter()
+        for sc in members[:5]:
+            sampled_member(sc, "metrics")
+        cached = 5 / (time.perf_counter() - t0)
         t0 = time.perf_counter()
         records = run_batched(members)
         batched = len(members) / (time.perf_counter() - t0)
@@ -50,8 +58,11 @@ def main(argv=None) -> int:
         metrics = len(members) / (time.perf_counter() - t0)
         print(f"[{law}] {members[0]['scenario.duration']:.0f}-s members")
         print(f"run_sampled:                   {sampled:7.2f} members/s")
-        print(f"run_batched (records):         {batched:7.2f} members/s   ({batched / sampled:.1f}x; {lost} diverged)")
-        print(f"run_batched (metrics only):    {metrics:7.2f} members/s   ({metrics / sampled:.1f}x)", flush=True)
+        print(f"sampled_member (cached ref.):  {cached:7.2f} members/s")
+        print(f"run_batched (records):         {batched:7.2f} members/s   ({batched / sampled:.1f}x, {batched / cached:.1f}x "
+              f"the cached loop; {lost} diverged)")
+        print(f"run_batched (metrics only):    {metrics:7.2f} members/s   ({metrics / sampled:.1f}x, {metrics / cached:.1f}x "
+              f"the cached loop)", flush=True)
     return 0
 
 

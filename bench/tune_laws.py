@@ -1,4 +1,4 @@
-"""The written tuning procedure of the baseline laws (INDI, L1), on seeds that are never evaluated.
+"""The written tuning procedure of the laws beside SMRAC (INDI, L1, incremental SMRAC), on seeds that are never evaluated.
 
     python bench/tune_laws.py [--seeds 1000-1009] [--config paper_disturbed_actuators.yaml]
 
@@ -11,6 +11,9 @@ Procedure (the same for each law, stated in the manual's comparison page):
 2. Grid: INDI's filter natural frequency omega_n in {20, 30, 40, 60, 80, 100, 120, 160} rad/s (damping 0.7,
    the usual choice); L1's predictor pole a in {0.3, 1, 3, 10} rad/s by the filter bandwidth w_c
    in {10, 20, 40, 80, 160} rad/s. SMRAC's outer loop (A_m, lambda) is every law's and is not tuned.
+   incremental_smrac flies INDI's inner law with INDI's pick of its filters (160 rad/s, passed as
+   in each of its settings), so only its estimator is tuned: the fit's filter
+   omega_n in {10, 20, 40, 80} rad/s by its forgetting factor in {0.99, 0.995, 0.998, 0.999}.
 3. Score of a setting: every seed in control, else it is out; then the worst peak attitude error
    [deg] + the median final attitude error over the last 2 s [deg] + 0.05 x the median surface-rate
    RMS [deg/s] (so that a setting cannot buy tracking with surface activity the sensors' noise
@@ -36,6 +39,9 @@ GRIDS = {
     "indi": [{"controller.indi_filter_rad_s": w} for w in (20.0, 30.0, 40.0, 60.0, 80.0, 100.0, 120.0, 160.0)],
     "l1": [{"controller.l1_predictor_pole_rad_s": a, "controller.l1_bandwidth_rad_s": wc}
            for a, wc in itertools.product((0.3, 1.0, 3.0, 10.0), (10.0, 20.0, 40.0, 80.0, 160.0))],
+    "incremental_smrac": [{"controller.indi_filter_rad_s": 160.0, "controller.rls_filter_rad_s": w,
+                           "controller.rls_forgetting": f}
+                          for w, f in itertools.product((10.0, 20.0, 40.0, 80.0), (0.99, 0.995, 0.998, 0.999))],
 }
 RATE_WEIGHT = 0.05
 
