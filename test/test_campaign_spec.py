@@ -156,3 +156,30 @@ def test_every_shipped_campaign_is_valid_and_its_members_build(path):
     assert spec.runs >= 100 and spec.criteria
     for sc in spec.member_scenarios([0, 1]):
         build(sc)
+
+
+def test_resume_takes_a_campaign_that_flies_the_same_members_and_refuses_one_that_does_not(tmp_path, capsys):
+    """A key moved from the base into the overrides, or one the stored campaign predates (at its default),
+    changes no member; any other value does, and the refusal is one line naming the key."""
+    import json
+    from smrac_ros.campaign.store import campaign_differences
+    from smrac_ros.tools import campaign as tool
+    spec = CampaignSpec.from_yaml("config/compare_actuators.yaml", runs=4)
+    new = json.loads(json.dumps(spec.payload()))
+    old = json.loads(json.dumps(spec.payload()))
+    old["base_values"] = {**old["base_values"], **old["overrides"]}          # the same values, all in the base
+    old["overrides"] = {}
+    del old["base_values"]["controller.rls_forgetting"]                       # written before the key existed
+    assert campaign_differences(old, new) == []
+    changed = dict(old, base_values=dict(old["base_values"], **{"sensors.noise_rates_dps": 0.5}))
+    assert campaign_differences(changed, new) == ["the base scenario: sensors.noise_rates_dps"]
+    assert campaign_differences(dict(old, runs=5), new) == ["runs"]
+    # a sub-campaign of --compare that refuses its --resume: exit 2 and one line, no traceback
+    out = tmp_path / "cmp"
+    (out / "smrac").mkdir(parents=True)
+    (out / "smrac" / "campaign.json").write_text(json.dumps(changed))
+    code = tool.main(["--config", "config/compare_actuators.yaml", "--runs", "4", "--compare", "smrac",
+                      "--output", str(out), "--resume", "--workers", "0", "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[-1].startswith("campaign: --resume:") and "sensors.noise_rates_dps" in err[-1]
+    assert not any("Traceback" in line for line in err)

@@ -24,8 +24,31 @@ from typing import Dict, Iterable, List, Optional, Set
 import numpy as np
 
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
+from smrac_ros.scenario import SCHEMA
 
 KINDS = ("members", "tdm", "tlm")        # tlm: the sensor-latency margins
+
+
+def campaign_differences(stored: dict, payload: dict) -> List[str]:
+    """What makes two campaign payloads fly different members (empty: the same campaign).
+
+    The base scenario is compared as its members see it, base values with the overrides applied,
+    so a key moved between a campaign file's base and its overrides changes nothing. A key the
+    stored campaign does not have (it was written before the key existed) counts at its schema
+    default: every new key's default reproduces the records of before, bit for bit.
+    """
+    diff = sorted(k for k in set(stored) | set(payload)
+                  if k not in ("base_values", "overrides") and stored.get(k) != payload.get(k))
+    defaults = json.loads(json.dumps({f.key: f.default for f in SCHEMA}))
+
+    def members_see(p: dict) -> dict:
+        return {**defaults, **p.get("base_values", {}), **p.get("overrides", {})}
+
+    a, b = members_see(stored), members_see(payload)
+    keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    if keys:
+        diff.append(f"the base scenario: {', '.join(keys)}")
+    return diff
 
 
 class CampaignStore:
@@ -54,8 +77,8 @@ class CampaignStore:
             if not marker.is_file():
                 raise CampaignError(f"--resume: {self.root} holds no campaign (no campaign.json)")
             stored = json.loads(marker.read_text())
-            if stored != payload:
-                diff = sorted(k for k in set(stored) | set(payload) if stored.get(k) != payload.get(k))
+            diff = campaign_differences(stored, payload)
+            if diff:
                 raise CampaignError(f"--resume: {self.root} holds a different campaign (differs in: "
                                     f"{', '.join(diff)}); resume with the same file and --runs")
         else:

@@ -547,6 +547,9 @@ def main(argv=None) -> int:
         if store is not None:
             finish(spec, store, False, {"failed": str(exc)}, worst=False)
         return 1
+    except CampaignError as exc:        # a sub-campaign of --compare or --resilience refused (its --resume)
+        print(f"campaign: {exc}", file=sys.stderr)
+        return 2
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
