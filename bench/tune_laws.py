@@ -17,7 +17,10 @@ Procedure (the same for each law, stated in the manual's comparison page):
 3. Score of a setting: every seed in control, else it is out; then the worst peak attitude error
    [deg] + the median final attitude error over the last 2 s [deg] + 0.05 x the median surface-rate
    RMS [deg/s] (so that a setting cannot buy tracking with surface activity the sensors' noise
-   drives). The lowest score wins.
+   drives). The lowest score wins. Settings within ``TIE`` (0.01) of the lowest score are tied; a law
+   that learns B breaks the tie by its learned model: the lowest median, over the seeds, of
+   |B_hat - B_true| at the end over that at the start (INDI and L1 learn none: their ties keep the
+   lowest score).
 4. A winner on the edge of its grid extends that axis once (so INDI's grid went past 100 rad/s to
    120 and 160, L1's w_c past 80 to 160).
 
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import time
 
 import numpy as np
@@ -44,15 +48,20 @@ GRIDS = {
                           for w, f in itertools.product((10.0, 20.0, 40.0, 80.0), (0.99, 0.995, 0.998, 0.999))],
 }
 RATE_WEIGHT = 0.05
+TIE = 0.01
+LEARNS_B = ("incremental_smrac",)
 
 
 def member_numbers(sc: Scenario):
-    """(in control, peak attitude error, final error over the last 2 s [deg], surface-rate RMS [deg/s])."""
+    """(in control, peak attitude error, final error over the last 2 s [deg], surface-rate RMS [deg/s],
+    |B_hat - B_true| at the end over that at the start)."""
     rec = run_sampled(sc)
     e = np.degrees(np.abs(rec.x[:, :3] - rec.ref[:, :3]).max(1))
     last = rec.t >= rec.t[-1] - 2.0
     rate = np.degrees(np.diff(rec.surfaces, axis=0) / rec.meta["dt"])
-    return rec.meta["status"] == "ok", float(e.max()), float(e[last].max()), float(np.sqrt(np.mean(rate ** 2)))
+    learned = float(np.linalg.norm(rec.B_hat[-1] - rec.B_true) / np.linalg.norm(rec.B_hat[0] - rec.B_true))
+    return (rec.meta["status"] == "ok", float(e.max()), float(e[last].max()), float(np.sqrt(np.mean(rate ** 2))),
+            learned)
 
 
 def score(rows) -> float:
@@ -80,10 +89,17 @@ def main() -> None:
             results.append((score(rows), setting, rows))
             print(f"{law} {setting}: in control {sum(r[0] for r in rows)}/{len(rows)}, worst peak "
                   f"{max(r[1] for r in rows):.2f} deg, median final {np.median([r[2] for r in rows]):.3f} deg, "
-                  f"median surface rate {np.median([r[3] for r in rows]):.1f} deg/s, score {results[-1][0]:.3f}",
+                  f"median surface rate {np.median([r[3] for r in rows]):.1f} deg/s, median |B_hat - B_true| "
+                  f"end / start {np.median([r[4] for r in rows]):.2f}, score {results[-1][0]:.3f}",
                   flush=True)
-        best = min(results, key=lambda r: r[0])
-        print(f"== {law}: {best[1]} (score {best[0]:.3f}; {time.time() - t0:.0f} s)", flush=True)
+        lowest = min(r[0] for r in results)
+        tied = [r for r in results if r[0] <= lowest + TIE]
+        if law in LEARNS_B and math.isfinite(lowest):
+            best = min(tied, key=lambda r: (float(np.median([m[4] for m in r[2]])), r[0]))
+        else:
+            best = min(results, key=lambda r: r[0])
+        print(f"== {law}: {best[1]} (score {best[0]:.3f}, {len(tied)} setting(s) within {TIE} of the lowest "
+              f"{lowest:.3f}; {time.time() - t0:.0f} s)", flush=True)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@
       indi_filter_rad_s: 160.0
       indi_filter_damping: 0.7
       indi_surfaces: measured
-      rls_filter_rad_s: 20.0
+      rls_filter_rad_s: 40.0
       rls_forgetting: 0.995
       rls_prior_fraction: 0.3
       rls_box_fraction: 0.8

@@ -116,7 +116,7 @@ SCHEMA: Tuple[Field, ...] = (
     Field("controller.indi_surfaces", "str", "measured", "INDI: surface positions from the sensors (measured) "
           "or from the law's own model of the scenario's actuator (model: an airplane without surface sensors)",
           choices=("measured", "model")),
-    Field("controller.rls_filter_rad_s", "float", 20.0, "incremental_smrac: natural frequency of the "
+    Field("controller.rls_filter_rad_s", "float", 40.0, "incremental_smrac: natural frequency of the "
           "second-order filter on every signal of the model fit (rates, g, H, surfaces; bench/tune_laws.py's "
           "pick) [rad/s]", 1.0, 1e4),
     Field("controller.rls_forgetting", "float", 0.995, "incremental_smrac: the fit's forgetting factor per "

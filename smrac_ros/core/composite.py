@@ -102,7 +102,7 @@ class FilteredRls:
 
     covariance_cap = 10.0
 
-    def __init__(self, A_0, B_0, A_mask, B_mask, dt: float, filter_bandwidth: float = 20.0,
+    def __init__(self, A_0, B_0, A_mask, B_mask, dt: float, filter_bandwidth: float = 40.0,
                  forgetting: float = 0.995, prior_fraction: float = 0.3, prior_floor: float = 0.05,
                  bias_sd: float = 0.3, damping: float = 0.7) -> None:
         A_0, B_0 = np.asarray(A_0, float), np.asarray(B_0, float)
