@@ -1,9 +1,9 @@
 # The comparison on JSBSim's F-16 (f16_disturbed.yaml: its own aerodynamics, engine and actuators; the laws
 # know the identified model with the paper's 30 % error) with the flight-grade sensor preset and the paper's
-# dispersions. JSBSim members run one by one: about 3.6 s each here, a JSBSim model loaded per run, and the
-# comparison flies each member 39 times per law (the campaign, two margin bisections of about 12 runs each,
-# eight fault cases, the six-point sweep). 12 members, 156 runs each, take about an hour on this machine's
-# two cores (measured on a 2-member run: see the manual's comparison page).
+# dispersions. JSBSim members run one by one (1.3 s a 20-s member here once its reference is cached), four tasks
+# a worker, and the comparison flies each member about 40 times per law (the campaign, two margin bisections,
+# eight fault cases, the six-point sweep). 24 members are about an hour on this machine's two cores (by the
+# stages of the shipped run, which took 1 h 35 min while other campaigns shared the cores; see the manual).
 #   scripts/campaign --config config/compare_f16.yaml --compare smrac,indi,l1,dynamic_inversion
 campaign:
   name: compare_f16
@@ -12,7 +12,7 @@ campaign:
     controller.indi_filter_rad_s: 160.0
     controller.l1_predictor_pole_rad_s: 3.0
     controller.l1_bandwidth_rad_s: 160.0
-  runs: 12
+  runs: 24
   master_seed: 20261218
   sampler: random
   rank_by: all.attitude.peak

@@ -425,6 +425,7 @@ class _Batch:
         self.any_nu = bool(self.half_nu.any())
         self.any_e_mod = bool(self.e_mod.any())
         self.all_adapt = bool(self.adapt.all())
+        self.any_adapt = bool(self.adapt.any())
         self.any_lag = bool((self.bw > 0).any())
         diagonal = np.all(self.P == self.P * np.eye(3), axis=(1, 2))
         self.P_diag = np.diagonal(self.P, axis1=1, axis2=2).copy() if diagonal.all() else None
@@ -636,6 +637,13 @@ class _Batch:
             return self._l1_step(u, applied)
         if self.any_filter:
             self.u_ad = self.u_ad_next
+        if not self.any_adapt:        # dynamic inversion: nothing learned, so only the hedge's state moves
+            self.dead_zone_active = np.zeros(self.n, dtype=bool)
+            self.projection_active = np.zeros(self.n, dtype=bool)
+            if self.any_hedge:
+                self.e_h = np.where(self.hedge[:, None], self.e_h + self.dt * (
+                    self.Am * self.e_h + K.J(_mv(self.B_hat, applied - u))), self.e_h)
+            return
         if self.any_hedge:
             hedge = self.hedge[:, None]
             y_t = np.where(hedge, y - self.e_h, y)
