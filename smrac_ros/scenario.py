@@ -40,6 +40,7 @@ class Field:
 
 
 LAW_CHOICES = ("smrac", "indi", "l1", "dynamic_inversion", "incremental_smrac")     # controller.law (smrac_ros.aircraft.laws)
+SAMPLED_DATA_LAWS = ("indi", "l1", "incremental_smrac")     # the laws of aircraft.laws: filters at the control rate
 DERIVATIVES_PERTURBED_DEFAULT = ("lb", "lq", "lr", "lba", "lra", "lp", "lda", "ldr", "mba", "mbq",
                                  "mad", "mde", "nb", "nr", "np", "npa", "nq", "nda", "ndr")
 

@@ -72,6 +72,11 @@ class FixedEstimates:
     def min_singular_value_B_hat(self) -> float:
         return self._sigma_min
 
+    def set(self, A_hat: np.ndarray, B_hat: np.ndarray) -> None:
+        """A law that learns its model (``IncrementalSmracController``) sets it here."""
+        self.A_hat, self.B_hat = A_hat, B_hat
+        self._sigma_min = _sigma_min3(B_hat)
+
     def retune(self, **changes) -> None:
         raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(sorted(changes))})")
 
@@ -183,16 +188,21 @@ class IndiController(_OuterLoop):
         On the first step the actuators start on the first command (a trimmed start, as
         ``AircraftPlant.actuate``), so that command is taken as their position.
         """
-        first = self._u_prev is None
+        delta = self._surface_positions(u, surfaces)
         if self.surfaces_source == "model":
-            delta = np.asarray(u, float) if first else self._actuator.surfaces
             self._actuator.actuate(u, dt)       # what the surfaces do over the coming period
-        else:
-            delta = np.asarray(u if (first or surfaces is None) else surfaces, dtype=float)
         self._u_prev = np.asarray(u, float)
         self._rates.update(self._x[3:6])
         self._deflections.update(delta)
         self._delta_f = self._deflections.peek()[0]
+
+    def _surface_positions(self, u, surfaces) -> np.ndarray:
+        """delta at this step: the sensors' (or, with ``surfaces="model"``, the law's actuator model's,
+        before this period); on the first step the command (a trimmed start)."""
+        first = self._u_prev is None
+        if self.surfaces_source == "model":
+            return np.asarray(u, float) if first else self._actuator.surfaces
+        return np.asarray(u if (first or surfaces is None) else surfaces, dtype=float)
 
     def diagnostics(self) -> np.ndarray:
         delta_f = self._delta_f if self._delta_f is not None else np.zeros(3)
@@ -248,21 +258,14 @@ class IncrementalSmracController(IndiController):
 
     def step_estimates(self, dt: float, u, surfaces=None) -> None:
         """INDI's filters, then one estimator sample on this step's measured state and surface positions."""
-        first = self._u_prev is None
-        if self.surfaces_source == "model":                  # the law's actuator model, before this period
-            delta = np.asarray(u if first else self._actuator.surfaces, dtype=float)
-        else:
-            delta = np.asarray(u if (first or surfaces is None) else surfaces, dtype=float)
+        delta = self._surface_positions(u, surfaces)
         x = self._x
         sigma, omega, eta = x[0:3], x[3:6], x[6:8]
         self.rls.update(omega, self.model.g(sigma, omega, eta), self.model.H(sigma, omega, eta), delta)
         super().step_estimates(dt, u, surfaces)
-        e = self.estimates
-        e.A_hat = self.rls.A_hat.copy()
         B_new = np.minimum(np.maximum(self.rls.B_hat, self._B_lo), self._B_hi)
-        e.projection_active = bool((B_new != self.rls.B_hat).any())
-        e.B_hat = B_new
-        e._sigma_min = _sigma_min3(B_new)
+        self.estimates.projection_active = bool((B_new != self.rls.B_hat).any())
+        self.estimates.set(self.rls.A_hat.copy(), B_new)
 
     def diagnostics(self) -> np.ndarray:
         return np.concatenate([super().diagnostics(), self.rls.d_hat])
@@ -271,8 +274,7 @@ class IncrementalSmracController(IndiController):
         """Back to the known model: the estimator restarts from its prior, the filters from rest."""
         super().reset_estimates()
         self.rls = FilteredRls(*self._rls_args)
-        self.estimates.A_hat, self.estimates.B_hat = self.A_0.copy(), self.B_0.copy()
-        self.estimates._sigma_min = _sigma_min3(self.B_0)
+        self.estimates.set(self.A_0.copy(), self.B_0.copy())
 
 
 class L1Controller(_OuterLoop):

@@ -67,10 +67,9 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
             groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"], inner_law(sc)), []).append(i)
         else:
             out[i] = sampled_member(sc, keep)
-    if len(_CACHE) > _CACHE_LIMIT:
-        _CACHE.clear()
+    cache = _process_cache()
     for members in groups.values():
-        for i, res in zip(members, _Batch([scenarios[i] for i in members], _CACHE).run(keep)):
+        for i, res in zip(members, _Batch([scenarios[i] for i in members], cache).run(keep)):
             out[i] = res
     return out
 
@@ -79,6 +78,13 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
 # campaign worker runs chunk after chunk of members that share them (build.build's cache).
 _CACHE: Dict[tuple, object] = {}
 _CACHE_LIMIT = 256
+
+
+def _process_cache() -> Dict[tuple, object]:
+    """The process's cache, emptied first once it holds more than ``_CACHE_LIMIT`` entries."""
+    if len(_CACHE) > _CACHE_LIMIT:
+        _CACHE.clear()
+    return _CACHE
 
 
 PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")
@@ -98,9 +104,7 @@ def sampled_member(sc: Scenario, keep: str = "records"):
     member of a comparison flies about 40 times per law on one reference, which would otherwise
     be a third of each run's cost.
     """
-    if len(_CACHE) > _CACHE_LIMIT:
-        _CACHE.clear()
-    o = build(sc, _CACHE)
+    o = build(sc, _process_cache())
     rec = run_sampled(sc, o)
     rec.meta["engine"] = "run_sampled"
     return rec if keep == "records" else record_metrics(rec, o.maneuver.roll_out_start, sc)
@@ -589,9 +593,12 @@ class _Batch:
             phi = np.concatenate([out[:, 3:16], np.ones((self.n, 1))], 1)
             theta, P, _ = rls_step(self.rls_theta, self.rls_P, self.rls_mask, phi, rate[:, 0:3] - out[:, 16:19],
                                    self.rls_forget[:, None], self.rls_cap)
-            on = learn[:, None, None]
-            self.rls_theta = np.where(on, theta, self.rls_theta)
-            self.rls_P = np.where(on[..., None], P, self.rls_P)
+            if learn.all():                      # every step after the filters' start-up
+                self.rls_theta, self.rls_P = theta, P
+            else:
+                on = learn[:, None, None]
+                self.rls_theta = np.where(on, theta, self.rls_theta)
+                self.rls_P = np.where(on[..., None], P, self.rls_P)
         self.A_hat = self.rls_theta[:, :, 0:10].copy()
         rls_B = self.rls_theta[:, :, 10:13]
         self.B_hat = np.minimum(np.maximum(rls_B, self.rls_B_lo), self.rls_B_hi)
@@ -641,8 +648,7 @@ class _Batch:
             self.dead_zone_active = np.zeros(self.n, dtype=bool)
             self.projection_active = np.zeros(self.n, dtype=bool)
             if self.any_hedge:
-                self.e_h = np.where(self.hedge[:, None], self.e_h + self.dt * (
-                    self.Am * self.e_h + K.J(_mv(self.B_hat, applied - u))), self.e_h)
+                self._hedge_step(u, K, applied)
             return
         if self.any_hedge:
             hedge = self.hedge[:, None]
@@ -677,8 +683,7 @@ class _Batch:
             A_dot[off] = 0.0
             B_dot[off] = 0.0
         if self.any_hedge:
-            self.e_h = np.where(hedge, self.e_h + self.dt * (self.Am * self.e_h + K.J(_mv(self.B_hat, applied - u))),
-                                self.e_h)
+            self._hedge_step(u, K, applied)
         A_new = self.A_hat + self.dt * A_dot
         B_new = self.B_hat + self.dt * B_dot
         self.projection_active = np.zeros(self.n, dtype=bool)
@@ -688,6 +693,11 @@ class _Batch:
             self.projection_active = (A_b != A_new).any(axis=(1, 2)) | (B_b != B_new).any(axis=(1, 2))
             A_new, B_new = A_b, B_b
         self.A_hat, self.B_hat = A_new, B_new
+
+    def _hedge_step(self, u, K, applied):
+        """e_h' = A_m e_h + J B_hat (delta - u) for the hedged members (``SmracController.step_estimates``)."""
+        self.e_h = np.where(self.hedge[:, None], self.e_h + self.dt * (self.Am * self.e_h + K.J(_mv(self.B_hat, applied - u))),
+                            self.e_h)
 
     # -- the plant --------------------------------------------------------------------------
     def _forcing(self, u):

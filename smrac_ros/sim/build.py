@@ -14,7 +14,7 @@ from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSp
 from smrac_ros.aircraft.plant import ActuatedPlant, AircraftPlant, FaultSpec
 from smrac_ros.aircraft.sensors import Sensors, SensorSpec
 from smrac_ros.core import SmracGains
-from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, Scenario, ScenarioError
+from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, SAMPLED_DATA_LAWS, Scenario, ScenarioError
 
 
 def identified_f16(sc: Scenario):
@@ -195,7 +195,7 @@ def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):
     inversion, starting from the nominal model or ``controller.initial_estimates_file``; an
     ``IndiController`` or ``L1Controller`` otherwise)."""
     law = sc["controller.law"]
-    if law in ("indi", "l1", "incremental_smrac"):
+    if law in SAMPLED_DATA_LAWS:
         from smrac_ros.aircraft import laws
         loop = (nominal, gains(sc, cache), sc["controller.alpha_beta_loop"], sc["controller.k_alpha"],
                 sc["controller.k_beta"])

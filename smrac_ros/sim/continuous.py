@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 from scipy.integrate._ivp.ivp import OdeResult
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.scenario import SCHEMA, Scenario, ScenarioError
+from smrac_ros.scenario import SAMPLED_DATA_LAWS, SCHEMA, Scenario, ScenarioError
 from smrac_ros.sim.build import build
 
 
@@ -33,7 +33,7 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
     if sc["plant.backend"] != "structured":
         raise ScenarioError(f"plant.backend: {sc['plant.backend']} steps its own integrator at fixed steps; the "
                             f"continuous simulator needs the structured plant's ODE (use run_sampled / simulate)")
-    if sc["controller.law"] in ("indi", "l1", "incremental_smrac"):
+    if sc["controller.law"] in SAMPLED_DATA_LAWS:
         raise ScenarioError(f"controller.law: {sc['controller.law']} is a sampled-data law (filters and a "
                             f"piecewise-constant adaptation at the control rate); use run_sampled / simulate")
     for key in ("controller.filter_bandwidth_rad_s", "controller.box_fraction"):
