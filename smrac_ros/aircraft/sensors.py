@@ -128,26 +128,45 @@ class BatchedSensors:
         self._noisy = np.array([s.noisy for s in specs])
         self._latency = np.array([s.latency_steps for s in specs], dtype=int)
         self._rngs = [np.random.default_rng(s.seed) if s.noisy else None for s in specs]
-        self._blocks = np.zeros((self.n, 0, N_CHANNELS))
-        self._ring = np.zeros((self.n, int(self._latency.max(initial=0)) + 1, N_CHANNELS))
+        self._noisy_rows = np.flatnonzero(self._noisy)
+        self._blocks = np.zeros((self.n, 0, N_CHANNELS))   # (n, NOISE_BLOCK, channels) once drawn
+        self._used = NOISE_BLOCK                      # rows of the block already consumed
+        self._ring = np.zeros((int(self._latency.max(initial=0)) + 1, self.n, N_CHANNELS))
+        self._rows = np.arange(self.n)
         self._k = 0
 
     def measure(self, x: np.ndarray, surfaces: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """(measured states (n, 8), measured surfaces (n, 3)) of this step's truths."""
         if self.ideal:
             return x, surfaces
-        if not self._blocks.shape[1]:
-            self._blocks = np.zeros((self.n, NOISE_BLOCK, N_CHANNELS))
-            for i, rng in enumerate(self._rngs):
-                if rng is not None:
-                    self._blocks[i] = rng.standard_normal((NOISE_BLOCK, N_CHANNELS))
-        w, self._blocks = self._blocks[:, 0], self._blocks[:, 1:]
-        m = np.concatenate([x, surfaces], 1) + self._bias
-        m = np.where(self._noisy[:, None], m + self._sigma * w, m)
-        size = self._ring.shape[1]
-        self._ring[:, self._k % size] = m
+        if self._used == NOISE_BLOCK:
+            if not self._blocks.shape[1]:
+                self._blocks = np.zeros((self.n, NOISE_BLOCK, N_CHANNELS))
+            for i in self._noisy_rows:                 # each member's own stream, drawn in place
+                self._rngs[i].standard_normal(out=self._blocks[i])
+            self._used = 0
+        size = self._ring.shape[0]
+        m = self._ring[self._k % size]
+        m[:, :8], m[:, 8:] = x, surfaces
+        m += self._bias
+        if self._noisy_rows.size == self.n:
+            m += self._sigma * self._blocks[:, self._used]
+        elif self._noisy_rows.size:
+            rows = self._noisy_rows
+            m[rows] += self._sigma[rows] * self._blocks[rows, self._used]
+        self._used += 1
         # step k sees step max(k - L, 0)
-        seen_k = np.maximum(self._k - self._latency, 0)
-        seen = self._ring[np.arange(self.n), seen_k % size]
+        seen = self._ring[np.maximum(self._k - self._latency, 0) % size, self._rows]
         self._k += 1
-        return seen[:, :8].copy(), seen[:, 8:].copy()
+        return seen[:, :8], seen[:, 8:]          # views of a fresh array (the gather copies)
+
+    def keep_rows(self, rows: np.ndarray) -> None:
+        """Keep only members ``rows`` (a batch dropping its departed members); draws go on unchanged."""
+        self.n = len(rows)
+        self._sigma, self._bias = self._sigma[rows], self._bias[rows]
+        self._noisy, self._latency = self._noisy[rows], self._latency[rows]
+        self._rngs = [self._rngs[i] for i in rows]
+        self._noisy_rows = np.flatnonzero(self._noisy)
+        self._blocks = self._blocks[rows]
+        self._ring = np.ascontiguousarray(self._ring[:, rows])
+        self._rows = np.arange(self.n)

@@ -25,9 +25,10 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
-from smrac_ros.core.composite import rls_step
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import RunObjects, build, gains, reference_key
+from smrac_ros.sim.metrics_kernel import (accumulate_step, accumulate_surfaces, actuator_stages, command_terms,
+                                          rls_rows_step, second_order_step)
 from smrac_ros.sim.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
 from smrac_ros.sim.sampled import STEP_FIELDS, RunRecord, departed, run_sampled
 
@@ -163,10 +164,11 @@ class _Metrics:
     def __init__(self, batch: "_Batch") -> None:
         n = batch.n
         sc = batch.scenarios
-        self.a = np.array([s["maneuver.roll_in_start"] for s in sc])
-        self.b = self.a + np.array([s["maneuver.roll_duration"] for s in sc])
-        self.c = np.array([o.maneuver.roll_out_start for o in batch.objects])
-        self.d = self.c + np.array([s["maneuver.roll_duration"] for s in sc])
+        roll_in = np.array([s["maneuver.roll_in_start"] for s in sc])
+        roll_out = np.array([o.maneuver.roll_out_start for o in batch.objects])
+        duration = np.array([s["maneuver.roll_duration"] for s in sc])
+        # when level_in, roll_in, turn and roll_out end (level_out runs to the end)
+        self.phase_ends = np.stack([roll_in, roll_in + duration, roll_out, roll_out + duration], 1)
         shape = (n, len(PHASES), 8)
         self.peak, self.sumsq, self.final = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         self.count = np.zeros((n, len(PHASES)), dtype=int)
@@ -193,43 +195,15 @@ class _Metrics:
         """The surfaces' motion over step k (k >= 1; the record's np.diff of its surface positions)."""
         if k == 0:
             return
-        rows = np.flatnonzero(alive)
-        rate = (after[rows] - before[rows]) / self.dt
-        self.rate_sumsq[rows] += rate ** 2
-        self.rate_count[rows] += 1
-        self.on_limit[rows] += np.abs(rate) >= self.rate_limit[rows]
+        accumulate_surfaces(alive, before, after, self.dt, self.rate_limit, self.rate_sumsq, self.rate_count,
+                            self.on_limit)
 
     def add(self, alive, k, t, x, ref, A_hat, B_hat, diag) -> None:
-        e = np.degrees(x - np.concatenate([ref[:, :6], ref[:, 12:14]], 1))
-        if k % self.stride == 0:
-            self.trace[alive, k // self.stride] = np.abs(e[alive, :3])
-        phase = np.select([t < self.a, t < self.b, t < self.c, t < self.d], [0, 1, 2, 3], 4)
-        if alive.all() and (phase == phase[0]).all():
-            rows = slice(None)                 # the usual step: every member alive, in the same phase
-            phases = (int(phase[0]), 5)
-        else:
-            rows = np.flatnonzero(alive)
-            phases = (phase[rows], np.full(rows.size, 5))
-        abs_e, sq = np.abs(e[rows]), e[rows] ** 2
-        for p in phases:
-            self.peak[rows, p] = np.maximum(self.peak[rows, p], abs_e)
-            self.sumsq[rows, p] += sq
-            self.final[rows, p] = e[rows]
-            self.count[rows, p] += 1
-        self.sat[rows] += diag[rows, 6:9] > 0.5
-        self.dead_zone[rows] += diag[rows, 4] > 0.5
-        self.sigma_min[rows] = np.minimum(self.sigma_min[rows], diag[rows, 9])
-        self.A_norm[rows] = np.maximum(self.A_norm[rows], np.sqrt(np.einsum("nij,nij->n", A_hat[rows], A_hat[rows])))
-        att = np.abs(e[rows, :3]).max(1)
-        late = t >= self.fault_time[rows]
-        self.after_peak[rows] = np.where(late, np.fmax(self.after_peak[rows], att), self.after_peak[rows])
-        final = t >= self.last_time[rows]
-        self.last_peak[rows] = np.where(final, np.fmax(self.last_peak[rows], att), self.last_peak[rows])
-        B_err = np.sqrt(np.einsum("nij,nij->n", B_hat[rows] - self.B_true[rows], B_hat[rows] - self.B_true[rows]))
-        if k == 0:
-            self.B_err[rows, 0] = B_err
-        self.B_err[rows, 1] = B_err
-        self.B_norm[rows] = np.maximum(self.B_norm[rows], np.sqrt(np.einsum("nij,nij->n", B_hat[rows], B_hat[rows])))
+        """Step k of every alive member (``metrics_kernel.accumulate_step``)."""
+        accumulate_step(alive, k, t, x, ref, A_hat, B_hat, diag, self.phase_ends, self.stride, self.trace,
+                        self.peak, self.sumsq, self.final, self.count, self.sat, self.dead_zone, self.sigma_min,
+                        self.A_norm, self.fault_time, self.after_peak, self.last_time, self.last_peak,
+                        self.B_true, self.B_err, self.B_norm)
 
     def result(self, i: int, dt: float, meta: dict) -> dict:
         from smrac_ros.tools.report import ERROR_LABELS, ERROR_UNITS
@@ -341,6 +315,32 @@ def _keep_rows(obj, rows: np.ndarray, n: int) -> None:
             setattr(obj, name, {key: a[rows] for key, a in v.items()})
     if getattr(obj, "n", None) == n:
         obj.n = len(rows)
+
+
+class _StepRecorder:
+    """A records batch's fields, each one (steps + 1, N, ...) array written a step at a time.
+
+    Writing a step is one contiguous copy; member i's record is the view ``arrays[key][:end, i]``.
+    (Per-step lists stacked on the member axis at the end held every field twice and transposed
+    1.6 GB at 1,000 members: a quarter of the run. A member-major buffer written step by step
+    cost more still: every write a stride apart.)
+    """
+
+    def __init__(self, n: int, steps: int) -> None:
+        self.n, self.steps = n, steps
+        self.arrays: Dict[str, np.ndarray] = {}
+
+    def put(self, key: str, k: int, value: np.ndarray) -> None:
+        """Step k of field ``key`` for every member (copied)."""
+        a = self.arrays.get(key)
+        if a is None:
+            a = self.arrays[key] = np.empty((self.steps + 1, self.n) + value.shape[1:], dtype=value.dtype)
+        a[k] = value
+
+    def member(self, key: str, i: int, end: int) -> np.ndarray:
+        """Member i's first ``end`` steps of ``key`` (a view)."""
+        a = self.arrays.get(key)
+        return np.zeros(0) if a is None else a[:end, i]
 
 
 class _Batch:
@@ -519,21 +519,8 @@ class _Batch:
             omega_r_dot[:, 1] -= on * self.k_alpha * e_ab_dot[:, 0]
             omega_r_dot[:, 2] += on * self.k_beta * e_ab_dot[:, 1]
         K = _Kinematics(sigma[:, 0], sigma[:, 1])
-        K_r = _Kinematics(sigma_r[:, 0], sigma_r[:, 1])
-        sigma_dot, sigma_r_dot = K.J(omega), K_r.J(omega_r)
-        s = sigma - sigma_r
-        s_dot = sigma_dot - sigma_r_dot
-        y = s_dot + self.lam[:, None] * s
-        v = (self.Am * y + K_r.J(omega_r_dot) + K_r.J_dot(sigma_r_dot, omega_r)
-             - self.lam[:, None] * s_dot - K.J_dot(sigma_dot, omega))
-        p, q, r = omega[:, 0], omega[:, 1], omega[:, 2]
-        H = np.stack([-self.nom["i1"] * q * r, self.nom["i2"] * p * r, -self.nom["i3"] * p * q], -1)
-        nu = K.J_inv(v)                                    # core.desired_acceleration
-        psi = nu - H
-        da = eta[:, 0] - self.n_alpha0
-        b = eta[:, 1]
-        G = self.n_gV * (np.cos(sigma[:, 1]) * np.cos(sigma[:, 0]) - self.n_c0)
-        g = np.stack([b, q, r, b * da, r * da, p, da, p * b, G, p * da], -1)
+        y, nu, H, psi, g = command_terms(x, sigma_r, omega_r, omega_r_dot, self.Am, self.lam, self.nom["i1"],
+                                         self.nom["i2"], self.nom["i3"], self.n_alpha0, self.n_gV, self.n_c0)
         if self.law in INCREMENTAL:
             self._H = H
             u = self._indi_command(x, ref, nu)
@@ -565,7 +552,7 @@ class _Batch:
     def _filter(self, z, u, first):
         if first:
             z[:, 0], z[:, 1] = u, 0.0
-        return np.einsum("nij,njk->nik", self.f_Ad, z) + self.f_Bd[:, :, None] * u[:, None, :]
+        return second_order_step(self.f_Ad, self.f_Bd, z, u)
 
     def _indi_step(self, u, applied, g):
         first = self.delta_f is None
@@ -586,19 +573,13 @@ class _Batch:
         if self.rls_k == 0:
             self.rls_z[:, 0], self.rls_z[:, 1] = signals, 0.0
         out, rate = self.rls_z[:, 0].copy(), self.rls_z[:, 1].copy()
-        self.rls_z = np.einsum("nij,njk->nik", self.rls_Ad, self.rls_z) + self.rls_Bd[:, :, None] * signals[:, None, :]
+        self.rls_z = second_order_step(self.rls_Ad, self.rls_Bd, self.rls_z, signals)
         self.rls_k += 1
         learn = self.rls_k > self.rls_warmup
         if learn.any():
             phi = np.concatenate([out[:, 3:16], np.ones((self.n, 1))], 1)
-            theta, P, _ = rls_step(self.rls_theta, self.rls_P, self.rls_mask, phi, rate[:, 0:3] - out[:, 16:19],
-                                   self.rls_forget[:, None], self.rls_cap)
-            if learn.all():                      # every step after the filters' start-up
-                self.rls_theta, self.rls_P = theta, P
-            else:
-                on = learn[:, None, None]
-                self.rls_theta = np.where(on, theta, self.rls_theta)
-                self.rls_P = np.where(on[..., None], P, self.rls_P)
+            rls_rows_step(self.rls_theta, self.rls_P, self.rls_mask, phi, rate[:, 0:3] - out[:, 16:19],
+                          self.rls_forget, self.rls_cap, learn)
         self.A_hat = self.rls_theta[:, :, 0:10].copy()
         rls_B = self.rls_theta[:, :, 10:13]
         self.B_hat = np.minimum(np.maximum(rls_B, self.rls_B_lo), self.rls_B_hi)
@@ -707,20 +688,6 @@ class _Batch:
         return np.stack([T["lda"] * a + T["ldr"] * r + self.d[:, 0], T["mde"] * e + self.d[:, 1],
                          T["nda"] * a + T["ndr"] * r + self.d[:, 2]], -2)
 
-    def _lag(self, delta0, target, tau):
-        """``actuator.lag_position`` for every member and surface; ``tau`` (S, 1, 1) gives all S stages at once."""
-        w = np.where(self.bw > 0, self.bw, 1.0)[:, None]
-        e0 = target - delta0
-        knee = self.rate / w
-        sign = np.sign(e0)
-        abs_e0 = np.abs(e0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t1 = np.where(abs_e0 > knee, (abs_e0 - knee) / self.rate, 0.0)
-            on_rate = (abs_e0 > knee) & (tau <= t1)
-            after = np.where(abs_e0 > knee, target - sign * knee * np.exp(-w * (tau - t1)), target - e0 * np.exp(-w * tau))
-            out = np.where(on_rate, delta0 + sign * self.rate * tau, after)
-        return np.where(e0 == 0.0, delta0, out)
-
     def _fault_surfaces(self, stages, k):
         """A stuck surface stays where it was when its fault came (``ActuatedPlant.actuate``)."""
         stuck = self.fault_stuck >= 0
@@ -744,7 +711,6 @@ class _Batch:
         line[:, slot] = u
         back = np.maximum(k - self.delay, 0) % line.shape[1]
         cmd = line[np.arange(self.n), back]
-        lagged = self.bw > 0
         first = k == 0
         # instantaneous actuators: per-step rate limit, then position limits
         if first:
@@ -755,8 +721,8 @@ class _Batch:
         target = np.minimum(np.maximum(cmd, self.lo), self.hi)
         start = target if first else surfaces
         if self.any_lag:
-            tau = (np.arange(2 * self.substeps + 1) * (0.5 / self.substeps) * dt)[:, None, None]
-            return np.where(lagged[None, :, None], self._lag(start, target, tau), held[None])
+            tau = np.arange(2 * self.substeps + 1) * (0.5 / self.substeps) * dt
+            return actuator_stages(start, target, held, self.bw, self.rate, tau)
         return np.broadcast_to(held, (2 * self.substeps + 1,) + held.shape)
 
     def actuate_and_step(self, u, k, integrate: bool):
@@ -800,7 +766,7 @@ class _Batch:
         ends = np.full(n, steps + 1)
         departure = np.full(n, np.nan)
         keys = STEP_FIELDS
-        rec = {k: [] for k in keys}
+        rec = _StepRecorder(n, steps) if acc is None else None
         sensors = BatchedSensors([SensorSpec.from_scenario(sc) for sc in self.scenarios])
         index = np.arange(n)                  # the member of each row (rows drop out when compacted)
         done: Dict[int, dict] = {}             # metrics results of the members dropped so far
@@ -821,16 +787,20 @@ class _Batch:
                         i = int(index[row])
                         done[i] = acc.result(row, self.dt, self._meta(i, float(departure[i])))
                     rows, m = np.flatnonzero(self.alive), self.n
-                    for obj in (self, acc, sensors):
+                    for obj in (self, acc):
                         _keep_rows(obj, rows, m)
+                    sensors.keep_rows(rows)
                     index, x = index[rows], self.x.copy()
                     ref = self.refs[k]
             if not self.alive.any():
                 break
             x_seen, surfaces_seen = sensors.measure(x, self.surfaces)
             u, J, y, g = self.command(x_seen, ref)
-            rec["A_hat"].append(self.A_hat.copy())
-            rec["B_hat"].append(self.B_hat.copy())
+            if acc is not None:
+                A_before, B_before = self.A_hat.copy(), self.B_hat.copy()
+            else:
+                rec.put("A_hat", k, self.A_hat)
+                rec.put("B_hat", k, self.B_hat)
             applied = u if k == 0 else surfaces_seen
             self.step_estimates(u, J, y, g, applied)
             V = np.einsum("ni,nij,nj->n", y, self.P, y)
@@ -839,29 +809,28 @@ class _Batch:
                                    self.projection_active[:, None].astype(float),
                                    self.saturated.astype(float), sigma_min[:, None]] + self.law_diagnostics(), 1)
             if acc is not None:
-                acc.add(self.alive, k, t, x, ref, rec["A_hat"].pop(), rec["B_hat"].pop(), diag)
+                acc.add(self.alive, k, t, x, ref, A_before, B_before, diag)
             else:
-                rec["diagnostics"].append(diag)
-                rec["t"].append(np.full(n, t))
-                rec["x"].append(x)
-                rec["ref"].append(ref)
-                rec["u"].append(u)
-                rec["measured"].append(np.concatenate([x_seen, surfaces_seen], 1))
+                rec.put("diagnostics", k, diag)
+                rec.put("t", k, np.full(n, t))
+                rec.put("x", k, x)
+                rec.put("ref", k, ref)
+                rec.put("u", k, u)
+                rec.put("measured", k, np.concatenate([x_seen, surfaces_seen], 1))
             before = self.surfaces.copy() if acc is not None else None
             self.actuate_and_step(u, k, integrate=k < steps)
             if acc is not None:
                 acc.add_surfaces(self.alive, k, before, self.surfaces)
             if acc is None:
-                rec["surfaces"].append(self.surfaces.copy())
+                rec.put("surfaces", k, self.surfaces)
         if acc is not None:
             done.update({int(i): acc.result(row, self.dt, self._meta(int(i), float(departure[i])))
                          for row, i in enumerate(index)})
             return [done[i] for i in range(n)]
-        arrays = {key: np.stack(v, 1) if v else np.zeros((n, 0)) for key, v in rec.items()}
         records = []
         for i, (sc, o) in enumerate(zip(self.scenarios, self.objects)):
             m = int(ends[i])
             meta = self._meta(i, float(departure[i]))
-            records.append(RunRecord(**{key: arrays[key][i, :m] for key in keys},
+            records.append(RunRecord(**{key: rec.member(key, i, m) for key in keys},
                                      A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta))
         return records
