@@ -6,8 +6,8 @@
         --f16 runs/compare_f16/comparison.json
 
 Each file is the ``comparison.json`` that ``scripts/campaign --compare`` writes. For every column
-the best baseline is the baseline law (``--baselines``, default INDI, L1 and dynamic inversion)
-with the best value of that column; the target holds when the law is at least as good (the
+the best baseline is the baseline law (``--baselines``, default INDI and L1, the laws
+practitioners fly) with the best value of that column; the target holds when the law is at least as good (the
 final error: at most 1.5x the best and at most 0.2 deg; the margins: a minimum of 200 ms too).
 A comparison run without a part (``--no-faults`` ...) leaves its targets "not run". Prints one
 table per comparison and the count of targets held; exits 0 (a measurement, not a gate).
@@ -76,8 +76,11 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
             yield _compare_column(laws, law, baselines, f"peak attitude error, {lab}", "peak", q, 1, "deg", ".2f")
         final = _stat("final", "p50")(mine)
         name, best = _best(laws, baselines, _stat("final", "p50"), lower=True)
-        yield ("final error (last 2 s), median", f"{final:.3f} deg", f"{best:.3f} deg ({name})",
-               _verdict(final <= FINAL_RATIO * best and final <= FINAL_CEILING_DEG))
+        if final is None or best is None:
+            yield "final error (last 2 s), median", "-", "-", _verdict(None)
+        else:
+            yield ("final error (last 2 s), median (<= 1.5x, <= 0.2 deg)", f"{final:.3f} deg",
+                   f"{best:.3f} deg ({name})", _verdict(final <= FINAL_RATIO * best and final <= FINAL_CEILING_DEG))
     for key, what in (("surface_rate_rms", "surface-rate RMS"), ("rate_limit_time", "time on a rate limit")):
         unit, fmt = ("deg/s", ".1f") if key == "surface_rate_rms" else ("s", ".2f")
         for q, lab in (("p50", "median"), ("p99", "99th percentile")):
@@ -111,7 +114,8 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--law", default="incremental_smrac", help="the law under test (a controller.law value)")
-    ap.add_argument("--baselines", default="indi,l1,dynamic_inversion")
+    ap.add_argument("--baselines", default="indi,l1",
+                    help="the laws to beat (dynamic inversion on the wrong model is the straw man the issue retired)")
     ap.add_argument("--structured", type=Path, help="comparison.json of config/compare_actuators.yaml")
     ap.add_argument("--mems", type=Path, help="comparison.json of config/compare_actuators_mems.yaml")
     ap.add_argument("--f16", type=Path, help="comparison.json of config/compare_f16.yaml")

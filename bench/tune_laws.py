@@ -13,16 +13,23 @@ Procedure (the same for each law, stated in the manual's comparison page):
    in {10, 20, 40, 80, 160} rad/s. SMRAC's outer loop (A_m, lambda) is every law's and is not tuned.
    incremental_smrac flies INDI's inner law with INDI's pick of its filters (160 rad/s, passed as
    in each of its settings), so only its estimator is tuned: the fit's filter
-   omega_n in {10, 20, 40, 80} rad/s by its forgetting factor in {0.99, 0.995, 0.998, 0.999}.
+   omega_n in {10, 20, 40, 80} rad/s by its forgetting factor in {0.99, 0.995, 0.998, 0.999}
+   (extended by step 4 to 5 rad/s and 0.9995).
 3. Score of a setting: every seed in control, else it is out; then the worst peak attitude error
    [deg] + the median final attitude error over the last 2 s [deg] + 0.05 x the median surface-rate
    RMS [deg/s] (so that a setting cannot buy tracking with surface activity the sensors' noise
    drives). The lowest score wins. Settings within ``TIE`` (0.01) of the lowest score are tied; a law
-   that learns B breaks the tie by its learned model: the lowest median, over the seeds, of
-   |B_hat - B_true| at the end over that at the start (INDI and L1 learn none: their ties keep the
-   lowest score).
+   that learns B breaks the tie by its learned model, on members drawn as the comparison draws
+   them: the largest share of ``TIE_MEMBERS`` (120) members of ``config/compare_actuators.yaml``
+   under master seed ``TIE_MASTER_SEED`` (777; the comparison evaluates 20261218) whose
+   |B_hat - B_true| ends smaller than it starts (issue 21's target), then the lowest median, over
+   the seeds, of that end over start. (The first version of this step used the median alone, on
+   the ten undispersed seeds, and picked forgetting 0.995, whose estimates end closer to the truth
+   for 85 % of the comparison's members.) INDI and L1 learn none: their ties keep the lowest
+   score.
 4. A winner on the edge of its grid extends that axis once (so INDI's grid went past 100 rad/s to
-   120 and 160, L1's w_c past 80 to 160).
+   120 and 160, L1's w_c past 80 to 160, and incremental_smrac's fit filter below 10 to 5 rad/s
+   and its forgetting past 0.999 to 0.9995).
 
 Prints every setting's numbers and the winner of each law, side by side in one run.
 """
@@ -45,11 +52,26 @@ GRIDS = {
            for a, wc in itertools.product((0.3, 1.0, 3.0, 10.0), (10.0, 20.0, 40.0, 80.0, 160.0))],
     "incremental_smrac": [{"controller.indi_filter_rad_s": 160.0, "controller.rls_filter_rad_s": w,
                            "controller.rls_forgetting": f}
-                          for w, f in itertools.product((10.0, 20.0, 40.0, 80.0), (0.99, 0.995, 0.998, 0.999))],
+                          for w, f in itertools.product((5.0, 10.0, 20.0, 40.0, 80.0), (0.99, 0.995, 0.998, 0.999, 0.9995))],
 }
 RATE_WEIGHT = 0.05
 TIE = 0.01
 LEARNS_B = ("incremental_smrac",)
+TIE_CAMPAIGN, TIE_MEMBERS, TIE_MASTER_SEED = "compare_actuators.yaml", 120, 777
+
+
+def learned_share(law: str, setting: dict) -> float:
+    """Share of the tie-break members whose |B_hat - B_true| ends smaller than it starts."""
+    import dataclasses
+
+    from smrac_ros.campaign.spec import CampaignSpec
+    from smrac_ros.sim.batched import run_batched
+
+    spec = CampaignSpec.from_yaml(shipped_config(TIE_CAMPAIGN))
+    spec = dataclasses.replace(spec, master_seed=TIE_MASTER_SEED,
+                               overrides=dict(spec.overrides, **setting, **{"controller.law": law}))
+    results = run_batched(spec.member_scenarios(range(1, TIE_MEMBERS + 1)), keep="metrics")
+    return float(np.mean([r["B_hat_error_fro"][1] < r["B_hat_error_fro"][0] for r in results]))
 
 
 def member_numbers(sc: Scenario):
@@ -95,7 +117,11 @@ def main() -> None:
         lowest = min(r[0] for r in results)
         tied = [r for r in results if r[0] <= lowest + TIE]
         if law in LEARNS_B and math.isfinite(lowest):
-            best = min(tied, key=lambda r: (float(np.median([m[4] for m in r[2]])), r[0]))
+            shares = {id(r): learned_share(law, r[1]) for r in tied}
+            for r in tied:
+                print(f"  tie-break {r[1]}: B_hat error smaller at the end on {100 * shares[id(r)]:.1f} % of "
+                      f"{TIE_MEMBERS} dispersed members", flush=True)
+            best = min(tied, key=lambda r: (-shares[id(r)], float(np.median([m[4] for m in r[2]])), r[0]))
         else:
             best = min(results, key=lambda r: r[0])
         print(f"== {law}: {best[1]} (score {best[0]:.3f}, {len(tied)} setting(s) within {TIE} of the lowest "

@@ -2,7 +2,7 @@
 # structured model, INDI's inner law u = delta_f + B_hat^-1 (nu - omega_dot_f) (its filters as config/indi_actuators.yaml),
 # and B_hat from a recursive least-squares fit of the structured model omega_dot_f - H_f = A g_f + B delta_f + d
 # to the filtered measurements (controller.rls_*: bench/tune_laws.py's pick on seeds 1000-1009, flight-grade
-# sensors). The adaptation keys below are the gradient law's and unused. Manual: "Against the laws practitioners use".
+# sensors, its tie broken on 120 dispersed members of master seed 777 that no comparison evaluates). The adaptation keys below are the gradient law's and unused. Manual: "Against the laws practitioners use".
 /**:
   ros__parameters:
     scenario: {name: incremental_smrac_actuators, duration: 20.0, control_rate_hz: 100.0, plant_substeps: 4}
@@ -16,8 +16,8 @@
       indi_filter_rad_s: 160.0
       indi_filter_damping: 0.7
       indi_surfaces: measured
-      rls_filter_rad_s: 40.0
-      rls_forgetting: 0.995
+      rls_filter_rad_s: 10.0
+      rls_forgetting: 0.999
       rls_prior_fraction: 0.3
       rls_box_fraction: 0.8
       Am_diag: [-3.0, -3.0, -3.0]

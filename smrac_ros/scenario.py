@@ -117,11 +117,11 @@ SCHEMA: Tuple[Field, ...] = (
     Field("controller.indi_surfaces", "str", "measured", "INDI: surface positions from the sensors (measured) "
           "or from the law's own model of the scenario's actuator (model: an airplane without surface sensors)",
           choices=("measured", "model")),
-    Field("controller.rls_filter_rad_s", "float", 40.0, "incremental_smrac: natural frequency of the "
+    Field("controller.rls_filter_rad_s", "float", 10.0, "incremental_smrac: natural frequency of the "
           "second-order filter on every signal of the model fit (rates, g, H, surfaces; bench/tune_laws.py's "
           "pick) [rad/s]", 1.0, 1e4),
-    Field("controller.rls_forgetting", "float", 0.995, "incremental_smrac: the fit's forgetting factor per "
-          "control step (memory about dt / (1 - factor): 2 s at 100 Hz; bench/tune_laws.py's pick)", 0.5, 1.0),
+    Field("controller.rls_forgetting", "float", 0.999, "incremental_smrac: the fit's forgetting factor per "
+          "control step (memory about dt / (1 - factor): 10 s at 100 Hz; bench/tune_laws.py's pick)", 0.5, 1.0),
     Field("controller.rls_prior_fraction", "float", 0.3, "incremental_smrac: the fit's prior, how far (a "
           "fraction of each entry) the known model may be off", 1e-3, 10.0),
     Field("controller.rls_box_fraction", "float", 0.8, "incremental_smrac: B_hat stays within B_0 +- this "

@@ -244,7 +244,7 @@ class IncrementalSmracController(IndiController):
 
     def __init__(self, nominal, gains, alpha_beta_loop=False, k_alpha=1.0, k_beta=1.0, *, sample_time: float,
                  filter_bandwidth: float = 160.0, filter_damping: float = 0.7, surfaces: str = "measured",
-                 actuator=None, rls_filter_bandwidth: float = 40.0, forgetting: float = 0.995,
+                 actuator=None, rls_filter_bandwidth: float = 10.0, forgetting: float = 0.999,
                  prior_fraction: float = 0.3, box_fraction: float = 0.8) -> None:
         super().__init__(nominal, gains, alpha_beta_loop, k_alpha, k_beta, sample_time=sample_time,
                          filter_bandwidth=filter_bandwidth, filter_damping=filter_damping, surfaces=surfaces,
