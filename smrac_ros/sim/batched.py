@@ -27,7 +27,7 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import RunObjects, build, gains, reference_key
-from smrac_ros.sim.metrics_kernel import (accumulate_step, accumulate_surfaces, actuator_stages, command_terms,
+from smrac_ros.sim.batch_kernel import (accumulate_step, accumulate_surfaces, actuator_stages, command_terms,
                                           rls_rows_step, second_order_step)
 from smrac_ros.sim.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
 from smrac_ros.sim.sampled import STEP_FIELDS, RunRecord, departed, run_sampled
@@ -199,7 +199,7 @@ class _Metrics:
                             self.on_limit)
 
     def add(self, alive, k, t, x, ref, A_hat, B_hat, diag) -> None:
-        """Step k of every alive member (``metrics_kernel.accumulate_step``)."""
+        """Step k of every alive member (``batch_kernel.accumulate_step``)."""
         accumulate_step(alive, k, t, x, ref, A_hat, B_hat, diag, self.phase_ends, self.stride, self.trace,
                         self.peak, self.sumsq, self.final, self.count, self.sat, self.dead_zone, self.sigma_min,
                         self.A_norm, self.fault_time, self.after_peak, self.last_time, self.last_peak,
@@ -262,21 +262,6 @@ class _Kinematics:
         a, b, c = w[:, 0], w[:, 1], w[:, 2]
         return np.stack([a, a * self.sf * self.tt + b * self.cf + c * self.sf * self.sec,
                          a * self.cf * self.tt - b * self.sf + c * self.cf * self.sec], -1)
-
-    def J_inv(self, v):
-        """J^-1 v."""
-        a, b, c = v[:, 0], v[:, 1], v[:, 2]
-        return np.stack([a - self.st * c, self.cf * b + self.sf * self.ct * c, -self.sf * b + self.cf * self.ct * c], -1)
-
-    def J_dot(self, sigma_dot, w):
-        """J'(sigma, sigma') w (the time derivative of J along sigma')."""
-        fd, td = sigma_dot[:, 0], sigma_dot[:, 1]
-        q, r = w[:, 1], w[:, 2]
-        sf, cf, tt, sec = self.sf, self.cf, self.tt, self.sec
-        sec2 = sec * sec
-        return np.stack([(cf * tt * fd + sf * sec2 * td) * q + (-sf * tt * fd + cf * sec2 * td) * r,
-                         -sf * fd * q - cf * fd * r,
-                         (cf * sec * fd + sf * tt * sec * td) * q + (-sf * sec * fd + cf * tt * sec * td) * r], -1)
 
 
 INCREMENTAL = ("indi", "incremental_smrac")      # the laws on INDI's inner law
@@ -507,7 +492,7 @@ class _Batch:
 
     def command(self, x, ref):
         """u (N, 3) of Eq. (17) as ``SmracController.command`` (plus the signals the update needs)."""
-        sigma, omega, eta = x[:, 0:3], x[:, 3:6], x[:, 6:8]
+        sigma = x[:, 0:3]
         sigma_r, omega_r, omega_r_dot = ref[:, 0:3], ref[:, 3:6].copy(), ref[:, 6:9].copy()
         if self.any_ab_loop:
             ref_state = np.concatenate([ref[:, 0:6], ref[:, 12:14]], 1)

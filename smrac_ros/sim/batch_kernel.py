@@ -1,11 +1,14 @@
-"""The batch's per-step bookkeeping, compiled: a metrics batch's accumulators and the actuator's stages.
+"""The batch's per-step work beside the plant, compiled: a metrics batch's accumulators, the actuators'
+stages, the law's structured terms, the incremental law's least squares and filters.
 
-In numpy each of these is some 40 passes over (N, ...) temporaries a control step. At N = 1,000
-that fixed cost per call was a third of a metrics batch (3.3 s of the metrics, 2.2 s of the
-actuator's lag in a 20-s run of 2,001 steps); member by member in registers it is a few percent.
-The arithmetic is the numpy version's, element for element: ``_Metrics.add`` keeps the fields of
-``record_metrics`` and ``actuator.lag_position`` gives the surfaces (tests hold the metrics batch
-to ``run_sampled``'s records to 1e-9).
+In numpy each of these is tens of passes over (N, ...) temporaries a control step, each pass with a
+fixed cost. At N = 1,000 that cost, not the arithmetic, was most of a batch (a metrics batch of
+dynamic inversion: 3.3 s for its accumulators, 3.0 s for the actuators, 2.5 s for the command of a
+19.6-s run of 2,001 steps). Member by member in registers it is a few percent. The arithmetic is
+the numpy version's, element for element: ``_Metrics.add`` keeps the fields of ``record_metrics``,
+``actuator.lag_position`` gives the surfaces, ``command_terms`` is ``core.desired_acceleration``
+and the aircraft's regressor, ``rls_rows_step`` is ``core.composite.rls_step`` (tests hold the
+batch to ``run_sampled`` to 1e-9 for every law).
 """
 
 from __future__ import annotations
@@ -167,7 +170,7 @@ def _J(sf, cf, tt, sec, p, q, r):
 
 @njit(cache=True, nogil=True)
 def _J_dot(sf, cf, tt, sec, fd, td, q, r):
-    """J'(sigma, sigma') omega (``batched._Kinematics.J_dot``)."""
+    """J'(sigma, sigma') omega: the time derivative of ``model.euler_J`` along sigma'."""
     sec2 = sec * sec
     return ((cf * tt * fd + sf * sec2 * td) * q + (-sf * tt * fd + cf * sec2 * td) * r,
             -sf * fd * q - cf * fd * r,
@@ -182,7 +185,7 @@ def command_terms(x, sigma_r, omega_r, omega_r_dot, Am, lam, i1, i2, i3, alpha0,
     d/dt(J_r omega_r) - lambda s' - J' omega), the desired angular acceleration
     (``core.desired_acceleration``); H the nominal inertia coupling; g the regressor of the
     aircraft's A (``aircraft.model.regressor``). ``Am`` (N, 3) is diag(A_m) of each member. The
-    arithmetic of ``batched._Kinematics`` and ``_Batch.command``, member by member.
+    arithmetic of ``model.euler_J`` and of ``_Batch.command`` before it was compiled, member by member.
     """
     n = x.shape[0]
     y, nu, H, psi = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
