@@ -44,12 +44,12 @@ def _stat(key: str, q: str) -> Callable[[dict], Optional[float]]:
     return lambda row: (row.get(key) or {}).get(q)
 
 
-def _compare_column(laws, law, baselines, label, key, q, scale, unit, fmt) -> Row:
+def _compare_column(laws, law, baselines, label, key, q, unit, fmt) -> Row:
     mine = _stat(key, q)(laws[law])
     name, best = _best(laws, baselines, _stat(key, q), lower=True)
     if mine is None or best is None:
         return label, "-", "-", _verdict(None)
-    return (label, f"{mine * scale:{fmt}} {unit}", f"{best * scale:{fmt}} {unit} ({name})", _verdict(mine <= best))
+    return (label, f"{mine:{fmt}} {unit}", f"{best:{fmt}} {unit} ({name})", _verdict(mine <= best))
 
 
 def targets(result: dict, law: str, baselines: List[str], activity_only: bool = False) -> Iterator[Row]:
@@ -73,7 +73,7 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
             yield (f"in control at {sweep['key']} {value}", str(at(runs[law])), f"{best} ({name})",
                    _verdict(at(runs[law]) >= best))
         for q, lab in (("p50", "median"), ("p99", "99th percentile")):
-            yield _compare_column(laws, law, baselines, f"peak attitude error, {lab}", "peak", q, 1, "deg", ".2f")
+            yield _compare_column(laws, law, baselines, f"peak attitude error, {lab}", "peak", q, "deg", ".2f")
         final = _stat("final", "p50")(mine)
         name, best = _best(laws, baselines, _stat("final", "p50"), lower=True)
         if final is None or best is None:
@@ -84,7 +84,7 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
     for key, what in (("surface_rate_rms", "surface-rate RMS"), ("rate_limit_time", "time on a rate limit")):
         unit, fmt = ("deg/s", ".1f") if key == "surface_rate_rms" else ("s", ".2f")
         for q, lab in (("p50", "median"), ("p99", "99th percentile")):
-            yield _compare_column(laws, law, baselines, f"{what}, {lab}", key, q, 1, unit, fmt)
+            yield _compare_column(laws, law, baselines, f"{what}, {lab}", key, q, unit, fmt)
     if activity_only:
         return
     for key, what in (("input_delay_margin", "input-delay margin"), ("sensor_latency_margin", "sensor-latency margin")):
@@ -104,7 +104,7 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
         yield (f"fault: {case}, in control", str(rows[law]["in_control"]), f"{best} ({name})",
                _verdict(rows[law]["in_control"] >= best))
         for q, lab in (("p50", "median"), ("p99", "99th percentile")):
-            yield _compare_column(rows, law, baselines, f"fault: {case}, peak after, {lab}", "peak_after_fault", q, 1,
+            yield _compare_column(rows, law, baselines, f"fault: {case}, peak after, {lab}", "peak_after_fault", q,
                                   "deg", ".2f")
     share = mine.get("B_hat_error_smaller_at_end")
     yield ("|B_hat - B_true| smaller at the end (>= 95 %)", "-" if share is None else f"{100 * share:.0f} %", "-",

@@ -37,13 +37,16 @@ Prints every setting's numbers and the winner of each law, side by side in one r
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import math
 import time
 
 import numpy as np
 
+from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario, shipped_config
+from smrac_ros.sim.batched import run_batched
 from smrac_ros.sim.sampled import run_sampled
 
 GRIDS = {
@@ -62,11 +65,6 @@ TIE_CAMPAIGN, TIE_MEMBERS, TIE_MASTER_SEED = "compare_actuators.yaml", 120, 777
 
 def learned_share(law: str, setting: dict) -> float:
     """Share of the tie-break members whose |B_hat - B_true| ends smaller than it starts."""
-    import dataclasses
-
-    from smrac_ros.campaign.spec import CampaignSpec
-    from smrac_ros.sim.batched import run_batched
-
     spec = CampaignSpec.from_yaml(shipped_config(TIE_CAMPAIGN))
     spec = dataclasses.replace(spec, master_seed=TIE_MASTER_SEED,
                                overrides=dict(spec.overrides, **setting, **{"controller.law": law}))

@@ -129,7 +129,7 @@ class BatchedSensors:
         self._latency = np.array([s.latency_steps for s in specs], dtype=int)
         self._rngs = [np.random.default_rng(s.seed) if s.noisy else None for s in specs]
         self._noisy_rows = np.flatnonzero(self._noisy)
-        self._blocks = np.zeros((self.n, 0, N_CHANNELS))   # (n, NOISE_BLOCK, channels) once drawn
+        self._blocks = np.zeros((self.n, NOISE_BLOCK, N_CHANNELS))    # each member's next NOISE_BLOCK steps of draws
         self._used = NOISE_BLOCK                      # rows of the block already consumed
         self._ring = np.zeros((int(self._latency.max(initial=0)) + 1, self.n, N_CHANNELS))
         self._rows = np.arange(self.n)
@@ -140,8 +140,6 @@ class BatchedSensors:
         if self.ideal:
             return x, surfaces
         if self._used == NOISE_BLOCK:
-            if not self._blocks.shape[1]:
-                self._blocks = np.zeros((self.n, NOISE_BLOCK, N_CHANNELS))
             for i in self._noisy_rows:                 # each member's own stream, drawn in place
                 self._rngs[i].standard_normal(out=self._blocks[i])
             self._used = 0
