@@ -105,8 +105,8 @@ def figure(path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     runs = [("paper law (diverges)", "paper_disturbed", F16_ACTUATOR),
-            ("hedged law + box (paper_disturbed_actuators)", "paper_disturbed_actuators", {}),
-            ("no adaptation (paper_no_adaptation_actuators)", "paper_no_adaptation_actuators", {})]
+            ("hedged law + box (smrac_actuators)", "smrac_actuators", {}),
+            ("no adaptation (smrac_no_adaptation_actuators)", "smrac_no_adaptation_actuators", {})]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for label, config, ov in runs:
         rec = run_sampled(Scenario.from_yaml(REPO / "config" / f"{config}.yaml", ov))

@@ -2,8 +2,8 @@
 
     python bench/bench_jsbsim.py [--duration 20]
 
-For each backend (the structured plant through the F-16's actuators, ``paper_disturbed_actuators``,
-and JSBSim's F-16, ``f16_disturbed``: the same law, gains and actuator model):
+For each backend (the structured plant through the F-16's actuators, ``smrac_actuators``, and
+JSBSim's F-16, ``f16_smrac``: the same law, the paper's hedged one, gains and actuator model):
   sampled      ``run_sampled`` in this process (no ROS): the plant and the law alone
   in-process   ``run_all --in-process`` (three nodes + recorder on one executor), from run.json
   processes    ``run_all`` (three node processes), from run.json
@@ -28,7 +28,7 @@ from smrac_ros.scenario import Scenario  # noqa: E402
 from smrac_ros.sim.build import build  # noqa: E402
 from smrac_ros.sim.sampled import run_sampled  # noqa: E402
 
-CONFIGS = {"structured": "paper_disturbed_actuators.yaml", "jsbsim": "f16_disturbed.yaml"}
+CONFIGS = {"structured": "smrac_actuators.yaml", "jsbsim": "f16_smrac.yaml"}
 _domain = iter(range(200, 230))
 
 

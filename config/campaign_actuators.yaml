@@ -1,9 +1,12 @@
-# campaign_paper.yaml over the case with the F-16's actuators (paper_disturbed_actuators.yaml: a
+# campaign_paper.yaml over the case with the F-16's actuators, flown by the paper's law (smrac_actuators.yaml: a
 # 20.2 rad/s lag and rate limits, with pseudo-control hedging and the +-50 % projection box): the same
-# dispersions of the perturbation seed, the initial-condition errors and the disturbance direction.
+# dispersions of the perturbation seed, the initial-condition errors and the disturbance direction. The shipped
+# law (paper_disturbed_actuators.yaml, the incremental SMRAC) is flown on 1,000 members beside INDI and L1 by
+# compare_actuators.yaml; fly it over these 10,000 members with -p controller.law:=incremental_smrac (its
+# other keys are the defaults).
 campaign:
   name: actuators
-  base: paper_disturbed_actuators.yaml
+  base: smrac_actuators.yaml
   runs: 10000
   master_seed: 20261216
   sampler: random

@@ -1,6 +1,8 @@
-# The paper's disturbed case on JSBSim's F-16 (plant.backend: jsbsim): its initial-condition errors and
-# 6 deg/s^2 disturbance on each axis, the controller knowing the identified model with a 30 % error,
-# through the F-16's actuators (the backend's defaults). Hedged law with the +-50 % projection box.
+# The shipped law on JSBSim's F-16 (plant.backend: jsbsim), the paper's disturbed case: its initial-condition
+# errors and 6 deg/s^2 disturbance on each axis, the identified model known with a 30 % error, the F-16's
+# actuators. The incremental SMRAC (controller.law: incremental_smrac, as paper_disturbed_actuators.yaml; its
+# filters as f16_indi.yaml), the law that won the comparison (manual: "Against the laws practitioners use");
+# the paper's hedged law on this case is f16_smrac.yaml. The gradient law's adaptation keys are unused.
 /**:
   ros__parameters:
     scenario: {name: f16_disturbed, duration: 20.0, control_rate_hz: 100.0, plant_substeps: 4}
@@ -10,6 +12,14 @@
     initial_errors: {attitude_deg: [5.0, 3.0, -5.0], body_rates_dps: [5.0, -3.0, 2.0], air_data_deg: [1.0, -1.0]}
     disturbance: {accel_dps2: [6.0, 6.0, 6.0]}
     controller:
+      law: incremental_smrac
+      indi_filter_rad_s: 160.0
+      indi_filter_damping: 0.7
+      indi_surfaces: measured
+      rls_filter_rad_s: 10.0
+      rls_forgetting: 0.999
+      rls_prior_fraction: 0.3
+      rls_box_fraction: 0.8
       Am_diag: [-3.0, -3.0, -3.0]
       lam: 1.5
       R_diag: [1.0, 1.0, 1.0]

@@ -1,8 +1,5 @@
-# The paper's 9-g, 180-deg level turn on JSBSim's F-16 (plant.backend: jsbsim; manual: "JSBSim's F-16 as the plant"),
-# no initial-condition errors, no disturbance: the airframe's own structure is the only mismatch. The
-# controller knows the F-16's identified model with the paper's 30 % error (and the reference is
-# designed on it); the F-16's actuators (20.2 rad/s, rate limits 80/120/60 deg/s) are the backend's
-# defaults. Hedged law with the +-50 % projection box, as the _actuators configs.
+# The shipped law (the incremental SMRAC, as f16_disturbed.yaml) on JSBSim's F-16 in the paper's 9-g,
+# 180-deg turn with no initial-condition errors and no disturbance. The paper's law: f16_smrac_ideal.yaml.
 /**:
   ros__parameters:
     scenario: {name: f16_ideal, duration: 20.0, control_rate_hz: 100.0, plant_substeps: 4}
@@ -12,6 +9,14 @@
     initial_errors: {attitude_deg: [0.0, 0.0, 0.0], body_rates_dps: [0.0, 0.0, 0.0], air_data_deg: [0.0, 0.0]}
     disturbance: {accel_dps2: [0.0, 0.0, 0.0]}
     controller:
+      law: incremental_smrac
+      indi_filter_rad_s: 160.0
+      indi_filter_damping: 0.7
+      indi_surfaces: measured
+      rls_filter_rad_s: 10.0
+      rls_forgetting: 0.999
+      rls_prior_fraction: 0.3
+      rls_box_fraction: 0.8
       Am_diag: [-3.0, -3.0, -3.0]
       lam: 1.5
       R_diag: [1.0, 1.0, 1.0]

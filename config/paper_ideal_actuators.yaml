@@ -1,6 +1,6 @@
-# The paper's Figs. 2-4 case (paper_ideal.yaml) flown through the F-16's actuators: a first-order lag
-# of 20.2 rad/s and rate limits aileron 80, rudder 120, elevator 60 deg/s, with the hedged law and the
-# +-50 % projection box (manual: "Actuator dynamics and time delay").
+# The shipped law (the incremental SMRAC, as paper_disturbed_actuators.yaml) on the paper's Figs. 2-4 case
+# (paper_ideal.yaml: the 30 % parameter error, no initial-condition error, no disturbance) through the F-16's
+# actuators. The paper's hedged law on this case is smrac_ideal_actuators.yaml.
 /**:
   ros__parameters:
     scenario: {name: paper_ideal_actuators, duration: 20.0, control_rate_hz: 100.0, plant_substeps: 4}
@@ -10,6 +10,14 @@
     disturbance: {accel_dps2: [0.0, 0.0, 0.0]}
     actuators: {bandwidth_rad_s: 20.2, delay_steps: 0, rate_dps: [80.0, 120.0, 60.0]}
     controller:
+      law: incremental_smrac
+      indi_filter_rad_s: 160.0
+      indi_filter_damping: 0.7
+      indi_surfaces: measured
+      rls_filter_rad_s: 10.0
+      rls_forgetting: 0.999
+      rls_prior_fraction: 0.3
+      rls_box_fraction: 0.8
       Am_diag: [-3.0, -3.0, -3.0]
       lam: 1.5
       R_diag: [1.0, 1.0, 1.0]

@@ -1,5 +1,6 @@
-# The paper's Figs. 8-10 baseline (paper_no_adaptation.yaml) flown through the F-16's actuators: a
-# first-order lag of 20.2 rad/s and rate limits aileron 80, rudder 120, elevator 60 deg/s. Adaptation off.
+# The shipped law with its learning off (controller.adapt: false) on the paper's Figs. 5-7 case through the
+# F-16's actuators: B_hat stays the 30 %-wrong known B_0, so this is INDI on the known model, the baseline
+# that says what learning B buys. The paper's law without adaptation is smrac_no_adaptation_actuators.yaml.
 /**:
   ros__parameters:
     scenario: {name: paper_no_adaptation_actuators, duration: 20.0, control_rate_hz: 100.0, plant_substeps: 4}
@@ -9,6 +10,14 @@
     disturbance: {accel_dps2: [6.0, 6.0, 6.0]}
     actuators: {bandwidth_rad_s: 20.2, delay_steps: 0, rate_dps: [80.0, 120.0, 60.0]}
     controller:
+      law: incremental_smrac
+      indi_filter_rad_s: 160.0
+      indi_filter_damping: 0.7
+      indi_surfaces: measured
+      rls_filter_rad_s: 10.0
+      rls_forgetting: 0.999
+      rls_prior_fraction: 0.3
+      rls_box_fraction: 0.8
       Am_diag: [-3.0, -3.0, -3.0]
       lam: 1.5
       R_diag: [1.0, 1.0, 1.0]
@@ -18,4 +27,6 @@
       nu: 0.01
       dead_zone: [0.04, 0.04, 0.04]
       b_floor: 0.0
+      hedge: true
+      box_fraction: 0.5
     maneuver: {load_factor: 9.0, heading_change_deg: 180.0, roll_in_start: 1.0, roll_duration: 2.0, duration: 20.0}

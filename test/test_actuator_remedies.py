@@ -65,25 +65,25 @@ def test_paper_law_tolerates_a_few_ms_of_pure_delay_and_no_adaptation_over_150()
 # -- the repair: the shipped _actuators configs (pseudo-control hedging) ---------------------
 @pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
 def test_hedged_law_keeps_control_within_8_deg_and_beats_no_adaptation(seed):
-    status, peak = _peak("paper_disturbed_actuators", **{"perturbation.seed": seed})
+    status, peak = _peak("smrac_actuators", **{"perturbation.seed": seed})
     assert status == "ok" and peak <= 8.0
-    _, baseline = _peak("paper_no_adaptation_actuators", **{"perturbation.seed": seed})
+    _, baseline = _peak("smrac_no_adaptation_actuators", **{"perturbation.seed": seed})
     assert baseline >= 1.5 * peak
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_hedged_law_has_a_time_delay_margin_of_at_least_125_ms(seed):
     """13 extra control steps (130 ms) on top of the actuator: still in control."""
-    sc = Scenario.from_yaml("config/paper_disturbed_actuators.yaml", {"perturbation.seed": seed})
+    sc = Scenario.from_yaml("config/smrac_actuators.yaml", {"perturbation.seed": seed})
     extra = int(np.ceil(0.125 * sc["scenario.control_rate_hz"]))
-    assert _peak("paper_disturbed_actuators", **{"perturbation.seed": seed, "actuators.delay_steps": extra})[0] == "ok"
+    assert _peak("smrac_actuators", **{"perturbation.seed": seed, "actuators.delay_steps": extra})[0] == "ok"
 
 
 def test_hedged_ideal_case_stays_close_through_the_actuator():
     """The reference is designed for an instantaneous actuator, so the lag costs tracking in the
     rolls (about 2.5 deg of roll error); the errors then settle (no integral action: the last
     roll-out's attitude error is still decaying at 20 s)."""
-    rec = run_sampled(Scenario.from_yaml("config/paper_ideal_actuators.yaml"))
+    rec = run_sampled(Scenario.from_yaml("config/smrac_ideal_actuators.yaml"))
     e = errors_deg(rec)
     assert rec.meta["status"] == "ok"
     assert np.abs(e[:, :3]).max() < 3.0
@@ -99,7 +99,7 @@ def test_hedge_keeps_lyapunov_nonincreasing_through_the_actuator(actuator):
     # the unhedged law only up to its roll-in: past it the run gets stiff (Gamma2 = 1e4 against the
     # lag) on its way to losing control
     for hedge, duration in ((True, 6.0), (False, 2.0)):
-        sc = Scenario.from_yaml("config/paper_ideal_actuators.yaml",             # the box is per step: off here
+        sc = Scenario.from_yaml("config/smrac_ideal_actuators.yaml",             # the box is per step: off here
                                 {**actuator, "scenario.duration": duration, "controller.hedge": hedge,
                                  "controller.box_fraction": 0.0})
         sol, o = run_continuous(sc, t_eval=np.linspace(0.0, duration, int(duration * 100) + 1), rtol=1e-8, atol=1e-10)

@@ -117,7 +117,7 @@ def test_actuator_keys_are_validated_by_name():
 
 
 def test_recorded_surfaces_are_the_actuator_outputs():
-    rec = run_sampled(Scenario.from_yaml("config/paper_disturbed_actuators.yaml", {"scenario.duration": 3.0}))
+    rec = run_sampled(Scenario.from_yaml("config/smrac_actuators.yaml", {"scenario.duration": 3.0}))
     # the lag makes them differ from the command; the rate limits hold between samples
     assert np.abs(rec.surfaces - rec.u).max() > np.radians(0.5)
     rate = np.radians([80.0, 120.0, 60.0])

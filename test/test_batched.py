@@ -135,7 +135,7 @@ def test_the_compiled_3x3_solve_is_numpys():
 def test_a_reference_read_back_from_its_memo_is_the_generated_one_bit_for_bit():
     """The held reference keeps its on-grid samples; a second pass (a campaign's next run) reads them."""
     from smrac_ros.sim.build import build, maneuver, nominal_params
-    sc = Scenario.from_yaml("config/paper_disturbed_actuators.yaml", {"scenario.duration": 3.0})
+    sc = Scenario.from_yaml("config/smrac_actuators.yaml", {"scenario.duration": 3.0})
     shared = build(sc).maneuver
     times = [k * sc.dt_ns * 1e-9 for k in range(sc.steps + 1)]
     first = [shared.sample(t).as_vector() for t in times]
@@ -167,7 +167,7 @@ def test_a_metrics_batch_that_drops_its_departed_members_still_equals_run_sample
     monkeypatch.setattr(batched, "COMPACT_MIN_MEMBERS", 4)
     members = []
     for seed in range(12):        # dynamic inversion on a 60 %-wrong model: some depart, at various times
-        members.append(Scenario.from_files(["config/paper_disturbed_actuators.yaml",
+        members.append(Scenario.from_files(["config/smrac_actuators.yaml",
                                             "config/sensors_flight_grade.yaml"],
                                            {"scenario.duration": 8.0, "perturbation.seed": seed, "sensors.seed": seed,
                                             "perturbation.fraction": 0.6,

@@ -21,7 +21,7 @@ LAWS = ("smrac", "l1")          # INDI flies the same code path (its batch and r
 COMPARE_YAML = """\
 campaign:
   name: cmp
-  base: [paper_disturbed_actuators.yaml, sensors_mems.yaml]
+  base: [smrac_actuators.yaml, sensors_mems.yaml]
   overrides: {scenario.duration: %s}
   runs: %d
   master_seed: 11

@@ -14,7 +14,7 @@ from smrac_ros.sim.batched import run_batched
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
 
-ACT = shipped_config("paper_disturbed_actuators.yaml")
+ACT = shipped_config("smrac_actuators.yaml")
 
 
 def _sc(overrides, config=ACT):
@@ -99,7 +99,7 @@ def test_the_batch_flies_every_fault_under_every_law_as_run_sampled_does(law):
 
 
 def test_on_jsbsim_the_aerodynamics_see_the_scaled_deflection_and_the_sensor_the_actuator():
-    sc = Scenario.from_yaml(shipped_config("f16_disturbed.yaml"),
+    sc = Scenario.from_yaml(shipped_config("f16_smrac.yaml"),
                             {"scenario.duration": 0.5, "faults.time_s": 0.2, "faults.effectiveness": [1.0, 1.0, 0.5]})
     o = build(sc)
     p = o.plant
@@ -117,7 +117,7 @@ def test_on_jsbsim_the_aerodynamics_see_the_scaled_deflection_and_the_sensor_the
 
 
 def test_on_jsbsim_damage_enters_as_the_identified_models_change_in_body_moments():
-    sc = Scenario.from_yaml(shipped_config("f16_disturbed.yaml"),
+    sc = Scenario.from_yaml(shipped_config("f16_smrac.yaml"),
                             {"scenario.duration": 0.3, "faults.time_s": 0.1, "faults.derivatives_fraction": 0.3})
     o = build(sc)
     p = o.plant

@@ -83,9 +83,9 @@ def test_our_level_trim_is_jsbsims_own_and_refuses_what_cannot_be_flown():
     with pytest.raises(I.TrimError, match="maneuver.load_factor 9 at flight.altitude_ft 10000.*cannot sustain"):
         I.turn_throttle(fdm, 10000.0, 900.0, 9.0, I.trim_level(fdm, 10000.0, 900.0))
     with pytest.raises(ScenarioError, match="flight.altitude_ft 10000.*cannot sustain"):
-        build(Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml", {"flight.altitude_ft": 10000.0}))
+        build(Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml", {"flight.altitude_ft": 10000.0}))
     with pytest.raises(ScenarioError, match=r"flight.altitude_ft 45000.*cannot be trimmed|flight.altitude_ft 45000"):
-        build(Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml",
+        build(Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml",
                                  {"flight.altitude_ft": 45000.0, "flight.airspeed_fps": 320.0}))
 
 
@@ -138,22 +138,22 @@ def _attitude(name, **overrides):
 
 
 def test_f16_configs_meet_the_f16_targets():
-    """f16_disturbed (seed 1, the paper's regressor): no loss of control, max attitude error <= 8 deg,
-    below 2 deg over the last 2 s, >= 1.5x better than no adaptation; f16_ideal likewise."""
-    status, peak, last = _attitude("f16_disturbed")
+    """f16_smrac (seed 1, the paper's regressor): no loss of control, max attitude error <= 8 deg,
+    below 2 deg over the last 2 s, >= 1.5x better than no adaptation; f16_smrac_ideal likewise."""
+    status, peak, last = _attitude("f16_smrac")
     assert status == "ok" and peak <= 8.0 and last < 2.0, (peak, last)
-    status_na, peak_na, _ = _attitude("f16_no_adaptation")
+    status_na, peak_na, _ = _attitude("f16_smrac_no_adaptation")
     assert status_na == "ok" and peak_na >= 1.5 * peak, (peak_na, peak)
-    status, peak, last = _attitude("f16_ideal")
+    status, peak, last = _attitude("f16_smrac_ideal")
     assert status == "ok" and peak <= 8.0 and last < 2.0, (peak, last)
 
 
 def test_the_richer_pitch_regressor_meets_them_too():
-    """controller.pitch_terms bias_hinges (the F-16's hinge slopes identified) on f16_disturbed, against
+    """controller.pitch_terms bias_hinges (the F-16's hinge slopes identified) on f16_smrac, against
     no adaptation with the same nominal model."""
     over = {"controller.pitch_terms": "bias_hinges"}
-    status, peak, last = _attitude("f16_disturbed", **over)
-    _, peak_na, _ = _attitude("f16_no_adaptation", **over)
+    status, peak, last = _attitude("f16_smrac", **over)
+    _, peak_na, _ = _attitude("f16_smrac_no_adaptation", **over)
     assert status == "ok" and peak <= 8.0 and last < 2.0 and peak_na >= 1.5 * peak, (peak, last, peak_na)
 
 
@@ -180,7 +180,7 @@ def test_hinge_slopes_predict_jsbsims_pitch_acceleration_past_the_breakpoints(le
 def test_the_ros_stack_on_jsbsim_reproduces_the_in_process_run(tmp_path):
     """With the extra pitch terms too: /controller/estimates carries A_hat 3 x 14 (labelled), the reader follows."""
     out = tmp_path / "run"
-    assert run_all.main(["--config", str(REPO / "config" / "f16_disturbed.yaml"), "--output", str(out), "--in-process",
+    assert run_all.main(["--config", str(REPO / "config" / "f16_smrac.yaml"), "--output", str(out), "--in-process",
                          "--no-report", "-pscenario.duration:=2.0", "-pcontroller.pitch_terms:=bias_hinges"]) == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
     assert sc["plant.backend"] == "jsbsim" and sc["controller.pitch_terms"] == "bias_hinges"
@@ -195,7 +195,7 @@ def test_the_ros_stack_on_jsbsim_reproduces_the_in_process_run(tmp_path):
 def test_a_jsbsim_scenario_is_refused_by_the_continuous_simulator_and_batched_member_by_member():
     from smrac_ros.sim.batched import run_batched
     from smrac_ros.sim.continuous import run_continuous
-    sc = Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml", {"scenario.duration": 0.5})
+    sc = Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml", {"scenario.duration": 0.5})
     with pytest.raises(ScenarioError, match="plant.backend: jsbsim"):
         run_continuous(sc)
     (res,) = run_batched([sc])
@@ -215,7 +215,7 @@ def test_backend_defaults_put_the_f16_actuators_in_unless_the_scenario_sets_them
 def test_the_plant_nodes_diagnostics_read_either_backend():
     """/diagnostics of plant_node reads the plant's limits (a JSBSim plant has no structured params)."""
     from smrac_ros.ros.diagnostics import OK, WARN, plant_report
-    for config in ("f16_disturbed.yaml", "paper_disturbed_actuators.yaml"):
+    for config in ("f16_smrac.yaml", "smrac_actuators.yaml"):
         plant = build(Scenario.from_yaml(REPO / "config" / config)).plant
         level, _, values = plant_report(plant, 0.0, 0, False)
         assert level == OK and values["steps"] == 0
@@ -227,7 +227,7 @@ def test_run_all_in_separate_processes_flies_the_f16_as_the_in_process_simulator
     """The three node processes on the jsbsim backend (each builds the F-16 itself), recorded."""
     import os
     out = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(REPO / "config" / "f16_disturbed.yaml"),
+    r = subprocess.run([sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(REPO / "config" / "f16_smrac.yaml"),
                         "--output", str(out), "--no-report", "-pscenario.duration:=3.0"], cwd=REPO, env=dict(os.environ),
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -245,7 +245,7 @@ def test_a_plant_failure_in_the_node_ends_run_all_naming_it_and_keeps_a_readable
     there, equal to run_sampled's record of the same failure."""
     import os
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(REPO / "config" / "f16_disturbed.yaml"),
+    cmd = [sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(REPO / "config" / "f16_smrac.yaml"),
            "--output", str(out), "--no-report", "-pflight.altitude_ft:=300.0", "-pscenario.duration:=12.0"]
     r = subprocess.run(cmd + (["--in-process"] if mode == "in-process" else []), cwd=REPO, env=dict(os.environ),
                        capture_output=True, text=True, timeout=300)
@@ -264,11 +264,11 @@ def test_a_plant_failure_in_the_node_ends_run_all_naming_it_and_keeps_a_readable
 def test_an_unknown_aircraft_is_refused_before_any_node_starts(tmp_path):
     for name, says in (("c172x", "is installed with JSBSim, but only"), ("x15x", "is not an aircraft of the installed")):
         out = tmp_path / name
-        assert run_all.main(["--config", str(REPO / "config" / "f16_disturbed.yaml"), "--output", str(out),
+        assert run_all.main(["--config", str(REPO / "config" / "f16_smrac.yaml"), "--output", str(out),
                              "--no-report", f"-pplant.aircraft:={name}"]) == 2
         assert not (out / "run.mcap").exists()
         with pytest.raises(ScenarioError, match=f"plant.aircraft: '{name}' {says}"):
-            build(Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml", {"plant.aircraft": name}))
+            build(Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml", {"plant.aircraft": name}))
 
 
 def test_the_identify_command_writes_the_model_and_the_hinge_slopes_and_refuses_an_untrimmable_condition(tmp_path, capfd):
@@ -287,9 +287,9 @@ def test_the_identify_command_writes_the_model_and_the_hinge_slopes_and_refuses_
 
 
 def test_the_autothrottle_holds_the_speed_through_the_turn_and_altitude_is_left_free():
-    """f16_disturbed, 20 s: V within 3 ft/s of 900 (measured 1.3) while the throttle goes from the level
+    """f16_smrac, 20 s: V within 3 ft/s of 900 (measured 1.3) while the throttle goes from the level
     trim's 0.35 to about the 9-g turn's 0.9; nothing holds altitude (it ends some hundred feet low)."""
-    sc = Scenario.from_yaml(REPO / "config" / "f16_disturbed.yaml")
+    sc = Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml")
     o = build(sc)
     dt = sc.dt_ns * 1e-9
     V, thr = [], []

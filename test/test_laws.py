@@ -16,7 +16,7 @@ from smrac_ros.sim.continuous import run_continuous
 from smrac_ros.sim.sampled import run_sampled
 
 IDEAL = shipped_config("paper_ideal.yaml")
-ACT = shipped_config("paper_disturbed_actuators.yaml")
+ACT = shipped_config("smrac_actuators.yaml")
 
 
 def _model_terms(o, rec):

@@ -14,7 +14,7 @@ from smrac_ros.sim.continuous import run_continuous
 from smrac_ros.sim.sampled import run_sampled
 
 REPO = Path(__file__).resolve().parents[1]
-ACT = shipped_config("paper_disturbed_actuators.yaml")
+ACT = shipped_config("smrac_actuators.yaml")
 
 
 def _sc(overrides, config=ACT):

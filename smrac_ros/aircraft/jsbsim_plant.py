@@ -30,7 +30,7 @@ from smrac_ros.aircraft.plant import ActuatedPlant, PlantFailure
 AUTOTHROTTLE_KP = 0.1           # throttle per ft/s of airspeed error
 AUTOTHROTTLE_KI = 0.05          # throttle per ft of integrated airspeed error
 # With the feed-forward from the turn trim and these gains, V stays within 1.3 ft/s of 900 through
-# the paper's turn (f16_disturbed; 0.02 / 0.01 gave 5.8 ft/s); the attitude errors do not change.
+# the paper's turn (f16_smrac, the paper's law; 0.02 / 0.01 gave 5.8 ft/s); the attitude errors do not change.
 
 
 class JSBSimPlant(ActuatedPlant):

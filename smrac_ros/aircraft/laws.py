@@ -237,6 +237,10 @@ class IncrementalSmracController(IndiController):
         How far (a fraction of each entry) the known model is taken to be off.
     box_fraction : float
         B_hat stays within B_0 +- box_fraction |B_0| (below 1: no entry changes sign).
+    adapt : bool
+        Learning on. Off from the start (``controller.adapt: false``, the ``no_adaptation`` cases):
+        the estimator takes no sample and B_hat stays B_0, so the law is INDI on the known model, step
+        for step. ``ros2 param set controller.adapt`` switches it while running (off: B_hat holds).
     """
 
     law = "incremental_smrac"
@@ -245,7 +249,7 @@ class IncrementalSmracController(IndiController):
     def __init__(self, nominal, gains, alpha_beta_loop=False, k_alpha=1.0, k_beta=1.0, *, sample_time: float,
                  filter_bandwidth: float = 160.0, filter_damping: float = 0.7, surfaces: str = "measured",
                  actuator=None, rls_filter_bandwidth: float = 10.0, forgetting: float = 0.999,
-                 prior_fraction: float = 0.3, box_fraction: float = 0.8) -> None:
+                 prior_fraction: float = 0.3, box_fraction: float = 0.8, adapt: bool = True) -> None:
         super().__init__(nominal, gains, alpha_beta_loop, k_alpha, k_beta, sample_time=sample_time,
                          filter_bandwidth=filter_bandwidth, filter_damping=filter_damping, surfaces=surfaces,
                          actuator=actuator)
@@ -254,14 +258,24 @@ class IncrementalSmracController(IndiController):
         self.rls = FilteredRls(*self._rls_args)
         half = float(box_fraction) * np.abs(self.B_0)
         self._B_lo, self._B_hi = self.B_0 - half, self.B_0 + half
-        self.estimates.gains = SimpleNamespace(adapt=True)
+        self.estimates.gains = SimpleNamespace(adapt=bool(adapt))
+        self.estimates.retune = self._retune
+
+    def _retune(self, **changes) -> None:
+        """``adapt`` is the one gain this law has to change while running (learning on or off)."""
+        others = sorted(set(changes) - {"adapt"})
+        if others:
+            raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(others)})")
+        if "adapt" in changes:
+            self.estimates.gains.adapt = bool(changes["adapt"])
 
     def step_estimates(self, dt: float, u, surfaces=None) -> None:
         """INDI's filters, then one estimator sample on this step's measured state and surface positions."""
         delta = self._surface_positions(u, surfaces)
         x = self._x
         sigma, omega, eta = x[0:3], x[3:6], x[6:8]
-        self.rls.update(omega, self.model.g(sigma, omega, eta), self.model.H(sigma, omega, eta), delta)
+        if self.estimates.gains.adapt:
+            self.rls.update(omega, self.model.g(sigma, omega, eta), self.model.H(sigma, omega, eta), delta)
         super().step_estimates(dt, u, surfaces)
         B_new = np.minimum(np.maximum(self.rls.B_hat, self._B_lo), self._B_hi)
         self.estimates.projection_active = bool((B_new != self.rls.B_hat).any())

@@ -450,6 +450,7 @@ class _Batch:
             self.rls_Bd = np.stack([e.filter.Bd for e in est])
             self.rls_z = np.zeros((n, 2, est[0].filter.z.shape[1]))
             self.rls_warmup = np.array([e.warmup for e in est])
+            self.rls_adapt = np.array([o.controller.estimates.gains.adapt for o in objs])   # controller.adapt
             self.rls_k = 0
             self.rls_B_lo = np.stack([o.controller._B_lo for o in objs])
             self.rls_B_hi = np.stack([o.controller._B_hi for o in objs])
@@ -560,7 +561,7 @@ class _Batch:
         out, rate = self.rls_z[:, 0].copy(), self.rls_z[:, 1].copy()
         self.rls_z = second_order_step(self.rls_Ad, self.rls_Bd, self.rls_z, signals)
         self.rls_k += 1
-        learn = self.rls_k > self.rls_warmup
+        learn = (self.rls_k > self.rls_warmup) & self.rls_adapt
         if learn.any():
             phi = np.concatenate([out[:, 3:16], np.ones((self.n, 1))], 1)
             rls_rows_step(self.rls_theta, self.rls_P, self.rls_mask, phi, rate[:, 0:3] - out[:, 16:19],

@@ -214,7 +214,8 @@ def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):
             return laws.IncrementalSmracController(*loop, **inner, rls_filter_bandwidth=sc["controller.rls_filter_rad_s"],
                                                    forgetting=sc["controller.rls_forgetting"],
                                                    prior_fraction=sc["controller.rls_prior_fraction"],
-                                                   box_fraction=sc["controller.rls_box_fraction"])
+                                                   box_fraction=sc["controller.rls_box_fraction"],
+                                                   adapt=sc["controller.adapt"])
         return laws.L1Controller(*loop, sample_time=dt, bandwidth=sc["controller.l1_bandwidth_rad_s"],
                                  predictor_pole=sc["controller.l1_predictor_pole_rad_s"],
                                  predictor_input=sc["controller.l1_predictor_input"])

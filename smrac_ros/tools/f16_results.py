@@ -2,16 +2,17 @@
 
     f16_results [--output DIR]
 
-Runs (in-process, ``run_sampled``) the three ``config/f16_*.yaml`` scenarios (the paper's regressor),
-f16_disturbed again with the extra pitch terms (``controller.pitch_terms: bias_hinges``), and the
-structured plant's
-``paper_*_actuators`` configs (the same hedged law, box and actuators). Writes to ``DIR`` (default
+The paper's law on JSBSim's F-16 (issue 12's results; the shipped law's are the comparison's,
+``doc/results/compare_f16.md``). Runs (in-process, ``run_sampled``) the three ``config/f16_smrac*.yaml``
+scenarios (the paper's hedged law and regressor), f16_smrac again with the extra pitch terms
+(``controller.pitch_terms: bias_hinges``), and the structured plant's ``smrac_*actuators`` configs (the
+same hedged law, box and actuators). Writes to ``DIR`` (default
 ``doc/results``, which the manual's JSBSim page shows):
 
 - ``f16_results.md``: per maneuver phase, the max, RMS and final of the attitude, rate and alpha/beta
   errors (at each instant the largest component's magnitude), one table per group;
 - ``f16_attitude_errors.png``: the attitude errors of the F-16 runs;
-- ``f16_structural_mismatch.png``: along f16_ideal, JSBSim's omega' (central differences of the
+- ``f16_structural_mismatch.png``: along f16_smrac_ideal, JSBSim's omega' (central differences of the
   recorded rates) against the nominal structured model's A g + B delta + H (the identified model in
   the paper's structure, and with the identified hinge terms), per axis.
 
@@ -36,13 +37,13 @@ from smrac_ros.errors import exits_on_setup_error
 
 # (label, config, overrides)
 RUNS: Tuple[Tuple[str, str, dict], ...] = (
-    ("F-16 ideal", "f16_ideal.yaml", {}),
-    ("F-16 disturbed", "f16_disturbed.yaml", {}),
-    ("F-16 disturbed, + pitch terms", "f16_disturbed.yaml", {"controller.pitch_terms": "bias_hinges"}),
-    ("F-16 no adaptation", "f16_no_adaptation.yaml", {}),
-    ("structured ideal", "paper_ideal_actuators.yaml", {}),
-    ("structured disturbed", "paper_disturbed_actuators.yaml", {}),
-    ("structured no adaptation", "paper_no_adaptation_actuators.yaml", {}),
+    ("F-16 ideal", "f16_smrac_ideal.yaml", {}),
+    ("F-16 disturbed", "f16_smrac.yaml", {}),
+    ("F-16 disturbed, + pitch terms", "f16_smrac.yaml", {"controller.pitch_terms": "bias_hinges"}),
+    ("F-16 no adaptation", "f16_smrac_no_adaptation.yaml", {}),
+    ("structured ideal", "smrac_ideal_actuators.yaml", {}),
+    ("structured disturbed", "smrac_actuators.yaml", {}),
+    ("structured no adaptation", "smrac_no_adaptation_actuators.yaml", {}),
 )
 GROUPS = (("attitude", slice(0, 3), "deg"), ("rate", slice(3, 6), "deg/s"), ("alpha/beta", slice(6, 8), "deg"))
 PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")
@@ -124,7 +125,7 @@ def figures(runs: Dict[str, Tuple[RunRecord, RunObjects]], mis: Dict[str, np.nda
         ax.set_ylabel(f"{lab} [deg/s^2]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    paths.append(_save(plt, fig, axes, "Structural mismatch along f16_ideal: omega' of JSBSim's F-16 and of the "
+    paths.append(_save(plt, fig, axes, "Structural mismatch along f16_smrac_ideal: omega' of JSBSim's F-16 and of the "
                        "identified structured model", outdir / "f16_structural_mismatch.png"))
     return paths
 
@@ -162,7 +163,7 @@ def main(argv=None) -> int:
     mis = mismatch(*runs["F-16 ideal"])
     text = markdown(rows)
     rms = {lab: np.degrees(np.sqrt(np.mean((mis[lab] - mis["jsbsim"]) ** 2, axis=0))) for lab in ("paper", "hinges")}
-    text += ("omega' mismatch along f16_ideal, RMS [deg/s^2] (p', q', r'): the paper's structure "
+    text += ("omega' mismatch along f16_smrac_ideal, RMS [deg/s^2] (p', q', r'): the paper's structure "
              + ", ".join(f"{v:.1f}" for v in rms["paper"]) + "; with the identified hinges "
              + ", ".join(f"{v:.1f}" for v in rms["hinges"]) + "\n")
     (outdir / "f16_results.md").write_text(text)

@@ -56,7 +56,7 @@ def test_stack_flies_through_the_actuators_as_the_sampled_simulator_does(tmp_pat
     """The plant node applies the lag, the rate limits and a transport delay; the controller node
     hedges with the surface positions it reads on /aircraft/state."""
     code, out = _run_in_process(tmp_path, {"scenario.duration": 3.0, "actuators.delay_steps": 3},
-                                config="paper_disturbed_actuators.yaml")
+                                config="smrac_actuators.yaml")
     assert code == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
     assert sc["controller.hedge"] and sc["actuators.bandwidth_rad_s"] == 20.2
