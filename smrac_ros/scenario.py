@@ -40,11 +40,55 @@ class Field:
 
 
 LAW_CHOICES = ("smrac", "indi", "l1", "dynamic_inversion", "incremental_smrac")     # controller.law (smrac_ros.aircraft.laws)
+SPACECRAFT_LAWS = ("smrac", "dynamic_inversion", "mrp_feedback", "mrp_steering")   # system spacecraft's (Basilisk's own two)
+SYSTEMS = ("aircraft", "spacecraft")      # system.name: the members of the class this package ships
 SAMPLED_DATA_LAWS = ("indi", "l1", "incremental_smrac")     # the laws of aircraft.laws: filters at the control rate
 DERIVATIVES_PERTURBED_DEFAULT = ("lb", "lq", "lr", "lba", "lra", "lp", "lda", "ldr", "mba", "mbq",
                                  "mad", "mde", "nb", "nr", "np", "npa", "nq", "nda", "ndr")
 
+# system spacecraft (smrac_ros.spacecraft): the keys of its model, reference and Basilisk's baselines.
+# perturbation.*, initial_errors.attitude_deg (a rotation vector here) / body_rates_dps and controller.* are shared.
+SPACECRAFT_SCHEMA: Tuple[Field, ...] = (
+    Field("spacecraft.inertia", "floats", [900.0, 0.0, 0.0, 0.0, 800.0, 0.0, 0.0, 0.0, 600.0], "The nominal "
+          "inertia about the center of mass, row by row (what the controller knows; the true one is drawn "
+          "from it with perturbation.fraction) [kg m^2]", -1e9, 1e9, 9),
+    Field("spacecraft.torque_max_nm", "floats", [1.0, 1.0, 1.0], "Body-torque limit of the torquer, per axis [N m]",
+          1e-9, 1e6, 3),
+    Field("spacecraft.disturbance_nm", "floats", [0.0, 0.0, 0.0], "Constant disturbance torque d in body axes [N m]",
+          -1e6, 1e6, 3),
+    Field("spacecraft.sigma_start", "floats", [0.1, 0.2, -0.3], "Reference attitude before the slew (MRP of "
+          "[RN], |sigma| <= 1)", -1.0, 1.0, 3),
+    Field("spacecraft.sigma_target", "floats", [-0.3, 0.4, 0.2], "Reference attitude after the slew (MRP)",
+          -1.0, 1.0, 3),
+    Field("spacecraft.slew_start_s", "float", 10.0, "Start of the eigenaxis slew [s]", 0.0, 1e6),
+    Field("spacecraft.slew_duration_s", "float", 120.0, "Duration of the rest-to-rest slew [s]", 1e-3, 1e6),
+    Field("spacecraft.track_start_s", "float", 200.0, "The reference frame starts turning (after the slew) [s]",
+          0.0, 1e6),
+    Field("spacecraft.track_ramp_s", "float", 30.0, "Its rate ramps up over this [s]", 1e-3, 1e6),
+    Field("spacecraft.track_rate_dps", "floats", [0.2, -0.1, 0.3], "Angular velocity of the tracked frame, "
+          "components in R [deg/s]", -100.0, 100.0, 3),
+    Field("spacecraft.wheels", "bool", False, "Three balanced reaction wheels (spin axes the body axes) instead of "
+          "the torquer; the hub inertia includes them"),
+    Field("spacecraft.wheel_js", "float", 0.1, "Spin-axis inertia of each wheel [kg m^2]", 1e-6, 1e3),
+    Field("spacecraft.wheel_torque_max_nm", "float", 0.2, "Wheel motor torque limit [N m]", 1e-9, 1e3),
+    Field("spacecraft.wheel_speed_max_rpm", "float", 6000.0, "Wheel speed limit [rpm]", 1.0, 1e6),
+    Field("spacecraft.wheel_speeds_rpm", "floats", [0.0, 0.0, 0.0], "Wheel speeds at t = 0 [rpm]", -1e6, 1e6, 3),
+    Field("controller.mrp_K", "float", 3.5, "mrp_feedback: K [N m] (Basilisk's example)", 0.0, 1e9),
+    Field("controller.mrp_P", "float", 30.0, "mrp_feedback: P [N m s]", 0.0, 1e9),
+    Field("controller.mrp_Ki", "float", 0.0002, "mrp_feedback: integral gain Ki (<= 0: no integral term)", -1.0, 1e9),
+    Field("controller.mrp_integral_limit", "float", 0.0, "mrp_feedback: bound of the integral feedback "
+          "(0: Basilisk's examples' 2 / Ki * 0.1)", 0.0, 1e12),
+    Field("controller.mrp_K1", "float", 0.05, "mrp_steering: K1 [1/s]", 0.0, 1e6),
+    Field("controller.mrp_K3", "float", 0.75, "mrp_steering: K3 [1/s]", 0.0, 1e6),
+    Field("controller.mrp_omega_max_dps", "float", 1.0, "mrp_steering: omega_max [deg/s]", 1e-6, 1e4),
+    Field("controller.servo_Ki", "float", 5.0, "rateServoFullNonlinear: Ki", -1.0, 1e9),
+    Field("controller.servo_P", "float", 150.0, "rateServoFullNonlinear: P [N m s]", 0.0, 1e9),
+)
+
 SCHEMA: Tuple[Field, ...] = (
+    Field("system.name", "str", "aircraft", "The member of the class flown: aircraft (the paper's F/A-18-like "
+          "airplane, or JSBSim's F-16) or spacecraft (a rigid craft on MRPs, optionally with reaction wheels)",
+          choices=SYSTEMS),
     Field("scenario.name", "str", "custom", "Label carried into recordings and reports"),
     Field("scenario.duration", "float", 20.0, "Simulated time [s]", 0.01, 36000.0),
     Field("scenario.control_rate_hz", "float", 100.0, "Controller rate; the plant steps at the same rate [Hz]", 1.0, 10000.0),
@@ -54,7 +98,8 @@ SCHEMA: Tuple[Field, ...] = (
     Field("plant.real_time_factor", "float", 0.0, "0: lockstep (the plant steps on each command); > 0: the plant "
           "runs free, paced at this multiple of real time, with the latest command (run_all --real-time)", 0.0, 1000.0),
     Field("plant.backend", "str", "structured", "structured: our 8-state model with perturbed derivatives; jsbsim: "
-          "JSBSim's F-16 (its own aerodynamics) with surfaces commanded directly", choices=("structured", "jsbsim")),
+          "JSBSim's F-16 (its own aerodynamics) with surfaces commanded directly; basilisk (system spacecraft): "
+          "Basilisk's Spacecraft hub with an external torque", choices=("structured", "jsbsim", "basilisk")),
     Field("plant.aircraft", "str", "f16", "jsbsim backend: the JSBSim aircraft flown (f16, the one with a "
           "direct-surface model and an identified structured model here)"),
     Field("flight.altitude_ft", "float", 5000.0, "jsbsim backend: altitude of the level trim and the turn [ft]", 0.0, 50000.0),
@@ -110,7 +155,8 @@ SCHEMA: Tuple[Field, ...] = (
           "(incremental NDI: filtered rate derivative and surface positions, B of the known model); l1 (L1 adaptive "
           "augmentation of dynamic inversion); dynamic_inversion (SMRAC with adaptation off, as controller.adapt "
           "false); incremental_smrac (INDI's inner law with B_hat from a least-squares fit of the structured "
-          "model to the filtered measurements: controller.rls_*)", choices=LAW_CHOICES),
+          "model to the filtered measurements: controller.rls_*); system spacecraft also mrp_feedback and "
+          "mrp_steering (Basilisk's own laws, controller.mrp_*)", choices=LAW_CHOICES + SPACECRAFT_LAWS[2:]),
     Field("controller.indi_filter_rad_s", "float", 160.0, "INDI: natural frequency of the synchronised "
           "second-order filters on the rates and the surface positions (bench/tune_laws.py's pick) [rad/s]", 1.0, 1e4),
     Field("controller.indi_filter_damping", "float", 0.7, "INDI: damping ratio of those filters", 0.1, 2.0),
@@ -184,7 +230,7 @@ SCHEMA: Tuple[Field, ...] = (
     Field("ros.watchdog_s", "float", 10.0, "Wall-clock seconds without a peer's message before failing", 0.1, 3600.0),
     Field("ros.startup_timeout_s", "float", 60.0, "Wall-clock seconds to wait for the peers at startup (discovery) "
           "before failing", 1.0, 3600.0),
-)
+) + SPACECRAFT_SCHEMA
 FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
 # Defaults that depend on the plant backend: JSBSim's F-16 flies with its actuators (first order,
 # 20.2 rad/s; rate limits aileron 80, rudder 120, elevator 60 deg/s) and its surface ranges
@@ -358,6 +404,7 @@ def _flat_params(text: str, source: str) -> Dict[str, Any]:
 
 
 def _check_consistency(v: Dict[str, Any]) -> None:
+    _check_system(v)
     if True:
         if any(lo >= hi for lo, hi in zip(v["actuators.min_deg"], v["actuators.max_deg"])):
             raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
@@ -378,6 +425,25 @@ def _check_consistency(v: Dict[str, Any]) -> None:
         raise ScenarioError(f"maneuver.roll_duration: roll-in and roll-out ({v['maneuver.roll_duration']} s each, "
                             f"from {v['maneuver.roll_in_start']} s) do not fit in maneuver.duration "
                             f"{v['maneuver.duration']} s")
+
+
+def _check_system(v: Dict[str, Any]) -> None:
+    """The keys that only one system takes."""
+    law, backend = v["controller.law"], v["plant.backend"]
+    if v["system.name"] == "spacecraft":
+        if law not in SPACECRAFT_LAWS:
+            raise ScenarioError(f"controller.law: {law!r} is an aircraft law; system spacecraft flies "
+                                f"{', '.join(SPACECRAFT_LAWS)}")
+        if backend == "jsbsim":
+            raise ScenarioError("plant.backend: jsbsim flies an aircraft; system spacecraft takes structured or basilisk")
+        if v["spacecraft.track_start_s"] < v["spacecraft.slew_start_s"] + v["spacecraft.slew_duration_s"]:
+            raise ScenarioError(f"spacecraft.track_start_s: {v['spacecraft.track_start_s']} s is inside the slew "
+                                f"({v['spacecraft.slew_start_s']} + {v['spacecraft.slew_duration_s']} s)")
+    else:
+        if law in SPACECRAFT_LAWS[2:]:
+            raise ScenarioError(f"controller.law: {law!r} is a spacecraft law (Basilisk's); set system.name: spacecraft")
+        if backend == "basilisk":
+            raise ScenarioError("plant.backend: basilisk flies a spacecraft; set system.name: spacecraft")
 
 
 def parse_overrides(items: Iterable[str]) -> Dict[str, Any]:

@@ -1,0 +1,215 @@
+"""Basilisk (AVS Lab's astrodynamics framework, PyPI ``bsk``) as the spacecraft's plant and as the
+source of its baseline attitude laws. Imported only when asked for: without ``bsk`` everything
+else works, and asking for it raises ``BasiliskMissing`` naming the package.
+
+- ``BasiliskPlant``: Basilisk's ``Spacecraft`` hub with an ``ExtForceTorque`` effector (or three
+  balanced reaction wheels, ``ReactionWheelStateEffector``), stepped one control period at a time:
+  write the command, ``ConfigureStopTime((k + 1) dt_ns)`` (absolute, integer ns),
+  ``ExecuteSimulation()``, read ``sigma_BN`` and ``omega_BN_B``. The effector runs at a higher
+  task priority than the hub, so the command written before period k acts over [t_k, t_k+1].
+- ``BasiliskBaseline``: Basilisk's own flight-software laws called each period in our loop
+  (``SelfInit``, ``Reset``, then ``UpdateState(t_ns)``): ``attTrackingError`` on our reference and
+  the measured state, then ``mrpFeedback`` (with its integral term when Ki > 0) or ``mrpSteering``
+  followed by ``rateServoFullNonlinear``.
+
+Every message a plant or a law creates is an attribute of it: a stand-alone message collected while
+still subscribed leaves its readers on freed memory (Basilisk issues #676, #295).
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from smrac_ros.spacecraft import mrp
+from smrac_ros.spacecraft.model import SpacecraftParams
+from smrac_ros.spacecraft.reference import AttitudeSample
+
+
+class BasiliskMissing(ImportError):
+    """plant.backend basilisk (or a Basilisk baseline) without the ``bsk`` package installed."""
+
+
+def _basilisk():
+    try:
+        from Basilisk.architecture import bskLogging, messaging
+        from Basilisk.utilities import SimulationBaseClass
+    except ImportError as exc:
+        raise BasiliskMissing("plant.backend basilisk needs the Python package 'bsk' (Basilisk 2.12.1: "
+                              "pip install bsk==2.12.1; requirements.txt pins it)") from exc
+    # bskLogging's default level is DEBUG, with warnings on stdout: keep Basilisk quiet unless it errs
+    bskLogging.setDefaultLogLevel(bskLogging.BSK_ERROR)
+    return SimulationBaseClass, messaging
+
+
+def _flat(M) -> list:
+    return [float(v) for v in np.asarray(M, dtype=float).reshape(-1)]
+
+
+def _col(v) -> list:
+    return [[float(a)] for a in v]
+
+
+class BasiliskPlant:
+    """Basilisk's ``Spacecraft`` hub as the plant (same interface as ``SpacecraftPlant``).
+
+    Parameters
+    ----------
+    truth : SpacecraftParams
+        Its inertia is the hub's ``IHubPntBc_B`` (center of mass at B); ``torque_max`` clips the
+        external torque. (Wheels fly on our own plant only, so far.)
+    x0 : array_like (6,)
+        sigma_BN, omega_BN_B at t = 0.
+    d_torque : array_like (3,)
+        The constant disturbance, written into the same external-torque effector [N m].
+    dt : float
+        Control period [s].
+    substeps : int
+        RK4 steps of Basilisk's integrator per period (its task rate is substeps / dt).
+    """
+
+    backend = "basilisk"
+
+    def __init__(self, truth: SpacecraftParams, x0, d_torque, dt: float, substeps: int = 1) -> None:
+        if truth.wheels is not None:
+            # not built yet: the wheels fly on our own plant (plant.backend structured) for now
+            raise ValueError("spacecraft.wheels: true needs plant.backend structured (Basilisk's wheels are not wired yet)")
+        SimulationBaseClass, messaging = _basilisk()
+        from Basilisk.simulation import extForceTorque, spacecraft
+        self.truth = truth
+        self.wheels = truth.wheels
+        self.d = np.asarray(d_torque, dtype=float)
+        self.dt_ns = int(round(dt * 1e9))
+        if self.dt_ns % int(substeps):
+            raise ValueError(f"scenario.plant_substeps: {substeps} does not divide the period of {self.dt_ns} ns")
+        self.sim = SimulationBaseClass.SimBaseClass()
+        process = self.sim.CreateNewProcess("plant")
+        process.addTask(self.sim.CreateNewTask("dynamics", self.dt_ns // int(substeps)))
+        self.hub = spacecraft.Spacecraft()
+        self.hub.ModelTag = "smrac_hub"
+        self.hub.hub.mHub = 750.0                      # the attitude motion does not depend on it
+        self.hub.hub.r_BcB_B = _col(np.zeros(3))
+        self.hub.hub.IHubPntBc_B = np.asarray(truth.inertia, dtype=float).tolist()
+        sigma0 = mrp.short_set(np.asarray(x0[0:3], dtype=float))
+        self.hub.hub.sigma_BNInit = _col(sigma0)
+        self.hub.hub.omega_BN_BInit = _col(x0[3:6])
+        self.ext = extForceTorque.ExtForceTorque()
+        self.ext.ModelTag = "smrac_torque"
+        self.hub.addDynamicEffector(self.ext)
+        self._torque_payload = messaging.CmdTorqueBodyMsgPayload()
+        self._torque_payload.torqueRequestBody = _flat(self.d)
+        self._torque_msg = messaging.CmdTorqueBodyMsg().write(self._torque_payload)
+        self.ext.cmdTorqueInMsg.subscribeTo(self._torque_msg)
+        self.sim.AddModelToTask("dynamics", self.ext, 2)          # before the hub: no extra delay
+        self.sim.AddModelToTask("dynamics", self.hub, 1)
+        self.sim.InitializeSimulation()
+        self.k = 0
+        self.x = np.concatenate([sigma0, np.asarray(x0[3:6], dtype=float)])
+        self.Omega = np.zeros(3)
+        self.applied = np.zeros(3)
+
+    @property
+    def eta(self) -> np.ndarray:
+        return self.Omega.copy() if self.wheels is not None else np.zeros(0)
+
+    def step(self, u, dt: Optional[float] = None) -> np.ndarray:
+        """One control period with the body-torque command ``u`` held; returns sigma, omega (6,)."""
+        u = np.asarray(u, dtype=float)
+        torque = np.clip(u, -self.truth.torque_max, self.truth.torque_max)
+        self._torque_payload.torqueRequestBody = _flat(torque + self.d)
+        self._torque_msg.write(self._torque_payload)
+        self.applied = torque
+        self.k += 1
+        self.sim.ConfigureStopTime(self.k * self.dt_ns)
+        self.sim.ExecuteSimulation()
+        state = self.hub.scStateOutMsg.read()
+        self.x = np.concatenate([np.asarray(state.sigma_BN, dtype=float), np.asarray(state.omega_BN_B, dtype=float)])
+        return self.x.copy()
+
+
+class BasiliskBaseline:
+    """Basilisk's attitude laws, one period at a time, on our reference and the measured state.
+
+    Parameters
+    ----------
+    law : {"mrp_feedback", "mrp_steering"}
+    known : SpacecraftParams
+        The inertia the law is told (``VehicleConfigMsg``: the same 30 %-wrong model SMRAC starts from).
+    dt : float
+        Control period [s].
+    K, P, Ki, integral_limit : float
+        ``mrpFeedback``'s gains (Ki <= 0: no integral term).
+    K1, K3, omega_max, servo_Ki, servo_P : float
+        ``mrpSteering``'s and ``rateServoFullNonlinear``'s.
+    """
+
+    def __init__(self, law: str, known: SpacecraftParams, dt: float, K: float = 3.5, P: float = 30.0,
+                 Ki: float = 0.0002, integral_limit: float = 0.0, K1: float = 0.05, K3: float = 0.75,
+                 omega_max: float = np.radians(1.0), servo_Ki: float = 5.0, servo_P: float = 150.0) -> None:
+        if law not in ("mrp_feedback", "mrp_steering"):
+            raise ValueError(f"controller.law: 'mrp_feedback' or 'mrp_steering', got {law!r}")
+        _, messaging = _basilisk()
+        from Basilisk.fswAlgorithms import attTrackingError
+        self.law = law
+        self.dt_ns = int(round(dt * 1e9))
+        self.torque_max = np.asarray(known.torque_max, dtype=float)
+        self._nav = messaging.NavAttMsgPayload()
+        self._nav_msg = messaging.NavAttMsg().write(self._nav)
+        self._ref = messaging.AttRefMsgPayload()
+        self._ref_msg = messaging.AttRefMsg().write(self._ref)
+        self._veh = messaging.VehicleConfigMsgPayload()
+        self._veh.ISCPntB_B = _flat(known.inertia)
+        self._veh_msg = messaging.VehicleConfigMsg().write(self._veh)
+        self.tracking = attTrackingError.attTrackingError()
+        self.tracking.attNavInMsg.subscribeTo(self._nav_msg)
+        self.tracking.attRefInMsg.subscribeTo(self._ref_msg)
+        self.modules = [self.tracking]
+        if law == "mrp_feedback":
+            from Basilisk.fswAlgorithms import mrpFeedback
+            self.feedback = mrpFeedback.mrpFeedback()
+            self.feedback.K, self.feedback.P, self.feedback.Ki = float(K), float(P), float(Ki) if Ki > 0 else -1.0
+            # Basilisk's examples bound the integral at 2 / Ki * 0.1 (a 0.2 N m feedback torque)
+            self.feedback.integralLimit = float(integral_limit) if integral_limit > 0 else (0.2 / Ki if Ki > 0 else 0.0)
+            self.feedback.guidInMsg.subscribeTo(self.tracking.attGuidOutMsg)
+            self.feedback.vehConfigInMsg.subscribeTo(self._veh_msg)
+            self.out = self.feedback.cmdTorqueOutMsg
+            self.modules.append(self.feedback)
+        else:
+            from Basilisk.fswAlgorithms import mrpSteering, rateServoFullNonlinear
+            self.steering = mrpSteering.mrpSteering()
+            self.steering.K1, self.steering.K3, self.steering.omega_max = float(K1), float(K3), float(omega_max)
+            self.steering.guidInMsg.subscribeTo(self.tracking.attGuidOutMsg)
+            self.servo = rateServoFullNonlinear.rateServoFullNonlinear()
+            self.servo.Ki, self.servo.P = float(servo_Ki), float(servo_P)
+            self.servo.integralLimit = 0.2 / servo_Ki if servo_Ki > 0 else 0.0
+            self.servo.guidInMsg.subscribeTo(self.tracking.attGuidOutMsg)
+            self.servo.vehConfigInMsg.subscribeTo(self._veh_msg)
+            self.servo.rateSteeringInMsg.subscribeTo(self.steering.rateCmdOutMsg)
+            self.out = self.servo.cmdTorqueOutMsg
+            self.modules += [self.steering, self.servo]
+        for m in self.modules:
+            m.SelfInit()
+        self._reset = False
+        self.k = 0
+
+    def command(self, sigma_BN, omega_BN_B, ref: AttitudeSample) -> np.ndarray:
+        """The body torque [N m] for period k (its messages stamped k dt_ns)."""
+        t_ns = self.k * self.dt_ns
+        self._nav.sigma_BN, self._nav.omega_BN_B = _flat(sigma_BN), _flat(omega_BN_B)
+        self._nav.timeTag = t_ns * 1e-9
+        self._nav_msg.write(self._nav, t_ns)
+        RN = mrp.dcm(ref.sigma_r)
+        self._ref.sigma_RN = _flat(ref.sigma_r)
+        self._ref.omega_RN_N = _flat(RN.T @ ref.omega_r)            # R components -> N components
+        self._ref.domega_RN_N = _flat(RN.T @ ref.omega_r_dot)       # (omega_RN is constant in direction
+        self._ref_msg.write(self._ref, t_ns)                        #  in both frames on a fixed axis)
+        if not self._reset:
+            for m in self.modules:
+                m.Reset(t_ns)
+            self._reset = True
+        for m in self.modules:
+            m.UpdateState(t_ns)
+        self.k += 1
+        u = np.asarray(self.out.read().torqueRequestBody, dtype=float)
+        return np.clip(u, -self.torque_max, self.torque_max)

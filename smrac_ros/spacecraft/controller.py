@@ -1,0 +1,65 @@
+"""SMRAC on the spacecraft: the core law on sigma (MRPs), omega, eta (wheel speeds, or none).
+
+The one thing the craft adds to the core is the MRP set. The plant stores |sigma| <= 1 and so does
+the reference, but near 180 deg the two can sit in different sets while the attitudes are close,
+and s = sigma - sigma_r would then be large. The law therefore takes the measured sigma in the set
+nearest sigma_r (``mrp.nearest_set``): both MRPs describe the same attitude and J(sigma) omega is
+the rate of either, so the class's Eqs. (1)-(2) hold in the set chosen, and s stays small across a
+switch (its size is kept: the shadow map is a reflection on the unit sphere, where switches happen).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smrac_ros.core import SmracController, SmracGains
+from smrac_ros.spacecraft import model as scm
+from smrac_ros.spacecraft import mrp
+from smrac_ros.spacecraft.reference import AttitudeSample
+
+DIAGNOSTIC_LABELS = ("y_1", "y_2", "y_3", "V_y", "dead_zone_active", "projection_active",
+                     "sat_1", "sat_2", "sat_3", "sigma_min_B_hat")
+
+
+class SpacecraftController:
+    """SMRAC (Eq. 17, adaptive laws 21-25, 32) with the torque limits and the MRP set handled.
+
+    Parameters
+    ----------
+    known : SpacecraftParams
+        The model the law starts from: A_0 = A(I_known) with no disturbance column, B_0 = I_known^-1.
+    gains : SmracGains
+    sample_time : float
+        Control period [s].
+    """
+
+    def __init__(self, known: scm.SpacecraftParams, gains: SmracGains, sample_time: float) -> None:
+        self.known = known
+        self.A_0 = scm.a_matrix(known.inertia, wheels=known.wheels)
+        self.B_0 = scm.b_matrix(known.inertia, wheels=known.wheels)
+        limit = np.asarray(known.torque_max if known.wheels is None else
+                           np.abs(known.wheels.G_s).sum(axis=1) * known.wheels.torque_max, dtype=float)
+        self.smrac = SmracController(scm.structured_model(known), gains, self.A_0, self.B_0,
+                                     u_min=-limit, u_max=limit, sample_time=sample_time)
+        self.diagnostic_labels = DIAGNOSTIC_LABELS
+        self.law = "smrac" if gains.adapt else "dynamic_inversion"
+
+    @property
+    def estimates(self) -> SmracController:
+        return self.smrac
+
+    def command(self, x, eta, ref: AttitudeSample) -> np.ndarray:
+        """Body-torque command [N m] for the measured sigma, omega (``x``, 6) and wheel speeds ``eta``."""
+        sigma = mrp.nearest_set(x[0:3], ref.sigma_r)
+        return self.smrac.command(sigma, x[3:6], eta, ref.sigma_r, ref.omega_r, ref.omega_r_dot)
+
+    def step_estimates(self, dt: float, u, applied=None) -> None:
+        """One step of the adaptive laws with the command ``u`` (Eqs. 21-22, discrete)."""
+        self.smrac.step_estimates(dt, u, applied)
+
+    def diagnostics(self) -> np.ndarray:
+        """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]."""
+        c = self.smrac
+        y = c.last.y
+        return np.array(y.tolist() + [float(y @ c.P @ y), float(c.dead_zone_active), float(c.projection_active)]
+                        + [float(v) for v in c.saturated] + [c.min_singular_value_B_hat()])

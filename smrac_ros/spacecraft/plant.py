@@ -1,0 +1,96 @@
+"""Our own spacecraft plant: the rigid hub (and, optionally, three balanced reaction wheels) by RK4.
+
+State x = [sigma (3), omega (3)] and, with wheels, eta = Omega (3 wheel speeds). The command u is
+the body torque [N m] the actuators are asked for. Through the hub's torquer it is clipped to
++-torque_max; through wheels it is the torque the wheels put on the hub, u = -G_s u_s, so the
+motor torques are u_s = -G_s^-1 u, clipped to the wheels' limit, and a wheel at its speed limit
+gets no more torque in the direction that would pass it. sigma is switched to the short set after
+every RK4 step, as Basilisk does.
+
+Wheel equations (balanced wheels, Basilisk's ``BalancedWheels``, the hub inertia I including the
+wheels): I_RW omega' = -omega x (I omega + G_s J_s Omega) - G_s u_s + d with I_RW = I - J_s G_s G_s^T,
+and J_s Omega' = u_s - J_s G_s^T omega' (Omega the wheel's spin relative to the hub).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smrac_ros.spacecraft import mrp
+from smrac_ros.spacecraft.model import SpacecraftParams, rate_inertia
+
+
+class SpacecraftPlant:
+    """RK4 of the hub (and wheels) over one control period, ``substeps`` RK4 steps a period.
+
+    Parameters
+    ----------
+    truth : SpacecraftParams
+        The true inertia, torque limits and wheels.
+    x0 : array_like (6,)
+        sigma, omega at t = 0.
+    d_torque : array_like (3,)
+        Constant disturbance torque in body axes [N m].
+    substeps : int
+    wheel_speeds0 : array_like (3,), optional
+        Omega at t = 0 [rad/s] (wheels only).
+    """
+
+    backend = "structured"
+
+    def __init__(self, truth: SpacecraftParams, x0, d_torque, substeps: int = 1, wheel_speeds0=None) -> None:
+        self.truth = truth
+        self.I = np.asarray(truth.inertia, dtype=float)
+        self.I_inv = np.linalg.inv(rate_inertia(self.I, truth.wheels))
+        self.x = np.array(x0, dtype=float)
+        self.x[0:3] = mrp.short_set(self.x[0:3])
+        self.d = np.asarray(d_torque, dtype=float)
+        self.substeps = int(substeps)
+        self.wheels = truth.wheels
+        self.Omega = np.zeros(3) if wheel_speeds0 is None else np.array(wheel_speeds0, dtype=float)
+        self.applied = np.zeros(3)          # the body torque the actuators put on the hub, last period
+        self.motor_torque = np.zeros(3)     # the wheels' motor torques u_s, last period
+
+    @property
+    def eta(self) -> np.ndarray:
+        return self.Omega.copy() if self.wheels is not None else np.zeros(0)
+
+    def actuate(self, u) -> np.ndarray:
+        """The body torque the actuators deliver for the command ``u`` (limits applied)."""
+        u = np.asarray(u, dtype=float)
+        if self.wheels is None:
+            return np.clip(u, -self.truth.torque_max, self.truth.torque_max)
+        w = self.wheels
+        u_s = np.clip(-np.linalg.solve(w.G_s, u), -w.torque_max, w.torque_max)
+        # a wheel at its speed limit takes no torque that would spin it further
+        u_s = np.where((np.abs(self.Omega) >= w.speed_max) & (np.sign(u_s) == np.sign(self.Omega)), 0.0, u_s)
+        self.motor_torque = u_s
+        return -w.G_s @ u_s
+
+    def _f(self, sigma, omega, Omega, torque, u_s):
+        if self.wheels is None:
+            omega_dot = self.I_inv @ (-np.cross(omega, self.I @ omega) + torque + self.d)
+            return mrp.J(sigma) @ omega, omega_dot, np.zeros(3)
+        w = self.wheels
+        h_w = w.G_s @ (w.J_s * Omega)
+        omega_dot = self.I_inv @ (-np.cross(omega, self.I @ omega + h_w) + torque + self.d)
+        return mrp.J(sigma) @ omega, omega_dot, u_s / w.J_s - w.G_s.T @ omega_dot
+
+    def step(self, u, dt: float) -> np.ndarray:
+        """Advance one control period with the command ``u`` held; returns the new state (6,)."""
+        torque = self.actuate(u)
+        self.applied = torque
+        u_s = self.motor_torque
+        h = dt / self.substeps
+        s, w, W = self.x[0:3].copy(), self.x[3:6].copy(), self.Omega.copy()
+        for _ in range(self.substeps):
+            k1 = self._f(s, w, W, torque, u_s)
+            k2 = self._f(s + 0.5 * h * k1[0], w + 0.5 * h * k1[1], W + 0.5 * h * k1[2], torque, u_s)
+            k3 = self._f(s + 0.5 * h * k2[0], w + 0.5 * h * k2[1], W + 0.5 * h * k2[2], torque, u_s)
+            k4 = self._f(s + h * k3[0], w + h * k3[1], W + h * k3[2], torque, u_s)
+            s = mrp.short_set(s + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]))
+            w = w + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            W = W + h / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        self.x = np.concatenate([s, w])
+        self.Omega = W
+        return self.x.copy()

@@ -1,0 +1,188 @@
+"""The spacecraft's run: its objects from a scenario, the sampled-data loop, and its metrics.
+
+The loop is the aircraft's (``smrac_ros.sim.sampled``): at t_k = k dt_ns the law reads the plant's
+sigma, omega (and wheel speeds) and the reference sample r(t_k), commands u_k, advances its
+estimates with u_k, and the plant integrates [t_k, t_k+1] with u_k held. Basilisk's baselines
+(``controller.law`` mrp_feedback, mrp_steering) take the same place in the same loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Dict
+
+import numpy as np
+
+from smrac_ros.core import SmracGains
+from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.spacecraft import model as scm
+from smrac_ros.spacecraft import mrp
+from smrac_ros.spacecraft.controller import SpacecraftController
+from smrac_ros.spacecraft.plant import SpacecraftPlant
+from smrac_ros.spacecraft.reference import SlewAndTrack
+
+RPM = 2.0 * math.pi / 60.0
+FINAL_WINDOW_S = 10.0          # "final error": the largest error over the last 10 s
+
+
+@dataclass
+class SpacecraftObjects:
+    """What one run is made of."""
+
+    scenario: Scenario
+    known: scm.SpacecraftParams
+    truth: scm.SpacecraftParams
+    reference: SlewAndTrack
+    plant: object
+    controller: object
+    x0: np.ndarray
+    d_torque: np.ndarray
+
+
+@dataclass
+class SpacecraftRecord:
+    """Per-step arrays of a spacecraft run (index k is t_k)."""
+
+    t: np.ndarray            # (N,)
+    x: np.ndarray            # (N, 6) sigma, omega (the truth)
+    eta: np.ndarray          # (N, 0 or 3) wheel speeds
+    ref: np.ndarray          # (N, 9) sigma_r, omega_r, omega_r_dot
+    u: np.ndarray            # (N, 3) the command [N m]
+    applied: np.ndarray      # (N, 3) what the actuators put on the hub over [t_k, t_k+1)
+    A_hat: np.ndarray        # (N, 3, 7) (SMRAC; the initial model for Basilisk's laws)
+    B_hat: np.ndarray        # (N, 3, 3)
+    A_true: np.ndarray
+    B_true: np.ndarray
+    meta: Dict[str, object] = field(default_factory=dict)
+
+    def error_deg(self) -> np.ndarray:
+        """The attitude error at each step: the principal angle of B relative to R [deg]."""
+        return np.degrees([mrp.error_angle(x[0:3], r[0:3]) for x, r in zip(self.x, self.ref)])
+
+
+def _params(sc: Scenario, inertia, truth: bool) -> scm.SpacecraftParams:
+    wheels = None
+    if sc["spacecraft.wheels"]:
+        wheels = scm.Wheels(np.eye(3), sc["spacecraft.wheel_js"], sc["spacecraft.wheel_torque_max_nm"],
+                            sc["spacecraft.wheel_speed_max_rpm"] * RPM)
+    return scm.SpacecraftParams(np.asarray(inertia, dtype=float), np.asarray(sc["spacecraft.torque_max_nm"], float), wheels)
+
+
+def gains(sc: Scenario) -> SmracGains:
+    """``controller.*`` as SMRAC's gains (a bad one names its key)."""
+    try:
+        return SmracGains(np.diag(sc["controller.Am_diag"]), sc["controller.lam"], np.diag(sc["controller.R_diag"]),
+                          np.diag(sc["controller.Gamma1_diag"]), np.diag(sc["controller.Gamma2_diag"]),
+                          nu=sc["controller.nu"], dead_zone=np.array(sc["controller.dead_zone"]),
+                          adapt=sc["controller.adapt"] and sc["controller.law"] != "dynamic_inversion",
+                          box_fraction=sc["controller.box_fraction"] or None)
+    except ValueError as exc:
+        raise ScenarioError(f"controller.{exc}") from None
+
+
+def build(sc: Scenario) -> SpacecraftObjects:
+    """The craft the law knows, the true one, the reference, the plant and the law of ``sc``."""
+    if sc["system.name"] != "spacecraft":
+        raise ScenarioError(f"system.name: {sc['system.name']!r}; smrac_ros.spacecraft flies 'spacecraft'")
+    I_nom = np.asarray(sc["spacecraft.inertia"], dtype=float).reshape(3, 3)
+    if not scm.is_physical_inertia(I_nom):
+        raise ScenarioError(f"spacecraft.inertia: {sc['spacecraft.inertia']} is not a rigid body's inertia "
+                            "(symmetric, positive definite, principal moments within the triangle inequality)")
+    try:
+        I_true = scm.perturbed_inertia(I_nom, sc["perturbation.fraction"], sc["perturbation.seed"])
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    known, truth = _params(sc, I_nom, False), _params(sc, I_true, True)
+    ref = SlewAndTrack(sc["spacecraft.sigma_start"], sc["spacecraft.sigma_target"], sc["spacecraft.slew_start_s"],
+                       sc["spacecraft.slew_duration_s"], np.radians(sc["spacecraft.track_rate_dps"]),
+                       sc["spacecraft.track_start_s"], sc["spacecraft.track_ramp_s"])
+    r0 = ref.sample(0.0)
+    # initial errors: the craft turned from the reference by the rotation vector initial_errors.attitude_deg
+    dC = mrp.dcm(mrp.from_axis_angle(np.radians(sc["initial_errors.attitude_deg"])))
+    sigma0 = mrp.from_dcm(dC @ mrp.dcm(r0.sigma_r))
+    omega0 = r0.omega_r + np.radians(sc["initial_errors.body_rates_dps"])
+    x0 = np.concatenate([sigma0, omega0])
+    d = np.asarray(sc["spacecraft.disturbance_nm"], dtype=float)
+    dt = sc.dt_ns * 1e-9
+    if sc["plant.backend"] == "basilisk":
+        from smrac_ros.spacecraft.basilisk import BasiliskPlant
+        plant = BasiliskPlant(truth, x0, d, dt, sc["scenario.plant_substeps"])
+    else:
+        plant = SpacecraftPlant(truth, x0, d, sc["scenario.plant_substeps"],
+                                np.asarray(sc["spacecraft.wheel_speeds_rpm"], float) * RPM if truth.wheels else None)
+    law = sc["controller.law"]
+    if law in ("mrp_feedback", "mrp_steering"):
+        from smrac_ros.spacecraft.basilisk import BasiliskBaseline
+        ctrl = BasiliskBaseline(law, known, dt, K=sc["controller.mrp_K"], P=sc["controller.mrp_P"],
+                                Ki=sc["controller.mrp_Ki"], integral_limit=sc["controller.mrp_integral_limit"],
+                                K1=sc["controller.mrp_K1"], K3=sc["controller.mrp_K3"],
+                                omega_max=math.radians(sc["controller.mrp_omega_max_dps"]),
+                                servo_Ki=sc["controller.servo_Ki"], servo_P=sc["controller.servo_P"])
+    else:
+        ctrl = SpacecraftController(known, gains(sc), dt)
+    return SpacecraftObjects(sc, known, truth, ref, plant, ctrl, x0, d)
+
+
+def run(sc: Scenario) -> SpacecraftRecord:
+    """The sampled-data loop of the module docstring; stops at a departure (error beyond
+    ``scenario.departure_deg`` or a non-finite state) with ``meta["status"] == "diverged"``."""
+    o = build(sc)
+    n, dt_ns = sc.steps, sc.dt_ns
+    dt = dt_ns * 1e-9
+    limit = math.radians(sc["scenario.departure_deg"])
+    smrac = isinstance(o.controller, SpacecraftController)
+    A_true = scm.a_matrix(o.truth.inertia, o.d_torque, o.truth.wheels)
+    B_true = scm.b_matrix(o.truth.inertia, o.truth.wheels)
+    A_0 = scm.a_matrix(o.known.inertia, wheels=o.known.wheels)
+    B_0 = scm.b_matrix(o.known.inertia, wheels=o.known.wheels)
+    rows = {k: [] for k in ("t", "x", "eta", "ref", "u", "applied", "A_hat", "B_hat")}
+    x, status = o.x0.copy(), "ok"
+    for k in range(n + 1):
+        t = k * dt_ns * 1e-9
+        r = o.reference.sample(t)
+        eta = o.plant.eta
+        if not np.all(np.isfinite(x)) or mrp.error_angle(x[0:3], r.sigma_r) > limit:
+            status = "diverged"
+            break
+        if smrac:
+            u = o.controller.command(x, eta, r)
+        else:
+            u = o.controller.command(x[0:3], x[3:6], r)
+        rows["t"].append(t)
+        rows["x"].append(x)
+        rows["eta"].append(eta)
+        rows["ref"].append(r.as_vector())
+        rows["u"].append(np.array(u, dtype=float))
+        rows["A_hat"].append(o.controller.estimates.A_hat.copy() if smrac else A_0)
+        rows["B_hat"].append(o.controller.estimates.B_hat.copy() if smrac else B_0)
+        if k == n:
+            rows["applied"].append(np.array(o.plant.applied, dtype=float))      # the last period's, repeated
+            break
+        x = o.plant.step(u, dt)
+        rows["applied"].append(np.array(o.plant.applied, dtype=float))
+        if smrac:
+            o.controller.step_estimates(dt, u, o.plant.applied)
+    arrays = {k: np.array(v, dtype=float) for k, v in rows.items()}
+    if arrays["eta"].ndim == 1:
+        arrays["eta"] = arrays["eta"].reshape(len(arrays["t"]), -1)
+    meta = {"scenario": sc["scenario.name"], "system": "spacecraft", "dt": dt, "status": status,
+            "law": sc["controller.law"], "backend": sc["plant.backend"],
+            "track_start": sc["spacecraft.track_start_s"]}
+    return SpacecraftRecord(A_true=A_true, B_true=B_true, meta=meta, **arrays)
+
+
+def metrics(rec: SpacecraftRecord) -> Dict[str, float]:
+    """The numbers issue 22 judges: the tracking phase's RMS error, the final error (the largest
+    over the last ``FINAL_WINDOW_S``), the peak error, the peak torque command, and the B_hat error."""
+    e = rec.error_deg()
+    t = rec.t
+    track = t >= rec.meta["track_start"]
+    final = t >= t[-1] - FINAL_WINDOW_S
+    return {"status": rec.meta["status"],
+            "peak_error_deg": float(e.max()),
+            "track_rms_deg": float(np.sqrt(np.mean(e[track] ** 2))) if track.any() else float("nan"),
+            "final_error_deg": float(e[final].max()),
+            "peak_torque_nm": float(np.abs(rec.u).max()),
+            "B_error_initial": float(np.linalg.norm(rec.B_hat[0] - rec.B_true)),
+            "B_error_final": float(np.linalg.norm(rec.B_hat[-1] - rec.B_true))}
