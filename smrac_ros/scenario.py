@@ -73,6 +73,9 @@ SPACECRAFT_SCHEMA: Tuple[Field, ...] = (
     Field("spacecraft.wheel_torque_max_nm", "float", 0.2, "Wheel motor torque limit [N m]", 1e-9, 1e3),
     Field("spacecraft.wheel_speed_max_rpm", "float", 6000.0, "Wheel speed limit [rpm]", 1.0, 1e6),
     Field("spacecraft.wheel_speeds_rpm", "floats", [0.0, 0.0, 0.0], "Wheel speeds at t = 0 [rpm]", -1e6, 1e6, 3),
+    Field("controller.saturation_freeze", "bool", False, "system spacecraft, SMRAC: hold the estimates over a "
+          "period whose command the torque limit clipped (the adaptation does not wind up on an error the actuator "
+          "could not remove)"),
     Field("controller.mrp_K", "float", 3.5, "mrp_feedback: K [N m] (Basilisk's example)", 0.0, 1e9),
     Field("controller.mrp_P", "float", 30.0, "mrp_feedback: P [N m s]", 0.0, 1e9),
     Field("controller.mrp_Ki", "float", 0.0002, "mrp_feedback: integral gain Ki (<= 0: no integral term)", -1.0, 1e9),
@@ -83,12 +86,16 @@ SPACECRAFT_SCHEMA: Tuple[Field, ...] = (
     Field("controller.mrp_omega_max_dps", "float", 1.0, "mrp_steering: omega_max [deg/s]", 1e-6, 1e4),
     Field("controller.servo_Ki", "float", 5.0, "rateServoFullNonlinear: Ki", -1.0, 1e9),
     Field("controller.servo_P", "float", 150.0, "rateServoFullNonlinear: P [N m s]", 0.0, 1e9),
+    Field("controller.servo_integral_limit", "float", 0.0, "rateServoFullNonlinear: bound of its integral "
+          "(0: Basilisk's examples' 2 / Ki * 0.1)", 0.0, 1e12),
 )
 
 SCHEMA: Tuple[Field, ...] = (
     Field("system.name", "str", "aircraft", "The member of the class flown: aircraft (the paper's F/A-18-like "
-          "airplane, or JSBSim's F-16) or spacecraft (a rigid craft on MRPs, optionally with reaction wheels)",
-          choices=SYSTEMS),
+          "airplane, or JSBSim's F-16), spacecraft (a rigid craft on MRPs, optionally with reaction wheels), or the "
+          "name of the plug-in system.module loads"),
+    Field("system.module", "str", "", "A user's own system: package.module:factory, a callable returning a "
+          "smrac_ros.systems.System (its own keys under <name>.); empty: the shipped system.name"),
     Field("scenario.name", "str", "custom", "Label carried into recordings and reports"),
     Field("scenario.duration", "float", 20.0, "Simulated time [s]", 0.01, 36000.0),
     Field("scenario.control_rate_hz", "float", 100.0, "Controller rate; the plant steps at the same rate [Hz]", 1.0, 10000.0),
@@ -328,11 +335,12 @@ class Scenario:
         merged = dict(flat)
         merged.update(overrides or {})
         values = {}
+        plugin = _plugin_fields(merged)
         for key in merged:
-            if key not in FIELDS:
+            if key not in FIELDS and key not in plugin:
                 raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
         defaults = BACKEND_DEFAULTS.get(merged.get("plant.backend", "structured"), {})
-        for f in SCHEMA:
+        for f in SCHEMA + tuple(plugin.values()):
             values[f.key] = _check(f, merged[f.key]) if f.key in merged else defaults.get(f.key, f.default)
         _check_consistency(values)
         return cls(values)
@@ -427,9 +435,30 @@ def _check_consistency(v: Dict[str, Any]) -> None:
                             f"{v['maneuver.duration']} s")
 
 
+def _plugin_fields(merged: Dict[str, Any]) -> Dict[str, Field]:
+    """The keys of the plug-in ``system.module`` names (none without one); its name must be system.name's."""
+    spec = merged.get("system.module", "")
+    if not spec:
+        return {}
+    from smrac_ros.systems import load_module_system      # a plug-in may import this module
+    system = load_module_system(_check(FIELDS["system.module"], spec))
+    name = merged.get("system.name", FIELDS["system.name"].default)
+    if name != system.name:
+        raise ScenarioError(f"system.name: {name!r}, but system.module {spec} is the system {system.name!r}")
+    return {f.key: f for f in system.fields}
+
+
 def _check_system(v: Dict[str, Any]) -> None:
     """The keys that only one system takes."""
     law, backend = v["controller.law"], v["plant.backend"]
+    if v["system.module"]:
+        if law not in ("smrac", "dynamic_inversion") or backend != "structured":
+            raise ScenarioError(f"controller.law, plant.backend: a plug-in system flies smrac or dynamic_inversion "
+                                f"on its own plants (structured), got {law!r} on {backend!r}")
+        return
+    if v["system.name"] not in SYSTEMS:
+        raise ScenarioError(f"system.name: {v['system.name']!r} is none of {', '.join(SYSTEMS)} (a system of your "
+                            "own: system.module)")
     if v["system.name"] == "spacecraft":
         if law not in SPACECRAFT_LAWS:
             raise ScenarioError(f"controller.law: {law!r} is an aircraft law; system spacecraft flies "
@@ -440,6 +469,8 @@ def _check_system(v: Dict[str, Any]) -> None:
             raise ScenarioError(f"spacecraft.track_start_s: {v['spacecraft.track_start_s']} s is inside the slew "
                                 f"({v['spacecraft.slew_start_s']} + {v['spacecraft.slew_duration_s']} s)")
     else:
+        if v["controller.saturation_freeze"]:
+            raise ScenarioError("controller.saturation_freeze: true is a spacecraft option (system.name: spacecraft)")
         if law in SPACECRAFT_LAWS[2:]:
             raise ScenarioError(f"controller.law: {law!r} is a spacecraft law (Basilisk's); set system.name: spacecraft")
         if backend == "basilisk":

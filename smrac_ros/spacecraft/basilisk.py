@@ -18,17 +18,20 @@ still subscribed leaves its readers on freed memory (Basilisk issues #676, #295)
 
 from __future__ import annotations
 
+from types import SimpleNamespace
 from typing import Optional
 
 import numpy as np
 
+from smrac_ros.errors import SetupError
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.model import SpacecraftParams
 from smrac_ros.spacecraft.reference import AttitudeSample
 
 
-class BasiliskMissing(ImportError):
-    """plant.backend basilisk (or a Basilisk baseline) without the ``bsk`` package installed."""
+class BasiliskMissing(SetupError, ImportError):
+    """plant.backend basilisk (or a Basilisk baseline) without the ``bsk`` package installed (the tools
+    print its one line and exit 1, as for any :class:`smrac_ros.errors.SetupError`)."""
 
 
 def _basilisk():
@@ -140,13 +143,14 @@ class BasiliskBaseline:
         Control period [s].
     K, P, Ki, integral_limit : float
         ``mrpFeedback``'s gains (Ki <= 0: no integral term).
-    K1, K3, omega_max, servo_Ki, servo_P : float
-        ``mrpSteering``'s and ``rateServoFullNonlinear``'s.
+    K1, K3, omega_max, servo_Ki, servo_P, servo_integral_limit : float
+        ``mrpSteering``'s and ``rateServoFullNonlinear``'s (a limit of 0: Basilisk's examples' 0.2 / Ki).
     """
 
     def __init__(self, law: str, known: SpacecraftParams, dt: float, K: float = 3.5, P: float = 30.0,
                  Ki: float = 0.0002, integral_limit: float = 0.0, K1: float = 0.05, K3: float = 0.75,
-                 omega_max: float = np.radians(1.0), servo_Ki: float = 5.0, servo_P: float = 150.0) -> None:
+                 omega_max: float = np.radians(1.0), servo_Ki: float = 5.0, servo_P: float = 150.0,
+                 servo_integral_limit: float = 0.0) -> None:
         if law not in ("mrp_feedback", "mrp_steering"):
             raise ValueError(f"controller.law: 'mrp_feedback' or 'mrp_steering', got {law!r}")
         _, messaging = _basilisk()
@@ -182,7 +186,8 @@ class BasiliskBaseline:
             self.steering.guidInMsg.subscribeTo(self.tracking.attGuidOutMsg)
             self.servo = rateServoFullNonlinear.rateServoFullNonlinear()
             self.servo.Ki, self.servo.P = float(servo_Ki), float(servo_P)
-            self.servo.integralLimit = 0.2 / servo_Ki if servo_Ki > 0 else 0.0
+            self.servo.integralLimit = (float(servo_integral_limit) if servo_integral_limit > 0
+                                        else (0.2 / servo_Ki if servo_Ki > 0 else 0.0))
             self.servo.guidInMsg.subscribeTo(self.tracking.attGuidOutMsg)
             self.servo.vehConfigInMsg.subscribeTo(self._veh_msg)
             self.servo.rateSteeringInMsg.subscribeTo(self.steering.rateCmdOutMsg)
@@ -192,9 +197,17 @@ class BasiliskBaseline:
             m.SelfInit()
         self._reset = False
         self.k = 0
+        # what the loop records as the law's model: the known one, which these laws never change
+        from smrac_ros.spacecraft import model as scm
+        self.estimates = SimpleNamespace(A_hat=scm.a_matrix(known.inertia), B_hat=scm.b_matrix(known.inertia))
 
-    def command(self, sigma_BN, omega_BN_B, ref: AttitudeSample) -> np.ndarray:
-        """The body torque [N m] for period k (its messages stamped k dt_ns)."""
+    def step_estimates(self, dt: float, u, applied=None) -> None:
+        """Nothing to learn: the integral terms live in Basilisk's modules and advance in ``command``."""
+
+    def command(self, x, eta, ref: AttitudeSample) -> np.ndarray:
+        """The body torque [N m] for period k (its messages stamped k dt_ns) from the measured
+        ``x`` = sigma_BN, omega_BN_B (6,); ``eta`` is unused (no wheels)."""
+        sigma_BN, omega_BN_B = x[0:3], x[3:6]
         t_ns = self.k * self.dt_ns
         self._nav.sigma_BN, self._nav.omega_BN_B = _flat(sigma_BN), _flat(omega_BN_B)
         self._nav.timeTag = t_ns * 1e-9

@@ -31,9 +31,15 @@ class SpacecraftController:
     gains : SmracGains
     sample_time : float
         Control period [s].
+    saturation_freeze : bool
+        Hold A_hat, B_hat over a period whose command the torque limit clipped. Beyond the paper: the
+        error then grows by the torque the actuator could not give, which no parameter error caused,
+        and Eqs. (21)-(22) would wind the estimates up on it (with Gamma1 0.1 the disturbed case
+        diverges after the saturated first seconds; frozen, it is stable up to Gamma1 1).
     """
 
-    def __init__(self, known: scm.SpacecraftParams, gains: SmracGains, sample_time: float) -> None:
+    def __init__(self, known: scm.SpacecraftParams, gains: SmracGains, sample_time: float,
+                 saturation_freeze: bool = False) -> None:
         self.known = known
         self.A_0 = scm.a_matrix(known.inertia, wheels=known.wheels)
         self.B_0 = scm.b_matrix(known.inertia, wheels=known.wheels)
@@ -43,6 +49,7 @@ class SpacecraftController:
                                      u_min=-limit, u_max=limit, sample_time=sample_time)
         self.diagnostic_labels = DIAGNOSTIC_LABELS
         self.law = "smrac" if gains.adapt else "dynamic_inversion"
+        self.saturation_freeze = bool(saturation_freeze)
 
     @property
     def estimates(self) -> SmracController:
@@ -54,7 +61,9 @@ class SpacecraftController:
         return self.smrac.command(sigma, x[3:6], eta, ref.sigma_r, ref.omega_r, ref.omega_r_dot)
 
     def step_estimates(self, dt: float, u, applied=None) -> None:
-        """One step of the adaptive laws with the command ``u`` (Eqs. 21-22, discrete)."""
+        """One step of the adaptive laws with the command ``u`` (Eqs. 21-22, discrete), unless frozen."""
+        if self.saturation_freeze and self.smrac.saturated.any():
+            return
         self.smrac.step_estimates(dt, u, applied)
 
     def diagnostics(self) -> np.ndarray:

@@ -103,7 +103,7 @@ def b_matrix(I, wheels: Optional[Wheels] = None) -> np.ndarray:
 def wheel_H(I, wheels: Wheels, omega, Omega) -> np.ndarray:
     """H of the balanced wheels: -I_RW^-1 omega x (G_s J_s Omega) (their gyroscopic coupling)."""
     h_w = wheels.G_s @ (wheels.J_s * np.asarray(Omega, dtype=float))
-    return -np.linalg.solve(rate_inertia(I, wheels), np.cross(omega, h_w))
+    return -np.linalg.solve(rate_inertia(I, wheels), mrp.cross(omega, h_w))
 
 
 def structured_model(params: SpacecraftParams) -> StructuredModel:

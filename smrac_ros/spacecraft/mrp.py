@@ -21,11 +21,20 @@ def tilde(v) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def cross(a, b) -> np.ndarray:
+    """a x b for 3-vectors (numpy.cross costs ten times as much per call at this size)."""
+    a1, a2, a3 = a
+    b1, b2, b3 = b
+    return np.array([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1])
+
+
 def b_matrix(sigma) -> np.ndarray:
     """B(sigma) = (1 - s^2) I + 2 [sigma x] + 2 sigma sigma^T (so sigma' = B omega / 4)."""
-    s = np.asarray(sigma, dtype=float)
-    s2 = float(s @ s)
-    return (1.0 - s2) * np.eye(3) + 2.0 * tilde(s) + 2.0 * np.outer(s, s)
+    x, y, z = (float(v) for v in sigma)
+    c = 1.0 - (x * x + y * y + z * z)
+    return np.array([[c + 2 * x * x, 2 * (x * y - z), 2 * (x * z + y)],
+                     [2 * (x * y + z), c + 2 * y * y, 2 * (y * z - x)],
+                     [2 * (x * z - y), 2 * (y * z + x), c + 2 * z * z]])
 
 
 def J(sigma) -> np.ndarray:
@@ -41,8 +50,13 @@ def J_inv(sigma) -> np.ndarray:
 
 def J_dot(sigma, sigma_dot) -> np.ndarray:
     """dJ/dt along sigma_dot: (-2 s.s' I + 2 [s' x] + 2 (s' s^T + s s'^T)) / 4."""
-    s, sd = np.asarray(sigma, dtype=float), np.asarray(sigma_dot, dtype=float)
-    return 0.25 * (-2.0 * float(s @ sd) * np.eye(3) + 2.0 * tilde(sd) + 2.0 * (np.outer(sd, s) + np.outer(s, sd)))
+    x, y, z = (float(v) for v in sigma)
+    a, b, c = (float(v) for v in sigma_dot)
+    d = -(x * a + y * b + z * c)
+    # (-2 s.s' I + 2 [s' x] + 2 (s' s^T + s s'^T)) / 4, entry by entry
+    return 0.5 * np.array([[d + 2 * a * x, -c + a * y + x * b, b + a * z + x * c],
+                           [c + b * x + y * a, d + 2 * b * y, -a + b * z + y * c],
+                           [-b + c * x + z * a, a + c * y + z * b, d + 2 * c * z]])
 
 
 def shadow(sigma) -> np.ndarray:

@@ -48,6 +48,7 @@ class SpacecraftPlant:
         self.substeps = int(substeps)
         self.wheels = truth.wheels
         self.Omega = np.zeros(3) if wheel_speeds0 is None else np.array(wheel_speeds0, dtype=float)
+        self._no_wheels = np.zeros(3)
         self.applied = np.zeros(3)          # the body torque the actuators put on the hub, last period
         self.motor_torque = np.zeros(3)     # the wheels' motor torques u_s, last period
 
@@ -69,11 +70,11 @@ class SpacecraftPlant:
 
     def _f(self, sigma, omega, Omega, torque, u_s):
         if self.wheels is None:
-            omega_dot = self.I_inv @ (-np.cross(omega, self.I @ omega) + torque + self.d)
-            return mrp.J(sigma) @ omega, omega_dot, np.zeros(3)
+            omega_dot = self.I_inv @ (torque + self.d - mrp.cross(omega, self.I @ omega))
+            return mrp.J(sigma) @ omega, omega_dot, self._no_wheels
         w = self.wheels
         h_w = w.G_s @ (w.J_s * Omega)
-        omega_dot = self.I_inv @ (-np.cross(omega, self.I @ omega + h_w) + torque + self.d)
+        omega_dot = self.I_inv @ (torque + self.d - mrp.cross(omega, self.I @ omega + h_w))
         return mrp.J(sigma) @ omega, omega_dot, u_s / w.J_s - w.G_s.T @ omega_dot
 
     def step(self, u, dt: float) -> np.ndarray:

@@ -1,15 +1,16 @@
 """The spacecraft's run: its objects from a scenario, the sampled-data loop, and its metrics.
 
-The loop is the aircraft's (``smrac_ros.sim.sampled``): at t_k = k dt_ns the law reads the plant's
-sigma, omega (and wheel speeds) and the reference sample r(t_k), commands u_k, advances its
-estimates with u_k, and the plant integrates [t_k, t_k+1] with u_k held. Basilisk's baselines
-(``controller.law`` mrp_feedback, mrp_steering) take the same place in the same loop.
+The loop is the class's (``smrac_ros.systems.run_system``, as the aircraft's ``run_sampled``): at
+t_k = k dt_ns the law reads the plant's sigma, omega (and wheel speeds) and the reference sample
+r(t_k), commands u_k, advances its estimates with u_k, and the plant integrates [t_k, t_k+1] with
+u_k held. Basilisk's baselines (``controller.law`` mrp_feedback, mrp_steering) take the same place
+in the same loop. ``SYSTEM`` is the spacecraft as a plug-in (``smrac_ros.systems.System``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Dict
 
 import numpy as np
@@ -21,6 +22,7 @@ from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.controller import SpacecraftController
 from smrac_ros.spacecraft.plant import SpacecraftPlant
 from smrac_ros.spacecraft.reference import SlewAndTrack
+from smrac_ros.systems import RunObjects, System, SystemRecord, run_system
 
 RPM = 2.0 * math.pi / 60.0
 FINAL_WINDOW_S = 10.0          # "final error": the largest error over the last 10 s
@@ -40,25 +42,9 @@ class SpacecraftObjects:
     d_torque: np.ndarray
 
 
-@dataclass
-class SpacecraftRecord:
-    """Per-step arrays of a spacecraft run (index k is t_k)."""
-
-    t: np.ndarray            # (N,)
-    x: np.ndarray            # (N, 6) sigma, omega (the truth)
-    eta: np.ndarray          # (N, 0 or 3) wheel speeds
-    ref: np.ndarray          # (N, 9) sigma_r, omega_r, omega_r_dot
-    u: np.ndarray            # (N, 3) the command [N m]
-    applied: np.ndarray      # (N, 3) what the actuators put on the hub over [t_k, t_k+1)
-    A_hat: np.ndarray        # (N, 3, 7) (SMRAC; the initial model for Basilisk's laws)
-    B_hat: np.ndarray        # (N, 3, 3)
-    A_true: np.ndarray
-    B_true: np.ndarray
-    meta: Dict[str, object] = field(default_factory=dict)
-
-    def error_deg(self) -> np.ndarray:
-        """The attitude error at each step: the principal angle of B relative to R [deg]."""
-        return np.degrees([mrp.error_angle(x[0:3], r[0:3]) for x, r in zip(self.x, self.ref)])
+def error_deg(x, ref_vector) -> float:
+    """The attitude error of one step: the principal angle of B relative to R [deg] (either MRP set)."""
+    return math.degrees(mrp.error_angle(x[0:3], ref_vector[0:3]))
 
 
 def _params(sc: Scenario, inertia, truth: bool) -> scm.SpacecraftParams:
@@ -76,7 +62,7 @@ def gains(sc: Scenario) -> SmracGains:
                           np.diag(sc["controller.Gamma1_diag"]), np.diag(sc["controller.Gamma2_diag"]),
                           nu=sc["controller.nu"], dead_zone=np.array(sc["controller.dead_zone"]),
                           adapt=sc["controller.adapt"] and sc["controller.law"] != "dynamic_inversion",
-                          box_fraction=sc["controller.box_fraction"] or None)
+                          hedge=sc["controller.hedge"], box_fraction=sc["controller.box_fraction"] or None)
     except ValueError as exc:
         raise ScenarioError(f"controller.{exc}") from None
 
@@ -118,64 +104,45 @@ def build(sc: Scenario) -> SpacecraftObjects:
                                 Ki=sc["controller.mrp_Ki"], integral_limit=sc["controller.mrp_integral_limit"],
                                 K1=sc["controller.mrp_K1"], K3=sc["controller.mrp_K3"],
                                 omega_max=math.radians(sc["controller.mrp_omega_max_dps"]),
-                                servo_Ki=sc["controller.servo_Ki"], servo_P=sc["controller.servo_P"])
+                                servo_Ki=sc["controller.servo_Ki"], servo_P=sc["controller.servo_P"],
+                                servo_integral_limit=sc["controller.servo_integral_limit"])
     else:
-        ctrl = SpacecraftController(known, gains(sc), dt)
+        ctrl = SpacecraftController(known, gains(sc), dt, sc["controller.saturation_freeze"])
     return SpacecraftObjects(sc, known, truth, ref, plant, ctrl, x0, d)
 
 
-def run(sc: Scenario) -> SpacecraftRecord:
-    """The sampled-data loop of the module docstring; stops at a departure (error beyond
-    ``scenario.departure_deg`` or a non-finite state) with ``meta["status"] == "diverged"``."""
+def run_objects(sc: Scenario) -> RunObjects:
+    """``build`` as the generic loop takes it (``smrac_ros.systems.RunObjects``)."""
     o = build(sc)
-    n, dt_ns = sc.steps, sc.dt_ns
-    dt = dt_ns * 1e-9
-    limit = math.radians(sc["scenario.departure_deg"])
-    smrac = isinstance(o.controller, SpacecraftController)
-    A_true = scm.a_matrix(o.truth.inertia, o.d_torque, o.truth.wheels)
-    B_true = scm.b_matrix(o.truth.inertia, o.truth.wheels)
-    A_0 = scm.a_matrix(o.known.inertia, wheels=o.known.wheels)
-    B_0 = scm.b_matrix(o.known.inertia, wheels=o.known.wheels)
-    rows = {k: [] for k in ("t", "x", "eta", "ref", "u", "applied", "A_hat", "B_hat")}
-    x, status = o.x0.copy(), "ok"
-    for k in range(n + 1):
-        t = k * dt_ns * 1e-9
-        r = o.reference.sample(t)
-        eta = o.plant.eta
-        if not np.all(np.isfinite(x)) or mrp.error_angle(x[0:3], r.sigma_r) > limit:
-            status = "diverged"
-            break
-        if smrac:
-            u = o.controller.command(x, eta, r)
-        else:
-            u = o.controller.command(x[0:3], x[3:6], r)
-        rows["t"].append(t)
-        rows["x"].append(x)
-        rows["eta"].append(eta)
-        rows["ref"].append(r.as_vector())
-        rows["u"].append(np.array(u, dtype=float))
-        rows["A_hat"].append(o.controller.estimates.A_hat.copy() if smrac else A_0)
-        rows["B_hat"].append(o.controller.estimates.B_hat.copy() if smrac else B_0)
-        if k == n:
-            rows["applied"].append(np.array(o.plant.applied, dtype=float))      # the last period's, repeated
-            break
-        x = o.plant.step(u, dt)
-        rows["applied"].append(np.array(o.plant.applied, dtype=float))
-        if smrac:
-            o.controller.step_estimates(dt, u, o.plant.applied)
-    arrays = {k: np.array(v, dtype=float) for k, v in rows.items()}
-    if arrays["eta"].ndim == 1:
-        arrays["eta"] = arrays["eta"].reshape(len(arrays["t"]), -1)
-    meta = {"scenario": sc["scenario.name"], "system": "spacecraft", "dt": dt, "status": status,
-            "law": sc["controller.law"], "backend": sc["plant.backend"],
-            "track_start": sc["spacecraft.track_start_s"]}
-    return SpacecraftRecord(A_true=A_true, B_true=B_true, meta=meta, **arrays)
+    return RunObjects(o.plant, o.reference, o.controller, o.x0, scm.a_matrix(o.truth.inertia, o.d_torque, o.truth.wheels),
+                      scm.b_matrix(o.truth.inertia, o.truth.wheels), extra={"objects": o})
 
 
-def metrics(rec: SpacecraftRecord) -> Dict[str, float]:
+SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"),
+                omega_labels=("omega_1", "omega_2", "omega_3"), eta_labels=(),
+                units={"sigma": "MRP", "omega": "rad/s", "eta": "rad/s", "input": "N m"},
+                input_name="torque", input_labels=("torque_1", "torque_2", "torque_3"),
+                build=run_objects, error=error_deg)
+
+
+def run(sc: Scenario) -> SystemRecord:
+    """The spacecraft in the generic sampled-data loop (``smrac_ros.systems.run_system``); a run
+    whose attitude error passes ``scenario.departure_deg`` ends ``diverged``. With wheels, eta is
+    their speeds."""
+    system = SYSTEM
+    if sc["spacecraft.wheels"]:
+        system = System(**{**SYSTEM.__dict__, "eta_labels": ("Omega_1", "Omega_2", "Omega_3")})
+    system = System(**{**system.__dict__, "departure": sc["scenario.departure_deg"]})
+    rec = run_system(system, sc)
+    rec.meta.update({"law": sc["controller.law"], "backend": sc["plant.backend"],
+                     "track_start": sc["spacecraft.track_start_s"]})
+    return rec
+
+
+def metrics(rec: SystemRecord) -> Dict[str, float]:
     """The numbers issue 22 judges: the tracking phase's RMS error, the final error (the largest
     over the last ``FINAL_WINDOW_S``), the peak error, the peak torque command, and the B_hat error."""
-    e = rec.error_deg()
+    e = rec.error
     t = rec.t
     track = t >= rec.meta["track_start"]
     final = t >= t[-1] - FINAL_WINDOW_S

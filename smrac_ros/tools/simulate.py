@@ -1,6 +1,11 @@
 """``simulate``: run scenarios in-process (sampled-data, no ROS) and write the report.
 
     simulate [--config FILE ...] [--output DIR] [-p key:=value ...]
+
+Any system of the class: the aircraft's runs get the aircraft's report (per maneuver phase), the
+spacecraft's (``system.name: spacecraft``, e.g. ``config/spacecraft_disturbed.yaml``) theirs, and a
+user's own system (``system.module: package.module:factory``, ``smrac_ros.systems``) the generic
+one. The runs of one call are of one system.
 """
 
 from __future__ import annotations
@@ -41,11 +46,29 @@ def main(argv=None) -> int:
     except ScenarioError as exc:
         print(f"simulate: {exc}", file=sys.stderr)
         return 2
+    systems = sorted({sc["system.module"] or sc["system.name"] for sc in scenarios})
+    if len(systems) > 1:
+        print(f"simulate: system.name: the runs of one call are of one system, got {', '.join(systems)}", file=sys.stderr)
+        return 2
     try:
         out = prepare_output_dir(args.output or "runs/simulate", create_parents=args.output is None)
     except OutputError as exc:
         print(f"simulate: {exc}", file=sys.stderr)
         return 2
+    if systems != ["aircraft"] and systems != ["spacecraft"]:
+        from smrac_ros.systems import run_system, system_of
+        from smrac_ros.tools import system_report
+        system = system_of(scenarios[0])
+        summary = system_report.write_report(system, [run_system(system, sc) for sc in scenarios],
+                                             [sc["scenario.name"] for sc in scenarios], out)
+        system_report.print_summary(system, summary, "simulate", out)
+        return 0
+    if systems == ["spacecraft"]:
+        from smrac_ros.spacecraft import report as sc_report
+        from smrac_ros.spacecraft.simulate import run
+        summary = sc_report.write_report([run(sc) for sc in scenarios], [sc["scenario.name"] for sc in scenarios], out)
+        sc_report.print_summary(summary, "simulate", out)
+        return 0
     runs = [run_with_phases(sc) for sc in scenarios]
     summary = write_report([r for r, _ in runs], [sc["scenario.name"] for sc in scenarios], [p for _, p in runs], out)
     print_summary(summary, "simulate", out)

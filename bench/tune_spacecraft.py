@@ -1,0 +1,126 @@
+"""The written tuning procedure of the spacecraft's laws: SMRAC and Basilisk's own, for one bandwidth.
+
+    python bench/tune_spacecraft.py [--seeds 1000-1009] [--config spacecraft_disturbed.yaml] [--workers 2]
+
+1. Case: ``config/spacecraft_disturbed.yaml`` (30 % inertia error with products of inertia, Basilisk's
+   example torque 0.25 / -0.25 / 0.1 N m, 8.7 deg initial error, the slew and the rotating frame, the
+   1 N m torquer), perturbation seeds 1000-1009. No comparison evaluates those seeds. Flown on our RK4
+   plant (``plant.backend: structured``), which equals Basilisk's hub step for step
+   (``test/test_spacecraft_basilisk.py``).
+2. The design bandwidth is SMRAC's: A_m = -a I and lambda = a with a = 0.1 rad/s, so that with exact
+   parameters s'' + 2 a s' + a^2 s = 0 (critically damped, omega_n = a).
+3. Basilisk's laws at the same bandwidth. mrpFeedback's L = -K sigma - P delta_omega + ... gives, for
+   small errors (sigma ~ Phi / 4, delta_omega ~ 4 sigma'), sigma'' + (P / I) sigma' + (K / 4I) sigma = 0:
+   K = 4 lambda a I_max and P = (lambda + a) I_max, I_max the known inertia's largest principal moment
+   (the gains are scalars). mrpSteering commands delta_omega = -K1 sigma (- K3 sigma^3): K1 = 4 lambda,
+   K3 and omega_max as Basilisk's example; its rate servo P = m (lambda + a) I_max, m from the grid
+   (the inner rate loop must be faster than the outer: at P = a I_max it ends degrees off).
+4. Grids, each law's free gains only:
+   - SMRAC: Gamma1 {0.03, 0.1, 0.3, 1} x Gamma2 {1e-4, 1e-3, 1e-2, 1e-1} (a first grid's Gamma1 0.01
+     and a Gamma2 edge at 1e-2 were extended to these);
+   - mrpFeedback: Ki {3e-5, 1e-4, 3e-4, 1e-3}, its integral limit Basilisk's 2 / Ki x 0.1 (tighter
+     limits, 0.5 and 2, clip the integral the 0.25 N m disturbance needs: degrees of final error);
+   - mrpSteering + rateServoFullNonlinear: the servo's m {1, 2, 4} x Ki {0.3, 1, 3, 10}, its integral
+     limit 1000 (Basilisk's 2 / Ki x 0.1 caps the integral torque at 0.2 N m, below the disturbance).
+5. Score: the median over the seeds of the RMS attitude error over the tracking phase, infinite if a seed
+   loses control or ends above 0.05 deg (the last 10 s). The lowest score wins; within 1 % the smaller
+   gains do (less adaptation, less integral action).
+
+Prints every setting's score and each law's pick. The shipped configs carry the picks; Basilisk's
+example gains (K 3.5, P 30, Ki 0.0002; K1 0.05, K3 0.75, omega_max 1 deg/s, servo Ki 5, P 150) are
+flown beside them as found, untuned.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from smrac_ros.scenario import Scenario, shipped_config  # noqa: E402
+from smrac_ros.spacecraft.simulate import metrics, run  # noqa: E402
+
+FINAL_MAX_DEG = 0.05
+TIE = 0.01
+
+
+def matched_gains(sc: Scenario) -> dict:
+    """Basilisk's laws' gains at SMRAC's bandwidth (step 3 of the procedure)."""
+    a, lam = -float(sc["controller.Am_diag"][0]), float(sc["controller.lam"])
+    I_max = float(np.linalg.eigvalsh(np.reshape(sc["spacecraft.inertia"], (3, 3))).max())
+    return {"mrp_feedback": {"controller.mrp_K": 4.0 * lam * a * I_max, "controller.mrp_P": (lam + a) * I_max},
+            "mrp_steering": {"controller.mrp_K1": 4.0 * lam, "controller.servo_P": (lam + a) * I_max,
+                             "controller.servo_integral_limit": 1000.0}}
+
+
+def grids(sc: Scenario) -> dict:
+    m = matched_gains(sc)
+    return {
+        "smrac": [{"controller.Gamma1_diag": [g1] * 3, "controller.Gamma2_diag": [g2] * 3}
+                  for g1 in (0.03, 0.1, 0.3, 1.0) for g2 in (1e-4, 1e-3, 1e-2, 1e-1)],
+        "mrp_feedback": [dict(m["mrp_feedback"], **{"controller.law": "mrp_feedback", "controller.mrp_Ki": ki})
+                         for ki in (3e-5, 1e-4, 3e-4, 1e-3)],
+        "mrp_steering": [dict(m["mrp_steering"], **{"controller.law": "mrp_steering", "controller.servo_Ki": ki,
+                                                    "controller.servo_P": mult * m["mrp_steering"]["controller.servo_P"]})
+                         for mult in (1.0, 2.0, 4.0) for ki in (0.3, 1.0, 3.0, 10.0)],
+    }
+
+
+def _one(job):
+    config, over = job
+    return metrics(run(Scenario.from_yaml(config, over)))
+
+
+def score(results) -> float:
+    if any(r["status"] != "ok" or r["final_error_deg"] > FINAL_MAX_DEG for r in results):
+        return float("inf")
+    return float(np.median([r["track_rms_deg"] for r in results]))
+
+
+def _size(setting: dict) -> float:
+    return sum(float(np.sum(v)) for k, v in setting.items() if k != "controller.law" and not isinstance(v, str))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", default="1000-1009")
+    ap.add_argument("--config", default="spacecraft_disturbed.yaml")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--laws", default="smrac,mrp_feedback,mrp_steering")
+    args = ap.parse_args(argv)
+    lo, hi = (int(v) for v in args.seeds.split("-"))
+    seeds = range(lo, hi + 1)
+    config = shipped_config(args.config)
+    base = Scenario.from_yaml(config)
+    t0 = time.time()
+    for law in args.laws.split(","):
+        settings = grids(base)[law]
+        jobs = [(config, dict(s, **{"perturbation.seed": seed, "plant.backend": "structured"}))
+                for s in settings for seed in seeds]
+        with ProcessPoolExecutor(args.workers) as ex:
+            flat = list(ex.map(_one, jobs))
+        scores = []
+        for i, s in enumerate(settings):
+            res = flat[i * len(seeds):(i + 1) * len(seeds)]
+            scores.append(score(res))
+            shown = {k.split(".")[1]: (v[0] if isinstance(v, list) else v) for k, v in s.items() if k != "controller.law"}
+            print(f"{law:13s} {shown}  median track RMS {scores[-1]:.5f} deg  "
+                  f"(worst {max(r['track_rms_deg'] for r in res):.5f}, final max {max(r['final_error_deg'] for r in res):.5f}, "
+                  f"peak torque {max(r['peak_torque_nm'] for r in res):.3f} N m)", flush=True)
+        best = min(scores)
+        tied = [i for i, v in enumerate(scores) if v <= best * (1 + TIE)]
+        pick = min(tied, key=lambda i: _size(settings[i]))
+        print(f"PICK {law}: {settings[pick]}  score {scores[pick]:.5f} deg ({len(tied)} within {TIE:.0%})", flush=True)
+    print(f"wall {time.time() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

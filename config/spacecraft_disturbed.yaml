@@ -1,0 +1,38 @@
+# The spacecraft (system.name: spacecraft) on Basilisk's Spacecraft hub (plant.backend: basilisk): a
+# 900 / 800 / 600 kg m^2 craft (Basilisk's attitude-feedback example) whose true inertia is drawn 30 %
+# off the known one, products of inertia included (perturbation.*), with Basilisk's example disturbance
+# torque 0.25 / -0.25 / 0.1 N m and an initial attitude error of 8.7 deg (a rotation vector of 5 / -5 / 5 deg).
+# The reference: an eigenaxis slew from sigma_start to sigma_target over 120 s, then a frame that turns
+# at 0.2 / -0.1 / 0.3 deg/s from 200 s (passing 180 deg: the MRP shadow set). Gains for this system:
+# A_m = -0.1, lambda = 0.1 (the design bandwidth, 0.1 rad/s), Gamma1 / Gamma2 of bench/tune_spacecraft.py
+# (B's entries are about 1e-3 here), the adaptation held while the 1 N m torquer saturates.
+# Manual: "The spacecraft".
+/**:
+  ros__parameters:
+    system: {name: spacecraft}
+    scenario: {name: spacecraft_disturbed, duration: 600.0, control_rate_hz: 10.0, plant_substeps: 1, departure_deg: 45.0}
+    plant: {backend: basilisk}
+    perturbation: {fraction: 0.3, seed: 1}
+    initial_errors: {attitude_deg: [5.0, -5.0, 5.0], body_rates_dps: [0.1, -0.1, 0.1]}
+    spacecraft:
+      inertia: [900.0, 0.0, 0.0, 0.0, 800.0, 0.0, 0.0, 0.0, 600.0]
+      torque_max_nm: [1.0, 1.0, 1.0]
+      disturbance_nm: [0.25, -0.25, 0.1]
+      sigma_start: [0.1, 0.2, -0.3]
+      sigma_target: [-0.3, 0.4, 0.2]
+      slew_start_s: 10.0
+      slew_duration_s: 120.0
+      track_start_s: 200.0
+      track_ramp_s: 30.0
+      track_rate_dps: [0.2, -0.1, 0.3]
+    controller:
+      law: smrac
+      Am_diag: [-0.1, -0.1, -0.1]
+      lam: 0.1
+      R_diag: [1.0, 1.0, 1.0]
+      Gamma1_diag: [0.3, 0.3, 0.3]
+      Gamma2_diag: [0.001, 0.001, 0.001]
+      adapt: true
+      nu: 0.0
+      dead_zone: [0.0, 0.0, 0.0]
+      saturation_freeze: true

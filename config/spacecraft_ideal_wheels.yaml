@@ -1,0 +1,40 @@
+# spacecraft_ideal.yaml with three balanced reaction wheels (spin axes the body axes, J_s 0.1 kg m^2,
+# an HR16's 0.2 N m and 6000 rpm) in place of the torquer; the hub inertia includes them. Flown on our own
+# plant (plant.backend: structured): Basilisk's wheels are not wired yet. Sized to the wheels: the slew takes
+# 300 s (its peak torque 0.1 N m) and the tracking starts at 400 s; the disturbance is a fifth of the hub
+# case's (0.05 / -0.05 / 0.02 N m): a constant torque fills the wheels' momentum (0.25 N m would pass their
+# 63 N m s at 6000 rpm in 250 s; no momentum dumping is modelled).
+/**:
+  ros__parameters:
+    system: {name: spacecraft}
+    scenario: {name: spacecraft_ideal_wheels, duration: 900.0, control_rate_hz: 10.0, plant_substeps: 1, departure_deg: 45.0}
+    plant: {backend: structured}
+    perturbation: {fraction: 0.3, seed: 1}
+    initial_errors: {attitude_deg: [0.0, 0.0, 0.0], body_rates_dps: [0.0, 0.0, 0.0]}
+    spacecraft:
+      inertia: [900.0, 0.0, 0.0, 0.0, 800.0, 0.0, 0.0, 0.0, 600.0]
+      torque_max_nm: [1.0, 1.0, 1.0]
+      disturbance_nm: [0.0, 0.0, 0.0]
+      sigma_start: [0.1, 0.2, -0.3]
+      sigma_target: [-0.3, 0.4, 0.2]
+      slew_start_s: 10.0
+      slew_duration_s: 300.0
+      track_start_s: 400.0
+      track_ramp_s: 30.0
+      track_rate_dps: [0.2, -0.1, 0.3]
+      wheels: true
+      wheel_js: 0.1
+      wheel_torque_max_nm: 0.2
+      wheel_speed_max_rpm: 6000.0
+      wheel_speeds_rpm: [0.0, 0.0, 0.0]
+    controller:
+      law: smrac
+      Am_diag: [-0.1, -0.1, -0.1]
+      lam: 0.1
+      R_diag: [1.0, 1.0, 1.0]
+      Gamma1_diag: [0.3, 0.3, 0.3]
+      Gamma2_diag: [0.001, 0.001, 0.001]
+      adapt: true
+      nu: 0.0
+      dead_zone: [0.0, 0.0, 0.0]
+      saturation_freeze: true

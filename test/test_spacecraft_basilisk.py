@@ -1,0 +1,77 @@
+"""Basilisk as the spacecraft's plant and as the source of its baselines: its hub equals our RK4 of
+the same class step for step (so the class holds exactly on it), its mrpFeedback is the documented
+law, and without the package the rest still works and the backend names what is missing."""
+import builtins
+import math
+
+import numpy as np
+import pytest
+
+from smrac_ros.scenario import Scenario, shipped_config
+from smrac_ros.spacecraft import model as scm
+from smrac_ros.spacecraft import mrp
+from smrac_ros.spacecraft.plant import SpacecraftPlant
+from smrac_ros.spacecraft.reference import AttitudeSample
+from smrac_ros.spacecraft.simulate import metrics, run
+
+from smrac_ros.spacecraft.basilisk import BasiliskBaseline, BasiliskMissing, BasiliskPlant
+
+I_FULL = np.array([[900.0, 12.0, -25.0], [12.0, 800.0, 30.0], [-25.0, 30.0, 600.0]])
+SHORT = {"scenario.duration": 60.0}          # the initial error and half the slew
+
+
+def test_basilisks_hub_is_our_rk4_of_the_class_step_for_step():
+    """A full inertia, a disturbance and a varying torque through a 180-deg tumble (set switches):
+    Basilisk's Spacecraft and SpacecraftPlant agree to round-off over 2,000 periods."""
+    truth = scm.SpacecraftParams(I_FULL, np.full(3, 5.0))
+    x0, d = [0.3, -0.5, 0.6, 0.01, 0.03, -0.02], np.array([0.25, -0.25, 0.1])
+    ours, theirs = SpacecraftPlant(truth, x0, d, 2), BasiliskPlant(truth, x0, d, 0.1, 2)
+    for k in range(2000):
+        u = np.array([math.sin(0.01 * k), 0.5 * math.cos(0.02 * k), -0.3]) * 0.5
+        a, b = ours.step(u, 0.1), theirs.step(u, 0.1)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12, err_msg=f"period {k}")
+
+
+def test_the_shipped_disturbed_case_flies_the_same_on_basilisk_and_on_our_plant():
+    sc = Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), SHORT)
+    on_basilisk, on_ours = run(sc), run(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"),
+                                                           dict(SHORT, **{"plant.backend": "structured"})))
+    assert on_basilisk.meta["status"] == on_ours.meta["status"] == "ok"
+    np.testing.assert_allclose(on_basilisk.x, on_ours.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(on_basilisk.u, on_ours.u, rtol=0, atol=1e-9)
+
+
+def test_mrp_feedback_without_its_integral_is_its_documented_law():
+    """Ki off: L_r = -K sigma_BR - P delta_omega + I (omega_r' - omega x omega_r) + omega_r x I omega
+    (delta_omega = omega_BN - omega_RN in B; Basilisk's mrpFeedback documentation, its default
+    controlLawType 0, no known torque), with the guidance of attTrackingError in B components."""
+    known = scm.SpacecraftParams(np.diag([900.0, 800.0, 600.0]), np.full(3, 100.0))
+    law = BasiliskBaseline("mrp_feedback", known, 0.1, K=3.5, P=30.0, Ki=-1.0)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        s_B, s_R = rng.uniform(-0.4, 0.4, 3), rng.uniform(-0.4, 0.4, 3)
+        w, w_r, w_r_dot = rng.normal(size=3) * 0.02, rng.normal(size=3) * 0.01, rng.normal(size=3) * 1e-3
+        u = law.command(np.concatenate([s_B, w]), None, AttitudeSample(0.0, s_R, w_r, w_r_dot))
+        BR = mrp.dcm(s_B) @ mrp.dcm(s_R).T
+        sigma_BR = mrp.from_dcm(BR)
+        w_r_B, w_r_dot_B = BR @ w_r, BR @ w_r_dot
+        dw = w - w_r_B
+        I = known.inertia
+        want = (-3.5 * sigma_BR - 30.0 * dw + I @ (w_r_dot_B - np.cross(w, w_r_B))
+                + np.cross(w_r_B, I @ w))
+        np.testing.assert_allclose(u, want, rtol=1e-9, atol=1e-12)
+
+
+def test_without_basilisk_the_backend_names_the_package_and_the_rest_flies(monkeypatch):
+    real_import = builtins.__import__
+
+    def no_basilisk(name, *args, **kwargs):
+        if name == "Basilisk" or name.startswith("Basilisk."):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_basilisk)
+    with pytest.raises(BasiliskMissing, match="needs the Python package 'bsk'"):
+        run(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), SHORT))
+    rec = run(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), dict(SHORT, **{"plant.backend": "structured"})))
+    assert metrics(rec)["status"] == "ok"

@@ -1,0 +1,84 @@
+"""A system is a plug-in: a third member of the class that lives only in the test folder
+(``support.pointmass_system``) is named in a scenario and flown by ``simulate`` with no change to
+the package; its keys are validated like ours; a bad plug-in is named in one line."""
+import json
+import textwrap
+
+import numpy as np
+import pytest
+
+from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.systems import SystemPluginError, load_module_system, run_system, system_of
+from smrac_ros.tools import simulate
+
+PLUGIN = {"system.name": "pointmass", "system.module": "support.pointmass_system:pointmass",
+          "scenario.duration": 40.0, "scenario.control_rate_hz": 50.0, "scenario.plant_substeps": 2,
+          "controller.Am_diag": [-1.0] * 3, "controller.lam": 1.0, "controller.Gamma1_diag": [1.0] * 3,
+          "controller.Gamma2_diag": [0.01] * 3}
+
+
+def _yaml(path, name, adapt):
+    path.write_text(textwrap.dedent(f"""\
+        /**:
+          ros__parameters:
+            system: {{name: pointmass, module: "support.pointmass_system:pointmass"}}
+            scenario: {{name: {name}, duration: 40.0, control_rate_hz: 50.0, plant_substeps: 2}}
+            pointmass: {{error: 0.3, wind_n: [0.5, -0.3, 0.0]}}
+            controller: {{Am_diag: [-1.0, -1.0, -1.0], lam: 1.0, Gamma1_diag: [1.0, 1.0, 1.0],
+                          Gamma2_diag: [0.01, 0.01, 0.01], adapt: {str(adapt).lower()}}}
+        """))
+    return str(path)
+
+
+def test_a_system_of_the_test_folder_flies_through_simulate_and_adaptation_removes_its_offset(tmp_path, capsys):
+    """30 % wrong mass and drag and a constant wind: the known-model inversion keeps an offset from
+    the circle (0.34 m), SMRAC on the same plug-in (A's constant column learns the wind) ends 5x closer."""
+    configs = [_yaml(tmp_path / "a.yaml", "adaptive", True), _yaml(tmp_path / "b.yaml", "fixed", False)]
+    assert simulate.main(["--config", configs[0], "--config", configs[1], "--output", str(tmp_path / "out")]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["adaptive"]["status"] == summary["fixed"]["status"] == "ok"
+    assert summary["fixed"]["final_error"] > 0.1
+    assert summary["adaptive"]["final_error"] < summary["fixed"]["final_error"] / 5, summary
+    assert (tmp_path / "out" / "error.png").stat().st_size > 0
+    assert "peak force [N]" in capsys.readouterr().out
+
+
+def test_with_exact_parameters_the_plugins_error_follows_the_reference_model():
+    """pointmass.error 0, no wind: y = e' + lambda e decays as e^(A_m t) y(0) (J = I: e = p - p_r),
+    up to the 50-Hz sampling."""
+    sc = Scenario.from_flat(dict(PLUGIN, **{"pointmass.error": 0.0, "pointmass.wind_n": [0.0, 0.0, 0.0],
+                                            "controller.adapt": False, "scenario.duration": 5.0}))
+    rec = run_system(system_of(sc), sc)
+    y = (rec.x[:, 3:6] - rec.ref[:, 3:6]) + 1.0 * (rec.x[:, 0:3] - rec.ref[:, 0:3])
+    want = y[0][None, :] * np.exp(-rec.t)[:, None]
+    assert np.abs(y - want).max() < 2e-2 * np.abs(y[0]).max()
+
+
+def test_a_plugins_keys_are_checked_by_name_and_unknown_keys_refused():
+    with pytest.raises(ScenarioError, match=r"pointmass.error: 1.5 is outside \[0.0, 0.9\]"):
+        Scenario.from_flat(dict(PLUGIN, **{"pointmass.error": 1.5}))
+    with pytest.raises(ScenarioError, match="pointmass.mass: unknown scenario key"):
+        Scenario.from_flat(dict(PLUGIN, **{"pointmass.mass": 2.0}))
+    with pytest.raises(ScenarioError, match="system.name: 'rover', but system.module .* is the system 'pointmass'"):
+        Scenario.from_flat(dict(PLUGIN, **{"system.name": "rover"}))
+    with pytest.raises(ScenarioError, match="system.name: 'rover' is none of aircraft, spacecraft"):
+        Scenario.from_flat({"system.name": "rover"})
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("support.pointmass_system", "expected 'package.module:factory'"),
+    ("support.no_such_module:f", "cannot import 'support.no_such_module'"),
+    ("support.pointmass_system:nothing", "has no callable 'nothing'"),
+    ("support.pointmass_system:_model", "returned StructuredModel, not a smrac_ros.systems.System"),
+    ("support.pointmass_system:Circle", r"Circle\(\) failed: TypeError"),
+])
+def test_a_bad_plugin_is_named_in_one_line(spec, message):
+    with pytest.raises(SystemPluginError, match=message):
+        load_module_system(spec)
+
+
+def test_the_shipped_systems_are_unchanged_by_the_plugin_keys():
+    """No system.* keys: the aircraft, as every shipped aircraft config flies it."""
+    sc = Scenario.from_flat({})
+    assert sc["system.name"] == "aircraft" and sc["system.module"] == ""
+    assert system_of(Scenario.from_flat({"system.name": "spacecraft"})).name == "spacecraft"
