@@ -9,8 +9,13 @@ the ``_wheels`` configs), with the same reference, torque limit and disturbance:
 
 - SMRAC as the config ships it, and with adaptation off (dynamic inversion of the known inertia);
 - Basilisk's mrpFeedback with its integral term, with its example's gains (K 3.5, P 30, Ki 0.0002)
-  and with the gains of ``bench/tune_spacecraft.py`` (SMRAC's bandwidth, Ki tuned on seeds 1000-1009);
-- mrpSteering + rateServoFullNonlinear, the example's gains and the tuned ones.
+  and as ``config/spacecraft_mrp_feedback.yaml`` ships it (``bench/tune_spacecraft.py``'s pick:
+  SMRAC's bandwidth, Ki tuned on seeds 1000-1009);
+- mrpSteering + rateServoFullNonlinear, the example's gains and as ``spacecraft_mrp_steering.yaml``
+  ships it.
+
+The baselines' ``controller.*`` keys are taken from their configs and laid over ``--config``, so the
+``_wheels`` cases fly the same gains.
 
 Prints, per law, the members in control, the tracking phase's RMS attitude error (median / worst),
 the final error (the largest over the last 10 s; worst member), the peak torque command and the ratio
@@ -33,21 +38,23 @@ sys.path.insert(0, str(REPO / "bench"))
 
 from smrac_ros.scenario import Scenario, shipped_config  # noqa: E402
 from smrac_ros.spacecraft.simulate import metrics, run  # noqa: E402
-from tune_spacecraft import matched_gains  # noqa: E402
-
-# the tuned integral gains: bench/tune_spacecraft.py's picks (seeds 1000-1009), quoted in doc/spacecraft.md
-TUNED = {"mrp_feedback": {"controller.mrp_Ki": 1e-4}, "mrp_steering": {"controller.servo_Ki": 0.3}}
 
 
-def laws(sc: Scenario) -> dict:
-    m = matched_gains(sc)
+def _controller_keys(config: str) -> dict:
+    """The ``controller.*`` keys a shipped baseline config sets (its law and tuned gains)."""
+    sc = Scenario.from_yaml(shipped_config(config))
+    return {k: v for k, v in sc.values.items() if k.startswith("controller.mrp_") or k.startswith("controller.servo_")
+            or k == "controller.law"}
+
+
+def laws() -> dict:
     return {
         "SMRAC (shipped)": {},
         "SMRAC, adaptation off": {"controller.adapt": False},
         "mrpFeedback + integral, example gains": {"controller.law": "mrp_feedback"},
-        "mrpFeedback + integral, tuned": dict(m["mrp_feedback"], **TUNED["mrp_feedback"], **{"controller.law": "mrp_feedback"}),
+        "mrpFeedback + integral, tuned": _controller_keys("spacecraft_mrp_feedback.yaml"),
         "mrpSteering + servo, example gains": {"controller.law": "mrp_steering"},
-        "mrpSteering + servo, tuned": dict(m["mrp_steering"], **TUNED["mrp_steering"], **{"controller.law": "mrp_steering"}),
+        "mrpSteering + servo, tuned": _controller_keys("spacecraft_mrp_steering.yaml"),
     }
 
 
@@ -70,7 +77,7 @@ def main(argv=None) -> int:
     t0 = time.time()
     table = {}
     with ProcessPoolExecutor(args.workers) as ex:
-        for name, over in laws(sc).items():
+        for name, over in laws().items():
             table[name] = list(ex.map(_one, [(config, dict(over, **{"perturbation.seed": s})) for s in seeds]))
     ref = np.median([r["track_rms_deg"] for r in table["SMRAC (shipped)"]])
     lines = [f"{args.config} on plant.backend {sc['plant.backend']}, perturbation seeds {lo}-{hi} "

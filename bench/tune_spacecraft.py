@@ -1,6 +1,7 @@
 """The written tuning procedure of the spacecraft's laws: SMRAC and Basilisk's own, for one bandwidth.
 
     python bench/tune_spacecraft.py [--seeds 1000-1009] [--config spacecraft_disturbed.yaml] [--workers 2]
+                                    [--laws smrac,mrp_feedback,mrp_steering] [--output MD]
 
 1. Case: ``config/spacecraft_disturbed.yaml`` (30 % inertia error with products of inertia, Basilisk's
    example torque 0.25 / -0.25 / 0.1 N m, 8.7 deg initial error, the slew and the rotating frame, the
@@ -16,11 +17,14 @@
    K3 and omega_max as Basilisk's example; its rate servo P = m (lambda + a) I_max, m from the grid
    (the inner rate loop must be faster than the outer: at P = a I_max it ends degrees off).
 4. Grids, each law's free gains only:
-   - SMRAC: Gamma1 {0.03, 0.1, 0.3, 1} x Gamma2 {1e-4, 1e-3, 1e-2, 1e-1} (a first grid's Gamma1 0.01
-     and a Gamma2 edge at 1e-2 were extended to these);
+   - SMRAC: Gamma1 {0.03, 0.1, 0.3, 1, 3} x Gamma2 {1e-4, 1e-3, 1e-2, 0.1, 0.3} (a first grid,
+     Gamma1 0.01-1 x Gamma2 1e-4-1e-2, picked its corner 0.3 / 1e-2, and a second its corner 1 / 0.1:
+     both edges were extended; Gamma1 0.01 scored worst and was dropped);
    - mrpFeedback: Ki {3e-5, 1e-4, 3e-4, 1e-3}, its integral limit Basilisk's 2 / Ki x 0.1 (tighter
      limits, 0.5 and 2, clip the integral the 0.25 N m disturbance needs: degrees of final error);
-   - mrpSteering + rateServoFullNonlinear: the servo's m {1, 2, 4} x Ki {0.3, 1, 3, 10}, its integral
+   - mrpSteering + rateServoFullNonlinear: the servo's m {1, 2, 4, 8, 16} x Ki {1, 3, 10, 30, 100, 300}
+     (a first grid, m 1-4 x Ki 0.3-10, picked its corner, and so did a second with Ki 30: both edges
+     were extended; Ki 0.3 never kept every seed within 0.05 deg and was dropped), its integral
      limit 1000 (Basilisk's 2 / Ki x 0.1 caps the integral torque at 0.2 N m, below the disturbance).
 5. Score: the median over the seeds of the RMS attitude error over the tracking phase, infinite if a seed
    loses control or ends above 0.05 deg (the last 10 s). The lowest score wins; within 1 % the smaller
@@ -64,12 +68,12 @@ def grids(sc: Scenario) -> dict:
     m = matched_gains(sc)
     return {
         "smrac": [{"controller.Gamma1_diag": [g1] * 3, "controller.Gamma2_diag": [g2] * 3}
-                  for g1 in (0.03, 0.1, 0.3, 1.0) for g2 in (1e-4, 1e-3, 1e-2, 1e-1)],
+                  for g1 in (0.03, 0.1, 0.3, 1.0, 3.0) for g2 in (1e-4, 1e-3, 1e-2, 0.1, 0.3)],
         "mrp_feedback": [dict(m["mrp_feedback"], **{"controller.law": "mrp_feedback", "controller.mrp_Ki": ki})
                          for ki in (3e-5, 1e-4, 3e-4, 1e-3)],
         "mrp_steering": [dict(m["mrp_steering"], **{"controller.law": "mrp_steering", "controller.servo_Ki": ki,
                                                     "controller.servo_P": mult * m["mrp_steering"]["controller.servo_P"]})
-                         for mult in (1.0, 2.0, 4.0) for ki in (0.3, 1.0, 3.0, 10.0)],
+                         for mult in (1.0, 2.0, 4.0, 8.0, 16.0) for ki in (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)],
     }
 
 
@@ -94,12 +98,16 @@ def main(argv=None) -> int:
     ap.add_argument("--config", default="spacecraft_disturbed.yaml")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--laws", default="smrac,mrp_feedback,mrp_steering")
+    ap.add_argument("--output", help="also write every setting's score and the picks here (Markdown)")
     args = ap.parse_args(argv)
     lo, hi = (int(v) for v in args.seeds.split("-"))
     seeds = range(lo, hi + 1)
     config = shipped_config(args.config)
     base = Scenario.from_yaml(config)
     t0 = time.time()
+    md = [f"`python bench/tune_spacecraft.py` on {args.config}, seeds {args.seeds}: the median tracking RMS "
+          f"[deg] of each setting (inf: a seed lost control or ended above {FINAL_MAX_DEG} deg), the pick in bold.", "",
+          "| law | setting | median tracking RMS | worst | final, worst | peak torque [N m] |", "|---|---|---:|---:|---:|---:|"]
     for law in args.laws.split(","):
         settings = grids(base)[law]
         jobs = [(config, dict(s, **{"perturbation.seed": seed, "plant.backend": "structured"}))
@@ -114,11 +122,23 @@ def main(argv=None) -> int:
             print(f"{law:13s} {shown}  median track RMS {scores[-1]:.5f} deg  "
                   f"(worst {max(r['track_rms_deg'] for r in res):.5f}, final max {max(r['final_error_deg'] for r in res):.5f}, "
                   f"peak torque {max(r['peak_torque_nm'] for r in res):.3f} N m)", flush=True)
+            md.append(f"| {law} | {shown} | {scores[-1]:.5f} | {max(r['track_rms_deg'] for r in res):.5f} | "
+                      f"{max(r['final_error_deg'] for r in res):.5f} | {max(r['peak_torque_nm'] for r in res):.3f} |")
         best = min(scores)
         tied = [i for i, v in enumerate(scores) if v <= best * (1 + TIE)]
         pick = min(tied, key=lambda i: _size(settings[i]))
+        first = len(md) - len(settings)
+        md[first + pick] = md[first + pick].replace(f"| {law} |", f"| **{law}** |", 1)
         print(f"PICK {law}: {settings[pick]}  score {scores[pick]:.5f} deg ({len(tied)} within {TIE:.0%})", flush=True)
     print(f"wall {time.time() - t0:.0f} s")
+    if args.output:
+        out = Path(args.output)
+        if out.exists():        # keep the rows of the laws not run this time (--laws a subset)
+            run_laws = set(args.laws.split(","))
+            kept = [ln for ln in out.read_text().splitlines()[4:]
+                    if ln.startswith("| ") and ln.split("|")[1].strip(" *") not in run_laws]
+            md = md[:4] + sorted(kept + md[4:], key=lambda ln: list(grids(base)).index(ln.split("|")[1].strip(" *")))
+        out.write_text("\n".join(md) + "\n")
     return 0
 
 

@@ -3,9 +3,11 @@
 # off the known one, products of inertia included (perturbation.*), with Basilisk's example disturbance
 # torque 0.25 / -0.25 / 0.1 N m and an initial attitude error of 8.7 deg (a rotation vector of 5 / -5 / 5 deg).
 # The reference: an eigenaxis slew from sigma_start to sigma_target over 120 s, then a frame that turns
-# at 0.2 / -0.1 / 0.3 deg/s from 200 s (passing 180 deg: the MRP shadow set). Gains for this system:
+# at 0.2 / -0.1 / 0.3 deg/s from 200 s (test_spacecraft_basilisk.py flies it across the MRP shadow set).
+# Gains for this system:
 # A_m = -0.1, lambda = 0.1 (the design bandwidth, 0.1 rad/s), Gamma1 / Gamma2 of bench/tune_spacecraft.py
-# (B's entries are about 1e-3 here), the adaptation held while the 1 N m torquer saturates.
+# (B's entries are about 1e-3 here: Gamma2 0.1, against the aircraft's 1e4), the adaptation held while the
+# 1 N m torquer saturates.
 # Manual: "The spacecraft".
 /**:
   ros__parameters:
@@ -30,8 +32,8 @@
       Am_diag: [-0.1, -0.1, -0.1]
       lam: 0.1
       R_diag: [1.0, 1.0, 1.0]
-      Gamma1_diag: [0.3, 0.3, 0.3]
-      Gamma2_diag: [0.001, 0.001, 0.001]
+      Gamma1_diag: [1.0, 1.0, 1.0]
+      Gamma2_diag: [0.1, 0.1, 0.1]
       adapt: true
       nu: 0.0
       dead_zone: [0.0, 0.0, 0.0]

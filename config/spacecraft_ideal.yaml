@@ -23,8 +23,8 @@
       Am_diag: [-0.1, -0.1, -0.1]
       lam: 0.1
       R_diag: [1.0, 1.0, 1.0]
-      Gamma1_diag: [0.3, 0.3, 0.3]
-      Gamma2_diag: [0.001, 0.001, 0.001]
+      Gamma1_diag: [1.0, 1.0, 1.0]
+      Gamma2_diag: [0.1, 0.1, 0.1]
       adapt: true
       nu: 0.0
       dead_zone: [0.0, 0.0, 0.0]

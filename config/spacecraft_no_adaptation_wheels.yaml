@@ -1,7 +1,7 @@
 # spacecraft_no_adaptation.yaml with three balanced reaction wheels (spin axes the body axes, J_s 0.1 kg m^2,
 # an HR16's 0.2 N m and 6000 rpm) in place of the torquer; the hub inertia includes them. Flown on our own
 # plant (plant.backend: structured): Basilisk's wheels are not wired yet. Sized to the wheels: the slew takes
-# 300 s (its peak torque 0.1 N m) and the tracking starts at 400 s; the disturbance is a fifth of the hub
+# 300 s (to stay inside the wheels' 0.2 N m) and the tracking starts at 400 s; the disturbance is a fifth of the hub
 # case's (0.05 / -0.05 / 0.02 N m): a constant torque fills the wheels' momentum (0.25 N m would pass their
 # 63 N m s at 6000 rpm in 250 s; no momentum dumping is modelled).
 /**:
@@ -32,8 +32,8 @@
       Am_diag: [-0.1, -0.1, -0.1]
       lam: 0.1
       R_diag: [1.0, 1.0, 1.0]
-      Gamma1_diag: [0.3, 0.3, 0.3]
-      Gamma2_diag: [0.001, 0.001, 0.001]
+      Gamma1_diag: [1.0, 1.0, 1.0]
+      Gamma2_diag: [0.1, 0.1, 0.1]
       adapt: false
       nu: 0.0
       dead_zone: [0.0, 0.0, 0.0]

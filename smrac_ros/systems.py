@@ -17,7 +17,7 @@ from __future__ import annotations
 import importlib
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -269,7 +269,7 @@ def system_of(sc) -> System:
 
 def metrics(rec: SystemRecord, track_start: float = 0.0, final_window: float = 10.0) -> Dict[str, object]:
     """Any system's metrics on its own error: peak, RMS from ``track_start``, final (the largest
-    over the last ``final_window`` s), peak input, and |B_hat - B_true|_F at the start and end."""
+    over the last ``final_window`` s), peak input, and ``norm(B_hat - B_true)`` (Frobenius) at the start and end."""
     e, t = rec.error, rec.t
     track = t >= track_start
     last = t >= t[-1] - final_window

@@ -8,6 +8,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -101,14 +102,14 @@ def test_every_shown_command_exists_and_answers_help():
     seen = {}
     for page, words in _commands():
         argv = _help_argv(words)
-        if argv is None:
-            continue
-        key = tuple(argv)
-        if key in seen:
-            continue
-        r = subprocess.run(argv, cwd=REPO, capture_output=True, text=True, timeout=120)
-        seen[key] = page
-        assert r.returncode == 0, f"{page}: {' '.join(words)} -> {' '.join(argv)} exited {r.returncode}:\n{r.stderr[-2000:]}"
-        assert r.stdout.strip(), f"{page}: {' '.join(argv)} printed no help"
+        if argv is not None and tuple(argv) not in seen:
+            seen[tuple(argv)] = (page, words)
+    # one process a command, two at a time: each --help is mostly an interpreter's start-up
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = pool.map(lambda argv: subprocess.run(argv, cwd=REPO, capture_output=True, text=True, timeout=120),
+                           [list(k) for k in seen])
+        for (key, (page, words)), r in zip(seen.items(), results):
+            assert r.returncode == 0, f"{page}: {' '.join(words)} -> {' '.join(key)} exited {r.returncode}:\n{r.stderr[-2000:]}"
+            assert r.stdout.strip(), f"{page}: {' '.join(key)} printed no help"
     # the pages show the project's own commands, not only ROS's
     assert sum("scripts/" in " ".join(k) for k in seen) >= 5, seen

@@ -31,6 +31,9 @@ def test_mrp_dcm_round_trip_shadow_and_inverse_kinematics():
         if np.linalg.norm(s) > 1e-3:
             np.testing.assert_allclose(mrp.dcm(mrp.shadow(s)), C, atol=1e-12)      # the same attitude
         np.testing.assert_allclose(mrp.J_inv(s) @ mrp.J(s), np.eye(3), atol=1e-12)
+        r = _random_sigmas(1)[0]
+        # the MRP subtraction is the DCM product's attitude, in the short set
+        np.testing.assert_allclose(mrp.relative(s, r), mrp.from_dcm(mrp.dcm(s) @ mrp.dcm(r).T), atol=1e-10)
 
 
 def test_mrp_kinematics_are_the_dcm_kinematics_and_j_dot_its_derivative():

@@ -75,3 +75,25 @@ def test_without_basilisk_the_backend_names_the_package_and_the_rest_flies(monke
         run(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), SHORT))
     rec = run(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), dict(SHORT, **{"plant.backend": "structured"})))
     assert metrics(rec)["status"] == "ok"
+
+
+# the reference starts at 177 deg and the craft 8 deg further, past 180: they start in opposite MRP sets;
+# the frame then turns past 180 deg again during the tracking
+SWITCH = {"spacecraft.sigma_start": [0.0, 0.0, 0.98], "initial_errors.attitude_deg": [0.0, 0.0, 8.0],
+          "spacecraft.sigma_target": [0.5, 0.5, 0.5], "spacecraft.track_rate_dps": [0.3, 0.3, 0.3],
+          "scenario.duration": 400.0}
+
+
+def test_across_the_shadow_set_on_basilisk_the_law_keeps_tracking(monkeypatch):
+    """The craft and its reference in opposite MRP sets, and a switch of each later: the law, taking
+    the measured sigma in the set nearest sigma_r, tracks through both. The same law differencing
+    the MRPs as they come (s = sigma - sigma_r across sets) loses control."""
+    sc = Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), SWITCH)
+    rec = run(sc)
+    m = metrics(rec)
+    assert np.dot(rec.x[0, 0:3], rec.ref[0, 0:3]) < 0                       # opposite sets at t = 0
+    jumps = lambda s: int((np.linalg.norm(np.diff(s, axis=0), axis=1) > 0.5).sum())     # sigma -> shadow  # noqa: E731
+    assert jumps(rec.ref[:, 0:3]) >= 1 and jumps(rec.x[:, 0:3]) >= 1
+    assert m["status"] == "ok" and m["final_error_deg"] <= 0.05, m
+    monkeypatch.setattr(mrp, "nearest_set", lambda sigma, sigma_ref: np.asarray(sigma, dtype=float))
+    assert metrics(run(sc))["status"] == "diverged"

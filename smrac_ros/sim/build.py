@@ -276,6 +276,10 @@ def build(sc: Scenario, cache=None) -> RunObjects:
     batched simulator builds many members on one reference; the design solve is most of a
     build's cost, the gains' Lyapunov solve most of the rest).
     """
+    if sc["system.name"] != "aircraft" or sc["system.module"]:
+        # the aircraft's stack (nodes, run_all, replay, the batch, campaigns): other systems fly in simulate
+        raise ScenarioError(f"system.name: {sc['system.module'] or sc['system.name']!r} flies in simulate (no ROS) so far; "
+                            "the nodes, run_all, the batch and the campaigns fly the aircraft")
     nominal, truth = known_and_true(sc)
     if cache is None:
         man = maneuver(sc, nominal)

@@ -1,6 +1,6 @@
 """SMRAC on the spacecraft: the core law on sigma (MRPs), omega, eta (wheel speeds, or none).
 
-The one thing the craft adds to the core is the MRP set. The plant stores |sigma| <= 1 and so does
+The one thing the craft adds to the core is the MRP set. The plant stores sigma of norm <= 1 and so does
 the reference, but near 180 deg the two can sit in different sets while the attitudes are close,
 and s = sigma - sigma_r would then be large. The law therefore takes the measured sigma in the set
 nearest sigma_r (``mrp.nearest_set``): both MRPs describe the same attitude and J(sigma) omega is

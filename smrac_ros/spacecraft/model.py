@@ -13,7 +13,7 @@ With three balanced reaction wheels (``wheels``; Basilisk's ``BalancedWheels``, 
 includes the wheels) and u the body torque they put on the hub (u = -G_s u_s, u_s the motor
 torques), I_RW omega' = -omega x (I omega + G_s J_s Omega) + u + d with I_RW = I - J_s G_s G_s^T:
 A = -I_RW^-1 C(I), B = I_RW^-1, H = -I_RW^-1 omega x (G_s J_s Omega) and eta = the wheel speeds
-Omega (Schaub and Junkins, Sec. 4.4; the facts measured in shared/basilisk agree to 2e-14).
+Omega (Schaub and Junkins' balanced-wheel equations; Basilisk's agree with them to 2e-14).
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ def rate_inertia(I, wheels: Optional[Wheels] = None) -> np.ndarray:
 
 
 def a_matrix(I, d_torque=None, wheels: Optional[Wheels] = None) -> np.ndarray:
-    """A (3, 7) = [-I_RW^-1 C(I) | I_RW^-1 d / BIAS]: the class's A for ``regressor``."""
+    """A (3, 7) = ``[-I_RW^-1 C(I) | I_RW^-1 d / BIAS]``: the class's A for ``regressor``."""
     I_inv = np.linalg.inv(rate_inertia(I, wheels))
     d = np.zeros(3) if d_torque is None else np.asarray(d_torque, dtype=float)
     return np.column_stack([-I_inv @ gyroscopic_coefficients(I), I_inv @ d / BIAS])

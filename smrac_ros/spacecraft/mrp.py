@@ -2,10 +2,10 @@
 
 sigma = e tan(Phi / 4) for a rotation of principal angle Phi about the unit axis e. The DCM [BN]
 (components in N -> components in B) is ``dcm(sigma)``; the kinematics are
-sigma' = J(sigma) omega with J = B(sigma) / 4 and B(sigma) = (1 - |sigma|^2) I + 2 [sigma x] +
+sigma' = J(sigma) omega with J = B(sigma) / 4 and B(sigma) = (1 - s^2) I + 2 [sigma x] +
 2 sigma sigma^T (the class's Eq. 1, as Basilisk integrates it). ``shadow(sigma)`` =
--sigma / |sigma|^2 is the other MRP of the same attitude; every sigma this package stores is the
-one with |sigma| <= 1 (Basilisk switches after each integration step, and so does our plant).
+-sigma / s^2 (s = the norm of sigma) is the other MRP of the same attitude; every sigma this package stores is the
+one with s <= 1 (Basilisk switches after each integration step, and so does our plant).
 """
 
 from __future__ import annotations
@@ -60,13 +60,13 @@ def J_dot(sigma, sigma_dot) -> np.ndarray:
 
 
 def shadow(sigma) -> np.ndarray:
-    """The shadow MRP -sigma / |sigma|^2 (the same attitude)."""
+    """The shadow MRP ``-sigma / abs(sigma)^2`` (the same attitude)."""
     s = np.asarray(sigma, dtype=float)
     return -s / float(s @ s)
 
 
 def short_set(sigma) -> np.ndarray:
-    """sigma, or its shadow when |sigma| > 1 (the set every stored sigma is in)."""
+    """sigma, or its shadow when ``abs(sigma) > 1`` (the set every stored sigma is in)."""
     s = np.asarray(sigma, dtype=float)
     return shadow(s) if float(s @ s) > 1.0 else s
 
@@ -92,7 +92,7 @@ def dcm(sigma) -> np.ndarray:
 
 
 def from_dcm(C) -> np.ndarray:
-    """sigma with |sigma| <= 1 of the DCM ``C`` (Shepperd's method for the quaternion, then
+    """sigma with ``abs(sigma) <= 1`` of the DCM ``C`` (Shepperd's method for the quaternion, then
     sigma = beta_vec / (1 + beta_0) with beta_0 >= 0)."""
     C = np.asarray(C, dtype=float)
     tr = np.trace(C)
@@ -122,12 +122,22 @@ def from_axis_angle(rotation_vector) -> np.ndarray:
 
 
 def relative(sigma_BN, sigma_RN) -> np.ndarray:
-    """sigma_BR, the attitude of B relative to R, |sigma_BR| <= 1 ([BR] = [BN][RN]^T)."""
-    return from_dcm(dcm(sigma_BN) @ dcm(sigma_RN).T)
+    """sigma_BR, the attitude of B relative to R, ``abs(sigma_BR) <= 1`` ([BR] = [BN][RN]^T).
+
+    Schaub and Junkins' MRP subtraction, ((1 - r^2) b - (1 - b^2) r + 2 b x r) / (1 + r^2 b^2 + 2 r.b)
+    with b = sigma_BN, r = sigma_RN; where its denominator vanishes (B and R 180 deg apart in these
+    sets) it goes through the DCMs instead.
+    """
+    b, r = np.asarray(sigma_BN, dtype=float), np.asarray(sigma_RN, dtype=float)
+    b2, r2, rb = float(b @ b), float(r @ r), float(r @ b)
+    den = 1.0 + r2 * b2 + 2.0 * rb
+    if abs(den) < 1e-6:
+        return from_dcm(dcm(b) @ dcm(r).T)
+    return short_set(((1.0 - r2) * b - (1.0 - b2) * r + 2.0 * cross(b, r)) / den)
 
 
 def principal_angle(sigma) -> float:
-    """Phi = 4 atan |sigma| [rad] (in [0, pi] for the short set)."""
+    """Phi = 4 atan ``abs(sigma)`` [rad] (in [0, pi] for the short set)."""
     return 4.0 * math.atan(float(np.linalg.norm(sigma)))
 
 

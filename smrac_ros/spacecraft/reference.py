@@ -6,12 +6,12 @@ rotating frame (as Basilisk's attitude-guidance scenarios point at a frame that 
 - the slew, t in [t_s, t_s + T_s]: theta goes 0 -> Phi (the principal angle from sigma_start to
   sigma_target about their eigenaxis e) along the quintic 10 t^3 - 15 t^4 + 6 t^5 (rest to rest:
   zero rate and acceleration at both ends);
-- the tracking, from t_t: the frame turns about the fixed axis a = w / |w| at |w|, its rate ramped
+- the tracking, from t_t: the frame turns about the fixed axis a = w / norm(w) at norm(w), its rate ramped
   from 0 with the same quintic over T_r.
 
 Each rotation is about a fixed axis, so the reference's body rate is exact: omega_r = theta' e
 during the slew, psi' a during the tracking (the two phases must not overlap), and
-omega_r' = theta'' e or psi'' a. sigma_r is the short-set MRP of [RN] (|sigma_r| <= 1): it switches
+omega_r' = theta'' e or psi'' a. sigma_r is the short-set MRP of [RN] (norm at most 1): it switches
 to the shadow set where the frame passes 180 deg, and sigma_r' = J(sigma_r) omega_r holds on both
 sides (the test checks it by differences away from the switch).
 """

@@ -22,6 +22,7 @@ from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.controller import SpacecraftController
 from smrac_ros.spacecraft.plant import SpacecraftPlant
 from smrac_ros.spacecraft.reference import SlewAndTrack
+from smrac_ros import systems
 from smrac_ros.systems import RunObjects, System, SystemRecord, run_system
 
 RPM = 2.0 * math.pi / 60.0
@@ -47,7 +48,7 @@ def error_deg(x, ref_vector) -> float:
     return math.degrees(mrp.error_angle(x[0:3], ref_vector[0:3]))
 
 
-def _params(sc: Scenario, inertia, truth: bool) -> scm.SpacecraftParams:
+def _params(sc: Scenario, inertia) -> scm.SpacecraftParams:
     wheels = None
     if sc["spacecraft.wheels"]:
         wheels = scm.Wheels(np.eye(3), sc["spacecraft.wheel_js"], sc["spacecraft.wheel_torque_max_nm"],
@@ -79,7 +80,7 @@ def build(sc: Scenario) -> SpacecraftObjects:
         I_true = scm.perturbed_inertia(I_nom, sc["perturbation.fraction"], sc["perturbation.seed"])
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    known, truth = _params(sc, I_nom, False), _params(sc, I_true, True)
+    known, truth = _params(sc, I_nom), _params(sc, I_true)
     ref = SlewAndTrack(sc["spacecraft.sigma_start"], sc["spacecraft.sigma_target"], sc["spacecraft.slew_start_s"],
                        sc["spacecraft.slew_duration_s"], np.radians(sc["spacecraft.track_rate_dps"]),
                        sc["spacecraft.track_start_s"], sc["spacecraft.track_ramp_s"])
@@ -140,16 +141,10 @@ def run(sc: Scenario) -> SystemRecord:
 
 
 def metrics(rec: SystemRecord) -> Dict[str, float]:
-    """The numbers issue 22 judges: the tracking phase's RMS error, the final error (the largest
-    over the last ``FINAL_WINDOW_S``), the peak error, the peak torque command, and the B_hat error."""
-    e = rec.error
-    t = rec.t
-    track = t >= rec.meta["track_start"]
-    final = t >= t[-1] - FINAL_WINDOW_S
-    return {"status": rec.meta["status"],
-            "peak_error_deg": float(e.max()),
-            "track_rms_deg": float(np.sqrt(np.mean(e[track] ** 2))) if track.any() else float("nan"),
-            "final_error_deg": float(e[final].max()),
-            "peak_torque_nm": float(np.abs(rec.u).max()),
-            "B_error_initial": float(np.linalg.norm(rec.B_hat[0] - rec.B_true)),
-            "B_error_final": float(np.linalg.norm(rec.B_hat[-1] - rec.B_true))}
+    """The numbers issue 22 judges, in degrees and N m: the tracking phase's RMS attitude error, the
+    final error (the largest over the last ``FINAL_WINDOW_S``), the peak error, the peak torque
+    command, and ``norm(B_hat - B_true)`` (Frobenius) at the start and the end (``smrac_ros.systems.metrics``)."""
+    m = systems.metrics(rec, rec.meta["track_start"], FINAL_WINDOW_S)
+    return {"status": m["status"], "peak_error_deg": m["peak_error"], "track_rms_deg": m["track_rms"],
+            "final_error_deg": m["final_error"], "peak_torque_nm": m["peak_input"],
+            "B_error_initial": m["B_error_initial"], "B_error_final": m["B_error_final"]}

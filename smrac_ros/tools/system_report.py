@@ -11,8 +11,6 @@ import json
 from pathlib import Path
 from typing import Dict, Sequence
 
-import numpy as np
-
 from smrac_ros.systems import System, SystemRecord, metrics
 
 

@@ -1,0 +1,37 @@
+# spacecraft_disturbed.yaml under Basilisk's own mrpFeedback with its integral term (controller.law: mrp_feedback),
+# called each period in the same loop, told the same 30 %-wrong inertia. Gains of bench/tune_spacecraft.py: SMRAC's
+# bandwidth (K = 4 lambda a I_max = 36, P = (lambda + a) I_max = 180 with a = lambda = 0.1 rad/s, I_max 900 kg m^2),
+# then Ki from its grid on seeds 1000-1009 (1e-4; Basilisk's example: K 3.5, P 30, Ki 2e-4, the schema's
+# defaults). SMRAC's keys below are unused. Manual: "The spacecraft".
+/**:
+  ros__parameters:
+    system: {name: spacecraft}
+    scenario: {name: spacecraft_mrp_feedback, duration: 600.0, control_rate_hz: 10.0, plant_substeps: 1, departure_deg: 45.0}
+    plant: {backend: basilisk}
+    perturbation: {fraction: 0.3, seed: 1}
+    initial_errors: {attitude_deg: [5.0, -5.0, 5.0], body_rates_dps: [0.1, -0.1, 0.1]}
+    spacecraft:
+      inertia: [900.0, 0.0, 0.0, 0.0, 800.0, 0.0, 0.0, 0.0, 600.0]
+      torque_max_nm: [1.0, 1.0, 1.0]
+      disturbance_nm: [0.25, -0.25, 0.1]
+      sigma_start: [0.1, 0.2, -0.3]
+      sigma_target: [-0.3, 0.4, 0.2]
+      slew_start_s: 10.0
+      slew_duration_s: 120.0
+      track_start_s: 200.0
+      track_ramp_s: 30.0
+      track_rate_dps: [0.2, -0.1, 0.3]
+    controller:
+      law: mrp_feedback
+      mrp_K: 36.0
+      mrp_P: 180.0
+      mrp_Ki: 0.0001
+      Am_diag: [-0.1, -0.1, -0.1]
+      lam: 0.1
+      R_diag: [1.0, 1.0, 1.0]
+      Gamma1_diag: [1.0, 1.0, 1.0]
+      Gamma2_diag: [0.1, 0.1, 0.1]
+      adapt: true
+      nu: 0.0
+      dead_zone: [0.0, 0.0, 0.0]
+      saturation_freeze: true

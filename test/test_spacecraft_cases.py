@@ -1,0 +1,56 @@
+"""The shipped spacecraft cases: what each config changes, and issue 22's per-member targets on one
+member each (the comparison over more members is bench/spacecraft_compare.py's, quoted in the manual):
+on Basilisk's hub the disturbed case stays in control, ends within 0.05 deg, and tracks at least 3x
+closer than Basilisk's own mrpFeedback with its integral term at the same peak torque; with wheels,
+inside their torque and speed limits."""
+import numpy as np
+import pytest
+
+from smrac_ros.scenario import Scenario, shipped_config
+from smrac_ros.spacecraft.simulate import RPM, build, metrics, run
+
+CASES = ("spacecraft_ideal", "spacecraft_disturbed", "spacecraft_no_adaptation")
+
+
+def _values(name):
+    return Scenario.from_yaml(shipped_config(f"{name}.yaml")).values
+
+
+@pytest.mark.parametrize("wheels", ["", "_wheels"])
+def test_each_case_differs_from_the_disturbed_one_only_where_it_says(wheels):
+    base = _values(f"spacecraft_disturbed{wheels}")
+    want = {"spacecraft_ideal": {"initial_errors.attitude_deg", "initial_errors.body_rates_dps", "spacecraft.disturbance_nm"},
+            "spacecraft_no_adaptation": {"controller.adapt"}}
+    for case, keys in want.items():
+        other = _values(case + wheels)
+        differ = {k for k in base if k != "scenario.name" and np.any(np.asarray(base[k]) != np.asarray(other[k]))}
+        assert differ == keys, case + wheels
+
+
+def test_the_tuned_baselines_fly_the_disturbed_case_and_change_only_their_own_gains():
+    base = _values("spacecraft_disturbed")
+    for name, law in (("spacecraft_mrp_feedback", "mrp_feedback"), ("spacecraft_mrp_steering", "mrp_steering")):
+        other = _values(name)
+        assert other["controller.law"] == law
+        differ = {k for k in base if k != "scenario.name" and np.any(np.asarray(base[k]) != np.asarray(other[k]))}
+        assert all(k == "controller.law" or k.startswith(("controller.mrp_", "controller.servo_")) for k in differ), differ
+
+
+def test_on_basilisk_smrac_ends_within_005_deg_and_tracks_3x_closer_than_tuned_mrp_feedback():
+    over = {"perturbation.seed": 2}
+    ours = metrics(run(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), over)))
+    theirs = metrics(run(Scenario.from_yaml(shipped_config("spacecraft_mrp_feedback.yaml"), over)))
+    assert ours["status"] == theirs["status"] == "ok"
+    assert ours["final_error_deg"] <= 0.05
+    assert ours["peak_torque_nm"] == pytest.approx(theirs["peak_torque_nm"], rel=0.01)     # both at the torquer's limit
+    assert 3.0 * ours["track_rms_deg"] <= theirs["track_rms_deg"], (ours, theirs)
+
+
+def test_with_wheels_the_law_stays_inside_their_limits_and_ends_within_005_deg():
+    sc = Scenario.from_yaml(shipped_config("spacecraft_disturbed_wheels.yaml"))
+    rec = run(sc)
+    m = metrics(rec)
+    wheels = build(sc).truth.wheels
+    assert m["status"] == "ok" and m["final_error_deg"] <= 0.05, m
+    assert np.abs(rec.applied).max() <= wheels.torque_max + 1e-12
+    assert np.abs(rec.eta).max() < sc["spacecraft.wheel_speed_max_rpm"] * RPM
