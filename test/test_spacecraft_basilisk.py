@@ -21,15 +21,19 @@ SHORT = {"scenario.duration": 60.0}          # the initial error and half the sl
 
 
 def test_basilisks_hub_is_our_rk4_of_the_class_step_for_step():
-    """A full inertia, a disturbance and a varying torque through a 180-deg tumble (set switches):
-    Basilisk's Spacecraft and SpacecraftPlant agree to round-off over 2,000 periods."""
+    """A full inertia, a disturbance and a varying torque through a tumble past 180 deg (a set
+    switch): Basilisk's Spacecraft and SpacecraftPlant agree to round-off over 2,000 periods."""
     truth = scm.SpacecraftParams(I_FULL, np.full(3, 5.0))
     x0, d = [0.3, -0.5, 0.6, 0.01, 0.03, -0.02], np.array([0.25, -0.25, 0.1])
     ours, theirs = SpacecraftPlant(truth, x0, d, 2), BasiliskPlant(truth, x0, d, 0.1, 2)
+    switches, before = 0, ours.x[0:3].copy()
     for k in range(2000):
         u = np.array([math.sin(0.01 * k), 0.5 * math.cos(0.02 * k), -0.3]) * 0.5
         a, b = ours.step(u, 0.1), theirs.step(u, 0.1)
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-12, err_msg=f"period {k}")
+        switches += np.linalg.norm(a[0:3] - before) > 0.5
+        before = a[0:3].copy()
+    assert switches >= 1
 
 
 def test_the_shipped_disturbed_case_flies_the_same_on_basilisk_and_on_our_plant():
