@@ -47,7 +47,6 @@ class RunObjects:
     x0: np.ndarray
     A_true: np.ndarray
     B_true: np.ndarray
-    extra: Dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

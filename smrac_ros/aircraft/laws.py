@@ -64,6 +64,7 @@ class FixedEstimates:
         self.A_hat, self.B_hat = A_0.copy(), B_0.copy()
         self.law = law
         self.gains = SimpleNamespace(adapt=False)        # what /diagnostics reports as "adaptation"
+        self.learns = False                              # set by a law that learns its model: adapt may change
         self.saturated = np.zeros(3, dtype=bool)
         self.projection_active = False
         self.dead_zone_active = False
@@ -78,7 +79,12 @@ class FixedEstimates:
         self._sigma_min = _sigma_min3(B_hat)
 
     def retune(self, **changes) -> None:
-        raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(sorted(changes))})")
+        """A law that learns its model may switch the learning (``adapt``); no law here has other gains."""
+        others = sorted(set(changes) - ({"adapt"} if self.learns else set()))
+        if others:
+            raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(others)})")
+        if "adapt" in changes:
+            self.gains.adapt = bool(changes["adapt"])
 
 
 class _OuterLoop:
@@ -259,15 +265,7 @@ class IncrementalSmracController(IndiController):
         half = float(box_fraction) * np.abs(self.B_0)
         self._B_lo, self._B_hi = self.B_0 - half, self.B_0 + half
         self.estimates.gains = SimpleNamespace(adapt=bool(adapt))
-        self.estimates.retune = self._retune
-
-    def _retune(self, **changes) -> None:
-        """``adapt`` is the one gain this law has to change while running (learning on or off)."""
-        others = sorted(set(changes) - {"adapt"})
-        if others:
-            raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(others)})")
-        if "adapt" in changes:
-            self.estimates.gains.adapt = bool(changes["adapt"])
+        self.estimates.learns = True
 
     def step_estimates(self, dt: float, u, surfaces=None) -> None:
         """INDI's filters, then one estimator sample on this step's measured state and surface positions."""

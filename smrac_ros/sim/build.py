@@ -13,8 +13,8 @@ from smrac_ros.aircraft.estimates import EstimatesFileError, load_estimates
 from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSpec
 from smrac_ros.aircraft.plant import ActuatedPlant, AircraftPlant, FaultSpec
 from smrac_ros.aircraft.sensors import Sensors, SensorSpec
-from smrac_ros.core import SmracGains
 from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, SAMPLED_DATA_LAWS, Scenario, ScenarioError
+from smrac_ros.sim.gains import gains, scenario_key
 
 
 def identified_f16(sc: Scenario):
@@ -155,41 +155,6 @@ def maneuver(sc: Scenario, nominal: ac.AircraftParams) -> HeldInputReference:
     return HeldInputReference(design(sc, nominal), sc.dt_ns, sc["scenario.plant_substeps"])
 
 
-GAIN_KEYS = ("controller.law", "controller.Am_diag", "controller.lam", "controller.R_diag", "controller.Gamma1_diag",
-             "controller.Gamma2_diag", "controller.nu", "controller.dead_zone", "controller.adapt", "controller.b_floor",
-             "controller.propagate_inverse", "controller.hedge", "controller.e_mod", "controller.normalize",
-             "controller.box_fraction", "controller.filter_bandwidth_rad_s")
-
-
-def _key(sc: Scenario, keys) -> tuple:
-    return tuple(tuple(v) if isinstance(v, list) else v for v in (sc[k] for k in keys))
-
-
-def gains(sc: Scenario, cache=None) -> SmracGains:
-    """SmracGains from the controller.* keys (errors re-raised naming the scenario key).
-
-    ``cache``: an optional dict keeping the gains of each distinct set of controller keys
-    (SmracGains is immutable; its construction solves the Lyapunov equation and checks it).
-    """
-    if cache is not None:
-        key = ("gains",) + _key(sc, GAIN_KEYS)
-        if key not in cache:
-            cache[key] = gains(sc)
-        return cache[key]
-    floor = sc["controller.b_floor"]
-    try:
-        return SmracGains(np.diag(sc["controller.Am_diag"]), sc["controller.lam"], np.diag(sc["controller.R_diag"]),
-                          np.diag(sc["controller.Gamma1_diag"]), np.diag(sc["controller.Gamma2_diag"]),
-                          nu=sc["controller.nu"], dead_zone=np.array(sc["controller.dead_zone"]),
-                          adapt=sc["controller.adapt"] and sc["controller.law"] != "dynamic_inversion", b_floor=floor if floor > 0 else None,
-                          propagate_inverse=sc["controller.propagate_inverse"], hedge=sc["controller.hedge"],
-                          e_mod=sc["controller.e_mod"], normalize=sc["controller.normalize"],
-                          box_fraction=sc["controller.box_fraction"] or None,
-                          filter_bandwidth=sc["controller.filter_bandwidth_rad_s"])
-    except ValueError as exc:
-        raise ScenarioError(f"controller.{exc}") from None
-
-
 def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):
     """The law of ``controller.law`` on the known model (an ``AircraftController`` for SMRAC and dynamic
     inversion, starting from the nominal model or ``controller.initial_estimates_file``; an
@@ -252,7 +217,7 @@ PERTURBATION_KEYS = ("perturbation.seed", "perturbation.fraction", "perturbation
 
 def reference_key(sc: Scenario) -> tuple:
     """What the reference of a scenario depends on (the nominal model, the maneuver, the period)."""
-    return _key(sc, REFERENCE_KEYS + (PERTURBATION_KEYS if sc["plant.backend"] == "jsbsim" else ()))
+    return scenario_key(sc, REFERENCE_KEYS + (PERTURBATION_KEYS if sc["plant.backend"] == "jsbsim" else ()))
 
 
 @dataclass

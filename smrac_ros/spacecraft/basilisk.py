@@ -25,6 +25,7 @@ import numpy as np
 
 from smrac_ros.errors import SetupError
 from smrac_ros.spacecraft import mrp
+from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft.model import SpacecraftParams
 from smrac_ros.spacecraft.reference import AttitudeSample
 
@@ -198,7 +199,6 @@ class BasiliskBaseline:
         self._reset = False
         self.k = 0
         # what the loop records as the law's model: the known one, which these laws never change
-        from smrac_ros.spacecraft import model as scm
         self.estimates = SimpleNamespace(A_hat=scm.a_matrix(known.inertia), B_hat=scm.b_matrix(known.inertia))
 
     def step_estimates(self, dt: float, u, applied=None) -> None:

@@ -17,10 +17,6 @@ from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.reference import AttitudeSample
 
-DIAGNOSTIC_LABELS = ("y_1", "y_2", "y_3", "V_y", "dead_zone_active", "projection_active",
-                     "sat_1", "sat_2", "sat_3", "sigma_min_B_hat")
-
-
 class SpacecraftController:
     """SMRAC (Eq. 17, adaptive laws 21-25, 32) with the torque limits and the MRP set handled.
 
@@ -47,7 +43,6 @@ class SpacecraftController:
                            np.abs(known.wheels.G_s).sum(axis=1) * known.wheels.torque_max, dtype=float)
         self.smrac = SmracController(scm.structured_model(known), gains, self.A_0, self.B_0,
                                      u_min=-limit, u_max=limit, sample_time=sample_time)
-        self.diagnostic_labels = DIAGNOSTIC_LABELS
         self.law = "smrac" if gains.adapt else "dynamic_inversion"
         self.saturation_freeze = bool(saturation_freeze)
 
@@ -65,10 +60,3 @@ class SpacecraftController:
         if self.saturation_freeze and self.smrac.saturated.any():
             return
         self.smrac.step_estimates(dt, u, applied)
-
-    def diagnostics(self) -> np.ndarray:
-        """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]."""
-        c = self.smrac
-        y = c.last.y
-        return np.array(y.tolist() + [float(y @ c.P @ y), float(c.dead_zone_active), float(c.projection_active)]
-                        + [float(v) for v in c.saturated] + [c.min_singular_value_B_hat()])

@@ -10,17 +10,17 @@ in the same loop. ``SYSTEM`` is the spacecraft as a plug-in (``smrac_ros.systems
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Dict
 
 import numpy as np
 
-from smrac_ros.core import SmracGains
 from smrac_ros.scenario import Scenario, ScenarioError
 from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.controller import SpacecraftController
 from smrac_ros.spacecraft.plant import SpacecraftPlant
+from smrac_ros.sim.gains import gains
 from smrac_ros.spacecraft.reference import SlewAndTrack
 from smrac_ros import systems
 from smrac_ros.systems import RunObjects, System, SystemRecord, run_system
@@ -33,7 +33,6 @@ FINAL_WINDOW_S = 10.0          # "final error": the largest error over the last 
 class SpacecraftObjects:
     """What one run is made of."""
 
-    scenario: Scenario
     known: scm.SpacecraftParams
     truth: scm.SpacecraftParams
     reference: SlewAndTrack
@@ -54,18 +53,6 @@ def _params(sc: Scenario, inertia) -> scm.SpacecraftParams:
         wheels = scm.Wheels(np.eye(3), sc["spacecraft.wheel_js"], sc["spacecraft.wheel_torque_max_nm"],
                             sc["spacecraft.wheel_speed_max_rpm"] * RPM)
     return scm.SpacecraftParams(np.asarray(inertia, dtype=float), np.asarray(sc["spacecraft.torque_max_nm"], float), wheels)
-
-
-def gains(sc: Scenario) -> SmracGains:
-    """``controller.*`` as SMRAC's gains (a bad one names its key)."""
-    try:
-        return SmracGains(np.diag(sc["controller.Am_diag"]), sc["controller.lam"], np.diag(sc["controller.R_diag"]),
-                          np.diag(sc["controller.Gamma1_diag"]), np.diag(sc["controller.Gamma2_diag"]),
-                          nu=sc["controller.nu"], dead_zone=np.array(sc["controller.dead_zone"]),
-                          adapt=sc["controller.adapt"] and sc["controller.law"] != "dynamic_inversion",
-                          hedge=sc["controller.hedge"], box_fraction=sc["controller.box_fraction"] or None)
-    except ValueError as exc:
-        raise ScenarioError(f"controller.{exc}") from None
 
 
 def build(sc: Scenario) -> SpacecraftObjects:
@@ -109,14 +96,14 @@ def build(sc: Scenario) -> SpacecraftObjects:
                                 servo_integral_limit=sc["controller.servo_integral_limit"])
     else:
         ctrl = SpacecraftController(known, gains(sc), dt, sc["controller.saturation_freeze"])
-    return SpacecraftObjects(sc, known, truth, ref, plant, ctrl, x0, d)
+    return SpacecraftObjects(known, truth, ref, plant, ctrl, x0, d)
 
 
 def run_objects(sc: Scenario) -> RunObjects:
     """``build`` as the generic loop takes it (``smrac_ros.systems.RunObjects``)."""
     o = build(sc)
     return RunObjects(o.plant, o.reference, o.controller, o.x0, scm.a_matrix(o.truth.inertia, o.d_torque, o.truth.wheels),
-                      scm.b_matrix(o.truth.inertia, o.truth.wheels), extra={"objects": o})
+                      scm.b_matrix(o.truth.inertia, o.truth.wheels))
 
 
 SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"),
@@ -130,11 +117,8 @@ def run(sc: Scenario) -> SystemRecord:
     """The spacecraft in the generic sampled-data loop (``smrac_ros.systems.run_system``); a run
     whose attitude error passes ``scenario.departure_deg`` ends ``diverged``. With wheels, eta is
     their speeds."""
-    system = SYSTEM
-    if sc["spacecraft.wheels"]:
-        system = System(**{**SYSTEM.__dict__, "eta_labels": ("Omega_1", "Omega_2", "Omega_3")})
-    system = System(**{**system.__dict__, "departure": sc["scenario.departure_deg"]})
-    rec = run_system(system, sc)
+    eta_labels = ("Omega_1", "Omega_2", "Omega_3") if sc["spacecraft.wheels"] else ()
+    rec = run_system(replace(SYSTEM, eta_labels=eta_labels, departure=sc["scenario.departure_deg"]), sc)
     rec.meta.update({"law": sc["controller.law"], "backend": sc["plant.backend"],
                      "track_start": sc["spacecraft.track_start_s"]})
     return rec
