@@ -7,7 +7,8 @@
 # Gains for this system:
 # A_m = -0.1, lambda = 0.1 (the design bandwidth, 0.1 rad/s), Gamma1 / Gamma2 of bench/tune_spacecraft.py
 # (B's entries are about 1e-3 here: Gamma2 0.1, against the aircraft's 1e4), the adaptation held while the
-# 1 N m torquer saturates.
+# 1 N m torquer saturates, and B_hat kept within +-50 % of the inverse inertia's scale (a projection that
+# binds only where a slew asks more than the torquer gives: campaign_spacecraft.yaml's member 17).
 # Manual: "The spacecraft".
 /**:
   ros__parameters:
@@ -38,3 +39,4 @@
       nu: 0.0
       dead_zone: [0.0, 0.0, 0.0]
       saturation_freeze: true
+      box_fraction: 0.5         # B_hat within B_0 +- 50 % of the inverse inertia (the spacecraft boxes B only)

@@ -35,3 +35,4 @@
       nu: 0.0
       dead_zone: [0.0, 0.0, 0.0]
       saturation_freeze: true
+      box_fraction: 0.5         # B_hat within B_0 +- 50 % of the inverse inertia (the spacecraft boxes B only)

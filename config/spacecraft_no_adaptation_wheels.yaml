@@ -1,6 +1,7 @@
 # spacecraft_no_adaptation.yaml with three balanced reaction wheels (spin axes the body axes, J_s 0.1 kg m^2,
-# an HR16's 0.2 N m and 6000 rpm) in place of the torquer; the hub inertia includes them. Flown on our own
-# plant (plant.backend: structured): Basilisk's wheels are not wired yet. Sized to the wheels: the slew takes
+# an HR16's 0.2 N m and 6000 rpm) in place of the torquer; the hub inertia includes them. Flown on Basilisk
+# (plant.backend: basilisk: its hub with a ReactionWheelStateEffector, equal to our RK4 plant step for step,
+# test_spacecraft_basilisk.py). Sized to the wheels: the slew takes
 # 300 s (to stay inside the wheels' 0.2 N m) and the tracking starts at 400 s; the disturbance is a fifth of the hub
 # case's (0.05 / -0.05 / 0.02 N m): a constant torque fills the wheels' momentum (0.25 N m would pass their
 # 63 N m s at 6000 rpm in 250 s; no momentum dumping is modelled).
@@ -8,7 +9,7 @@
   ros__parameters:
     system: {name: spacecraft}
     scenario: {name: spacecraft_no_adaptation_wheels, duration: 900.0, control_rate_hz: 10.0, plant_substeps: 1, departure_deg: 45.0}
-    plant: {backend: structured}
+    plant: {backend: basilisk}
     perturbation: {fraction: 0.3, seed: 1}
     initial_errors: {attitude_deg: [5.0, -5.0, 5.0], body_rates_dps: [0.1, -0.1, 0.1]}
     spacecraft:
@@ -38,3 +39,4 @@
       nu: 0.0
       dead_zone: [0.0, 0.0, 0.0]
       saturation_freeze: true
+      box_fraction: 0.5         # B_hat within B_0 +- 50 % of the inverse inertia (the spacecraft boxes B only)

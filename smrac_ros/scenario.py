@@ -188,14 +188,14 @@ SCHEMA: Tuple[Field, ...] = (
           "e^(-a T) of a constant uncertainty, so a T << 1 (bench/tune_laws.py's pick) [rad/s]", 0.1, 1e5),
     Field("controller.l1_predictor_input", "str", "measured", "L1: what drives the predictor's B0 delta: the "
           "measured surface positions, or the command (the classic form)", choices=("measured", "command")),
-    Field("controller.Am_diag", "floats", [-6.0, -6.0, -6.0], "Diagonal of the Hurwitz A_m", -1e4, 0.0, 3),
+    Field("controller.Am_diag", "floats", [-6.0, -6.0, -6.0], "Diagonal of the Hurwitz A_m", -1e4, 0.0, None),
     Field("controller.lam", "float", 2.0, "lambda of y = s' + lambda s", 1e-6, 1e4),
-    Field("controller.R_diag", "floats", [1.0, 1.0, 1.0], "Diagonal of R in P A_m + A_m^T P = -R", 1e-12, 1e12, 3),
-    Field("controller.Gamma1_diag", "floats", [1000.0, 1000.0, 1000.0], "Diagonal of Gamma1 (Eq. 21)", 1e-12, 1e12, 3),
-    Field("controller.Gamma2_diag", "floats", [1e4, 1e4, 1e4], "Diagonal of Gamma2 (Eq. 22)", 1e-12, 1e12, 3),
+    Field("controller.R_diag", "floats", [1.0, 1.0, 1.0], "Diagonal of R in P A_m + A_m^T P = -R", 1e-12, 1e12, None),
+    Field("controller.Gamma1_diag", "floats", [1000.0, 1000.0, 1000.0], "Diagonal of Gamma1 (Eq. 21)", 1e-12, 1e12, None),
+    Field("controller.Gamma2_diag", "floats", [1e4, 1e4, 1e4], "Diagonal of Gamma2 (Eq. 22)", 1e-12, 1e12, None),
     Field("controller.adapt", "bool", True, "Adaptation on (False: the dynamic-inversion baseline)"),
     Field("controller.nu", "float", 0.0, "Fixed-nu leakage (Eqs. 24-25)", 0.0, 1e3),
-    Field("controller.dead_zone", "floats", [0.0, 0.0, 0.0], "Dead-zone half-widths y_dz^0 (Eq. 32) [rad/s]", 0.0, 10.0, 3),
+    Field("controller.dead_zone", "floats", [0.0, 0.0, 0.0], "Dead-zone half-widths y_dz^0 (Eq. 32) [rad/s]", 0.0, 10.0, None),
     Field("controller.b_floor", "float", 0.0, "B_hat projection floor eps in (0,1); 0 = off", 0.0, 0.999),
     Field("controller.propagate_inverse", "bool", False, "Propagate M = B_hat^-1 instead of solving"),
     Field("controller.mode", "str", "lockstep", "lockstep: act on the exact-stamp join of our plant's steps; timer: "
@@ -239,6 +239,9 @@ SCHEMA: Tuple[Field, ...] = (
           "before failing", 1.0, 3600.0),
 ) + SPACECRAFT_SCHEMA
 FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
+# the gains with one entry per degree of freedom: their length is the system's (3 for the shipped ones)
+PER_AXIS_GAINS = ("controller.Am_diag", "controller.R_diag", "controller.Gamma1_diag", "controller.Gamma2_diag",
+                  "controller.dead_zone")
 # Defaults that depend on the plant backend: JSBSim's F-16 flies with its actuators (first order,
 # 20.2 rad/s; rate limits aileron 80, rudder 120, elevator 60 deg/s) and its surface ranges
 # (aileron +-0.375, rudder +-0.524, elevator +-0.436 rad), unless the scenario sets them.
@@ -286,11 +289,25 @@ def _check(field: Field, value: Any) -> Any:
     return value
 
 
-def check_value(key: str, value: Any) -> Any:
-    """One key's value validated as in a scenario file (``ScenarioError`` naming the key)."""
+def check_field(field: Field, value: Any) -> Any:
+    """``value`` validated against ``field`` (any system's key; ``ScenarioError`` naming it)."""
+    return _check(field, value)
+
+
+def fields_of(sc: "Scenario") -> Dict[str, Field]:
+    """Every key ``sc`` takes: ``SCHEMA``'s and those of the plug-in its ``system.module`` names."""
+    return dict(FIELDS, **_plugin_fields(sc.values)[0])
+
+
+def check_value(key: str, value: Any, dof: int = 3) -> Any:
+    """One key's value validated as in a scenario file (``ScenarioError`` naming the key); ``dof``: the
+    degrees of freedom of the system flown (the length of ``PER_AXIS_GAINS``)."""
     if key not in FIELDS:
         raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
-    return _check(FIELDS[key], value)
+    value = _check(FIELDS[key], value)
+    if key in PER_AXIS_GAINS and len(value) != dof:
+        raise ScenarioError(f"{key}: expected {dof} numbers (one per degree of freedom), got {len(value)}: {value}")
+    return value
 
 
 def flatten(tree: dict, prefix: str = "") -> Dict[str, Any]:
@@ -335,13 +352,17 @@ class Scenario:
         merged = dict(flat)
         merged.update(overrides or {})
         values = {}
-        plugin = _plugin_fields(merged)
+        plugin, dof = _plugin_fields(merged)
         for key in merged:
             if key not in FIELDS and key not in plugin:
                 raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
         defaults = BACKEND_DEFAULTS.get(merged.get("plant.backend", "structured"), {})
         for f in SCHEMA + tuple(plugin.values()):
             values[f.key] = _check(f, merged[f.key]) if f.key in merged else defaults.get(f.key, f.default)
+        for key in PER_AXIS_GAINS:        # one number per degree of freedom of the system flown
+            if len(values[key]) != dof:
+                raise ScenarioError(f"{key}: expected {dof} numbers (one per degree of freedom of system "
+                                    f"{values['system.name']}), got {len(values[key])}: {values[key]}")
         _check_consistency(values)
         return cls(values)
 
@@ -435,22 +456,29 @@ def _check_consistency(v: Dict[str, Any]) -> None:
                             f"{v['maneuver.duration']} s")
 
 
-def _plugin_fields(merged: Dict[str, Any]) -> Dict[str, Field]:
-    """The keys of the plug-in ``system.module`` names (none without one); its name must be system.name's."""
+def _plugin_fields(merged: Dict[str, Any]) -> Tuple[Dict[str, Field], int]:
+    """The keys of the plug-in ``system.module`` names (none without one; its name must be system.name's),
+    and the degrees of freedom of the system flown (3 for the shipped ones)."""
     spec = merged.get("system.module", "")
     if not spec:
-        return {}
+        return {}, 3
     from smrac_ros.systems import load_module_system      # a plug-in may import this module
     system = load_module_system(_check(FIELDS["system.module"], spec))
     name = merged.get("system.name", FIELDS["system.name"].default)
     if name != system.name:
         raise ScenarioError(f"system.name: {name!r}, but system.module {spec} is the system {system.name!r}")
-    return {f.key: f for f in system.fields}
+    return {f.key: f for f in system.fields}, system.n
 
 
 def _check_system(v: Dict[str, Any]) -> None:
     """The keys that only one system takes."""
     law, backend = v["controller.law"], v["plant.backend"]
+    if v["system.module"] or v["system.name"] != "aircraft":
+        timed = [f"{k}: {v[k]}" for k in ("controller.mode", "reference.mode") if v[k] == "timer"]
+        timed += [f"plant.real_time_factor: {v['plant.real_time_factor']}"] if v["plant.real_time_factor"] > 0 else []
+        if timed:
+            raise ScenarioError(f"{', '.join(timed)}: the nodes of a system other than the aircraft run lockstep "
+                                "only (controller.mode, reference.mode: lockstep; plant.real_time_factor: 0)")
     if v["system.module"]:
         if law not in ("smrac", "dynamic_inversion") or backend != "structured":
             raise ScenarioError(f"controller.law, plant.backend: a plug-in system flies smrac or dynamic_inversion "

@@ -73,6 +73,19 @@ class System:
         Its own scenario keys, each starting with ``<name>.``.
     departure : float
         A run whose error passes this (in ``error``'s units) has lost control.
+    error_unit : str
+        ``error``'s unit (deg, m).
+    configure : callable, optional
+        ``configure(system, scenario) -> System``: what depends on the scenario (``for_scenario``).
+    describe : callable, optional
+        ``describe(scenario) -> dict``: what a record's ``meta`` says of a run besides the loop's.
+    metrics : callable, optional
+        ``metrics(record) -> dict``: the system's own numbers of a run (default: ``systems.metrics``),
+        with ``status`` and the keys ``metric_keys`` lists (the columns of a campaign's table).
+    metric_keys : tuple of str
+
+    The topics of its nodes follow the labels (``smrac_ros.ros.system_topics``); sigma, omega and
+    the input of length 3 also go out as ``Vector3Stamped``.
     """
 
     name: str
@@ -86,6 +99,47 @@ class System:
     error: Callable[[np.ndarray, np.ndarray], float]
     fields: Tuple[Any, ...] = ()
     departure: float = 45.0
+    error_unit: str = ""
+    configure: Optional[Callable[["System", Any], "System"]] = None
+    describe: Optional[Callable[[Any], Dict[str, object]]] = None
+    metrics: Optional[Callable[["SystemRecord"], Dict[str, object]]] = None
+    metric_keys: Tuple[str, ...] = ("peak_error", "track_rms", "final_error", "peak_input", "B_error_initial",
+                                    "B_error_final")
+
+    def record_metrics(self, rec: "SystemRecord") -> Dict[str, object]:
+        """The numbers of one run: ``metrics(rec)``, or the class's own (``smrac_ros.systems.metrics``)."""
+        return self.metrics(rec) if self.metrics is not None else metrics(rec)
+
+    @property
+    def n(self) -> int:
+        """The number of degrees of freedom (sigma's, omega's and the input's length)."""
+        return len(self.sigma_labels)
+
+    def for_scenario(self, sc) -> "System":
+        """The system as ``sc`` flies it: ``configure(system, sc)`` when it has one (the spacecraft's
+        wheel speeds are its eta only with wheels, its departure is ``scenario.departure_deg``)."""
+        return self.configure(self, sc) if self.configure is not None else self
+
+
+@dataclass
+class ClassSample:
+    """A reference sample of any system, rebuilt from its vector (what the nodes receive):
+    sigma_r, omega_r, omega_r_dot, each of length n."""
+
+    t: float
+    sigma_r: np.ndarray
+    omega_r: np.ndarray
+    omega_r_dot: np.ndarray
+
+    @classmethod
+    def from_vector(cls, t: float, v, n: int) -> "ClassSample":
+        v = np.asarray(v, dtype=float)
+        if v.shape != (3 * n,):
+            raise ValueError(f"a reference sample of {n} degrees of freedom has {3 * n} numbers, got {v.shape}")
+        return cls(t, v[0:n].copy(), v[n:2 * n].copy(), v[2 * n:3 * n].copy())
+
+    def as_vector(self) -> np.ndarray:
+        return np.concatenate([self.sigma_r, self.omega_r, self.omega_r_dot])
 
 
 class ClassController:
@@ -220,6 +274,7 @@ def run_system(system: System, sc, objects: Optional[RunObjects] = None) -> Syst
     arrays = {k: np.array(v, dtype=float) for k, v in rows.items()}
     arrays["eta"] = arrays["eta"].reshape(steps, -1)
     meta = {"scenario": sc["scenario.name"], "system": system.name, "dt": dt, "status": status}
+    meta.update(system.describe(sc) if system.describe is not None else {})
     return SystemRecord(A_true=o.A_true, B_true=o.B_true, meta=meta, **arrays)
 
 
@@ -257,13 +312,19 @@ def load_module_system(spec: str) -> System:
 
 
 def system_of(sc) -> System:
-    """The system a scenario flies (``system.module`` wins over ``system.name``)."""
+    """The system a scenario flies, configured for it (``system.module`` wins over ``system.name``)."""
     if sc["system.module"]:
-        return load_module_system(sc["system.module"])
+        return load_module_system(sc["system.module"]).for_scenario(sc)
     if sc["system.name"] not in SHIPPED:
         raise SystemPluginError(f"system.name: {sc['system.name']!r} has no generic loop here (the aircraft flies "
                            "smrac_ros.sim.sampled.run_sampled)")
-    return SHIPPED[sc["system.name"]]()
+    return SHIPPED[sc["system.name"]]().for_scenario(sc)
+
+
+def is_generic(sc) -> bool:
+    """True when ``sc`` flies in the generic loop and nodes (every system but the aircraft, whose
+    stack is its own: sensors, actuators, JSBSim, its laws)."""
+    return bool(sc["system.module"]) or sc["system.name"] != "aircraft"
 
 
 def metrics(rec: SystemRecord, track_start: float = 0.0, final_window: float = 10.0) -> Dict[str, object]:

@@ -54,3 +54,28 @@ def test_with_wheels_the_law_stays_inside_their_limits_and_ends_within_005_deg()
     assert m["status"] == "ok" and m["final_error_deg"] <= 0.05, m
     assert np.abs(rec.applied).max() <= wheels.torque_max + 1e-12
     assert np.abs(rec.eta).max() < sc["spacecraft.wheel_speed_max_rpm"] * RPM
+
+
+# campaign_spacecraft.yaml's member 17: an inertia 27 % above the known one about axis 1 and the disturbance
+# turned so that the slew asks 1.26 N m of the 1 N m torquer for a minute
+INFEASIBLE_SLEW = {"perturbation.seed": 1277003694, "scenario.duration": 300.0, "plant.backend": "structured",
+                   "initial_errors.attitude_deg": [-7.840071477633832, 1.1952914772200707, 3.4009876807476225],
+                   "initial_errors.body_rates_dps": [0.0713523568041371, 0.10641217880279513, -0.004584441035980769],
+                   "spacecraft.disturbance_nm": [0.2379861722363103, 0.24258057481626813, 0.13970413933065187]}
+
+
+def test_where_the_slew_asks_more_than_the_torquer_the_b_projection_keeps_control():
+    """Between the saturated stretches the error the torquer could not remove drives B_hat towards
+    zero (an ever heavier craft in the law's eyes) and unboxed SMRAC loses control; kept within
+    +-50 % of the inverse inertia's scale (the shipped controller.box_fraction) it keeps control and
+    ends within 0.05 deg. Where nothing saturates for long the box never binds (the shipped case is
+    unchanged by it: the equality below)."""
+    config = shipped_config("spacecraft_disturbed.yaml")
+    boxed = metrics(run(Scenario.from_yaml(config, INFEASIBLE_SLEW)))
+    unboxed = run(Scenario.from_yaml(config, dict(INFEASIBLE_SLEW, **{"controller.box_fraction": 0.0})))
+    assert unboxed.meta["status"] == "diverged"
+    assert boxed["status"] == "ok" and boxed["final_error_deg"] <= 0.05, boxed
+    short = {"plant.backend": "structured", "scenario.duration": 150.0}
+    a = run(Scenario.from_yaml(config, short))
+    b = run(Scenario.from_yaml(config, dict(short, **{"controller.box_fraction": 0.0})))
+    np.testing.assert_array_equal(a.u, b.u)

@@ -82,3 +82,13 @@ def test_the_shipped_systems_are_unchanged_by_the_plugin_keys():
     sc = Scenario.from_flat({})
     assert sc["system.name"] == "aircraft" and sc["system.module"] == ""
     assert system_of(Scenario.from_flat({"system.name": "spacecraft"})).name == "spacecraft"
+
+
+def test_the_per_axis_gains_take_the_systems_degrees_of_freedom():
+    """controller.Am_diag and the Gammas have one entry per degree of freedom: three for the shipped
+    systems and this plug-in, refused by name otherwise."""
+    with pytest.raises(ScenarioError, match=r"controller.Am_diag: expected 3 numbers \(one per degree of freedom "
+                                            r"of system pointmass\), got 2"):
+        Scenario.from_flat(dict(PLUGIN, **{"controller.Am_diag": [-1.0, -1.0]}))
+    with pytest.raises(ScenarioError, match=r"controller.Gamma2_diag: expected 3 numbers .* system aircraft"):
+        Scenario.from_flat({"controller.Gamma2_diag": [1.0] * 4})

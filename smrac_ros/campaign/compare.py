@@ -32,12 +32,25 @@ FAULT_CASES["rudder stuck"] = {"faults.stuck": "rudder"}
 FAULT_CASES["damage, 30 % draw"] = {"faults.derivatives_fraction": 0.3}
 
 
-def parse_laws(text: str) -> List[str]:
-    """``"smrac,indi"`` -> the laws, each known and named once (``ValueError`` naming the bad one)."""
+def known_laws(base=None) -> tuple:
+    """The laws a campaign's system flies: the aircraft's, the spacecraft's (with Basilisk's two), or
+    a plug-in's (``smrac``, ``dynamic_inversion``)."""
+    from smrac_ros.scenario import SPACECRAFT_LAWS
+    from smrac_ros.systems import is_generic
+    if base is None or not is_generic(base):
+        return tuple(LAWS)
+    return SPACECRAFT_LAWS if not base["system.module"] and base["system.name"] == "spacecraft" else (
+        "smrac", "dynamic_inversion")
+
+
+def parse_laws(text: str, base=None) -> List[str]:
+    """``"smrac,indi"`` -> the laws, each known and named once (``ValueError`` naming the bad one).
+    ``base``: the campaign's base scenario, whose system says which laws are known."""
     laws = [w.strip() for w in text.split(",") if w.strip()]
+    known = known_laws(base)
     for law in laws:
-        if law not in LAWS:
-            raise ValueError(f"--compare: unknown law {law!r} (known: {', '.join(LAWS)})")
+        if law not in known:
+            raise ValueError(f"--compare: unknown law {law!r} (known: {', '.join(known)})")
     if not laws or len(set(laws)) != len(laws):
         raise ValueError(f"--compare: a comma-separated list of distinct laws, got {text!r}")
     return laws
@@ -47,11 +60,16 @@ def _col(table, name) -> np.ndarray:
     return np.array([math.nan if v is None else v for v in table.column(name).to_pylist()], dtype=float)
 
 
-def law_row(table, margins: Optional[dict] = None) -> dict:
-    """The comparison's numbers of one law from its members table."""
+def law_row(table, margins: Optional[dict] = None, base=None) -> dict:
+    """The comparison's numbers of one law from its members table (``base``: the campaign's base
+    scenario; another system than the aircraft gets the percentiles of each of its metrics)."""
     n = table.num_rows
     in_control = int(n - _col(table, "departed").sum())
     row = {"members": n, "in_control": in_control, "passed": int(sum(table.column("passed").to_pylist()))}
+    from smrac_ros.systems import is_generic, system_of
+    if base is not None and is_generic(base):
+        row.update({k: percentiles(_col(table, k)) for k in system_of(base).metric_keys})
+        return row
     for key, name in (("peak", "all.attitude.peak"), ("turn_rms", "turn.attitude.rms"),
                       ("final", "last_2s.attitude.peak"), ("surface_rate_rms", "surface_rate_rms_dps"),
                       ("rate_limit_time", "rate_limit_time_s")):
@@ -76,9 +94,30 @@ def _fmt(p: Optional[dict], keys=("p50", "p99", "max"), scale=1.0, digits=2) -> 
     return " / ".join("-" if p.get(k) is None else f"{scale * p[k]:.{digits}f}" for k in keys)
 
 
+def _system_markdown(result: dict) -> List[str]:
+    """The laws' table of a system other than the aircraft: each of its metrics, median / 99th / worst."""
+    keys = result["metric_keys"]
+    lines = [f"# Comparison: {result['campaign']} ({result['system']}), {result['members']} members", "",
+             "Same members under every law; median / 99th percentile / worst member.", "",
+             "| law | in control | passed | " + " | ".join(keys) + " |", "|---|---:|---:|" + "---:|" * len(keys)]
+    for law, r in result["laws"].items():
+        lines.append(f"| {law} | {r['in_control']}/{r['members']} | {r['passed']} | "
+                     + " | ".join(_fmt_g(r[k]) for k in keys) + " |")
+    return lines
+
+
+def _fmt_g(p: Optional[dict]) -> str:
+    """median / 99th / worst in 3 significant digits (a system's metrics span decades)."""
+    if not p or p.get("p50") is None:
+        return "-"
+    return " / ".join("-" if p.get(k) is None else f"{p[k]:.3g}" for k in ("p50", "p99", "max"))
+
+
 def markdown(result: dict) -> str:
     """The comparison's tables (``comparison.md``)."""
     laws = result["laws"]
+    if result.get("system", "aircraft") != "aircraft":
+        return "\n".join(_system_markdown(result) + _resilience_lines(result)) + "\n"
     lines = [f"# Comparison: {result['campaign']}, {result['members']} members", "",
              "Same members, same noise draws under every law. Attitude errors in deg; median / 99th "
              "percentile / worst member.", "",
@@ -94,14 +133,7 @@ def markdown(result: dict) -> str:
             f"{_fmt(r.get('input_delay_margin'), ('min', 'p50'), 1e3, 0)} | "
             f"{_fmt(r.get('sensor_latency_margin'), ('min', 'p50'), 1e3, 0)} | "
             f"{100 * r['B_hat_error_smaller_at_end']:.0f} % |")
-    if result.get("resilience"):
-        res = result["resilience"]
-        lines += ["", f"Members in control / passing the criteria against {res['key']} ({res['runs']} members a "
-                      f"point):", "",
-                  "| law | " + " | ".join(str(v) for v in res["values"]) + " |",
-                  "|---|" + "---:|" * len(res["values"])]
-        for law, points in res["laws"].items():
-            lines.append(f"| {law} | " + " | ".join(f"{p['in_control']} / {p['passed']}" for p in points) + " |")
+    lines += _resilience_lines(result)
     if result.get("faults"):
         lines += ["", f"Faults at t = {FAULT_TIME_S:g} s: in control; peak attitude error after the fault, "
                       f"median / 99th / worst [deg]", "",
@@ -114,6 +146,17 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _resilience_lines(result: dict) -> List[str]:
+    if not result.get("resilience"):
+        return []
+    res = result["resilience"]
+    lines = ["", f"Members in control / passing the criteria against {res['key']} ({res['runs']} members a point):", "",
+             "| law | " + " | ".join(str(v) for v in res["values"]) + " |", "|---|" + "---:|" * len(res["values"])]
+    for law, points in res["laws"].items():
+        lines.append(f"| {law} | " + " | ".join(f"{p['in_control']} / {p['passed']}" for p in points) + " |")
+    return lines
+
+
 def write(root: Path, result: dict) -> List[Path]:
     """comparison.json and comparison.md in ``root``."""
     clean = finite_or_none(result)
@@ -123,8 +166,9 @@ def write(root: Path, result: dict) -> List[Path]:
 
 
 def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[np.ndarray]], trace_dt: float,
-          resilience: Optional[dict]) -> List[Path]:
-    """Per-law distributions, envelopes of |attitude error| over time, and in-control against the sweep."""
+          resilience: Optional[dict], metric_keys: Sequence[str] = (), error_label: str = "") -> List[Path]:
+    """Per-law distributions, envelopes of |attitude error| over time, and in-control against the sweep
+    (``metric_keys``, ``error_label``: those of a system other than the aircraft)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -135,6 +179,8 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
     paths = []
     metrics = (("all.attitude.peak", "peak attitude error [deg]"), ("last_2s.attitude.peak", "final, last 2 s [deg]"),
                ("surface_rate_rms_dps", "surface-rate RMS [deg/s]"), ("turn.attitude.rms", "turn attitude RMS [deg]"))
+    if metric_keys:                          # another system: its first four metrics
+        metrics = tuple((k, k) for k in metric_keys[:4])
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
     for ax, (name, label) in zip(axes.ravel(), metrics):
         values = {law: _col(t, name) for law, t in tables.items()}
@@ -168,7 +214,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
             ax.plot(t, centres[idx], style, color=f"C{j}", label=f"{law} {'median' if q == 0.5 else '99 %'}")
     ax.set_yscale("log")
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("|attitude error| per axis [deg]")
+    ax.set_ylabel(error_label or "|attitude error| per axis [deg]")
     ax.legend(ncol=2, fontsize=8)
     ax.set_title("envelopes")
     fig.tight_layout()

@@ -36,8 +36,12 @@ RUN_WIDE = (("departed", "departure_time_s", "sigma_min_B_hat_min", "A_hat_norm_
             + ("after_fault.attitude.peak", "last_2s.attitude.peak", "B_hat_error_initial", "B_hat_error_final"))
 
 
-def metric_names() -> List[str]:
-    """Every metric column, in table order."""
+def metric_names(base=None) -> List[str]:
+    """Every metric column, in table order: the aircraft's, or with ``base`` (a Scenario) of another
+    system (``smrac_ros.systems``), ``departed``, ``departure_time_s`` and its ``System.metric_keys``."""
+    from smrac_ros.systems import is_generic, system_of
+    if base is not None and is_generic(base):
+        return ["departed", "departure_time_s"] + list(system_of(base).metric_keys)
     names = [f"{ph}.{g}.{st}" for ph in PHASES for g in GROUPS for st in STATS]
     names += [f"all.{lab}.{st}" for labs in GROUPS.values() for lab in labs for st in STATS]
     return names + list(RUN_WIDE)
@@ -85,3 +89,14 @@ def severity(row: Dict[str, float], rank_by: str) -> float:
         return math.inf if math.isnan(row["departure_time_s"]) else 1e12 - row["departure_time_s"]
     v = row[rank_by]
     return -math.inf if math.isnan(v) else v
+
+
+def system_row(system, rec) -> Dict[str, float]:
+    """The row of one run of a system other than the aircraft (``System.record_metrics``): ``departed``,
+    ``departure_time_s`` (the step it passed ``System.departure``; NaN in control) and its metrics."""
+    m = system.record_metrics(rec)
+    departed = m["status"] != "ok"
+    row = {"departed": float(departed),
+           "departure_time_s": float(rec.t[-1] + rec.meta["dt"]) if departed and len(rec.t) else math.nan}
+    row.update({k: float(m[k]) for k in system.metric_keys})
+    return row

@@ -35,14 +35,43 @@ def _metrics(scenarios: Sequence[Scenario], engine: str) -> List[dict]:
 
 
 def envelope_counts(traces: np.ndarray) -> np.ndarray:
-    """(T, 3, bins) counts of the traces (members, T, 3); NaN samples (after a departure) are not counted."""
+    """(T, axes, bins) counts of the traces (members, T, axes); NaN samples (after a departure) are not
+    counted. The aircraft's axes are phi, theta, psi; another system's trace is its one error."""
     n_bins = len(ENVELOPE_EDGES) - 1
-    m, T, _ = traces.shape
+    m, T, axes = traces.shape
     idx = np.clip(np.searchsorted(ENVELOPE_EDGES, traces, side="right") - 1, 0, n_bins - 1)
     valid = np.isfinite(traces)
-    flat = (np.arange(T)[None, :, None] * 3 + np.arange(3)[None, None, :]) * n_bins + idx
-    counts = np.bincount(flat[valid].ravel(), minlength=T * 3 * n_bins)
-    return counts.reshape(T, 3, n_bins)
+    flat = (np.arange(T)[None, :, None] * axes + np.arange(axes)[None, None, :]) * n_bins + idx
+    counts = np.bincount(flat[valid].ravel(), minlength=T * axes * n_bins)
+    return counts.reshape(T, axes, n_bins)
+
+
+def _system_members(spec: CampaignSpec, indices: List[int], t0: float) -> dict:
+    """``run_members`` for a system other than the aircraft: each member through ``run_system``."""
+    from smrac_ros.campaign.metrics import system_row
+    from smrac_ros.systems import run_system, system_of
+    scenarios = spec.member_scenarios(indices)
+    base = spec.base()
+    stride = trace_stride(base.dt_ns * 1e-9)
+    T = base.steps // stride + 1
+    names = metric_names(base)
+    cols: Dict[str, list] = {"member": indices}
+    cols.update(spec.draw_columns(scenarios))
+    rows, statuses = [], []
+    traces = np.full((len(scenarios), T, 1), np.nan)
+    for j, sc in enumerate(scenarios):
+        system = system_of(sc)
+        rec = run_system(system, sc)
+        rows.append(system_row(system, rec))
+        statuses.append(rec.meta["status"])
+        tr = rec.error[::stride][:T]
+        traces[j, :len(tr), 0] = tr
+    cols["status"] = statuses
+    cols["passed"] = [passes(row, spec.criteria) for row in rows]
+    for name in names:
+        cols[name] = [row[name] for row in rows]
+    return {"columns": cols, "envelope": envelope_counts(traces), "dt": base.dt_ns * 1e-9,
+            "elapsed_s": time.perf_counter() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
 
 
 def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") -> dict:
@@ -57,6 +86,9 @@ def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") 
     t0 = time.perf_counter()
     spec = CampaignSpec.from_payload(payload)
     indices = [int(i) for i in indices]
+    from smrac_ros.systems import is_generic
+    if is_generic(spec.base()):
+        return _system_members(spec, indices, t0)
     scenarios = spec.member_scenarios(indices)
     results = _metrics(scenarios, engine)
     rows = [flat_metrics(r) for r in results]

@@ -49,7 +49,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import yaml
 
-from smrac_ros.scenario import FIELDS, Scenario, ScenarioError, check_value, shipped_config
+from smrac_ros.scenario import Scenario, ScenarioError, check_field, fields_of, shipped_config
 
 
 class CampaignError(ValueError):
@@ -291,16 +291,17 @@ class CampaignSpec:
         except ScenarioError as exc:
             raise CampaignError(f"campaign.overrides.{exc}") from None
         runs = _int(c, "runs", 100, 1, 10_000_000) if runs is None else _check_int("--runs", runs, 1, 10_000_000)
+        from smrac_ros.campaign.metrics import metric_names
+        from smrac_ros.systems import is_generic
         spec = cls(name=_str(c, "name", Path(source).stem), base_source=" + ".join(layers), base_values=dict(base.values),
                    overrides=dict(overrides), runs=runs, master_seed=_int(c, "master_seed", 0, 0, 2**63 - 1),
                    sampler=_choice(c, "sampler", "random", SAMPLERS), dimensions=[], criteria=[],
-                   rank_by=_str(c, "rank_by", "all.attitude.peak"), worst_k=_int(c, "worst_k", 5, 0, 1000),
+                   rank_by=_str(c, "rank_by", metric_names(base)[2] if is_generic(base) else "all.attitude.peak"), worst_k=_int(c, "worst_k", 5, 0, 1000),
                    tdm_max_extra_steps=_int(c, "tdm_max_extra_steps", 40, 1, 10000),
                    chunk_size=_int(c, "chunk_size", 0, 0, 1_000_000), source_text=text)
         spec.dimensions = _dimensions(doc.get("dispersions") or {}, spec.base())
-        spec.criteria = _criteria(doc.get("criteria") or [])
-        from smrac_ros.campaign.metrics import metric_names
-        if spec.rank_by not in metric_names():
+        spec.criteria = _criteria(doc.get("criteria") or [], spec.base())
+        if spec.rank_by not in metric_names(spec.base()):
             raise CampaignError(f"campaign.rank_by: unknown metric {spec.rank_by!r} (known: smrac_ros.campaign.metrics)")
         spec.member_scenarios([1] if spec.runs > 1 else [0])        # a first member must validate
         return spec
@@ -356,13 +357,14 @@ def _dimensions(tree: Any, base: Scenario) -> List[Dimension]:
     if not isinstance(tree, dict):
         raise CampaignError("dispersions: expected a mapping of scenario key -> {dist: ...}")
     dims: List[Dimension] = []
+    fields = fields_of(base)              # a plug-in system's own keys disperse like any other
     for name, spec in tree.items():
         where = f"dispersions.{name}"
         m = _INDEXED.match(str(name))
         key, index = (m["key"], int(m["i"])) if m else (str(name), None)
-        if key not in FIELDS:
+        if key not in fields:
             raise CampaignError(f"{where}: unknown scenario key {key!r}")
-        fld = FIELDS[key]
+        fld = fields[key]
         if not isinstance(spec, dict) or "dist" not in spec:
             raise CampaignError(f"{where}: expected {{dist: one of {list(DISTRIBUTIONS)}, ...}}, got {spec!r}")
         dist = spec["dist"]
@@ -397,16 +399,17 @@ def _dimensions(tree: Any, base: Scenario) -> List[Dimension]:
                             raise CampaignError(f"{where}.{p}: expected {n} values (one per element), got {v!r}")
                         v = v[j]
                     params[p] = v
-                dims.append(_scalar_dim(f"{key}[{j}]", key, j, dist, params, where))
+                dims.append(_scalar_dim(f"{key}[{j}]", fld, j, dist, params, where))
         else:
-            dims.append(_scalar_dim(str(name), key, index, dist, {p: spec[p] for p in _PARAMS[dist] & set(spec)}, where))
+            dims.append(_scalar_dim(str(name), fld, index, dist, {p: spec[p] for p in _PARAMS[dist] & set(spec)}, where))
     names = [d.key for d in dims if d.index is None]
     if len(set(names)) != len(names):
         raise CampaignError("dispersions: a key is dispersed twice")
     return dims
 
 
-def _scalar_dim(name, key, index, dist, params, where) -> Dimension:
+def _scalar_dim(name, fld, index, dist, params, where) -> Dimension:
+    key = fld.key
     out = {}
     for p, v in params.items():
         if p == "values":
@@ -421,7 +424,6 @@ def _scalar_dim(name, key, index, dist, params, where) -> Dimension:
         raise CampaignError(f"{where}: low {out['low']} is above high {out['high']}")
     if dist == "normal" and out["std"] < 0:
         raise CampaignError(f"{where}.std: must be >= 0, got {out['std']}")
-    fld = FIELDS[key]
     if dist == "normal":                  # clipped to the key's range unless a narrower clip is given
         out.setdefault("low", fld.low if fld.low is not None else -math.inf)
         out.setdefault("high", fld.high if fld.high is not None else math.inf)
@@ -435,19 +437,19 @@ def _scalar_dim(name, key, index, dist, params, where) -> Dimension:
 def _probe(fld, v, where) -> None:
     if fld.kind != "floats":
         try:
-            check_value(fld.key, v)
+            check_field(fld, v)
         except ScenarioError as exc:
             raise CampaignError(f"{where}: {exc}") from None
     elif isinstance(v, (bool, str)) or (fld.low is not None and v < fld.low) or (fld.high is not None and v > fld.high):
         raise CampaignError(f"{where}: {v!r} is outside [{fld.low}, {fld.high}] (the range of {fld.key})")
 
 
-def _criteria(items: Any) -> List[Criterion]:
+def _criteria(items: Any, base: Scenario) -> List[Criterion]:
     from smrac_ros.campaign.metrics import metric_names
     if not isinstance(items, list):
         raise CampaignError("criteria: expected a list of {metric: NAME, max: X} / {metric: NAME, min: X}")
     out = []
-    known = metric_names()
+    known = metric_names(base)
     for j, item in enumerate(items):
         where = f"criteria[{j}]"
         if not isinstance(item, dict) or "metric" not in item:

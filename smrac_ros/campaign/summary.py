@@ -62,7 +62,7 @@ def summarize(spec: CampaignSpec, table, complete: bool, extra: Optional[dict] =
             "confidence": CONFIDENCE, "reliability_at_least": zero_failure_reliability(n),
             "statement": f"no failure in {n} runs: P(pass) >= {zero_failure_reliability(n):.5f} at "
                          f"{CONFIDENCE:.0%} confidence"}
-    out["metrics"] = {name: percentiles(_col(table, name)) for name in metric_names()}
+    out["metrics"] = {name: percentiles(_col(table, name)) for name in metric_names(spec.base())}
     for prefix, name in (("tdm", "time_delay_margin"), ("tlm", "sensor_latency_margin")):
         if f"{prefix}_bounded_s" in table.column_names:
             out[name] = {
@@ -87,7 +87,7 @@ def most_influential(spec: CampaignSpec, table, k: int = 2) -> List[str]:
         except (TypeError, ValueError):
             continue                               # a choice of strings: not ranked
         ok = np.isfinite(x) & np.isfinite(target)
-        if ok.sum() < 3 or np.ptp(x[ok]) == 0:
+        if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(target[ok]) == 0:      # a constant: no rank correlation
             continue
         rho = spearmanr(x[ok], target[ok]).statistic
         scores.append((abs(rho) if np.isfinite(rho) else 0.0, name))
@@ -117,6 +117,10 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
     passed = np.array(table.column("passed").to_pylist(), dtype=bool)
     shown = ["all.attitude.peak", "all.rate.peak", "all.air_data.peak", "all.attitude.rms", "level_out.attitude.final",
              "sigma_min_B_hat_min", "B_hat_norm_max", "A_hat_norm_max", "saturation_time_s.elevator"]
+    from smrac_ros.systems import is_generic, system_of
+    generic = is_generic(spec.base())
+    if generic:                              # another system: its own metrics
+        shown = list(system_of(spec.base()).metric_keys)
     in_control = _col(table, "departed") == 0
     fig, axes = plt.subplots(3, 3, figsize=(12, 9))
     for ax, name in zip(axes.ravel(), shown):
@@ -158,17 +162,19 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         qs = (50, 90, 99, 100)
         bands = envelope_percentiles(envelope, qs)
         t = np.arange(envelope.shape[0]) * dt_trace
-        fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-        for a, (ax, lab) in enumerate(zip(axes, ("phi", "theta", "psi"))):
+        labels = ("phi", "theta", "psi") if not generic else (f"{system_of(spec.base()).name}",)
+        fig, axes = plt.subplots(len(labels), 1, figsize=(9, 8 if len(labels) == 3 else 4), sharex=True, squeeze=False)
+        axes = axes[:, 0]
+        for a, (ax, lab) in enumerate(zip(axes, labels)):
             ax.fill_between(t, 0, bands[2, :, a], color="tab:blue", alpha=0.15, label="99 %")
             ax.fill_between(t, 0, bands[1, :, a], color="tab:blue", alpha=0.3, label="90 %")
             ax.plot(t, bands[0, :, a], color="tab:blue", label="median")
             ax.plot(t, bands[3, :, a], color="k", lw=0.7, ls=":", label="max")
-            ax.set_ylabel(f"|{lab} error| [deg]")
+            ax.set_ylabel(f"|{lab} error| [{system_of(spec.base()).error_unit if generic else 'deg'}]")
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8, ncol=4)
         axes[-1].set_xlabel("time [s]")
-        fig.suptitle(f"{spec.name}: envelope of |attitude error| over {table.num_rows} members "
+        fig.suptitle(f"{spec.name}: envelope of |{'error' if generic else 'attitude error'}| over {table.num_rows} members "
                      f"(a member that departs leaves it then)")
         paths.append(_save(fig, outdir / "attitude_envelope.png"))
 

@@ -186,7 +186,10 @@ class SmracController:
         Control period [s]; needed by the discrete low-pass filter (``gains.filter_bandwidth``).
     A_box_halfwidth : array_like (n, p), optional
         With ``gains.box_fraction``: the least half-width of each A entry's box, so that an entry
-        with no nominal value (a regressor term the nominal model lacks) can still be adapted.
+        with no nominal value (a regressor term the nominal model lacks) can still be adapted
+        (``inf``: that entry is not boxed).
+    B_box_halfwidth : array_like (n, n), optional
+        The same for B_hat's entries.
 
     Notes
     -----
@@ -218,7 +221,7 @@ class SmracController:
 
     def __init__(self, model: StructuredModel, gains: SmracGains, A_hat, B_hat,
                  A_mask=None, B_mask=None, u_min=None, u_max=None, sample_time=None,
-                 A_box_halfwidth=None) -> None:
+                 A_box_halfwidth=None, B_box_halfwidth=None) -> None:
         if not isinstance(model, StructuredModel):
             raise ValueError(f"model: expected a StructuredModel, got {type(model).__name__}")
         if not isinstance(gains, SmracGains):
@@ -251,11 +254,14 @@ class SmracController:
         if gains.box_fraction is not None:
             f = gains.box_fraction
             half = [f * np.abs(self.A_0), f * np.abs(self.B_0)]
-            if A_box_halfwidth is not None:
-                floor = np.array(A_box_halfwidth, dtype=float)
-                if floor.shape != A_hat.shape or not np.all(floor >= 0):
-                    raise ValueError(f"A_box_halfwidth: expected {A_hat.shape} non-negative numbers, got {floor.tolist()}")
-                half[0] = np.maximum(half[0], floor)
+            for j, (name, floor) in enumerate((("A_box_halfwidth", A_box_halfwidth), ("B_box_halfwidth", B_box_halfwidth))):
+                if floor is None:
+                    continue
+                floor = np.array(floor, dtype=float)
+                shape = (A_hat, B_hat)[j].shape
+                if floor.shape != shape or not np.all(floor >= 0):
+                    raise ValueError(f"{name}: expected {shape} non-negative numbers, got {floor.tolist()}")
+                half[j] = np.maximum(half[j], floor)
             self._box = [(M - h, M + h) for M, h in zip((self.A_0, self.B_0), half)]
         self._filter_gain = 0.0
         if gains.filter_bandwidth > 0:

@@ -297,7 +297,8 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
 
 
 def main(args=None) -> int:
-    return run_node(ControllerNode, "controller_node", args)
+    from smrac_ros.nodes.system_nodes import SystemControllerNode, for_system
+    return run_node(for_system(ControllerNode, SystemControllerNode, "controller_node"), "controller_node", args)
 
 
 if __name__ == "__main__":

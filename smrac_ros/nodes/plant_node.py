@@ -38,27 +38,17 @@ class PlantNode(LockstepNode):
 
     def __init__(self, **kw) -> None:
         super().__init__("plant_node", **kw)
-        self.objects = build(self.scenario)
-        self.plant = self.objects.plant
         self.dt = self.dt_ns * 1e-9
         q = LOCKSTEP_QOS
         self.pub_clock = self.create_publisher(Clock, "/clock", q)
-        self.pub_att = self.create_publisher(Vector3Stamped, "/aircraft/attitude", q)
-        self.pub_rates = self.create_publisher(Vector3Stamped, "/aircraft/body_rates", q)
-        self.pub_air = self.create_publisher(Vector3Stamped, "/aircraft/air_data", q)
-        self.pub_state = self.create_publisher(Float64MultiArray, "/aircraft/state", q)
-        self.pub_truth = self.create_publisher(Float64MultiArray, "/aircraft/truth", q)
-        self.sensors = self.objects.sensors
-        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
-        self._wire = [WIRE[t] for t in ("/aircraft/attitude", "/aircraft/body_rates", "/aircraft/air_data",
-                                        "/aircraft/state", "/aircraft/truth")]
+        self._setup_system()
         self.free_factor = self.scenario["plant.real_time_factor"]
         self._free_timer = None                 # paced mode's stepping timer, made at the start
         if self.free_factor > 0:
-            self._latest_u = self.objects.maneuver.sample(0.0).u_r.tolist()      # trim until a command arrives
-            self.create_subscription(Vector3Stamped, "/controller/surfaces", self._take_latest, LATEST_QOS, raw=True)
+            self._latest_u = self._initial_command()        # until a command arrives
+            self.create_subscription(self.command_type, self.command_topic, self._take_latest, LATEST_QOS, raw=True)
         else:
-            self.create_subscription(Vector3Stamped, "/controller/surfaces", self._on_surfaces, q, raw=True)
+            self.create_subscription(self.command_type, self.command_topic, self._on_command, q, raw=True)
         self.k = 0
         self.started = False
         self.recorders_ready = 0
@@ -72,6 +62,41 @@ class PlantNode(LockstepNode):
         self._needs = {"clock": (self.pub_clock, 1), "state": (self.pub_state, 1)}
         self.progress("controller_node and reference_node (discovery)", startup=True)
         self._start_timer = self.create_timer(0.02, self._try_start, clock=self._wall)
+
+    # -- what is the aircraft's (the hooks a plant node of another system overrides) --------------
+    command_topic = "/controller/surfaces"
+    command_type = Vector3Stamped
+
+    def _setup_system(self) -> None:
+        """The aircraft's objects and topics (``pub_state`` is the controller's input)."""
+        self.objects = build(self.scenario)
+        self.plant = self.objects.plant
+        q = LOCKSTEP_QOS
+        self.pub_att = self.create_publisher(Vector3Stamped, "/aircraft/attitude", q)
+        self.pub_rates = self.create_publisher(Vector3Stamped, "/aircraft/body_rates", q)
+        self.pub_air = self.create_publisher(Vector3Stamped, "/aircraft/air_data", q)
+        self.pub_state = self.create_publisher(Float64MultiArray, "/aircraft/state", q)
+        self.pub_truth = self.create_publisher(Float64MultiArray, "/aircraft/truth", q)
+        self.sensors = self.objects.sensors
+        # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
+        self._wire = [WIRE[t] for t in ("/aircraft/attitude", "/aircraft/body_rates", "/aircraft/air_data",
+                                        "/aircraft/state", "/aircraft/truth")]
+
+    def _initial_command(self) -> list:
+        """Paced mode's command before the first arrives: the trim."""
+        return self.objects.maneuver.sample(0.0).u_r.tolist()
+
+    def _decode_command(self, data: bytes):
+        """(t_ns, u) of a command message (``CdrError`` when malformed)."""
+        t_ns, _frame, u = decode_vector3_stamped(data)
+        return t_ns, u
+
+    def _stepped(self, x) -> None:
+        """What the plant's step returned (the aircraft's plant keeps its own state)."""
+
+    def _last_command(self, u) -> None:
+        """The command stamped at the end of the run: the actuators take it (no step follows)."""
+        self.plant.actuate(u, self.dt)
 
     def diagnostic_report(self) -> diagnostics.Report:
         return diagnostics.plant_report(self.plant, self.k * self.dt_ns * 1e-9, self.k, self._held)
@@ -100,8 +125,8 @@ class PlantNode(LockstepNode):
             return
         recorders = self.scenario["ros.expected_recorders"]
         missing = []
-        if self.count_publishers("/controller/surfaces") < 1:
-            missing.append("controller_node (/controller/surfaces)")
+        if self.count_publishers(self.command_topic) < 1:
+            missing.append(f"controller_node ({self.command_topic})")
         if self.count_publishers("/reference/state") < 1:
             missing.append("reference_node (/reference/state)")
         if not self.publishers_matched(self._needs):
@@ -121,9 +146,9 @@ class PlantNode(LockstepNode):
     # -- free running (plant.real_time_factor > 0) ---------------------------------------------
     def _take_latest(self, data: bytes) -> None:
         try:
-            _t, _frame, u = decode_vector3_stamped(data)
+            _t, u = self._decode_command(data)
         except CdrError as exc:
-            self.get_logger().error(f"/controller/surfaces: refused: {exc}", throttle_duration_sec=1.0)
+            self.get_logger().error(f"{self.command_topic}: refused: {exc}", throttle_duration_sec=1.0)
             return
         if all(map(math.isfinite, u)):
             self._latest_u = list(u)
@@ -132,7 +157,7 @@ class PlantNode(LockstepNode):
         """One paced step: publish step k, then integrate to t_k+1 with the latest command."""
         self._publish_step()
         if self.k >= self.steps:
-            self.plant.actuate(self._latest_u, self.dt)
+            self._last_command(self._latest_u)
             self._free_timer.cancel()
             self.finished = True
             return
@@ -142,7 +167,7 @@ class PlantNode(LockstepNode):
     def _step_plant(self, u, k: int) -> bool:
         """Integrate period k; a plant that cannot go on (``PlantFailure``) fails the node, naming why."""
         try:
-            self.plant.step(u, self.dt)
+            self._stepped(self.plant.step(u, self.dt))
             return True
         except PlantFailure as exc:
             if self._free_timer is not None:
@@ -172,25 +197,26 @@ class PlantNode(LockstepNode):
         self.pub_att.publish(att.encode(t_ns, x[0], x[1], x[2]))
         self.pub_rates.publish(rates.encode(t_ns, x[3], x[4], x[5]))
         self.pub_air.publish(air.encode(t_ns, x[6], x[7], self.plant.airspeed))
-        self.progress("controller_node on /controller/surfaces")
+        self.progress(f"controller_node on {self.command_topic}")
 
-    def _on_surfaces(self, data: bytes) -> None:
+    def _on_command(self, data: bytes) -> None:
         if not self.started or self.finished:
             return
+        topic = self.command_topic
         try:
-            t_ns, _frame, u = decode_vector3_stamped(data)
+            t_ns, u = self._decode_command(data)
         except CdrError as exc:
-            self.get_logger().error(f"/controller/surfaces: refused: {exc}")
+            self.get_logger().error(f"{topic}: refused: {exc}")
             return
         expected = self.k * self.dt_ns
         if t_ns != expected:
-            self.get_logger().error(f"/controller/surfaces: stamp {t_ns} ns refused (expected {expected} ns)")
+            self.get_logger().error(f"{topic}: stamp {t_ns} ns refused (expected {expected} ns)")
             return
         if not all(map(math.isfinite, u)):
-            self.get_logger().error(f"/controller/surfaces: non-finite command {list(u)} refused")
+            self.get_logger().error(f"{topic}: non-finite command {list(u)} refused")
             return
         if self.k >= self.steps:
-            self.plant.actuate(u, self.dt)
+            self._last_command(u)
             self.finished = True
             return
         self.k += 1
@@ -209,7 +235,8 @@ class PlantNode(LockstepNode):
 
 
 def main(args=None) -> int:
-    return run_node(PlantNode, "plant_node", args)
+    from smrac_ros.nodes.system_nodes import SystemPlantNode, for_system
+    return run_node(for_system(PlantNode, SystemPlantNode, "plant_node"), "plant_node", args)
 
 
 if __name__ == "__main__":

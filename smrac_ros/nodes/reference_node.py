@@ -30,14 +30,8 @@ class ReferenceNode(LockstepNode):
 
     def __init__(self, **kw) -> None:
         super().__init__("reference_node", **kw)
-        self.maneuver = maneuver(self.scenario, known_params(self.scenario))
         q = LOCKSTEP_QOS
-        self.pub_att = self.create_publisher(Vector3Stamped, "/reference/attitude", q)
-        self.pub_rates = self.create_publisher(Vector3Stamped, "/reference/body_rates", q)
-        self.pub_accel = self.create_publisher(Vector3Stamped, "/reference/body_accel", q)
-        self.pub_state = self.create_publisher(Float64MultiArray, "/reference/state", q)
-        self._wire = [WIRE[t] for t in ("/reference/attitude", "/reference/body_rates", "/reference/body_accel",
-                                        "/reference/state")]
+        self._setup_system()
         if self.timer_mode:
             self._sim_time = self.get_parameter("use_sim_time").value
             self._t0_ns = None               # wall time: the maneuver starts at the first tick
@@ -52,6 +46,18 @@ class ReferenceNode(LockstepNode):
         self._plan = np.array([self.maneuver.sample(k * self.dt_ns * 1e-9).as_vector() for k in range(n_plan)])
         self._next = None
         self.progress("plant_node on /clock", startup=True)
+
+    def _setup_system(self) -> None:
+        """The aircraft's maneuver (``self.maneuver``: ``sample(t).as_vector()``) and its topics (a hook:
+        the reference node of another system overrides it)."""
+        self.maneuver = maneuver(self.scenario, known_params(self.scenario))
+        q = LOCKSTEP_QOS
+        self.pub_att = self.create_publisher(Vector3Stamped, "/reference/attitude", q)
+        self.pub_rates = self.create_publisher(Vector3Stamped, "/reference/body_rates", q)
+        self.pub_accel = self.create_publisher(Vector3Stamped, "/reference/body_accel", q)
+        self.pub_state = self.create_publisher(Float64MultiArray, "/reference/state", q)
+        self._wire = [WIRE[t] for t in ("/reference/attitude", "/reference/body_rates", "/reference/body_accel",
+                                        "/reference/state")]
 
     def _on_clock(self, data: bytes) -> None:
         try:
@@ -104,7 +110,8 @@ class ReferenceNode(LockstepNode):
 
 
 def main(args=None) -> int:
-    return run_node(ReferenceNode, "reference_node", args)
+    from smrac_ros.nodes.system_nodes import SystemReferenceNode, for_system
+    return run_node(for_system(ReferenceNode, SystemReferenceNode, "reference_node"), "reference_node", args)
 
 
 if __name__ == "__main__":

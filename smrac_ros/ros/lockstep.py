@@ -105,6 +105,7 @@ class LockstepNode(Node):
         self._last_progress = time.monotonic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(0.1, self._check_watchdog, clock=self._wall)
+        self.single_publisher_topics = SINGLE_PUBLISHER_TOPICS       # the aircraft's; another system's nodes set theirs
         self._foreign_check = self.create_timer(FOREIGN_CHECK_S, self._check_foreign, clock=self._wall)
         self.memory = RssMonitor()
         self._memory_timer = self.create_timer(1.0, self.memory.sample, clock=self._wall)
@@ -183,7 +184,7 @@ class LockstepNode(Node):
         """Fail on a second publisher on any topic of the run (another run, a stray node)."""
         if self.finished or self.failure or self.timer_mode:      # timer mode: someone else's graph
             return
-        problem = foreign_publishers(self, SINGLE_PUBLISHER_TOPICS)
+        problem = foreign_publishers(self, self.single_publisher_topics)
         if problem:
             self.fail(problem)
 

@@ -8,16 +8,31 @@ from rclpy.parameter import Parameter
 
 from smrac_ros.scenario import SCHEMA, Scenario
 
+
+def _plugin_fields(node: Node) -> tuple:
+    """The keys of the plug-in the node's ``system.module`` names (none without one)."""
+    spec = node.get_parameter("system.module").value
+    if not spec:
+        return ()
+    from smrac_ros.systems import load_module_system
+    return load_module_system(spec).fields
+
 _TYPES = {"float": Parameter.Type.DOUBLE, "int": Parameter.Type.INTEGER, "bool": Parameter.Type.BOOL,
           "str": Parameter.Type.STRING, "floats": Parameter.Type.DOUBLE_ARRAY}
 
 
 def declare_scenario(node: Node, mutable=()) -> None:
-    """Declare every scenario key on ``node`` with its default, description and range.
+    """Declare every scenario key on ``node`` with its default, description and range, and then the
+    keys of the plug-in its ``system.module`` names (``smrac_ros.systems``).
 
     Every key is read-only except those in ``mutable`` (the node validates changes to them).
     """
-    for f in SCHEMA:
+    _declare(node, SCHEMA, mutable)
+    _declare(node, _plugin_fields(node), mutable)
+
+
+def _declare(node: Node, fields, mutable) -> None:
+    for f in fields:
         desc = ParameterDescriptor(description=f.description, type=_TYPES[f.kind].value,
                                    read_only=f.key not in mutable)
         if f.kind == "float" and f.low is not None:
@@ -32,7 +47,7 @@ def declare_scenario(node: Node, mutable=()) -> None:
 def scenario_from_parameters(node: Node) -> Scenario:
     """Validated Scenario from the node's parameters (raises ScenarioError naming the key)."""
     values = {}
-    for f in SCHEMA:
+    for f in SCHEMA + tuple(_plugin_fields(node)):
         v = node.get_parameter(f.key).value
         values[f.key] = list(v) if f.kind == "floats" else v
     return Scenario.from_flat(values)

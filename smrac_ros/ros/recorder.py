@@ -18,10 +18,18 @@ PROGRESS_EVERY = 10          # steps between /smrac/recorder_progress reports
 
 
 class RecorderNode(Node):
-    """Subscribes (raw) to every topic of the TOPICS table and writes it to ``path``."""
+    """Subscribes (raw) to every topic of a run and writes it to ``path``.
 
-    def __init__(self, path, steps: int, metadata=None, dt_ns: int = 0, paced: bool = False, **kw) -> None:
+    ``topics`` ({topic: type name}) defaults to the aircraft's (``TOPICS``); another system's come
+    from ``smrac_ros.ros.system_topics``, with the two ``closing`` topics whose last messages end a
+    lockstep run.
+    """
+
+    def __init__(self, path, steps: int, metadata=None, dt_ns: int = 0, paced: bool = False, topics=None,
+                 closing=_CLOSING_TOPICS, **kw) -> None:
         super().__init__("smrac_recorder", **kw)
+        topics = TOPICS if topics is None else topics
+        self._closing = tuple(closing)
         # paced (run_all --real-time): the controller and the reference act on their timers, so a
         # run is complete when the plant's /clock has every step; other topics have what came
         self.paced = bool(paced)
@@ -29,7 +37,7 @@ class RecorderNode(Node):
         self.steps = steps
         self.dt_ns = int(dt_ns)            # > 0: count stamps that do not follow t + dt_ns (lost messages)
         # per topic: [last stamp, messages, gaps]; read through .counts / .gaps
-        self._topic_state = {t: [-1, 0, 0] for t in TOPICS}
+        self._topic_state = {t: [-1, 0, 0] for t in topics}
         self.on_change = None          # called when the recording completes
         self.first_wall = self.last_wall = None    # monotonic time of the first message / last report or the end
         self._subs = []
@@ -40,7 +48,7 @@ class RecorderNode(Node):
         self.recorded_through = -1
         self._ready_sent = False
         self._ready_timer = self.create_timer(0.02, self._announce_when_matched)
-        for topic, type_name in TOPICS.items():
+        for topic, type_name in topics.items():
             self.recorder.add_topic(topic, type_name)
             msg_cls = _message_class(type_name)
             self._subs.append(self.create_subscription(
@@ -82,7 +90,7 @@ class RecorderNode(Node):
                 self.recorded_through = through
                 self.last_wall = time.monotonic()
                 self._progress_pub.publish(UInt64(data=max(through, 0)))
-            if count >= self.steps + 1 and (topic in _CLOSING_TOPICS or self.paced) and self.complete:
+            if count >= self.steps + 1 and (topic in self._closing or self.paced) and self.complete:
                 self.last_wall = time.monotonic()
                 if self.on_change is not None:
                     self.on_change()
@@ -92,8 +100,7 @@ class RecorderNode(Node):
         """All steps of the run are on file (the last command closes a lockstep run)."""
         if self.paced:
             return self._topic_state["/clock"][1] >= self.steps + 1
-        return self._topic_state["/controller/diagnostics"][1] >= self.steps + 1 and \
-            self._topic_state["/aircraft/state"][1] >= self.steps + 1
+        return all(self._topic_state[t][1] >= self.steps + 1 for t in self._closing)
 
     def close(self) -> None:
         self.recorder.close()

@@ -2,11 +2,13 @@
 source of its baseline attitude laws. Imported only when asked for: without ``bsk`` everything
 else works, and asking for it raises ``BasiliskMissing`` naming the package.
 
-- ``BasiliskPlant``: Basilisk's ``Spacecraft`` hub with an ``ExtForceTorque`` effector (or three
-  balanced reaction wheels, ``ReactionWheelStateEffector``), stepped one control period at a time:
-  write the command, ``ConfigureStopTime((k + 1) dt_ns)`` (absolute, integer ns),
-  ``ExecuteSimulation()``, read ``sigma_BN`` and ``omega_BN_B``. The effector runs at a higher
-  task priority than the hub, so the command written before period k acts over [t_k, t_k+1].
+- ``BasiliskPlant``: Basilisk's ``Spacecraft`` hub with an ``ExtForceTorque`` effector (the torquer
+  and the disturbance) and, with ``spacecraft.wheels``, three balanced reaction wheels
+  (``ReactionWheelStateEffector`` from ``simIncludeRW.rwFactory``, their motor torques the command),
+  stepped one control period at a time: write the command, step the simulation to (k + 1) dt_ns
+  (absolute, integer ns), read ``sigma_BN``, ``omega_BN_B`` and the wheel speeds. The effectors run
+  at a higher task priority than the hub, so the command written before period k acts over
+  [t_k, t_k+1].
 - ``BasiliskBaseline``: Basilisk's own flight-software laws called each period in our loop
   (``SelfInit``, ``Reset``, then ``UpdateState(t_ns)``): ``attTrackingError`` on our reference and
   the measured state, then ``mrpFeedback`` (with its integral term when Ki > 0) or ``mrpSteering``
@@ -61,8 +63,14 @@ class BasiliskPlant:
     Parameters
     ----------
     truth : SpacecraftParams
-        Its inertia is the hub's ``IHubPntBc_B`` (center of mass at B); ``torque_max`` clips the
-        external torque. (Wheels fly on our own plant only, so far.)
+        Its inertia is the hub's ``IHubPntBc_B`` (center of mass at B; balanced wheels add no mass
+        properties, so it includes the wheels, as our model's); ``torque_max`` clips the external
+        torque. With ``truth.wheels`` the command is the body torque asked of the wheels, u = -G_s u_s:
+        the motor torques u_s = -G_s^-1 u within the wheels' torque limit, and none that would spin
+        a wheel at its speed limit further (``Wheels.motor_torques``). Basilisk's effector itself
+        withholds the torque of a wheel that reaches the limit at a tick inside the period;
+        ``SpacecraftPlant`` applies the rule at every RK4 step to match (equal to round-off,
+        ``test_spacecraft_basilisk.py``).
     x0 : array_like (6,)
         sigma_BN, omega_BN_B at t = 0.
     d_torque : array_like (3,)
@@ -75,10 +83,8 @@ class BasiliskPlant:
 
     backend = "basilisk"
 
-    def __init__(self, truth: SpacecraftParams, x0, d_torque, dt: float, substeps: int = 1) -> None:
-        if truth.wheels is not None:
-            # not built yet: the wheels fly on our own plant (plant.backend structured) for now
-            raise ValueError("spacecraft.wheels: true needs plant.backend structured (Basilisk's wheels are not wired yet)")
+    def __init__(self, truth: SpacecraftParams, x0, d_torque, dt: float, substeps: int = 1,
+                 wheel_speeds0=None) -> None:
         SimulationBaseClass, messaging = _basilisk()
         from Basilisk.simulation import extForceTorque, spacecraft
         self.truth = truth
@@ -106,12 +112,35 @@ class BasiliskPlant:
         self._torque_msg = messaging.CmdTorqueBodyMsg().write(self._torque_payload)
         self.ext.cmdTorqueInMsg.subscribeTo(self._torque_msg)
         self.sim.AddModelToTask("dynamics", self.ext, 2)          # before the hub: no extra delay
+        self.Omega = np.zeros(3) if wheel_speeds0 is None else np.array(wheel_speeds0, dtype=float)
+        if self.wheels is not None:
+            self._add_wheels(messaging)
         self.sim.AddModelToTask("dynamics", self.hub, 1)
         self.sim.InitializeSimulation()
         self.k = 0
         self.x = np.concatenate([sigma0, np.asarray(x0[3:6], dtype=float)])
-        self.Omega = np.zeros(3)
         self.applied = np.zeros(3)
+        self.motor_torque = np.zeros(3)
+
+    def _add_wheels(self, messaging) -> None:
+        """Three balanced wheels (spin axes the columns of G_s) through Basilisk's own factory."""
+        from Basilisk.simulation import reactionWheelStateEffector
+        from Basilisk.utilities import simIncludeRW
+        w = self.wheels
+        rpm = 2.0 * np.pi / 60.0
+        # every argument a float of the factory's types: it prints and calls exit(1) on a wrong one
+        self._rw_factory = simIncludeRW.rwFactory()
+        for j in range(3):
+            self._rw_factory.create("custom", [float(v) for v in w.G_s[:, j]], Omega=float(self.Omega[j] / rpm),
+                                    Js=float(w.J_s), u_max=float(w.torque_max), Omega_max=float(w.speed_max / rpm),
+                                    RWModel=messaging.BalancedWheels, useMaxTorque=True, label=f"rw{j + 1}")
+        self.rw = reactionWheelStateEffector.ReactionWheelStateEffector()
+        self._rw_factory.addToSpacecraft("smrac_wheels", self.rw, self.hub)
+        self._rw_payload = messaging.ArrayMotorTorqueMsgPayload()
+        self._rw_payload.motorTorque = [0.0] * messaging.MAX_EFF_CNT
+        self._rw_msg = messaging.ArrayMotorTorqueMsg().write(self._rw_payload)
+        self.rw.rwMotorCmdInMsg.subscribeTo(self._rw_msg)
+        self.sim.AddModelToTask("dynamics", self.rw, 2)           # before the hub, as the torquer
 
     @property
     def eta(self) -> np.ndarray:
@@ -120,15 +149,24 @@ class BasiliskPlant:
     def step(self, u, dt: Optional[float] = None) -> np.ndarray:
         """One control period with the body-torque command ``u`` held; returns sigma, omega (6,)."""
         u = np.asarray(u, dtype=float)
-        torque = np.clip(u, -self.truth.torque_max, self.truth.torque_max)
-        self._torque_payload.torqueRequestBody = _flat(torque + self.d)
-        self._torque_msg.write(self._torque_payload)
+        if self.wheels is None:
+            torque = np.clip(u, -self.truth.torque_max, self.truth.torque_max)
+            self._torque_payload.torqueRequestBody = _flat(torque + self.d)
+            self._torque_msg.write(self._torque_payload)
+        else:
+            self.motor_torque = self.wheels.motor_torques(u, self.Omega)
+            torque = -self.wheels.G_s @ self.motor_torque
+            self._rw_payload.motorTorque = _flat(self.motor_torque) + [0.0] * (len(self._rw_payload.motorTorque) - 3)
+            self._rw_msg.write(self._rw_payload)
         self.applied = torque
         self.k += 1
-        self.sim.ConfigureStopTime(self.k * self.dt_ns)
-        self.sim.ExecuteSimulation()
+        # ExecuteSimulation's loop, with no events and no progress bar (none are set here), is this one
+        # call; the loop's Python costs as much as the period's integration (measured: 1.6 -> 1.0 ms/period)
+        self.sim.TotalSim.StepUntilStop(self.k * self.dt_ns, -1)
         state = self.hub.scStateOutMsg.read()
         self.x = np.concatenate([np.asarray(state.sigma_BN, dtype=float), np.asarray(state.omega_BN_B, dtype=float)])
+        if self.wheels is not None:
+            self.Omega = np.asarray(self.rw.rwSpeedOutMsg.read().wheelSpeeds[:3], dtype=float)
         return self.x.copy()
 
 
@@ -158,7 +196,10 @@ class BasiliskBaseline:
         from Basilisk.fswAlgorithms import attTrackingError
         self.law = law
         self.dt_ns = int(round(dt * 1e9))
-        self.torque_max = np.asarray(known.torque_max, dtype=float)
+        w = known.wheels
+        # the body torque the actuators can give: the torquer's, or the wheels' (as SMRAC's limit)
+        self.torque_max = np.asarray(known.torque_max if w is None else np.abs(w.G_s).sum(axis=1) * w.torque_max,
+                                     dtype=float)
         self._nav = messaging.NavAttMsgPayload()
         self._nav_msg = messaging.NavAttMsg().write(self._nav)
         self._ref = messaging.AttRefMsgPayload()
@@ -194,6 +235,9 @@ class BasiliskBaseline:
             self.servo.rateSteeringInMsg.subscribeTo(self.steering.rateCmdOutMsg)
             self.out = self.servo.cmdTorqueOutMsg
             self.modules += [self.steering, self.servo]
+        self._speeds_msg = None
+        if w is not None:
+            self._wire_wheels(messaging, w, self.feedback if law == "mrp_feedback" else self.servo)
         for m in self.modules:
             m.SelfInit()
         self._reset = False
@@ -201,14 +245,34 @@ class BasiliskBaseline:
         # what the loop records as the law's model: the known one, which these laws never change
         self.estimates = SimpleNamespace(A_hat=scm.a_matrix(known.inertia), B_hat=scm.b_matrix(known.inertia))
 
+    def _wire_wheels(self, messaging, w, module) -> None:
+        """The wheel-aware form of ``module`` (mrpFeedback or the rate servo): the wheels' axes, spin
+        inertias and limits, and their measured speeds each period (the gyroscopic term of h_s)."""
+        config = messaging.RWArrayConfigMsgPayload()
+        config.numRW = 3
+        gs = [0.0] * (3 * messaging.MAX_EFF_CNT)
+        gs[:9] = _flat(np.asarray(w.G_s, dtype=float).T)          # wheel by wheel, its spin axis in B
+        config.GsMatrix_B = gs
+        config.JsList = [float(w.J_s)] * 3 + [0.0] * (messaging.MAX_EFF_CNT - 3)
+        config.uMax = [float(w.torque_max)] * 3 + [0.0] * (messaging.MAX_EFF_CNT - 3)
+        self._rw_config = config
+        self._rw_config_msg = messaging.RWArrayConfigMsg().write(config)
+        self._speeds = messaging.RWSpeedMsgPayload()
+        self._speeds_msg = messaging.RWSpeedMsg().write(self._speeds)
+        module.rwParamsInMsg.subscribeTo(self._rw_config_msg)
+        module.rwSpeedsInMsg.subscribeTo(self._speeds_msg)
+
     def step_estimates(self, dt: float, u, applied=None) -> None:
         """Nothing to learn: the integral terms live in Basilisk's modules and advance in ``command``."""
 
     def command(self, x, eta, ref: AttitudeSample) -> np.ndarray:
         """The body torque [N m] for period k (its messages stamped k dt_ns) from the measured
-        ``x`` = sigma_BN, omega_BN_B (6,); ``eta`` is unused (no wheels)."""
+        ``x`` = sigma_BN, omega_BN_B (6,) and, with wheels, their speeds ``eta`` [rad/s]."""
         sigma_BN, omega_BN_B = x[0:3], x[3:6]
         t_ns = self.k * self.dt_ns
+        if self._speeds_msg is not None:
+            self._speeds.wheelSpeeds = _flat(eta) + [0.0] * (len(self._speeds.wheelSpeeds) - len(eta))
+            self._speeds_msg.write(self._speeds, t_ns)
         self._nav.sigma_BN, self._nav.omega_BN_B = _flat(sigma_BN), _flat(omega_BN_B)
         self._nav.timeTag = t_ns * 1e-9
         self._nav_msg.write(self._nav, t_ns)

@@ -41,8 +41,15 @@ class SpacecraftController:
         self.B_0 = scm.b_matrix(known.inertia, wheels=known.wheels)
         limit = np.asarray(known.torque_max if known.wheels is None else
                            np.abs(known.wheels.G_s).sum(axis=1) * known.wheels.torque_max, dtype=float)
+        # controller.box_fraction bounds B_hat only: entry (i, j) within B_0 +- fraction sqrt(|B_0ii B_0jj|),
+        # the scale of the inverse inertia (products of inertia adapt too); A_hat (the gyroscopic
+        # coefficients and the disturbance, which starts at 0) is not boxed
+        scale = np.sqrt(np.outer(np.abs(np.diag(self.B_0)), np.abs(np.diag(self.B_0))))
+        box = gains.box_fraction
         self.smrac = SmracController(scm.structured_model(known), gains, self.A_0, self.B_0,
-                                     u_min=-limit, u_max=limit, sample_time=sample_time)
+                                     u_min=-limit, u_max=limit, sample_time=sample_time,
+                                     A_box_halfwidth=np.full(self.A_0.shape, np.inf) if box else None,
+                                     B_box_halfwidth=box * scale if box else None)
         self.law = "smrac" if gains.adapt else "dynamic_inversion"
         self.saturation_freeze = bool(saturation_freeze)
 

@@ -45,6 +45,12 @@ class Wheels:
     torque_max: float = 0.2          # motor torque limit [N m] (an HR16's)
     speed_max: float = 6000.0 * 2 * math.pi / 60       # [rad/s]
 
+    def motor_torques(self, u, Omega) -> np.ndarray:
+        """The motor torques u_s for the body torque ``u`` asked of the wheels (u = -G_s u_s): within
+        the torque limit, and none that would spin a wheel at its speed limit further."""
+        u_s = np.clip(-np.linalg.solve(self.G_s, np.asarray(u, dtype=float)), -self.torque_max, self.torque_max)
+        return np.where((np.abs(Omega) >= self.speed_max) & (np.sign(u_s) == np.sign(Omega)), 0.0, u_s)
+
 
 @dataclass(frozen=True)
 class SpacecraftParams:

@@ -4,7 +4,8 @@ State x = [sigma (3), omega (3)] and, with wheels, eta = Omega (3 wheel speeds).
 the body torque [N m] the actuators are asked for. Through the hub's torquer it is clipped to
 +-torque_max; through wheels it is the torque the wheels put on the hub, u = -G_s u_s, so the
 motor torques are u_s = -G_s^-1 u, clipped to the wheels' limit, and a wheel at its speed limit
-gets no more torque in the direction that would pass it. sigma is switched to the short set after
+gets no more torque in the direction that would pass it (checked at every RK4 step, as Basilisk's
+wheels do at every tick). sigma is switched to the short set after
 every RK4 step, as Basilisk does.
 
 Wheel equations (balanced wheels, Basilisk's ``BalancedWheels``, the hub inertia I including the
@@ -61,12 +62,8 @@ class SpacecraftPlant:
         u = np.asarray(u, dtype=float)
         if self.wheels is None:
             return np.clip(u, -self.truth.torque_max, self.truth.torque_max)
-        w = self.wheels
-        u_s = np.clip(-np.linalg.solve(w.G_s, u), -w.torque_max, w.torque_max)
-        # a wheel at its speed limit takes no torque that would spin it further
-        u_s = np.where((np.abs(self.Omega) >= w.speed_max) & (np.sign(u_s) == np.sign(self.Omega)), 0.0, u_s)
-        self.motor_torque = u_s
-        return -w.G_s @ u_s
+        self.motor_torque = self.wheels.motor_torques(u, self.Omega)
+        return -self.wheels.G_s @ self.motor_torque
 
     def _f(self, sigma, omega, Omega, torque, u_s):
         if self.wheels is None:
@@ -78,13 +75,21 @@ class SpacecraftPlant:
         return mrp.J(sigma) @ omega, omega_dot, u_s / w.J_s - w.G_s.T @ omega_dot
 
     def step(self, u, dt: float) -> np.ndarray:
-        """Advance one control period with the command ``u`` held; returns the new state (6,)."""
-        torque = self.actuate(u)
-        self.applied = torque
-        u_s = self.motor_torque
+        """Advance one control period with the command ``u`` held; returns the new state (6,).
+
+        With wheels the limits are applied at every RK4 step, as Basilisk's wheels do at every tick
+        of their task: a wheel that reaches its speed limit within the period stops taking torque
+        then. ``applied`` is the body torque the actuators took at the period's start (Basilisk's
+        plant reports the same).
+        """
         h = dt / self.substeps
         s, w, W = self.x[0:3].copy(), self.x[3:6].copy(), self.Omega.copy()
-        for _ in range(self.substeps):
+        for j in range(self.substeps):
+            self.Omega = W
+            torque = self.actuate(u)
+            u_s = self.motor_torque
+            if j == 0:
+                self.applied = torque
             k1 = self._f(s, w, W, torque, u_s)
             k2 = self._f(s + 0.5 * h * k1[0], w + 0.5 * h * k1[1], W + 0.5 * h * k1[2], torque, u_s)
             k3 = self._f(s + 0.5 * h * k2[0], w + 0.5 * h * k2[1], W + 0.5 * h * k2[2], torque, u_s)

@@ -27,6 +27,8 @@ from smrac_ros.systems import RunObjects, System, SystemRecord, run_system
 
 RPM = 2.0 * math.pi / 60.0
 FINAL_WINDOW_S = 10.0          # "final error": the largest error over the last 10 s
+METRIC_KEYS = ("peak_error_deg", "track_rms_deg", "final_error_deg", "peak_torque_nm", "B_error_initial",
+               "B_error_final")
 
 
 @dataclass
@@ -81,7 +83,8 @@ def build(sc: Scenario) -> SpacecraftObjects:
     dt = sc.dt_ns * 1e-9
     if sc["plant.backend"] == "basilisk":
         from smrac_ros.spacecraft.basilisk import BasiliskPlant
-        plant = BasiliskPlant(truth, x0, d, dt, sc["scenario.plant_substeps"])
+        plant = BasiliskPlant(truth, x0, d, dt, sc["scenario.plant_substeps"],
+                              np.asarray(sc["spacecraft.wheel_speeds_rpm"], float) * RPM if truth.wheels else None)
     else:
         plant = SpacecraftPlant(truth, x0, d, sc["scenario.plant_substeps"],
                                 np.asarray(sc["spacecraft.wheel_speeds_rpm"], float) * RPM if truth.wheels else None)
@@ -106,22 +109,30 @@ def run_objects(sc: Scenario) -> RunObjects:
                       scm.b_matrix(o.truth.inertia, o.truth.wheels))
 
 
+def _configure(system: System, sc: Scenario) -> System:
+    """With wheels, eta is their speeds; the departure is ``scenario.departure_deg``."""
+    eta_labels = ("Omega_1", "Omega_2", "Omega_3") if sc["spacecraft.wheels"] else ()
+    return replace(system, eta_labels=eta_labels, departure=sc["scenario.departure_deg"])
+
+
 SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"),
                 omega_labels=("omega_1", "omega_2", "omega_3"), eta_labels=(),
                 units={"sigma": "MRP", "omega": "rad/s", "eta": "rad/s", "input": "N m"},
                 input_name="torque", input_labels=("torque_1", "torque_2", "torque_3"),
-                build=run_objects, error=error_deg)
+                build=run_objects, error=error_deg, error_unit="deg", configure=_configure, describe=lambda sc: describe(sc),
+                metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS)
 
 
 def run(sc: Scenario) -> SystemRecord:
     """The spacecraft in the generic sampled-data loop (``smrac_ros.systems.run_system``); a run
     whose attitude error passes ``scenario.departure_deg`` ends ``diverged``. With wheels, eta is
     their speeds."""
-    eta_labels = ("Omega_1", "Omega_2", "Omega_3") if sc["spacecraft.wheels"] else ()
-    rec = run_system(replace(SYSTEM, eta_labels=eta_labels, departure=sc["scenario.departure_deg"]), sc)
-    rec.meta.update({"law": sc["controller.law"], "backend": sc["plant.backend"],
-                     "track_start": sc["spacecraft.track_start_s"]})
-    return rec
+    return run_system(SYSTEM.for_scenario(sc), sc)
+
+
+def describe(sc: Scenario) -> Dict[str, object]:
+    """What a record's ``meta`` says of the run besides the loop's (the report reads ``track_start``)."""
+    return {"law": sc["controller.law"], "backend": sc["plant.backend"], "track_start": sc["spacecraft.track_start_s"]}
 
 
 def metrics(rec: SystemRecord) -> Dict[str, float]:

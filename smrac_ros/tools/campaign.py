@@ -40,6 +40,7 @@ from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, s
 from smrac_ros.scenario import ScenarioError, check_value, parse_overrides, shipped_config
 from smrac_ros.errors import exits_on_setup_error
 from smrac_ros.sim.batched import vectorised
+from smrac_ros.systems import is_generic, system_of
 
 CONNECT_TIMEOUT_S = 5.0
 TASK_RETRIES = 3
@@ -175,7 +176,7 @@ def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "
     """
     if spec.chunk_size:
         return spec.chunk_size
-    if engine_name == "sampled" or not vectorised(spec.base()):
+    if engine_name == "sampled" or is_generic(spec.base()) or not vectorised(spec.base()):
         return max(1, math.ceil(todo / (workers * PER_MEMBER_TASKS)))
     tasks = workers * math.ceil(todo / (workers * MAX_CHUNK))
     return max(MIN_CHUNK, math.ceil(todo / tasks))
@@ -279,17 +280,25 @@ def worst_members(spec: CampaignSpec, table, outdir: Path) -> List[dict]:
     from smrac_ros.sim.build import build
     from smrac_ros.tools.report import phases, write_report
     names = ["departed", "departure_time_s", spec.rank_by]
-    cols = {n: table.column(n).to_pylist() for n in dict.fromkeys(names) if n in metric_names()}
+    cols = {n: table.column(n).to_pylist() for n in dict.fromkeys(names) if n in metric_names(spec.base())}
     members = table.column("member").to_pylist()
     ranked = sorted(range(len(members)), key=lambda j: -severity({n: cols[n][j] for n in cols}, spec.rank_by))
     rows = ranked[:spec.worst_k]
     picked = [members[j] for j in rows]
     outdir.mkdir(parents=True, exist_ok=True)
     scenarios = spec.member_scenarios(picked)
+    for i in picked:
+        (outdir / f"member_{i}.yaml").write_text(export_text(spec, i))
+    if is_generic(spec.base()):                # another system: its loop and its report
+        from smrac_ros.systems import run_system
+        from smrac_ros.tools.system_report import write_any
+        recs = [run_system(system_of(sc), sc) for sc in scenarios]
+        write_any(system_of(spec.base()), recs, [f"member {i}" for i in picked], outdir)
+        return [{"member": members[j], "status": r.meta["status"], spec.rank_by: cols[spec.rank_by][j]}
+                for j, r in zip(rows, recs)]
     recs = run_batched(scenarios, keep="records")
     masks = []
-    for i, sc, rec in zip(picked, scenarios, recs):
-        (outdir / f"member_{i}.yaml").write_text(export_text(spec, i))
+    for sc, rec in zip(scenarios, recs):
         masks.append(phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"],
                             build(sc).maneuver.roll_out_start))
     write_report(recs, [f"member {i}" for i in picked], masks, outdir)
@@ -369,6 +378,9 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
     from smrac_ros.campaign import compare
     from smrac_ros.sim.batched import trace_stride
     result = {"campaign": spec.name, "members": spec.runs, "laws": {}, "faults": {}, "resilience": None}
+    system = system_of(spec.base()) if is_generic(spec.base()) else None
+    if system is not None:
+        result.update(system=system.name, metric_keys=list(system.metric_keys))
     tables, envelopes = {}, {}
     for law in laws:
         sub = spec.with_overrides({"controller.law": law}, name=f"{spec.name}.{law}")
@@ -381,7 +393,7 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
         finish(sub, store, True, facts, worst=False)
         tables[law] = store.consolidate()
         envelopes[law] = store.envelope()
-        result["laws"][law] = compare.law_row(tables[law])
+        result["laws"][law] = compare.law_row(tables[law], base=spec.base())
     if faults:
         for case, over in compare.FAULT_CASES.items():
             result["faults"][case] = {}
@@ -408,7 +420,9 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
     compare.write(root, result)
     dt = spec.base().dt_ns * 1e-9
     result["plots"] = [str(p.relative_to(root)) for p in
-                       compare.plots(root, tables, envelopes, trace_stride(dt) * dt, result["resilience"])]
+                       compare.plots(root, tables, envelopes, trace_stride(dt) * dt, result["resilience"],
+                                     result.get("metric_keys", ()),
+                                     f"|{system.name} error| [{system.error_unit}]" if system else "")]
     compare.write(root, result)
     return result
 
@@ -472,10 +486,14 @@ def main(argv=None) -> int:
                 sys.stdout.write(text)
             return 0
         compare_laws = None
+        generic = is_generic(spec.base())
+        if generic and args.time_delay_margin:
+            raise CampaignError(f"--time-delay-margin: the margins delay the aircraft's actuators and sensors; "
+                                f"system {system_of(spec.base()).name} has neither")
         if args.compare is not None:
             from smrac_ros.campaign.compare import parse_laws
             try:
-                compare_laws = parse_laws(args.compare)
+                compare_laws = parse_laws(args.compare, spec.base())
             except ValueError as exc:
                 raise CampaignError(str(exc)) from None
         default_sweep = "perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"
@@ -512,8 +530,9 @@ def main(argv=None) -> int:
         print(f"campaign {spec.name}: {spec.runs} members on {engine.describe()} -> {root}", file=sys.stderr)
         progress = not args.no_progress
         if compare_laws:
+            # the margins and the fault cases act on the aircraft's actuators: another system has none
             out = run_compare(spec, compare_laws, root, engine, progress, args.engine, args.resume,
-                              not args.no_margins, not args.no_faults, sweep)
+                              not (args.no_margins or generic), not (args.no_faults or generic), sweep)
             sys.stdout.write((root / "comparison.md").read_text())
             print(f"campaign: comparison in {root} (comparison.md, comparison.json, plots/, one folder per law)")
             return 0
@@ -566,8 +585,13 @@ def print_summary(s: dict, root: Path) -> None:
           f"[{lo:.2%}, {hi:.2%}]), {s['departed']} lost control")
     if s.get("zero_failure_reliability"):
         print(f"  {s['zero_failure_reliability']['statement']}")
-    m = s["metrics"]["all.attitude.peak"]
-    print(f"  max attitude error: median {m['p50']:.2f} deg, 95th {m['p95']:.2f}, worst {m['max']:.2f}")
+    if "all.attitude.peak" in s["metrics"]:
+        m = s["metrics"]["all.attitude.peak"]
+        print(f"  max attitude error: median {m['p50']:.2f} deg, 95th {m['p95']:.2f}, worst {m['max']:.2f}")
+    else:                                    # another system: each of its metrics
+        for name, m in s["metrics"].items():
+            if name not in ("departed", "departure_time_s") and m.get("p50") is not None:
+                print(f"  {name}: median {m['p50']:.4g}, 95th {m['p95']:.4g}, worst {m['max']:.4g}")
     if "time_delay_margin" in s:
         t = s["time_delay_margin"]["bounded"]
         if t.get("p50") is not None:

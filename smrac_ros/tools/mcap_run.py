@@ -112,3 +112,39 @@ def record_from_mcap(path, truth: ac.AircraftParams) -> RunRecord:
     return RunRecord(t=state[:n, 0] * 1e-9, x=state[:n, 1:9], ref=ref[:n, 1:], u=surf[:n], surfaces=surfaces,
                      A_hat=est[:n, 1:1 + 3 * p].reshape(-1, 3, p), B_hat=est[:n, 1 + 3 * p:10 + 3 * p].reshape(-1, 3, 3),
                      diagnostics=diag[:n, 1:], measured=measured[:n, 1:12], A_true=A_true, B_true=ac.b_matrix(truth))
+
+
+def system_record_from_mcap(path, sc):
+    """A recorded run of any system but the aircraft (``smrac_ros.systems``) as the in-process loop's
+    ``SystemRecord`` (topics and layouts: ``smrac_ros.ros.system_topics``)."""
+    from smrac_ros.ros.system_topics import SystemTopics
+    from smrac_ros.systems import SystemRecord, system_of
+    system = system_of(sc)
+    objects = system.build(sc)                 # the truth's A, B (a run is deterministic in its scenario)
+    t = SystemTopics(system, objects.controller.estimates.A_hat.shape[1])
+    topics = read_topics(path)
+    for needed in (t.state, "/reference/state", "/controller/estimates", t.command):
+        if not topics.get(needed):
+            raise RecordingError(f"{path}: no messages on {needed}")
+    state = np.array([m.data for _, m in topics[t.state]])
+    ref = np.array([m.data for _, m in topics["/reference/state"]])
+    est = np.array([m.data for _, m in topics["/controller/estimates"]])
+    u = np.array([[m.vector.x, m.vector.y, m.vector.z] if t.vectors else list(m.data)[1:] for _, m in topics[t.command]])
+    for topic, arr, layout in ((t.state, state, t.state_layout()), ("/reference/state", ref, t.reference_layout()),
+                               ("/controller/estimates", est, t.estimates_layout())):
+        if arr.shape[1] != len(layout):
+            raise RecordingError(f"{path}: {topic} has {arr.shape[1]} numbers per message; the recorded scenario's "
+                                 f"{system.name} needs {len(layout)} ({', '.join(layout[:4])}, ...)")
+    n, m, n_u = system.n, len(system.eta_labels), len(system.input_labels)
+    steps = min(len(state), len(ref), len(est), len(u))
+    x, eta, applied = state[:steps, 1:1 + 2 * n], state[:steps, 1 + 2 * n:1 + 2 * n + m], state[:steps, 1 + 2 * n + m:]
+    # the state stamped t_k+1 carries what the actuators gave over [t_k, t_k+1); the last is repeated
+    applied = np.vstack([applied[1:], applied[-1:]]) if steps else applied
+    p = t.p
+    error = np.array([system.error(xk, rk) for xk, rk in zip(x, ref[:steps, 1:])])
+    status = "ok" if np.all(error <= system.departure) else "diverged"
+    meta = {"scenario": sc["scenario.name"], "system": system.name, "dt": sc.dt_ns * 1e-9, "status": status}
+    meta.update(system.describe(sc) if system.describe is not None else {})
+    return SystemRecord(t=state[:steps, 0] * 1e-9, x=x, eta=eta, ref=ref[:steps, 1:], u=u[:steps], applied=applied,
+                        A_hat=est[:steps, 1:1 + n * p].reshape(-1, n, p), B_hat=est[:steps, 1 + n * p:].reshape(-1, n, n_u),
+                        A_true=objects.A_true, B_true=objects.B_true, error=error, meta=meta)

@@ -224,7 +224,13 @@ def main(argv=None) -> int:
     except (RecordingError, OutputError, ScenarioError) as exc:
         print(f"report: {exc}", file=sys.stderr)
         return 2
+    from smrac_ros.systems import is_generic
     try:
+        if any(is_generic(recorded_scenario(p)) for p in args.runs):      # another system of the class
+            from smrac_ros.tools import system_report
+            system, summary = system_report.report_recordings(args.runs, labels, out)
+            system_report.print_any(system, summary, "report", out)
+            return 0
         summary = report_recordings(args.runs, labels, out)
     except RecordingError as exc:
         print(f"report: {exc}", file=sys.stderr)

@@ -67,8 +67,12 @@ def main(argv=None) -> int:
             overrides.update({"plant.real_time_factor": args.real_time, "controller.mode": "timer",
                               "reference.mode": "timer"})
         sc = Scenario.from_files([args.config] + args.fragments, overrides)
-        from smrac_ros.sim.build import build
-        build(sc)                 # cross-field checks (limits, maneuver fit) before any node starts
+        from smrac_ros.systems import is_generic, system_of
+        if is_generic(sc):        # any other system of the class (smrac_ros.systems): its own objects
+            system_of(sc).build(sc)
+        else:
+            from smrac_ros.sim.build import build
+            build(sc)             # cross-field checks (limits, maneuver fit) before any node starts
     except ScenarioError as exc:
         return _fail(f"invalid scenario: {exc}")
     from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
@@ -164,8 +168,9 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     from rclpy.signals import SignalHandlerOptions
 
     from smrac_ros.ros.domain import foreign_publishers
-    from smrac_ros.ros.lockstep import (FOREIGN_CHECK_S, SINGLE_PUBLISHER_TOPICS, StopSignals, make_executor,
+    from smrac_ros.ros.lockstep import (FOREIGN_CHECK_S, SINGLE_PUBLISHER_TOPICS, TOPICS, StopSignals, make_executor,
                                         scenario_overrides, spin_until)
+    from smrac_ros.systems import is_generic, system_of
     from smrac_ros.ros.memory import RssMonitor
     from smrac_ros.ros.recorder import RecorderNode
     from smrac_ros.ros.shm import fastdds_files
@@ -178,8 +183,14 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     paced = sc["plant.real_time_factor"] > 0
+    # the aircraft's topics, or those of the system flown (/<system>/state, /controller/<input>, ...)
+    topics, closing, single_publisher = TOPICS, ("/controller/diagnostics", "/aircraft/state"), SINGLE_PUBLISHER_TOPICS
+    if is_generic(sc):
+        from smrac_ros.ros.system_topics import SystemTopics
+        table = SystemTopics(system_of(sc))
+        topics, closing, single_publisher = table.table(), table.closing_topics, table.single_publisher_topics()
     recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, dt_ns=0 if paced else sc.dt_ns,
-                            paced=paced)
+                            paced=paced, topics=topics, closing=closing)
     executor = make_executor()
     executor.add_node(recorder)
     procs = {}
@@ -189,12 +200,9 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     t_start = time.monotonic()
     try:
         if in_process:
-            from smrac_ros.nodes.controller_node import ControllerNode
-            from smrac_ros.nodes.plant_node import PlantNode
-            from smrac_ros.nodes.reference_node import ReferenceNode
+            from smrac_ros.nodes.system_nodes import node_classes
             ov = scenario_overrides(sc)
-            nodes = [ReferenceNode(parameter_overrides=ov), ControllerNode(parameter_overrides=ov),
-                     PlantNode(parameter_overrides=ov)]
+            nodes = [cls(parameter_overrides=ov) for cls in node_classes(sc)]
             for n in nodes:
                 executor.add_node(n)
         else:
@@ -216,7 +224,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                 raise KeyboardInterrupt
             if time.monotonic() - state["last_foreign_check"] >= FOREIGN_CHECK_S:
                 state["last_foreign_check"] = time.monotonic()
-                problem = foreign_publishers(recorder, SINGLE_PUBLISHER_TOPICS)
+                problem = foreign_publishers(recorder, single_publisher)
                 if problem:
                     raise RuntimeError(problem)
             for n in nodes:
@@ -236,7 +244,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                 state["all_exited_at"] = state["all_exited_at"] or now
                 if now - state["all_exited_at"] > 2.0:
                     raise RuntimeError("every node finished but the recording is incomplete "
-                                       f"({recorder.counts['/controller/diagnostics']} of {total} steps)")
+                                       f"({min(recorder.counts[t] for t in closing)} of {total} steps)")
             if now - state["last_print"] > 1.0:
                 done = recorder.counts["/controller/diagnostics"]
                 if recorder.first_wall is None:
@@ -302,6 +310,12 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
 
 def _report(sc, mcap_path, out):
     """The offline report of the recording just made (what ``report RUN.mcap`` gives)."""
+    from smrac_ros.systems import is_generic
+    if is_generic(sc):
+        from smrac_ros.tools import system_report
+        system, summary = system_report.report_recordings([mcap_path], [sc["scenario.name"]], out)
+        system_report.print_any(system, summary, "run_all", out)
+        return
     from smrac_ros.tools.report import print_summary, report_recordings
     print_summary(report_recordings([mcap_path], [sc["scenario.name"]], out), "run_all", out)
 

@@ -55,19 +55,13 @@ def main(argv=None) -> int:
     except OutputError as exc:
         print(f"simulate: {exc}", file=sys.stderr)
         return 2
-    if systems != ["aircraft"] and systems != ["spacecraft"]:
+    if systems != ["aircraft"]:
         from smrac_ros.systems import run_system, system_of
         from smrac_ros.tools import system_report
         system = system_of(scenarios[0])
-        summary = system_report.write_report(system, [run_system(system, sc) for sc in scenarios],
-                                             [sc["scenario.name"] for sc in scenarios], out)
-        system_report.print_summary(system, summary, "simulate", out)
-        return 0
-    if systems == ["spacecraft"]:
-        from smrac_ros.spacecraft import report as sc_report
-        from smrac_ros.spacecraft.simulate import run
-        summary = sc_report.write_report([run(sc) for sc in scenarios], [sc["scenario.name"] for sc in scenarios], out)
-        sc_report.print_summary(summary, "simulate", out)
+        records = [run_system(system_of(sc), sc) for sc in scenarios]
+        summary = system_report.write_any(system, records, [sc["scenario.name"] for sc in scenarios], out)
+        system_report.print_any(system, summary, "simulate", out)
         return 0
     runs = [run_with_phases(sc) for sc in scenarios]
     summary = write_report([r for r, _ in runs], [sc["scenario.name"] for sc in scenarios], [p for _, p in runs], out)

@@ -11,13 +11,13 @@ import json
 from pathlib import Path
 from typing import Dict, Sequence
 
-from smrac_ros.systems import System, SystemRecord, metrics
+from smrac_ros.systems import System, SystemRecord
 
 
 def write_report(system: System, records: Sequence[SystemRecord], names: Sequence[str], out) -> Dict[str, dict]:
     """``summary.json``, ``metrics.md`` and ``error.png`` of ``records``; returns the summary."""
     out = Path(out)
-    summary = {name: metrics(rec) for name, rec in zip(names, records)}
+    summary = {name: system.record_metrics(rec) for name, rec in zip(names, records)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "metrics.md").write_text(markdown(system, summary))
     import matplotlib
@@ -27,7 +27,7 @@ def write_report(system: System, records: Sequence[SystemRecord], names: Sequenc
     for rec, name in zip(records, names):
         ax.plot(rec.t, rec.error, label=name)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel(f"{system.name} error [{system.units.get('sigma', '')}]")
+    ax.set_ylabel(f"{system.name} error [{system.error_unit}]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -38,7 +38,7 @@ def write_report(system: System, records: Sequence[SystemRecord], names: Sequenc
 
 def markdown(system: System, summary: Dict[str, dict]) -> str:
     """One row per run: status, peak, RMS and final error, peak input, the B_hat error."""
-    unit, u_unit = system.units.get("sigma", ""), system.units.get("input", "")
+    unit, u_unit = system.error_unit, system.units.get("input", "")
     lines = [f"| run | status | peak error [{unit}] | RMS [{unit}] | final (last 10 s) [{unit}] | "
              f"peak {system.input_name} [{u_unit}] | abs(B_hat - B_true) start -> end |",
              "|---|---|---:|---:|---:|---:|---:|"]
@@ -51,3 +51,41 @@ def markdown(system: System, summary: Dict[str, dict]) -> str:
 def print_summary(system: System, summary: Dict[str, dict], tool: str, out) -> None:
     print(markdown(system, summary), end="")
     print(f"{tool}: report in {out} (summary.json, metrics.md, error.png)")
+
+
+def _is_spacecraft(system: System) -> bool:
+    from smrac_ros.spacecraft.simulate import SYSTEM
+    return system.build is SYSTEM.build
+
+
+def write_any(system: System, records: Sequence[SystemRecord], names: Sequence[str], out) -> Dict[str, dict]:
+    """The report of ``records``: the spacecraft's own (its tracking phase), else ``write_report``."""
+    if _is_spacecraft(system):
+        from smrac_ros.spacecraft import report
+        return report.write_report(records, names, out)
+    return write_report(system, records, names, out)
+
+
+def print_any(system: System, summary: Dict[str, dict], tool: str, out) -> None:
+    """The summary of ``write_any`` on stdout."""
+    if _is_spacecraft(system):
+        from smrac_ros.spacecraft import report
+        report.print_summary(summary, tool, out)
+    else:
+        print_summary(system, summary, tool, out)
+
+
+def report_recordings(paths: Sequence, labels: Sequence[str], out):
+    """Recordings of a system other than the aircraft (scenario from their metadata) -> (system, summary).
+
+    Raises ``RecordingError`` (``smrac_ros.tools.mcap_run``) when they are not all of one system.
+    """
+    from smrac_ros.systems import system_of
+    from smrac_ros.tools.mcap_run import RecordingError, recorded_scenario, system_record_from_mcap
+    scenarios = [recorded_scenario(p) for p in paths]
+    kinds = sorted({sc["system.module"] or sc["system.name"] for sc in scenarios})
+    if len(kinds) > 1:
+        raise RecordingError(f"the recordings are of several systems ({', '.join(kinds)}); report them one system at a time")
+    system = system_of(scenarios[0])
+    records = [system_record_from_mcap(p, sc) for p, sc in zip(paths, scenarios)]
+    return system, write_any(system, records, labels, out)

@@ -33,7 +33,7 @@ def test_lockstep_holds_when_a_node_is_slowed(tmp_path, monkeypatch, slow):
     """Random 0-4 ms delays in one node's callbacks change nothing in the recorded run."""
     rng = random.Random(7)
     target = {"controller": (ControllerNode, "_maybe_act"), "reference": (ReferenceNode, "_on_clock"),
-              "plant": (PlantNode, "_on_surfaces")}[slow]
+              "plant": (PlantNode, "_on_command")}[slow]
     monkeypatch.setattr(target[0], target[1], _slowed(getattr(*target), rng, 0.004))
     out = tmp_path / "run"
     code = run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),

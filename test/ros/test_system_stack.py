@@ -1,0 +1,143 @@
+"""Any system of the class through the node stack: a plug-in living only in the test folder flown by
+``run_all`` in separate processes, the spacecraft on Basilisk and on its wheels; each recording equals
+the in-process loop (``smrac_ros.systems.run_system``) number for number."""
+
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.systems import metrics, run_system, system_of
+from smrac_ros.tools import report, run_all
+from smrac_ros.tools.mcap_run import check_recording, read_topics, recorded_scenario, system_record_from_mcap
+
+REPO = Path(__file__).resolve().parents[2]
+SUPPORT = REPO / "test"
+FIELDS = ("t", "x", "eta", "ref", "u", "applied", "A_hat", "B_hat", "error")
+
+
+def _assert_same_run(rec, sim):
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(rec, name), getattr(sim, name), err_msg=name)
+
+
+def _pointmass_yaml(path):
+    # pointmass.error and .wind_n off their defaults: a node that did not declare the plug-in's keys
+    # would fly the defaults, and its numbers would differ
+    path.write_text(textwrap.dedent("""\
+        /**:
+          ros__parameters:
+            system: {name: pointmass, module: "support.pointmass_system:pointmass"}
+            scenario: {name: pointmass_run, duration: 3.0, control_rate_hz: 50.0, plant_substeps: 2}
+            pointmass: {error: 0.2, wind_n: [0.8, -0.4, 0.1]}
+            controller: {Am_diag: [-1.0, -1.0, -1.0], lam: 1.0, Gamma1_diag: [1.0, 1.0, 1.0],
+                         Gamma2_diag: [0.01, 0.01, 0.01]}
+        """))
+    return path
+
+
+@pytest.fixture
+def plugin_path(monkeypatch):
+    """The test folder on the path of this process and of the node processes run_all starts."""
+    monkeypatch.syspath_prepend(str(SUPPORT))
+    monkeypatch.setenv("PYTHONPATH", str(SUPPORT))
+
+
+def test_a_third_system_from_the_test_folder_flies_through_run_all_in_processes(tmp_path, plugin_path):
+    """The point mass of test/support: its topics are named and laid out from its labels, the recording
+    equals the in-process loop bit for bit, and ``report`` reads it back to the same metrics."""
+    config = _pointmass_yaml(tmp_path / "pointmass.yaml")
+    out = tmp_path / "run"
+    assert run_all.main(["--config", str(config), "--output", str(out)]) == 0
+    mcap = out / "run.mcap"
+    assert check_recording(mcap) == {
+        "/clock": "rosgraph_msgs/msg/Clock", "/pointmass/state": "std_msgs/msg/Float64MultiArray",
+        "/pointmass/attitude": "geometry_msgs/msg/Vector3Stamped",
+        "/pointmass/body_rates": "geometry_msgs/msg/Vector3Stamped",
+        "/reference/state": "std_msgs/msg/Float64MultiArray", "/reference/attitude": "geometry_msgs/msg/Vector3Stamped",
+        "/reference/body_rates": "geometry_msgs/msg/Vector3Stamped",
+        "/reference/body_accel": "geometry_msgs/msg/Vector3Stamped",
+        "/controller/force": "geometry_msgs/msg/Vector3Stamped",
+        "/controller/estimates": "std_msgs/msg/Float64MultiArray",
+        "/controller/diagnostics": "std_msgs/msg/Float64MultiArray"}
+    topics = read_topics(mcap)
+    state = topics["/pointmass/state"][0][1]
+    assert state.layout.dim[0].label == "t_ns,x,y,z,v_x,v_y,v_z,applied_F_x,applied_F_y,applied_F_z"
+    assert topics["/controller/force"][0][1].header.frame_id == "force"
+    sc = Scenario.from_yaml(config)
+    sim = run_system(system_of(sc), sc)
+    rec = system_record_from_mcap(mcap, recorded_scenario(mcap))
+    _assert_same_run(rec, sim)
+    position = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/pointmass/attitude"]])
+    np.testing.assert_array_equal(position, sim.x[:, 0:3])
+    # adaptation acts in the stack: B_hat moves off the known model
+    assert np.abs(rec.B_hat[-1] - rec.B_hat[0]).max() > 1e-4
+    summary = json.loads((out / "summary.json").read_text())["pointmass_run"]
+    assert summary == metrics(sim)
+    assert report.main([str(mcap), "--output", str(tmp_path / "again")]) == 0
+    assert json.loads((tmp_path / "again" / "summary.json").read_text())["pointmass_run"] == summary
+
+
+@pytest.mark.parametrize("config, overrides", [
+    ("spacecraft_disturbed.yaml", {"scenario.duration": 20.0}),             # Basilisk's hub
+    ("spacecraft_disturbed_wheels.yaml", {"scenario.duration": 20.0}),      # our plant, eta = the wheel speeds
+])
+def test_the_spacecraft_flies_the_node_stack_as_the_in_process_loop(tmp_path, config, overrides):
+    out = tmp_path / "run"
+    args = ["--config", str(REPO / "config" / config), "--output", str(out), "--in-process"]
+    for key, value in overrides.items():
+        args += ["-p", f"{key}:={value}"]
+    assert run_all.main(args) == 0
+    sc = recorded_scenario(out / "run.mcap")
+    sim = run_system(system_of(sc), sc)
+    rec = system_record_from_mcap(out / "run.mcap", sc)
+    _assert_same_run(rec, sim)
+    assert rec.eta.shape[1] == (3 if "wheels" in config else 0)
+    torque = read_topics(out / "run.mcap")["/controller/torque"]
+    assert len(torque) == sc.steps + 1
+    assert set(json.loads((out / "summary.json").read_text())) == {sc["scenario.name"]}
+
+
+def test_a_controller_node_re_run_against_a_recording_of_the_plug_in_reproduces_it(tmp_path, plugin_path):
+    """``replay --step-on /controller/force`` into a fresh controller_node started from the recorded
+    scenario: the node finds the plug-in, declares its keys, and answers with the recorded commands."""
+    config = _pointmass_yaml(tmp_path / "pointmass.yaml")
+    out = tmp_path / "run"
+    assert run_all.main(["--config", str(config), "--output", str(out), "--in-process", "--no-report"]) == 0
+    ctrl = subprocess.Popen([sys.executable, "-m", "smrac_ros.nodes.controller_node", "--ros-args",
+                             "--params-file", str(out / "scenario.yaml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    from test_replay_report import Listener, _tool       # noqa: E402  (the same folder)
+    listener = Listener({"/controller/force": "geometry_msgs/msg/Vector3Stamped"})
+    try:
+        listener.wait_matched("/controller/force")
+        rep = _tool("replay", out / "run.mcap", "--topics", "/pointmass/*", "/reference/*", "--rate", "0",
+                    "--step-on", "/controller/force", "--quiet")
+        listener.spin_while(rep)
+        assert rep.wait() == 0, rep.stderr.read()
+        assert ctrl.wait(timeout=30) == 0, ctrl.stderr.read()
+        live = listener.got["/controller/force"]
+    finally:
+        listener.close()
+        if ctrl.poll() is None:
+            ctrl.terminate()
+            ctrl.wait()
+    from rclpy.serialization import deserialize_message
+    from geometry_msgs.msg import Vector3Stamped
+    recorded = read_topics(out / "run.mcap")["/controller/force"]
+    live = [deserialize_message(raw, Vector3Stamped) for raw in live]
+    assert len(live) == len(recorded) == 151
+    assert [(m.vector.x, m.vector.y, m.vector.z) for m in live] == \
+        [(m.vector.x, m.vector.y, m.vector.z) for _, m in recorded]
+
+
+@pytest.mark.parametrize("key, value", [("controller.mode", "timer"), ("reference.mode", "timer"),
+                                        ("plant.real_time_factor", 1.0)])
+def test_other_systems_run_lockstep_and_say_so(key, value):
+    with pytest.raises(ScenarioError, match="run lockstep only"):
+        Scenario.from_yaml(REPO / "config/spacecraft_disturbed.yaml", {key: value})
