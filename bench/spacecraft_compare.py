@@ -4,8 +4,8 @@
                                        [--output doc/results/spacecraft_compare.md]
 
 Every law flies the same members (perturbation seeds: the true inertia, products of inertia included)
-of the shipped case, on the case's plant (Basilisk's hub for ``spacecraft_disturbed.yaml``; our RK4 for
-the ``_wheels`` configs), with the same reference, torque limit and disturbance:
+of the shipped case, on the case's plant (Basilisk's hub for ``spacecraft_disturbed.yaml``, Basilisk's
+wheels for the ``_wheels`` configs), with the same reference, torque limit and disturbance:
 
 - SMRAC as the config ships it, and with adaptation off (dynamic inversion of the known inertia);
 - Basilisk's mrpFeedback with its integral term, with its example's gains (K 3.5, P 30, Ki 0.0002)
@@ -14,8 +14,10 @@ the ``_wheels`` configs), with the same reference, torque limit and disturbance:
 - mrpSteering + rateServoFullNonlinear, the example's gains and as ``spacecraft_mrp_steering.yaml``
   ships it.
 
-The baselines' ``controller.*`` keys are taken from their configs and laid over ``--config``, so the
-``_wheels`` cases fly the same gains.
+The baselines' ``controller.*`` keys are taken from their configs and laid over ``--config``: for the
+``_wheels`` cases from ``spacecraft_mrp_feedback_wheels.yaml`` and ``spacecraft_mrp_steering_wheels.yaml``
+(``bench/tune_spacecraft.py --config spacecraft_disturbed_wheels.yaml``'s picks), with the laws
+wheel-aware (the wheels' configuration and speeds connected).
 
 Prints, per law, the members in control, the tracking phase's RMS attitude error (median / worst),
 the final error (the largest over the last 10 s; worst member), the peak torque command and the ratio
@@ -47,14 +49,16 @@ def _controller_keys(config: str) -> dict:
             or k == "controller.law"}
 
 
-def laws() -> dict:
+def laws(wheels: bool = False) -> dict:
+    """Each law's keys; ``wheels``: the baselines as tuned for the wheels (``*_wheels.yaml``)."""
+    tail = "_wheels" if wheels else ""
     return {
         "SMRAC (shipped)": {},
         "SMRAC, adaptation off": {"controller.adapt": False},
         "mrpFeedback + integral, example gains": {"controller.law": "mrp_feedback"},
-        "mrpFeedback + integral, tuned": _controller_keys("spacecraft_mrp_feedback.yaml"),
+        "mrpFeedback + integral, tuned": _controller_keys(f"spacecraft_mrp_feedback{tail}.yaml"),
         "mrpSteering + servo, example gains": {"controller.law": "mrp_steering"},
-        "mrpSteering + servo, tuned": _controller_keys("spacecraft_mrp_steering.yaml"),
+        "mrpSteering + servo, tuned": _controller_keys(f"spacecraft_mrp_steering{tail}.yaml"),
     }
 
 
@@ -77,7 +81,7 @@ def main(argv=None) -> int:
     t0 = time.time()
     table = {}
     with ProcessPoolExecutor(args.workers) as ex:
-        for name, over in laws().items():
+        for name, over in laws(wheels=bool(sc["spacecraft.wheels"])).items():
             table[name] = list(ex.map(_one, [(config, dict(over, **{"perturbation.seed": s})) for s in seeds]))
     ref = np.median([r["track_rms_deg"] for r in table["SMRAC (shipped)"]])
     lines = [f"{args.config} on plant.backend {sc['plant.backend']}, perturbation seeds {lo}-{hi} "

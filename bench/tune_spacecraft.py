@@ -1,7 +1,7 @@
 """The written tuning procedure of the spacecraft's laws: SMRAC and Basilisk's own, for one bandwidth.
 
     python bench/tune_spacecraft.py [--seeds 1000-1009] [--config spacecraft_disturbed.yaml] [--workers 2]
-                                    [--laws smrac,mrp_feedback,mrp_steering] [--output MD]
+                                    [--laws smrac,mrp_feedback,mrp_steering] [--output MD [--resume]]
 
 1. Case: ``config/spacecraft_disturbed.yaml`` (30 % inertia error with products of inertia, Basilisk's
    example torque 0.25 / -0.25 / 0.1 N m, 8.7 deg initial error, the slew and the rotating frame, the
@@ -26,6 +26,8 @@
      (a first grid, m 1-4 x Ki 0.3-10, picked its corner, and so did a second with Ki 30: both edges
      were extended; Ki 0.3 never kept every seed within 0.05 deg and was dropped), its integral
      limit 1000 (Basilisk's 2 / Ki x 0.1 caps the integral torque at 0.2 N m, below the disturbance).
+     With the wheels (``--config spacecraft_disturbed_wheels.yaml``; the laws wheel-aware) the pick sat
+     on m = 16, and the grid goes on to m = 32 (``--resume`` flew only the new column).
 5. Score: the median over the seeds of the RMS attitude error over the tracking phase, infinite if a seed
    loses control or ends above 0.05 deg (the last 10 s). The lowest score wins; within 1 % the smaller
    gains do (less adaptation, less integral action).
@@ -64,6 +66,26 @@ def matched_gains(sc: Scenario) -> dict:
                              "controller.servo_integral_limit": 1000.0}}
 
 
+def _servo_multiples(sc: Scenario) -> tuple:
+    """The rate servo's m: with the wheels the pick sat on m = 16, so their grid goes on to 32."""
+    return (1.0, 2.0, 4.0, 8.0, 16.0) + ((32.0,) if sc["spacecraft.wheels"] else ())
+
+
+def _shown(setting: dict) -> str:
+    return str({k.split(".")[1]: (v[0] if isinstance(v, list) else v) for k, v in setting.items() if k != "controller.law"})
+
+
+def _previous_rows(path) -> dict:
+    """{(law, setting): row} of an earlier --output (the pick's bold removed): what --resume keeps."""
+    rows = {}
+    if path and Path(path).exists():
+        for ln in Path(path).read_text().splitlines()[4:]:
+            if ln.startswith("| "):
+                law = ln.split("|")[1].strip(" *")
+                rows[(law, ln.split("|")[2].strip())] = ln.replace(f"| **{law}** |", f"| {law} |", 1)
+    return rows
+
+
 def grids(sc: Scenario) -> dict:
     m = matched_gains(sc)
     return {
@@ -73,7 +95,7 @@ def grids(sc: Scenario) -> dict:
                          for ki in (3e-5, 1e-4, 3e-4, 1e-3)],
         "mrp_steering": [dict(m["mrp_steering"], **{"controller.law": "mrp_steering", "controller.servo_Ki": ki,
                                                     "controller.servo_P": mult * m["mrp_steering"]["controller.servo_P"]})
-                         for mult in (1.0, 2.0, 4.0, 8.0, 16.0) for ki in (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)],
+                         for mult in _servo_multiples(sc) for ki in (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)],
     }
 
 
@@ -99,7 +121,10 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--laws", default="smrac,mrp_feedback,mrp_steering")
     ap.add_argument("--output", help="also write every setting's score and the picks here (Markdown)")
+    ap.add_argument("--resume", action="store_true", help="with --output: fly only the settings it has no row "
+                    "for (a grid extended at an edge), keep its rows for the others, pick over all")
     args = ap.parse_args(argv)
+    previous = _previous_rows(args.output) if args.resume else {}
     lo, hi = (int(v) for v in args.seeds.split("-"))
     seeds = range(lo, hi + 1)
     config = shipped_config(args.config)
@@ -110,15 +135,21 @@ def main(argv=None) -> int:
           "| law | setting | median tracking RMS | worst | final, worst | peak torque [N m] |", "|---|---|---:|---:|---:|---:|"]
     for law in args.laws.split(","):
         settings = grids(base)[law]
+        todo = [s for s in settings if (law, _shown(s)) not in previous]
         jobs = [(config, dict(s, **{"perturbation.seed": seed, "plant.backend": "structured"}))
-                for s in settings for seed in seeds]
+                for s in todo for seed in seeds]
         with ProcessPoolExecutor(args.workers) as ex:
             flat = list(ex.map(_one, jobs))
         scores = []
-        for i, s in enumerate(settings):
-            res = flat[i * len(seeds):(i + 1) * len(seeds)]
+        for s in settings:
+            shown = _shown(s)
+            if (law, shown) in previous:            # --resume: flown before, its row as it was
+                md.append(previous[(law, shown)])
+                scores.append(float(md[-1].split("|")[3]))
+                continue
+            j = todo.index(s)
+            res = flat[j * len(seeds):(j + 1) * len(seeds)]
             scores.append(score(res))
-            shown = {k.split(".")[1]: (v[0] if isinstance(v, list) else v) for k, v in s.items() if k != "controller.law"}
             print(f"{law:13s} {shown}  median track RMS {scores[-1]:.5f} deg  "
                   f"(worst {max(r['track_rms_deg'] for r in res):.5f}, final max {max(r['final_error_deg'] for r in res):.5f}, "
                   f"peak torque {max(r['peak_torque_nm'] for r in res):.3f} N m)", flush=True)

@@ -37,7 +37,7 @@ def built_manual(tmp_path_factory):
 
 def test_the_manual_builds_with_warnings_as_errors_and_has_every_page(built_manual):
     for page in ("index", "running", "node_stack", "own_graph", "actuators", "campaigns", "jsbsim_f16",
-                 "performance", "faults", "paper_notes", "core", "api", "spacecraft"):
+                 "performance", "faults", "paper_notes", "core", "api", "spacecraft", "systems"):
         assert (built_manual / f"{page}.html").is_file(), page
     api = (built_manual / "api.html").read_text()
     # the API reference is rendered from the numpydoc docstrings, not shown as raw reStructuredText

@@ -27,10 +27,11 @@ def test_each_case_differs_from_the_disturbed_one_only_where_it_says(wheels):
         assert differ == keys, case + wheels
 
 
-def test_the_tuned_baselines_fly_the_disturbed_case_and_change_only_their_own_gains():
-    base = _values("spacecraft_disturbed")
+@pytest.mark.parametrize("wheels", ["", "_wheels"])
+def test_the_tuned_baselines_fly_the_disturbed_case_and_change_only_their_own_gains(wheels):
+    base = _values(f"spacecraft_disturbed{wheels}")
     for name, law in (("spacecraft_mrp_feedback", "mrp_feedback"), ("spacecraft_mrp_steering", "mrp_steering")):
-        other = _values(name)
+        other = _values(name + wheels)
         assert other["controller.law"] == law
         differ = {k for k in base if k != "scenario.name" and np.any(np.asarray(base[k]) != np.asarray(other[k]))}
         assert all(k == "controller.law" or k.startswith(("controller.mrp_", "controller.servo_")) for k in differ), differ
@@ -46,14 +47,22 @@ def test_on_basilisk_smrac_ends_within_005_deg_and_tracks_3x_closer_than_tuned_m
     assert 3.0 * ours["track_rms_deg"] <= theirs["track_rms_deg"], (ours, theirs)
 
 
-def test_with_wheels_the_law_stays_inside_their_limits_and_ends_within_005_deg():
-    sc = Scenario.from_yaml(shipped_config("spacecraft_disturbed_wheels.yaml"))
+def test_on_basilisks_wheels_the_law_stays_inside_their_limits_and_tracks_3x_closer_than_tuned_mrp_feedback():
+    """Seed 2 on Basilisk's wheels: SMRAC within the wheels' torque and speed limits, within 0.05 deg at
+    the end, and 3x closer over the tracking phase than the wheel-aware mrpFeedback tuned for the
+    wheels, both at the wheels' torque limit."""
+    over = {"perturbation.seed": 2}
+    sc = Scenario.from_yaml(shipped_config("spacecraft_disturbed_wheels.yaml"), over)
     rec = run(sc)
     m = metrics(rec)
+    theirs = metrics(run(Scenario.from_yaml(shipped_config("spacecraft_mrp_feedback_wheels.yaml"), over)))
     wheels = build(sc).truth.wheels
-    assert m["status"] == "ok" and m["final_error_deg"] <= 0.05, m
+    assert sc["plant.backend"] == "basilisk"
+    assert m["status"] == theirs["status"] == "ok" and m["final_error_deg"] <= 0.05, m
     assert np.abs(rec.applied).max() <= wheels.torque_max + 1e-12
     assert np.abs(rec.eta).max() < sc["spacecraft.wheel_speed_max_rpm"] * RPM
+    assert m["peak_torque_nm"] == pytest.approx(theirs["peak_torque_nm"], rel=0.01)
+    assert 3.0 * m["track_rms_deg"] <= theirs["track_rms_deg"], (m, theirs)
 
 
 # campaign_spacecraft.yaml's member 17: an inertia 27 % above the known one about axis 1 and the disturbance

@@ -92,3 +92,18 @@ def test_the_per_axis_gains_take_the_systems_degrees_of_freedom():
         Scenario.from_flat(dict(PLUGIN, **{"controller.Am_diag": [-1.0, -1.0]}))
     with pytest.raises(ScenarioError, match=r"controller.Gamma2_diag: expected 3 numbers .* system aircraft"):
         Scenario.from_flat({"controller.Gamma2_diag": [1.0] * 4})
+
+
+def test_run_sampled_and_the_batch_take_any_system():
+    """The aircraft's entry points hand another system to its own loop: the same record as run_system."""
+    from smrac_ros.sim.batched import run_batched
+    from smrac_ros.sim.sampled import run_sampled
+    sc = Scenario.from_flat(dict(PLUGIN, **{"scenario.duration": 2.0}))
+    direct = run_system(system_of(sc), sc)
+    via_sampled = run_sampled(sc)
+    batch = run_batched([sc, sc], keep="records")
+    metrics_only = run_batched([sc], keep="metrics")[0]
+    for rec in (via_sampled, *batch):
+        np.testing.assert_array_equal(rec.u, direct.u)
+        np.testing.assert_array_equal(rec.B_hat, direct.B_hat)
+    assert metrics_only == system_of(sc).record_metrics(direct)

@@ -19,6 +19,10 @@ activates itself at start, as an ordinary node; with true it starts unconfigured
 ``ros2 lifecycle set``: configure (validate the parameters, build the model, create the topics and
 services), activate (start acting), deactivate (stop publishing, keep the estimates and take
 inputs), cleanup (drop the model and the topics), shutdown.
+
+Another system of the class (``system.name: spacecraft``, or ``system.module: package.module:factory``)
+gets its own node from the same executable, on topics named after its labels
+(``smrac_ros.nodes.system_nodes``; the manual's "The node stack and its topics").
 """
 
 from __future__ import annotations

@@ -11,6 +11,9 @@ timer paces the steps at that multiple of real time, each step publishes /clock(
 aircraft topics and then integrates with the latest command (best-effort, from anyone; the trim
 surfaces of the nominal reference until the first arrives). The controller and the reference then
 run in timer mode on that /clock.
+Another system of the class (``system.name: spacecraft``, or ``system.module: package.module:factory``)
+gets its own node from the same executable, on topics named after its labels
+(``smrac_ros.nodes.system_nodes``; the manual's "The node stack and its topics").
 """
 
 from __future__ import annotations

@@ -2,6 +2,9 @@
 
 With ``reference.mode: timer`` it publishes instead on a timer at ``scenario.control_rate_hz`` on its
 ROS clock (sim time from /clock with ``use_sim_time``, else wall time), sampled at the clock's time.
+Another system of the class (``system.name: spacecraft``, or ``system.module: package.module:factory``)
+gets its own node from the same executable, on topics named after its labels
+(``smrac_ros.nodes.system_nodes``; the manual's "The node stack and its topics").
 """
 
 from __future__ import annotations

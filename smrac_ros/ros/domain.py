@@ -17,6 +17,21 @@ from pathlib import Path
 from typing import Iterable, Optional
 
 DOMAINS = range(1, 102)              # Fast DDS's default port mapping is valid for 0..232; 1..101 here
+DOMAINS_ENV = "SMRAC_DOMAINS"        # "lo-hi": the domains a run may pick from (a site's share, a test worker's)
+
+
+def domains(environ=None) -> range:
+    """The domains ``lease_domain`` picks from: ``$SMRAC_DOMAINS`` ("lo-hi", inclusive), else 1..101."""
+    text = (os.environ if environ is None else environ).get(DOMAINS_ENV, "").strip()
+    if not text:
+        return DOMAINS
+    try:
+        lo, hi = (int(v) for v in text.split("-"))
+    except ValueError:
+        raise DomainInUse(f"{DOMAINS_ENV}: expected 'lo-hi' (domain numbers), got {text!r}") from None
+    if not 0 <= lo <= hi <= 232:
+        raise DomainInUse(f"{DOMAINS_ENV}: {text!r} is not a range within 0..232")
+    return range(lo, hi + 1)
 
 
 class DomainInUse(RuntimeError):
@@ -88,14 +103,15 @@ def lease_domain(environ=None) -> DomainLease:
                               f"and two runs on one domain read each other's topics; unset ROS_DOMAIN_ID (run_all "
                               f"then picks a free one) or set another")
         return DomainLease(domain, handle, chosen=False)
-    start = os.getpid() % len(DOMAINS)
-    for i in range(len(DOMAINS)):
-        domain = DOMAINS[(start + i) % len(DOMAINS)]
+    pool = domains(env)
+    start = os.getpid() % len(pool)
+    for i in range(len(pool)):
+        domain = pool[(start + i) % len(pool)]
         handle, _ = _try_lock(domain)
         if handle is not None:
             env["ROS_DOMAIN_ID"] = str(domain)
             return DomainLease(domain, handle, chosen=True)
-    raise DomainInUse(f"every DDS domain {DOMAINS.start}..{DOMAINS.stop - 1} is held by another smrac_ros run")
+    raise DomainInUse(f"every DDS domain {pool.start}..{pool.stop - 1} is held by another smrac_ros run")
 
 
 def foreign_publishers(node, topics: Iterable[str]) -> Optional[str]:

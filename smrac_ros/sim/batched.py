@@ -58,13 +58,21 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
         (Frobenius), accumulated step by step, and ``attitude_trace_deg``: ``|phi, theta, psi
         error|`` every ``TRACE_PERIOD_S`` (NaN after a departure), for a campaign's envelope. Memory
         per member is that trace, whatever else the run holds (campaigns).
+
+    A member of any other system (``smrac_ros.systems``) runs on its own in its loop: its
+    ``SystemRecord``, or with "metrics" its ``System.record_metrics``.
     """
     if keep not in ("records", "metrics"):
         raise ValueError(f"keep: must be 'records' or 'metrics', got {keep!r}")
+    from smrac_ros.systems import is_generic, run_system, system_of
     out: list = [None] * len(scenarios)
     groups: Dict[tuple, List[int]] = {}
     for i, sc in enumerate(scenarios):
-        if vectorised(sc):
+        if is_generic(sc):
+            system = system_of(sc)
+            rec = run_system(system, sc)
+            out[i] = rec if keep == "records" else system.record_metrics(rec)
+        elif vectorised(sc):
             groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"], inner_law(sc)), []).append(i)
         else:
             out[i] = sampled_member(sc, keep)

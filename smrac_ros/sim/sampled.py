@@ -85,7 +85,13 @@ def run_sampled(sc: Scenario, objects: RunObjects = None) -> RunRecord:
     A run that departs (:func:`departed`) ends there: ``meta["status"]`` is "diverged",
     ``meta["departure_time"]`` the time of the first step out of control, and the record holds
     the steps before it. Otherwise the status is "ok".
+
+    Any other system of the class (``system.name`` not aircraft, or ``system.module``) runs in its
+    loop, ``smrac_ros.systems.run_system``, and gives its ``SystemRecord``.
     """
+    from smrac_ros.systems import is_generic, run_system, system_of
+    if is_generic(sc):
+        return run_system(system_of(sc), sc, objects)
     o = objects or build(sc)
     dt_ns = sc.dt_ns
     dt = dt_ns * 1e-9

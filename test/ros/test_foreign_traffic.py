@@ -40,6 +40,19 @@ def test_an_explicit_domain_held_by_another_run_is_refused_and_a_free_one_is_pic
     other.release()
 
 
+def test_smrac_domains_bounds_the_domains_a_run_picks(lock_dir):
+    """SMRAC_DOMAINS (a site's share of the domains, or a test worker's) is where free domains come from."""
+    env = {"SMRAC_DOMAINS": "60-61"}
+    a, b = lease_domain(dict(env)), lease_domain(dict(env))
+    assert {a.domain, b.domain} == {60, 61}
+    with pytest.raises(DomainInUse, match=r"every DDS domain 60\.\.61 is held"):
+        lease_domain(dict(env))
+    with pytest.raises(DomainInUse, match="SMRAC_DOMAINS: expected 'lo-hi'"):
+        lease_domain({"SMRAC_DOMAINS": "sixty"})
+    a.release()
+    b.release()
+
+
 def test_a_lease_ends_with_its_process_however_it_ends(lock_dir):
     code = "from smrac_ros.ros.domain import lease_domain; import os; lease_domain({'ROS_DOMAIN_ID': '7'}); os._exit(9)"
     assert subprocess.run([sys.executable, "-c", code], env=dict(os.environ)).returncode == 9

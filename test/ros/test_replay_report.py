@@ -19,6 +19,8 @@ from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import read_topics
 from smrac_ros.tools.report import metrics, phases
 
+from conftest import next_domain
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -27,7 +29,7 @@ def recorded(tmp_path_factory):
     """A short recorded run of paper_disturbed (in-process stack, its own DDS domain)."""
     out = tmp_path_factory.mktemp("rec") / "run"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("ROS_DOMAIN_ID", "77")
+        mp.setenv("ROS_DOMAIN_ID", str(next_domain()))
         mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         assert run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
                              "--in-process", "--no-report", "-p", "scenario.duration:=1.0"]) == 0
