@@ -47,15 +47,10 @@ def _lock_held(path: Path) -> bool:
         return False
 
 
-def remove_stale(before: set) -> List[str]:
-    """Remove the Fast DDS files that appeared since ``before`` and that nobody uses any more.
-
-    Call it once every process of the run and this process's own DDS participant are gone. A
-    candidate is stale when no other live process maps it and, for a file with an ``_el`` lock,
-    when that lock is free (its owner is dead). This process may still map a dead node's segment
-    (Fast DDS caches it): unlinking is safe, the mapping stays valid until exit. Returns the
-    names removed.
-    """
+def stale_files(before: set) -> List[str]:
+    """The Fast DDS files that appeared since ``before`` and that nobody uses any more (no other live
+    process maps it and, for a file with an ``_el`` lock, that lock is free): what ``remove_stale``
+    removes. Files of other live runs (another test worker's, a user's node) are never among them."""
     mapped = _mapped_by_others()
     stale = []
     for name in sorted(fastdds_files() - before):
@@ -65,6 +60,19 @@ def remove_stale(before: set) -> List[str]:
         if lock.exists() and _lock_held(lock):
             continue
         stale.append(name)
+    return stale
+
+
+def remove_stale(before: set) -> List[str]:
+    """Remove the Fast DDS files that appeared since ``before`` and that nobody uses any more.
+
+    Call it once every process of the run and this process's own DDS participant are gone. A
+    candidate is stale when no other live process maps it and, for a file with an ``_el`` lock,
+    when that lock is free (its owner is dead). This process may still map a dead node's segment
+    (Fast DDS caches it): unlinking is safe, the mapping stays valid until exit. Returns the
+    names removed.
+    """
+    stale = stale_files(before)
     for name in stale:
         try:
             (SHM_DIR / name).unlink()

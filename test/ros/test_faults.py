@@ -14,7 +14,7 @@ import rclpy
 
 from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_array, vector3_stamped
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS
-from smrac_ros.ros.shm import fastdds_files
+from smrac_ros.ros.shm import fastdds_files, stale_files
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
@@ -79,7 +79,7 @@ def test_sigkill_of_a_node_stops_the_run_names_it_and_keeps_the_recording(tmp_pa
     assert victim in err.strip().splitlines()[-1] or any(victim in ln and "status -9" in ln for ln in err.splitlines())
     assert not any(_alive(pid) for pid in pids.values())
     _assert_readable_up_to_last_step(out / "run.mcap")
-    assert fastdds_files() <= shm_before                         # the killed node's segments were cleaned
+    assert stale_files(shm_before) == []          # the killed node's segments were cleaned (another worker's live ones may be there)
 
 
 def test_ctrl_c_to_run_all_stops_everything_finalizes_the_recording_and_exits_130(tmp_path):
@@ -92,7 +92,7 @@ def test_ctrl_c_to_run_all_stops_everything_finalizes_the_recording_and_exits_13
     assert not any(_alive(pid) for pid in pids.values())
     n = _assert_readable_up_to_last_step(out / "run.mcap")
     assert n < 120 * 100                                  # it really was interrupted mid-run
-    assert fastdds_files() <= shm_before                          # no Fast DDS shared-memory file of ours left
+    assert stale_files(shm_before) == []          # no Fast DDS shared-memory file of ours left
 
 
 class _Saboteur:
