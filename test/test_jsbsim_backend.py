@@ -238,6 +238,7 @@ def test_run_all_in_separate_processes_flies_the_f16_as_the_in_process_simulator
     np.testing.assert_array_equal(rec.u, sim.u)
 
 
+@pytest.mark.serial             # it counts what the recorder got before the failure: alone on the machine
 @pytest.mark.parametrize("mode", ["processes", "in-process"])
 def test_a_plant_failure_in_the_node_ends_run_all_naming_it_and_keeps_a_readable_recording(tmp_path, mode):
     """At 300 ft the turn (nothing holds altitude) puts the F-16's wing on the ground near 10.7 s: plant_node

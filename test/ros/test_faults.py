@@ -21,6 +21,9 @@ from smrac_ros.sim.sampled import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_mcap
 
+# processes killed, signals, domains and /dev/shm: alone on the machine (scripts/test's serial phase)
+pytestmark = pytest.mark.serial
+
 REPO = Path(__file__).resolve().parents[2]
 WATCHDOG_S = 10.0          # the default; a run stalled by a DDS repair (heartbeat, ~3 s) is not a failure
 

@@ -12,6 +12,9 @@ from smrac_ros.ros.domain import DomainInUse, lease_domain
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import iter_raw
 
+# processes killed, signals, domains and /dev/shm: alone on the machine (scripts/test's serial phase)
+pytestmark = pytest.mark.serial
+
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = str(REPO / "config/paper_disturbed.yaml")
 
