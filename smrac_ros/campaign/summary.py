@@ -118,9 +118,9 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
     shown = ["all.attitude.peak", "all.rate.peak", "all.air_data.peak", "all.attitude.rms", "level_out.attitude.final",
              "sigma_min_B_hat_min", "B_hat_norm_max", "A_hat_norm_max", "saturation_time_s.elevator"]
     from smrac_ros.systems import is_generic, system_of
-    generic = is_generic(spec.base())
-    if generic:                              # another system: its own metrics
-        shown = list(system_of(spec.base()).metric_keys)
+    system = system_of(spec.base()) if is_generic(spec.base()) else None
+    if system is not None:                   # another system: its own metrics
+        shown = list(system.metric_keys)
     in_control = _col(table, "departed") == 0
     fig, axes = plt.subplots(3, 3, figsize=(12, 9))
     for ax, name in zip(axes.ravel(), shown):
@@ -162,7 +162,7 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         qs = (50, 90, 99, 100)
         bands = envelope_percentiles(envelope, qs)
         t = np.arange(envelope.shape[0]) * dt_trace
-        labels = ("phi", "theta", "psi") if not generic else (f"{system_of(spec.base()).name}",)
+        labels = ("phi", "theta", "psi") if system is None else (system.name,)
         fig, axes = plt.subplots(len(labels), 1, figsize=(9, 8 if len(labels) == 3 else 4), sharex=True, squeeze=False)
         axes = axes[:, 0]
         for a, (ax, lab) in enumerate(zip(axes, labels)):
@@ -170,11 +170,11 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
             ax.fill_between(t, 0, bands[1, :, a], color="tab:blue", alpha=0.3, label="90 %")
             ax.plot(t, bands[0, :, a], color="tab:blue", label="median")
             ax.plot(t, bands[3, :, a], color="k", lw=0.7, ls=":", label="max")
-            ax.set_ylabel(f"|{lab} error| [{system_of(spec.base()).error_unit if generic else 'deg'}]")
+            ax.set_ylabel(f"|{lab} error| [{'deg' if system is None else system.error_unit}]")
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8, ncol=4)
         axes[-1].set_xlabel("time [s]")
-        fig.suptitle(f"{spec.name}: envelope of |{'error' if generic else 'attitude error'}| over {table.num_rows} members "
+        fig.suptitle(f"{spec.name}: envelope of |{'attitude error' if system is None else 'error'}| over {table.num_rows} members "
                      f"(a member that departs leaves it then)")
         paths.append(_save(fig, outdir / "attitude_envelope.png"))
 

@@ -66,7 +66,8 @@ TOPICS = {
     "/controller/diagnostics": "std_msgs/msg/Float64MultiArray",
 }
 # every topic of a run has exactly one publisher (see smrac_ros.ros.domain.foreign_publishers)
-SINGLE_PUBLISHER_TOPICS = tuple(TOPICS) + ("/smrac/recorder_ready", "/smrac/recorder_progress")
+HANDSHAKE_TOPICS = ("/smrac/recorder_ready", "/smrac/recorder_progress")     # the recorder's, not recorded
+SINGLE_PUBLISHER_TOPICS = tuple(TOPICS) + HANDSHAKE_TOPICS
 FOREIGN_CHECK_S = 0.5                # how often each node looks for a second publisher (wall clock)
 
 

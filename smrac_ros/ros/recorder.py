@@ -29,7 +29,7 @@ class RecorderNode(Node):
                  closing=_CLOSING_TOPICS, **kw) -> None:
         super().__init__("smrac_recorder", **kw)
         topics = TOPICS if topics is None else topics
-        self._closing = tuple(closing)
+        self.closing = tuple(closing)
         # paced (run_all --real-time): the controller and the reference act on their timers, so a
         # run is complete when the plant's /clock has every step; other topics have what came
         self.paced = bool(paced)
@@ -90,7 +90,7 @@ class RecorderNode(Node):
                 self.recorded_through = through
                 self.last_wall = time.monotonic()
                 self._progress_pub.publish(UInt64(data=max(through, 0)))
-            if count >= self.steps + 1 and (topic in self._closing or self.paced) and self.complete:
+            if count >= self.steps + 1 and (topic in self.closing or self.paced) and self.complete:
                 self.last_wall = time.monotonic()
                 if self.on_change is not None:
                     self.on_change()
@@ -100,7 +100,7 @@ class RecorderNode(Node):
         """All steps of the run are on file (the last command closes a lockstep run)."""
         if self.paced:
             return self._topic_state["/clock"][1] >= self.steps + 1
-        return all(self._topic_state[t][1] >= self.steps + 1 for t in self._closing)
+        return all(self._topic_state[t][1] >= self.steps + 1 for t in self.closing)
 
     def close(self) -> None:
         self.recorder.close()

@@ -106,7 +106,8 @@ class SystemTopics:
 
     def single_publisher_topics(self) -> Tuple[str, ...]:
         """Every topic of a run has exactly one publisher (``smrac_ros.ros.domain.foreign_publishers``)."""
-        return tuple(self.table()) + ("/smrac/recorder_ready", "/smrac/recorder_progress")
+        from smrac_ros.ros.lockstep import HANDSHAKE_TOPICS
+        return tuple(self.table()) + HANDSHAKE_TOPICS
 
     @property
     def closing_topics(self) -> Tuple[str, str]:

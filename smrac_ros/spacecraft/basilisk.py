@@ -197,9 +197,7 @@ class BasiliskBaseline:
         self.law = law
         self.dt_ns = int(round(dt * 1e9))
         w = known.wheels
-        # the body torque the actuators can give: the torquer's, or the wheels' (as SMRAC's limit)
-        self.torque_max = np.asarray(known.torque_max if w is None else np.abs(w.G_s).sum(axis=1) * w.torque_max,
-                                     dtype=float)
+        self.torque_max = known.body_torque_limit         # the torquer's, or the wheels' (as SMRAC's limit)
         self._nav = messaging.NavAttMsgPayload()
         self._nav_msg = messaging.NavAttMsg().write(self._nav)
         self._ref = messaging.AttRefMsgPayload()

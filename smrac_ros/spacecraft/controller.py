@@ -39,8 +39,7 @@ class SpacecraftController:
         self.known = known
         self.A_0 = scm.a_matrix(known.inertia, wheels=known.wheels)
         self.B_0 = scm.b_matrix(known.inertia, wheels=known.wheels)
-        limit = np.asarray(known.torque_max if known.wheels is None else
-                           np.abs(known.wheels.G_s).sum(axis=1) * known.wheels.torque_max, dtype=float)
+        limit = known.body_torque_limit
         # controller.box_fraction bounds B_hat only: entry (i, j) within B_0 +- fraction sqrt(|B_0ii B_0jj|),
         # the scale of the inverse inertia (products of inertia adapt too); A_hat (the gyroscopic
         # coefficients and the disturbance, which starts at 0) is not boxed

@@ -64,6 +64,14 @@ class SpacecraftParams:
     def eta_size(self) -> int:
         return 0 if self.wheels is None else 3
 
+    @property
+    def body_torque_limit(self) -> np.ndarray:
+        """(3,) the body torque the actuators can give per axis [N m]: the torquer's, or the wheels'
+        (each axis the sum of the wheels' limits along it)."""
+        if self.wheels is None:
+            return np.asarray(self.torque_max, dtype=float)
+        return np.abs(self.wheels.G_s).sum(axis=1) * self.wheels.torque_max
+
 
 def products(omega) -> np.ndarray:
     """The six products of omega (the order of ``PRODUCT_LABELS``)."""

@@ -214,10 +214,11 @@ def main(argv=None) -> int:
         print(f"report: --label given {len(args.label)} times for {len(args.runs)} runs", file=sys.stderr)
         return 2
     try:
-        labels = []
+        scenarios = []
         for p in args.runs:
             check_recording(p)
-            labels.append(recorded_scenario(p)["scenario.name"])
+            scenarios.append(recorded_scenario(p))
+        labels = [sc["scenario.name"] for sc in scenarios]
         labels = args.label or [lab if labels.count(lab) == 1 else f"{lab} ({Path(p).parent.name})"
                                 for lab, p in zip(labels, args.runs)]
         out = prepare_output_dir(args.output or Path(args.runs[0]).parent / "report", create_parents=False)
@@ -226,7 +227,7 @@ def main(argv=None) -> int:
         return 2
     from smrac_ros.systems import is_generic
     try:
-        if any(is_generic(recorded_scenario(p)) for p in args.runs):      # another system of the class
+        if any(is_generic(sc) for sc in scenarios):      # another system of the class
             from smrac_ros.tools import system_report
             system, summary = system_report.report_recordings(args.runs, labels, out)
             system_report.print_any(system, summary, "report", out)

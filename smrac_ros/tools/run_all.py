@@ -168,7 +168,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     from rclpy.signals import SignalHandlerOptions
 
     from smrac_ros.ros.domain import foreign_publishers
-    from smrac_ros.ros.lockstep import (FOREIGN_CHECK_S, SINGLE_PUBLISHER_TOPICS, TOPICS, StopSignals, make_executor,
+    from smrac_ros.ros.lockstep import (FOREIGN_CHECK_S, SINGLE_PUBLISHER_TOPICS, StopSignals, make_executor,
                                         scenario_overrides, spin_until)
     from smrac_ros.systems import is_generic, system_of
     from smrac_ros.ros.memory import RssMonitor
@@ -183,14 +183,14 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     paced = sc["plant.real_time_factor"] > 0
-    # the aircraft's topics, or those of the system flown (/<system>/state, /controller/<input>, ...)
-    topics, closing, single_publisher = TOPICS, ("/controller/diagnostics", "/aircraft/state"), SINGLE_PUBLISHER_TOPICS
+    # the recorder's defaults are the aircraft's topics; another system's follow its labels
+    tables, single_publisher = {}, SINGLE_PUBLISHER_TOPICS
     if is_generic(sc):
         from smrac_ros.ros.system_topics import SystemTopics
         table = SystemTopics(system_of(sc))
-        topics, closing, single_publisher = table.table(), table.closing_topics, table.single_publisher_topics()
+        tables, single_publisher = {"topics": table.table(), "closing": table.closing_topics}, table.single_publisher_topics()
     recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, dt_ns=0 if paced else sc.dt_ns,
-                            paced=paced, topics=topics, closing=closing)
+                            paced=paced, **tables)
     executor = make_executor()
     executor.add_node(recorder)
     procs = {}
@@ -244,7 +244,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                 state["all_exited_at"] = state["all_exited_at"] or now
                 if now - state["all_exited_at"] > 2.0:
                     raise RuntimeError("every node finished but the recording is incomplete "
-                                       f"({min(recorder.counts[t] for t in closing)} of {total} steps)")
+                                       f"({min(recorder.counts[t] for t in recorder.closing)} of {total} steps)")
             if now - state["last_print"] > 1.0:
                 done = recorder.counts["/controller/diagnostics"]
                 if recorder.first_wall is None:

@@ -86,23 +86,32 @@ def _deserialize(raws, type_name):
     return [deserialize_message(r, cls) for r in raws]
 
 
-def test_rerun_controller_against_recorded_data_reproduces_its_commands(recorded):
-    """Replay /aircraft/* and /reference/* in lockstep into a fresh controller_node: its
-    /controller/surfaces equal the recorded ones (the regression test after changing the law)."""
-    listener = Listener({"/controller/surfaces": "geometry_msgs/msg/Vector3Stamped"})
+def rerun_controller(run_dir, replayed, command_topic):
+    """A fresh controller_node process on ``run_dir/scenario.yaml``, fed ``run_dir/run.mcap``'s
+    ``replayed`` topics by ``replay --step-on command_topic``: its commands (Vector3Stamped messages)."""
+    listener = Listener({command_topic: "geometry_msgs/msg/Vector3Stamped"})
+    ctrl = subprocess.Popen([sys.executable, "-m", "smrac_ros.nodes.controller_node", "--ros-args",
+                             "--params-file", str(run_dir / "scenario.yaml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     try:
-        ctrl = subprocess.Popen([sys.executable, "-m", "smrac_ros.nodes.controller_node", "--ros-args",
-                                 "--params-file", str(recorded / "scenario.yaml")],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
-        listener.wait_matched("/controller/surfaces")
-        rep = _tool("replay", recorded / "run.mcap", "--topics", "/aircraft/*", "/reference/*", "--rate", "0",
-                    "--step-on", "/controller/surfaces", "--quiet")
+        listener.wait_matched(command_topic)
+        rep = _tool("replay", run_dir / "run.mcap", "--topics", *replayed, "--rate", "0",
+                    "--step-on", command_topic, "--quiet")
         listener.spin_while(rep)
         assert rep.wait() == 0, rep.stderr.read()
         assert ctrl.wait(timeout=30) == 0, ctrl.stderr.read()
-        live = _deserialize(listener.got["/controller/surfaces"], "geometry_msgs/msg/Vector3Stamped")
+        return _deserialize(listener.got[command_topic], "geometry_msgs/msg/Vector3Stamped")
     finally:
         listener.close()
+        if ctrl.poll() is None:
+            ctrl.terminate()
+            ctrl.wait()
+
+
+def test_rerun_controller_against_recorded_data_reproduces_its_commands(recorded):
+    """Replay /aircraft/* and /reference/* in lockstep into a fresh controller_node: its
+    /controller/surfaces equal the recorded ones (the regression test after changing the law)."""
+    live = rerun_controller(recorded, ("/aircraft/*", "/reference/*"), "/controller/surfaces")
     rec = read_topics(recorded / "run.mcap")["/controller/surfaces"]
     assert len(live) == len(rec) == 101
     v = lambda m: [m.vector.x, m.vector.y, m.vector.z]

@@ -3,8 +3,6 @@
 the in-process loop (``smrac_ros.systems.run_system``) number for number."""
 
 import json
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -109,28 +107,9 @@ def test_a_controller_node_re_run_against_a_recording_of_the_plug_in_reproduces_
     config = _pointmass_yaml(tmp_path / "pointmass.yaml")
     out = tmp_path / "run"
     assert run_all.main(["--config", str(config), "--output", str(out), "--in-process", "--no-report"]) == 0
-    ctrl = subprocess.Popen([sys.executable, "-m", "smrac_ros.nodes.controller_node", "--ros-args",
-                             "--params-file", str(out / "scenario.yaml")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
-    from test_replay_report import Listener, _tool       # noqa: E402  (the same folder)
-    listener = Listener({"/controller/force": "geometry_msgs/msg/Vector3Stamped"})
-    try:
-        listener.wait_matched("/controller/force")
-        rep = _tool("replay", out / "run.mcap", "--topics", "/pointmass/*", "/reference/*", "--rate", "0",
-                    "--step-on", "/controller/force", "--quiet")
-        listener.spin_while(rep)
-        assert rep.wait() == 0, rep.stderr.read()
-        assert ctrl.wait(timeout=30) == 0, ctrl.stderr.read()
-        live = listener.got["/controller/force"]
-    finally:
-        listener.close()
-        if ctrl.poll() is None:
-            ctrl.terminate()
-            ctrl.wait()
-    from rclpy.serialization import deserialize_message
-    from geometry_msgs.msg import Vector3Stamped
+    from test_replay_report import rerun_controller       # noqa: E402  (the same folder)
+    live = rerun_controller(out, ("/pointmass/*", "/reference/*"), "/controller/force")
     recorded = read_topics(out / "run.mcap")["/controller/force"]
-    live = [deserialize_message(raw, Vector3Stamped) for raw in live]
     assert len(live) == len(recorded) == 151
     assert [(m.vector.x, m.vector.y, m.vector.z) for m in live] == \
         [(m.vector.x, m.vector.y, m.vector.z) for _, m in recorded]
