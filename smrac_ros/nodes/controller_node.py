@@ -93,6 +93,9 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
             self.get_logger().error(f"configure: invalid parameter: {exc}")
             return TransitionCallbackReturn.FAILURE
         q = LOCKSTEP_QOS
+        # the start handshake (said only while active: a managed node acts from activation on); its
+        # publisher first, so that a peer which sees the command's publisher sees it too
+        ready = None if self.timer_mode else self.announce_ready("controller", when=lambda: self.active)
         self.pub_surfaces = self.create_publisher(Vector3Stamped, "/controller/surfaces", q)
         self.pub_estimates = self.create_publisher(Float64MultiArray, "/controller/estimates", q)
         self.pub_diag = self.create_publisher(Float64MultiArray, "/controller/diagnostics", q)
@@ -116,9 +119,10 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
             self.stale = True
             self._entities.append(self.create_timer(self.dt_ns * 1e-9, self._tick))      # the node's ROS clock
         else:
-            self._entities += [
-                self.create_subscription(Float64MultiArray, "/aircraft/state", self._on_state, q, raw=True),
-                self.create_subscription(Float64MultiArray, "/reference/state", self._on_reference, q, raw=True)]
+            inputs = [self.create_subscription(Float64MultiArray, "/aircraft/state", self._on_state, q, raw=True),
+                      self.create_subscription(Float64MultiArray, "/reference/state", self._on_reference, q, raw=True)]
+            ready.watch(inputs)
+            self._entities += inputs + ready.entities
         self.progress("plant_node on /aircraft/state", startup=True)
         return TransitionCallbackReturn.SUCCESS
 

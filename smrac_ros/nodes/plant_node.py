@@ -23,13 +23,14 @@ import sys
 
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Empty, Float64MultiArray, UInt64
+from std_msgs.msg import Float64MultiArray, String, UInt64
 
 from smrac_ros.aircraft.plant import PlantFailure
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.cdr import CdrError, decode_vector3_stamped, encode_clock
 from smrac_ros.ros.conversions import WIRE
-from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
+from smrac_ros.ros.lockstep import (LATEST_QOS, LOCKSTEP_QOS, READY_QOS, READY_TOPIC, LockstepNode, parse_ready,
+                                    run_node)
 from smrac_ros.sim.build import build
 
 
@@ -49,13 +50,16 @@ class PlantNode(LockstepNode):
         self._free_timer = None                 # paced mode's stepping timer, made at the start
         if self.free_factor > 0:
             self._latest_u = self._initial_command()        # until a command arrives
-            self.create_subscription(self.command_type, self.command_topic, self._take_latest, LATEST_QOS, raw=True)
+            self._command_sub = self.create_subscription(self.command_type, self.command_topic, self._take_latest,
+                                                         LATEST_QOS, raw=True)
         else:
-            self.create_subscription(self.command_type, self.command_topic, self._on_command, q, raw=True)
+            self._command_sub = self.create_subscription(self.command_type, self.command_topic, self._on_command, q,
+                                                         raw=True)
         self.k = 0
         self.started = False
-        self.recorders_ready = 0
-        self.create_subscription(Empty, "/smrac/recorder_ready", self._on_recorder_ready, q)
+        # the start handshake (smrac_ros.ros.lockstep): the tokens of the peers that said they are matched
+        self.ready = {"reference": set(), "controller": set(), "recorder": set()}
+        self.create_subscription(String, READY_TOPIC, self._on_ready, READY_QOS)
         # Flow control: stay at most RECORDER_WINDOW steps ahead of the slowest recorder, so a
         # recorder that lags never loses a message off the publishers' depth-100 history.
         self.recorded_through = -1
@@ -104,8 +108,21 @@ class PlantNode(LockstepNode):
     def diagnostic_report(self) -> diagnostics.Report:
         return diagnostics.plant_report(self.plant, self.k * self.dt_ns * 1e-9, self.k, self._held)
 
-    def _on_recorder_ready(self, _msg) -> None:
-        self.recorders_ready += 1
+    def _on_ready(self, msg) -> None:
+        said = parse_ready(msg.data)
+        if said is not None and said[0] in self.ready:
+            self.ready[said[0]].add(said[1])
+
+    @property
+    def recorders_ready(self) -> int:
+        """How many recorders said every writer is matched to them."""
+        return len(self.ready["recorder"])
+
+    def _peers_not_ready(self) -> list:
+        """The lockstep peers that have not yet said their inputs are matched (timer-mode ones never do)."""
+        lockstep = [role for role, key in (("reference", "reference.mode"), ("controller", "controller.mode"))
+                    if self.scenario[key] == "lockstep"]
+        return [f"{role}_node ({READY_TOPIC})" for role in lockstep if not self.ready[role]]
 
     def _recorders_behind(self) -> bool:
         """True when step k would run more than RECORDER_WINDOW steps ahead of the recorder.
@@ -134,8 +151,11 @@ class PlantNode(LockstepNode):
             missing.append("reference_node (/reference/state)")
         if not self.publishers_matched(self._needs):
             missing.append("subscribers of /clock and /aircraft/state")
+        if self._command_sub.get_publisher_count() < 1:
+            missing.append(f"{self.command_topic} matched to this node")
+        missing += self._peers_not_ready()
         if self.recorders_ready < recorders:
-            missing.append(f"{recorders} recorder(s) on /smrac/recorder_ready (ros.expected_recorders)")
+            missing.append(f"{recorders} recorder(s) on {READY_TOPIC} (ros.expected_recorders)")
         if missing:
             self._waiting_for = ", ".join(missing)     # named by the startup watchdog if it fires
             return

@@ -41,7 +41,7 @@ class ReferenceNode(LockstepNode):
             self.create_timer(self.dt_ns * 1e-9, self._tick)              # the node's ROS clock
             return
         # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
-        self.create_subscription(Clock, "/clock", self._on_clock, q, raw=True)
+        self.announce_ready("reference", [self.create_subscription(Clock, "/clock", self._on_clock, q, raw=True)])
         self.next_k = 0
         # Plan the first PLAN_STEPS samples now (during discovery), stream the rest: the same
         # sequential generator either way, so the values are identical and memory stays bounded.

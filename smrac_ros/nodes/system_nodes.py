@@ -138,12 +138,13 @@ class SystemControllerNode(_SystemParts, LockstepNode):
         n = self.system.n
         self._n_x, self._n_eta = 2 * n, len(self.system.eta_labels)
         q = LOCKSTEP_QOS
+        ready = self.announce_ready("controller")      # before the command's publisher (see the aircraft's node)
         self.pub_command = self.create_publisher(Vector3Stamped if t.vectors else Float64MultiArray, t.command, q)
         self.pub_estimates = self.create_publisher(Float64MultiArray, "/controller/estimates", q)
         self.pub_diag = self.create_publisher(Float64MultiArray, "/controller/diagnostics", q)
         self._inputs = {t.state: None, "/reference/state": None}      # step k's, as they arrive
-        for topic in self._inputs:
-            self.create_subscription(Float64MultiArray, topic, self._taker(topic), q, raw=True)
+        ready.watch([self.create_subscription(Float64MultiArray, topic, self._taker(topic), q, raw=True)
+                     for topic in self._inputs])
         self.k = 0
         self._last_u: Optional[np.ndarray] = None
         self.last_error = math.nan

@@ -10,6 +10,15 @@ Lockstep protocol (one step k, sim time t_k = k * dt_ns)::
              step k+1 while the plant integrates), integrates to t_k+1, publishes /aircraft/*
 
 Every step is triggered by a message, never by a timer, so a run is deterministic.
+
+Start handshake: the plant publishes step 0 only when every lockstep peer (reference, controller,
+the recorders) has said on ``/smrac/ready`` that each of its inputs is matched *from its own side*
+(``Subscription.get_publisher_count``). The writer's side alone is not enough: a sample that
+reaches a reader which has not yet matched its writer can be lost for good, transient-local or
+not (seen here: about one run in 150 on a loaded machine lost /clock(t_0) to the reference, and
+the run ended on a watchdog; Fast DDS issue 3822 reports the same of late-joining readers). A
+peer repeats its announcement until its first input arrives, since the announcement itself can be
+lost the same way.
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from diagnostic_msgs.msg import DiagnosticArray
+from std_msgs.msg import String
 
 from smrac_ros.errors import SetupError
 from smrac_ros.ros import diagnostics
@@ -66,9 +76,66 @@ TOPICS = {
     "/controller/diagnostics": "std_msgs/msg/Float64MultiArray",
 }
 # every topic of a run has exactly one publisher (see smrac_ros.ros.domain.foreign_publishers)
-HANDSHAKE_TOPICS = ("/smrac/recorder_ready", "/smrac/recorder_progress")     # the recorder's, not recorded
+HANDSHAKE_TOPICS = ("/smrac/recorder_progress",)     # the recorder's flow control, not recorded
 SINGLE_PUBLISHER_TOPICS = tuple(TOPICS) + HANDSHAKE_TOPICS
 FOREIGN_CHECK_S = 0.5                # how often each node looks for a second publisher (wall clock)
+
+# The start handshake (module docstring): every peer publishes "<role> <token>" on it, not recorded.
+READY_TOPIC = "/smrac/ready"
+READY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+READY_PERIOD_S = 0.05                # how often a peer repeats it until its first input (wall clock)
+
+
+class ReadyAnnouncer:
+    """A lockstep peer's side of the start handshake.
+
+    Every ``READY_PERIOD_S`` of wall time, once each of ``subscriptions`` has a matched publisher
+    as the subscription itself sees it (and ``when()`` holds), publishes ``"<role> <token>"`` on
+    ``/smrac/ready``; ``stop()`` (the node's first input: the run has started) ends it. The token
+    tells one peer from another (the plant counts recorders by it) and begins with the node's
+    fully qualified name. A node may create it before its other publishers (so that whoever sees
+    those also sees this one, ``replay --step-on``) and ``watch`` its inputs once they exist.
+    """
+
+    def __init__(self, node: Node, role: str, subscriptions=(), when: Optional[Callable[[], bool]] = None) -> None:
+        self.role = role
+        self.token = f"{node.get_fully_qualified_name()}@{os.getpid()}:{id(node):x}"
+        self._subscriptions = list(subscriptions)
+        self._when = when or (lambda: True)
+        self._publisher = node.create_publisher(String, READY_TOPIC, READY_QOS)
+        self._timer = node.create_timer(READY_PERIOD_S, self._announce,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.stopped = False
+
+    @property
+    def entities(self) -> list:
+        """The publisher and the timer (for a node that destroys what it created)."""
+        return [self._publisher, self._timer]
+
+    def watch(self, subscriptions) -> None:
+        """Announce only once these inputs are matched too."""
+        self._subscriptions.extend(subscriptions)
+
+    def matched(self) -> bool:
+        """True when there are inputs and every one has a publisher matched from the subscription's side."""
+        return bool(self._subscriptions) and all(sub.get_publisher_count() >= 1 for sub in self._subscriptions)
+
+    def _announce(self) -> None:
+        if not self.stopped and self._when() and self.matched():
+            self._publisher.publish(String(data=f"{self.role} {self.token}"))
+
+    def stop(self) -> None:
+        """No more announcements (the node's first lockstep input came)."""
+        if not self.stopped:
+            self.stopped = True
+            self._timer.cancel()
+
+
+def parse_ready(text: str):
+    """(role, token) of a ``/smrac/ready`` message; None for anything else."""
+    parts = text.split(" ", 1)
+    return (parts[0], parts[1]) if len(parts) == 2 and parts[1] else None
 
 
 def scenario_overrides(sc: Scenario) -> List[Parameter]:
@@ -103,6 +170,7 @@ class LockstepNode(Node):
         self.failure: Optional[str] = None
         self._waiting_for = "startup"
         self._in_startup = True
+        self.ready_announcer: Optional[ReadyAnnouncer] = None    # a lockstep peer's (announce_ready)
         self._last_progress = time.monotonic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(0.1, self._check_watchdog, clock=self._wall)
@@ -144,16 +212,25 @@ class LockstepNode(Node):
         """Set this node's clock (use_sim_time) to the sim time of the step it now handles."""
         self.get_clock().set_ros_time_override(RosTime(nanoseconds=t_ns, clock_type=ClockType.ROS_TIME))
 
+    def announce_ready(self, role: str, subscriptions=(), when: Optional[Callable[[], bool]] = None) -> ReadyAnnouncer:
+        """Take part in the start handshake as ``role`` with these lockstep inputs (see the module
+        docstring); the announcements end at the node's first ``progress`` out of startup."""
+        self.ready_announcer = ReadyAnnouncer(self, role, subscriptions, when)
+        return self.ready_announcer
+
     def progress(self, waiting_for: str, startup: bool = False) -> None:
         """Record progress; ``waiting_for`` names the peer/topic the node waits on next.
 
         ``startup=True`` (before the first lockstep message) gives the peers
         ``ros.startup_timeout_s`` instead of ``ros.watchdog_s``: discovery and the other
-        processes' imports take seconds on a loaded machine.
+        processes' imports take seconds on a loaded machine. The first call without it (an input
+        came: the run has started) ends the node's start-handshake announcements.
         """
         self._last_progress = time.monotonic()
         self._waiting_for = waiting_for
         self._in_startup = startup
+        if not startup and self.ready_announcer is not None:
+            self.ready_announcer.stop()
 
     @property
     def finished(self) -> bool:

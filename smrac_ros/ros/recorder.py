@@ -6,9 +6,9 @@ import functools
 import time
 
 from rclpy.node import Node
-from std_msgs.msg import Empty, UInt64
+from std_msgs.msg import UInt64
 
-from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS
+from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS, ReadyAnnouncer
 from smrac_ros.ros.cdr import stamp_reader
 from smrac_ros.ros.mcap_recorder import McapRecorder
 
@@ -41,25 +41,18 @@ class RecorderNode(Node):
         self.on_change = None          # called when the recording completes
         self.first_wall = self.last_wall = None    # monotonic time of the first message / last report or the end
         self._subs = []
-        # Handshake: the plant starts step 0 only after this says every writer is matched.
-        self._ready_pub = self.create_publisher(Empty, "/smrac/recorder_ready", LOCKSTEP_QOS)
         # flow control: the plant stays within a window of the step recorded on every topic
         self._progress_pub = self.create_publisher(UInt64, "/smrac/recorder_progress", LOCKSTEP_QOS)
         self.recorded_through = -1
-        self._ready_sent = False
-        self._ready_timer = self.create_timer(0.02, self._announce_when_matched)
         for topic, type_name in topics.items():
             self.recorder.add_topic(topic, type_name)
             msg_cls = _message_class(type_name)
             self._subs.append(self.create_subscription(
                 msg_cls, topic, functools.partial(self._on, topic, stamp_reader(type_name), self.recorder.writer(topic),
                                                   self._topic_state[topic]), LOCKSTEP_QOS, raw=True))
+        # The start handshake: the plant starts step 0 only after this says every writer is matched.
+        self.ready_announcer = ReadyAnnouncer(self, "recorder", self._subs)
 
-    def _announce_when_matched(self) -> None:
-        if not self._ready_sent and all(sub.get_publisher_count() >= 1 for sub in self._subs):
-            self._ready_pub.publish(Empty())
-            self._ready_sent = True
-            self._ready_timer.cancel()
 
     @property
     def counts(self):
@@ -75,6 +68,7 @@ class RecorderNode(Node):
         t_ns = read_stamp(data)
         if self.first_wall is None:
             self.first_wall = time.monotonic()
+            self.ready_announcer.stop()          # the run has started
         write(data, t_ns if t_ns > 0 else 0)
         if self.dt_ns and t_ns != state[0] + self.dt_ns and state[0] >= 0:
             state[2] += 1

@@ -77,6 +77,35 @@ class _Peer:
         self.latest = max(self.latest, self._parse(data))
 
 
+class _Handshake:
+    """The start handshake of the live node that answers on --step-on (``smrac_ros.ros.lockstep``).
+
+    A node of ours says on /smrac/ready when each of its inputs is matched from its own side; until
+    then a replayed sample can be lost to it. A node that takes no part in the handshake (no
+    publisher on /smrac/ready under its name) is not waited for.
+    """
+
+    def __init__(self, node, topic):
+        from std_msgs.msg import String
+        from smrac_ros.ros.lockstep import READY_QOS, READY_TOPIC
+        self._node, self._topic, self._ready_topic = node, topic, READY_TOPIC
+        self.announced = set()           # fully qualified names of the nodes that said they are ready
+        node.create_subscription(String, READY_TOPIC, self._on, READY_QOS)
+
+    def _on(self, msg):
+        from smrac_ros.ros.lockstep import parse_ready
+        said = parse_ready(msg.data)
+        if said is not None:
+            self.announced.add(said[1].split("@", 1)[0])
+
+    def ready(self) -> bool:
+        """True unless the --step-on publisher takes part in the handshake and has not yet said so."""
+        def names(topic):
+            return {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self._node.get_publishers_info_by_topic(topic)}
+        waiting = names(self._topic) & names(self._ready_topic)
+        return waiting <= self.announced
+
+
 def _subscribers_matched(node, pubs) -> bool:
     """Some subscriber is matched, and every subscription the graph shows on these topics is."""
     return (any(p.get_subscription_count() >= 1 for p in pubs.values())
@@ -124,10 +153,13 @@ def _replay(args, recorded, topics) -> int:
             if type_name is None:
                 raise ValueError(f"--step-on: unknown type for topic {args.step_on}")
             peer = _Peer(node, args.step_on, type_name, LOCKSTEP_QOS)
-            # the live node must be up, and every subscription the graph shows on our topics matched,
-            # before the first stamp goes out
-            wait_until(lambda: peer.sub.get_publisher_count() >= 1 and _subscribers_matched(node, pubs),
-                       f"no live publisher on {args.step_on} matched to the replayed topics", args.timeout)
+            handshake = _Handshake(node, args.step_on)
+            # the live node must be up, every subscription the graph shows on our topics matched, and
+            # a node of ours must have said its inputs are matched, before the first stamp goes out
+            wait_until(lambda: peer.sub.get_publisher_count() >= 1 and _subscribers_matched(node, pubs)
+                       and handshake.ready(),
+                       f"no live publisher on {args.step_on} matched to the replayed topics (and ready on "
+                       "/smrac/ready, if it takes part in the start handshake)", args.timeout)
         else:
             everything = {**pubs, "/clock": clock_pub}
             unknown = [t for t in args.wait_for if t not in everything]

@@ -162,3 +162,92 @@ def test_plant_holds_for_a_lagging_recorder_and_the_run_is_unchanged(tmp_path, m
     sim = run_sampled(sc)
     np.testing.assert_allclose(rec.x, sim.x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec.u, sim.u, rtol=0, atol=1e-9)
+
+
+def _spin_until(ex, cond, timeout_s, what):
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < deadline, what
+        ex.spin_once(timeout_sec=0.02)
+
+
+def test_plant_starts_only_after_every_peer_says_its_inputs_are_matched():
+    """The start handshake: with the controller's inputs and command matched on the graph but no
+    word from it on /smrac/ready, the plant waits (and names what for); once the controller says
+    it is ready, step 0 goes out, and the announcements of both peers end at their first input."""
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+    from std_msgs.msg import Float64MultiArray
+    from smrac_ros.ros.lockstep import LOCKSTEP_QOS, ReadyAnnouncer, make_executor, scenario_overrides
+    sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml",
+                            {"scenario.duration": 0.2, "ros.expected_recorders": 0})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        plant = PlantNode(parameter_overrides=scenario_overrides(sc), context=ctx)
+        reference = ReferenceNode(parameter_overrides=scenario_overrides(sc), context=ctx)
+        stand_in = rclpy.create_node("controller_node", context=ctx)        # a controller that is not ready yet
+        stand_in.create_publisher(Vector3Stamped, "/controller/surfaces", LOCKSTEP_QOS)
+        states = []
+        inputs = [stand_in.create_subscription(Float64MultiArray, "/aircraft/state", states.append, LOCKSTEP_QOS),
+                  stand_in.create_subscription(Float64MultiArray, "/reference/state", lambda _m: None, LOCKSTEP_QOS)]
+        says_ready = [False]
+        announcer = ReadyAnnouncer(stand_in, "controller", inputs, when=lambda: says_ready[0])
+        ex = make_executor(context=ctx)
+        for n in (plant, reference, stand_in):
+            ex.add_node(n)
+        _spin_until(ex, lambda: plant.ready["reference"] and announcer.matched() and plant.publishers_matched(plant._needs)
+                    and plant._command_sub.get_publisher_count() >= 1, 20.0, "the reference's word and the matches")
+        for _ in range(20):                                     # the plant's start check runs every 20 ms
+            ex.spin_once(timeout_sec=0.02)
+        assert not plant.started and states == []
+        assert plant._waiting_for == "controller_node (/smrac/ready)"
+        assert not reference.ready_announcer.stopped            # still saying it: it has had no input yet
+        says_ready[0] = True
+        _spin_until(ex, lambda: plant.started and states, 20.0, "step 0 after the controller's word")
+        assert plant.ready["controller"] == {announcer.token}
+        _spin_until(ex, lambda: reference.ready_announcer.stopped, 20.0, "the reference's first /clock")
+        for n in (plant, reference, stand_in):
+            n.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_a_peer_says_it_is_ready_only_once_its_inputs_are_matched_from_its_side():
+    """ReadyAnnouncer: silent while an input has no matched publisher, repeating once it has,
+    silent again after stop() (the node's first input)."""
+    import rclpy
+    from std_msgs.msg import Float64MultiArray, String
+    from smrac_ros.ros.lockstep import LOCKSTEP_QOS, READY_QOS, READY_TOPIC, ReadyAnnouncer, make_executor, parse_ready
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        peer = rclpy.create_node("peer", context=ctx)
+        sub = peer.create_subscription(Float64MultiArray, "/input", lambda _m: None, LOCKSTEP_QOS)
+        announcer = ReadyAnnouncer(peer, "reference", [sub])
+        heard = []
+        listener = rclpy.create_node("listener", context=ctx)
+        listener.create_subscription(String, READY_TOPIC, lambda m: heard.append(parse_ready(m.data)), READY_QOS)
+        ex = make_executor(context=ctx)
+        ex.add_node(peer)
+        ex.add_node(listener)
+        _spin_until(ex, lambda: listener.count_publishers(READY_TOPIC) == 1, 20.0, "the announcer's publisher")
+        for _ in range(25):                                    # 0.5 s: ten announcement periods
+            ex.spin_once(timeout_sec=0.02)
+        assert heard == [] and not announcer.matched()
+        writer = listener.create_publisher(Float64MultiArray, "/input", LOCKSTEP_QOS)
+        _spin_until(ex, lambda: len(heard) >= 3, 20.0, "repeated announcements once matched")
+        assert set(heard) == {("reference", announcer.token)}
+        assert announcer.token.startswith("/peer@")
+        announcer.stop()
+        for _ in range(5):                                      # what was in flight
+            ex.spin_once(timeout_sec=0.02)
+        n = len(heard)
+        for _ in range(25):
+            ex.spin_once(timeout_sec=0.02)
+        assert len(heard) == n
+        del writer
+        for n_ in (peer, listener):
+            n_.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
