@@ -434,10 +434,9 @@ def _flat_params(text: str, source: str) -> Dict[str, Any]:
 
 def _check_consistency(v: Dict[str, Any]) -> None:
     _check_system(v)
-    if True:
-        if any(lo >= hi for lo, hi in zip(v["actuators.min_deg"], v["actuators.max_deg"])):
-            raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
-                                f"{v['actuators.min_deg']} / {v['actuators.max_deg']}")
+    if any(lo >= hi for lo, hi in zip(v["actuators.min_deg"], v["actuators.max_deg"])):
+        raise ScenarioError(f"actuators.min_deg: must be below actuators.max_deg, got "
+                            f"{v['actuators.min_deg']} / {v['actuators.max_deg']}")
     if v["controller.pitch_terms"] in ("hinges", "bias_hinges"):
         hinges = v["controller.pitch_hinges_deg"]
         if not hinges or len(set(hinges)) != len(hinges):

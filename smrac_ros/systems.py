@@ -83,6 +83,10 @@ class System:
         ``metrics(record) -> dict``: the system's own numbers of a run (default: ``systems.metrics``),
         with ``status`` and the keys ``metric_keys`` lists (the columns of a campaign's table).
     metric_keys : tuple of str
+    write_report, print_summary : callable, optional
+        ``write_report(records, names, out) -> summary`` and ``print_summary(summary, tool, out)``:
+        the system's own report of runs (``report``, ``run_all``; default: the class's,
+        ``smrac_ros.tools.system_report``).
 
     The topics of its nodes follow the labels (``smrac_ros.ros.system_topics``); sigma, omega and
     the input of length 3 also go out as ``Vector3Stamped``.
@@ -105,6 +109,8 @@ class System:
     metrics: Optional[Callable[["SystemRecord"], Dict[str, object]]] = None
     metric_keys: Tuple[str, ...] = ("peak_error", "track_rms", "final_error", "peak_input", "B_error_initial",
                                     "B_error_final")
+    write_report: Optional[Callable[..., Dict[str, dict]]] = None
+    print_summary: Optional[Callable[..., None]] = None
 
     def record_metrics(self, rec: "SystemRecord") -> Dict[str, object]:
         """The numbers of one run: ``metrics(rec)``, or the class's own (``smrac_ros.systems.metrics``)."""

@@ -120,7 +120,14 @@ SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"
                 units={"sigma": "MRP", "omega": "rad/s", "eta": "rad/s", "input": "N m"},
                 input_name="torque", input_labels=("torque_1", "torque_2", "torque_3"),
                 build=run_objects, error=error_deg, error_unit="deg", configure=_configure, describe=lambda sc: describe(sc),
-                metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS)
+                metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS,
+                write_report=lambda *a: _report().write_report(*a), print_summary=lambda *a: _report().print_summary(*a))
+
+
+def _report():
+    """smrac_ros.spacecraft.report (its tracking phase's report), imported when a report is made."""
+    from smrac_ros.spacecraft import report
+    return report
 
 
 def run(sc: Scenario) -> SystemRecord:

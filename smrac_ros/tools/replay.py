@@ -7,7 +7,8 @@
 /clock is never replayed. ``--rate`` scales the timeline (2 = twice as fast); 0 replays as fast as
 the subscribers accept (each stamp waits until its messages are acknowledged). ``--step-on TOPIC``
 is lockstep replay for re-running a node against recorded data: the next stamp is published only
-once a live node has answered the current one on TOPIC, e.g.
+once a live node has answered the current one on TOPIC (and the first only once that node, if it
+takes part in the start handshake, has said on /smrac/ready that its inputs are matched), e.g.
 
     controller_node --ros-args --params-file runs/latest/scenario.yaml &
     replay runs/latest/run.mcap --topics '/aircraft/*' '/reference/*' --rate 0 --step-on /controller/surfaces

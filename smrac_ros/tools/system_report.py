@@ -53,24 +53,17 @@ def print_summary(system: System, summary: Dict[str, dict], tool: str, out) -> N
     print(f"{tool}: report in {out} (summary.json, metrics.md, error.png)")
 
 
-def _is_spacecraft(system: System) -> bool:
-    from smrac_ros.spacecraft.simulate import SYSTEM
-    return system.build is SYSTEM.build
-
-
 def write_any(system: System, records: Sequence[SystemRecord], names: Sequence[str], out) -> Dict[str, dict]:
-    """The report of ``records``: the spacecraft's own (its tracking phase), else ``write_report``."""
-    if _is_spacecraft(system):
-        from smrac_ros.spacecraft import report
-        return report.write_report(records, names, out)
+    """The report of ``records``: the system's own (``System.write_report``), else ``write_report``."""
+    if system.write_report is not None:
+        return system.write_report(records, names, out)
     return write_report(system, records, names, out)
 
 
 def print_any(system: System, summary: Dict[str, dict], tool: str, out) -> None:
-    """The summary of ``write_any`` on stdout."""
-    if _is_spacecraft(system):
-        from smrac_ros.spacecraft import report
-        report.print_summary(summary, tool, out)
+    """The summary of ``write_any`` on stdout (``System.print_summary``, else ``print_summary``)."""
+    if system.print_summary is not None:
+        system.print_summary(summary, tool, out)
     else:
         print_summary(system, summary, tool, out)
 
