@@ -13,11 +13,11 @@ Every step is triggered by a message, never by a timer, so a run is deterministi
 
 Start handshake: the plant publishes step 0 only when every lockstep peer (reference, controller,
 the recorders) has said on ``/smrac/ready`` that each of its inputs is matched *from its own side*
-(``Subscription.get_publisher_count``). The writer's side alone is not enough: a sample that
-reaches a reader which has not yet matched its writer can be lost for good, transient-local or
-not (seen here: about one run in 150 on a loaded machine lost /clock(t_0) to the reference, and
-the run ended on a watchdog; Fast DDS issue 3822 reports the same of late-joining readers). A
-peer repeats its announcement until its first input arrives, since the announcement itself can be
+(``Subscription.get_publisher_count``). The writer's side alone is not enough: a writer can
+count a reader that is not the peer's (a short-lived one, another node's), and a reader that
+joins late can miss transient-local samples (seen here: about one run in 200 on a loaded machine
+lost /clock(t_0) to the reference, and the run ended on a watchdog; Fast DDS issue 3822). A peer
+repeats its announcement until its first input arrives, since the announcement itself can be
 lost the same way.
 """
 
@@ -155,13 +155,20 @@ class LockstepNode(Node):
     MUTABLE_KEYS: tuple = ()             # scenario keys that ``ros2 param set`` may change while running
 
     def __init__(self, name: str, parameter_overrides: Optional[List[Parameter]] = None, **kw) -> None:
-        super().__init__(name, parameter_overrides=parameter_overrides or [], **kw)
+        overrides = list(parameter_overrides or [])
+        if self.MODE_KEY is None or all(p.value == "lockstep" for p in overrides if p.name == self.MODE_KEY):
+            # a lockstep node sets use_sim_time itself, after its TimeSource is detached (below)
+            overrides = [p for p in overrides if p.name != "use_sim_time"]
+        super().__init__(name, parameter_overrides=overrides, **kw)
         declare_scenario(self, self.MUTABLE_KEYS)
         self.scenario = scenario_from_parameters(self)
         self.timer_mode = self.MODE_KEY is not None and self.scenario[self.MODE_KEY] == "timer"
         if not self.timer_mode:
-            self.set_parameters([Parameter("use_sim_time", value=True)])
+            # detached first: set afterwards, use_sim_time makes the clock ROS time without the
+            # TimeSource creating a /clock subscription that detaching would destroy again, a
+            # short-lived reader the plant could count as the reference's
             self._drive_clock_from_lockstep()
+            self.set_parameters([Parameter("use_sim_time", value=True)])
         self.dt_ns = self.scenario.dt_ns
         self.steps = self.scenario.steps
         self.on_change: Optional[Callable[[], None]] = None    # called when finished/failure change

@@ -251,3 +251,31 @@ def test_a_peer_says_it_is_ready_only_once_its_inputs_are_matched_from_its_side(
             n_.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_no_lockstep_node_creates_a_clock_subscription_but_the_reference(monkeypatch):
+    """use_sim_time without rclpy's TimeSource ever subscribing to /clock in the plant or the
+    controller, not even for a moment: a short-lived reader there is one the plant could count as
+    the reference's before the reference is up."""
+    import rclpy
+    from rclpy.node import Node
+    from smrac_ros.ros.lockstep import scenario_overrides
+    created = []
+    create = Node.create_subscription
+
+    def recorded(self, msg_type, topic, *args, **kw):
+        created.append((self.get_name(), topic))
+        return create(self, msg_type, topic, *args, **kw)
+    monkeypatch.setattr(Node, "create_subscription", recorded)
+    sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml", {"scenario.duration": 0.2})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        nodes = [cls(parameter_overrides=scenario_overrides(sc), context=ctx)
+                 for cls in (PlantNode, ReferenceNode, ControllerNode)]
+        assert [name for name, topic in created if topic == "/clock"] == ["reference_node"]
+        assert all(n.get_parameter("use_sim_time").value and n.get_clock().ros_time_is_active for n in nodes)
+        for n in nodes:
+            n.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
