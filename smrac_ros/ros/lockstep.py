@@ -15,7 +15,7 @@ Start handshake: the plant publishes step 0 only when every lockstep peer (refer
 the recorders) has said on ``/smrac/ready`` that each of its inputs is matched *from its own side*
 (``Subscription.get_publisher_count``). The writer's side alone is not enough: a writer can
 count a reader that is not the peer's (a short-lived one, another node's), and a reader that
-joins late can miss transient-local samples (seen here: about one run in 200 on a loaded machine
+joins late can miss transient-local samples (seen here: about one run in 250 on a loaded machine
 lost /clock(t_0) to the reference, and the run ended on a watchdog; Fast DDS issue 3822). A peer
 repeats its announcement until its first input arrives, since the announcement itself can be
 lost the same way.
