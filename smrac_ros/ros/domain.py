@@ -14,7 +14,7 @@ import fcntl
 import os
 import tempfile
 from pathlib import Path
-from typing import Iterable, Optional
+from typing import Iterable, List, Optional
 
 DOMAINS = range(1, 102)              # Fast DDS's default port mapping is valid for 0..232; 1..101 here
 DOMAINS_ENV = "SMRAC_DOMAINS"        # "lo-hi": the domains a run may pick from (a site's share, a test worker's)
@@ -114,6 +114,11 @@ def lease_domain(environ=None) -> DomainLease:
     raise DomainInUse(f"every DDS domain {pool.start}..{pool.stop - 1} is held by another smrac_ros run")
 
 
+def publisher_nodes(infos) -> List[str]:
+    """The fully qualified names (``/ns/name``) of the nodes of ``get_publishers_info_by_topic``'s entries."""
+    return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos]
+
+
 def foreign_publishers(node, topics: Iterable[str]) -> Optional[str]:
     """A message naming the first lockstep topic with more than one publisher, or None.
 
@@ -124,7 +129,7 @@ def foreign_publishers(node, topics: Iterable[str]) -> Optional[str]:
     for topic in topics:
         infos = node.get_publishers_info_by_topic(topic)
         if len(infos) > 1:
-            names = ", ".join(sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos))
+            names = ", ".join(sorted(publisher_nodes(infos)))
             domain = os.environ.get("ROS_DOMAIN_ID", "0")
             return (f"foreign traffic: {topic} has {len(infos)} publishers ({names}) on ROS_DOMAIN_ID={domain}; "
                     f"another run or a stray node publishes on this run's topics")

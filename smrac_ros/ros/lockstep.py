@@ -138,6 +138,11 @@ def parse_ready(text: str):
     return (parts[0], parts[1]) if len(parts) == 2 and parts[1] else None
 
 
+def token_node(token: str) -> str:
+    """The fully qualified name of the node a ``ReadyAnnouncer`` token is of."""
+    return token.split("@", 1)[0]
+
+
 def scenario_overrides(sc: Scenario) -> List[Parameter]:
     """A Scenario as ``parameter_overrides`` (for nodes built in-process)."""
     return [Parameter(k, value=v) for k, v in sc.values.items()] + [Parameter("use_sim_time", value=True)]

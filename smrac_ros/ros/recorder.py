@@ -53,7 +53,6 @@ class RecorderNode(Node):
         # The start handshake: the plant starts step 0 only after this says every writer is matched.
         self.ready_announcer = ReadyAnnouncer(self, "recorder", self._subs)
 
-
     @property
     def counts(self):
         """{topic: messages recorded}."""

@@ -94,15 +94,17 @@ class _Handshake:
         node.create_subscription(String, READY_TOPIC, self._on, READY_QOS)
 
     def _on(self, msg):
-        from smrac_ros.ros.lockstep import parse_ready
+        from smrac_ros.ros.lockstep import parse_ready, token_node     # rclpy only once replaying (as above)
         said = parse_ready(msg.data)
         if said is not None:
-            self.announced.add(said[1].split("@", 1)[0])
+            self.announced.add(token_node(said[1]))
 
     def ready(self) -> bool:
         """True unless the --step-on publisher takes part in the handshake and has not yet said so."""
+        from smrac_ros.ros.domain import publisher_nodes
+
         def names(topic):
-            return {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self._node.get_publishers_info_by_topic(topic)}
+            return set(publisher_nodes(self._node.get_publishers_info_by_topic(topic)))
         waiting = names(self._topic) & names(self._ready_topic)
         return waiting <= self.announced
 
