@@ -4,7 +4,7 @@ Two runs on one ``ROS_DOMAIN_ID`` read each other's topics. ``lease_domain`` giv
 that no other run of ours on this machine holds: an advisory ``flock`` on a per-domain file, held
 for the whole run and released by the kernel when the process ends, however it ends. A domain the
 user set is leased too, and refused if another run holds it. Anything else on the domain (a run
-started some other way, a stray node) is caught by :func:`foreign_publishers`: every lockstep topic
+started some other way, a stray node) is caught by :class:`ForeignPublishers`: every lockstep topic
 has exactly one publisher.
 """
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 import fcntl
 import os
 import tempfile
+import time
 from pathlib import Path
 from typing import Iterable, List, Optional
 
@@ -119,18 +120,45 @@ def publisher_nodes(infos) -> List[str]:
     return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos]
 
 
-def foreign_publishers(node, topics: Iterable[str]) -> Optional[str]:
-    """A message naming the first lockstep topic with more than one publisher, or None.
+# Discovery can show an endpoint before its node's name (rmw's placeholder until the participant's
+# ros_discovery_info arrives): the check waits this long for the name before it reports without it.
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
+NAME_WAIT_S = 10.0
+
+
+class ForeignPublishers:
+    """The one-publisher check of a run: ``check(topics)`` gives a message naming the first of the
+    run's ``topics`` with more than one publisher, or None.
 
     Each lockstep topic has exactly one publisher in a run (in a lockstep replay: the replay).
     A second one is another run on the same domain or a stray node: the message names the topic,
-    every publisher's node and the domain.
+    every publisher's node and the domain. While discovery has not yet told a publisher's node name,
+    the report waits for it, at most ``name_wait_s`` of wall time from the first sighting; after
+    that it says the node is unnamed (a node whose name never comes, e.g. another ROS distribution's).
     """
-    for topic in topics:
-        infos = node.get_publishers_info_by_topic(topic)
-        if len(infos) > 1:
-            names = ", ".join(sorted(publisher_nodes(infos)))
-            domain = os.environ.get("ROS_DOMAIN_ID", "0")
-            return (f"foreign traffic: {topic} has {len(infos)} publishers ({names}) on ROS_DOMAIN_ID={domain}; "
-                    f"another run or a stray node publishes on this run's topics")
-    return None
+
+    def __init__(self, node, name_wait_s: float = NAME_WAIT_S) -> None:
+        self._node = node
+        self._name_wait_s = name_wait_s
+        self._unnamed_since: Optional[float] = None
+
+    def check(self, topics: Iterable[str]) -> Optional[str]:
+        waiting = False
+        for topic in topics:
+            infos = self._node.get_publishers_info_by_topic(topic)
+            if len(infos) > 1:
+                if any(i.node_name == UNKNOWN_NODE_NAME for i in infos):
+                    now = time.monotonic()
+                    if self._unnamed_since is None:
+                        self._unnamed_since = now
+                    if now - self._unnamed_since < self._name_wait_s:
+                        waiting = True
+                        continue
+                names = ", ".join(sorted("a node discovery has not named" if i.node_name == UNKNOWN_NODE_NAME
+                                         else name for i, name in zip(infos, publisher_nodes(infos))))
+                domain = os.environ.get("ROS_DOMAIN_ID", "0")
+                return (f"foreign traffic: {topic} has {len(infos)} publishers ({names}) on ROS_DOMAIN_ID={domain}; "
+                        f"another run or a stray node publishes on this run's topics")
+        if not waiting:
+            self._unnamed_since = None
+        return None

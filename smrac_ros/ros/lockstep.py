@@ -46,7 +46,7 @@ from std_msgs.msg import String
 from smrac_ros.errors import SetupError
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
-from smrac_ros.ros.domain import foreign_publishers
+from smrac_ros.ros.domain import ForeignPublishers
 from smrac_ros.ros.memory import RssMonitor
 from smrac_ros.ros.params import declare_scenario, scenario_from_parameters
 from smrac_ros.scenario import Scenario
@@ -75,7 +75,7 @@ TOPICS = {
     "/controller/estimates": "std_msgs/msg/Float64MultiArray",
     "/controller/diagnostics": "std_msgs/msg/Float64MultiArray",
 }
-# every topic of a run has exactly one publisher (see smrac_ros.ros.domain.foreign_publishers)
+# every topic of a run has exactly one publisher (see smrac_ros.ros.domain.ForeignPublishers)
 HANDSHAKE_TOPICS = ("/smrac/recorder_progress",)     # the recorder's flow control, not recorded
 SINGLE_PUBLISHER_TOPICS = tuple(TOPICS) + HANDSHAKE_TOPICS
 FOREIGN_CHECK_S = 0.5                # how often each node looks for a second publisher (wall clock)
@@ -187,6 +187,7 @@ class LockstepNode(Node):
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(0.1, self._check_watchdog, clock=self._wall)
         self.single_publisher_topics = SINGLE_PUBLISHER_TOPICS       # the aircraft's; another system's nodes set theirs
+        self._foreign = ForeignPublishers(self)
         self._foreign_check = self.create_timer(FOREIGN_CHECK_S, self._check_foreign, clock=self._wall)
         self.memory = RssMonitor()
         self._memory_timer = self.create_timer(1.0, self.memory.sample, clock=self._wall)
@@ -274,7 +275,7 @@ class LockstepNode(Node):
         """Fail on a second publisher on any topic of the run (another run, a stray node)."""
         if self.finished or self.failure or self.timer_mode:      # timer mode: someone else's graph
             return
-        problem = foreign_publishers(self, self.single_publisher_topics)
+        problem = self._foreign.check(self.single_publisher_topics)
         if problem:
             self.fail(problem)
 

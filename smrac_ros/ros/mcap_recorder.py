@@ -56,6 +56,9 @@ def full_definition(type_name: str) -> str:
     return text
 
 
+RUN_END_METADATA = "smrac_ros_run_end"     # how a run ended, written as the file is closed
+
+
 class McapRecorder:
     """Write serialized ROS 2 messages to an MCAP file, streaming, in chunks with message indexes.
 
@@ -183,13 +186,22 @@ class McapRecorder:
         self._end = self._chunk_end if self._end is None else max(self._end, self._chunk_end)
         self._new_chunk()
 
-    def close(self) -> None:
-        """Finalize the file (last chunk, summary, summary offsets, footer); idempotent."""
+    def close(self, end_metadata: Optional[Dict[str, str]] = None) -> None:
+        """Finalize the file (last chunk, summary, summary offsets, footer); idempotent.
+
+        ``end_metadata``: a second Metadata record, named ``smrac_ros_run_end``, written after the
+        last message (how the run ended; ``smrac_ros.tools.mcap_run.run_end`` reads it back).
+        """
         if self._closed:
             return
         self._closed = True
         try:
             self._finish_chunk()
+            if end_metadata:
+                offset = self._fh.tell()
+                length = self._write_records([Metadata(name=RUN_END_METADATA,
+                                                       metadata={k: str(v) for k, v in end_metadata.items()})])
+                self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=RUN_END_METADATA))
             self._write_records([DataEnd(data_section_crc=0)])
             summary_start = self._fh.tell()
             groups = [(Opcode.SCHEMA, list(self._schemas.values())), (Opcode.CHANNEL, list(self._channels.values())),

@@ -95,8 +95,23 @@ class RecorderNode(Node):
             return self._topic_state["/clock"][1] >= self.steps + 1
         return all(self._topic_state[t][1] >= self.steps + 1 for t in self.closing)
 
-    def close(self) -> None:
-        self.recorder.close()
+    @property
+    def steps_recorded(self) -> int:
+        """Steps whose closing messages are on file (the /clock ticks of a paced run)."""
+        if self.paced:
+            return self._topic_state["/clock"][1]
+        return min(self._topic_state[t][1] for t in self.closing)
+
+    @property
+    def phase(self) -> str:
+        """Where the run is: 'discovery' (no step recorded yet), 'stepping', or 'complete'."""
+        if self.complete:
+            return "complete"
+        return "discovery" if self.first_wall is None else "stepping"
+
+    def close(self, end_metadata=None) -> None:
+        """Finalize the MCAP file, with ``end_metadata`` (how the run ended) as its last metadata."""
+        self.recorder.close(end_metadata)
 
 
 def _message_class(type_name: str):

@@ -105,7 +105,7 @@ class SystemTopics:
         return c
 
     def single_publisher_topics(self) -> Tuple[str, ...]:
-        """Every topic of a run has exactly one publisher (``smrac_ros.ros.domain.foreign_publishers``)."""
+        """Every topic of a run has exactly one publisher (``smrac_ros.ros.domain.ForeignPublishers``)."""
         from smrac_ros.ros.lockstep import HANDSHAKE_TOPICS
         return tuple(self.table()) + HANDSHAKE_TOPICS
 

@@ -11,6 +11,7 @@ import numpy as np
 from mcap.reader import make_reader
 
 from smrac_ros.aircraft import model as ac
+from smrac_ros.ros.mcap_recorder import RUN_END_METADATA
 from smrac_ros.sim.sampled import RunRecord
 
 
@@ -49,6 +50,26 @@ def recorded_scenario(path):
             if meta.name == "smrac_ros" and "scenario" in meta.metadata:
                 return Scenario.from_yaml_text(meta.metadata["scenario"], f"{path} (recorded scenario)")
     raise RecordingError(f"{path}: no smrac_ros scenario metadata (not recorded by run_all?)")
+
+
+def run_end(path) -> dict:
+    """How the run that made ``path`` ended: the ``smrac_ros_run_end`` metadata run_all writes as it
+    closes the file ({'phase': 'discovery' | 'stepping' | 'complete', 'exit_status': ..., 'steps_recorded':
+    ...}, all strings); {} for a recording made before run_all wrote it, or by another tool."""
+    with open(path, "rb") as fh:
+        for meta in make_reader(fh).iter_metadata():
+            if meta.name == RUN_END_METADATA:
+                return dict(meta.metadata)
+    return {}
+
+
+def _no_messages(path, topic: str) -> RecordingError:
+    """The error for a topic without messages: a run stopped before its first step says so."""
+    end = run_end(path)
+    if end.get("phase") == "discovery":
+        return RecordingError(f"{path}: interrupted before the first step (the run stopped during discovery, exit "
+                              f"status {end.get('exit_status', '?')}): no step was recorded")
+    return RecordingError(f"{path}: no messages on {topic}")
 
 
 def select_topics(available: Iterable[str], include: Optional[Sequence[str]] = None,
@@ -94,7 +115,7 @@ def record_from_mcap(path, truth: ac.AircraftParams) -> RunRecord:
     for needed in ("/aircraft/state", "/reference/state", "/controller/estimates", "/controller/diagnostics",
                    "/controller/surfaces"):
         if not topics.get(needed):
-            raise RecordingError(f"{path}: no messages on {needed}")
+            raise _no_messages(path, needed)
     measured = np.array([m.data for _, m in topics["/aircraft/state"]])
     # the truth has a topic of its own since the sensor models; before, the state topic was the truth
     state = np.array([m.data for _, m in topics["/aircraft/truth"]]) if topics.get("/aircraft/truth") else measured
@@ -125,7 +146,7 @@ def system_record_from_mcap(path, sc):
     topics = read_topics(path)
     for needed in (t.state, "/reference/state", "/controller/estimates", t.command):
         if not topics.get(needed):
-            raise RecordingError(f"{path}: no messages on {needed}")
+            raise _no_messages(path, needed)
     state = np.array([m.data for _, m in topics[t.state]])
     ref = np.array([m.data for _, m in topics["/reference/state"]])
     est = np.array([m.data for _, m in topics["/controller/estimates"]])

@@ -167,7 +167,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from smrac_ros.ros.domain import foreign_publishers
+    from smrac_ros.ros.domain import ForeignPublishers
     from smrac_ros.ros.lockstep import (FOREIGN_CHECK_S, SINGLE_PUBLISHER_TOPICS, StopSignals, make_executor,
                                         scenario_overrides, spin_until)
     from smrac_ros.systems import is_generic, system_of
@@ -217,6 +217,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                       f"log {log_dir / (name + '.log')}", flush=True)
             run_info["pids"] = {name: p.pid for name, p in procs.items()}
         state = {"last_print": 0.0, "all_exited_at": None, "last_foreign_check": 0.0}
+        foreign = ForeignPublishers(recorder)
 
         def on_period() -> None:
             memory.sample()
@@ -224,7 +225,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                 raise KeyboardInterrupt
             if time.monotonic() - state["last_foreign_check"] >= FOREIGN_CHECK_S:
                 state["last_foreign_check"] = time.monotonic()
-                problem = foreign_publishers(recorder, single_publisher)
+                problem = foreign.check(single_publisher)
                 if problem:
                     raise RuntimeError(problem)
             for n in nodes:
@@ -244,7 +245,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                 state["all_exited_at"] = state["all_exited_at"] or now
                 if now - state["all_exited_at"] > 2.0:
                     raise RuntimeError("every node finished but the recording is incomplete "
-                                       f"({min(recorder.counts[t] for t in recorder.closing)} of {total} steps)")
+                                       f"({recorder.steps_recorded} of {total} steps)")
             if now - state["last_print"] > 1.0:
                 done = recorder.counts["/controller/diagnostics"]
                 if recorder.first_wall is None:
@@ -272,7 +273,9 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
         run_info.update(stepping_s=round(stepping, 3), steps_per_s=round(total / stepping, 1),
                         wall_s=round(elapsed, 3))
     except KeyboardInterrupt:
-        code, failure = 130, "interrupted"
+        code = stop.exit_code or 130
+        failure = "interrupted " + ("before the first step (during discovery)" if recorder.phase == "discovery"
+                                    else f"while stepping ({recorder.steps_recorded} of {total} steps on file)")
     except RuntimeError as exc:
         code, failure = 1, str(exc)
     finally:
@@ -289,7 +292,10 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
-        recorder.close()
+        # how the run ended, in run.json and as the recording's last metadata (report reads it)
+        run_info.update(phase=recorder.phase, exit_status=code)
+        recorder.close({"phase": recorder.phase, "exit_status": code,
+                        "steps_recorded": recorder.steps_recorded, "steps": total})
         for n in nodes:
             n.destroy_node()
         recorder.destroy_node()
@@ -303,7 +309,6 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
         _clean_shared_memory(killed, shm_before)
         run_info["memory"] = {"run_all" + (" (all nodes)" if in_process else " (recorder)"): memory.summary(),
                               **_memory_reports(log_dir)}
-        run_info["exit_status"] = code
         (mcap_path.parent / "run.json").write_text(json.dumps(run_info, indent=2))
     return code, failure
 

@@ -1,5 +1,6 @@
 """Faults: a node killed mid-run, Ctrl-C to run_all, malformed traffic on every subscribed topic."""
 
+import json
 import os
 import re
 import signal
@@ -19,7 +20,7 @@ from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
 from smrac_ros.tools import run_all
-from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_mcap
+from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_mcap, run_end
 
 # processes killed, signals, domains and /dev/shm: alone on the machine (scripts/test's serial phase)
 pytestmark = pytest.mark.serial
@@ -96,6 +97,36 @@ def test_ctrl_c_to_run_all_stops_everything_finalizes_the_recording_and_exits_13
     n = _assert_readable_up_to_last_step(out / "run.mcap")
     assert n < 120 * 100                                  # it really was interrupted mid-run
     assert stale_files(shm_before) == []          # no Fast DDS shared-memory file of ours left
+    info = json.loads((out / "run.json").read_text())
+    assert info["phase"] == "stepping" and info["exit_status"] == 130
+    end = run_end(out / "run.mcap")
+    assert end["phase"] == "stepping" and 10 < int(end["steps_recorded"]) <= n
+
+
+def test_ctrl_c_during_discovery_exits_130_with_a_valid_recording_that_report_calls_interrupted(tmp_path):
+    """Held in discovery (a managed controller nobody configures), then Ctrl-C: nothing was stepped."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "smrac_ros.tools.run_all", "--config",
+                             str(REPO / "config/paper_disturbed.yaml"), "--output", str(out), "--no-report",
+                             "-p", "controller.managed:=true", "-p", "ros.startup_timeout_s:=3600.0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    for line in proc.stdout:
+        if "waiting for the nodes (discovery" in line:
+            break
+    else:
+        raise AssertionError(f"run_all ended early: {proc.wait()} {proc.stderr.read()}")
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted before the first step" in err
+    assert check_recording(out / "run.mcap")                      # finalized: summary, channels
+    assert json.loads((out / "run.json").read_text())["phase"] == "discovery"
+    assert run_end(out / "run.mcap") == {"phase": "discovery", "exit_status": "130", "steps_recorded": "0",
+                                         "steps": str(Scenario.from_yaml(out / "scenario.yaml").steps + 1)}
+    rep = subprocess.run([sys.executable, "-m", "smrac_ros.tools.report", str(out / "run.mcap")],
+                         capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert rep.returncode == 2
+    assert "interrupted before the first step" in rep.stderr and "no messages on" not in rep.stderr
 
 
 class _Saboteur:
