@@ -327,16 +327,20 @@ def spin_until_finished(executor, nodes, flush_s: float = 0.3, stop: Optional["S
     spin_until(executor, lambda: stopped() or bool(failures()) or all(n.finished for n in nodes), nodes)
     if stopped():
         return None
-    if failures():
-        return failures()[0]
-    end = time.monotonic() + flush_s           # let reliable writers deliver the last messages
+    failure = failures()[0] if failures() else None
+    # Finished or failed, what was published before reaches the recorder: a process that exits with
+    # unacknowledged samples loses them (a failure's last steps are what its recording is for).
+    end = time.monotonic() + (0.0 if failure else flush_s)   # (a failed node handles nothing more)
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.02)
-    # and make sure they did: a process that exits with unacknowledged samples loses them
+    # The bound is the run's own watchdog (a repair on a loaded machine can take seconds), not a guess.
     for n in nodes:
+        deadline = time.monotonic() + n.scenario["ros.watchdog_s"]
         for pub in n.publishers:
-            pub.wait_for_all_acked(Duration(seconds=5.0))
-    return None
+            while (not pub.wait_for_all_acked(Duration(seconds=1.0)) and time.monotonic() < deadline
+                   and not stopped()):
+                pass
+    return failure
 
 
 class StopSignals:
@@ -401,7 +405,7 @@ def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
         return 2
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
-    node = None
+    node = executor = None
     code = 0
     try:
         try:
@@ -426,6 +430,8 @@ def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
     finally:
         # a second signal during cleanup must not abort the process half-way
         signal.pthread_sigmask(signal.SIG_BLOCK, set(StopSignals.EXIT_CODES))
+        if executor is not None:
+            executor.shutdown()            # before the node: it lets go of the entities' callbacks first
         if node is not None:
             print(f"{name}: {node.memory.line()}", file=sys.stderr, flush=True)
             node.destroy_node()

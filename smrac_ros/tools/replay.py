@@ -228,6 +228,7 @@ def _replay(args, recorded, topics) -> int:
         print(f"replay: {exc}", file=sys.stderr)
         code = 2
     finally:
+        executor.shutdown()                # before the node: it lets go of the entities' callbacks first
         node.destroy_node()
         rclpy.try_shutdown()
         stop.restore()

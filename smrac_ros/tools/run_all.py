@@ -216,7 +216,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                 print(f"run_all: started {name} (pid {procs[name].pid}) from {procs[name].args[0]}, "
                       f"log {log_dir / (name + '.log')}", flush=True)
             run_info["pids"] = {name: p.pid for name, p in procs.items()}
-        state = {"last_print": 0.0, "all_exited_at": None, "last_foreign_check": 0.0}
+        state = {"last_print": 0.0, "all_exited_at": None, "received": 0, "last_foreign_check": 0.0}
         foreign = ForeignPublishers(recorder)
 
         def on_period() -> None:
@@ -241,8 +241,11 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                                        + (f": {err}" if err else ""))
             now = time.monotonic()
             if procs and all(p.poll() == 0 for p in procs.values()) and not recorder.complete:
-                # every node is done: give the last messages a moment, then call the recording short
-                state["all_exited_at"] = state["all_exited_at"] or now
+                # every node is done (each waited for its samples to be acknowledged): once 2 s of
+                # spinning bring no new message, the recording is short
+                received = sum(recorder.counts.values())
+                if state["all_exited_at"] is None or received != state["received"]:
+                    state["all_exited_at"], state["received"] = now, received
                 if now - state["all_exited_at"] > 2.0:
                     raise RuntimeError("every node finished but the recording is incomplete "
                                        f"({recorder.steps_recorded} of {total} steps)")
@@ -278,6 +281,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                                     else f"while stepping ({recorder.steps_recorded} of {total} steps on file)")
     except RuntimeError as exc:
         code, failure = 1, str(exc)
+        _drain(executor, recorder)           # the steps up to a failure are what its recording is for
     finally:
         # a node that has done its part exits by itself after its flush: give it the time, then SIGINT
         grace = time.monotonic() + (3.0 if code == 0 else 0.0)
@@ -296,10 +300,13 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
         run_info.update(phase=recorder.phase, exit_status=code)
         recorder.close({"phase": recorder.phase, "exit_status": code,
                         "steps_recorded": recorder.steps_recorded, "steps": total})
+        # The executor first: it lets go of every entity's callbacks, and only then are they destroyed.
+        # The other way round, the EventsExecutor can touch a destroyed event handler (seen here: a
+        # segmentation fault in shutdown() after a node was killed; rclpy issue 1644 is of this kind).
+        executor.shutdown()
         for n in nodes:
             n.destroy_node()
         recorder.destroy_node()
-        executor.shutdown()
         del executor                 # the executor keeps the DDS participant (and its mappings) alive
         rclpy.try_shutdown()
         stop.restore()
@@ -311,6 +318,16 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                               **_memory_reports(log_dir)}
         (mcap_path.parent / "run.json").write_text(json.dumps(run_info, indent=2))
     return code, failure
+
+
+def _drain(executor, recorder) -> None:
+    """Spin until a few spins bring the recorder nothing new: it takes the samples its readers already
+    hold (a node that failed waited for their acknowledgement before it exited)."""
+    seen = -1
+    while seen != sum(recorder.counts.values()):
+        seen = sum(recorder.counts.values())
+        for _ in range(5):
+            executor.spin_once(timeout_sec=0.05)
 
 
 def _report(sc, mcap_path, out):

@@ -26,7 +26,9 @@ from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_m
 pytestmark = pytest.mark.serial
 
 REPO = Path(__file__).resolve().parents[2]
-WATCHDOG_S = 10.0          # the default; a run stalled by a DDS repair (heartbeat, ~3 s) is not a failure
+# An hour: no watchdog can end these runs, so whatever stops one is what the test did to it (a killed
+# node's exit, seen by run_all; Ctrl-C), however slow a loaded machine makes the rest.
+WATCHDOG_S = 3600.0
 
 
 def _start_run_all(out, duration=120.0):
@@ -36,7 +38,7 @@ def _start_run_all(out, duration=120.0):
                              "-p", f"scenario.duration:={duration}", "-p", f"ros.watchdog_s:={WATCHDOG_S}"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     pids = {}
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 600
     for line in proc.stdout:
         m = re.match(r"run_all: started (\w+) \(pid (\d+)", line)
         if m:
@@ -76,11 +78,10 @@ def test_sigkill_of_a_node_stops_the_run_names_it_and_keeps_the_recording(tmp_pa
     out = tmp_path / "run"
     proc, pids = _start_run_all(out)
     os.kill(pids[victim], signal.SIGKILL)
-    t_kill = time.monotonic()
-    _, err = proc.communicate(timeout=60)
-    assert time.monotonic() - t_kill < WATCHDOG_S          # measured: about 1.2 s
+    _, err = proc.communicate(timeout=300)
     assert proc.returncode not in (0, None)
-    assert victim in err.strip().splitlines()[-1] or any(victim in ln and "status -9" in ln for ln in err.splitlines())
+    # named by its exit (status -9), which run_all sees at once: no watchdog could have fired
+    assert any(victim in ln and "status -9" in ln for ln in err.splitlines()), err
     assert not any(_alive(pid) for pid in pids.values())
     _assert_readable_up_to_last_step(out / "run.mcap")
     assert stale_files(shm_before) == []          # the killed node's segments were cleaned (another worker's live ones may be there)

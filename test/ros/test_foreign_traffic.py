@@ -99,7 +99,7 @@ STRAY = textwrap.dedent("""
     node = rclpy.create_node("stray_node")
     node.create_publisher(Float64MultiArray, "/aircraft/state", 10)
     print("ready", flush=True)
-    end = time.monotonic() + 60
+    end = time.monotonic() + 600
     while time.monotonic() < end and sys.stdin.readline() == "":
         time.sleep(0.1)
 """)

@@ -197,16 +197,16 @@ def test_plant_starts_only_after_every_peer_says_its_inputs_are_matched():
         for n in (plant, reference, stand_in):
             ex.add_node(n)
         _spin_until(ex, lambda: plant.ready["reference"] and announcer.matched() and plant.publishers_matched(plant._needs)
-                    and plant._command_sub.get_publisher_count() >= 1, 20.0, "the reference's word and the matches")
+                    and plant._command_sub.get_publisher_count() >= 1, 120.0, "the reference's word and the matches")
         for _ in range(20):                                     # the plant's start check runs every 20 ms
             ex.spin_once(timeout_sec=0.02)
         assert not plant.started and states == []
         assert plant._waiting_for == "controller_node (/smrac/ready)"
         assert not reference.ready_announcer.stopped            # still saying it: it has had no input yet
         says_ready[0] = True
-        _spin_until(ex, lambda: plant.started and states, 20.0, "step 0 after the controller's word")
+        _spin_until(ex, lambda: plant.started and states, 120.0, "step 0 after the controller's word")
         assert plant.ready["controller"] == {announcer.token}
-        _spin_until(ex, lambda: reference.ready_announcer.stopped, 20.0, "the reference's first /clock")
+        _spin_until(ex, lambda: reference.ready_announcer.stopped, 120.0, "the reference's first /clock")
         for n in (plant, reference, stand_in):
             n.destroy_node()
     finally:
@@ -225,27 +225,29 @@ def test_a_peer_says_it_is_ready_only_once_its_inputs_are_matched_from_its_side(
         peer = rclpy.create_node("peer", context=ctx)
         sub = peer.create_subscription(Float64MultiArray, "/input", lambda _m: None, LOCKSTEP_QOS)
         announcer = ReadyAnnouncer(peer, "reference", [sub])
+        sent = []                                                # what the announcer published
+        publish = announcer._publisher.publish
+        announcer._publisher.publish = lambda msg: (sent.append(msg), publish(msg))
         heard = []
         listener = rclpy.create_node("listener", context=ctx)
         listener.create_subscription(String, READY_TOPIC, lambda m: heard.append(parse_ready(m.data)), READY_QOS)
         ex = make_executor(context=ctx)
         ex.add_node(peer)
         ex.add_node(listener)
-        _spin_until(ex, lambda: listener.count_publishers(READY_TOPIC) == 1, 20.0, "the announcer's publisher")
+        _spin_until(ex, lambda: listener.count_publishers(READY_TOPIC) == 1, 120.0, "the announcer's publisher")
         for _ in range(25):                                    # 0.5 s: ten announcement periods
             ex.spin_once(timeout_sec=0.02)
         assert heard == [] and not announcer.matched()
         writer = listener.create_publisher(Float64MultiArray, "/input", LOCKSTEP_QOS)
-        _spin_until(ex, lambda: len(heard) >= 3, 20.0, "repeated announcements once matched")
+        _spin_until(ex, lambda: len(heard) >= 3, 120.0, "repeated announcements once matched")
         assert set(heard) == {("reference", announcer.token)}
         assert announcer.token.startswith("/peer@")
         announcer.stop()
-        for _ in range(5):                                      # what was in flight
+        n = len(sent)
+        _spin_until(ex, lambda: len(heard) == n, 60.0, "what was in flight at stop()")
+        for _ in range(25):                                     # 0.5 s: ten announcement periods
             ex.spin_once(timeout_sec=0.02)
-        n = len(heard)
-        for _ in range(25):
-            ex.spin_once(timeout_sec=0.02)
-        assert len(heard) == n
+        assert len(sent) == len(heard) == n
         del writer
         for n_ in (peer, listener):
             n_.destroy_node()
