@@ -239,6 +239,14 @@ SCHEMA: Tuple[Field, ...] = (
           "before failing", 1.0, 3600.0),
 ) + SPACECRAFT_SCHEMA
 FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
+# What the stack itself reads for every system (the loop, the nodes, run_all, the recorder): the rest of
+# a system's keys are the ones its ``System.reads`` and ``System.fields`` name. A key a system does not
+# read is refused when it is set to anything but its default (``unread_keys``): never silently ignored.
+STACK_KEYS = ("system.name", "system.module", "scenario.name", "scenario.duration", "scenario.control_rate_hz",
+              "plant.backend", "plant.real_time_factor", "reference.mode", "controller.mode", "controller.law",
+              "ros.expected_recorders", "ros.watchdog_s", "ros.startup_timeout_s")
+# the aircraft reads every key but the spacecraft's
+AIRCRAFT_READS = frozenset(k for k in FIELDS if k not in {f.key for f in SPACECRAFT_SCHEMA})
 # the gains with one entry per degree of freedom: their length is the system's (3 for the shipped ones)
 PER_AXIS_GAINS = ("controller.Am_diag", "controller.R_diag", "controller.Gamma1_diag", "controller.Gamma2_diag",
                   "controller.dead_zone")
@@ -364,6 +372,12 @@ class Scenario:
                 raise ScenarioError(f"{key}: expected {dof} numbers (one per degree of freedom of system "
                                     f"{values['system.name']}), got {len(values[key])}: {values[key]}")
         _check_consistency(values)
+        unread = unread_keys(values, merged, dof)
+        if unread:
+            key = unread[0]
+            raise ScenarioError(f"{key}: system {values['system.name']} does not read this key, so "
+                                f"{merged[key]!r} would change nothing; leave it out (the keys it reads: "
+                                f"smrac_ros.scenario.keys_read)")
         return cls(values)
 
     @classmethod
@@ -453,6 +467,42 @@ def _check_consistency(v: Dict[str, Any]) -> None:
         raise ScenarioError(f"maneuver.roll_duration: roll-in and roll-out ({v['maneuver.roll_duration']} s each, "
                             f"from {v['maneuver.roll_in_start']} s) do not fit in maneuver.duration "
                             f"{v['maneuver.duration']} s")
+
+
+_SYSTEM_READS: Dict[str, frozenset] = {}          # per system.module / system.name, once a process
+
+
+def keys_read(values: Dict[str, Any]) -> frozenset:
+    """Every scenario key the system ``values`` flies reads: the stack's (``STACK_KEYS``), its
+    ``System.reads`` and its own ``fields`` (the aircraft: every key but the spacecraft's)."""
+    spec, name = values.get("system.module", ""), values.get("system.name", FIELDS["system.name"].default)
+    if not spec and name == "aircraft":
+        return AIRCRAFT_READS
+    ident = spec or name
+    if ident not in _SYSTEM_READS:
+        from smrac_ros import systems                # a plug-in may import this module
+        if spec:
+            system = systems.load_module_system(spec)
+        elif name in systems.SHIPPED:
+            system = systems.SHIPPED[name]()
+        else:
+            return frozenset(FIELDS)                 # an unknown system.name: _check_system names it
+        _SYSTEM_READS[ident] = frozenset(STACK_KEYS) | frozenset(system.reads) | {f.key for f in system.fields}
+    return _SYSTEM_READS[ident]
+
+
+def _is_default(field: Field, value: Any, dof: int) -> bool:
+    if field.key in PER_AXIS_GAINS:                  # the default for dof degrees of freedom
+        return list(value) == [field.default[0]] * dof
+    return value == field.default
+
+
+def unread_keys(values: Dict[str, Any], given: Iterable[str], dof: int = 3) -> list:
+    """The keys of ``given`` that the system ``values`` flies does not read but that are set to
+    something other than their default (a default written back, as in a recording's scenario, is no
+    choice of the user's and passes)."""
+    reads = keys_read(values)
+    return [k for k in given if k in FIELDS and k not in reads and not _is_default(FIELDS[k], values[k], dof)]
 
 
 def _plugin_fields(merged: Dict[str, Any]) -> Tuple[Dict[str, Field], int]:

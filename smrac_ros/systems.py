@@ -71,6 +71,11 @@ class System:
         measure (degrees of attitude for both shipped systems), the metrics' error definition.
     fields : tuple of smrac_ros.scenario.Field
         Its own scenario keys, each starting with ``<name>.``.
+    reads : tuple of str
+        The class's scenario keys its ``build`` applies, beyond the stack's own
+        (``smrac_ros.scenario.STACK_KEYS``) and its ``fields``: ``smrac_ros.sim.gains.GAIN_KEYS`` for
+        a build that takes SMRAC's gains from ``smrac_ros.sim.gains.gains``, ``scenario.plant_substeps``
+        for one whose plant reads it. Any other key set for it is refused, never ignored.
     departure : float
         A run whose error passes this (in ``error``'s units) has lost control.
     error_unit : str
@@ -102,6 +107,7 @@ class System:
     build: Callable[[Any], RunObjects]
     error: Callable[[np.ndarray, np.ndarray], float]
     fields: Tuple[Any, ...] = ()
+    reads: Tuple[str, ...] = ()
     departure: float = 45.0
     error_unit: str = ""
     configure: Optional[Callable[["System", Any], "System"]] = None

@@ -84,6 +84,64 @@ def test_the_shipped_systems_are_unchanged_by_the_plugin_keys():
     assert system_of(Scenario.from_flat({"system.name": "spacecraft"})).name == "spacecraft"
 
 
+SPACECRAFT = {"system.name": "spacecraft"}
+# keys of capabilities that the stack does not yet give these systems, each set to something that
+# would change an aircraft's run: refused for them by name, never accepted and ignored
+NOT_READ_BY_THE_OTHERS = {
+    "actuators.rate_dps": [60.0, 60.0, 60.0], "actuators.bandwidth_rad_s": 20.0, "actuators.delay_steps": 2,
+    "sensors.noise_rates_dps": 0.1, "sensors.bias_rates_dps": [0.1, 0.0, 0.0], "sensors.latency_steps": 1,
+    "faults.effectiveness": [0.5, 1.0, 1.0], "faults.stuck": "rudder", "faults.derivatives_fraction": 0.3,
+    "controller.managed": True, "controller.initial_estimates_file": "estimates.yaml",
+    "disturbance.accel_dps2": [6.0, 6.0, 6.0], "initial_errors.air_data_deg": [1.0, 0.0]}
+
+
+@pytest.mark.parametrize("base", [SPACECRAFT, PLUGIN], ids=["spacecraft", "plug-in"])
+@pytest.mark.parametrize("key", sorted(NOT_READ_BY_THE_OTHERS))
+def test_a_key_the_system_does_not_read_is_refused_naming_key_and_system(base, key):
+    name = base["system.name"]
+    with pytest.raises(ScenarioError, match=rf"^{key}: system {name} does not read this key"):
+        Scenario.from_flat(dict(base, **{key: NOT_READ_BY_THE_OTHERS[key]}))
+
+
+def test_what_each_system_reads_passes_and_so_do_defaults_written_back():
+    """Its own keys and the class's it applies pass; a scenario written out whole (every key, at its
+    default where unset: a recording's, the nodes' parameters file) reads back; the aircraft refuses the
+    spacecraft's keys the same way."""
+    for flat in (dict(SPACECRAFT, **{"perturbation.fraction": 0.2, "controller.nu": 0.1, "spacecraft.wheels": True}),
+                 dict(PLUGIN, **{"pointmass.error": 0.2, "controller.adapt": False})):
+        sc = Scenario.from_flat(flat)
+        assert Scenario.from_yaml_text(sc.to_ros_yaml()).values == sc.values
+    with pytest.raises(ScenarioError, match=r"^controller.nu: system pointmass does not read this key"):
+        Scenario.from_flat(dict(PLUGIN, **{"controller.nu": 0.1}))      # its build does not apply it
+    with pytest.raises(ScenarioError, match=r"^spacecraft.inertia: system aircraft does not read this key"):
+        Scenario.from_flat({"spacecraft.inertia": [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0]})
+
+
+def test_run_all_and_campaigns_refuse_an_unread_key_in_one_line(tmp_path, capsys):
+    from smrac_ros.tools import campaign, run_all
+    cfg = "config/spacecraft_ideal.yaml"
+    assert run_all.main(["--config", cfg, "--output", str(tmp_path / "run"), "-p", "sensors.noise_rates_dps:=0.1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "sensors.noise_rates_dps: system spacecraft does not read this key" in err[0]
+    assert not (tmp_path / "run").exists()
+    camp = tmp_path / "c.yaml"
+    camp.write_text(textwrap.dedent("""\
+        campaign: {name: c, base: spacecraft_ideal.yaml, runs: 4, overrides: {scenario.duration: 5.0}}
+        dispersions:
+          faults.effectiveness[0]: {dist: uniform, low: 0.5, high: 1.0}
+        criteria:
+          - {metric: departed, max: 0}
+        """))
+    assert campaign.main(["--config", str(camp), "--output", str(tmp_path / "out"), "--workers", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "dispersions.faults.effectiveness[0]: system spacecraft does not read faults.effectiveness" in err
+    camp.write_text(camp.read_text().replace("faults.effectiveness[0]: {dist: uniform, low: 0.5, high: 1.0}",
+                                             "perturbation.seed: {dist: seed}"))
+    assert campaign.main(["--config", str(camp), "--output", str(tmp_path / "out2"), "--workers", "0",
+                          "--resilience", "sensors.latency_steps=0,1"]) == 2
+    assert "--resilience sensors.latency_steps: system spacecraft does not read this key" in capsys.readouterr().err
+
+
 def test_the_per_axis_gains_take_the_systems_degrees_of_freedom():
     """controller.Am_diag and the Gammas have one entry per degree of freedom: three for the shipped
     systems and this plug-in, refused by name otherwise."""

@@ -49,7 +49,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import yaml
 
-from smrac_ros.scenario import Scenario, ScenarioError, check_field, fields_of, shipped_config
+from smrac_ros.scenario import Scenario, ScenarioError, check_field, fields_of, keys_read, shipped_config
 
 
 class CampaignError(ValueError):
@@ -358,12 +358,16 @@ def _dimensions(tree: Any, base: Scenario) -> List[Dimension]:
         raise CampaignError("dispersions: expected a mapping of scenario key -> {dist: ...}")
     dims: List[Dimension] = []
     fields = fields_of(base)              # a plug-in system's own keys disperse like any other
+    reads = keys_read(base.values)        # ... and only the keys the system reads
     for name, spec in tree.items():
         where = f"dispersions.{name}"
         m = _INDEXED.match(str(name))
         key, index = (m["key"], int(m["i"])) if m else (str(name), None)
         if key not in fields:
             raise CampaignError(f"{where}: unknown scenario key {key!r}")
+        if key not in reads:
+            raise CampaignError(f"{where}: system {base['system.name']} does not read {key}, so dispersing it "
+                                f"would change nothing")
         fld = fields[key]
         if not isinstance(spec, dict) or "dist" not in spec:
             raise CampaignError(f"{where}: expected {{dist: one of {list(DISTRIBUTIONS)}, ...}}, got {spec!r}")

@@ -15,12 +15,12 @@ from typing import Dict
 
 import numpy as np
 
-from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.scenario import SPACECRAFT_SCHEMA, Scenario, ScenarioError
 from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.controller import SpacecraftController
 from smrac_ros.spacecraft.plant import SpacecraftPlant
-from smrac_ros.sim.gains import gains
+from smrac_ros.sim.gains import GAIN_KEYS, gains
 from smrac_ros.spacecraft.reference import SlewAndTrack
 from smrac_ros import systems
 from smrac_ros.systems import RunObjects, System, SystemRecord, run_system
@@ -115,11 +115,17 @@ def _configure(system: System, sc: Scenario) -> System:
     return replace(system, eta_labels=eta_labels, departure=sc["scenario.departure_deg"])
 
 
+# the class's keys build reads: SMRAC's gains, the plant's substeps, the inertia's draw, the initial errors
+# (the attitude's as a rotation vector), the departure, and its own keys (spacecraft.*, Basilisk's laws' gains)
+READS = GAIN_KEYS + ("scenario.plant_substeps", "scenario.departure_deg", "perturbation.fraction", "perturbation.seed",
+                     "initial_errors.attitude_deg", "initial_errors.body_rates_dps") + tuple(f.key for f in SPACECRAFT_SCHEMA)
+
 SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"),
                 omega_labels=("omega_1", "omega_2", "omega_3"), eta_labels=(),
                 units={"sigma": "MRP", "omega": "rad/s", "eta": "rad/s", "input": "N m"},
                 input_name="torque", input_labels=("torque_1", "torque_2", "torque_3"),
-                build=run_objects, error=error_deg, error_unit="deg", configure=_configure, describe=lambda sc: describe(sc),
+                build=run_objects, error=error_deg, error_unit="deg", reads=READS, configure=_configure,
+                describe=lambda sc: describe(sc),
                 metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS,
                 write_report=lambda *a: _report().write_report(*a), print_summary=lambda *a: _report().print_summary(*a))
 

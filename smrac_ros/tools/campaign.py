@@ -37,7 +37,7 @@ from smrac_ros.campaign.metrics import severity
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
-from smrac_ros.scenario import ScenarioError, check_value, parse_overrides, shipped_config
+from smrac_ros.scenario import ScenarioError, check_field, fields_of, keys_read, parse_overrides, shipped_config
 from smrac_ros.errors import exits_on_setup_error
 from smrac_ros.sim.batched import vectorised
 from smrac_ros.systems import is_generic, system_of
@@ -327,9 +327,16 @@ def parse_resilience(text: str, spec: CampaignSpec):
     values = [yaml.safe_load(v) for v in vals.split(",") if v.strip()]
     if len(values) < 2:
         raise CampaignError(f"--resilience {key}: give at least two values, got {vals!r}")
+    base = spec.base()
+    fields = fields_of(base)                   # a plug-in's own keys sweep like any other
+    if key not in fields:
+        raise CampaignError(f"--resilience {key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
+    if key not in keys_read(base.values):
+        raise CampaignError(f"--resilience {key}: system {base['system.name']} does not read this key, so the "
+                            f"sweep would change nothing")
     for v in values:
         try:
-            check_value(key, v)
+            check_field(fields[key], v)
         except ScenarioError as exc:
             raise CampaignError(f"--resilience {exc}") from None
         spec.with_overrides({key: v})
@@ -498,7 +505,15 @@ def main(argv=None) -> int:
                 raise CampaignError(str(exc)) from None
         default_sweep = "perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"
         if compare_laws is not None:
-            sweep = None if args.no_resilience else parse_resilience(args.resilience or default_sweep, spec)
+            base = spec.base()
+            if args.no_resilience:
+                sweep = None
+            elif args.resilience or "perturbation.fraction" in keys_read(base.values):
+                sweep = parse_resilience(args.resilience or default_sweep, spec)
+            else:                      # never a sweep over a key the system does not read
+                print(f"campaign: no default sweep for system {base['system.name']}: it does not read "
+                      "perturbation.fraction; --resilience KEY=v1,v2,... sweeps one of its own keys", flush=True)
+                sweep = None
             resilience = None
         else:
             resilience = parse_resilience(args.resilience, spec) if args.resilience else None

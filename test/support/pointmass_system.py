@@ -76,6 +76,8 @@ def pointmass() -> System:
         units={"sigma": "m", "omega": "m/s", "eta": "", "input": "N"}, input_name="force",
         input_labels=("F_x", "F_y", "F_z"), build=build,
         error=lambda x, r: float(np.linalg.norm(x[0:3] - r[0:3])), error_unit="m", departure=50.0,
+        reads=("scenario.plant_substeps", "controller.Am_diag", "controller.lam", "controller.R_diag",
+               "controller.Gamma1_diag", "controller.Gamma2_diag", "controller.adapt"),
         fields=(Field("pointmass.mass_kg", "float", 2.0, "True mass [kg]", 0.01, 1e4),
                 Field("pointmass.error", "float", 0.3, "Known mass and drag off by this fraction", 0.0, 0.9),
                 Field("pointmass.wind_n", "floats", [0.5, -0.3, 0.0], "Constant wind force [N]", -1e3, 1e3, 3),
