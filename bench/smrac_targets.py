@@ -1,4 +1,4 @@
-"""Issue 21's targets, read from comparison results: does a law beat the best baseline on every column?
+"""The incremental SMRAC's targets, read from comparison results: does a law beat the best baseline on every column?
 
     python bench/smrac_targets.py --law incremental_smrac \\
         --structured runs/compare_actuators/comparison.json \\

@@ -22,7 +22,7 @@ Procedure (the same for each law, stated in the manual's comparison page):
    that learns B breaks the tie by its learned model, on members drawn as the comparison draws
    them: the largest share of ``TIE_MEMBERS`` (120) members of ``config/compare_actuators.yaml``
    under master seed ``TIE_MASTER_SEED`` (777; the comparison evaluates 20261218) whose
-   |B_hat - B_true| ends smaller than it starts (issue 21's target), then the lowest median, over
+   |B_hat - B_true| ends smaller than it starts (the learned-model target), then the lowest median, over
    the seeds, of that end over start. (The first version of this step used the median alone, on
    the ten undispersed seeds, and picked forgetting 0.995, whose estimates end closer to the truth
    for 85 % of the comparison's members.) INDI and L1 learn none: their ties keep the lowest

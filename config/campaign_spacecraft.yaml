@@ -31,5 +31,5 @@ dispersions:
   spacecraft.disturbance_nm: {dist: direction}
 criteria:
   - {metric: departed, max: 0}                  # in control (attitude error below 45 deg throughout)
-  - {metric: final_error_deg, max: 0.05}        # issue 22: final error within 0.05 deg
+  - {metric: final_error_deg, max: 0.05}        # the spacecraft's target: final error within 0.05 deg
   - {metric: peak_torque_nm, max: 1.0}          # within the torquer's limit

@@ -1,5 +1,5 @@
 # The shipped law through the F-16's actuators, on the paper's Figs. 5-7 case (paper_disturbed.yaml): the
-# incremental SMRAC (controller.law: incremental_smrac), the law that won the comparison of issue 21 (manual:
+# incremental SMRAC (controller.law: incremental_smrac), the law that won the comparison with the practitioners' laws (manual:
 # "Against the laws practitioners use"; the paper's hedged law is smrac_actuators.yaml). SMRAC's outer loop
 # (A_m, lambda) and structured model; INDI's inner law u = delta_f + B_hat^-1 (nu - omega_dot_f) (its filters as
 # indi_actuators.yaml); B_hat from a recursive least-squares fit of the structured model

@@ -29,7 +29,7 @@ extensions = [
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build", "results/*.md"]   # results/*.md are included by the pages, not pages themselves
-myst_enable_extensions = ["colon_fence", "deflist"]
+myst_enable_extensions = ["colon_fence", "deflist", "dollarmath"]   # $$ ... $$ blocks as MathJax
 myst_heading_anchors = 3
 
 # The API reference: numpydoc parses the docstrings; a docstring that does not parse is a warning,
@@ -44,3 +44,7 @@ numpydoc_validation_checks = set()
 smartquotes = False              # p', q' are derivatives, not quotes
 html_theme = "sphinx_rtd_theme"
 html_title = "smrac_ros manual"
+# Wide tables wrap their cells and the page may be wider than the theme's column: the comparison
+# tables are read whole, not through a scroll bar.
+html_static_path = ["_static"]
+html_css_files = ["tables.css"]

@@ -413,10 +413,17 @@ class Scenario:
         """Validate a ROS params document given as text (e.g. stored in a recording)."""
         return cls.from_flat(_flat_params(text, source), overrides)
 
-    def to_ros_yaml(self, use_sim_time: Optional[bool] = None) -> str:
-        """The scenario as a ROS parameters file (all keys, nested; ``use_sim_time`` too if given)."""
+    def to_ros_yaml(self, use_sim_time: Optional[bool] = None, only_read: bool = False) -> str:
+        """The scenario as a ROS parameters file (all keys, nested; ``use_sim_time`` too if given).
+
+        ``only_read``: just the keys its system reads (``keys_read``), for a file a user reads and edits;
+        the nodes and recordings get every key (each node declares them all).
+        """
         tree: dict = {} if use_sim_time is None else {"use_sim_time": bool(use_sim_time)}
+        reads = keys_read(self.values) if only_read else None
         for key, value in self.values.items():
+            if reads is not None and key in FIELDS and key not in reads:
+                continue
             node = tree
             parts = key.split(".")
             for part in parts[:-1]:

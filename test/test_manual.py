@@ -45,6 +45,17 @@ def test_the_manual_builds_with_warnings_as_errors_and_has_every_page(built_manu
     assert ".. py:" not in api and "!! processed by numpydoc !!" not in api
 
 
+def test_the_built_manual_reads_as_a_reader_sees_it(built_manual):
+    """Equations typeset, not raw $$ ... $$; an included results table adds no heading of its own to the
+    navigation; wide tables wrap instead of hiding behind a scroll bar."""
+    index = (built_manual / "index.html").read_text()
+    assert "$$" not in index and 'class="math' in index
+    for page in built_manual.glob("*.html"):
+        assert "Comparison: spacecraft (spacecraft)" not in page.read_text(), page.name
+    assert "white-space: normal" in (built_manual / "_static" / "tables.css").read_text()
+    assert "_static/tables.css" in index
+
+
 def test_the_scenario_key_table_is_the_schema(built_manual):
     text = html.unescape(re.sub(r"<[^>]+>", "", (built_manual / "running.html").read_text()))
     for field in SCHEMA:
@@ -113,3 +124,27 @@ def test_every_shown_command_exists_and_answers_help():
             assert r.stdout.strip(), f"{page}: {' '.join(key)} printed no help"
     # the pages show the project's own commands, not only ROS's
     assert sum("scripts/" in " ".join(k) for k in seen) >= 5, seen
+
+
+# An issue number of ours means nothing to a user, who cannot see the tracker: a target is named by
+# what it is. An upstream project's issue (Fast DDS, rclpy, Basilisk, ...) is a public reference.
+TRACKER_CITATION = re.compile(r"\b(?:issues?|tasks?)\s+#?\d+", re.I)
+UPSTREAM = re.compile(r"(?:Fast ?DDS|Fast-DDS|rclpy|rclcpp|rmw\w*|Basilisk|JSBSim|numba|Dask|distributed|mcap|"
+                      r"ROS 2|python-control|Sphinx|MyST)\W+(?:\w+\W+){0,2}$", re.I)
+
+
+def test_no_file_of_the_tree_cites_the_tracker():
+    files = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True, check=True).stdout.split()
+    found = []
+    for name in files:
+        path = REPO / name
+        if not path.is_file() or path.suffix not in {".py", ".md", ".yaml", ".yml", ".txt", ".cfg", ".xml", ".sh", ""}:
+            continue
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            continue
+        for m in TRACKER_CITATION.finditer(text):
+            if not UPSTREAM.search(text[max(0, m.start() - 40):m.start()]):
+                found.append(f"{name}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0)}")
+    assert found == [], "the tracker's issue numbers, which users cannot see:\n" + "\n".join(found)

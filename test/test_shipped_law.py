@@ -1,4 +1,4 @@
-"""The shipped configuration of issue 21: the _actuators and F-16 configs fly the incremental SMRAC,
+"""The shipped configuration: the _actuators and F-16 configs fly the incremental SMRAC,
 the paper configs the paper's law; its learning switched off is INDI on the known model, step for
 step; and on the shipped disturbed case it tracks, learns B and stays in control."""
 import math
@@ -86,7 +86,7 @@ def test_adapt_can_be_switched_off_while_running_and_b_hat_then_holds():
 
 
 def test_the_shipped_disturbed_case_tracks_learns_and_beats_the_papers_hedged_law():
-    """Issue 21's per-member targets on 20 seeds of the shipped case with flight-grade sensors (the
+    """The incremental SMRAC's per-member targets on 20 seeds of the shipped case with flight-grade sensors (the
     campaign-sized versions are bench/smrac_targets.py's): in control, peak <= 8 deg, final error
     (last 2 s) <= 0.2 deg, |B_hat - B_true|_F smaller at the end for >= 95 % of the seeds; and the
     final error at least 5x below the paper's hedged law's on every seed."""

@@ -1,4 +1,4 @@
-"""bench/smrac_targets.py judges each of issue 21's targets against the best baseline of its column."""
+"""bench/smrac_targets.py judges each of the incremental SMRAC's targets against the best baseline of its column."""
 
 import importlib.util
 import json

@@ -1,4 +1,4 @@
-"""The shipped spacecraft cases: what each config changes, and issue 22's per-member targets on one
+"""The shipped spacecraft cases: what each config changes, and the spacecraft's per-member targets on one
 member each (the comparison over more members is bench/spacecraft_compare.py's, quoted in the manual):
 on Basilisk's hub the disturbed case stays in control, ends within 0.05 deg, and tracks at least 3x
 closer than Basilisk's own mrpFeedback with its integral term at the same peak torque; with wheels,

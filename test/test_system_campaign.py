@@ -85,3 +85,18 @@ def test_the_spacecraft_campaign_refuses_the_aircrafts_margins_and_names_its_met
     with pytest.raises(CampaignError, match="criteria\\[0\\].metric: unknown metric 'all.attitude.peak'"):
         CampaignSpec.from_text("campaign: {base: spacecraft_disturbed.yaml}\n"
                                "criteria: [{metric: all.attitude.peak, max: 1.0}]\n")
+
+
+def test_an_exported_plug_in_member_holds_only_the_keys_its_system_reads_and_flies_as_the_member(tmp_path):
+    import yaml
+    from smrac_ros.scenario import Scenario, flatten, keys_read, ros_parameters_section
+    from smrac_ros.tools.campaign import export_text
+    spec = CampaignSpec.from_yaml(_campaign(tmp_path))
+    text = export_text(spec, 3)
+    exported = Scenario.from_yaml_text(text)
+    assert exported.values == spec.member_scenarios([3])[0].values       # the member, nothing lost
+    for word in ("departure_deg", "actuators", "sensors", "faults", "aircraft", "spacecraft", "maneuver"):
+        assert f"{word}:" not in text, word                              # no key the point mass does not read
+    assert "pointmass:" in text and "Am_diag" in text
+    written = set(flatten(ros_parameters_section(yaml.safe_load(text), "member 3")))
+    assert written == set(keys_read(exported.values))

@@ -6,7 +6,7 @@
 so, with the six products of omega as the regressor, g(omega) = [w1^2, w2^2, w3^2, w1 w2, w1 w3,
 w2 w3], the gyroscopic term is A g with A = -I^-1 C(I) (C the coefficients of omega x I omega in
 those products), and B = I^-1. A seventh, constant column of g (``BIAS``) carries d: A's last
-column is then I^-1 d, which the law learns like any other entry (the lesson of issue 21: a
+column is then I^-1 d, which the law learns like any other entry (the aircraft's lesson: a
 disturbance the regressor cannot hold sets the final error). H = 0 for the hub.
 
 With three balanced reaction wheels (``wheels``; Basilisk's ``BalancedWheels``, whose hub inertia I

@@ -149,7 +149,7 @@ def describe(sc: Scenario) -> Dict[str, object]:
 
 
 def metrics(rec: SystemRecord) -> Dict[str, float]:
-    """The numbers issue 22 judges, in degrees and N m: the tracking phase's RMS attitude error, the
+    """The numbers the spacecraft's targets judge, in degrees and N m: the tracking phase's RMS attitude error, the
     final error (the largest over the last ``FINAL_WINDOW_S``), the peak error, the peak torque
     command, and ``norm(B_hat - B_true)`` (Frobenius) at the start and the end (``smrac_ros.systems.metrics``)."""
     m = systems.metrics(rec, rec.meta["track_start"], FINAL_WINDOW_S)

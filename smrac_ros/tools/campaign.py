@@ -37,7 +37,7 @@ from smrac_ros.campaign.metrics import severity
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
-from smrac_ros.scenario import ScenarioError, check_field, fields_of, keys_read, parse_overrides, shipped_config
+from smrac_ros.scenario import LAW_CHOICES, SPACECRAFT_LAWS, ScenarioError, check_field, fields_of, keys_read, parse_overrides, shipped_config
 from smrac_ros.errors import exits_on_setup_error
 from smrac_ros.sim.batched import vectorised
 from smrac_ros.systems import is_generic, system_of
@@ -97,8 +97,10 @@ class Engine:
             return
         n = workers or len(os.sched_getaffinity(0))
         try:
+            # no dashboard; the scheduler's HTTP server (health routes) still starts, on a free port:
+            # its default 8787 would be taken by any other campaign or Dask on the machine, with a warning
             self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                        silence_logs=logging.ERROR)
+                                        scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR)
         except Exception as exc:   # Dask raises RuntimeError("Nanny failed to start") and others
             raise EngineError(f"cannot start a local Dask cluster of {n} workers ({exc.__class__.__name__}: {exc}); "
                               f"a script that starts one must do so under `if __name__ == '__main__':`") from None
@@ -315,7 +317,7 @@ def export_text(spec: CampaignSpec, i: int) -> str:
     head = [f"# Member {i} of campaign {spec.name!r} (base {spec.base_source}, master seed {spec.master_seed}, "
             f"sampler {spec.sampler}, {spec.runs} runs).",
             "# Its draws: " + (json.dumps(draws) if draws else "none (member 0 is the base scenario)")]
-    return "\n".join(head) + "\n" + sc.to_ros_yaml()
+    return "\n".join(head) + "\n" + sc.to_ros_yaml(only_read=True)
 
 
 def parse_resilience(text: str, spec: CampaignSpec):
@@ -467,7 +469,8 @@ def main(argv=None) -> int:
                     help="key:=value override of the base scenario (as run_all -p)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--compare", metavar="LAW,LAW,...", help="fly the same members (same draws, same noise) under "
-                    "each of these laws (smrac, indi, l1, dynamic_inversion): their campaigns, both time-delay "
+                    f"each of these laws (the aircraft's: {', '.join(LAW_CHOICES)}; the spacecraft's: "
+                    f"{', '.join(SPACECRAFT_LAWS)}; a plug-in's: smrac, dynamic_inversion): their campaigns, both time-delay "
                     "margins (input delay, sensor latency), the fault cases and a sweep (--resilience, default "
                     "perturbation.fraction=0.1,...,0.6); one table (comparison.md) and one set of figures")
     ap.add_argument("--no-margins", action="store_true", help="with --compare: skip the two margins")

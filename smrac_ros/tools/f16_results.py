@@ -2,7 +2,7 @@
 
     f16_results [--output DIR]
 
-The paper's law on JSBSim's F-16 (issue 12's results; the shipped law's are the comparison's,
+The paper's law on JSBSim's F-16 (the F-16 study's results; the shipped law's are the comparison's,
 ``doc/results/compare_f16.md``). Runs (in-process, ``run_sampled``) the three ``config/f16_smrac*.yaml``
 scenarios (the paper's hedged law and regressor), f16_smrac again with the extra pitch terms
 (``controller.pitch_terms: bias_hinges``), and the structured plant's ``smrac_*actuators`` configs (the
