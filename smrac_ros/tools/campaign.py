@@ -123,18 +123,35 @@ class Engine:
         # once per worker, not per task; a key of its own (hash=False): the same payload scattered
         # again by the next stage would otherwise share the key, and releasing one stage's future
         # cancels the next stage's tasks ("lost dependencies")
+        from distributed.client import FutureCancelledError
         remote = self.client.scatter([payload], broadcast=True, hash=False)[0]
         tag = uuid.uuid4().hex[:8]
-        futures = [self.client.submit(fn, remote, list(chunk), *(e[j] for e in extra), retries=TASK_RETRIES,
-                                      pure=False, key=f"{fn.__name__}-{chunk[0]}-{tag}")
-                   for j, chunk in enumerate(chunks)]
+
+        def submit(j: int, attempt: int):
+            return self.client.submit(fn, remote, list(chunks[j]), *(e[j] for e in extra), retries=TASK_RETRIES,
+                                      pure=False, key=f"{fn.__name__}-{chunks[j][0]}-{tag}-{attempt}")
+        futures = {submit(j, 0): (j, 0) for j in range(len(chunks))}
+        pending = as_completed(list(futures))
         try:
-            for fut in as_completed(futures):
+            for fut in pending:
+                j, attempt = futures.pop(fut)
                 if fut.status == "error":
                     exc = fut.exception()
-                    raise EngineError(f"a chunk from member {fut.key.split('-')[1]} failed on every retry: "
+                    raise EngineError(f"a chunk from member {chunks[j][0]} failed on every retry: "
                                       f"{exc.__class__.__name__}: {exc}")
-                result = fut.result()
+                try:
+                    result = fut.result()
+                except FutureCancelledError as exc:
+                    # its result went with a worker between finishing and being fetched (seen with a
+                    # worker killed mid-campaign: "already forgotten"): the chunk runs again, and its
+                    # members are yielded once, from the run that is fetched
+                    if attempt >= TASK_RETRIES:
+                        raise EngineError(f"a chunk from member {chunks[j][0]} was lost {attempt + 1} times "
+                                          f"({exc.reason})") from None
+                    again = submit(j, attempt + 1)
+                    futures[again] = (j, attempt + 1)
+                    pending.add(again)
+                    continue
                 fut.release()
                 yield result
         finally:
