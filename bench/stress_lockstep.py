@@ -2,11 +2,13 @@
 
     python bench/stress_lockstep.py [--runs 600] [--parallel 3] [--burners 0]
                                     [--systems aircraft,spacecraft] [--duration 1.0] [--keep DIR]
+                                    [-p key:=value ...]
 
 Starts R runs of ``run_all`` (three node processes and the recorder each, the shipped scenario of
 each system at ``--duration`` seconds of sim time), P at a time, each on a DDS domain of its own
 (run_all's free-domain pick within ``SMRAC_DOMAINS``, 200-231 unless set), with B CPU-bound
-burner processes beside them if asked. A run counts as
+burner processes beside them if asked; ``-p`` overrides go to every run (``-p plant.backend:=structured``
+flies the spacecraft on our RK4 plant instead of Basilisk's hub). A run counts as
 
   ok      exit 0, its recording complete (``run.json``: phase complete) and equal, message for
           message, to the first ok run of the same system (a lockstep run is deterministic);
@@ -51,13 +53,14 @@ def _recording_digest(mcap: Path) -> str:
 class Run:
     """One run_all in separate processes, its output in ``folder``."""
 
-    def __init__(self, system: str, index: int, folder: Path, duration: float, env: dict) -> None:
+    def __init__(self, system: str, index: int, folder: Path, duration: float, env: dict, overrides=()) -> None:
         self.system, self.index, self.folder = system, index, folder
         folder.mkdir(parents=True)
         self._out = open(folder / "run_all.log", "w")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "smrac_ros.tools.run_all", "--config", str(REPO / CONFIGS[system]),
-             "--output", str(folder / "out"), "--no-report", "-p", f"scenario.duration:={duration}"],
+             "--output", str(folder / "out"), "--no-report", "-p", f"scenario.duration:={duration}",
+             *[a for o in overrides for a in ("-p", o)]],
             stdout=self._out, stderr=subprocess.STDOUT, env=env, cwd=REPO)
         self.t0 = time.monotonic()
 
@@ -90,6 +93,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=1.0, help="sim seconds per run (default 1.0)")
     ap.add_argument("--keep", default=str(REPO / "runs" / "stress_lockstep"),
                     help="where failed and lost runs are kept (default runs/stress_lockstep/)")
+    ap.add_argument("-p", dest="overrides", action="append", default=[], metavar="KEY:=VALUE",
+                    help="a scenario override for every run (ROS -p syntax); repeatable")
     args = ap.parse_args(argv)
     systems = [s for s in args.systems.split(",") if s]
     unknown = [s for s in systems if s not in CONFIGS]
@@ -103,7 +108,8 @@ def main(argv=None) -> int:
     env.setdefault("ROS_LOG_DIR", str(keep / "ros_log"))
     burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.burners)]
     print(f"stress_lockstep: {args.runs} runs per system of {', '.join(systems)}, {args.parallel} at a time, "
-          f"{args.burners} burner(s), {args.duration} s of sim each; bad runs kept in {keep}", flush=True)
+          f"{args.burners} burner(s), {args.duration} s of sim each"
+          + (f", {' '.join(args.overrides)}" if args.overrides else "") + f"; bad runs kept in {keep}", flush=True)
     bad, reference_folder = 0, {}
     try:
         for system in systems:
@@ -111,7 +117,8 @@ def main(argv=None) -> int:
             t0 = time.monotonic()
             while started < args.runs or running:
                 while started < args.runs and len(running) < args.parallel:
-                    running.append(Run(system, started, keep / f"{system}_{started:04d}", args.duration, env))
+                    running.append(Run(system, started, keep / f"{system}_{started:04d}", args.duration, env,
+                                       args.overrides))
                     started += 1
                 time.sleep(0.05)                   # polling the children; nothing waits on a guess
                 for run in [r for r in running if r.proc.poll() is not None]:
