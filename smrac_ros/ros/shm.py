@@ -5,7 +5,7 @@ from __future__ import annotations
 import fcntl
 import os
 from pathlib import Path
-from typing import List
+from typing import List, Optional
 
 SHM_DIR = Path("/dev/shm")
 
@@ -16,6 +16,20 @@ def fastdds_files() -> set:
         return {f.name for f in SHM_DIR.iterdir() if "fastrtps" in f.name}
     except OSError:
         return set()
+
+
+def mapped_by(pids) -> set:
+    """Names of the Fast DDS /dev/shm files the live processes ``pids`` map now (gone ones: none)."""
+    names = set()
+    for pid in pids:
+        try:
+            text = Path(f"/proc/{pid}/maps").read_text(errors="replace")
+        except OSError:
+            continue
+        for line in text.splitlines():
+            if "/dev/shm/" in line and "fastrtps" in line:
+                names.add(line.rsplit("/dev/shm/", 1)[1].split(" ")[0])
+    return names
 
 
 def _mapped_by_others() -> set:
@@ -47,13 +61,21 @@ def _lock_held(path: Path) -> bool:
         return False
 
 
-def stale_files(before: set) -> List[str]:
+def stale_files(before: set, owned: Optional[set] = None) -> List[str]:
     """The Fast DDS files that appeared since ``before`` and that nobody uses any more (no other live
     process maps it and, for a file with an ``_el`` lock, that lock is free): what ``remove_stale``
-    removes. Files of other live runs (another test worker's, a user's node) are never among them."""
+    removes. Files of other live runs (another test worker's, a user's node) are never among them.
+
+    ``owned``: only files the run's own processes were seen to map (``mapped_by``), and their
+    ``_el`` locks. Without it, another run's file that exists but is not yet mapped (one being
+    created, seen on a machine running other DDS jobs beside) would pass for stale.
+    """
     mapped = _mapped_by_others()
     stale = []
-    for name in sorted(fastdds_files() - before):
+    candidates = fastdds_files() - before
+    if owned is not None:
+        candidates &= set(owned) | {f"{name}_el" for name in owned}
+    for name in sorted(candidates):
         if name in mapped:
             continue
         lock = SHM_DIR / (name if name.endswith(("_el", "_sl")) else f"{name}_el")
@@ -63,7 +85,7 @@ def stale_files(before: set) -> List[str]:
     return stale
 
 
-def remove_stale(before: set) -> List[str]:
+def remove_stale(before: set, owned: Optional[set] = None) -> List[str]:
     """Remove the Fast DDS files that appeared since ``before`` and that nobody uses any more.
 
     Call it once every process of the run and this process's own DDS participant are gone. A
@@ -72,7 +94,7 @@ def remove_stale(before: set) -> List[str]:
     (Fast DDS caches it): unlinking is safe, the mapping stays valid until exit. Returns the
     names removed.
     """
-    stale = stale_files(before)
+    stale = stale_files(before, owned)
     for name in stale:
         try:
             (SHM_DIR / name).unlink()

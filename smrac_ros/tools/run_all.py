@@ -153,10 +153,11 @@ def _memory_reports(log_dir: Path) -> dict:
     return out
 
 
-def _clean_shared_memory(killed, before: set) -> None:
-    """Remove the Fast DDS shared-memory files of this run that nobody removed (see ``shm``)."""
+def _clean_shared_memory(killed, before: set, owned: set) -> None:
+    """Remove the Fast DDS shared-memory files of this run (``owned``: seen mapped by its processes)
+    that nobody removed (see ``shm``)."""
     from smrac_ros.ros.shm import remove_stale
-    stale = remove_stale(before)
+    stale = remove_stale(before, owned)
     if stale:
         why = f"{', '.join(killed)} killed by a signal; " if killed else ""
         print(f"run_all: {why}removed {len(stale)} stale Fast DDS shared-memory file(s) of this run",
@@ -173,10 +174,11 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     from smrac_ros.systems import is_generic, system_of
     from smrac_ros.ros.memory import RssMonitor
     from smrac_ros.ros.recorder import RecorderNode
-    from smrac_ros.ros.shm import fastdds_files
+    from smrac_ros.ros.shm import fastdds_files, mapped_by
 
     log_dir = mcap_path.parent / "logs"
     shm_before = fastdds_files()
+    shm_owned: set = set()          # the files this run's processes map (sampled once a second)
     memory = RssMonitor()
     run_info = {"mode": "in-process" if in_process else "processes", "steps": sc.steps + 1,
                 "dds_profile": dds_profile or None, "ros_domain_id": int(os.environ["ROS_DOMAIN_ID"])}
@@ -250,6 +252,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                     raise RuntimeError("every node finished but the recording is incomplete "
                                        f"({recorder.steps_recorded} of {total} steps)")
             if now - state["last_print"] > 1.0:
+                shm_owned.update(mapped_by([os.getpid(), *(p.pid for p in procs.values())]))
                 done = recorder.counts["/controller/diagnostics"]
                 if recorder.first_wall is None:
                     print(f"run_all: waiting for the nodes (discovery, {now - t_start:.0f} s)", flush=True)
@@ -283,6 +286,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
         code, failure = 1, str(exc)
         _drain(executor, recorder)           # the steps up to a failure are what its recording is for
     finally:
+        shm_owned.update(mapped_by([os.getpid(), *(p.pid for p in procs.values())]))
         # a node that has done its part exits by itself after its flush: give it the time, then SIGINT
         grace = time.monotonic() + (3.0 if code == 0 else 0.0)
         while any(p.poll() is None for p in procs.values()) and time.monotonic() < grace:
@@ -300,6 +304,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
         run_info.update(phase=recorder.phase, exit_status=code)
         recorder.close({"phase": recorder.phase, "exit_status": code,
                         "steps_recorded": recorder.steps_recorded, "steps": total})
+        shm_owned.update(mapped_by([os.getpid(), *(p.pid for p in procs.values())]))
         # The executor first: it lets go of every entity's callbacks, and only then are they destroyed.
         # The other way round, the EventsExecutor can touch a destroyed event handler (seen here: a
         # segmentation fault in shutdown() after a node was killed; rclpy issue 1644 is of this kind).
@@ -313,7 +318,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
         # always: a killed node cannot remove its files, and Fast DDS itself sometimes leaves a
         # port semaphore behind when several processes close a port at once
         killed = [name for name, p in procs.items() if p.returncode is not None and p.returncode < 0]
-        _clean_shared_memory(killed, shm_before)
+        _clean_shared_memory(killed, shm_before, shm_owned)
         run_info["memory"] = {"run_all" + (" (all nodes)" if in_process else " (recorder)"): memory.summary(),
                               **_memory_reports(log_dir)}
         (mcap_path.parent / "run.json").write_text(json.dumps(run_info, indent=2))

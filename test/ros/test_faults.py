@@ -15,12 +15,13 @@ import rclpy
 
 from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_array, vector3_stamped
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS
-from smrac_ros.ros.shm import fastdds_files, stale_files
+from smrac_ros.ros.shm import fastdds_files, mapped_by, stale_files
 from smrac_ros.scenario import Scenario
 from smrac_ros.sim.build import build
 from smrac_ros.sim.sampled import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_mcap, run_end
+from support.campaigns import wait_for
 
 # processes killed, signals, domains and /dev/shm: alone on the machine (scripts/test's serial phase)
 pytestmark = pytest.mark.serial
@@ -50,6 +51,21 @@ def _start_run_all(out, duration=120.0):
     raise AssertionError(f"run_all ended early: {proc.wait()} {proc.stderr.read()}")
 
 
+def _no_stale_files_of(before, ours):
+    """None of this run's Fast DDS files is left unused. A port file can be shared with another DDS
+    job's participants (seen beside other runs): unmapped for a moment while one of them opens or
+    closes it, it is not a leftover unless it stays so (that job maps or removes it)."""
+    stale = []
+
+    def none_left():
+        stale[:] = stale_files(before, ours)
+        return not stale
+    try:
+        wait_for(none_left, 60, "the run's Fast DDS files to be mapped by a live process or removed")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}: left {stale}") from None
+
+
 def _alive(pid):
     try:
         os.kill(pid, 0)
@@ -77,6 +93,8 @@ def test_sigkill_of_a_node_stops_the_run_names_it_and_keeps_the_recording(tmp_pa
     shm_before = fastdds_files()
     out = tmp_path / "run"
     proc, pids = _start_run_all(out)
+    ours = mapped_by([proc.pid, *pids.values()])            # this run's files (another run's are not)
+    assert ours
     os.kill(pids[victim], signal.SIGKILL)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode not in (0, None)
@@ -84,20 +102,22 @@ def test_sigkill_of_a_node_stops_the_run_names_it_and_keeps_the_recording(tmp_pa
     assert any(victim in ln and "status -9" in ln for ln in err.splitlines()), err
     assert not any(_alive(pid) for pid in pids.values())
     _assert_readable_up_to_last_step(out / "run.mcap")
-    assert stale_files(shm_before) == []          # the killed node's segments were cleaned (another worker's live ones may be there)
+    _no_stale_files_of(shm_before, ours)          # the killed node's segments were cleaned
 
 
 def test_ctrl_c_to_run_all_stops_everything_finalizes_the_recording_and_exits_130(tmp_path):
     shm_before = fastdds_files()
     out = tmp_path / "run"
     proc, pids = _start_run_all(out)
+    ours = mapped_by([proc.pid, *pids.values()])            # this run's files (another run's are not)
+    assert ours
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert not any(_alive(pid) for pid in pids.values())
     n = _assert_readable_up_to_last_step(out / "run.mcap")
     assert n < 120 * 100                                  # it really was interrupted mid-run
-    assert stale_files(shm_before) == []          # no Fast DDS shared-memory file of ours left
+    _no_stale_files_of(shm_before, ours)          # no Fast DDS shared-memory file of ours left
     info = json.loads((out / "run.json").read_text())
     assert info["phase"] == "stepping" and info["exit_status"] == 130
     end = run_end(out / "run.mcap")
