@@ -124,11 +124,11 @@ class Engine:
         # again by the next stage would otherwise share the key, and releasing one stage's future
         # cancels the next stage's tasks ("lost dependencies")
         from distributed.client import FutureCancelledError
-        remote = self.client.scatter([payload], broadcast=True, hash=False)[0]
+        scattered = [self.client.scatter([payload], broadcast=True, hash=False)[0]]
         tag = uuid.uuid4().hex[:8]
 
         def submit(j: int, attempt: int):
-            return self.client.submit(fn, remote, list(chunks[j]), *(e[j] for e in extra), retries=TASK_RETRIES,
+            return self.client.submit(fn, scattered[0], list(chunks[j]), *(e[j] for e in extra), retries=TASK_RETRIES,
                                       pure=False, key=f"{fn.__name__}-{chunks[j][0]}-{tag}-{attempt}")
         futures = {submit(j, 0): (j, 0) for j in range(len(chunks))}
         pending = as_completed(list(futures))
@@ -148,6 +148,8 @@ class Engine:
                     if attempt >= TASK_RETRIES:
                         raise EngineError(f"a chunk from member {chunks[j][0]} was lost {attempt + 1} times "
                                           f"({exc.reason})") from None
+                    # the payload may have gone with that worker too ("lost dependencies"): scatter it again
+                    scattered[0] = self.client.scatter([payload], broadcast=True, hash=False)[0]
                     again = submit(j, attempt + 1)
                     futures[again] = (j, attempt + 1)
                     pending.add(again)
