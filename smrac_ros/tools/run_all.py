@@ -196,6 +196,10 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     executor = make_executor()
     executor.add_node(recorder)
     procs = {}
+
+    def sample_shm() -> None:
+        """Note the Fast DDS files this process and the live nodes map (the run's own)."""
+        shm_owned.update(mapped_by([os.getpid(), *(p.pid for p in procs.values())]))
     nodes = []
     code, failure = 0, None
     total = sc.steps + 1
@@ -252,7 +256,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
                     raise RuntimeError("every node finished but the recording is incomplete "
                                        f"({recorder.steps_recorded} of {total} steps)")
             if now - state["last_print"] > 1.0:
-                shm_owned.update(mapped_by([os.getpid(), *(p.pid for p in procs.values())]))
+                sample_shm()
                 done = recorder.counts["/controller/diagnostics"]
                 if recorder.first_wall is None:
                     print(f"run_all: waiting for the nodes (discovery, {now - t_start:.0f} s)", flush=True)
@@ -286,7 +290,7 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
         code, failure = 1, str(exc)
         _drain(executor, recorder)           # the steps up to a failure are what its recording is for
     finally:
-        shm_owned.update(mapped_by([os.getpid(), *(p.pid for p in procs.values())]))
+        sample_shm()                 # the nodes still alive, and this process
         # a node that has done its part exits by itself after its flush: give it the time, then SIGINT
         grace = time.monotonic() + (3.0 if code == 0 else 0.0)
         while any(p.poll() is None for p in procs.values()) and time.monotonic() < grace:
@@ -304,7 +308,6 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
         run_info.update(phase=recorder.phase, exit_status=code)
         recorder.close({"phase": recorder.phase, "exit_status": code,
                         "steps_recorded": recorder.steps_recorded, "steps": total})
-        shm_owned.update(mapped_by([os.getpid(), *(p.pid for p in procs.values())]))
         # The executor first: it lets go of every entity's callbacks, and only then are they destroyed.
         # The other way round, the EventsExecutor can touch a destroyed event handler (seen here: a
         # segmentation fault in shutdown() after a node was killed; rclpy issue 1644 is of this kind).
