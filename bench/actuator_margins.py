@@ -15,7 +15,7 @@ one option of the law. For each perturbation seed it measures, with the sampled-
 The last rows are the paper's three cases without the actuator, with and without the hedge, to
 show what the remedy changes where the paper's law already works. ``--figure`` also draws the
 diverging and the repaired run of seed 1 (the manual's figure, doc/results/actuator_dynamics.png). ``--sweep N`` also flies seeds
-0..N-1 of the disturbed and the ideal case with the batched simulator (``smrac_ros.sim.batched``):
+0..N-1 of the disturbed and the ideal case with the batched simulator (``smrac_ros.aircraft.batched``):
 how many lose control, the worst peak, how many peak above 8 deg.
 """
 
@@ -33,8 +33,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from smrac_ros.scenario import Scenario  # noqa: E402
-from smrac_ros.sim.sampled import run_sampled  # noqa: E402
-from smrac_ros.tools.report import errors_deg  # noqa: E402
+from smrac_ros.systems import run_sampled  # noqa: E402
+from smrac_ros.aircraft.report import errors_deg  # noqa: E402
 
 F16_ACTUATOR = {"actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0]}
 PAPER = {"controller.Gamma1_diag": [1000.0] * 3, "controller.Gamma2_diag": [1e4] * 3}
@@ -115,7 +115,7 @@ def figure(path) -> None:
             label += f", control lost at {rec.meta['departure_time']:.2f} s"
         axes[0].plot(rec.t, e[:, 0], label=label)
         axes[1].plot(rec.t, e[:, 1], label=label)
-        axes[2].plot(rec.t, np.degrees(rec.surfaces[:, 0]), label=label)
+        axes[2].plot(rec.t, np.degrees(rec.applied[:, 0]), label=label)
     for ax, name in zip(axes, ("roll error phi - phi_r [deg]", "pitch error theta - theta_r [deg]",
                                "aileron position [deg]")):
         ax.set_ylabel(name)
@@ -130,7 +130,7 @@ def figure(path) -> None:
 
 def sweep(n: int) -> None:
     """Seeds 0..n-1 of the disturbed and the ideal case through the F-16 actuator, batched."""
-    from smrac_ros.sim.batched import run_batched
+    from smrac_ros.aircraft.batched import run_batched
     rows = ("paper law, shipped gains", "hedge (PCH)", "hedge + box +-50 % (the _actuators configs)", "no adaptation")
     print(f"\n# seeds 0-{n - 1} through the F-16 actuator (batched simulator)\n")
     print("| option | case | lost control | worst peak in control [deg] | peaks > 8 deg |")

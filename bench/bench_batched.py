@@ -22,8 +22,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from smrac_ros.scenario import Scenario  # noqa: E402
-from smrac_ros.sim.batched import run_batched, sampled_member  # noqa: E402
-from smrac_ros.sim.sampled import run_sampled  # noqa: E402
+from smrac_ros.aircraft.batched import run_batched, sampled_member  # noqa: E402
+from smrac_ros.systems import run_sampled  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -13,7 +13,7 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.maneuver import Maneuver
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import build
+from smrac_ros.aircraft.build import build
 
 
 def plain_step(x, ref, A_hat, B_hat, Am, lam, P, G1, G2, g_fn, H_fn):

@@ -24,9 +24,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from smrac_ros.aircraft import system as airframe
 from smrac_ros.scenario import Scenario  # noqa: E402
-from smrac_ros.sim.build import build  # noqa: E402
-from smrac_ros.sim.sampled import run_sampled  # noqa: E402
+from smrac_ros.aircraft.build import build  # noqa: E402
+from smrac_ros.systems import run_sampled  # noqa: E402
 
 CONFIGS = {"structured": "smrac_actuators.yaml", "jsbsim": "f16_smrac.yaml"}
 _domain = iter(range(200, 230))
@@ -52,7 +53,7 @@ def main(argv=None) -> int:
         sc = Scenario.from_yaml(REPO / "config" / config, {"scenario.duration": args.duration})
         o = build(sc)                                    # identification and trim outside the timing
         t0 = time.perf_counter()
-        rec = run_sampled(sc, o)
+        rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
         sampled = len(rec.t) / (time.perf_counter() - t0)
         rows[backend] = (sampled, _stack(config, args.duration, True), _stack(config, args.duration, False))
     print(f"{args.duration:g} s of the disturbed turn at 100 Hz through the F-16's actuators; steps/s")

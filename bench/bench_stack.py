@@ -51,9 +51,9 @@ def _run(cmd, **env):
 
 def sampled(config, duration):
     code = (f"import time, resource, json\nfrom smrac_ros.scenario import Scenario\n"
-            f"from smrac_ros.sim.build import build\nfrom smrac_ros.sim.sampled import run_sampled\n"
+            f"from smrac_ros.aircraft.build import build\nfrom smrac_ros.aircraft import system as airframe\nfrom smrac_ros.systems import run_sampled\n"
             f"sc = Scenario.from_yaml({str(config)!r}, {{'scenario.duration': {duration}}})\no = build(sc)\n"
-            f"t0 = time.perf_counter(); rec = run_sampled(sc, o); dt = time.perf_counter() - t0\n"
+            f"t0 = time.perf_counter(); rec = run_sampled(sc, airframe.run_objects(sc, objects=o)); dt = time.perf_counter() - t0\n"
             f"print(json.dumps({{'steps_per_s': rec.t.size / dt, 'stepping_s': dt,"
             f" 'rss': {{'python': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}}}))")
     return json.loads(_run([sys.executable, "-c", code]).strip().splitlines()[-1])

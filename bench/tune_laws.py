@@ -46,8 +46,8 @@ import numpy as np
 
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario, shipped_config
-from smrac_ros.sim.batched import run_batched
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.batched import run_batched
+from smrac_ros.systems import run_sampled
 
 GRIDS = {
     "indi": [{"controller.indi_filter_rad_s": w} for w in (20.0, 30.0, 40.0, 60.0, 80.0, 100.0, 120.0, 160.0)],
@@ -78,7 +78,7 @@ def member_numbers(sc: Scenario):
     rec = run_sampled(sc)
     e = np.degrees(np.abs(rec.x[:, :3] - rec.ref[:, :3]).max(1))
     last = rec.t >= rec.t[-1] - 2.0
-    rate = np.degrees(np.diff(rec.surfaces, axis=0) / rec.meta["dt"])
+    rate = np.degrees(np.diff(rec.applied, axis=0) / rec.meta["dt"])
     learned = float(np.linalg.norm(rec.B_hat[-1] - rec.B_true) / np.linalg.norm(rec.B_hat[0] - rec.B_true))
     return (rec.meta["status"] == "ok", float(e.max()), float(e[last].max()), float(np.sqrt(np.mean(rate ** 2))),
             learned)

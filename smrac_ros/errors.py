@@ -1,6 +1,6 @@
 """Errors of the machine a run is on, as opposed to errors of its input.
 
-A bad scenario is a :class:`smrac_ros.scenario.ScenarioError` (exit status 2: fix the YAML or the
+A bad scenario is a :class:`ScenarioError` (exit status 2: fix the YAML or the
 ``-p`` override). A :class:`SetupError` says that something outside the scenario cannot be used: a
 package that is not installed, a cache folder that cannot be written, a file of an installed
 package that does not load. Its message names what failed, where, and what the user can do; the
@@ -9,6 +9,10 @@ tools exit 1 on it (a failed run), the nodes 3 (their failure status).
 
 import functools
 import sys
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario: the message names the key and the value (also ``smrac_ros.scenario.ScenarioError``)."""
 
 
 class SetupError(RuntimeError):

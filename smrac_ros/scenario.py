@@ -22,9 +22,7 @@ from typing import Any, Dict, Iterable, Optional, Tuple
 
 import yaml
 
-
-class ScenarioError(ValueError):
-    """An invalid scenario: the message names the key and the value."""
+from smrac_ros.errors import ScenarioError      # noqa: F401  (raised here; every tool catches it from here)
 
 
 @dataclass(frozen=True)
@@ -481,17 +479,15 @@ _SYSTEM_READS: Dict[str, frozenset] = {}          # per system.module / system.n
 
 def keys_read(values: Dict[str, Any]) -> frozenset:
     """Every scenario key the system ``values`` flies reads: the stack's (``STACK_KEYS``), its
-    ``System.reads`` and its own ``fields`` (the aircraft: every key but the spacecraft's)."""
+    ``System.reads`` and its own ``fields``."""
     spec, name = values.get("system.module", ""), values.get("system.name", FIELDS["system.name"].default)
-    if not spec and name == "aircraft":
-        return AIRCRAFT_READS
     ident = spec or name
     if ident not in _SYSTEM_READS:
         from smrac_ros import systems                # a plug-in may import this module
         if spec:
             system = systems.load_module_system(spec)
         elif name in systems.SHIPPED:
-            system = systems.SHIPPED[name]()
+            system = systems.shipped(name)
         else:
             return frozenset(FIELDS)                 # an unknown system.name: _check_system names it
         _SYSTEM_READS[ident] = frozenset(STACK_KEYS) | frozenset(system.reads) | {f.key for f in system.fields}

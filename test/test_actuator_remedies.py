@@ -11,9 +11,9 @@ import pytest
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.continuous import run_continuous
-from smrac_ros.sim.sampled import run_sampled
-from smrac_ros.tools.report import errors_deg, write_report
+from smrac_ros.aircraft.continuous import run_continuous
+from smrac_ros.systems import run_sampled
+from smrac_ros.aircraft.report import errors_deg, write_report
 from smrac_ros.tools.simulate import run_with_phases
 
 F16 = {"actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0]}

@@ -10,8 +10,8 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.actuator import ActuatorModel, lag_position
 from smrac_ros.aircraft.plant import AircraftPlant
 from smrac_ros.scenario import Scenario, ScenarioError
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
 
 F16 = {"actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0]}
 
@@ -101,7 +101,7 @@ def test_defaults_are_the_instantaneous_actuator_bit_for_bit():
     # and the held surfaces are the position-limited command, as before the actuator model (to the
     # round-off of s + (u - s) in the per-step rate limit, which is infinite here)
     P = build(sc).nominal
-    np.testing.assert_allclose(a.surfaces, np.clip(a.u, P.surface_min, P.surface_max), rtol=0, atol=1e-17)
+    np.testing.assert_allclose(a.applied, np.clip(a.u, P.surface_min, P.surface_max), rtol=0, atol=1e-17)
 
 
 def test_actuator_keys_are_validated_by_name():
@@ -119,6 +119,6 @@ def test_actuator_keys_are_validated_by_name():
 def test_recorded_surfaces_are_the_actuator_outputs():
     rec = run_sampled(Scenario.from_yaml("config/smrac_actuators.yaml", {"scenario.duration": 3.0}))
     # the lag makes them differ from the command; the rate limits hold between samples
-    assert np.abs(rec.surfaces - rec.u).max() > np.radians(0.5)
+    assert np.abs(rec.applied - rec.u).max() > np.radians(0.5)
     rate = np.radians([80.0, 120.0, 60.0])
-    assert np.all(np.abs(np.diff(rec.surfaces, axis=0)) <= rate * 0.01 + 1e-12)
+    assert np.all(np.abs(np.diff(rec.applied, axis=0)) <= rate * 0.01 + 1e-12)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.batched import run_batched
-from smrac_ros.sim.sampled import STEP_FIELDS, run_sampled
+from smrac_ros.aircraft.batched import run_batched
+from smrac_ros.systems import run_sampled
+from smrac_ros.systems.loop import STEP_FIELDS
 
 RECORDED = STEP_FIELDS
 # A member flying a saturated limit cycle (bang-bang surfaces, tens of degrees of error) amplifies
@@ -17,7 +18,7 @@ WELL_CONDITIONED_DEG = 20.0
 
 
 def _well_conditioned(rec):
-    from smrac_ros.tools.report import errors_deg
+    from smrac_ros.aircraft.report import errors_deg
     return rec.meta["status"] == "diverged" or np.abs(errors_deg(rec)[:, :3]).max() < WELL_CONDITIONED_DEG
 
 
@@ -67,8 +68,8 @@ def test_every_member_equals_run_sampled_to_1e_9_with_every_option():
 
 
 def test_metrics_only_mode_accumulates_what_report_metrics_takes_from_the_record():
-    from smrac_ros.sim.batched import record_metrics
-    from smrac_ros.sim.build import build
+    from smrac_ros.aircraft.batched import record_metrics
+    from smrac_ros.aircraft.build import build
     members = _random_members(5, seed=4)
     got = run_batched(members, keep="metrics")
 
@@ -104,7 +105,7 @@ def test_metrics_only_mode_accumulates_what_report_metrics_takes_from_the_record
 
 
 def test_closed_form_sigma_min_equals_the_svd():
-    from smrac_ros.sim.plant_kernel import sigma_min_3x3 as _sigma_min_3x3
+    from smrac_ros.aircraft.plant_kernel import sigma_min_3x3 as _sigma_min_3x3
     rng = np.random.default_rng(5)
     B = rng.normal(size=(500, 3, 3)) * rng.uniform(0.1, 30.0, (500, 3, 1))
     B[0] = np.diag([2.0, 2.0, 2.0])                       # equal singular values (the closed form's corner)
@@ -115,7 +116,7 @@ def test_closed_form_sigma_min_equals_the_svd():
 
 
 def test_the_compiled_plant_sines_are_libms_to_an_ulp():
-    from smrac_ros.sim.plant_kernel import sincos_array
+    from smrac_ros.aircraft.plant_kernel import sincos_array
     x = np.concatenate([np.random.default_rng(2).uniform(-7.0, 7.0, 100_000), [0.0, -0.0, np.pi / 4, np.pi / 2, -np.pi, 1e-300]])
     s, c = sincos_array(x)
     np.testing.assert_allclose(s, np.sin(x), rtol=0, atol=2.3e-16)
@@ -123,7 +124,7 @@ def test_the_compiled_plant_sines_are_libms_to_an_ulp():
 
 
 def test_the_compiled_3x3_solve_is_numpys():
-    from smrac_ros.sim.plant_kernel import solve_3x3
+    from smrac_ros.aircraft.plant_kernel import solve_3x3
     rng = np.random.default_rng(8)
     M = rng.normal(size=(2000, 3, 3)) * rng.uniform(0.1, 30.0, (2000, 3, 1))
     M[0] = [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 2.0]]          # needs pivoting
@@ -134,7 +135,7 @@ def test_the_compiled_3x3_solve_is_numpys():
 
 def test_a_reference_read_back_from_its_memo_is_the_generated_one_bit_for_bit():
     """The held reference keeps its on-grid samples; a second pass (a campaign's next run) reads them."""
-    from smrac_ros.sim.build import build, maneuver, nominal_params
+    from smrac_ros.aircraft.build import build, maneuver, nominal_params
     sc = Scenario.from_yaml("config/smrac_actuators.yaml", {"scenario.duration": 3.0})
     shared = build(sc).maneuver
     times = [k * sc.dt_ns * 1e-9 for k in range(sc.steps + 1)]
@@ -150,7 +151,7 @@ def test_a_reference_read_back_from_its_memo_is_the_generated_one_bit_for_bit():
 
 
 def test_a_member_run_through_the_process_cache_equals_a_fresh_run_sampled():
-    from smrac_ros.sim.batched import sampled_member
+    from smrac_ros.aircraft.batched import sampled_member
     sc = Scenario.from_files(["config/indi_actuators.yaml", "config/sensors_flight_grade.yaml"],
                              {"scenario.duration": 3.0, "perturbation.seed": 7})
     expected = run_sampled(sc)
@@ -162,8 +163,8 @@ def test_a_member_run_through_the_process_cache_equals_a_fresh_run_sampled():
 
 def test_a_metrics_batch_that_drops_its_departed_members_still_equals_run_sampled(monkeypatch):
     """Compaction (departed rows dropped mid-run) changes no member's metrics."""
-    from smrac_ros.sim import batched
-    from smrac_ros.sim.batched import sampled_member
+    from smrac_ros.aircraft import batched
+    from smrac_ros.aircraft.batched import sampled_member
     monkeypatch.setattr(batched, "COMPACT_MIN_MEMBERS", 4)
     members = []
     for seed in range(12):        # dynamic inversion on a 60 %-wrong model: some depart, at various times

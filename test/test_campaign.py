@@ -7,13 +7,14 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from smrac_ros.aircraft import system as airframe
 from smrac_ros.campaign import runner
 from smrac_ros.campaign.metrics import flat_metrics, metric_names, passes
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.batched import record_metrics
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.batched import record_metrics
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
 from smrac_ros.tools import campaign as tool
 from support.campaigns import campaign_cmd, campaign_yaml, run
 
@@ -65,7 +66,7 @@ def test_every_row_equals_run_sampled_of_the_exported_member_scenario(reference,
         assert r.returncode == 0, r.stderr
         sc = Scenario.from_yaml(path)
         o = build(sc)
-        want = flat_metrics(record_metrics(run_sampled(sc, o), o.maneuver.roll_out_start, sc))
+        want = flat_metrics(record_metrics(run_sampled(sc, airframe.run_objects(sc, objects=o)), o.maneuver.roll_out_start, sc))
         for name in metric_names():
             have = rows[name][i]
             assert (math.isnan(have) and math.isnan(want[name])) or abs(have - want[name]) <= 1e-9 * max(1, abs(want[name])), \
@@ -169,7 +170,7 @@ def test_resilience_sweeps_one_uncertainty_with_and_without_adaptation(tmp_path)
     spec = CampaignSpec.from_yaml(cfg).with_overrides({"perturbation.fraction": 0.5, "controller.adapt": False})
     sc = spec.member_scenarios([3])[0]
     o = build(sc)
-    want = flat_metrics(record_metrics(run_sampled(sc, o), o.maneuver.roll_out_start, sc))
+    want = flat_metrics(record_metrics(run_sampled(sc, airframe.run_objects(sc, objects=o)), o.maneuver.roll_out_start, sc))
     assert rows["all.attitude.peak"][3] == pytest.approx(want["all.attitude.peak"], abs=1e-9)
     r = run(campaign_cmd("--config", cfg, "--output", tmp_path / "x", "--workers", "0", "--resilience",
                          "perturbation.seed=1,2"))
@@ -191,7 +192,7 @@ def test_a_choice_of_strings_is_a_dispersion_like_any_other(tmp_path):
     sc = Scenario.from_yaml(path)
     assert sc["controller.pitch_terms"] == "bias"
     o = build(sc)
-    want = flat_metrics(record_metrics(run_sampled(sc, o), o.maneuver.roll_out_start, sc))
+    want = flat_metrics(record_metrics(run_sampled(sc, airframe.run_objects(sc, objects=o)), o.maneuver.roll_out_start, sc))
     assert abs(rows["all.attitude.peak"][i] - want["all.attitude.peak"]) <= 1e-9
 
 

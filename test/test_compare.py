@@ -12,8 +12,8 @@ from smrac_ros.campaign.compare import FAULT_CASES, parse_laws
 from smrac_ros.campaign.metrics import flat_metrics
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.batched import sampled_member
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.batched import sampled_member
+from smrac_ros.systems import run_sampled
 from smrac_ros.tools import campaign as tool
 
 RUNS, DURATION = 4, 7.5
@@ -85,7 +85,7 @@ def test_every_row_equals_run_sampled_of_the_exported_member(compared, tmp_path)
             assert table["all.attitude.peak"][row] == pytest.approx(e.max(), abs=1e-9)
             last = rec.t >= DURATION - 2.0 - 1e-12
             assert table["last_2s.attitude.peak"][row] == pytest.approx(e[last].max(), abs=1e-9)
-            rate = np.degrees(np.sqrt(np.mean((np.diff(rec.surfaces, axis=0) / rec.meta["dt"]) ** 2, axis=0))).max()
+            rate = np.degrees(np.sqrt(np.mean((np.diff(rec.applied, axis=0) / rec.meta["dt"]) ** 2, axis=0))).max()
             assert table["surface_rate_rms_dps"][row] == pytest.approx(rate, abs=1e-9)
         # and the comparison's numbers are this table's
         assert result["laws"][law]["peak"]["max"] == pytest.approx(max(table["all.attitude.peak"]), abs=1e-12)

@@ -10,9 +10,9 @@ import pytest
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.plant import AircraftPlant
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
-from smrac_ros.sim.batched import run_batched
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.batched import run_batched
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
 
 ACT = shipped_config("smrac_actuators.yaml")
 
@@ -26,7 +26,7 @@ def test_without_a_fault_nothing_changes_and_with_one_nothing_changes_before_it(
     clean = run_sampled(_sc({}))
     hit = run_sampled(_sc({"faults.effectiveness": [0.3, 1.0, 0.6]}))
     k = int(round(2.0 / clean.meta["dt"]))
-    for key in ("x", "u", "surfaces", "A_hat", "B_hat"):
+    for key in ("x", "eta", "u", "applied", "A_hat", "B_hat"):
         np.testing.assert_array_equal(getattr(hit, key)[:k + 1], getattr(clean, key)[:k + 1])
     assert not np.allclose(hit.x[k + 2:], clean.x[k + 2:])
 
@@ -51,9 +51,9 @@ def test_lost_effectiveness_is_the_true_b_column_scaled():
 def test_a_stuck_surface_stays_where_it_was_and_its_sensor_says_so():
     rec = run_sampled(_sc({"faults.stuck": "rudder"}))
     k = int(round(2.0 / rec.meta["dt"]))
-    assert np.all(rec.surfaces[k:, 1] == rec.surfaces[k - 1, 1])
-    assert np.ptp(rec.surfaces[k:, 0]) > 0 and np.ptp(rec.u[k:, 1]) > 0     # the others move, the law still asks
-    np.testing.assert_array_equal(rec.measured[k + 1:, 9], rec.surfaces[k:-1, 1])
+    assert np.all(rec.applied[k:, 1] == rec.applied[k - 1, 1])
+    assert np.ptp(rec.applied[k:, 0]) > 0 and np.ptp(rec.u[k:, 1]) > 0     # the others move, the law still asks
+    np.testing.assert_array_equal(rec.measured[k + 1:, 9], rec.applied[k:-1, 1])
 
 
 def test_damage_is_a_second_draw_of_the_derivatives_from_the_fault_on():
@@ -68,16 +68,16 @@ def test_damage_is_a_second_draw_of_the_derivatives_from_the_fault_on():
     rec = run_sampled(sc)
     k = int(round(2.0 / rec.meta["dt"]))
     # after the fault the plant flies the damaged airplane: replay the record's surfaces through it
-    twin = AircraftPlant(damaged, rec.x[k], o.plant.d, sc["scenario.plant_substeps"])
+    twin = AircraftPlant(damaged, rec.state[k], o.plant.d, sc["scenario.plant_substeps"])
     assert sc["actuators.bandwidth_rad_s"] == 0         # surfaces held over the period: replayable
-    twin.integrate(rec.surfaces[k], rec.meta["dt"])
-    np.testing.assert_allclose(twin.x, rec.x[k + 1], rtol=0, atol=1e-12)
-    undamaged = AircraftPlant(o.truth, rec.x[k], o.plant.d, sc["scenario.plant_substeps"])
-    undamaged.integrate(rec.surfaces[k], rec.meta["dt"])
-    assert np.max(np.abs(undamaged.x - rec.x[k + 1])) > 1e-9
+    twin.integrate(rec.applied[k], rec.meta["dt"])
+    np.testing.assert_allclose(twin.x, rec.state[k + 1], rtol=0, atol=1e-12)
+    undamaged = AircraftPlant(o.truth, rec.state[k], o.plant.d, sc["scenario.plant_substeps"])
+    undamaged.integrate(rec.applied[k], rec.meta["dt"])
+    assert np.max(np.abs(undamaged.x - rec.state[k + 1])) > 1e-9
     # the same draw as body moments: the angular acceleration it adds is the damaged model's minus the true one's
     fault = o.plant.fault
-    x, delta = rec.x[k + 3], rec.surfaces[k + 3]
+    x, delta = rec.state[k + 3], rec.applied[k + 3]
     m_t, m_d = ac.structured_model(o.truth), ac.structured_model(damaged)
     g_t, g_d = m_t.g(x[0:3], x[3:6], x[6:8]), m_d.g(x[0:3], x[3:6], x[6:8])
     np.testing.assert_allclose(fault.damage_accel(x, delta),
@@ -94,7 +94,7 @@ def test_the_batch_flies_every_fault_under_every_law_as_run_sampled_does(law):
     sims = [run_sampled(sc) for sc in scs]
     for sim, bat in zip(sims, run_batched(scs)):
         assert bat.meta["engine"] == "batched"
-        for key in ("x", "u", "surfaces", "A_hat", "B_hat", "diagnostics"):
+        for key in ("x", "eta", "u", "applied", "A_hat", "B_hat", "diagnostics"):
             np.testing.assert_allclose(getattr(bat, key), getattr(sim, key), rtol=0, atol=1e-9, err_msg=key)
 
 

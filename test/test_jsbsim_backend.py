@@ -12,8 +12,8 @@ from smrac_ros.aircraft import identify as I
 from smrac_ros.aircraft import jsbsim_f16 as J
 from smrac_ros.aircraft.jsbsim_plant import JSBSimPlant
 from smrac_ros.scenario import Scenario, ScenarioError
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import record_from_mcap
 
@@ -131,7 +131,7 @@ def test_the_plant_holds_trim_applies_the_disturbance_exactly_and_repeats_bit_fo
 
 
 def _attitude(name, **overrides):
-    from smrac_ros.tools.report import errors_deg
+    from smrac_ros.aircraft.report import errors_deg
     rec = run_sampled(Scenario.from_yaml(REPO / "config" / f"{name}.yaml", overrides))
     e = np.abs(errors_deg(rec)[:, :3]).max(axis=1)
     return rec.meta["status"], float(e.max()), float(e[rec.t >= rec.t[-1] - 2.0].max())
@@ -185,7 +185,7 @@ def test_the_ros_stack_on_jsbsim_reproduces_the_in_process_run(tmp_path):
     sc = Scenario.from_yaml(out / "scenario.yaml")
     assert sc["plant.backend"] == "jsbsim" and sc["controller.pitch_terms"] == "bias_hinges"
     sim = run_sampled(sc)
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     np.testing.assert_array_equal(rec.x, sim.x)
     np.testing.assert_array_equal(rec.u, sim.u)
     np.testing.assert_array_equal(rec.A_hat, sim.A_hat)
@@ -193,8 +193,8 @@ def test_the_ros_stack_on_jsbsim_reproduces_the_in_process_run(tmp_path):
 
 
 def test_a_jsbsim_scenario_is_refused_by_the_continuous_simulator_and_batched_member_by_member():
-    from smrac_ros.sim.batched import run_batched
-    from smrac_ros.sim.continuous import run_continuous
+    from smrac_ros.aircraft.batched import run_batched
+    from smrac_ros.aircraft.continuous import run_continuous
     sc = Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml", {"scenario.duration": 0.5})
     with pytest.raises(ScenarioError, match="plant.backend: jsbsim"):
         run_continuous(sc)
@@ -232,7 +232,7 @@ def test_run_all_in_separate_processes_flies_the_f16_as_the_in_process_simulator
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     sc = Scenario.from_yaml(out / "scenario.yaml")
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     sim = run_sampled(sc)
     np.testing.assert_array_equal(rec.x, sim.x)
     np.testing.assert_array_equal(rec.u, sim.u)
@@ -256,7 +256,7 @@ def test_a_plant_failure_in_the_node_ends_run_all_naming_it_and_keeps_a_readable
     sc = Scenario.from_yaml(out / "scenario.yaml")
     sim = run_sampled(sc)
     assert sim.meta["status"] == "failed" and "touched the ground" in sim.meta["failure"]
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     n = len(rec.t)
     assert n >= len(sim.t) - 2
     np.testing.assert_array_equal(rec.x, sim.x[:n])

@@ -6,14 +6,15 @@ import math
 import numpy as np
 import pytest
 
+from smrac_ros.aircraft import system as airframe
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.laws import IndiController, L1Controller, SecondOrderFilter
 from smrac_ros.core.composite import FilteredRls
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
-from smrac_ros.sim.batched import run_batched
-from smrac_ros.sim.build import build
-from smrac_ros.sim.continuous import run_continuous
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.batched import run_batched
+from smrac_ros.aircraft.build import build
+from smrac_ros.aircraft.continuous import run_continuous
+from smrac_ros.systems import run_sampled
 
 IDEAL = shipped_config("paper_ideal.yaml")
 ACT = shipped_config("smrac_actuators.yaml")
@@ -22,7 +23,7 @@ ACT = shipped_config("smrac_actuators.yaml")
 def _model_terms(o, rec):
     """A g + H of the true airplane along the record (what INDI does not model), per step."""
     m, A = ac.structured_model(o.truth), ac.a_matrix(o.truth)
-    return np.array([A.dot(m.g(x[0:3], x[3:6], x[6:8])) + m.H(x[0:3], x[3:6], x[6:8]) for x in rec.x])
+    return np.array([A.dot(m.g(x[0:3], x[3:6], x[6:8])) + m.H(x[0:3], x[3:6], x[6:8]) for x in rec.state])
 
 
 @pytest.mark.parametrize("bandwidth", [20.0, 40.0, 80.0])
@@ -32,7 +33,7 @@ def test_indi_with_exact_b_and_an_instant_actuator_reaches_nu_within_its_filters
     o = build(sc)
     assert isinstance(o.controller, IndiController)
     np.testing.assert_array_equal(o.controller.B_0, ac.b_matrix(o.truth))      # exact B
-    rec = run_sampled(sc, o)
+    rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
     dt = rec.meta["dt"]
     achieved = np.diff(rec.x[:, 3:6], axis=0) / dt                 # omega' over each period
     labels = o.controller.diagnostic_labels
@@ -67,13 +68,13 @@ def test_l1s_predictor_error_stays_inside_its_bound_on_the_ideal_case():
     o = build(sc)
     ctrl = o.controller
     assert isinstance(ctrl, L1Controller)
-    rec = run_sampled(sc, o)
+    rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
     dt = rec.meta["dt"]
     labels = ctrl.diagnostic_labels
     tilde = rec.diagnostics[:, labels.index("omega_tilde_p"):labels.index("omega_tilde_r") + 1]
     f = _model_terms(o, rec)
     omega_dot = np.abs(np.diff(rec.x[:, 3:6], axis=0)).max() / dt
-    surface_gap = np.abs((rec.surfaces[1:] - rec.measured[1:, 8:]) @ ctrl.B_0.T).max()
+    surface_gap = np.abs((rec.applied[1:] - rec.measured[1:, 8:]) @ ctrl.B_0.T).max()
     sigma_max = np.abs(np.diff(f, axis=0)).max() + ctrl.a * dt * omega_dot + surface_gap
     assert np.abs(tilde).max() <= 1.05 * ctrl.Phi * sigma_max, (np.abs(tilde).max(), ctrl.Phi * sigma_max)
     # a real uncertainty (the disturbed case) is what sigma_hat then learns: far above that bound
@@ -126,7 +127,7 @@ def test_every_law_reports_labelled_diagnostics_and_runs_in_every_in_process_sim
     bat = run_batched([sc] + others)
     for b, sim in zip(bat, [rec] + [run_sampled(o) for o in others]):
         assert b.meta["engine"] == "batched"
-        for key in ("x", "u", "surfaces", "A_hat", "B_hat", "diagnostics", "measured"):
+        for key in ("x", "eta", "u", "applied", "A_hat", "B_hat", "diagnostics", "measured"):
             np.testing.assert_allclose(getattr(b, key), getattr(sim, key), rtol=0, atol=1e-9, err_msg=key)
     with pytest.raises(ScenarioError, match=f"controller.law: {law} is a sampled-data law"):
         run_continuous(Scenario.from_yaml(shipped_config("paper_disturbed.yaml"), over))
@@ -188,7 +189,7 @@ def test_incremental_smrac_learns_the_airplane_and_the_disturbance_it_is_flying(
     for seed in (1, 2):
         sc = Scenario.from_yaml(ACT, {"controller.law": "incremental_smrac", "perturbation.seed": seed})
         o = build(sc)
-        rec = run_sampled(sc, o)
+        rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
         B_true, A_true = ac.b_matrix(o.truth), ac.a_matrix(o.truth)
         assert np.linalg.norm(rec.B_hat[-1] - B_true) < 0.2 * np.linalg.norm(rec.B_hat[0] - B_true)
         assert np.linalg.norm(rec.A_hat[-1] - A_true) < 0.2 * np.linalg.norm(rec.A_hat[0] - A_true)

@@ -4,12 +4,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from smrac_ros.aircraft import system as airframe
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import build
-from smrac_ros.sim.continuous import run_continuous
-from smrac_ros.sim.sampled import run_sampled
-from smrac_ros.tools.report import errors_deg
+from smrac_ros.aircraft.build import build
+from smrac_ros.aircraft.continuous import run_continuous
+from smrac_ros.systems import run_sampled
+from smrac_ros.aircraft.report import errors_deg
 
 D = np.degrees
 
@@ -17,7 +18,7 @@ D = np.degrees
 def test_reference_maneuver_meets_spec():
     sc = Scenario.from_yaml("config/paper_ideal.yaml")
     o = build(sc)
-    rec = run_sampled(sc, o)
+    rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
     design = np.array([o.maneuver.design.sample(t).state() for t in rec.t])
     # the continuous design: exact bank, exact heading change, rolls about the velocity (beta_r = 0)
     assert D(design[-1, 2]) == pytest.approx(180.0, abs=0.01)

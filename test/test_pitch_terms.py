@@ -8,9 +8,9 @@ import pytest
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.estimates import EstimatesFileError, load_estimates, save_estimates
 from smrac_ros.scenario import Scenario, ScenarioError
-from smrac_ros.sim.build import build, known_and_true
-from smrac_ros.sim.continuous import run_continuous
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.build import build, known_and_true
+from smrac_ros.aircraft.continuous import run_continuous
+from smrac_ros.systems import run_sampled
 
 IDEAL = "config/paper_ideal.yaml"
 
@@ -100,7 +100,7 @@ def test_bad_pitch_term_input_names_the_key(tmp_path):
 
 
 def test_the_batch_runs_pitch_term_members_one_by_one():
-    from smrac_ros.sim.batched import run_batched
+    from smrac_ros.aircraft.batched import run_batched
     sc = Scenario.from_yaml(IDEAL, {"controller.pitch_terms": "bias", "scenario.duration": 1.0})
     (res,) = run_batched([sc])
     assert res.meta["engine"] == "run_sampled"

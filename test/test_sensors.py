@@ -9,9 +9,9 @@ import pytest
 
 from smrac_ros.aircraft.sensors import BatchedSensors, Sensors, SensorSpec
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
-from smrac_ros.sim.batched import run_batched, sampled_member
-from smrac_ros.sim.continuous import run_continuous
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.batched import run_batched, sampled_member
+from smrac_ros.aircraft.continuous import run_continuous
+from smrac_ros.systems import run_sampled
 
 REPO = Path(__file__).resolve().parents[1]
 ACT = shipped_config("smrac_actuators.yaml")
@@ -23,9 +23,9 @@ def _sc(overrides, config=ACT):
 
 def test_with_every_sensor_key_at_zero_the_controller_sees_the_truth_itself():
     rec = run_sampled(_sc({}))
-    np.testing.assert_array_equal(rec.measured[:, :8], rec.x)
+    np.testing.assert_array_equal(rec.measured[:, :8], rec.state)
     # the measured surfaces at t_k are the actuator positions over the period before it
-    np.testing.assert_array_equal(rec.measured[1:, 8:], rec.surfaces[:-1])
+    np.testing.assert_array_equal(rec.measured[1:, 8:], rec.applied[:-1])
     spec = SensorSpec.from_scenario(_sc({}))
     x, s = np.arange(8.0), np.arange(3.0)
     assert Sensors(spec).measure(x, s)[0] is x      # the same arrays: nothing added, not even 0.0
@@ -39,7 +39,7 @@ def test_noise_has_the_rms_asked_for_per_group_and_the_biases_are_constant():
               "sensors.bias_attitude_deg": bias["attitude"], "sensors.bias_rates_dps": bias["rates"],
               "sensors.bias_air_data_deg": bias["air_data"], "sensors.seed": 7, "scenario.duration": 20.0})
     rec = run_sampled(sc)
-    truth = np.concatenate([rec.x[1:], rec.surfaces[:-1]], 1)       # the truth at t_k, k >= 1
+    truth = np.concatenate([rec.state[1:], rec.applied[:-1]], 1)       # the truth at t_k, k >= 1
     err = np.degrees(rec.measured[1:] - truth)
     n = len(err)
     groups = {"attitude": slice(0, 3), "rates": slice(3, 6), "air_data": slice(6, 8), "surfaces": slice(8, 11)}
@@ -57,14 +57,14 @@ def test_noise_has_the_rms_asked_for_per_group_and_the_biases_are_constant():
 def test_a_latency_of_L_steps_is_the_record_shifted_by_L():
     L = 7
     rec = run_sampled(_sc({"sensors.latency_steps": L}))
-    np.testing.assert_array_equal(rec.measured[L:, :8], rec.x[:-L])
-    np.testing.assert_array_equal(rec.measured[:L, :8], np.repeat(rec.x[:1], L, 0))   # m_0 until one is L old
+    np.testing.assert_array_equal(rec.measured[L:, :8], rec.state[:-L])
+    np.testing.assert_array_equal(rec.measured[:L, :8], np.repeat(rec.state[:1], L, 0))   # m_0 until one is L old
     # with noise too: what step k sees is what the sensors measured at step k - L
     noisy = run_sampled(_sc({"sensors.latency_steps": L, "sensors.noise_rates_dps": 0.5, "sensors.seed": 3}))
     spec = SensorSpec.from_scenario(_sc({"sensors.noise_rates_dps": 0.5, "sensors.seed": 3}))
     instant = Sensors(spec)
-    truth_surfaces = np.vstack([np.zeros((1, 3)), noisy.surfaces[:-1]])
-    m = np.array([np.concatenate(instant.measure(x, s)) for x, s in zip(noisy.x, truth_surfaces)])
+    truth_surfaces = np.vstack([np.zeros((1, 3)), noisy.applied[:-1]])
+    m = np.array([np.concatenate(instant.measure(x, s)) for x, s in zip(noisy.state, truth_surfaces)])
     np.testing.assert_array_equal(noisy.measured[L:], m[:-L])
 
 
@@ -94,7 +94,7 @@ def test_the_batch_equals_run_sampled_with_sensors_draw_for_draw():
     scs.append(_sc({}))                                  # an ideal member in the same batch
     for sim, bat in zip([run_sampled(sc) for sc in scs], run_batched(scs)):
         assert bat.meta["engine"] == "batched"
-        for key in ("x", "u", "surfaces", "A_hat", "B_hat", "measured"):
+        for key in ("x", "eta", "u", "applied", "A_hat", "B_hat", "measured"):
             np.testing.assert_allclose(getattr(bat, key), getattr(sim, key), rtol=0, atol=1e-9, err_msg=key)
 
 

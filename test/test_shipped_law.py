@@ -8,10 +8,10 @@ import pytest
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario, shipped_config
-from smrac_ros.sim.batched import run_batched
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
-from smrac_ros.tools.report import errors_deg
+from smrac_ros.aircraft.batched import run_batched
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
+from smrac_ros.aircraft.report import errors_deg
 
 SHIPPED = ("paper_ideal_actuators", "paper_disturbed_actuators", "paper_no_adaptation_actuators",
            "f16_ideal", "f16_disturbed", "f16_no_adaptation")

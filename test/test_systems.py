@@ -154,8 +154,8 @@ def test_the_per_axis_gains_take_the_systems_degrees_of_freedom():
 
 def test_run_sampled_and_the_batch_take_any_system():
     """The aircraft's entry points hand another system to its own loop: the same record as run_system."""
-    from smrac_ros.sim.batched import run_batched
-    from smrac_ros.sim.sampled import run_sampled
+    from smrac_ros.aircraft.batched import run_batched
+    from smrac_ros.systems import run_sampled
     sc = Scenario.from_flat(dict(PLUGIN, **{"scenario.duration": 2.0}))
     direct = run_system(system_of(sc), sc)
     via_sampled = run_sampled(sc)

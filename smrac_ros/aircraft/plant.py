@@ -9,18 +9,7 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.actuator import ActuatorModel
-
-
-class PlantFailure(RuntimeError):
-    """The plant cannot go on (JSBSim stopped the run, a non-finite state, the airframe on the ground).
-
-    The message says why; the simulators and plant_node add when (``during_step``), end the run
-    there and keep what was recorded.
-    """
-
-    def during_step(self, t: float) -> str:
-        """The failure of the step from ``t`` [s], as run_sampled and plant_node report it."""
-        return f"plant: in the step from t = {t:.2f} s: {self}"
+from smrac_ros.systems.system import PlantFailure  # noqa: F401  (what the airplane's plants raise)
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from typing import Dict, List
 
-from smrac_ros.sim.batched import PHASES
+from smrac_ros.aircraft.batched import PHASES
 
 GROUPS = {"attitude": ("phi", "theta", "psi"), "rate": ("p", "q", "r"), "air_data": ("alpha", "beta")}
 STATS = ("peak", "rms", "final")

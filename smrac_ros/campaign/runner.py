@@ -19,7 +19,7 @@ import numpy as np
 from smrac_ros.campaign.metrics import flat_metrics, metric_names, passes
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.batched import run_batched, sampled_member, trace_stride
+from smrac_ros.aircraft.batched import run_batched, sampled_member, trace_stride
 
 ENGINES = ("batched", "sampled")
 # the envelope: per trace sample and axis, a histogram of |attitude error| over log-spaced bins

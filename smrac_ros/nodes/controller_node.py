@@ -47,7 +47,7 @@ from smrac_ros.ros.conversions import WIRE, LayoutError, estimates_layout
 from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
 from smrac_ros.ros.params import scenario_from_parameters
 from smrac_ros.scenario import ScenarioError, check_value
-from smrac_ros.sim.build import controller, known_params
+from smrac_ros.aircraft.build import controller, known_params
 
 # what ``ros2 param set`` may change while running: scenario key -> SmracController.retune argument
 RETUNE = {"controller.adapt": ("adapt", bool), "controller.nu": ("nu", float),

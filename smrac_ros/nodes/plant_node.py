@@ -31,7 +31,7 @@ from smrac_ros.ros.cdr import CdrError, decode_vector3_stamped, encode_clock
 from smrac_ros.ros.conversions import WIRE
 from smrac_ros.ros.lockstep import (LATEST_QOS, LOCKSTEP_QOS, READY_QOS, READY_TOPIC, LockstepNode, parse_ready,
                                     run_node)
-from smrac_ros.sim.build import build
+from smrac_ros.aircraft.build import build
 
 
 RECORDER_WINDOW = 50        # steps; below the depth (100) of every topic's reliable history

@@ -20,7 +20,7 @@ from std_msgs.msg import Float64MultiArray
 from smrac_ros.ros.cdr import CdrError, decode_stamp
 from smrac_ros.ros.conversions import WIRE
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
-from smrac_ros.sim.build import maneuver, known_params
+from smrac_ros.aircraft.build import maneuver, known_params
 
 
 PLAN_STEPS = 6000          # samples planned before the run (60 s at 100 Hz, 0.7 MB)

@@ -8,9 +8,9 @@ executables, the same lockstep protocol (``smrac_ros.ros.lockstep``), the topics
 (``System.build``, deterministic) and uses its part: the plant, the reference, the law.
 
 One step k is the in-process loop's step (``smrac_ros.systems.run_system``), so a recording equals
-that run number for number: the controller reads x_k, eta_k and r(t_k), steps its estimates over
-period k-1 with u_k-1 and what the actuators gave (``applied_*`` in the state stamped t_k), then
-commands u_k and publishes it with the estimates it used.
+that run number for number: the controller reads x_k, eta_k, the actuators' positions (``applied_*``
+in the state stamped t_k) and r(t_k), commands u_k, publishes it with the estimates it used, and
+steps its estimates with u_k and those positions.
 
 Lockstep only: the timer modes and the paced plant are the aircraft's (the scenario refuses them
 for other systems).
@@ -146,7 +146,6 @@ class SystemControllerNode(_SystemParts, LockstepNode):
         ready.watch([self.create_subscription(Float64MultiArray, topic, self._taker(topic), q, raw=True)
                      for topic in self._inputs])
         self.k = 0
-        self._last_u: Optional[np.ndarray] = None
         self.last_error = math.nan
         self.progress(f"plant_node on {t.state}", startup=True)
 
@@ -174,12 +173,11 @@ class SystemControllerNode(_SystemParts, LockstepNode):
         t_ns = self.k * self.dt_ns
         self.set_sim_time(t_ns)
         x, eta = state[:self._n_x], state[self._n_x:self._n_x + self._n_eta]
-        if self._last_u is not None:     # period k-1, with what the actuators gave over it
-            self.controller.step_estimates(self.dt, self._last_u, state[self._n_x + self._n_eta:])
         ref = ClassSample.from_vector(t_ns * 1e-9, r, self.system.n)
         u = np.asarray(self.controller.command(x, eta, ref), dtype=float)
-        self._publish(t_ns, u, x, r)
-        self._last_u = u
+        self._publish(t_ns, u, x, r)        # with the estimates u was computed with
+        # the loop's step: the estimates advance with u_k and the actuators' positions measured at t_k
+        self.controller.step_estimates(self.dt, u, state[self._n_x + self._n_eta:])
         self._inputs = dict.fromkeys(self._inputs)
         self.k += 1
         self.steps_done = self.k

@@ -6,14 +6,15 @@ For a system named N whose input is called I (``System.input_name``)::
   /N/state                 Float64MultiArray  t_ns, sigma, omega, eta, applied_<input>  (labelled)
   /N/attitude              Vector3Stamped     sigma              (frame_id "N_sigma")
   /N/body_rates            Vector3Stamped     omega              (frame_id "N_omega")
-  /reference/state         Float64MultiArray  t_ns, <sigma>_r, <omega>_r, <omega>_r_dot
+  /reference/state         Float64MultiArray  t_ns, <sigma>_r, <omega>_r, <omega>_r_dot (and the system's
+                                              ``reference_extra``)
   /reference/attitude, /reference/body_rates, /reference/body_accel   Vector3Stamped
   /controller/I            Vector3Stamped     the command u      (frame_id I)
   /controller/estimates    Float64MultiArray  t_ns, A_hat row by row, B_hat row by row
   /controller/diagnostics  Float64MultiArray  t_ns, error, saturated_axes, B_hat_sigma_min
 
-``applied_*`` in the state stamped t_k is what the actuators gave over [t_k-1, t_k) (zeros at
-t_0): the law's estimates of period k-1 step with it, as in the in-process loop. The
+``applied_*`` in the state stamped t_k is where the actuators are at t_k: what they gave over
+[t_k-1, t_k) (zeros at t_0). The law's estimates step with it and u_k, as in the in-process loop. The
 ``Vector3Stamped`` topics exist when sigma, omega and the input have three elements (the
 Float64MultiArray topics always do). A_hat's columns are the regressor's, numbered.
 """
@@ -70,7 +71,7 @@ class SystemTopics:
     def reference_layout(self) -> Tuple[str, ...]:
         s = self.system
         return (("t_ns",) + tuple(f"{x}_r" for x in s.sigma_labels) + tuple(f"{w}_r" for w in s.omega_labels)
-                + tuple(f"{w}_r_dot" for w in s.omega_labels))
+                + tuple(f"{w}_r_dot" for w in s.omega_labels) + s.reference_extra)
 
     def estimates_layout(self) -> Tuple[str, ...]:
         s = self.system

@@ -9,10 +9,10 @@ from typing import Dict, List, Sequence
 import numpy as np
 
 from smrac_ros.spacecraft.simulate import metrics
-from smrac_ros.systems import SystemRecord
+from smrac_ros.systems import RunRecord
 
 
-def write_report(records: Sequence[SystemRecord], names: Sequence[str], out) -> Dict[str, dict]:
+def write_report(records: Sequence[RunRecord], names: Sequence[str], out) -> Dict[str, dict]:
     """``summary.json`` and ``metrics.md`` with ``metrics`` of each run, and ``attitude_error.png``
     (the principal angle of B relative to R) and ``torque.png`` (the commands). Returns the summary."""
     out = Path(out)
@@ -40,7 +40,7 @@ def print_summary(summary: Dict[str, dict], tool: str, out) -> None:
     print(f"{tool}: report in {out} (summary.json, metrics.md, attitude_error.png, torque.png)")
 
 
-def _figures(records: List[SystemRecord], names: Sequence[str], out: Path) -> None:
+def _figures(records: List[RunRecord], names: Sequence[str], out: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

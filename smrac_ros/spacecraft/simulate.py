@@ -20,10 +20,10 @@ from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.controller import SpacecraftController
 from smrac_ros.spacecraft.plant import SpacecraftPlant
-from smrac_ros.sim.gains import GAIN_KEYS, gains
+from smrac_ros.systems.gains import GAIN_KEYS, gains
 from smrac_ros.spacecraft.reference import SlewAndTrack
 from smrac_ros import systems
-from smrac_ros.systems import RunObjects, System, SystemRecord, run_system
+from smrac_ros.systems import RunObjects, System, RunRecord, run_system
 
 RPM = 2.0 * math.pi / 60.0
 FINAL_WINDOW_S = 10.0          # "final error": the largest error over the last 10 s
@@ -130,13 +130,18 @@ SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"
                 write_report=lambda *a: _report().write_report(*a), print_summary=lambda *a: _report().print_summary(*a))
 
 
+def system() -> System:
+    """The spacecraft as the registry loads it (``smrac_ros.systems.registry.SHIPPED``)."""
+    return SYSTEM
+
+
 def _report():
     """smrac_ros.spacecraft.report (its tracking phase's report), imported when a report is made."""
     from smrac_ros.spacecraft import report
     return report
 
 
-def run(sc: Scenario) -> SystemRecord:
+def run(sc: Scenario) -> RunRecord:
     """The spacecraft in the generic sampled-data loop (``smrac_ros.systems.run_system``); a run
     whose attitude error passes ``scenario.departure_deg`` ends ``diverged``. With wheels, eta is
     their speeds."""
@@ -148,7 +153,7 @@ def describe(sc: Scenario) -> Dict[str, object]:
     return {"law": sc["controller.law"], "backend": sc["plant.backend"], "track_start": sc["spacecraft.track_start_s"]}
 
 
-def metrics(rec: SystemRecord) -> Dict[str, float]:
+def metrics(rec: RunRecord) -> Dict[str, float]:
     """The numbers the spacecraft's targets judge, in degrees and N m: the tracking phase's RMS attitude error, the
     final error (the largest over the last ``FINAL_WINDOW_S``), the peak error, the peak torque
     command, and ``norm(B_hat - B_true)`` (Frobenius) at the start and the end (``smrac_ros.systems.metrics``)."""

@@ -39,7 +39,7 @@ from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
 from smrac_ros.scenario import LAW_CHOICES, SPACECRAFT_LAWS, ScenarioError, check_field, fields_of, keys_read, parse_overrides, shipped_config
 from smrac_ros.errors import exits_on_setup_error
-from smrac_ros.sim.batched import vectorised
+from smrac_ros.aircraft.batched import vectorised
 from smrac_ros.systems import is_generic, system_of
 
 CONNECT_TIMEOUT_S = 5.0
@@ -286,7 +286,7 @@ def finish(spec: CampaignSpec, store: CampaignStore, complete: bool, facts: dict
         extra["worst"] = worst_members(spec, table, store.root / "worst")
     summary = finite_or_none(summarize(spec, table, complete, extra))
     if complete:
-        from smrac_ros.sim.batched import trace_stride
+        from smrac_ros.aircraft.batched import trace_stride
         dt = spec.base().dt_ns * 1e-9
         summary["plots"] = [str(p.relative_to(store.root)) for p in
                             plots(spec, table, store.envelope(), trace_stride(dt) * dt, store.root / "plots")]
@@ -297,9 +297,8 @@ def finish(spec: CampaignSpec, store: CampaignStore, complete: bool, facts: dict
 def worst_members(spec: CampaignSpec, table, outdir: Path) -> List[dict]:
     """The ``worst_k`` members by severity, re-simulated with full time histories into ``outdir``."""
     from smrac_ros.campaign.metrics import metric_names
-    from smrac_ros.sim.batched import run_batched
-    from smrac_ros.sim.build import build
-    from smrac_ros.tools.report import phases, write_report
+    from smrac_ros.systems import run_sampled
+    from smrac_ros.systems.report import write
     names = ["departed", "departure_time_s", spec.rank_by]
     cols = {n: table.column(n).to_pylist() for n in dict.fromkeys(names) if n in metric_names(spec.base())}
     members = table.column("member").to_pylist()
@@ -310,19 +309,8 @@ def worst_members(spec: CampaignSpec, table, outdir: Path) -> List[dict]:
     scenarios = spec.member_scenarios(picked)
     for i in picked:
         (outdir / f"member_{i}.yaml").write_text(export_text(spec, i))
-    if is_generic(spec.base()):                # another system: its loop and its report
-        from smrac_ros.systems import run_system
-        from smrac_ros.tools.system_report import write_any
-        recs = [run_system(system_of(sc), sc) for sc in scenarios]
-        write_any(system_of(spec.base()), recs, [f"member {i}" for i in picked], outdir)
-        return [{"member": members[j], "status": r.meta["status"], spec.rank_by: cols[spec.rank_by][j]}
-                for j, r in zip(rows, recs)]
-    recs = run_batched(scenarios, keep="records")
-    masks = []
-    for sc, rec in zip(scenarios, recs):
-        masks.append(phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"],
-                            build(sc).maneuver.roll_out_start))
-    write_report(recs, [f"member {i}" for i in picked], masks, outdir)
+    recs = [run_sampled(sc) for sc in scenarios]
+    write(system_of(spec.base()), recs, [f"member {i}" for i in picked], outdir)
     return [{"member": members[j], "status": r.meta["status"], spec.rank_by: cols[spec.rank_by][j]}
             for j, r in zip(rows, recs)]
 
@@ -404,7 +392,7 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
     ``comparison.md`` and ``plots/`` the comparison.
     """
     from smrac_ros.campaign import compare
-    from smrac_ros.sim.batched import trace_stride
+    from smrac_ros.aircraft.batched import trace_stride
     result = {"campaign": spec.name, "members": spec.runs, "laws": {}, "faults": {}, "resilience": None}
     system = system_of(spec.base()) if is_generic(spec.base()) else None
     if system is not None:

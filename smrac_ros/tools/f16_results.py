@@ -30,9 +30,10 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
-from smrac_ros.sim.build import RunObjects, build
-from smrac_ros.sim.sampled import RunRecord, run_sampled
-from smrac_ros.tools.report import errors_deg, phases
+from smrac_ros.aircraft.build import AircraftObjects, build
+from smrac_ros.aircraft import system as airframe
+from smrac_ros.systems import RunRecord, run_sampled
+from smrac_ros.aircraft.report import errors_deg, phases
 from smrac_ros.errors import exits_on_setup_error
 
 # (label, config, overrides)
@@ -77,7 +78,7 @@ def markdown(results: Sequence[Tuple[str, str, dict]]) -> str:
     return "\n".join(lines)
 
 
-def mismatch(rec: RunRecord, o: RunObjects) -> Dict[str, np.ndarray]:
+def mismatch(rec: RunRecord, o: AircraftObjects) -> Dict[str, np.ndarray]:
     """omega' along a JSBSim run: JSBSim's, the identified model's (paper structure), with its hinge terms."""
     sc = o.scenario
     dt = float(rec.t[1] - rec.t[0])
@@ -92,11 +93,11 @@ def mismatch(rec: RunRecord, o: RunObjects) -> Dict[str, np.ndarray]:
         A, B, g, H = ac.a_matrix(P), ac.b_matrix(P), ac.make_regressor(P), ac.make_H(P)
         # the surfaces at t_k are the positions the previous step left (record: after each step)
         out[label] = np.array([A @ g(x[0:3], x[3:6], x[6:8]) + B @ s + H(x[0:3], x[3:6], x[6:8])
-                               for x, s in zip(rec.x[k], rec.surfaces[k - 1])])
+                               for x, s in zip(rec.state[k], rec.applied[k - 1])])
     return out
 
 
-def figures(runs: Dict[str, Tuple[RunRecord, RunObjects]], mis: Dict[str, np.ndarray], outdir: Path) -> List[Path]:
+def figures(runs: Dict[str, Tuple[RunRecord, AircraftObjects]], mis: Dict[str, np.ndarray], outdir: Path) -> List[Path]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -146,13 +147,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     outdir = Path(args.output)
     outdir.mkdir(parents=True, exist_ok=True)
-    runs: Dict[str, Tuple[RunRecord, RunObjects]] = {}
+    runs: Dict[str, Tuple[RunRecord, AircraftObjects]] = {}
     rows = []
     try:
         for label, config, over in RUNS:
             sc = Scenario.from_yaml(shipped_config(config), over)
             o = build(sc)                            # once: a JSBSim build identifies and loads the F-16
-            rec = run_sampled(sc, o)
+            rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
             runs[label] = (rec, o)
             status = {"ok": "in control", "diverged": f"diverged at {rec.meta.get('departure_time', 0.0):.2f} s",
                       "failed": rec.meta.get("failure", "")}[rec.meta["status"]]

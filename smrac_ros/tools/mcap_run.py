@@ -10,9 +10,8 @@ from typing import Iterable, Iterator, Optional, Sequence, Tuple
 import numpy as np
 from mcap.reader import make_reader
 
-from smrac_ros.aircraft import model as ac
 from smrac_ros.ros.mcap_recorder import RUN_END_METADATA
-from smrac_ros.sim.sampled import RunRecord
+from smrac_ros.systems import RunRecord
 
 
 class RecordingError(ValueError):
@@ -109,37 +108,19 @@ def read_topics(path):
     return out
 
 
-def record_from_mcap(path, truth: ac.AircraftParams) -> RunRecord:
-    """The per-step arrays of a recorded run (same layout as the sampled simulator's)."""
-    topics = read_topics(path)
-    for needed in ("/aircraft/state", "/reference/state", "/controller/estimates", "/controller/diagnostics",
-                   "/controller/surfaces"):
-        if not topics.get(needed):
-            raise _no_messages(path, needed)
-    measured = np.array([m.data for _, m in topics["/aircraft/state"]])
-    # the truth has a topic of its own since the sensor models; before, the state topic was the truth
-    state = np.array([m.data for _, m in topics["/aircraft/truth"]]) if topics.get("/aircraft/truth") else measured
-    ref = np.array([m.data for _, m in topics["/reference/state"]])
-    est = np.array([m.data for _, m in topics["/controller/estimates"]])
-    diag = np.array([m.data for _, m in topics["/controller/diagnostics"]])
-    surf = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/controller/surfaces"]])
-    n = min(len(state), len(measured), len(ref), len(est), len(diag), len(surf))
-    A_true = ac.a_matrix(truth)
-    p = A_true.shape[1]                      # 10, or more with the extra pitch terms
-    if est.shape[1] != 1 + 3 * p + 9:
-        raise RecordingError(f"{path}: /controller/estimates has {est.shape[1]} numbers per message; its scenario's "
-                             f"regressor needs {1 + 3 * p + 9} (t_ns, A_hat 3 x {p}, B_hat 3 x 3)")
-    surfaces = np.vstack([state[1:n, 9:12], state[n - 1:n, 9:12]]) if n else np.zeros((0, 3))
-    return RunRecord(t=state[:n, 0] * 1e-9, x=state[:n, 1:9], ref=ref[:n, 1:], u=surf[:n], surfaces=surfaces,
-                     A_hat=est[:n, 1:1 + 3 * p].reshape(-1, 3, p), B_hat=est[:n, 1 + 3 * p:10 + 3 * p].reshape(-1, 3, 3),
-                     diagnostics=diag[:n, 1:], measured=measured[:n, 1:12], A_true=A_true, B_true=ac.b_matrix(truth))
+def record_from_mcap(path, sc=None) -> RunRecord:
+    """A recorded run of any system as the in-process loop's ``RunRecord`` (topics and layouts:
+    ``smrac_ros.ros.system_topics``); ``sc``: its scenario, by default the recorded one.
 
-
-def system_record_from_mcap(path, sc):
-    """A recorded run of any system but the aircraft (``smrac_ros.systems``) as the in-process loop's
-    ``SystemRecord`` (topics and layouts: ``smrac_ros.ros.system_topics``)."""
+    x, eta and the actuators' positions are the truth's (``/<system>/truth``, or the state topic of a
+    recording without one: the law then saw the truth), ``measured`` what the law was given
+    (``/<system>/state``). The state stamped t_k+1 carries where the actuators are at t_k+1, which
+    is what they gave over [t_k, t_k+1) (the last is repeated). A run that lost control is marked
+    (``meta["status"]`` diverged); the report cuts it there (``smrac_ros.systems.within_control``).
+    """
     from smrac_ros.ros.system_topics import SystemTopics
-    from smrac_ros.systems import SystemRecord, system_of
+    from smrac_ros.systems import system_of
+    sc = recorded_scenario(path) if sc is None else sc
     system = system_of(sc)
     objects = system.build(sc)                 # the truth's A, B (a run is deterministic in its scenario)
     t = SystemTopics(system, objects.controller.estimates.A_hat.shape[1])
@@ -147,25 +128,31 @@ def system_record_from_mcap(path, sc):
     for needed in (t.state, "/reference/state", "/controller/estimates", t.command):
         if not topics.get(needed):
             raise _no_messages(path, needed)
-    state = np.array([m.data for _, m in topics[t.state]])
+    measured = np.array([m.data for _, m in topics[t.state]])
+    truth_topic = f"{t.prefix}/truth"
+    state = np.array([m.data for _, m in topics[truth_topic]]) if topics.get(truth_topic) else measured
     ref = np.array([m.data for _, m in topics["/reference/state"]])
     est = np.array([m.data for _, m in topics["/controller/estimates"]])
+    diag = [m.data for _, m in topics.get("/controller/diagnostics", ())]
     u = np.array([[m.vector.x, m.vector.y, m.vector.z] if t.vectors else list(m.data)[1:] for _, m in topics[t.command]])
-    for topic, arr, layout in ((t.state, state, t.state_layout()), ("/reference/state", ref, t.reference_layout()),
-                               ("/controller/estimates", est, t.estimates_layout())):
-        if arr.shape[1] != len(layout):
+    for topic, arr, width in ((t.state, measured, len(t.state_layout())),
+                              ("/reference/state", ref, len(t.reference_layout())),
+                              ("/controller/estimates", est, len(t.estimates_layout()))):
+        if arr.shape[1] != width:
             raise RecordingError(f"{path}: {topic} has {arr.shape[1]} numbers per message; the recorded scenario's "
-                                 f"{system.name} needs {len(layout)} ({', '.join(layout[:4])}, ...)")
+                                 f"{system.name} needs {width}")
     n, m, n_u = system.n, len(system.eta_labels), len(system.input_labels)
-    steps = min(len(state), len(ref), len(est), len(u))
+    steps = min(len(state), len(measured), len(ref), len(est), len(u), len(diag) if diag else len(u))
     x, eta, applied = state[:steps, 1:1 + 2 * n], state[:steps, 1 + 2 * n:1 + 2 * n + m], state[:steps, 1 + 2 * n + m:]
-    # the state stamped t_k+1 carries what the actuators gave over [t_k, t_k+1); the last is repeated
     applied = np.vstack([applied[1:], applied[-1:]]) if steps else applied
     p = t.p
-    error = np.array([system.error(xk, rk) for xk, rk in zip(x, ref[:steps, 1:])])
+    error = np.array([system.error(xk, rk) if np.all(np.isfinite(xk)) else np.inf for xk, rk in zip(x, ref[:steps, 1:])])
     status = "ok" if np.all(error <= system.departure) else "diverged"
     meta = {"scenario": sc["scenario.name"], "system": system.name, "dt": sc.dt_ns * 1e-9, "status": status}
     meta.update(system.describe(sc) if system.describe is not None else {})
-    return SystemRecord(t=state[:steps, 0] * 1e-9, x=x, eta=eta, ref=ref[:steps, 1:], u=u[:steps], applied=applied,
-                        A_hat=est[:steps, 1:1 + n * p].reshape(-1, n, p), B_hat=est[:steps, 1 + n * p:].reshape(-1, n, n_u),
-                        A_true=objects.A_true, B_true=objects.B_true, error=error, meta=meta)
+    meta.update(objects.meta)
+    diagnostics = np.array(diag[:steps])[:, 1:] if diag else np.zeros((steps, 0))
+    return RunRecord(t=state[:steps, 0] * 1e-9, x=x, eta=eta, ref=ref[:steps, 1:], u=u[:steps], applied=applied,
+                     A_hat=est[:steps, 1:1 + n * p].reshape(-1, n, p), B_hat=est[:steps, 1 + n * p:].reshape(-1, n, n_u),
+                     A_true=objects.A_true, B_true=objects.B_true, error=error,
+                     measured=measured[:steps, 1:], diagnostics=diagnostics, meta=meta)

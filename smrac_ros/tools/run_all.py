@@ -67,12 +67,8 @@ def main(argv=None) -> int:
             overrides.update({"plant.real_time_factor": args.real_time, "controller.mode": "timer",
                               "reference.mode": "timer"})
         sc = Scenario.from_files([args.config] + args.fragments, overrides)
-        from smrac_ros.systems import is_generic, system_of
-        if is_generic(sc):        # any other system of the class (smrac_ros.systems): its own objects
-            system_of(sc).build(sc)
-        else:
-            from smrac_ros.sim.build import build
-            build(sc)             # cross-field checks (limits, maneuver fit) before any node starts
+        from smrac_ros.systems import system_of
+        system_of(sc).build(sc)   # the system's cross-field checks (limits, the reference's fit) before any node starts
     except ScenarioError as exc:
         return _fail(f"invalid scenario: {exc}")
     from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
@@ -340,14 +336,10 @@ def _drain(executor, recorder) -> None:
 
 def _report(sc, mcap_path, out):
     """The offline report of the recording just made (what ``report RUN.mcap`` gives)."""
-    from smrac_ros.systems import is_generic
-    if is_generic(sc):
-        from smrac_ros.tools import system_report
-        system, summary = system_report.report_recordings([mcap_path], [sc["scenario.name"]], out)
-        system_report.print_any(system, summary, "run_all", out)
-        return
-    from smrac_ros.tools.report import print_summary, report_recordings
-    print_summary(report_recordings([mcap_path], [sc["scenario.name"]], out), "run_all", out)
+    from smrac_ros.systems.report import show
+    from smrac_ros.tools.report import report_recordings
+    system, summary = report_recordings([mcap_path], [sc["scenario.name"]], out)
+    show(system, summary, "run_all", out)
 
 
 if __name__ == "__main__":

@@ -14,21 +14,12 @@ import argparse
 import sys
 
 from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides, shipped_config
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.systems import run_sampled, system_of
+from smrac_ros.systems.report import show, write
 from smrac_ros.tools.output import OutputError, prepare_output_dir
-from smrac_ros.tools.report import phases, print_summary, write_report
 from smrac_ros.errors import exits_on_setup_error
 
 DEFAULT_CONFIGS = [shipped_config("paper_disturbed.yaml"), shipped_config("paper_no_adaptation.yaml")]
-
-
-def run_with_phases(sc: Scenario):
-    """Sampled-data run plus its phase masks."""
-    objects = build(sc)
-    rec = run_sampled(sc, objects)
-    pm = phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"], objects.maneuver.roll_out_start)
-    return rec, pm
 
 
 @exits_on_setup_error("simulate")
@@ -55,17 +46,10 @@ def main(argv=None) -> int:
     except OutputError as exc:
         print(f"simulate: {exc}", file=sys.stderr)
         return 2
-    if systems != ["aircraft"]:
-        from smrac_ros.systems import run_system, system_of
-        from smrac_ros.tools import system_report
-        system = system_of(scenarios[0])
-        records = [run_system(system_of(sc), sc) for sc in scenarios]
-        summary = system_report.write_any(system, records, [sc["scenario.name"] for sc in scenarios], out)
-        system_report.print_any(system, summary, "simulate", out)
-        return 0
-    runs = [run_with_phases(sc) for sc in scenarios]
-    summary = write_report([r for r, _ in runs], [sc["scenario.name"] for sc in scenarios], [p for _, p in runs], out)
-    print_summary(summary, "simulate", out)
+    system = system_of(scenarios[0])
+    records = [run_sampled(sc) for sc in scenarios]
+    summary = write(system, records, [sc["scenario.name"] for sc in scenarios], out)
+    show(system, summary, "simulate", out)
     return 0
 
 

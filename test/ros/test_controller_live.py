@@ -12,9 +12,9 @@ from smrac_ros.aircraft.estimates import load_estimates, save_estimates
 from smrac_ros.nodes.controller_node import ControllerNode
 from smrac_ros.ros.lockstep import make_executor, scenario_overrides
 from smrac_ros.scenario import Scenario, ScenarioError
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
-from smrac_ros.tools.report import errors_deg
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
+from smrac_ros.aircraft.report import errors_deg
 from support.ros_calls import call_service
 
 

@@ -17,7 +17,7 @@ from smrac_ros.ros import diagnostics
 from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_array
 from smrac_ros.ros.lockstep import make_executor
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import build
+from smrac_ros.aircraft.build import build
 from support.ros_calls import call_service
 
 

@@ -17,8 +17,8 @@ from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_a
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS
 from smrac_ros.ros.shm import fastdds_files, mapped_by, stale_files
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_mcap, run_end
 from support.campaigns import wait_for
@@ -79,7 +79,7 @@ def _alive(pid):
 def _assert_readable_up_to_last_step(mcap):
     check_recording(mcap)
     sc = Scenario.from_yaml(mcap.parent / "scenario.yaml")
-    rec = record_from_mcap(mcap, build(sc).truth)
+    rec = record_from_mcap(mcap, sc)
     n = rec.t.size
     assert n > 10
     np.testing.assert_array_equal(np.round(rec.t / (sc.dt_ns * 1e-9)), np.arange(n))   # no gap

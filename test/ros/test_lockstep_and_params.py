@@ -13,8 +13,8 @@ from smrac_ros.nodes.controller_node import ControllerNode
 from smrac_ros.nodes.plant_node import PlantNode
 from smrac_ros.nodes.reference_node import ReferenceNode
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import record_from_mcap
 
@@ -40,7 +40,7 @@ def test_lockstep_holds_when_a_node_is_slowed(tmp_path, monkeypatch, slow):
                          "--in-process", "--no-report", "-p", "scenario.duration:=0.5"])
     assert code == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     sim = run_sampled(sc)
     np.testing.assert_allclose(rec.x, sim.x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec.u, sim.u, rtol=0, atol=1e-9)
@@ -93,7 +93,7 @@ def test_reference_past_its_plan_streams_the_same_samples(tmp_path, monkeypatch)
     assert run_all.main(["--config", str(REPO / "config/paper_disturbed.yaml"), "--output", str(out),
                          "--in-process", "--no-report", "-p", "scenario.duration:=1.0"]) == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     sim = run_sampled(sc)
     np.testing.assert_array_equal(rec.ref, sim.ref)
     np.testing.assert_array_equal(rec.x, sim.x)
@@ -158,7 +158,7 @@ def test_plant_holds_for_a_lagging_recorder_and_the_run_is_unchanged(tmp_path, m
     assert code == 0
     assert len(releases) >= 5, releases
     sc = Scenario.from_yaml(out / "scenario.yaml")
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     sim = run_sampled(sc)
     np.testing.assert_allclose(rec.x, sim.x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec.u, sim.u, rtol=0, atol=1e-9)

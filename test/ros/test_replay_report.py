@@ -12,14 +12,15 @@ import rclpy
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from smrac_ros.aircraft import system as airframe
 from smrac_ros.ros.lockstep import make_executor
 from smrac_ros.ros.recorder import _message_class
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import read_topics
-from smrac_ros.tools.report import metrics, phases
+from smrac_ros.aircraft.report import metrics, phases
 
 from conftest import next_domain
 
@@ -187,7 +188,7 @@ def test_offline_report_equals_the_in_process_metrics_and_overlays_two_runs(reco
         assert (out / name).stat().st_size > 10_000
     sc = Scenario.from_yaml(recorded / "scenario.yaml")
     o = build(sc)
-    sim = run_sampled(sc, o)
+    sim = run_sampled(sc, airframe.run_objects(sc, objects=o))
     expected = metrics(sim, phases(sim.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"],
                                    o.maneuver.roll_out_start))
     got = summary["paper_disturbed"]

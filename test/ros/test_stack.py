@@ -13,8 +13,8 @@ from smrac_ros.ros.conversions import WIRE, LayoutError, STATE_LAYOUT, labelled_
 from smrac_ros.ros.lockstep import TOPICS, make_executor, scenario_overrides, spin_until_finished
 from smrac_ros.ros.cdr import stamp_reader
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import build
-from smrac_ros.sim.sampled import run_sampled
+from smrac_ros.aircraft.build import build
+from smrac_ros.systems import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import read_topics, record_from_mcap
 from smrac_ros.tools.report import report_recordings
@@ -37,8 +37,8 @@ def test_in_process_stack_equals_sampled_simulator_and_records_every_topic(tmp_p
     assert code == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
     sim = run_sampled(sc)
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
-    assert rec.x.shape == sim.x.shape == (sc.steps + 1, 8)
+    rec = record_from_mcap(out / "run.mcap", sc)
+    assert rec.state.shape == sim.state.shape == (sc.steps + 1, 8)
     np.testing.assert_allclose(rec.x, sim.x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec.u, sim.u, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec.A_hat, sim.A_hat, rtol=0, atol=1e-9)
@@ -61,11 +61,11 @@ def test_stack_flies_through_the_actuators_as_the_sampled_simulator_does(tmp_pat
     sc = Scenario.from_yaml(out / "scenario.yaml")
     assert sc["controller.hedge"] and sc["actuators.bandwidth_rad_s"] == 20.2
     sim = run_sampled(sc)
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     np.testing.assert_array_equal(rec.x, sim.x)
     np.testing.assert_array_equal(rec.u, sim.u)
     np.testing.assert_array_equal(rec.B_hat, sim.B_hat)
-    np.testing.assert_array_equal(rec.surfaces[:-1], sim.surfaces[:-1])      # the actuator outputs
+    np.testing.assert_array_equal(rec.applied[:-1], sim.applied[:-1])      # the actuator outputs
 
 
 def test_a_run_that_loses_control_is_reported_diverged_at_the_simulators_step(tmp_path):
@@ -170,7 +170,7 @@ def test_run_all_separate_processes_end_to_end(tmp_path):
     for name in ("run.mcap", "summary.json", "metrics.md", "fig1_reference.png", "controls.png"):
         assert (out / name).is_file(), name
     sc = Scenario.from_yaml(out / "scenario.yaml")
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     np.testing.assert_allclose(rec.x, run_sampled(sc).x, rtol=0, atol=1e-9)
     # every process of the run on the stack's Fast DDS profile (run_all's and each node's own report)
     shipped = str((REPO / "config" / "fastdds_lockstep.xml").resolve())
@@ -204,7 +204,7 @@ def test_the_stack_measures_through_the_sensors_and_records_the_truth_apart(tmp_
     sc = Scenario.from_yaml(out / "scenario.yaml")
     assert sc["sensors.latency_steps"] == 3
     sim = run_sampled(sc)
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     np.testing.assert_array_equal(rec.x, sim.x)
     np.testing.assert_array_equal(rec.measured, sim.measured)
     np.testing.assert_array_equal(rec.u, sim.u)
@@ -223,7 +223,7 @@ def test_the_stack_flies_every_law_as_the_sampled_simulator_does(tmp_path, law):
     assert code == 0
     sc = Scenario.from_yaml(out / "scenario.yaml")
     sim = run_sampled(sc)
-    rec = record_from_mcap(out / "run.mcap", build(sc).truth)
+    rec = record_from_mcap(out / "run.mcap", sc)
     np.testing.assert_array_equal(rec.x, sim.x)
     np.testing.assert_array_equal(rec.u, sim.u)
     np.testing.assert_array_equal(rec.diagnostics, sim.diagnostics)

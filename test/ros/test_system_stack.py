@@ -12,7 +12,7 @@ import pytest
 from smrac_ros.scenario import Scenario, ScenarioError
 from smrac_ros.systems import metrics, run_system, system_of
 from smrac_ros.tools import report, run_all
-from smrac_ros.tools.mcap_run import check_recording, read_topics, recorded_scenario, system_record_from_mcap
+from smrac_ros.tools.mcap_run import check_recording, read_topics, recorded_scenario, record_from_mcap
 
 REPO = Path(__file__).resolve().parents[2]
 SUPPORT = REPO / "test"
@@ -69,7 +69,7 @@ def test_a_third_system_from_the_test_folder_flies_through_run_all_in_processes(
     assert topics["/controller/force"][0][1].header.frame_id == "force"
     sc = Scenario.from_yaml(config)
     sim = run_system(system_of(sc), sc)
-    rec = system_record_from_mcap(mcap, recorded_scenario(mcap))
+    rec = record_from_mcap(mcap, recorded_scenario(mcap))
     _assert_same_run(rec, sim)
     position = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/pointmass/attitude"]])
     np.testing.assert_array_equal(position, sim.x[:, 0:3])
@@ -93,7 +93,7 @@ def test_the_spacecraft_flies_the_node_stack_as_the_in_process_loop(tmp_path, co
     assert run_all.main(args) == 0
     sc = recorded_scenario(out / "run.mcap")
     sim = run_system(system_of(sc), sc)
-    rec = system_record_from_mcap(out / "run.mcap", sc)
+    rec = record_from_mcap(out / "run.mcap", sc)
     _assert_same_run(rec, sim)
     assert rec.eta.shape[1] == (3 if "wheels" in config else 0)
     torque = read_topics(out / "run.mcap")["/controller/torque"]

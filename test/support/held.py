@@ -93,28 +93,28 @@ def canonical(rec) -> dict:
     return out
 
 
-def record_entry(rec, names=None) -> dict:
+def record_entry(rec, names=None, meta_keys=META) -> dict:
     """The held entry of a record: its digest over ``names`` of its canonical arrays (all of them by
-    default) and meta's ``META`` entries, with a few plain numbers."""
+    default) and meta's ``meta_keys`` entries, with a few plain numbers."""
     arrays = canonical(rec)
     names = sorted(arrays) if names is None else names
     missing = [k for k in names if k not in arrays]
     if missing:
         raise AssertionError(f"the record has no {missing} any more (it has {sorted(arrays)})")
-    meta = {k: rec.meta[k] for k in META if k in rec.meta}
+    meta = {k: rec.meta[k] for k in meta_keys if k in rec.meta}
     x = arrays["x"]
     return {"digest": digest_arrays({k: arrays[k] for k in names}, meta), "fields": names, "steps": int(len(x)),
             "status": rec.meta.get("status"), "x_last": [float(v) for v in x[-1]],
             "u_abs_sum": float(np.abs(arrays["u"]).sum())}
 
 
-def sampled(name: str, names=None) -> dict:
+def sampled(name: str, names=None, meta_keys=META) -> dict:
     from smrac_ros.scenario import Scenario
     from smrac_ros.sim.sampled import run_sampled
-    return record_entry(run_sampled(Scenario.from_yaml(REPO / "config" / name)), names)
+    return record_entry(run_sampled(Scenario.from_yaml(REPO / "config" / name)), names, meta_keys)
 
 
-def in_process(name: str, names=None) -> dict:
+def in_process(name: str, names=None, meta_keys=META) -> dict:
     """``run_all --in-process`` of a shipped scenario, read back from its recording."""
     from smrac_ros.scenario import Scenario
     from smrac_ros.tools import mcap_run
@@ -125,14 +125,7 @@ def in_process(name: str, names=None) -> dict:
                         "--in-process", "--no-report", "--output", str(out)], check=True, cwd=REPO, env=env,
                        capture_output=True, timeout=1800)
         mcap = out / "run.mcap"
-        sc = mcap_run.recorded_scenario(mcap)
-        from smrac_ros.systems import is_generic
-        if is_generic(sc):
-            rec = mcap_run.system_record_from_mcap(mcap, sc)
-        else:
-            from smrac_ros.sim.build import build
-            rec = mcap_run.record_from_mcap(mcap, build(sc).truth)
-        return record_entry(rec, names)
+        return record_entry(mcap_run.record_from_mcap(mcap), names, meta_keys)
 
 
 def _campaign(tmp: Path, text: str, *args) -> Path:
@@ -202,16 +195,17 @@ def _untimed(v):
     return v
 
 
-def compute(name: str, names=None) -> dict:
+def compute(name: str, names=None, meta_keys=META) -> dict:
     """The entry of one held result by its name (a config's file name, ``in_process:<config>``, ...);
-    ``names``: a record's arrays to digest (a held entry's ``fields``; default all)."""
+    ``names``: a record's arrays to digest (a held entry's ``fields``; default all); ``meta_keys``: its
+    meta's entries to digest."""
     if name == CAMPAIGN:
         return campaign()
     if name == COMPARE:
         return compare()
     if name.startswith("in_process:"):
-        return in_process(name.split(":", 1)[1], names)
-    return sampled(name, names)
+        return in_process(name.split(":", 1)[1], names, meta_keys)
+    return sampled(name, names, meta_keys)
 
 
 def load() -> dict:
@@ -222,7 +216,9 @@ def load() -> dict:
 def check(name: str) -> None:
     """Fail (AssertionError) unless ``name``'s result now is the held one, saying what moved."""
     want = load()[name]
-    got = compute(name, want.get("fields"))
+    # an entry held without a status was a record whose meta said nothing (the aircraft's recording read
+    # back before every record had the loop's meta): its digest has no meta
+    got = compute(name, want.get("fields"), META if want.get("status") is not None or "fields" not in want else ())
     if got["digest"] != want["digest"]:
         moved = {k: (want.get(k), got.get(k)) for k in got if k != "digest" and want.get(k) != got.get(k)}
         raise AssertionError(f"{name}: the result is not the held one; (held, now) of what moved: "

@@ -1,7 +1,8 @@
-"""The report of any system's runs (``smrac_ros.systems``): its metrics per run and its error plot.
+"""The report of any system's runs: the system's own (``System.write_report``, ``System.print_summary``),
+else the class's, its metrics per run and its error plot (``write``, ``show``).
 
-The aircraft's report (``smrac_ros.tools.report``) knows the maneuver's phases and the spacecraft's
-(``smrac_ros.spacecraft.report``) its tracking phase; this one knows only what every system has,
+The aircraft's report (``smrac_ros.aircraft.report``) knows the maneuver's phases and the spacecraft's
+(``smrac_ros.spacecraft.report``) its tracking phase; the class's knows only what every system has,
 its own error definition (``System.error``) in its own units.
 """
 
@@ -11,10 +12,10 @@ import json
 from pathlib import Path
 from typing import Dict, Sequence
 
-from smrac_ros.systems import System, SystemRecord
+from smrac_ros.systems.system import RunRecord, System
 
 
-def write_report(system: System, records: Sequence[SystemRecord], names: Sequence[str], out) -> Dict[str, dict]:
+def write_report(system: System, records: Sequence[RunRecord], names: Sequence[str], out) -> Dict[str, dict]:
     """``summary.json``, ``metrics.md`` and ``error.png`` of ``records``; returns the summary."""
     out = Path(out)
     summary = {name: system.record_metrics(rec) for name, rec in zip(names, records)}
@@ -53,32 +54,19 @@ def print_summary(system: System, summary: Dict[str, dict], tool: str, out) -> N
     print(f"{tool}: report in {out} (summary.json, metrics.md, error.png)")
 
 
-def write_any(system: System, records: Sequence[SystemRecord], names: Sequence[str], out) -> Dict[str, dict]:
-    """The report of ``records``: the system's own (``System.write_report``), else ``write_report``."""
+def write(system: System, records: Sequence[RunRecord], names: Sequence[str], out) -> Dict[str, dict]:
+    """The report of ``records``, each up to its departure (``within_control``: no metric or figure
+    sees a diverged part): the system's own (``System.write_report``), else ``write_report``."""
+    from smrac_ros.systems.loop import within_control
+    records = [within_control(r, system.departure) for r in records]
     if system.write_report is not None:
         return system.write_report(records, names, out)
     return write_report(system, records, names, out)
 
 
-def print_any(system: System, summary: Dict[str, dict], tool: str, out) -> None:
-    """The summary of ``write_any`` on stdout (``System.print_summary``, else ``print_summary``)."""
+def show(system: System, summary: Dict[str, dict], tool: str, out) -> None:
+    """The summary of ``write`` on stdout (``System.print_summary``, else ``print_summary``)."""
     if system.print_summary is not None:
         system.print_summary(summary, tool, out)
     else:
         print_summary(system, summary, tool, out)
-
-
-def report_recordings(paths: Sequence, labels: Sequence[str], out):
-    """Recordings of a system other than the aircraft (scenario from their metadata) -> (system, summary).
-
-    Raises ``RecordingError`` (``smrac_ros.tools.mcap_run``) when they are not all of one system.
-    """
-    from smrac_ros.systems import system_of
-    from smrac_ros.tools.mcap_run import RecordingError, recorded_scenario, system_record_from_mcap
-    scenarios = [recorded_scenario(p) for p in paths]
-    kinds = sorted({sc["system.module"] or sc["system.name"] for sc in scenarios})
-    if len(kinds) > 1:
-        raise RecordingError(f"the recordings are of several systems ({', '.join(kinds)}); report them one system at a time")
-    system = system_of(scenarios[0])
-    records = [system_record_from_mcap(p, sc) for p, sc in zip(paths, scenarios)]
-    return system, write_any(system, records, labels, out)

@@ -14,7 +14,7 @@ from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSp
 from smrac_ros.aircraft.plant import ActuatedPlant, AircraftPlant, FaultSpec
 from smrac_ros.aircraft.sensors import Sensors, SensorSpec
 from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, SAMPLED_DATA_LAWS, Scenario, ScenarioError
-from smrac_ros.sim.gains import gains, scenario_key
+from smrac_ros.systems.gains import gains, scenario_key
 
 
 def identified_f16(sc: Scenario):
@@ -221,7 +221,7 @@ def reference_key(sc: Scenario) -> tuple:
 
 
 @dataclass
-class RunObjects:
+class AircraftObjects:
     """Everything a run needs, built once from a scenario."""
 
     scenario: Scenario
@@ -233,7 +233,7 @@ class RunObjects:
     sensors: Sensors                # what the controller is given of the plant's state (``measure``)
 
 
-def build(sc: Scenario, cache=None) -> RunObjects:
+def build(sc: Scenario, cache=None) -> AircraftObjects:
     """All pure objects of a run.
 
     ``cache``: an optional dict that keeps, across calls, the reference of each distinct
@@ -263,4 +263,4 @@ def build(sc: Scenario, cache=None) -> RunObjects:
         plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
                               sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
     plant.fault = faults(sc, truth)
-    return RunObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache), Sensors(SensorSpec.from_scenario(sc)))
+    return AircraftObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache), Sensors(SensorSpec.from_scenario(sc)))

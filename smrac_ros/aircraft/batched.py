@@ -26,11 +26,16 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.sim.build import RunObjects, build, gains, reference_key
-from smrac_ros.sim.batch_kernel import (accumulate_step, accumulate_surfaces, actuator_stages, command_terms,
+from smrac_ros.aircraft.build import AircraftObjects, build, gains, reference_key
+from smrac_ros.aircraft.batch_kernel import (accumulate_step, accumulate_surfaces, actuator_stages, command_terms,
                                           rls_rows_step, second_order_step)
-from smrac_ros.sim.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
-from smrac_ros.sim.sampled import STEP_FIELDS, RunRecord, departed, run_sampled
+from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
+from smrac_ros.aircraft import system as airframe
+from smrac_ros.aircraft.system import departed
+from smrac_ros.systems import RunRecord, run_sampled
+
+# the per-step arrays of the batch's own recorder (8-state rows; ``airframe.record`` makes the class's record)
+STEP_FIELDS = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics", "measured")
 
 def vectorised(sc: Scenario) -> bool:
     """True when every option of ``sc`` has a batched form here (JSBSim's plant and the extra pitch terms
@@ -60,7 +65,7 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
         per member is that trace, whatever else the run holds (campaigns).
 
     A member of any other system (``smrac_ros.systems``) runs on its own in its loop: its
-    ``SystemRecord``, or with "metrics" its ``System.record_metrics``.
+    ``RunRecord``, or with "metrics" its ``System.record_metrics``.
     """
     if keep not in ("records", "metrics"):
         raise ValueError(f"keep: must be 'records' or 'metrics', got {keep!r}")
@@ -114,14 +119,14 @@ def sampled_member(sc: Scenario, keep: str = "records"):
     be a third of each run's cost.
     """
     o = build(sc, _process_cache())
-    rec = run_sampled(sc, o)
+    rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
     rec.meta["engine"] = "run_sampled"
     return rec if keep == "records" else record_metrics(rec, o.maneuver.roll_out_start, sc)
 
 
 def record_metrics(rec: RunRecord, roll_out_start: float, sc: Scenario) -> dict:
     """The "metrics" result of one record (what the batch accumulates), from ``report.metrics``."""
-    from smrac_ros.tools.report import errors_deg, metrics, phases
+    from smrac_ros.aircraft.report import errors_deg, metrics, phases
     m = metrics(rec, phases(rec.t, sc["maneuver.roll_in_start"], sc["maneuver.roll_duration"], roll_out_start))
     out = {"status": m["status"], "errors": m["errors"], "saturation_time_s": m["saturation_time_s"],
            "sigma_min_B_hat_min": m["estimates"]["sigma_min_B_hat_min"],
@@ -150,7 +155,7 @@ def effort_and_learning(rec: RunRecord, sc: Scenario) -> dict:
     and the last step (against the true B).
     """
     dt = rec.meta["dt"]
-    rate = np.diff(rec.surfaces, axis=0) / dt if len(rec.surfaces) > 1 else np.zeros((0, 3))
+    rate = np.diff(rec.applied, axis=0) / dt if len(rec.applied) > 1 else np.zeros((0, 3))
     limit = np.radians(np.asarray(sc["actuators.rate_dps"], dtype=float))
     on = np.abs(rate) >= 0.99 * np.where(limit > 0, limit, np.inf)
     e = np.abs(rec.x[:, :3] - rec.ref[:, :3]).max(1) if len(rec.x) else np.zeros(0)
@@ -214,7 +219,7 @@ class _Metrics:
                         self.B_true, self.B_err, self.B_norm)
 
     def result(self, i: int, dt: float, meta: dict) -> dict:
-        from smrac_ros.tools.report import ERROR_LABELS, ERROR_UNITS
+        from smrac_ros.aircraft.report import ERROR_LABELS, ERROR_UNITS
         errors = {}
         for j, name in enumerate(PHASES):
             c = self.count[i, j]
@@ -240,7 +245,7 @@ class _Metrics:
         return out
 
 
-def _reference_samples(sc: Scenario, o: RunObjects, cache: Dict[tuple, object]) -> np.ndarray:
+def _reference_samples(sc: Scenario, o: AircraftObjects, cache: Dict[tuple, object]) -> np.ndarray:
     """(steps + 1, 14) reference vectors, generated once per distinct reference and run length."""
     key = ("samples",) + reference_key(sc) + (sc.steps,)
     if key not in cache:
@@ -346,6 +351,7 @@ class _Batch:
         self.dt = self.dt_ns * 1e-9
         objs = [build(sc, cache) for sc in self.scenarios]
         self.objects = objs
+        self._roll_out = tuple(o.maneuver.roll_out_start for o in objs)       # by member (compaction leaves it whole)
         self.refs = np.stack([_reference_samples(sc, o, cache) for sc, o in zip(self.scenarios, objs)], 1)
 
         def col(values):
@@ -746,8 +752,8 @@ class _Batch:
     def _meta(self, i: int, departure_time: float) -> dict:
         """The record meta of member ``i`` (diverged at ``departure_time`` unless that is NaN)."""
         sc = self._members[i]
-        meta = {"scenario": sc["scenario.name"], "dt": self.dt, "status": "ok",
-                "departure_deg": sc["scenario.departure_deg"], "engine": "batched"}
+        meta = {"scenario": sc["scenario.name"], "system": "aircraft", "dt": self.dt, "status": "ok", **airframe.describe(sc),
+                "roll_out_start": self._roll_out[i], "engine": "batched"}
         if not math.isnan(departure_time):
             meta.update(status="diverged", departure_time=departure_time)
         return meta
@@ -825,6 +831,7 @@ class _Batch:
         for i, (sc, o) in enumerate(zip(self.scenarios, self.objects)):
             m = int(ends[i])
             meta = self._meta(i, float(departure[i]))
-            records.append(RunRecord(**{key: rec.member(key, i, m) for key in keys},
-                                     A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta))
+            arrays = {key: rec.member(key, i, m) for key in keys}
+            arrays["applied"] = arrays.pop("surfaces")
+            records.append(airframe.record(**arrays, A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta))
         return records

@@ -1,6 +1,6 @@
-"""SMRAC's gains from a scenario's ``controller.*`` keys, for any system (no aircraft import here).
+"""SMRAC's gains from a scenario's ``controller.*`` keys, for any system.
 
-``smrac_ros.sim.build`` (the aircraft) and ``smrac_ros.spacecraft.simulate`` both take them from here.
+``smrac_ros.aircraft.build`` (the aircraft) and ``smrac_ros.spacecraft.simulate`` both take them from here.
 """
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from smrac_ros.core import SmracGains
-from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.errors import ScenarioError
 
 GAIN_KEYS = ("controller.law", "controller.Am_diag", "controller.lam", "controller.R_diag", "controller.Gamma1_diag",
              "controller.Gamma2_diag", "controller.nu", "controller.dead_zone", "controller.adapt", "controller.b_floor",
@@ -16,12 +16,12 @@ GAIN_KEYS = ("controller.law", "controller.Am_diag", "controller.lam", "controll
              "controller.box_fraction", "controller.filter_bandwidth_rad_s")
 
 
-def scenario_key(sc: Scenario, keys) -> tuple:
+def scenario_key(sc, keys) -> tuple:
     """The values of ``keys`` as a hashable tuple (lists as tuples): a cache key."""
     return tuple(tuple(v) if isinstance(v, list) else v for v in (sc[k] for k in keys))
 
 
-def gains(sc: Scenario, cache=None) -> SmracGains:
+def gains(sc, cache=None) -> SmracGains:
     """SmracGains from the controller.* keys (errors re-raised naming the scenario key).
 
     ``cache``: an optional dict keeping the gains of each distinct set of controller keys

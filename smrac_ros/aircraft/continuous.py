@@ -21,7 +21,7 @@ from scipy.integrate._ivp.ivp import OdeResult
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import SAMPLED_DATA_LAWS, SCHEMA, Scenario, ScenarioError
-from smrac_ros.sim.build import build
+from smrac_ros.aircraft.build import build
 
 
 def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 1e-11):

@@ -1,1 +1,0 @@
-"""In-process simulators over core + aircraft (no ROS)."""

@@ -1,0 +1,65 @@
+"""Where a system is found: the shipped ones by name, a user's by ``system.module``, both loaded the same
+way (an entry point ``package.module:factory`` whose factory returns a :class:`~smrac_ros.systems.System`),
+so no module of the stack imports a system."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Dict
+
+from smrac_ros.systems.system import System, SystemPluginError
+
+
+# the shipped systems: ``system.name`` -> the entry point of its System, loaded as a user's plug-in is
+SHIPPED: Dict[str, str] = {"aircraft": "smrac_ros.aircraft.system:system",
+                           "spacecraft": "smrac_ros.spacecraft.simulate:system"}
+_LOADED: Dict[str, System] = {}
+
+
+def shipped(name: str) -> System:
+    """The shipped system called ``name`` (loaded once)."""
+    if name not in _LOADED:
+        _LOADED[name] = load_module_system(SHIPPED[name])
+    return _LOADED[name]
+
+
+def load_module_system(spec: str) -> System:
+    """The system of ``system.module: package.module:factory`` (``SystemPluginError`` naming what fails)."""
+    if ":" not in spec:
+        raise SystemPluginError(f"system.module: expected 'package.module:factory', got {spec!r}")
+    mod_name, attr = spec.split(":", 1)
+    try:
+        module = importlib.import_module(mod_name)
+    except ImportError as exc:
+        raise SystemPluginError(f"system.module: cannot import {mod_name!r} ({exc})") from None
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise SystemPluginError(f"system.module: {mod_name} has no callable {attr!r}")
+    try:
+        system = factory()
+    except Exception as exc:            # a user's code: whatever it raises becomes one line naming it
+        raise SystemPluginError(f"system.module: {spec}() failed: {type(exc).__name__}: {exc}") from None
+    if not isinstance(system, System):
+        raise SystemPluginError(f"system.module: {spec} returned {type(system).__name__}, not a smrac_ros.systems.System")
+    for f in system.fields:
+        if not f.key.startswith(system.name + "."):
+            raise SystemPluginError(f"system.module: {spec}: its key {f.key!r} must start with {system.name + '.'!r}")
+    return system
+
+
+def system_of(sc) -> System:
+    """The system a scenario flies, configured for it (``system.module`` wins over ``system.name``)."""
+    if sc["system.module"]:
+        return load_module_system(sc["system.module"]).for_scenario(sc)
+    if sc["system.name"] not in SHIPPED:
+        raise SystemPluginError(f"system.name: {sc['system.name']!r} is not a shipped system ({', '.join(SHIPPED)}); "
+                                "a system of your own is named by system.module")
+    return shipped(sc["system.name"]).for_scenario(sc)
+
+
+def is_generic(sc) -> bool:
+    """True when ``sc`` flies in the generic loop and nodes (every system but the aircraft, whose
+    stack is its own: sensors, actuators, JSBSim, its laws)."""
+    return bool(sc["system.module"]) or sc["system.name"] != "aircraft"
+
+

@@ -1,0 +1,212 @@
+"""What the stack needs to know of a member of the class: :class:`System`, what a run is made of
+(:class:`RunObjects`), a reference sample as the nodes carry it (:class:`ClassSample`) and a run's record
+(:class:`RunRecord`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, Optional, Tuple
+
+import numpy as np
+
+from smrac_ros.errors import ScenarioError
+
+
+class SystemPluginError(ScenarioError):
+    """``system.module`` names no usable plug-in (the message says what fails; the tools exit 2)."""
+
+
+class PlantFailure(RuntimeError):
+    """The plant cannot go on (JSBSim stopped the run, a non-finite state, the airframe on the ground).
+
+    The message says why; the loop and plant_node add when (``during_step``), end the run there and
+    keep what was recorded.
+    """
+
+    def during_step(self, t: float) -> str:
+        """The failure of the step from ``t`` [s], as the loop and plant_node report it."""
+        return f"plant: in the step from t = {t:.2f} s: {self}"
+
+
+@dataclass
+class RunObjects:
+    """What one run of a system is made of (``System.build``'s result).
+
+    plant: ``step(u, dt) -> x`` (sigma, omega; ``PlantFailure`` when it cannot go on), ``eta`` (its
+    extra measured states), ``applied`` (where the actuators are: what they gave over the last
+    period), and optionally ``last_command(u, dt)`` (the actuators take the command stamped at the
+    end of the run; no step follows). reference: ``sample(t)`` with ``sigma_r``, ``omega_r``,
+    ``omega_r_dot`` and ``as_vector()``. controller: ``command(x, eta, ref) -> u``,
+    ``step_estimates(dt, u, applied)`` (``applied`` as measured at the same instant) and
+    ``estimates`` (``A_hat``, ``B_hat``), optionally ``diagnostics()`` (a vector a step);
+    the class's own, :class:`ClassController`, or a baseline. x0: the plant's state at t = 0.
+    A_true, B_true: the truth's parameters in the structure (for the learned model's error).
+    sensors: ``measure(x, eta, applied) -> (x, eta, applied)`` as the law is given them (None: the
+    truth). own: the system's own objects of the run, for its own tools (the aircraft's airframe).
+    meta: what a record's ``meta`` says of this run besides the loop's and ``System.describe``'s (what
+    the system's report needs of the objects, e.g. the aircraft's roll-out time).
+    """
+
+    plant: Any
+    reference: Any
+    controller: Any
+    x0: np.ndarray
+    A_true: np.ndarray
+    B_true: np.ndarray
+    sensors: Any = None
+    own: Any = None
+    meta: Dict[str, object] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class System:
+    """One member of the class (see the module docstring).
+
+    Parameters
+    ----------
+    name : str
+        Its name: ``system.name``, and the topics' prefix (``/<name>/state``).
+    sigma_labels, omega_labels, eta_labels : tuple of str
+        The state's labels, in order.
+    units : dict
+        ``{"sigma": ..., "omega": ..., "eta": ..., "input": ...}``.
+    input_name : str
+        What its input is called (``torque``, ``surfaces``): ``/controller/<input_name>``.
+    input_labels : tuple of str
+    build : callable
+        ``build(scenario) -> RunObjects``.
+    error : callable
+        ``error(x, ref_vector) -> float``: the tracking error of one step in the system's own
+        measure (degrees of attitude for both shipped systems), the metrics' error definition.
+    fields : tuple of smrac_ros.scenario.Field
+        Its own scenario keys, each starting with ``<name>.``.
+    reads : tuple of str
+        The class's scenario keys its ``build`` applies, beyond the stack's own
+        (``smrac_ros.scenario.STACK_KEYS``) and its ``fields``: ``smrac_ros.systems.gains.GAIN_KEYS`` for
+        a build that takes SMRAC's gains from ``smrac_ros.systems.gains.gains``, ``scenario.plant_substeps``
+        for one whose plant reads it. Any other key set for it is refused, never ignored.
+    departure : float
+        A run whose error passes this (in ``error``'s units) has lost control.
+    error_unit : str
+        ``error``'s unit (deg, m).
+    configure : callable, optional
+        ``configure(system, scenario) -> System``: what depends on the scenario (``for_scenario``).
+    describe : callable, optional
+        ``describe(scenario) -> dict``: what a record's ``meta`` says of a run besides the loop's.
+    metrics : callable, optional
+        ``metrics(record) -> dict``: the system's own numbers of a run (default: ``systems.metrics``),
+        with ``status`` and the keys ``metric_keys`` lists (the columns of a campaign's table).
+    metric_keys : tuple of str
+    reference_extra : tuple of str
+        The labels of what its reference sample's vector carries after sigma_r, omega_r and
+        omega_r_dot (``as_vector()``; the aircraft's trim surfaces and alpha_r, beta_r).
+    write_report, print_summary : callable, optional
+        ``write_report(records, names, out) -> summary`` and ``print_summary(summary, tool, out)``:
+        the system's own report of runs (``report``, ``run_all``; default: the class's,
+        ``smrac_ros.tools.system_report``).
+
+    The topics of its nodes follow the labels (``smrac_ros.ros.system_topics``); sigma, omega and
+    the input of length 3 also go out as ``Vector3Stamped``.
+    """
+
+    name: str
+    sigma_labels: Tuple[str, ...]
+    omega_labels: Tuple[str, ...]
+    eta_labels: Tuple[str, ...]
+    units: Dict[str, str]
+    input_name: str
+    input_labels: Tuple[str, ...]
+    build: Callable[[Any], RunObjects]
+    error: Callable[[np.ndarray, np.ndarray], float]
+    fields: Tuple[Any, ...] = ()
+    reads: Tuple[str, ...] = ()
+    departure: float = 45.0
+    error_unit: str = ""
+    configure: Optional[Callable[["System", Any], "System"]] = None
+    describe: Optional[Callable[[Any], Dict[str, object]]] = None
+    metrics: Optional[Callable[["RunRecord"], Dict[str, object]]] = None
+    metric_keys: Tuple[str, ...] = ("peak_error", "track_rms", "final_error", "peak_input", "B_error_initial",
+                                    "B_error_final")
+    reference_extra: Tuple[str, ...] = ()
+    write_report: Optional[Callable[..., Dict[str, dict]]] = None
+    print_summary: Optional[Callable[..., None]] = None
+
+    def record_metrics(self, rec: "RunRecord") -> Dict[str, object]:
+        """The numbers of one run: ``metrics(rec)``, or the class's own (``smrac_ros.systems.metrics``)."""
+        if self.metrics is not None:
+            return self.metrics(rec)
+        from smrac_ros.systems.loop import metrics
+        return metrics(rec)
+
+    @property
+    def n(self) -> int:
+        """The number of degrees of freedom (sigma's, omega's and the input's length)."""
+        return len(self.sigma_labels)
+
+    def for_scenario(self, sc) -> "System":
+        """The system as ``sc`` flies it: ``configure(system, sc)`` when it has one (the spacecraft's
+        wheel speeds are its eta only with wheels, its departure is ``scenario.departure_deg``)."""
+        return self.configure(self, sc) if self.configure is not None else self
+
+
+@dataclass
+class ClassSample:
+    """A reference sample of any system, rebuilt from its vector (what the nodes receive):
+    sigma_r, omega_r, omega_r_dot, each of length n."""
+
+    t: float
+    sigma_r: np.ndarray
+    omega_r: np.ndarray
+    omega_r_dot: np.ndarray
+
+    @classmethod
+    def from_vector(cls, t: float, v, n: int) -> "ClassSample":
+        v = np.asarray(v, dtype=float)
+        if v.shape != (3 * n,):
+            raise ValueError(f"a reference sample of {n} degrees of freedom has {3 * n} numbers, got {v.shape}")
+        return cls(t, v[0:n].copy(), v[n:2 * n].copy(), v[2 * n:3 * n].copy())
+
+    def as_vector(self) -> np.ndarray:
+        return np.concatenate([self.sigma_r, self.omega_r, self.omega_r_dot])
+
+
+@dataclass
+class RunRecord:
+    """Per-step arrays of any system's run (index k is t_k = k dt_ns), the truth's unless said.
+
+    ``measured`` is what the law was given at t_k (sigma, omega, eta and the actuators' positions,
+    through the sensors); ``diagnostics`` the law's own signals of the step (its ``diagnostics()``;
+    no columns for a law without them). ``meta``: ``status`` (ok, diverged, failed), and with it
+    ``departure_time`` or ``failure`` and ``failure_time``, besides what the system describes.
+    """
+
+    t: np.ndarray
+    x: np.ndarray           # (N, 2n) sigma, omega
+    eta: np.ndarray         # (N, m)
+    ref: np.ndarray         # (N, r) the reference sample's vector (sigma_r, omega_r, omega_r_dot first)
+    u: np.ndarray           # (N, n_u) the command
+    applied: np.ndarray     # (N, n_u) what the actuators gave over [t_k, t_k+1)
+    A_hat: np.ndarray
+    B_hat: np.ndarray
+    A_true: np.ndarray
+    B_true: np.ndarray
+    error: np.ndarray       # (N,) the system's error of each step
+    measured: np.ndarray = None     # (N, 2n + m + n_u)
+    diagnostics: np.ndarray = None  # (N, d)
+    meta: Dict[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        steps = len(self.t)
+        if self.measured is None:           # a record made without sensors: the law saw the truth
+            self.measured = np.concatenate([self.x.reshape(steps, -1), self.eta.reshape(steps, -1),
+                                            self.applied.reshape(steps, -1)], axis=1)
+        if self.diagnostics is None:
+            self.diagnostics = np.zeros((steps, 0))
+
+    @property
+    def state(self) -> np.ndarray:
+        """(N, 2n + m): sigma, omega and eta side by side (the whole state)."""
+        return np.concatenate([self.x, self.eta], axis=1)
+
+
+
