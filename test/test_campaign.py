@@ -9,7 +9,8 @@ import pytest
 
 from smrac_ros.aircraft import system as airframe
 from smrac_ros.campaign import runner
-from smrac_ros.campaign.metrics import flat_metrics, metric_names, passes
+from smrac_ros.aircraft.campaign import flat_metrics
+from smrac_ros.campaign.metrics import metric_names, passes
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.batched import record_metrics
@@ -67,7 +68,7 @@ def test_every_row_equals_run_sampled_of_the_exported_member_scenario(reference,
         sc = Scenario.from_yaml(path)
         o = build(sc)
         want = flat_metrics(record_metrics(run_sampled(sc, airframe.run_objects(sc, objects=o)), o.maneuver.roll_out_start, sc))
-        for name in metric_names():
+        for name in metric_names(sc):
             have = rows[name][i]
             assert (math.isnan(have) and math.isnan(want[name])) or abs(have - want[name]) <= 1e-9 * max(1, abs(want[name])), \
                 (i, name, have, want[name])
@@ -152,7 +153,7 @@ def test_the_sampled_engine_gives_the_batched_results_to_1e_9(reference, tmp_pat
                       "--engine", "sampled"]) == 0
     a, b = _rows(out / "members.parquet"), _rows(ref_out / "members.parquet")
     assert a["passed"] == b["passed"] and a["status"] == b["status"]
-    for name in metric_names():
+    for name in metric_names(CampaignSpec.from_yaml(cfg).base()):
         np.testing.assert_allclose(a[name], b[name], rtol=1e-9, atol=1e-9, err_msg=name)
 
 

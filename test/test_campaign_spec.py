@@ -154,9 +154,9 @@ def test_the_shipped_dask_worker_config_sets_what_the_local_cluster_sets():
 def test_every_shipped_campaign_is_valid_and_its_members_build(path):
     spec = CampaignSpec.from_yaml(path)
     assert spec.runs >= 100 and spec.criteria
-    from smrac_ros.systems import is_generic, system_of
+    from smrac_ros.systems import system_of
     for sc in spec.member_scenarios([0, 1]):
-        system_of(sc).build(sc) if is_generic(sc) else build(sc)      # the spacecraft's: its own objects
+        system_of(sc).build(sc)
 
 
 def test_resume_takes_a_campaign_that_flies_the_same_members_and_refuses_one_that_does_not(tmp_path, capsys):

@@ -8,8 +8,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from smrac_ros.campaign import runner
-from smrac_ros.campaign.compare import FAULT_CASES, parse_laws
-from smrac_ros.campaign.metrics import flat_metrics
+from smrac_ros.aircraft.campaign import FAULT_CASES
+from smrac_ros.campaign.compare import parse_laws
+from smrac_ros.aircraft.campaign import flat_metrics
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.batched import sampled_member
@@ -124,8 +125,8 @@ def test_the_sensor_latency_margin_is_the_largest_latency_that_stays_in_control(
 
 def test_bad_law_lists_are_refused_naming_the_law(tmp_path, capsys):
     with pytest.raises(ValueError, match="unknown law 'pid'"):
-        parse_laws("smrac,pid")
+        parse_laws("smrac,pid", Scenario.from_yaml("config/paper_disturbed.yaml"))
     with pytest.raises(ValueError, match="distinct laws"):
-        parse_laws("smrac,smrac")
+        parse_laws("smrac,smrac", Scenario.from_yaml("config/paper_disturbed.yaml"))
     assert tool.main(["--compare", "smrac,pid", "--output", str(tmp_path / "x")]) == 2
     assert "--compare: unknown law 'pid'" in capsys.readouterr().err

@@ -78,7 +78,7 @@ def test_the_same_seed_gives_the_same_noise_whatever_else_changes():
 
 
 def test_every_metric_is_taken_on_the_truth():
-    from smrac_ros.campaign.metrics import flat_metrics
+    from smrac_ros.aircraft.campaign import flat_metrics
     sc = _sc({"sensors.noise_attitude_deg": 2.0, "sensors.seed": 5})
     noisy = run_sampled(sc)
     assert np.max(np.abs(noisy.measured[:, :3] - noisy.x[:, :3])) > np.radians(4.0)   # what the law saw

@@ -26,6 +26,7 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
+from smrac_ros.aircraft.campaign import PHASES
 from smrac_ros.aircraft.build import AircraftObjects, build, gains, reference_key
 from smrac_ros.aircraft.batch_kernel import (accumulate_step, accumulate_surfaces, actuator_stages, command_terms,
                                           rls_rows_step, second_order_step)
@@ -33,6 +34,7 @@ from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period, sigma_
 from smrac_ros.aircraft import system as airframe
 from smrac_ros.aircraft.system import departed
 from smrac_ros.systems import RunRecord, run_sampled
+from smrac_ros.systems.loop import TRACE_PERIOD_S, trace_stride  # noqa: F401  (the traces' period)
 
 # the per-step arrays of the batch's own recorder (8-state rows; ``airframe.record`` makes the class's record)
 STEP_FIELDS = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics", "measured")
@@ -63,21 +65,13 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
         (Frobenius), accumulated step by step, and ``attitude_trace_deg``: ``|phi, theta, psi
         error|`` every ``TRACE_PERIOD_S`` (NaN after a departure), for a campaign's envelope. Memory
         per member is that trace, whatever else the run holds (campaigns).
-
-    A member of any other system (``smrac_ros.systems``) runs on its own in its loop: its
-    ``RunRecord``, or with "metrics" its ``System.record_metrics``.
     """
     if keep not in ("records", "metrics"):
         raise ValueError(f"keep: must be 'records' or 'metrics', got {keep!r}")
-    from smrac_ros.systems import is_generic, run_system, system_of
     out: list = [None] * len(scenarios)
     groups: Dict[tuple, List[int]] = {}
     for i, sc in enumerate(scenarios):
-        if is_generic(sc):
-            system = system_of(sc)
-            rec = run_system(system, sc)
-            out[i] = rec if keep == "records" else system.record_metrics(rec)
-        elif vectorised(sc):
+        if vectorised(sc):
             groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"], inner_law(sc)), []).append(i)
         else:
             out[i] = sampled_member(sc, keep)
@@ -101,14 +95,7 @@ def _process_cache() -> Dict[tuple, object]:
     return _CACHE
 
 
-PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")
 LAST_S = 2.0             # the "final" error: the largest over the last 2 s of the run
-TRACE_PERIOD_S = 0.1     # the attitude-error trace of a metrics result: |phi, theta, psi error| every 0.1 s
-
-
-def trace_stride(dt: float) -> int:
-    """Control steps between two samples of the attitude-error trace."""
-    return max(1, int(round(TRACE_PERIOD_S / dt)))
 
 
 def sampled_member(sc: Scenario, keep: str = "records"):

@@ -14,7 +14,8 @@ import math
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.scenario import AIRCRAFT_READS
+from smrac_ros.aircraft import campaign
+from smrac_ros.scenario import AIRCRAFT_READS, LAW_CHOICES
 from smrac_ros.systems.system import RunObjects, RunRecord, System
 
 FIRST_ETA = 6        # the airplane's state vector: sigma (3), omega (3), then eta = alpha, beta
@@ -114,6 +115,12 @@ def describe(sc) -> dict:
             "roll_duration": sc["maneuver.roll_duration"]}
 
 
+def _batched():
+    """smrac_ros.aircraft.batched (its compiled kernels load on first use)."""
+    from smrac_ros.aircraft import batched
+    return batched
+
+
 def _report():
     """smrac_ros.aircraft.report (the maneuver's phases, the paper's figures), imported when a report is made."""
     from smrac_ros.aircraft import report
@@ -126,7 +133,13 @@ SYSTEM = System(name="aircraft", sigma_labels=ac.STATE_LABELS[0:3], omega_labels
                 reference_extra=tuple(f"u_r_{s}" for s in ac.SURFACE_LABELS) + ("alpha_r", "beta_r"),
                 build=run_objects, error=attitude_error_deg,
                 error_unit="deg", reads=tuple(sorted(AIRCRAFT_READS)), configure=_configure, describe=describe,
-                write_report=lambda *a: _report().write_records(*a), print_summary=lambda *a: _report().print_summary(*a))
+                write_report=lambda *a: _report().write_records(*a), print_summary=lambda *a: _report().print_summary(*a),
+                metric_keys=campaign.METRIC_KEYS, laws=LAW_CHOICES, rank_by="all.attitude.peak",
+                run_members=campaign.run_members, batches=lambda sc: _batched().vectorised(sc),
+                compare_columns=campaign.COMPARE_COLUMNS, compare_markdown=campaign.compare_markdown,
+                fault_cases=campaign.FAULT_CASES, fault_metric="after_fault.attitude.peak",
+                compare_plots=campaign.COMPARE_PLOTS, trace_label="|attitude error| per axis [deg]",
+                summary_metrics=campaign.SUMMARY_METRICS)
 
 
 def record(t, x, ref, u, applied, A_hat, B_hat, A_true, B_true, measured, diagnostics, meta) -> RunRecord:

@@ -16,10 +16,11 @@ from typing import Dict, List, Sequence
 
 import numpy as np
 
-from smrac_ros.campaign.metrics import flat_metrics, metric_names, passes
+from smrac_ros.campaign.metrics import metric_names, passes, system_row
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.aircraft.batched import run_batched, sampled_member, trace_stride
+from smrac_ros.systems import run_system, system_of
+from smrac_ros.systems.loop import trace_stride
 
 ENGINES = ("batched", "sampled")
 # the envelope: per trace sample and axis, a histogram of |attitude error| over log-spaced bins
@@ -28,10 +29,19 @@ ENGINES = ("batched", "sampled")
 ENVELOPE_EDGES = np.concatenate([[0.0], np.geomspace(1e-3, 180.0, 520)])
 
 
-def _metrics(scenarios: Sequence[Scenario], engine: str) -> List[dict]:
-    if engine == "batched":
-        return run_batched(scenarios, keep="metrics")
-    return [sampled_member(sc, "metrics") for sc in scenarios]     # member by member, through run_sampled
+def member_results(scenarios: Sequence[Scenario], engine: str = "batched") -> List[dict]:
+    """Each member's {"row", "status", "trace"}: its system's own batch (``System.run_members``), or one
+    member at a time in the loop, its row from ``System.record_metrics`` and its trace the error."""
+    system = system_of(scenarios[0])
+    if system.run_members is not None:
+        return system.run_members(scenarios, engine)
+    out = []
+    for sc in scenarios:
+        member = system_of(sc)
+        rec = run_system(member, sc)
+        out.append({"row": system_row(member, rec), "status": rec.meta["status"],
+                    "trace": rec.error[::trace_stride(sc.dt_ns * 1e-9)][:, None]})
+    return out
 
 
 def envelope_counts(traces: np.ndarray) -> np.ndarray:
@@ -46,34 +56,6 @@ def envelope_counts(traces: np.ndarray) -> np.ndarray:
     return counts.reshape(T, axes, n_bins)
 
 
-def _system_members(spec: CampaignSpec, indices: List[int], t0: float) -> dict:
-    """``run_members`` for a system other than the aircraft: each member through ``run_system``."""
-    from smrac_ros.campaign.metrics import system_row
-    from smrac_ros.systems import run_system, system_of
-    scenarios = spec.member_scenarios(indices)
-    base = spec.base()
-    stride = trace_stride(base.dt_ns * 1e-9)
-    T = base.steps // stride + 1
-    names = metric_names(base)
-    cols: Dict[str, list] = {"member": indices}
-    cols.update(spec.draw_columns(scenarios))
-    rows, statuses = [], []
-    traces = np.full((len(scenarios), T, 1), np.nan)
-    for j, sc in enumerate(scenarios):
-        system = system_of(sc)
-        rec = run_system(system, sc)
-        rows.append(system_row(system, rec))
-        statuses.append(rec.meta["status"])
-        tr = rec.error[::stride][:T]
-        traces[j, :len(tr), 0] = tr
-    cols["status"] = statuses
-    cols["passed"] = [passes(row, spec.criteria) for row in rows]
-    for name in names:
-        cols[name] = [row[name] for row in rows]
-    return {"columns": cols, "envelope": envelope_counts(traces), "dt": base.dt_ns * 1e-9,
-            "elapsed_s": time.perf_counter() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
-
-
 def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") -> dict:
     """Run members ``indices`` of the campaign; their table columns and envelope counts.
 
@@ -86,22 +68,20 @@ def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") 
     t0 = time.perf_counter()
     spec = CampaignSpec.from_payload(payload)
     indices = [int(i) for i in indices]
-    from smrac_ros.systems import is_generic
-    if is_generic(spec.base()):
-        return _system_members(spec, indices, t0)
     scenarios = spec.member_scenarios(indices)
-    results = _metrics(scenarios, engine)
-    rows = [flat_metrics(r) for r in results]
+    results = member_results(scenarios, engine)
+    rows = [r["row"] for r in results]
     cols: Dict[str, list] = {"member": indices}
     cols.update(spec.draw_columns(scenarios))
     cols["status"] = [r["status"] for r in results]
     cols["passed"] = [passes(row, spec.criteria) for row in rows]
-    for name in metric_names():
+    for name in metric_names(spec.base()):
         cols[name] = [row[name] for row in rows]
     T = spec.base().steps // trace_stride(spec.base().dt_ns * 1e-9) + 1
-    traces = np.full((len(results), T, 3), np.nan)       # a dispersed duration: cut or padded to the base's
+    axes = results[0]["trace"].shape[1] if results else 1
+    traces = np.full((len(results), T, axes), np.nan)       # a dispersed duration: cut or padded to the base's
     for row, r in zip(traces, results):
-        tr = r["attitude_trace_deg"][:T]
+        tr = r["trace"][:T]
         row[:len(tr)] = tr
     return {"columns": cols, "envelope": envelope_counts(traces), "dt": scenarios[0].dt_ns * 1e-9,
             "elapsed_s": time.perf_counter() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
@@ -145,8 +125,8 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
         iterations += 1
         todo = sorted({(j, int(mid)) for _, j, mid in jobs if (j, int(mid)) not in seen})
         scenarios = [Scenario.from_flat(base[j].values, {key: base[j][key] + mid}) for j, mid in todo]
-        for jm, r in zip(todo, _metrics(scenarios, engine)):
-            seen[jm] = (r["status"] == "ok", passes(flat_metrics(r), spec.criteria))
+        for jm, r in zip(todo, member_results(scenarios, engine)):
+            seen[jm] = (r["status"] == "ok", passes(r["row"], spec.criteria))
         runs += len(todo)
         for kind, j, mid in jobs:
             ok, passed = seen[(j, int(mid))]

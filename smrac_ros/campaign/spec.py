@@ -292,11 +292,11 @@ class CampaignSpec:
             raise CampaignError(f"campaign.overrides.{exc}") from None
         runs = _int(c, "runs", 100, 1, 10_000_000) if runs is None else _check_int("--runs", runs, 1, 10_000_000)
         from smrac_ros.campaign.metrics import metric_names
-        from smrac_ros.systems import is_generic
+        from smrac_ros.systems import system_of
         spec = cls(name=_str(c, "name", Path(source).stem), base_source=" + ".join(layers), base_values=dict(base.values),
                    overrides=dict(overrides), runs=runs, master_seed=_int(c, "master_seed", 0, 0, 2**63 - 1),
                    sampler=_choice(c, "sampler", "random", SAMPLERS), dimensions=[], criteria=[],
-                   rank_by=_str(c, "rank_by", metric_names(base)[2] if is_generic(base) else "all.attitude.peak"), worst_k=_int(c, "worst_k", 5, 0, 1000),
+                   rank_by=_str(c, "rank_by", system_of(base).rank_by or metric_names(base)[2]), worst_k=_int(c, "worst_k", 5, 0, 1000),
                    tdm_max_extra_steps=_int(c, "tdm_max_extra_steps", 40, 1, 10000),
                    chunk_size=_int(c, "chunk_size", 0, 0, 1_000_000), source_text=text)
         spec.dimensions = _dimensions(doc.get("dispersions") or {}, spec.base())

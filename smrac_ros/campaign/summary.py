@@ -115,12 +115,9 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
     passed = np.array(table.column("passed").to_pylist(), dtype=bool)
-    shown = ["all.attitude.peak", "all.rate.peak", "all.air_data.peak", "all.attitude.rms", "level_out.attitude.final",
-             "sigma_min_B_hat_min", "B_hat_norm_max", "A_hat_norm_max", "saturation_time_s.elevator"]
-    from smrac_ros.systems import is_generic, system_of
-    system = system_of(spec.base()) if is_generic(spec.base()) else None
-    if system is not None:                   # another system: its own metrics
-        shown = list(system.metric_keys)
+    from smrac_ros.systems import system_of
+    system = system_of(spec.base())
+    shown = list(system.summary_metrics or system.metric_keys)
     in_control = _col(table, "departed") == 0
     fig, axes = plt.subplots(3, 3, figsize=(12, 9))
     for ax, name in zip(axes.ravel(), shown):

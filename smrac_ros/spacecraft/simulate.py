@@ -15,7 +15,7 @@ from typing import Dict
 
 import numpy as np
 
-from smrac_ros.scenario import SPACECRAFT_SCHEMA, Scenario, ScenarioError
+from smrac_ros.scenario import SPACECRAFT_LAWS, SPACECRAFT_SCHEMA, Scenario, ScenarioError
 from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.controller import SpacecraftController
@@ -126,7 +126,7 @@ SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"
                 input_name="torque", input_labels=("torque_1", "torque_2", "torque_3"),
                 build=run_objects, error=error_deg, error_unit="deg", reads=READS, configure=_configure,
                 describe=lambda sc: describe(sc),
-                metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS,
+                metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS, laws=SPACECRAFT_LAWS,
                 write_report=lambda *a: _report().write_report(*a), print_summary=lambda *a: _report().print_summary(*a))
 
 

@@ -96,6 +96,14 @@ def departure_index(rec: RunRecord, departure: float) -> Optional[int]:
     return int(np.argmax(bad)) if bad.any() else None
 
 
+TRACE_PERIOD_S = 0.1        # a campaign's error traces: one sample every 0.1 s
+
+
+def trace_stride(dt: float) -> int:
+    """Control steps between two samples of a campaign's error trace."""
+    return max(1, int(round(TRACE_PERIOD_S / dt)))
+
+
 STEP_FIELDS = ("t", "x", "eta", "ref", "u", "applied", "A_hat", "B_hat", "error", "measured", "diagnostics")
 
 

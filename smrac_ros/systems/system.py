@@ -100,6 +100,32 @@ class System:
     reference_extra : tuple of str
         The labels of what its reference sample's vector carries after sigma_r, omega_r and
         omega_r_dot (``as_vector()``; the aircraft's trim surfaces and alpha_r, beta_r).
+    laws : tuple of str
+        The ``controller.law`` values it flies (``campaign --compare`` knows these).
+    rank_by : str
+        The metric that ranks a campaign's worst members by default (default: the first of
+        ``metric_keys``).
+    run_members : callable, optional
+        ``run_members(scenarios, engine) -> [{"row", "status", "trace"}]``: a campaign's members, each
+        with its metrics row (``departed``, ``departure_time_s`` and ``metric_keys``), its status and
+        its error trace (T, axes) sampled every ``smrac_ros.systems.loop.trace_stride`` steps;
+        the system's batched engine (default: one member at a time in the loop, ``System.record_metrics``).
+    batches : callable, optional
+        ``batches(scenario) -> bool``: its ``run_members`` steps this scenario's members together.
+    compare_columns : tuple of (str, str)
+        The (row key, metric) pairs of its row in a comparison of laws (default: each metric as itself).
+    compare_markdown : callable, optional
+        ``compare_markdown(result, resilience_lines, fault_time_s) -> lines``: its comparison's table
+        (default: each metric's median, 99th percentile and worst member).
+    fault_cases : dict
+        The fault cases ``campaign --compare`` flies, name -> scenario overrides (at
+        ``smrac_ros.campaign.compare.FAULT_TIME_S``), and ``fault_metric`` the metric their rows report.
+    compare_plots : tuple of (str, str)
+        The (metric, axis label) pairs of a comparison's distribution figure (default: its first four metrics).
+    trace_label : str
+        What its campaign trace is, for the envelope figures (default: ``|<name> error| [<error_unit>]``).
+    summary_metrics : tuple of str
+        The metrics a campaign's summary figure shows (default: ``metric_keys``).
     write_report, print_summary : callable, optional
         ``write_report(records, names, out) -> summary`` and ``print_summary(summary, tool, out)``:
         the system's own report of runs (``report``, ``run_all``; default: the class's,
@@ -128,8 +154,23 @@ class System:
     metric_keys: Tuple[str, ...] = ("peak_error", "track_rms", "final_error", "peak_input", "B_error_initial",
                                     "B_error_final")
     reference_extra: Tuple[str, ...] = ()
+    laws: Tuple[str, ...] = ("smrac", "dynamic_inversion")
+    rank_by: str = ""
+    run_members: Optional[Callable[..., list]] = None
+    batches: Optional[Callable[[Any], bool]] = None
+    compare_columns: Tuple[Tuple[str, str], ...] = ()
+    compare_markdown: Optional[Callable[..., list]] = None
+    fault_cases: Dict[str, dict] = field(default_factory=dict)
+    fault_metric: str = ""
+    compare_plots: Tuple[Tuple[str, str], ...] = ()
+    trace_label: str = ""
+    summary_metrics: Tuple[str, ...] = ()
     write_report: Optional[Callable[..., Dict[str, dict]]] = None
     print_summary: Optional[Callable[..., None]] = None
+
+    def metric_names(self) -> Tuple[str, ...]:
+        """A campaign's metric columns: ``departed``, ``departure_time_s`` and ``metric_keys``."""
+        return ("departed", "departure_time_s") + tuple(self.metric_keys)
 
     def record_metrics(self, rec: "RunRecord") -> Dict[str, object]:
         """The numbers of one run: ``metrics(rec)``, or the class's own (``smrac_ros.systems.metrics``)."""

@@ -37,10 +37,9 @@ from smrac_ros.campaign.metrics import severity
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
-from smrac_ros.scenario import LAW_CHOICES, SPACECRAFT_LAWS, ScenarioError, check_field, fields_of, keys_read, parse_overrides, shipped_config
+from smrac_ros.scenario import ScenarioError, check_field, fields_of, keys_read, parse_overrides, shipped_config
 from smrac_ros.errors import exits_on_setup_error
-from smrac_ros.aircraft.batched import vectorised
-from smrac_ros.systems import is_generic, system_of
+from smrac_ros.systems import system_of
 
 CONNECT_TIMEOUT_S = 5.0
 TASK_RETRIES = 3
@@ -197,7 +196,8 @@ def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "
     """
     if spec.chunk_size:
         return spec.chunk_size
-    if engine_name == "sampled" or is_generic(spec.base()) or not vectorised(spec.base()):
+    system = system_of(spec.base())
+    if engine_name == "sampled" or system.batches is None or not system.batches(spec.base()):
         return max(1, math.ceil(todo / (workers * PER_MEMBER_TASKS)))
     tasks = workers * math.ceil(todo / (workers * MAX_CHUNK))
     return max(MIN_CHUNK, math.ceil(todo / tasks))
@@ -286,7 +286,7 @@ def finish(spec: CampaignSpec, store: CampaignStore, complete: bool, facts: dict
         extra["worst"] = worst_members(spec, table, store.root / "worst")
     summary = finite_or_none(summarize(spec, table, complete, extra))
     if complete:
-        from smrac_ros.aircraft.batched import trace_stride
+        from smrac_ros.systems.loop import trace_stride
         dt = spec.base().dt_ns * 1e-9
         summary["plots"] = [str(p.relative_to(store.root)) for p in
                             plots(spec, table, store.envelope(), trace_stride(dt) * dt, store.root / "plots")]
@@ -392,10 +392,10 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
     ``comparison.md`` and ``plots/`` the comparison.
     """
     from smrac_ros.campaign import compare
-    from smrac_ros.aircraft.batched import trace_stride
+    from smrac_ros.systems.loop import trace_stride
     result = {"campaign": spec.name, "members": spec.runs, "laws": {}, "faults": {}, "resilience": None}
-    system = system_of(spec.base()) if is_generic(spec.base()) else None
-    if system is not None:
+    system = system_of(spec.base())
+    if system.compare_markdown is None:          # the class's table names the system and its metrics
         result.update(system=system.name, metric_keys=list(system.metric_keys))
     tables, envelopes = {}, {}
     for law in laws:
@@ -411,14 +411,14 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
         envelopes[law] = store.envelope()
         result["laws"][law] = compare.law_row(tables[law], base=spec.base())
     if faults:
-        for case, over in compare.FAULT_CASES.items():
+        for case, over in system.fault_cases.items():
             result["faults"][case] = {}
             for law in laws:
                 folder = root / law / "faults" / case.replace(" ", "_").replace("%", "pct").replace(",", "")
                 _sub, table, _facts = run_variant(
                     spec, dict(over, **{"controller.law": law, "faults.time_s": compare.FAULT_TIME_S}),
                     f"{spec.name}.{law}.{case}", folder, resume, engine, progress, engine_name, f"{law}, {case}")
-                result["faults"][case][law] = compare.fault_row(table)
+                result["faults"][case][law] = compare.fault_row(table, system.fault_metric)
     if resilience:
         key, values = resilience
         res = {"key": key, "values": values, "runs": spec.runs, "laws": {}}
@@ -433,13 +433,11 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
                                "passed": int(sum(t.column("passed").to_pylist()))})
             res["laws"][law] = points
         result["resilience"] = res
-    compare.write(root, result)
+    compare.write(root, result, system)
     dt = spec.base().dt_ns * 1e-9
     result["plots"] = [str(p.relative_to(root)) for p in
-                       compare.plots(root, tables, envelopes, trace_stride(dt) * dt, result["resilience"],
-                                     result.get("metric_keys", ()),
-                                     f"|{system.name} error| [{system.error_unit}]" if system else "")]
-    compare.write(root, result)
+                       compare.plots(root, tables, envelopes, trace_stride(dt) * dt, result["resilience"], system)]
+    compare.write(root, result, system)
     return result
 
 
@@ -455,6 +453,12 @@ def _interrupt(signum, frame):
 def _check_stop() -> None:
     if _STOP.is_set():
         raise KeyboardInterrupt
+
+
+def _laws_of_the_shipped_systems() -> str:
+    """``the aircraft's: smrac, ...; the spacecraft's: ...`` (each shipped System's ``laws``)."""
+    from smrac_ros.systems.registry import SHIPPED, shipped
+    return "; ".join(f"the {name}'s: {', '.join(shipped(name).laws)}" for name in SHIPPED)
 
 
 @exits_on_setup_error("campaign")
@@ -476,8 +480,8 @@ def main(argv=None) -> int:
                     help="key:=value override of the base scenario (as run_all -p)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--compare", metavar="LAW,LAW,...", help="fly the same members (same draws, same noise) under "
-                    f"each of these laws (the aircraft's: {', '.join(LAW_CHOICES)}; the spacecraft's: "
-                    f"{', '.join(SPACECRAFT_LAWS)}; a plug-in's: smrac, dynamic_inversion): their campaigns, both time-delay "
+                    f"each of these laws ({_laws_of_the_shipped_systems()}; a plug-in's: its System.laws): "
+                    "their campaigns, both time-delay "
                     "margins (input delay, sensor latency), the fault cases and a sweep (--resilience, default "
                     "perturbation.fraction=0.1,...,0.6); one table (comparison.md) and one set of figures")
     ap.add_argument("--no-margins", action="store_true", help="with --compare: skip the two margins")
@@ -503,9 +507,11 @@ def main(argv=None) -> int:
                 sys.stdout.write(text)
             return 0
         compare_laws = None
-        generic = is_generic(spec.base())
-        if generic and args.time_delay_margin:
-            raise CampaignError(f"--time-delay-margin: the margins delay the aircraft's actuators and sensors; "
+        system = system_of(spec.base())
+        # the margins delay the system's input and its sensors; a system that reads neither has none
+        has_margins = {"actuators.delay_steps", "sensors.latency_steps"} <= keys_read(spec.base().values)
+        if not has_margins and args.time_delay_margin:
+            raise CampaignError(f"--time-delay-margin: the margins delay a system's actuators and sensors; "
                                 f"system {system_of(spec.base()).name} has neither")
         if args.compare is not None:
             from smrac_ros.campaign.compare import parse_laws
@@ -555,9 +561,9 @@ def main(argv=None) -> int:
         print(f"campaign {spec.name}: {spec.runs} members on {engine.describe()} -> {root}", file=sys.stderr)
         progress = not args.no_progress
         if compare_laws:
-            # the margins and the fault cases act on the aircraft's actuators: another system has none
             out = run_compare(spec, compare_laws, root, engine, progress, args.engine, args.resume,
-                              not (args.no_margins or generic), not (args.no_faults or generic), sweep)
+                              has_margins and not args.no_margins, bool(system.fault_cases) and not args.no_faults,
+                              sweep)
             sys.stdout.write((root / "comparison.md").read_text())
             print(f"campaign: comparison in {root} (comparison.md, comparison.json, plots/, one folder per law)")
             return 0
