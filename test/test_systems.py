@@ -3,6 +3,7 @@
 the package; its keys are validated like ours; a bad plug-in is named in one line."""
 import json
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -75,6 +76,26 @@ def test_a_plugins_keys_are_checked_by_name_and_unknown_keys_refused():
 def test_a_bad_plugin_is_named_in_one_line(spec, message):
     with pytest.raises(SystemPluginError, match=message):
         load_module_system(spec)
+
+
+def test_a_plugin_whose_build_fails_is_named_in_one_line_by_every_tool(tmp_path, capsys):
+    config = tmp_path / "broken.yaml"
+    config.write_text(Path(_yaml(tmp_path / "a.yaml", "broken", True)).read_text().replace(
+        "support.pointmass_system:pointmass", "support.pointmass_system:broken"))
+    want = "system pointmass (support.pointmass_system:broken): build failed: ZeroDivisionError: division by zero"
+    assert simulate.main(["--config", str(config), "--output", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert want in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    from smrac_ros.tools import campaign, run_all
+    assert run_all.main(["--config", str(config), "--output", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert want in err and "Traceback" not in err
+    spec = tmp_path / "campaign.yaml"
+    spec.write_text(f"campaign: {{name: broken, base: {config}, runs: 2}}\ndispersions: {{}}\n"
+                    "criteria:\n  - {metric: departed, max: 0}\n")
+    assert campaign.main(["--config", str(spec), "--workers", "0", "--no-progress", "--output", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert want in err and "Traceback" not in err
 
 
 def test_the_shipped_systems_are_unchanged_by_the_plugin_keys():

@@ -302,7 +302,7 @@ class CampaignSpec:
         spec.dimensions = _dimensions(doc.get("dispersions") or {}, spec.base())
         spec.criteria = _criteria(doc.get("criteria") or [], spec.base())
         if spec.rank_by not in metric_names(spec.base()):
-            raise CampaignError(f"campaign.rank_by: unknown metric {spec.rank_by!r} (known: smrac_ros.campaign.metrics)")
+            raise CampaignError(f"campaign.rank_by: unknown metric {spec.rank_by!r} ({_known_metrics(spec.base())})")
         spec.member_scenarios([1] if spec.runs > 1 else [0])        # a first member must validate
         return spec
 
@@ -448,6 +448,15 @@ def _probe(fld, v, where) -> None:
         raise CampaignError(f"{where}: {v!r} is outside [{fld.low}, {fld.high}] (the range of {fld.key})")
 
 
+def _known_metrics(base: Scenario) -> str:
+    """What a hint lists of the metrics of ``base``'s system: all of them, or the first few of many."""
+    from smrac_ros.campaign.metrics import metric_names
+    from smrac_ros.systems import system_of
+    names = metric_names(base)
+    shown = ", ".join(names if len(names) <= 12 else names[:12] + ["..."])
+    return f"system {system_of(base).name}'s metrics: {shown}"
+
+
 def _criteria(items: Any, base: Scenario) -> List[Criterion]:
     from smrac_ros.campaign.metrics import metric_names
     if not isinstance(items, list):
@@ -462,7 +471,7 @@ def _criteria(items: Any, base: Scenario) -> List[Criterion]:
         if extra:
             raise CampaignError(f"{where}.{sorted(extra)[0]}: unknown (a criterion has metric, min, max)")
         if item["metric"] not in known:
-            raise CampaignError(f"{where}.metric: unknown metric {item['metric']!r} (known: smrac_ros.campaign.metrics)")
+            raise CampaignError(f"{where}.metric: unknown metric {item['metric']!r} ({_known_metrics(base)})")
         if "min" not in item and "max" not in item:
             raise CampaignError(f"{where}: needs min or max")
         low = _number(f"{where}.min", item["min"]) if "min" in item else None

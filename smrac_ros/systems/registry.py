@@ -5,8 +5,10 @@ so no module of the stack imports a system."""
 from __future__ import annotations
 
 import importlib
+from dataclasses import replace
 from typing import Dict
 
+from smrac_ros.errors import ScenarioError, SetupError
 from smrac_ros.systems.system import System, SystemPluginError
 
 
@@ -44,7 +46,25 @@ def load_module_system(spec: str) -> System:
     for f in system.fields:
         if not f.key.startswith(system.name + "."):
             raise SystemPluginError(f"system.module: {spec}: its key {f.key!r} must start with {system.name + '.'!r}")
-    return system
+    return replace(system, build=_guarded(system.build, system.name, spec))
+
+
+def _guarded(build, name: str, spec: str):
+    """``build``, with whatever a system's own code raises turned into one line naming the system and the
+    error (the tools print it and exit 2), but a ``ScenarioError`` (which names its key) and a
+    ``SetupError`` (the machine's, exit 1)."""
+    if getattr(build, "guarded", False):
+        return build
+
+    def guarded_build(sc):
+        try:
+            return build(sc)
+        except (ScenarioError, SetupError):
+            raise
+        except Exception as exc:              # the system's code: one line, not a traceback
+            raise SystemPluginError(f"system {name} ({spec}): build failed: {type(exc).__name__}: {exc}") from None
+    guarded_build.guarded = True
+    return guarded_build
 
 
 def system_of(sc) -> System:

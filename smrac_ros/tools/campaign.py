@@ -600,6 +600,11 @@ def main(argv=None) -> int:
     except CampaignError as exc:        # a sub-campaign of --compare or --resilience refused (its --resume)
         print(f"campaign: {exc}", file=sys.stderr)
         return 2
+    except ScenarioError as exc:        # a member the system cannot build (its cross-field checks, or its own code)
+        print(f"campaign: {exc}", file=sys.stderr)
+        if store is not None:
+            finish(spec, store, False, {"failed": str(exc)}, worst=False)
+        return 2
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

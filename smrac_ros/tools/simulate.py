@@ -46,8 +46,12 @@ def main(argv=None) -> int:
     except OutputError as exc:
         print(f"simulate: {exc}", file=sys.stderr)
         return 2
-    system = system_of(scenarios[0])
-    records = [run_sampled(sc) for sc in scenarios]
+    try:
+        system = system_of(scenarios[0])
+        records = [run_sampled(sc) for sc in scenarios]
+    except ScenarioError as exc:             # a cross-field check of the system's build, or its own code failing
+        print(f"simulate: {exc}", file=sys.stderr)
+        return 2
     summary = write(system, records, [sc["scenario.name"] for sc in scenarios], out)
     show(system, summary, "simulate", out)
     return 0

@@ -86,3 +86,13 @@ def pointmass() -> System:
                 Field("pointmass.initial_offset_m", "floats", [1.0, -1.0, 0.5], "Start off the reference [m]",
                       -1e3, 1e3, 3),
                 Field("pointmass.force_max_n", "float", 50.0, "Force limit per axis [N]", 1e-6, 1e6)))
+
+
+def broken() -> System:
+    """The point mass with a ``build`` that fails in the plug-in's own code (``system.module:
+    support.pointmass_system:broken``): the tools name it in one line."""
+    from dataclasses import replace
+
+    def build_fails(sc):
+        return 1 / 0
+    return replace(pointmass(), build=build_fails)
