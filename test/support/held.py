@@ -110,7 +110,7 @@ def record_entry(rec, names=None, meta_keys=META) -> dict:
 
 def sampled(name: str, names=None, meta_keys=META) -> dict:
     from smrac_ros.scenario import Scenario
-    from smrac_ros.sim.sampled import run_sampled
+    from smrac_ros.systems import run_sampled
     return record_entry(run_sampled(Scenario.from_yaml(REPO / "config" / name)), names, meta_keys)
 
 
