@@ -26,13 +26,12 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.aircraft.campaign import PHASES
+from smrac_ros.aircraft.report import PHASES
 from smrac_ros.aircraft.build import AircraftObjects, build, gains, reference_key
 from smrac_ros.aircraft.batch_kernel import (accumulate_step, accumulate_surfaces, actuator_stages, command_terms,
                                           rls_rows_step, second_order_step)
 from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
-from smrac_ros.aircraft import system as airframe
-from smrac_ros.aircraft.system import departed
+from smrac_ros.aircraft import adapters as airframe
 from smrac_ros.systems import RunRecord, run_sampled
 from smrac_ros.systems.loop import TRACE_PERIOD_S, trace_stride  # noqa: F401  (the traces' period)
 
@@ -760,7 +759,7 @@ class _Batch:
         for k in range(steps + 1):
             t = k * self.dt_ns * 1e-9
             x, ref = self.x.copy(), self.refs[k]
-            out = departed(x, ref[:, 0:3], self.limit) & self.alive
+            out = ac.departed(x, ref[:, 0:3], self.limit) & self.alive
             if out.any():
                 # frozen: its record ends here; the arrays go on with harmless finite values
                 ends[index[out]], departure[index[out]] = k, t

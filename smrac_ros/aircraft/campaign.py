@@ -33,8 +33,8 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from smrac_ros.aircraft.model import SURFACE_LABELS
+from smrac_ros.aircraft.report import PHASES
 
-PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")     # aircraft.report.phases
 GROUPS = {"attitude": ("phi", "theta", "psi"), "rate": ("p", "q", "r"), "air_data": ("alpha", "beta")}
 STATS = ("peak", "rms", "final")
 SURFACES = SURFACE_LABELS
@@ -87,6 +87,12 @@ def flat_metrics(m: dict) -> Dict[str, float]:
     row["last_2s.attitude.peak"] = m["last_attitude_peak_deg"]
     row["B_hat_error_initial"], row["B_hat_error_final"] = m["B_hat_error_fro"]
     return row
+
+
+def batches(sc) -> bool:
+    """True when the batch steps ``sc``'s members together (``smrac_ros.aircraft.batched.vectorised``)."""
+    from smrac_ros.aircraft.batched import vectorised
+    return vectorised(sc)
 
 
 def run_members(scenarios: Sequence, engine: str = "batched") -> List[dict]:

@@ -393,3 +393,13 @@ def _float_rk4(params: AircraftParams):
             b += h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
         return [phi, theta, psi, p, q, r, alpha, b]
     return step
+
+
+def departed(x, sigma_r, limit_rad: float):
+    """Loss of control: the state is non-finite or an attitude error exceeds ``limit_rad``.
+
+    ``x`` (..., 8 or 6) and ``sigma_r`` (..., 3): one step, or a record's steps at once.
+    """
+    with np.errstate(invalid="ignore"):
+        inside = np.all(np.isfinite(x), axis=-1) & (np.max(np.abs(x[..., 0:3] - sigma_r), axis=-1) <= limit_rad)
+    return ~inside

@@ -13,6 +13,7 @@ from typing import Dict, List, Sequence
 
 import numpy as np
 
+PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")     # ``phases``, in table order
 ERROR_LABELS = ("phi", "theta", "psi", "p", "q", "r", "alpha", "beta")
 ERROR_UNITS = ("deg", "deg", "deg", "deg/s", "deg/s", "deg/s", "deg", "deg")
 

@@ -2,123 +2,23 @@
 as every other system is (``smrac_ros.systems.registry.SHIPPED``).
 
 The class's loop sees x = (sigma, omega) = (phi, theta, psi, p, q, r), eta = (alpha, beta) and the
-input the three surfaces [rad]. The airplane's own objects (``smrac_ros.aircraft.build``: the
-8-state plant with its actuators, the sensors, the laws, the held-input reference) keep their
-8-state vector; the small adapters here give the loop its view of them, number for number.
+input the three surfaces [rad] (``smrac_ros.aircraft.adapters``); its campaigns report what
+``smrac_ros.aircraft.campaign`` says, its runs what ``smrac_ros.aircraft.report`` does.
 """
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
-from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft import campaign
+from smrac_ros.aircraft import model as ac
+from smrac_ros.aircraft.adapters import (FIRST_ETA, AirframeLaw, AirframePlant, AirframeSensors,  # noqa: F401
+                                         attitude_error_deg, describe, record, run_objects)
 from smrac_ros.scenario import AIRCRAFT_READS, LAW_CHOICES
-from smrac_ros.systems.system import RunObjects, RunRecord, System
-
-FIRST_ETA = 6        # the airplane's state vector: sigma (3), omega (3), then eta = alpha, beta
-
-
-def departed(x, sigma_r, limit_rad: float):
-    """Loss of control: the state is non-finite or an attitude error exceeds ``limit_rad``.
-
-    ``x`` (..., 8 or 6) and ``sigma_r`` (..., 3): one step, or a record's steps at once.
-    """
-    with np.errstate(invalid="ignore"):
-        inside = np.all(np.isfinite(x), axis=-1) & (np.max(np.abs(x[..., 0:3] - sigma_r), axis=-1) <= limit_rad)
-    return ~inside
-
-
-def attitude_error_deg(x, ref_vector) -> float:
-    """The error of one step: the largest Euler-angle error [deg] (what ``scenario.departure_deg`` bounds)."""
-    return math.degrees(float(np.max(np.abs(np.asarray(x[0:3]) - ref_vector[0:3]))))
-
-
-class AirframePlant:
-    """The airplane's plant (structured or JSBSim) as the loop sees it: x = sigma, omega; eta = alpha, beta;
-    applied = the surface positions."""
-
-    def __init__(self, plant) -> None:
-        self.inner = plant
-
-    @property
-    def eta(self) -> np.ndarray:
-        return self.inner.x[FIRST_ETA:].copy()
-
-    @property
-    def applied(self) -> np.ndarray:
-        return self.inner.surfaces
-
-    def step(self, u, dt: float) -> np.ndarray:
-        self.inner.step(u, dt)
-        return self.inner.x[0:FIRST_ETA].copy()
-
-    def last_command(self, u, dt: float) -> None:
-        """The command stamped at the end of the run: the actuators take it (no step follows)."""
-        self.inner.actuate(u, dt)
-
-
-class AirframeSensors:
-    """The airplane's sensors (``smrac_ros.aircraft.sensors.Sensors``) over the class's (x, eta, applied)."""
-
-    def __init__(self, sensors) -> None:
-        self.inner = sensors
-
-    def measure(self, x, eta, applied):
-        seen, applied_seen = self.inner.measure(np.concatenate([x, eta]), applied)
-        return seen[0:FIRST_ETA], seen[FIRST_ETA:], applied_seen
-
-
-class AirframeLaw:
-    """One of the airplane's laws (``smrac_ros.aircraft.build.controller``) over the class's (x, eta)."""
-
-    def __init__(self, controller) -> None:
-        self.inner = controller
-
-    @property
-    def estimates(self):
-        return self.inner.estimates
-
-    def command(self, x, eta, ref) -> np.ndarray:
-        return self.inner.command(np.concatenate([x, eta]), ref)
-
-    def step_estimates(self, dt: float, u, applied=None) -> None:
-        self.inner.step_estimates(dt, u, applied)
-
-    def diagnostics(self) -> np.ndarray:
-        return self.inner.diagnostics()
-
-
-def run_objects(sc, cache=None, objects=None) -> RunObjects:
-    """The run as the class's loop takes it: ``smrac_ros.aircraft.build.build(sc, cache)``'s objects
-    (or ``objects``, already built) behind the adapters; ``own`` keeps them."""
-    if objects is None:
-        from smrac_ros.aircraft.build import build
-        objects = build(sc, cache)
-    o = objects
-    return RunObjects(AirframePlant(o.plant), o.maneuver, AirframeLaw(o.controller), o.plant.x[0:FIRST_ETA].copy(),
-                      ac.a_matrix(o.truth), ac.b_matrix(o.truth), sensors=AirframeSensors(o.sensors), own=o,
-                      meta={"roll_out_start": o.maneuver.roll_out_start})
+from smrac_ros.systems.system import System
 
 
 def _configure(system: System, sc) -> System:
     from dataclasses import replace
     return replace(system, departure=sc["scenario.departure_deg"])
-
-
-def describe(sc) -> dict:
-    """What a record's ``meta`` says of the run besides the loop's: the limit its status was judged on,
-    and the maneuver's roll-in (with the objects' roll-out time, the report's phases)."""
-    return {"departure_deg": sc["scenario.departure_deg"], "roll_in_start": sc["maneuver.roll_in_start"],
-            "roll_duration": sc["maneuver.roll_duration"]}
-
-
-def _batched():
-    """smrac_ros.aircraft.batched (its compiled kernels load on first use)."""
-    from smrac_ros.aircraft import batched
-    return batched
 
 
 def _report():
@@ -135,21 +35,11 @@ SYSTEM = System(name="aircraft", sigma_labels=ac.STATE_LABELS[0:3], omega_labels
                 error_unit="deg", reads=tuple(sorted(AIRCRAFT_READS)), configure=_configure, describe=describe,
                 write_report=lambda *a: _report().write_records(*a), print_summary=lambda *a: _report().print_summary(*a),
                 metric_keys=campaign.METRIC_KEYS, laws=LAW_CHOICES, rank_by="all.attitude.peak",
-                run_members=campaign.run_members, batches=lambda sc: _batched().vectorised(sc),
+                run_members=campaign.run_members, batches=campaign.batches,
                 compare_columns=campaign.COMPARE_COLUMNS, compare_markdown=campaign.compare_markdown,
                 fault_cases=campaign.FAULT_CASES, fault_metric="after_fault.attitude.peak",
                 compare_plots=campaign.COMPARE_PLOTS, trace_label="|attitude error| per axis [deg]",
                 summary_metrics=campaign.SUMMARY_METRICS)
-
-
-def record(t, x, ref, u, applied, A_hat, B_hat, A_true, B_true, measured, diagnostics, meta) -> RunRecord:
-    """The class's record of an airplane's run from its arrays of 8-state rows (``x``: sigma, omega, eta)."""
-    x = np.asarray(x, dtype=float).reshape(len(t), -1)
-    error = np.array([attitude_error_deg(xk, rk) if np.all(np.isfinite(xk[0:FIRST_ETA])) else math.inf
-                      for xk, rk in zip(x, np.asarray(ref).reshape(len(t), -1))])
-    return RunRecord(t=t, x=x[:, 0:FIRST_ETA], eta=x[:, FIRST_ETA:], ref=ref, u=u, applied=applied, A_hat=A_hat,
-                     B_hat=B_hat, A_true=A_true, B_true=B_true, error=error, measured=measured,
-                     diagnostics=diagnostics, meta=meta)
 
 
 def system() -> System:

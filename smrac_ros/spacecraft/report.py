@@ -8,8 +8,12 @@ from typing import Dict, List, Sequence
 
 import numpy as np
 
-from smrac_ros.spacecraft.simulate import metrics
+from smrac_ros import systems
 from smrac_ros.systems import RunRecord
+
+FINAL_WINDOW_S = 10.0          # "final error": the largest error over the last 10 s
+METRIC_KEYS = ("peak_error_deg", "track_rms_deg", "final_error_deg", "peak_torque_nm", "B_error_initial",
+               "B_error_final")
 
 
 def write_report(records: Sequence[RunRecord], names: Sequence[str], out) -> Dict[str, dict]:
@@ -67,3 +71,13 @@ def _figures(records: List[RunRecord], names: Sequence[str], out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "torque.png", dpi=80)
     plt.close(fig)
+
+
+def metrics(rec: RunRecord) -> Dict[str, float]:
+    """The numbers the spacecraft's targets judge, in degrees and N m: the tracking phase's RMS attitude error, the
+    final error (the largest over the last ``FINAL_WINDOW_S``), the peak error, the peak torque
+    command, and ``norm(B_hat - B_true)`` (Frobenius) at the start and the end (``smrac_ros.systems.metrics``)."""
+    m = systems.metrics(rec, rec.meta["track_start"], FINAL_WINDOW_S)
+    return {"status": m["status"], "peak_error_deg": m["peak_error"], "track_rms_deg": m["track_rms"],
+            "final_error_deg": m["final_error"], "peak_torque_nm": m["peak_input"],
+            "B_error_initial": m["B_error_initial"], "B_error_final": m["B_error_final"]}

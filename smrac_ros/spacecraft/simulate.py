@@ -22,13 +22,11 @@ from smrac_ros.spacecraft.controller import SpacecraftController
 from smrac_ros.spacecraft.plant import SpacecraftPlant
 from smrac_ros.systems.gains import GAIN_KEYS, gains
 from smrac_ros.spacecraft.reference import SlewAndTrack
-from smrac_ros import systems
+from smrac_ros.spacecraft import report
+from smrac_ros.spacecraft.report import METRIC_KEYS, metrics
 from smrac_ros.systems import RunObjects, System, RunRecord, run_system
 
 RPM = 2.0 * math.pi / 60.0
-FINAL_WINDOW_S = 10.0          # "final error": the largest error over the last 10 s
-METRIC_KEYS = ("peak_error_deg", "track_rms_deg", "final_error_deg", "peak_torque_nm", "B_error_initial",
-               "B_error_final")
 
 
 @dataclass
@@ -127,18 +125,12 @@ SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"
                 build=run_objects, error=error_deg, error_unit="deg", reads=READS, configure=_configure,
                 describe=lambda sc: describe(sc),
                 metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS, laws=SPACECRAFT_LAWS,
-                write_report=lambda *a: _report().write_report(*a), print_summary=lambda *a: _report().print_summary(*a))
+                write_report=report.write_report, print_summary=report.print_summary)
 
 
 def system() -> System:
     """The spacecraft as the registry loads it (``smrac_ros.systems.registry.SHIPPED``)."""
     return SYSTEM
-
-
-def _report():
-    """smrac_ros.spacecraft.report (its tracking phase's report), imported when a report is made."""
-    from smrac_ros.spacecraft import report
-    return report
 
 
 def run(sc: Scenario) -> RunRecord:
@@ -151,13 +143,3 @@ def run(sc: Scenario) -> RunRecord:
 def describe(sc: Scenario) -> Dict[str, object]:
     """What a record's ``meta`` says of the run besides the loop's (the report reads ``track_start``)."""
     return {"law": sc["controller.law"], "backend": sc["plant.backend"], "track_start": sc["spacecraft.track_start_s"]}
-
-
-def metrics(rec: RunRecord) -> Dict[str, float]:
-    """The numbers the spacecraft's targets judge, in degrees and N m: the tracking phase's RMS attitude error, the
-    final error (the largest over the last ``FINAL_WINDOW_S``), the peak error, the peak torque
-    command, and ``norm(B_hat - B_true)`` (Frobenius) at the start and the end (``smrac_ros.systems.metrics``)."""
-    m = systems.metrics(rec, rec.meta["track_start"], FINAL_WINDOW_S)
-    return {"status": m["status"], "peak_error_deg": m["peak_error"], "track_rms_deg": m["track_rms"],
-            "final_error_deg": m["final_error"], "peak_torque_nm": m["peak_input"],
-            "B_error_initial": m["B_error_initial"], "B_error_final": m["B_error_final"]}

@@ -8,7 +8,7 @@ from typing import Dict, Optional
 
 import numpy as np
 
-from smrac_ros.systems.system import PlantFailure, RunObjects, RunRecord, System
+from smrac_ros.systems.system import PlantFailure, RunObjects, RunRecord, System, metrics  # noqa: F401 (metrics: the class's)
 
 
 class TruthSensors:
@@ -83,12 +83,6 @@ def run_system(system: System, sc, objects: Optional[RunObjects] = None) -> RunR
     return RunRecord(A_true=o.A_true, B_true=o.B_true, meta=meta, **arrays)
 
 
-def run_sampled(sc, objects: Optional[RunObjects] = None) -> RunRecord:
-    """Run the scenario's system (``system_of(sc)``) in the sampled-data loop (:func:`run_system`)."""
-    from smrac_ros.systems.registry import system_of
-    return run_system(system_of(sc), sc, objects)
-
-
 def departure_index(rec: RunRecord, departure: float) -> Optional[int]:
     """Index of the first step whose error passes ``departure`` or whose state is not finite, or None."""
     with np.errstate(invalid="ignore"):
@@ -120,16 +114,3 @@ def within_control(rec: RunRecord, departure: float) -> RunRecord:
     arrays = {k: getattr(rec, k)[:cut] for k in STEP_FIELDS}
     meta = dict(rec.meta, status="diverged", departure_time=float(rec.t[cut]))
     return replace(rec, **arrays, meta=meta)
-
-
-def metrics(rec: RunRecord, track_start: float = 0.0, final_window: float = 10.0) -> Dict[str, object]:
-    """Any system's metrics on its own error: peak, RMS from ``track_start``, final (the largest
-    over the last ``final_window`` s), peak input, and ``norm(B_hat - B_true)`` (Frobenius) at the start and end."""
-    e, t = rec.error, rec.t
-    track = t >= track_start
-    last = t >= t[-1] - final_window
-    return {"status": rec.meta["status"], "peak_error": float(e.max()),
-            "track_rms": float(np.sqrt(np.mean(e[track] ** 2))) if track.any() else float("nan"),
-            "final_error": float(e[last].max()), "peak_input": float(np.abs(rec.u).max()),
-            "B_error_initial": float(np.linalg.norm(rec.B_hat[0] - rec.B_true)),
-            "B_error_final": float(np.linalg.norm(rec.B_hat[-1] - rec.B_true))}

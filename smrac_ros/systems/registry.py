@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import replace
-from typing import Dict
+from typing import Dict, Optional
 
 from smrac_ros.errors import ScenarioError, SetupError
-from smrac_ros.systems.system import System, SystemPluginError
+from smrac_ros.systems.loop import run_system
+from smrac_ros.systems.system import RunObjects, RunRecord, System, SystemPluginError
 
 
 # the shipped systems: ``system.name`` -> the entry point of its System, loaded as a user's plug-in is
@@ -83,3 +84,6 @@ def is_generic(sc) -> bool:
     return bool(sc["system.module"]) or sc["system.name"] != "aircraft"
 
 
+def run_sampled(sc, objects: Optional[RunObjects] = None) -> RunRecord:
+    """Run the scenario's system (``system_of(sc)``) in the sampled-data loop (:func:`run_system`)."""
+    return run_system(system_of(sc), sc, objects)

@@ -174,10 +174,7 @@ class System:
 
     def record_metrics(self, rec: "RunRecord") -> Dict[str, object]:
         """The numbers of one run: ``metrics(rec)``, or the class's own (``smrac_ros.systems.metrics``)."""
-        if self.metrics is not None:
-            return self.metrics(rec)
-        from smrac_ros.systems.loop import metrics
-        return metrics(rec)
+        return self.metrics(rec) if self.metrics is not None else metrics(rec)
 
     @property
     def n(self) -> int:
@@ -250,4 +247,14 @@ class RunRecord:
         return np.concatenate([self.x, self.eta], axis=1)
 
 
-
+def metrics(rec: RunRecord, track_start: float = 0.0, final_window: float = 10.0) -> Dict[str, object]:
+    """Any system's metrics on its own error: peak, RMS from ``track_start``, final (the largest
+    over the last ``final_window`` s), peak input, and ``norm(B_hat - B_true)`` (Frobenius) at the start and end."""
+    e, t = rec.error, rec.t
+    track = t >= track_start
+    last = t >= t[-1] - final_window
+    return {"status": rec.meta["status"], "peak_error": float(e.max()),
+            "track_rms": float(np.sqrt(np.mean(e[track] ** 2))) if track.any() else float("nan"),
+            "final_error": float(e[last].max()), "peak_input": float(np.abs(rec.u).max()),
+            "B_error_initial": float(np.linalg.norm(rec.B_hat[0] - rec.B_true)),
+            "B_error_final": float(np.linalg.norm(rec.B_hat[-1] - rec.B_true))}

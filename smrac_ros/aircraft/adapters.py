@@ -1,0 +1,107 @@
+"""The airplane's objects as the class's loop sees them: x = (sigma, omega) = (phi, theta, psi, p, q,
+r), eta = (alpha, beta), the input the three surfaces [rad].
+
+The airplane's own objects (``smrac_ros.aircraft.build``: the 8-state plant with its actuators, the
+sensors, the laws, the held-input reference) keep their 8-state vector; these small adapters give
+the loop its view of them, number for number, and ``record`` the class's record of 8-state rows.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smrac_ros.aircraft import model as ac
+from smrac_ros.systems.system import RunObjects, RunRecord
+
+FIRST_ETA = 6        # the airplane's state vector: sigma (3), omega (3), then eta = alpha, beta
+
+
+def attitude_error_deg(x, ref_vector) -> float:
+    """The error of one step: the largest Euler-angle error [deg] (what ``scenario.departure_deg`` bounds)."""
+    return math.degrees(float(np.max(np.abs(np.asarray(x[0:3]) - ref_vector[0:3]))))
+
+
+class AirframePlant:
+    """The airplane's plant (structured or JSBSim) as the loop sees it: x = sigma, omega; eta = alpha, beta;
+    applied = the surface positions."""
+
+    def __init__(self, plant) -> None:
+        self.inner = plant
+
+    @property
+    def eta(self) -> np.ndarray:
+        return self.inner.x[FIRST_ETA:].copy()
+
+    @property
+    def applied(self) -> np.ndarray:
+        return self.inner.surfaces
+
+    def step(self, u, dt: float) -> np.ndarray:
+        self.inner.step(u, dt)
+        return self.inner.x[0:FIRST_ETA].copy()
+
+    def last_command(self, u, dt: float) -> None:
+        """The command stamped at the end of the run: the actuators take it (no step follows)."""
+        self.inner.actuate(u, dt)
+
+
+class AirframeSensors:
+    """The airplane's sensors (``smrac_ros.aircraft.sensors.Sensors``) over the class's (x, eta, applied)."""
+
+    def __init__(self, sensors) -> None:
+        self.inner = sensors
+
+    def measure(self, x, eta, applied):
+        seen, applied_seen = self.inner.measure(np.concatenate([x, eta]), applied)
+        return seen[0:FIRST_ETA], seen[FIRST_ETA:], applied_seen
+
+
+class AirframeLaw:
+    """One of the airplane's laws (``smrac_ros.aircraft.build.controller``) over the class's (x, eta)."""
+
+    def __init__(self, controller) -> None:
+        self.inner = controller
+
+    @property
+    def estimates(self):
+        return self.inner.estimates
+
+    def command(self, x, eta, ref) -> np.ndarray:
+        return self.inner.command(np.concatenate([x, eta]), ref)
+
+    def step_estimates(self, dt: float, u, applied=None) -> None:
+        self.inner.step_estimates(dt, u, applied)
+
+    def diagnostics(self) -> np.ndarray:
+        return self.inner.diagnostics()
+
+
+def run_objects(sc, cache=None, objects=None) -> RunObjects:
+    """The run as the class's loop takes it: ``smrac_ros.aircraft.build.build(sc, cache)``'s objects
+    (or ``objects``, already built) behind the adapters; ``own`` keeps them."""
+    if objects is None:
+        from smrac_ros.aircraft.build import build
+        objects = build(sc, cache)
+    o = objects
+    return RunObjects(AirframePlant(o.plant), o.maneuver, AirframeLaw(o.controller), o.plant.x[0:FIRST_ETA].copy(),
+                      ac.a_matrix(o.truth), ac.b_matrix(o.truth), sensors=AirframeSensors(o.sensors), own=o,
+                      meta={"roll_out_start": o.maneuver.roll_out_start})
+
+
+def describe(sc) -> dict:
+    """What a record's ``meta`` says of the run besides the loop's: the limit its status was judged on,
+    and the maneuver's roll-in (with the objects' roll-out time, the report's phases)."""
+    return {"departure_deg": sc["scenario.departure_deg"], "roll_in_start": sc["maneuver.roll_in_start"],
+            "roll_duration": sc["maneuver.roll_duration"]}
+
+
+def record(t, x, ref, u, applied, A_hat, B_hat, A_true, B_true, measured, diagnostics, meta) -> RunRecord:
+    """The class's record of an airplane's run from its arrays of 8-state rows (``x``: sigma, omega, eta)."""
+    x = np.asarray(x, dtype=float).reshape(len(t), -1)
+    error = np.array([attitude_error_deg(xk, rk) if np.all(np.isfinite(xk[0:FIRST_ETA])) else math.inf
+                      for xk, rk in zip(x, np.asarray(ref).reshape(len(t), -1))])
+    return RunRecord(t=t, x=x[:, 0:FIRST_ETA], eta=x[:, FIRST_ETA:], ref=ref, u=u, applied=applied, A_hat=A_hat,
+                     B_hat=B_hat, A_true=A_true, B_true=B_true, error=error, measured=measured,
+                     diagnostics=diagnostics, meta=meta)
