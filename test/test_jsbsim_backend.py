@@ -215,12 +215,15 @@ def test_backend_defaults_put_the_f16_actuators_in_unless_the_scenario_sets_them
 def test_the_plant_nodes_diagnostics_read_either_backend():
     """/diagnostics of plant_node reads the plant's limits (a JSBSim plant has no structured params)."""
     from smrac_ros.ros.diagnostics import OK, WARN, plant_report
+    from smrac_ros.systems import system_of
     for config in ("f16_smrac.yaml", "smrac_actuators.yaml"):
-        plant = build(Scenario.from_yaml(REPO / "config" / config)).plant
-        level, _, values = plant_report(plant, 0.0, 0, False)
-        assert level == OK and values["steps"] == 0
-        plant.surfaces = np.array(plant.surface_max)
-        assert plant_report(plant, 0.0, 0, False)[0] == WARN
+        sc = Scenario.from_yaml(REPO / "config" / config)
+        system = system_of(sc)
+        o = system.build(sc)
+        level, _, values = plant_report(system, o.plant, o.x0, 0.0, 0, False)
+        assert level == OK and values["steps"] == 0 and values["surfaces_rad"]
+        o.own.plant.surfaces = np.array(o.own.plant.surface_max)
+        assert plant_report(system, o.plant, o.x0, 0.0, 0, False)[0] == WARN
 
 
 def test_run_all_in_separate_processes_flies_the_f16_as_the_in_process_simulator(tmp_path):

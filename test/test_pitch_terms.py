@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.estimates import EstimatesFileError, load_estimates, save_estimates
+from smrac_ros.systems.estimates import EstimatesFileError, load_estimates, save_estimates
 from smrac_ros.scenario import Scenario, ScenarioError
 from smrac_ros.aircraft.build import build, known_and_true
 from smrac_ros.aircraft.continuous import run_continuous

@@ -46,6 +46,14 @@ class AirframePlant:
         """The command stamped at the end of the run: the actuators take it (no step follows)."""
         self.inner.actuate(u, dt)
 
+    @property
+    def u_min(self) -> list:
+        return self.inner.surface_min
+
+    @property
+    def u_max(self) -> list:
+        return self.inner.surface_max
+
 
 class AirframeSensors:
     """The airplane's sensors (``smrac_ros.aircraft.sensors.Sensors``) over the class's (x, eta, applied)."""
@@ -77,6 +85,13 @@ class AirframeLaw:
     def diagnostics(self) -> np.ndarray:
         return self.inner.diagnostics()
 
+    @property
+    def diagnostic_labels(self):
+        return self.inner.diagnostic_labels
+
+    def reset_estimates(self) -> None:
+        self.inner.reset_estimates()
+
 
 def run_objects(sc, cache=None, objects=None) -> RunObjects:
     """The run as the class's loop takes it: ``smrac_ros.aircraft.build.build(sc, cache)``'s objects
@@ -87,7 +102,13 @@ def run_objects(sc, cache=None, objects=None) -> RunObjects:
     o = objects
     return RunObjects(AirframePlant(o.plant), o.maneuver, AirframeLaw(o.controller), o.plant.x[0:FIRST_ETA].copy(),
                       ac.a_matrix(o.truth), ac.b_matrix(o.truth), sensors=AirframeSensors(o.sensors), own=o,
-                      meta={"roll_out_start": o.maneuver.roll_out_start})
+                      meta={"roll_out_start": o.maneuver.roll_out_start},
+                      regressor_labels=ac.regressor_labels(o.nominal))
+
+
+def air_data(objects, x, eta) -> tuple:
+    """/aircraft/air_data's numbers: alpha, beta as measured, the true airspeed [ft/s]."""
+    return ((float(eta[0]), float(eta[1]), float(objects.own.plant.airspeed)),)
 
 
 def describe(sc) -> dict:

@@ -7,6 +7,7 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.core import SmracController, SmracGains
+from smrac_ros.systems.class_parts import law_diagnostics
 
 DIAGNOSTIC_LABELS = ("y_p", "y_q", "y_r", "V_y", "dead_zone_active", "projection_active",
                      "sat_aileron", "sat_rudder", "sat_elevator", "sigma_min_B_hat")
@@ -102,9 +103,6 @@ class AircraftController:
         self.smrac.reset_estimates(ac.a_matrix(self.nominal), ac.b_matrix(self.nominal))
 
     def diagnostics(self) -> np.ndarray:
-        """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]."""
-        c = self.smrac
-        y = c.last.y
-        # assembled as a list: np.concatenate of five pieces cost as much as the SVD
-        return np.array(y.tolist() + [float(y.dot(c.P).dot(y)), float(c.dead_zone_active), float(c.projection_active)]
-                        + [float(s) for s in c.saturated.tolist()] + [c.min_singular_value_B_hat()])
+        """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]: the
+        class's (``smrac_ros.systems.class_parts.law_diagnostics``)."""
+        return law_diagnostics(self.smrac)

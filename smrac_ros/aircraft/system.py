@@ -11,7 +11,8 @@ from __future__ import annotations
 from smrac_ros.aircraft import campaign
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.adapters import (FIRST_ETA, AirframeLaw, AirframePlant, AirframeSensors,  # noqa: F401
-                                         attitude_error_deg, describe, record, run_objects)
+                                         air_data, attitude_error_deg, describe, record, run_objects)
+from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.scenario import AIRCRAFT_READS, LAW_CHOICES
 from smrac_ros.systems.system import System
 
@@ -39,7 +40,10 @@ SYSTEM = System(name="aircraft", sigma_labels=ac.STATE_LABELS[0:3], omega_labels
                 compare_columns=campaign.COMPARE_COLUMNS, compare_markdown=campaign.compare_markdown,
                 fault_cases=campaign.FAULT_CASES, fault_metric="after_fault.attitude.peak",
                 compare_plots=campaign.COMPARE_PLOTS, trace_label="|attitude error| per axis [deg]",
-                summary_metrics=campaign.SUMMARY_METRICS)
+                summary_metrics=campaign.SUMMARY_METRICS,
+                frames={"sigma": "world_euler", "omega": "body_stability", "omega_dot": "body_stability"},
+                applied_prefix="surface_", state_vectors=(("air_data", "air_data"),), state_vector_values=air_data,
+                reference_sample=ReferenceSample.from_vector)
 
 
 def system() -> System:

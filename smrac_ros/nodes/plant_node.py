@@ -1,19 +1,18 @@
-"""plant_node: the simulated airplane and the only clock master.
+"""plant_node: the simulated plant of the scenario's system and the only clock master.
 
-Publishes /clock and /aircraft/{attitude, body_rates, air_data, state, truth} for step k, then
-waits for /controller/surfaces stamped t_k; on it, publishes /clock(t_k+1), integrates to t_k+1 and
-publishes the aircraft topics of step k+1. /aircraft/state and the three Vector3Stamped topics
-carry what the sensors measure (``sensors.*``: noise, bias, latency; by default the truth itself),
-/aircraft/truth the true state, which records and metrics are taken on.
+For a system named N (``smrac_ros.systems``: the aircraft, the spacecraft, a plug-in), with the
+topics of ``smrac_ros.ros.system_topics``: publishes /clock and /N/{state, truth, attitude,
+body_rates, ...} for step k, then waits for the command (/controller/<input>) stamped t_k; on it,
+publishes /clock(t_k+1), integrates to t_k+1 and publishes the plant's topics of step k+1. /N/state
+and the Vector3Stamped topics carry what the system's sensors measure (the aircraft's
+``sensors.*``: noise, bias, latency; the truth itself without), /N/truth the true state, which
+records and metrics are taken on.
 
 With ``plant.real_time_factor`` > 0 (``run_all --real-time``) it runs free instead: a wall-clock
 timer paces the steps at that multiple of real time, each step publishes /clock(t_k) and the
-aircraft topics and then integrates with the latest command (best-effort, from anyone; the trim
-surfaces of the nominal reference until the first arrives). The controller and the reference then
-run in timer mode on that /clock.
-Another system of the class (``system.name: spacecraft``, or ``system.module: package.module:factory``)
-gets its own node from the same executable, on topics named after its labels
-(``smrac_ros.nodes.system_nodes``; the manual's "The node stack and its topics").
+plant's topics and then integrates with the latest command (best-effort, from anyone; the
+reference's trim input, where its sample has one, until the first arrives). The controller and the
+reference then run in timer mode on that /clock.
 """
 
 from __future__ import annotations
@@ -21,17 +20,18 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
 from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, String, UInt64
 
-from smrac_ros.aircraft.plant import PlantFailure
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.cdr import CdrError, decode_vector3_stamped, encode_clock
-from smrac_ros.ros.conversions import WIRE
 from smrac_ros.ros.lockstep import (LATEST_QOS, LOCKSTEP_QOS, READY_QOS, READY_TOPIC, LockstepNode, parse_ready,
                                     run_node)
-from smrac_ros.aircraft.build import build
+from smrac_ros.ros.system_topics import SystemTopics
+from smrac_ros.systems import PlantFailure, system_of
+from smrac_ros.systems.loop import TruthSensors
 
 
 RECORDER_WINDOW = 50        # steps; below the depth (100) of every topic's reliable history
@@ -70,43 +70,53 @@ class PlantNode(LockstepNode):
         self.progress("controller_node and reference_node (discovery)", startup=True)
         self._start_timer = self.create_timer(0.02, self._try_start, clock=self._wall)
 
-    # -- what is the aircraft's (the hooks a plant node of another system overrides) --------------
-    command_topic = "/controller/surfaces"
-    command_type = Vector3Stamped
-
     def _setup_system(self) -> None:
-        """The aircraft's objects and topics (``pub_state`` is the controller's input)."""
-        self.objects = build(self.scenario)
+        """The system's run objects (``System.build``) and the plant's topics (``pub_state``: the controller's input)."""
+        self.system = system_of(self.scenario)
+        self.objects = self.system.build(self.scenario)
         self.plant = self.objects.plant
+        self.sensors = self.objects.sensors if self.objects.sensors is not None else TruthSensors
+        self.topics = t = SystemTopics.of_run(self.system, self.objects)
+        self.single_publisher_topics = t.single_publisher_topics()
+        codecs = t.codecs()
         q = LOCKSTEP_QOS
-        self.pub_att = self.create_publisher(Vector3Stamped, "/aircraft/attitude", q)
-        self.pub_rates = self.create_publisher(Vector3Stamped, "/aircraft/body_rates", q)
-        self.pub_air = self.create_publisher(Vector3Stamped, "/aircraft/air_data", q)
-        self.pub_state = self.create_publisher(Float64MultiArray, "/aircraft/state", q)
-        self.pub_truth = self.create_publisher(Float64MultiArray, "/aircraft/truth", q)
-        self.sensors = self.objects.sensors
+        self.command_topic = t.command
+        self.command_type = Vector3Stamped if t.vectors else Float64MultiArray
+        self._command_codec = codecs[t.command]
+        self.pub_state = self.create_publisher(Float64MultiArray, t.state, q)
+        self.pub_truth = self.create_publisher(Float64MultiArray, t.truth, q)
+        self._state_codec, self._truth_codec = codecs[t.state], codecs[t.truth]
         # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
-        self._wire = [WIRE[t] for t in ("/aircraft/attitude", "/aircraft/body_rates", "/aircraft/air_data",
-                                        "/aircraft/state", "/aircraft/truth")]
+        self._vectors = [(self.create_publisher(Vector3Stamped, name, q), codecs[name]) for name, _ in t.state_vectors]
+        self.x = np.array(self.objects.x0, dtype=float)
 
     def _initial_command(self) -> list:
-        """Paced mode's command before the first arrives: the trim."""
-        return self.objects.maneuver.sample(0.0).u_r.tolist()
+        """Paced mode's command before the first arrives: the reference's trim input, else zeros."""
+        trim = getattr(self.objects.reference.sample(0.0), "u_r", None)
+        return list(trim) if trim is not None else [0.0] * len(self.system.input_labels)
 
     def _decode_command(self, data: bytes):
         """(t_ns, u) of a command message (``CdrError`` when malformed)."""
-        t_ns, _frame, u = decode_vector3_stamped(data)
-        return t_ns, u
+        if self.topics.vectors:
+            t_ns, _frame, u = decode_vector3_stamped(data)
+            return t_ns, u
+        return self._command_codec.decode(data)
 
     def _stepped(self, x) -> None:
-        """What the plant's step returned (the aircraft's plant keeps its own state)."""
+        """What the plant's step returned: sigma, omega at t_k+1 (a non-finite state fails the run)."""
+        self.x = np.asarray(x, dtype=float)
+        if not np.all(np.isfinite(self.x)):
+            t_end = (self.k + 1) * self.dt_ns * 1e-9
+            raise PlantFailure(f"{self.system.name}: the state is not finite at t = {t_end:.6g} s: {self.x.tolist()}")
 
     def _last_command(self, u) -> None:
         """The command stamped at the end of the run: the actuators take it (no step follows)."""
-        self.plant.actuate(u, self.dt)
+        last = getattr(self.plant, "last_command", None)
+        if last is not None:
+            last(np.asarray(u, dtype=float), self.dt)
 
     def diagnostic_report(self) -> diagnostics.Report:
-        return diagnostics.plant_report(self.plant, self.k * self.dt_ns * 1e-9, self.k, self._held)
+        return diagnostics.plant_report(self.system, self.plant, self.x, self.k * self.dt_ns * 1e-9, self.k, self._held)
 
     def _on_ready(self, msg) -> None:
         said = parse_ready(msg.data)
@@ -150,7 +160,7 @@ class PlantNode(LockstepNode):
         if self.count_publishers("/reference/state") < 1:
             missing.append("reference_node (/reference/state)")
         if not self.publishers_matched(self._needs):
-            missing.append("subscribers of /clock and /aircraft/state")
+            missing.append(f"subscribers of /clock and {self.topics.state}")
         if self._command_sub.get_publisher_count() < 1:
             missing.append(f"{self.command_topic} matched to this node")
         missing += self._peers_not_ready()
@@ -190,7 +200,7 @@ class PlantNode(LockstepNode):
     def _step_plant(self, u, k: int) -> bool:
         """Integrate period k; a plant that cannot go on (``PlantFailure``) fails the node, naming why."""
         try:
-            self._stepped(self.plant.step(u, self.dt))
+            self._stepped(self.plant.step(np.asarray(u, dtype=float), self.dt))
             return True
         except PlantFailure as exc:
             if self._free_timer is not None:
@@ -199,7 +209,7 @@ class PlantNode(LockstepNode):
             return False
 
     def _publish_step(self) -> None:
-        """Step k: /clock(t_k), then the aircraft topics."""
+        """Step k: /clock(t_k), then the plant's topics."""
         self._publish_clock()
         self._publish_state()
 
@@ -209,17 +219,21 @@ class PlantNode(LockstepNode):
         self.set_sim_time(t_ns)
 
     def _publish_state(self) -> None:
+        """Step k's plant topics: what the sensors measure (the controller's input first), the truth, the vectors."""
+        if self.failure:
+            return
         t_ns = self.k * self.dt_ns
-        truth = self.plant.x.tolist() + self.plant.surfaces.tolist()
-        x_seen, surfaces_seen = self.sensors.measure(self.plant.x, self.plant.surfaces)
-        x = x_seen.tolist()
-        att, rates, air, state, truth_codec = self._wire
-        # the controller's input first, then the topics only the recorder and other users read
-        self.pub_state.publish(state.encode(t_ns, x + surfaces_seen.tolist()))
-        self.pub_truth.publish(truth_codec.encode(t_ns, truth))
-        self.pub_att.publish(att.encode(t_ns, x[0], x[1], x[2]))
-        self.pub_rates.publish(rates.encode(t_ns, x[3], x[4], x[5]))
-        self.pub_air.publish(air.encode(t_ns, x[6], x[7], self.plant.airspeed))
+        eta = np.asarray(self.plant.eta, dtype=float)
+        applied = np.asarray(self.plant.applied, dtype=float)
+        x_seen, eta_seen, applied_seen = self.sensors.measure(self.x, eta, applied)
+        seen = np.concatenate([x_seen, eta_seen]).tolist()
+        self.pub_state.publish(self._state_codec.encode(t_ns, seen + np.asarray(applied_seen).tolist()))
+        self.pub_truth.publish(self._truth_codec.encode(t_ns, self.x.tolist() + eta.tolist() + applied.tolist()))
+        values = [seen[0:3], seen[len(self.x) // 2:len(self.x) // 2 + 3]] if self.topics.vectors else []
+        if self.system.state_vector_values is not None:
+            values += list(self.system.state_vector_values(self.objects, x_seen, eta_seen))
+        for (pub, codec), v in zip(self._vectors, values):
+            pub.publish(codec.encode(t_ns, *v))
         self.progress(f"controller_node on {self.command_topic}")
 
     def _on_command(self, data: bytes) -> None:
@@ -258,8 +272,7 @@ class PlantNode(LockstepNode):
 
 
 def main(args=None) -> int:
-    from smrac_ros.nodes.system_nodes import SystemPlantNode, for_system
-    return run_node(for_system(PlantNode, SystemPlantNode, "plant_node"), "plant_node", args)
+    return run_node(PlantNode, "plant_node", args)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,10 @@
-"""reference_node: publishes the reference maneuver sample for every /clock tick.
+"""reference_node: publishes the reference sample of the scenario's system for every /clock tick.
 
-With ``reference.mode: timer`` it publishes instead on a timer at ``scenario.control_rate_hz`` on its
-ROS clock (sim time from /clock with ``use_sim_time``, else wall time), sampled at the clock's time.
-Another system of the class (``system.name: spacecraft``, or ``system.module: package.module:factory``)
-gets its own node from the same executable, on topics named after its labels
-(``smrac_ros.nodes.system_nodes``; the manual's "The node stack and its topics").
+/reference/state carries the sample's vector (``as_vector()``: sigma_r, omega_r, omega_r_dot and
+what the system adds, ``smrac_ros.ros.system_topics``), and /reference/{attitude, body_rates,
+body_accel} its first three for a system of three degrees of freedom. With ``reference.mode: timer``
+it publishes instead on a timer at ``scenario.control_rate_hz`` on its ROS clock (sim time from
+/clock with ``use_sim_time``, else wall time), sampled at the clock's time.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from smrac_ros.ros.cdr import CdrError, decode_stamp
-from smrac_ros.ros.conversions import WIRE
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS, LockstepNode, run_node
-from smrac_ros.aircraft.build import maneuver, known_params
+from smrac_ros.ros.system_topics import SystemTopics
+from smrac_ros.systems import system_of
 
 
 PLAN_STEPS = 6000          # samples planned before the run (60 s at 100 Hz, 0.7 MB)
@@ -51,16 +51,18 @@ class ReferenceNode(LockstepNode):
         self.progress("plant_node on /clock", startup=True)
 
     def _setup_system(self) -> None:
-        """The aircraft's maneuver (``self.maneuver``: ``sample(t).as_vector()``) and its topics (a hook:
-        the reference node of another system overrides it)."""
-        self.maneuver = maneuver(self.scenario, known_params(self.scenario))
+        """The system's reference (``self.maneuver``: ``sample(t).as_vector()``) and its topics."""
+        system = system_of(self.scenario)
+        objects = system.build(self.scenario)
+        self.maneuver = objects.reference
+        t = SystemTopics.of_run(system, objects)
+        self.single_publisher_topics = t.single_publisher_topics()
+        codecs = t.codecs()
         q = LOCKSTEP_QOS
-        self.pub_att = self.create_publisher(Vector3Stamped, "/reference/attitude", q)
-        self.pub_rates = self.create_publisher(Vector3Stamped, "/reference/body_rates", q)
-        self.pub_accel = self.create_publisher(Vector3Stamped, "/reference/body_accel", q)
         self.pub_state = self.create_publisher(Float64MultiArray, "/reference/state", q)
-        self._wire = [WIRE[t] for t in ("/reference/attitude", "/reference/body_rates", "/reference/body_accel",
-                                        "/reference/state")]
+        self._state_codec = codecs["/reference/state"]
+        # serialized bytes (smrac_ros.ros.cdr): the message objects cost more than DDS
+        self._vectors = [(self.create_publisher(Vector3Stamped, name, q), codecs[name]) for name, _ in t.reference_vectors]
 
     def _on_clock(self, data: bytes) -> None:
         try:
@@ -105,16 +107,13 @@ class ReferenceNode(LockstepNode):
             self.finished = True
 
     def _publish(self, t_ns: int, v) -> None:
-        att, rates, accel, state = self._wire
-        self.pub_state.publish(state.encode(t_ns, v))            # the controller's input first
-        self.pub_att.publish(att.encode(t_ns, v[0], v[1], v[2]))
-        self.pub_rates.publish(rates.encode(t_ns, v[3], v[4], v[5]))
-        self.pub_accel.publish(accel.encode(t_ns, v[6], v[7], v[8]))
+        self.pub_state.publish(self._state_codec.encode(t_ns, v))            # the controller's input first
+        for j, (pub, codec) in enumerate(self._vectors):                    # sigma_r, omega_r, omega_r_dot
+            pub.publish(codec.encode(t_ns, *v[3 * j:3 * j + 3]))
 
 
 def main(args=None) -> int:
-    from smrac_ros.nodes.system_nodes import SystemReferenceNode, for_system
-    return run_node(for_system(ReferenceNode, SystemReferenceNode, "reference_node"), "reference_node", args)
+    return run_node(ReferenceNode, "reference_node", args)
 
 
 if __name__ == "__main__":

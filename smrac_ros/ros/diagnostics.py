@@ -6,11 +6,11 @@ with its own key-value pairs. The levels and their thresholds (the table in the 
 controller_node
     ERROR: inputs stale (timer mode: older than ``controller.max_input_age_s``), no input yet in
     timer mode, or sigma_min(B_hat) below ``SIGMA_MIN_ERROR`` of its initial value.
-    WARN: a surface saturated at the last step, a projection acting, or sigma_min(B_hat) below
+    WARN: an input saturated at the last step, a projection acting, or sigma_min(B_hat) below
     ``SIGMA_MIN_WARN`` of its initial value.
 plant_node
-    ERROR: a non-finite state. WARN: a surface on a position limit, or the run held for a lagging
-    recorder.
+    ERROR: a non-finite state. WARN: an input on a position limit (a plant with ``u_min``, ``u_max``),
+    or the run held for a lagging recorder.
 reference_node
     OK while it publishes.
 
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from typing import Dict, List, Tuple
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 OK, WARN, ERROR = (int.from_bytes(v, "little") if isinstance(v, bytes) else int(v)
@@ -41,50 +42,62 @@ def worst(findings: List[Tuple[int, str]]) -> Tuple[int, str]:
     return level, "; ".join(msg for lvl, msg in findings if lvl == level)
 
 
-def controller_report(ctrl, timer_mode: bool, input_age_s, max_input_age_s: float, steps: int,
-                      sigma_min_initial: float) -> Report:
-    """Level, message and values of the controller (``ctrl``: an ``AircraftController`` or a law of ``aircraft.laws``)."""
-    smrac = ctrl.estimates
-    sigma_min = smrac.min_singular_value_B_hat()
+def controller_report(system, ctrl, timer_mode: bool, input_age_s, max_input_age_s: float, steps: int,
+                      sigma_min_initial: float, inputs: str = "") -> Report:
+    """Level, message and values of the controller (``ctrl``: the law of a run of ``system``, with its
+    ``estimates``; ``inputs``: the topics it reads, for the timer mode's messages)."""
+    est = ctrl.estimates
+    sigma_min = min_singular_value(est)
     findings = []
     if timer_mode and input_age_s is None:
-        findings.append((ERROR, "no input yet on /aircraft/state and /reference/state"))
+        findings.append((ERROR, f"no input yet on {inputs}"))
     elif timer_mode and input_age_s > max_input_age_s:
         findings.append((ERROR, f"inputs stale: {input_age_s:.3f} s old > controller.max_input_age_s "
-                                f"{max_input_age_s} s (estimates frozen, surfaces held)"))
+                                f"{max_input_age_s} s (estimates frozen, {system.input_name} held)"))
     if sigma_min < SIGMA_MIN_ERROR * sigma_min_initial:
         findings.append((ERROR, f"sigma_min(B_hat) {sigma_min:.3g} below {SIGMA_MIN_ERROR:g} of its initial value"))
     elif sigma_min < SIGMA_MIN_WARN * sigma_min_initial:
         findings.append((WARN, f"sigma_min(B_hat) {sigma_min:.3g} below {SIGMA_MIN_WARN:g} of its initial value"))
-    saturated = [n for n, s in zip(("aileron", "rudder", "elevator"), smrac.saturated.tolist()) if s]
+    saturated = [n for n, s in zip(system.input_labels, getattr(est, "saturated", np.zeros(0)).tolist()) if s]
     if saturated:
         findings.append((WARN, f"saturated: {', '.join(saturated)}"))
-    if smrac.projection_active:
+    projection = bool(getattr(est, "projection_active", False))
+    if projection:
         findings.append((WARN, "projection acting on the estimates"))
     level, message = worst(findings)
-    values = {"adaptation": smrac.gains.adapt, "dead_zone_active": smrac.dead_zone_active,
-              "projection_active": smrac.projection_active, "sigma_min_B_hat": sigma_min,
-              "saturated": ",".join(saturated) or "none",
+    gains = getattr(est, "gains", None)
+    values = {"system": system.name, "adaptation": getattr(gains, "adapt", False),
+              "dead_zone_active": bool(getattr(est, "dead_zone_active", False)), "projection_active": projection,
+              "sigma_min_B_hat": sigma_min, "saturated": ",".join(saturated) or "none",
               "input_age_s": "n/a" if input_age_s is None else input_age_s, "steps": steps}
     return level, message, values
 
 
-def plant_report(plant, sim_time_s: float, steps: int, held: bool) -> Report:
-    """Level, message and values of the plant (``plant``: an ``ActuatedPlant``, either backend)."""
-    import math
+def min_singular_value(estimates) -> float:
+    """sigma_min(B_hat) of a law's estimates (their own, when they keep it)."""
+    own = getattr(estimates, "min_singular_value_B_hat", None)
+    return float(own()) if own is not None else float(np.linalg.svd(estimates.B_hat, compute_uv=False).min())
+
+
+def plant_report(system, plant, x, sim_time_s: float, steps: int, held: bool) -> Report:
+    """Level, message and values of the plant of a run of ``system`` (``x``: its sigma, omega now)."""
     findings = []
-    if not all(map(math.isfinite, plant.x.tolist())):
+    applied = np.asarray(plant.applied, dtype=float)
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(np.asarray(plant.eta, dtype=float)))):
         findings.append((ERROR, "non-finite state"))
-    lo, hi = plant.surface_min, plant.surface_max
-    at_limit = [n for n, s, a, b in zip(("aileron", "rudder", "elevator"), plant.surfaces.tolist(), lo, hi)
-                if s <= a or s >= b]
+    lo, hi = getattr(plant, "u_min", None), getattr(plant, "u_max", None)
+    at_limit = []
+    if lo is not None and hi is not None:
+        at_limit = [n for n, s, a, b in zip(system.input_labels, applied.tolist(), lo, hi) if s <= a or s >= b]
     if at_limit:
         findings.append((WARN, f"on a position limit: {', '.join(at_limit)}"))
     if held:
         findings.append((WARN, "held for the recorder"))
     level, message = worst(findings)
-    return level, message, {"sim_time_s": sim_time_s, "steps": steps, "surfaces_deg":
-                            ", ".join(f"{math.degrees(s):.2f}" for s in plant.surfaces.tolist())}
+    unit = system.units.get("input", "")
+    return level, message, {"system": system.name, "sim_time_s": sim_time_s, "steps": steps,
+                            f"{system.input_name}_{unit}".replace(" ", "").replace("/", "_per_"):
+                            ", ".join(f"{v:.4g}" for v in applied.tolist())}
 
 
 def diagnostic_array(stamp, node_name: str, report: Report, failure=None) -> DiagnosticArray:

@@ -1,13 +1,14 @@
 """Shared machinery of the three nodes: QoS, parameters, wall-clock watchdog, the Jazzy main idiom.
 
-Lockstep protocol (one step k, sim time t_k = k * dt_ns)::
+Lockstep protocol (one step k, sim time t_k = k * dt_ns; a system named N with input I, the aircraft's
+/aircraft/* and /controller/surfaces, ``smrac_ros.ros.system_topics``)::
 
-  plant      publishes /clock(t_k) and /aircraft/* stamped t_k
+  plant      publishes /clock(t_k) and /N/* stamped t_k
   reference  on /clock(t_k): publishes /reference/* stamped t_k
-  controller when /aircraft/state(t_k) and /reference/state(t_k) are both in: publishes
-             /controller/surfaces, /estimates, /diagnostics stamped t_k, then steps its estimates
-  plant      on /controller/surfaces(t_k): publishes /clock(t_k+1) (so the reference works on
-             step k+1 while the plant integrates), integrates to t_k+1, publishes /aircraft/*
+  controller when /N/state(t_k) and /reference/state(t_k) are both in: publishes
+             /controller/I, /estimates stamped t_k, steps its estimates, publishes /diagnostics
+  plant      on /controller/I(t_k): publishes /clock(t_k+1) (so the reference works on
+             step k+1 while the plant integrates), integrates to t_k+1, publishes /N/*
 
 Every step is triggered by a message, never by a timer, so a run is deterministic.
 
@@ -60,24 +61,8 @@ LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliabilit
 LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                         durability=DurabilityPolicy.VOLATILE)
 
-TOPICS = {
-    "/clock": "rosgraph_msgs/msg/Clock",
-    "/aircraft/attitude": "geometry_msgs/msg/Vector3Stamped",
-    "/aircraft/body_rates": "geometry_msgs/msg/Vector3Stamped",
-    "/aircraft/air_data": "geometry_msgs/msg/Vector3Stamped",
-    "/aircraft/state": "std_msgs/msg/Float64MultiArray",
-    "/aircraft/truth": "std_msgs/msg/Float64MultiArray",
-    "/reference/attitude": "geometry_msgs/msg/Vector3Stamped",
-    "/reference/body_rates": "geometry_msgs/msg/Vector3Stamped",
-    "/reference/body_accel": "geometry_msgs/msg/Vector3Stamped",
-    "/reference/state": "std_msgs/msg/Float64MultiArray",
-    "/controller/surfaces": "geometry_msgs/msg/Vector3Stamped",
-    "/controller/estimates": "std_msgs/msg/Float64MultiArray",
-    "/controller/diagnostics": "std_msgs/msg/Float64MultiArray",
-}
 # every topic of a run has exactly one publisher (see smrac_ros.ros.domain.ForeignPublishers)
 HANDSHAKE_TOPICS = ("/smrac/recorder_progress",)     # the recorder's flow control, not recorded
-SINGLE_PUBLISHER_TOPICS = tuple(TOPICS) + HANDSHAKE_TOPICS
 FOREIGN_CHECK_S = 0.5                # how often each node looks for a second publisher (wall clock)
 
 # The start handshake (module docstring): every peer publishes "<role> <token>" on it, not recorded.
@@ -186,7 +171,7 @@ class LockstepNode(Node):
         self._last_progress = time.monotonic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._watchdog = self.create_timer(0.1, self._check_watchdog, clock=self._wall)
-        self.single_publisher_topics = SINGLE_PUBLISHER_TOPICS       # the aircraft's; another system's nodes set theirs
+        self.single_publisher_topics = HANDSHAKE_TOPICS      # each node adds its system's (SystemTopics)
         self._foreign = ForeignPublishers(self)
         self._foreign_check = self.create_timer(FOREIGN_CHECK_S, self._check_foreign, clock=self._wall)
         self.memory = RssMonitor()

@@ -8,27 +8,25 @@ import time
 from rclpy.node import Node
 from std_msgs.msg import UInt64
 
-from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS, ReadyAnnouncer
+from smrac_ros.ros.lockstep import LOCKSTEP_QOS, ReadyAnnouncer
 from smrac_ros.ros.cdr import stamp_reader
 from smrac_ros.ros.mcap_recorder import McapRecorder
 
 
-_CLOSING_TOPICS = ("/controller/diagnostics", "/aircraft/state")
 PROGRESS_EVERY = 10          # steps between /smrac/recorder_progress reports
 
 
 class RecorderNode(Node):
     """Subscribes (raw) to every topic of a run and writes it to ``path``.
 
-    ``topics`` ({topic: type name}) defaults to the aircraft's (``TOPICS``); another system's come
-    from ``smrac_ros.ros.system_topics``, with the two ``closing`` topics whose last messages end a
-    lockstep run.
+    ``topics`` ({topic: type name}) and the two ``closing`` topics, whose last messages end a lockstep
+    run, are the run's system's (``smrac_ros.ros.system_topics.SystemTopics``: ``table()``,
+    ``closing_topics``).
     """
 
-    def __init__(self, path, steps: int, metadata=None, dt_ns: int = 0, paced: bool = False, topics=None,
-                 closing=_CLOSING_TOPICS, **kw) -> None:
+    def __init__(self, path, steps: int, metadata, topics, closing, dt_ns: int = 0, paced: bool = False,
+                 **kw) -> None:
         super().__init__("smrac_recorder", **kw)
-        topics = TOPICS if topics is None else topics
         self.closing = tuple(closing)
         # paced (run_all --real-time): the controller and the reference act on their timers, so a
         # run is complete when the plant's /clock has every step; other topics have what came

@@ -16,6 +16,7 @@ from smrac_ros.core import SmracController, SmracGains
 from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.reference import AttitudeSample
+from smrac_ros.systems.class_parts import law_diagnostics
 
 class SpacecraftController:
     """SMRAC (Eq. 17, adaptive laws 21-25, 32) with the torque limits and the MRP set handled.
@@ -66,3 +67,11 @@ class SpacecraftController:
         if self.saturation_freeze and self.smrac.saturated.any():
             return
         self.smrac.step_estimates(dt, u, applied)
+
+    def diagnostics(self) -> np.ndarray:
+        """The law's own state of the last step (``smrac_ros.systems.class_parts.law_diagnostics``)."""
+        return law_diagnostics(self.smrac)
+
+    def reset_estimates(self) -> None:
+        """Back to the known craft's A and B (the adaptation restarts from them)."""
+        self.smrac.reset_estimates(self.A_0, self.B_0)

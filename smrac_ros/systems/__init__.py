@@ -16,10 +16,10 @@ imports a system.
 
 from smrac_ros.systems.class_parts import ClassController, ClassPlant
 from smrac_ros.systems.loop import run_system, within_control
-from smrac_ros.systems.registry import SHIPPED, is_generic, load_module_system, run_sampled, shipped, system_of
+from smrac_ros.systems.registry import SHIPPED, load_module_system, run_sampled, shipped, system_of
 from smrac_ros.systems.system import (ClassSample, PlantFailure, RunObjects, RunRecord, System, SystemPluginError,
                                      metrics)
 
 __all__ = ["ClassController", "ClassPlant", "ClassSample", "PlantFailure", "RunObjects", "RunRecord", "SHIPPED", "System",
-           "SystemPluginError", "is_generic", "load_module_system", "metrics", "run_sampled", "run_system",
+           "SystemPluginError", "load_module_system", "metrics", "run_sampled", "run_system",
            "shipped", "system_of", "within_control"]

@@ -28,6 +28,7 @@ class ClassController:
     def __init__(self, model: StructuredModel, gains: SmracGains, A_0, B_0, u_min=None, u_max=None,
                  sample_time: Optional[float] = None) -> None:
         self.smrac = SmracController(model, gains, A_0, B_0, u_min=u_min, u_max=u_max, sample_time=sample_time)
+        self.A_0, self.B_0 = np.array(A_0, dtype=float), np.array(B_0, dtype=float)
         self.n = len(B_0)
 
     @property
@@ -40,6 +41,24 @@ class ClassController:
 
     def step_estimates(self, dt: float, u, applied=None) -> None:
         self.smrac.step_estimates(dt, u, applied)
+
+    def diagnostics(self) -> np.ndarray:
+        """The law's own state of the last step (``law_diagnostics``)."""
+        return law_diagnostics(self.smrac)
+
+    def reset_estimates(self) -> None:
+        """Back to the known model's A and B (the adaptation restarts from them)."""
+        self.smrac.reset_estimates(self.A_0, self.B_0)
+
+
+def law_diagnostics(smrac: SmracController) -> np.ndarray:
+    """[y (n), y^T P y, dead-zone flag, projection flag, saturation flags (n), sigma_min(B_hat)] of the last
+    step of ``smrac`` (labels: ``System.diagnostic_labels``)."""
+    y = smrac.last.y
+    # assembled as a list: np.concatenate of five pieces cost as much as the SVD
+    return np.array(y.tolist() + [float(y.dot(smrac.P).dot(y)), float(smrac.dead_zone_active),
+                                  float(smrac.projection_active)]
+                    + [float(s) for s in smrac.saturated.tolist()] + [smrac.min_singular_value_B_hat()])
 
 
 class ClassPlant:

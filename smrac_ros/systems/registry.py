@@ -78,12 +78,6 @@ def system_of(sc) -> System:
     return shipped(sc["system.name"]).for_scenario(sc)
 
 
-def is_generic(sc) -> bool:
-    """True when ``sc`` flies in the generic loop and nodes (every system but the aircraft, whose
-    stack is its own: sensors, actuators, JSBSim, its laws)."""
-    return bool(sc["system.module"]) or sc["system.name"] != "aircraft"
-
-
 def run_sampled(sc, objects: Optional[RunObjects] = None) -> RunRecord:
     """Run the scenario's system (``system_of(sc)``) in the sampled-data loop (:func:`run_system`)."""
     return run_system(system_of(sc), sc, objects)

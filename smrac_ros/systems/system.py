@@ -44,7 +44,8 @@ class RunObjects:
     sensors: ``measure(x, eta, applied) -> (x, eta, applied)`` as the law is given them (None: the
     truth). own: the system's own objects of the run, for its own tools (the aircraft's airframe).
     meta: what a record's ``meta`` says of this run besides the loop's and ``System.describe``'s (what
-    the system's report needs of the objects, e.g. the aircraft's roll-out time).
+    the system's report needs of the objects, e.g. the aircraft's roll-out time). regressor_labels: the
+    names of g's entries, A_hat's columns (numbered when not given).
     """
 
     plant: Any
@@ -56,6 +57,7 @@ class RunObjects:
     sensors: Any = None
     own: Any = None
     meta: Dict[str, object] = field(default_factory=dict)
+    regressor_labels: Tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -126,6 +128,19 @@ class System:
         What its campaign trace is, for the envelope figures (default: ``|<name> error| [<error_unit>]``).
     summary_metrics : tuple of str
         The metrics a campaign's summary figure shows (default: ``metric_keys``).
+    frames : dict
+        The ``frame_id`` of its Vector3Stamped topics: ``sigma``, ``omega``, ``omega_dot`` and ``input``
+        (default ``<name>_sigma``, ``<name>_omega``, ``<name>_omega_dot`` and ``input_name``).
+    applied_prefix : str
+        What the state topic's layout calls the actuators' positions: ``<prefix><input label>``
+        (default ``applied_``; the aircraft's ``surface_``).
+    state_vectors : tuple of (str, str)
+        Its own Vector3Stamped topics of the plant, beyond attitude and body rates: (name, frame_id),
+        published as ``/<name>/<topic>``; ``state_vector_values(objects, x, eta)`` gives their three
+        numbers each step, from what the sensors measured (the aircraft's air data).
+    reference_sample : callable, optional
+        ``reference_sample(t, vector)``: a reference sample rebuilt from its vector, what its law
+        takes (default: :class:`ClassSample`).
     write_report, print_summary : callable, optional
         ``write_report(records, names, out) -> summary`` and ``print_summary(summary, tool, out)``:
         the system's own report of runs (``report``, ``run_all``; default: the class's,
@@ -165,8 +180,30 @@ class System:
     compare_plots: Tuple[Tuple[str, str], ...] = ()
     trace_label: str = ""
     summary_metrics: Tuple[str, ...] = ()
+    frames: Dict[str, str] = field(default_factory=dict)
+    applied_prefix: str = "applied_"
+    state_vectors: Tuple[Tuple[str, str], ...] = ()
+    state_vector_values: Optional[Callable[..., tuple]] = None
+    reference_sample: Optional[Callable[[float, Any], Any]] = None
     write_report: Optional[Callable[..., Dict[str, dict]]] = None
     print_summary: Optional[Callable[..., None]] = None
+
+    def frame(self, what: str) -> str:
+        """The ``frame_id`` of ``what`` (sigma, omega, omega_dot, input): ``frames``, else the default."""
+        default = self.input_name if what == "input" else f"{self.name}_{what}"
+        return self.frames.get(what, default)
+
+    def sample_of(self, t: float, vector):
+        """The reference sample of ``vector`` at ``t`` (``reference_sample``, else :class:`ClassSample`)."""
+        if self.reference_sample is not None:
+            return self.reference_sample(t, vector)
+        return ClassSample.from_vector(t, vector, self.n)
+
+    def diagnostic_labels(self) -> Tuple[str, ...]:
+        """The labels of the class's law's own diagnostics (``class_parts.law_diagnostics``): y per axis,
+        y^T P y, the dead-zone and projection flags, saturation per input, sigma_min(B_hat)."""
+        return (tuple(f"y_{w}" for w in self.omega_labels) + ("V_y", "dead_zone_active", "projection_active")
+                + tuple(f"sat_{u}" for u in self.input_labels) + ("sigma_min_B_hat",))
 
     def metric_names(self) -> Tuple[str, ...]:
         """A campaign's metric columns: ``departed``, ``departure_time_s`` and ``metric_keys``."""

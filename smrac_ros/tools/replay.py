@@ -50,6 +50,16 @@ def _parse(argv):
 
 
 @exits_on_setup_error("replay")
+def _run_topics(path) -> dict:
+    """{topic: type name} of every topic of the recorded run's system (what a live node may publish)."""
+    from smrac_ros.ros.system_topics import SystemTopics
+    from smrac_ros.systems import system_of
+    from smrac_ros.tools.mcap_run import recorded_scenario
+    sc = recorded_scenario(path)
+    system = system_of(sc)
+    return SystemTopics.of_run(system, system.build(sc)).table()
+
+
 def main(argv=None) -> int:
     args = _parse(argv)
     try:
@@ -122,7 +132,7 @@ def _replay(args, recorded, topics) -> int:
     from rosgraph_msgs.msg import Clock
 
     from smrac_ros.ros.cdr import encode_clock
-    from smrac_ros.ros.lockstep import LOCKSTEP_QOS, TOPICS, StopSignals, make_executor
+    from smrac_ros.ros.lockstep import LOCKSTEP_QOS, StopSignals, make_executor
     from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
     from smrac_ros.ros.recorder import _message_class
 
@@ -152,7 +162,7 @@ def _replay(args, recorded, topics) -> int:
 
     try:
         if args.step_on:
-            type_name = recorded.get(args.step_on) or TOPICS.get(args.step_on)
+            type_name = recorded.get(args.step_on) or _run_topics(args.run).get(args.step_on)
             if type_name is None:
                 raise ValueError(f"--step-on: unknown type for topic {args.step_on}")
             peer = _Peer(node, args.step_on, type_name, LOCKSTEP_QOS)

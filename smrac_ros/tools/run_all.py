@@ -165,9 +165,9 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     from rclpy.signals import SignalHandlerOptions
 
     from smrac_ros.ros.domain import ForeignPublishers
-    from smrac_ros.ros.lockstep import (FOREIGN_CHECK_S, SINGLE_PUBLISHER_TOPICS, StopSignals, make_executor,
-                                        scenario_overrides, spin_until)
-    from smrac_ros.systems import is_generic, system_of
+    from smrac_ros.ros.lockstep import FOREIGN_CHECK_S, StopSignals, make_executor, scenario_overrides, spin_until
+    from smrac_ros.ros.system_topics import SystemTopics
+    from smrac_ros.systems import system_of
     from smrac_ros.ros.memory import RssMonitor
     from smrac_ros.ros.recorder import RecorderNode
     from smrac_ros.ros.shm import fastdds_files, mapped_by
@@ -181,14 +181,12 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     paced = sc["plant.real_time_factor"] > 0
-    # the recorder's defaults are the aircraft's topics; another system's follow its labels
-    tables, single_publisher = {}, SINGLE_PUBLISHER_TOPICS
-    if is_generic(sc):
-        from smrac_ros.ros.system_topics import SystemTopics
-        table = SystemTopics(system_of(sc))
-        tables, single_publisher = {"topics": table.table(), "closing": table.closing_topics}, table.single_publisher_topics()
-    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, dt_ns=0 if paced else sc.dt_ns,
-                            paced=paced, **tables)
+    # the topics follow the system's labels (smrac_ros.ros.system_topics)
+    system = system_of(sc)
+    table = SystemTopics.of_run(system, system.build(sc))
+    single_publisher = table.single_publisher_topics()
+    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, table.table(), table.closing_topics,
+                            dt_ns=0 if paced else sc.dt_ns, paced=paced)
     executor = make_executor()
     executor.add_node(recorder)
     procs = {}
@@ -202,9 +200,11 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     t_start = time.monotonic()
     try:
         if in_process:
-            from smrac_ros.nodes.system_nodes import node_classes
+            from smrac_ros.nodes.controller_node import ControllerNode
+            from smrac_ros.nodes.plant_node import PlantNode
+            from smrac_ros.nodes.reference_node import ReferenceNode
             ov = scenario_overrides(sc)
-            nodes = [cls(parameter_overrides=ov) for cls in node_classes(sc)]
+            nodes = [cls(parameter_overrides=ov) for cls in (ReferenceNode, ControllerNode, PlantNode)]
             for n in nodes:
                 executor.add_node(n)
         else:

@@ -8,7 +8,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.estimates import load_estimates, save_estimates
+from smrac_ros.systems.estimates import load_estimates, save_estimates
 from smrac_ros.nodes.controller_node import ControllerNode
 from smrac_ros.ros.lockstep import make_executor, scenario_overrides
 from smrac_ros.scenario import Scenario, ScenarioError

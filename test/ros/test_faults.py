@@ -194,6 +194,7 @@ def test_malformed_traffic_is_refused_and_the_run_stays_correct(tmp_path, capfd,
     from smrac_ros.nodes.reference_node import ReferenceNode
     from smrac_ros.ros.lockstep import make_executor, scenario_overrides, spin_until_finished
     from smrac_ros.ros.recorder import RecorderNode
+    from support.topics import topics_of
     from smrac_ros.ros import lockstep
     # the saboteur is a second publisher on purpose: the one-publisher check (its own test, in
     # test_foreign_traffic) would end this run whenever it lasts past its first 0.5-s look (seen in CI)
@@ -206,7 +207,8 @@ def test_malformed_traffic_is_refused_and_the_run_stays_correct(tmp_path, capfd,
     mcap = tmp_path / "run.mcap"
     try:
         ov = scenario_overrides(sc)
-        recorder = RecorderNode(mcap, sc.steps, {"scenario": sc.to_ros_yaml()}, context=ctx)
+        t = topics_of(sc)
+        recorder = RecorderNode(mcap, sc.steps, {"scenario": sc.to_ros_yaml()}, t.table(), t.closing_topics, context=ctx)
         saboteur = _Saboteur(ctx)
         nodes = [ReferenceNode(parameter_overrides=ov, context=ctx), ControllerNode(parameter_overrides=ov, context=ctx),
                  PlantNode(parameter_overrides=ov, context=ctx)]

@@ -9,9 +9,11 @@ from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
 from smrac_ros.ros import mcap_recorder
-from smrac_ros.ros.lockstep import TOPICS
+from smrac_ros.scenario import Scenario
+from support.topics import topics_of
 
 REPO = Path(__file__).resolve().parents[2]
+TOPICS = topics_of(Scenario.from_yaml(REPO / "config" / "paper_disturbed.yaml")).table()     # the aircraft's
 
 
 def _record(path, steps, chunk_bytes, monkeypatch, fail_at=None):
@@ -76,7 +78,6 @@ def test_foxglove_layout_plots_only_recorded_fields_with_the_labels_they_carry()
     import json
     import re
     from smrac_ros.ros.conversions import WIRE
-    from smrac_ros.ros.lockstep import TOPICS
     layout = json.loads((REPO / "config" / "foxglove_layout.json").read_text())
     panels = layout["configById"]
 

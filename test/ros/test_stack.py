@@ -10,7 +10,7 @@ import pytest
 import rclpy
 
 from smrac_ros.ros.conversions import WIRE, LayoutError, STATE_LAYOUT, labelled_array
-from smrac_ros.ros.lockstep import TOPICS, make_executor, scenario_overrides, spin_until_finished
+from smrac_ros.ros.lockstep import make_executor, scenario_overrides, spin_until_finished
 from smrac_ros.ros.cdr import stamp_reader
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.build import build
@@ -18,6 +18,7 @@ from smrac_ros.systems import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import read_topics, record_from_mcap
 from smrac_ros.tools.report import report_recordings
+from support.topics import topics_of
 
 REPO = Path(__file__).resolve().parents[2]
 SHORT = {"scenario.duration": 3.0}
@@ -44,7 +45,7 @@ def test_in_process_stack_equals_sampled_simulator_and_records_every_topic(tmp_p
     np.testing.assert_allclose(rec.A_hat, sim.A_hat, rtol=0, atol=1e-9)
     # every topic, one message per step, log time = stamp = k * dt_ns
     topics = read_topics(out / "run.mcap")
-    assert set(topics) == set(TOPICS)
+    assert set(topics) == set(topics_of(sc).table())
     for topic, msgs in topics.items():
         times = [t for t, _ in msgs]
         assert times == [k * sc.dt_ns for k in range(sc.steps + 1)], topic
@@ -108,7 +109,7 @@ def test_two_runs_give_identical_recordings_of_messages(tmp_path):
     from smrac_ros.tools.mcap_run import iter_raw
     a = sorted(iter_raw(_run_in_process(tmp_path / "a", {"scenario.duration": 0.5})[1] / "run.mcap"))
     b = sorted(iter_raw(_run_in_process(tmp_path / "b", {"scenario.duration": 0.5})[1] / "run.mcap"))
-    assert len(a) == 51 * len(TOPICS)
+    assert len(a) == 51 * len(topics_of(Scenario.from_yaml(REPO / "config" / "paper_disturbed.yaml")).table())
     assert a == b
 
 

@@ -1,9 +1,9 @@
 """Learned estimates on disk: what one flight learned, to start the next one from.
 
-The file is YAML::
+The file is YAML (the aircraft's: n = 3 rows, p = 10 regressor columns, more with extra pitch terms)::
 
-    A_hat: [[...10 numbers...], [...], [...]]      # 3 x 10 (+ extra pitch terms), rad/s^2 per regressor entry
-    B_hat: [[...3...], [...], [...]]               # 3 x 3
+    A_hat: [[...p numbers...], ...]                # n x p, per regressor entry
+    B_hat: [[...], ...]                            # n x (inputs)
     scenario: paper_disturbed                      # where it was learned (information only)
     t_s: 20.0
 """
@@ -21,7 +21,7 @@ class EstimatesFileError(ValueError):
 
 
 def save_estimates(path, A_hat, B_hat, **info) -> Path:
-    """Write ``A_hat`` (3 x p) and ``B_hat`` (3 x 3) to ``path``; returns the path written."""
+    """Write ``A_hat`` (n x p) and ``B_hat`` (n x inputs) to ``path``; returns the path written."""
     path = Path(path)
     doc = {"A_hat": np.asarray(A_hat, dtype=float).tolist(), "B_hat": np.asarray(B_hat, dtype=float).tolist(), **info}
     tmp = path.with_name(path.name + ".tmp")
