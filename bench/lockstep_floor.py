@@ -46,13 +46,13 @@ def _make_role(role: str, steps: int, context=None):
     from rclpy.node import Node
 
     from smrac_ros.ros.cdr import decode_stamp, decode_vector3_stamped, encode_clock
-    from smrac_ros.ros.conversions import WIRE
     from smrac_ros.ros.lockstep import LOCKSTEP_QOS as Q
     from smrac_ros.ros.system_topics import SystemTopics
     from smrac_ros.scenario import Scenario, shipped_config
     from smrac_ros.systems import system_of
     sc0 = Scenario.from_yaml(shipped_config("paper_disturbed.yaml"))
-    TOPICS = SystemTopics.of_run(system_of(sc0), system_of(sc0).build(sc0)).table()      # the aircraft's
+    topics = SystemTopics.of_run(system_of(sc0), system_of(sc0).build(sc0))      # the aircraft's
+    TOPICS, WIRE = topics.table(), topics.codecs()
 
     class Role(Node):
         def __init__(self):

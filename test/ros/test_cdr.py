@@ -10,7 +10,8 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from smrac_ros.ros import cdr
-from smrac_ros.ros.conversions import WIRE, labelled_array, time_msg, vector3_stamped
+from smrac_ros.ros.conversions import labelled_array, time_msg, vector3_stamped
+from support.topics import WIRE
 
 RNG = np.random.default_rng(3)
 STAMPS = (0, 10_000_000, 999_999_999, 1_000_000_000, 123_456_789_012)

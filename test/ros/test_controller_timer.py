@@ -14,7 +14,8 @@ from std_msgs.msg import Float64MultiArray
 
 from smrac_ros.nodes.controller_node import ControllerNode
 from smrac_ros.ros import diagnostics
-from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_array
+from smrac_ros.ros.conversions import labelled_array
+from support.topics import REFERENCE_LAYOUT, STATE_LAYOUT
 from smrac_ros.ros.lockstep import make_executor
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.build import build

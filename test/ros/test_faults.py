@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 import rclpy
 
-from smrac_ros.ros.conversions import REFERENCE_LAYOUT, STATE_LAYOUT, labelled_array, vector3_stamped
+from smrac_ros.ros.conversions import labelled_array, vector3_stamped
+from support.topics import REFERENCE_LAYOUT, STATE_LAYOUT
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS
 from smrac_ros.ros.shm import fastdds_files, mapped_by, stale_files
 from smrac_ros.scenario import Scenario

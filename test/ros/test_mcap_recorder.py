@@ -77,7 +77,7 @@ def test_foxglove_layout_plots_only_recorded_fields_with_the_labels_they_carry()
     array index carries the label it shows, and the panel tree and the panels agree."""
     import json
     import re
-    from smrac_ros.ros.conversions import WIRE
+    from support.topics import WIRE
     layout = json.loads((REPO / "config" / "foxglove_layout.json").read_text())
     panels = layout["configById"]
 

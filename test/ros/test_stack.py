@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import rclpy
 
-from smrac_ros.ros.conversions import WIRE, LayoutError, STATE_LAYOUT, labelled_array
+from smrac_ros.ros.conversions import LayoutError, labelled_array
+from support.topics import STATE_LAYOUT, WIRE
 from smrac_ros.ros.lockstep import make_executor, scenario_overrides, spin_until_finished
 from smrac_ros.ros.cdr import stamp_reader
 from smrac_ros.scenario import Scenario
