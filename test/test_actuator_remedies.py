@@ -13,8 +13,7 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.continuous import run_continuous
 from smrac_ros.systems import run_sampled
-from smrac_ros.aircraft.report import errors_deg, write_report
-from smrac_ros.tools.simulate import run_with_phases
+from smrac_ros.aircraft.report import errors_deg, write_records
 
 F16 = {"actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0]}
 
@@ -36,10 +35,10 @@ def test_paper_law_loses_control_with_the_f16_actuator_and_no_adaptation_does_no
 
 def test_a_diverged_run_is_reported_as_diverged_without_nan(tmp_path):
     sc = Scenario.from_yaml("config/paper_disturbed.yaml", F16)
-    rec, pm = run_with_phases(sc)
+    rec = run_sampled(sc)
     assert rec.meta["status"] == "diverged" and 1.0 < rec.meta["departure_time"] < sc["scenario.duration"]
     assert np.all(np.isfinite(rec.x)) and len(rec.t) < sc.steps + 1
-    summary = write_report([rec], ["diverged"], [pm], tmp_path)
+    summary = write_records([rec], ["diverged"], tmp_path)
     text = (tmp_path / "summary.json").read_text()
     assert "NaN" not in text and "Infinity" not in text
     loaded = json.loads(text)["diverged"]

@@ -173,16 +173,17 @@ def test_the_per_axis_gains_take_the_systems_degrees_of_freedom():
         Scenario.from_flat({"controller.Gamma2_diag": [1.0] * 4})
 
 
-def test_run_sampled_and_the_batch_take_any_system():
-    """The aircraft's entry points hand another system to its own loop: the same record as run_system."""
-    from smrac_ros.aircraft.batched import run_batched
+def test_run_sampled_and_a_campaigns_members_take_any_system():
+    """run_sampled and a campaign's members hand any system to the one loop: the same record as run_system,
+    the row its own metrics."""
+    from smrac_ros.campaign.metrics import system_row
+    from smrac_ros.campaign.runner import member_results
     from smrac_ros.systems import run_sampled
     sc = Scenario.from_flat(dict(PLUGIN, **{"scenario.duration": 2.0}))
     direct = run_system(system_of(sc), sc)
     via_sampled = run_sampled(sc)
-    batch = run_batched([sc, sc], keep="records")
-    metrics_only = run_batched([sc], keep="metrics")[0]
-    for rec in (via_sampled, *batch):
-        np.testing.assert_array_equal(rec.u, direct.u)
-        np.testing.assert_array_equal(rec.B_hat, direct.B_hat)
-    assert metrics_only == system_of(sc).record_metrics(direct)
+    np.testing.assert_array_equal(via_sampled.u, direct.u)
+    np.testing.assert_array_equal(via_sampled.B_hat, direct.B_hat)
+    members = member_results([sc, sc])
+    assert [m["row"] for m in members] == [system_row(system_of(sc), direct)] * 2
+    np.testing.assert_array_equal(members[0]["trace"][:, 0], direct.error[::5])

@@ -210,12 +210,12 @@ def test_the_stack_measures_through_the_sensors_and_records_the_truth_apart(tmp_
     np.testing.assert_array_equal(rec.x, sim.x)
     np.testing.assert_array_equal(rec.measured, sim.measured)
     np.testing.assert_array_equal(rec.u, sim.u)
-    assert np.max(np.abs(rec.measured[:, :8] - rec.x)) > np.radians(0.5)
+    assert np.max(np.abs(rec.measured[:, :8] - rec.state)) > np.radians(0.5)
     topics = read_topics(out / "run.mcap")
     rates = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/aircraft/body_rates"]])
     np.testing.assert_array_equal(rates, sim.measured[:, 3:6])
     truth = np.array([m.data[1:9] for _, m in topics["/aircraft/truth"]])
-    np.testing.assert_array_equal(truth, sim.x)
+    np.testing.assert_array_equal(truth, sim.state)
 
 
 @pytest.mark.parametrize("law", ["indi", "l1", "incremental_smrac"])
