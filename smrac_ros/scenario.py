@@ -242,7 +242,9 @@ FIELDS: Dict[str, Field] = {f.key: f for f in SCHEMA}
 # read is refused when it is set to anything but its default (``unread_keys``): never silently ignored.
 STACK_KEYS = ("system.name", "system.module", "scenario.name", "scenario.duration", "scenario.control_rate_hz",
               "plant.backend", "plant.real_time_factor", "reference.mode", "controller.mode", "controller.law",
-              "ros.expected_recorders", "ros.watchdog_s", "ros.startup_timeout_s")
+              "ros.expected_recorders", "ros.watchdog_s", "ros.startup_timeout_s",
+              # the controller node's own, for every system: lifecycle, timer mode's staleness, ~/save_estimates
+              "controller.managed", "controller.max_input_age_s", "controller.save_estimates_file")
 # the aircraft reads every key but the spacecraft's
 AIRCRAFT_READS = frozenset(k for k in FIELDS if k not in {f.key for f in SPACECRAFT_SCHEMA})
 # the gains with one entry per degree of freedom: their length is the system's (3 for the shipped ones)
@@ -525,12 +527,6 @@ def _plugin_fields(merged: Dict[str, Any]) -> Tuple[Dict[str, Field], int]:
 def _check_system(v: Dict[str, Any]) -> None:
     """The keys that only one system takes."""
     law, backend = v["controller.law"], v["plant.backend"]
-    if v["system.module"] or v["system.name"] != "aircraft":
-        timed = [f"{k}: {v[k]}" for k in ("controller.mode", "reference.mode") if v[k] == "timer"]
-        timed += [f"plant.real_time_factor: {v['plant.real_time_factor']}"] if v["plant.real_time_factor"] > 0 else []
-        if timed:
-            raise ScenarioError(f"{', '.join(timed)}: the nodes of a system other than the aircraft run lockstep "
-                                "only (controller.mode, reference.mode: lockstep; plant.real_time_factor: 0)")
     if v["system.module"]:
         if law not in ("smrac", "dynamic_inversion") or backend != "structured":
             raise ScenarioError(f"controller.law, plant.backend: a plug-in system flies smrac or dynamic_inversion "

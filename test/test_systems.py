@@ -112,7 +112,7 @@ NOT_READ_BY_THE_OTHERS = {
     "actuators.rate_dps": [60.0, 60.0, 60.0], "actuators.bandwidth_rad_s": 20.0, "actuators.delay_steps": 2,
     "sensors.noise_rates_dps": 0.1, "sensors.bias_rates_dps": [0.1, 0.0, 0.0], "sensors.latency_steps": 1,
     "faults.effectiveness": [0.5, 1.0, 1.0], "faults.stuck": "rudder", "faults.derivatives_fraction": 0.3,
-    "controller.managed": True, "controller.initial_estimates_file": "estimates.yaml",
+    "controller.initial_estimates_file": "estimates.yaml",
     "disturbance.accel_dps2": [6.0, 6.0, 6.0], "initial_errors.air_data_deg": [1.0, 0.0]}
 
 

@@ -72,6 +72,12 @@ class AirframeLaw:
     def __init__(self, controller) -> None:
         self.inner = controller
 
+    def __getattr__(self, name):
+        """Everything else is the law's own (its ``smrac``, ``A_0``, ``nominal``, ...)."""
+        if name == "inner":                      # not set yet (a copy being made)
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
     @property
     def estimates(self):
         return self.inner.estimates

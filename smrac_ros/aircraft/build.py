@@ -242,9 +242,7 @@ def build(sc: Scenario, cache=None) -> AircraftObjects:
     build's cost, the gains' Lyapunov solve most of the rest).
     """
     if sc["system.name"] != "aircraft" or sc["system.module"]:
-        # the aircraft's stack (nodes, run_all, replay, the batch, campaigns): other systems fly in simulate
-        raise ScenarioError(f"system.name: {sc['system.module'] or sc['system.name']!r} flies in simulate (no ROS) so far; "
-                            "the nodes, run_all, the batch and the campaigns fly the aircraft")
+        raise ScenarioError(f"system.name: {sc['system.module'] or sc['system.name']!r}; smrac_ros.aircraft flies 'aircraft'")
     nominal, truth = known_and_true(sc)
     if cache is None:
         man = maneuver(sc, nominal)

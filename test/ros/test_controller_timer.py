@@ -143,7 +143,8 @@ def test_every_node_publishes_its_status_on_diagnostics(ros):
     for n in nodes + [listener]:
         ex.add_node(n)
     plant = nodes[0]
-    plant.plant.surfaces = plant.plant.params.surface_max.copy()          # every surface on its stop
+    airframe = plant.objects.own.plant                                      # the airplane behind the loop's view
+    airframe.surfaces = airframe.params.surface_max.copy()                   # every surface on its stop
     deadline = time.monotonic() + 120.0
     while len(got) < 3 and time.monotonic() < deadline:
         for n in nodes:

@@ -115,8 +115,47 @@ def test_a_controller_node_re_run_against_a_recording_of_the_plug_in_reproduces_
         [(m.vector.x, m.vector.y, m.vector.z) for _, m in recorded]
 
 
-@pytest.mark.parametrize("key, value", [("controller.mode", "timer"), ("reference.mode", "timer"),
-                                        ("plant.real_time_factor", 1.0)])
-def test_other_systems_run_lockstep_and_say_so(key, value):
-    with pytest.raises(ScenarioError, match="run lockstep only"):
-        Scenario.from_yaml(REPO / "config/spacecraft_disturbed.yaml", {key: value})
+def test_the_spacecraft_flies_paced_on_its_plants_clock(tmp_path):
+    """--real-time 2, as the aircraft's: the plant runs free at 2x real time, the controller and the reference
+    act on their timers on its /clock, and the craft stays in control."""
+    import gc
+    out = tmp_path / "paced"
+    gc.collect()
+    gc.disable()          # a collector's stall on this long-lived test process costs paced periods (see the aircraft's)
+    try:
+        code = run_all.main(["--config", str(REPO / "config/spacecraft_disturbed.yaml"), "--output", str(out),
+                             "--in-process", "--real-time", "2", "-p", "scenario.duration:=20.0",
+                             "-p", "plant.backend:=structured"])
+    finally:
+        gc.enable()
+    assert code == 0
+    sc = Scenario.from_yaml(out / "scenario.yaml")
+    assert sc["controller.mode"] == sc["reference.mode"] == "timer" and sc["plant.real_time_factor"] == 2.0
+    topics = read_topics(out / "run.mcap")
+    assert len(topics["/clock"]) == sc.steps + 1
+    assert len(topics["/controller/torque"]) >= 0.5 * sc.steps                  # the controller flew it
+    system = system_of(sc)
+    state = {m.data[0]: np.array(m.data[1:7]) for _, m in topics["/spacecraft/state"]}
+    ref = {m.data[0]: np.array(m.data[1:10]) for _, m in topics["/reference/state"]}
+    errors = [system.error(state[t], ref[t]) for t in sorted(set(state) & set(ref))]
+    assert len(errors) >= 0.5 * sc.steps and max(errors) < sc["scenario.departure_deg"]
+
+
+def test_a_managed_controller_of_another_system_waits_unconfigured_then_configures_its_own_topics():
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from smrac_ros.nodes.controller_node import ControllerNode
+    sc = Scenario.from_yaml(REPO / "config/spacecraft_disturbed.yaml", {"controller.managed": True,
+                                                                         "plant.backend": "structured"})
+    rclpy.init()
+    try:
+        node = ControllerNode(parameter_overrides=[Parameter(k, value=v) for k, v in sc.values.items()])
+        assert node.controller is None and node.count_publishers("/controller/torque") == 0
+        node.trigger_configure()
+        assert node.controller is not None and node.count_publishers("/controller/torque") == 1
+        node.trigger_activate()
+        assert node.active
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
