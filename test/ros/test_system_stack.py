@@ -55,6 +55,7 @@ def test_a_third_system_from_the_test_folder_flies_through_run_all_in_processes(
     mcap = out / "run.mcap"
     assert check_recording(mcap) == {
         "/clock": "rosgraph_msgs/msg/Clock", "/pointmass/state": "std_msgs/msg/Float64MultiArray",
+        "/pointmass/truth": "std_msgs/msg/Float64MultiArray",
         "/pointmass/attitude": "geometry_msgs/msg/Vector3Stamped",
         "/pointmass/body_rates": "geometry_msgs/msg/Vector3Stamped",
         "/reference/state": "std_msgs/msg/Float64MultiArray", "/reference/attitude": "geometry_msgs/msg/Vector3Stamped",
