@@ -242,5 +242,5 @@ def test_malformed_traffic_is_refused_and_the_run_stays_correct(tmp_path, capfd,
     est = real(topics["/controller/estimates"], 39)
     assert len(u) == len(x) == len(est) == sc.steps + 1
     np.testing.assert_array_equal(u, sim.u)                        # commands from clean inputs only
-    np.testing.assert_array_equal(x[:, :8], sim.x)                 # the plant refused the bad commands
+    np.testing.assert_array_equal(x[:, :8], sim.state)             # the plant refused the bad commands
     np.testing.assert_array_equal(est[:, :30].reshape(-1, 3, 10), sim.A_hat)   # estimates never fed garbage
