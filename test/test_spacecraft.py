@@ -161,3 +161,22 @@ def test_spacecraft_keys_are_checked_by_name():
         build(Scenario.from_flat({"system.name": "spacecraft", "spacecraft.inertia": [900, 0, 0, 0, 100, 0, 0, 0, 100]}))
     with pytest.raises(ScenarioError, match="spacecraft.track_start_s: 50.0 s is inside the slew"):
         Scenario.from_flat({"system.name": "spacecraft", "spacecraft.track_start_s": 50.0})
+
+
+def test_a_flight_starts_from_the_estimates_a_former_one_saved_and_a_bad_file_is_named(tmp_path):
+    """controller.initial_estimates_file for the spacecraft: the estimates start where ~/save_estimates left
+    them (the run is another run), and a file of the wrong shape is refused naming the key."""
+    from smrac_ros.systems.estimates import save_estimates
+    base = {"scenario.duration": 30.0, "plant.backend": "structured"}
+    first = run(Scenario.from_yaml("config/spacecraft_disturbed.yaml", base))
+    path = save_estimates(tmp_path / "learned.yaml", first.A_hat[-1], first.B_hat[-1], scenario="first")
+    again = run(Scenario.from_yaml("config/spacecraft_disturbed.yaml", dict(base, **{"controller.initial_estimates_file": str(path)})))
+    np.testing.assert_array_equal(again.A_hat[0], first.A_hat[-1])
+    np.testing.assert_array_equal(again.B_hat[0], first.B_hat[-1])
+    assert not np.array_equal(again.u, first.u)
+    bad = save_estimates(tmp_path / "bad.yaml", first.A_hat[-1][:, :2], first.B_hat[-1])
+    with pytest.raises(ScenarioError, match="controller.initial_estimates_file: .*A_hat must be 3 x"):
+        run(Scenario.from_yaml("config/spacecraft_disturbed.yaml", dict(base, **{"controller.initial_estimates_file": str(bad)})))
+    with pytest.raises(ScenarioError, match="controller.initial_estimates_file: controller.law mrp_feedback learns no"):
+        run(Scenario.from_yaml("config/spacecraft_disturbed.yaml", dict(base, **{"controller.initial_estimates_file": str(path),
+                                                                                "controller.law": "mrp_feedback"})))

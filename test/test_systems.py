@@ -112,7 +112,6 @@ NOT_READ_BY_THE_OTHERS = {
     "actuators.rate_dps": [60.0, 60.0, 60.0], "actuators.bandwidth_rad_s": 20.0, "actuators.delay_steps": 2,
     "sensors.noise_rates_dps": 0.1, "sensors.bias_rates_dps": [0.1, 0.0, 0.0], "sensors.latency_steps": 1,
     "faults.effectiveness": [0.5, 1.0, 1.0], "faults.stuck": "rudder", "faults.derivatives_fraction": 0.3,
-    "controller.initial_estimates_file": "estimates.yaml",
     "disturbance.accel_dps2": [6.0, 6.0, 6.0], "initial_errors.air_data_deg": [1.0, 0.0]}
 
 
@@ -122,6 +121,11 @@ def test_a_key_the_system_does_not_read_is_refused_naming_key_and_system(base, k
     name = base["system.name"]
     with pytest.raises(ScenarioError, match=rf"^{key}: system {name} does not read this key"):
         Scenario.from_flat(dict(base, **{key: NOT_READ_BY_THE_OTHERS[key]}))
+
+
+def test_a_plugin_that_does_not_start_from_saved_estimates_refuses_the_key():
+    with pytest.raises(ScenarioError, match=r"^controller.initial_estimates_file: system pointmass does not read this key"):
+        Scenario.from_flat(dict(PLUGIN, **{"controller.initial_estimates_file": "estimates.yaml"}))
 
 
 def test_what_each_system_reads_passes_and_so_do_defaults_written_back():

@@ -30,10 +30,11 @@ def save_estimates(path, A_hat, B_hat, **info) -> Path:
     return path
 
 
-def load_estimates(path, columns: int = 10):
+def load_estimates(path, columns: int = 10, rows: int = 3, inputs: int = 3):
     """``(A_hat, B_hat)`` from a file written by :func:`save_estimates`.
 
-    ``columns``: the regressor's length the controller uses (10, or more with extra pitch terms).
+    ``columns``: the regressor's length the controller uses (the aircraft's 10, or more with extra
+    pitch terms); ``rows``: the degrees of freedom; ``inputs``: the input's length.
 
     Raises
     ------
@@ -50,7 +51,7 @@ def load_estimates(path, columns: int = 10):
     if not isinstance(doc, dict):
         raise EstimatesFileError(f"{path}: expected a mapping with A_hat and B_hat")
     out = []
-    for key, shape in (("A_hat", (3, columns)), ("B_hat", (3, 3))):
+    for key, shape in (("A_hat", (rows, columns)), ("B_hat", (rows, inputs))):
         if key not in doc:
             raise EstimatesFileError(f"{path}: {key} is missing")
         try:
@@ -60,6 +61,6 @@ def load_estimates(path, columns: int = 10):
         if M.shape != shape or not np.all(np.isfinite(M)):
             raise EstimatesFileError(f"{path}: {key} must be {shape[0]} x {shape[1]} finite numbers, got shape {M.shape}")
         out.append(M)
-    if np.linalg.matrix_rank(out[1]) < 3:
+    if np.linalg.matrix_rank(out[1]) < min(rows, inputs):
         raise EstimatesFileError(f"{path}: B_hat is singular")
     return out[0], out[1]
