@@ -164,14 +164,12 @@ def figures(recs: Sequence, labels: Sequence[str], outdir: Path) -> List[Path]:
 def write_report(recs: Sequence, labels: Sequence[str], phase_masks_list, outdir: Path) -> dict:
     """Figures, ``metrics.md`` and ``summary.json`` in ``outdir``; returns the summary.
 
-    A run that lost control is reported up to its departure (``within_control``), with
-    ``status`` "diverged" and ``departure_time_s``; no metric or figure sees its diverged part.
+    Each record ends at its departure, if it has one: the loop's do, and ``smrac_ros.systems.report.write``
+    cuts a recording's there (``within_control``) before a system's report sees it, so no metric or
+    figure sees a diverged part.
     """
-    from smrac_ros.systems import within_control
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    recs = [within_control(r, r.meta["departure_deg"]) if r.meta.get("departure_deg") is not None else r for r in recs]
-    phase_masks_list = [{k: m[:len(r.t)] for k, m in pm.items()} for r, pm in zip(recs, phase_masks_list)]
     summary = {lab: metrics(rec, pm) for rec, lab, pm in zip(recs, labels, phase_masks_list)}
     (outdir / "summary.json").write_text(json.dumps(summary, indent=2))
     (outdir / "metrics.md").write_text("\n".join(metrics_table(m, lab) for lab, m in summary.items()))

@@ -229,7 +229,7 @@ class PlantNode(LockstepNode):
         seen = np.concatenate([x_seen, eta_seen]).tolist()
         self.pub_state.publish(self._state_codec.encode(t_ns, seen + np.asarray(applied_seen).tolist()))
         self.pub_truth.publish(self._truth_codec.encode(t_ns, self.x.tolist() + eta.tolist() + applied.tolist()))
-        values = [seen[0:3], seen[len(self.x) // 2:len(self.x) // 2 + 3]] if self.topics.vectors else []
+        values = [seen[0:3], seen[3:6]] if self.topics.vectors else []      # sigma, omega (three of each)
         if self.system.state_vector_values is not None:
             values += list(self.system.state_vector_values(self.objects, x_seen, eta_seen))
         for (pub, codec), v in zip(self._vectors, values):

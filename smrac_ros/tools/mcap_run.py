@@ -123,14 +123,13 @@ def record_from_mcap(path, sc=None) -> RunRecord:
     sc = recorded_scenario(path) if sc is None else sc
     system = system_of(sc)
     objects = system.build(sc)                 # the truth's A, B (a run is deterministic in its scenario)
-    t = SystemTopics(system, objects.controller.estimates.A_hat.shape[1])
+    t = SystemTopics.of_run(system, objects)
     topics = read_topics(path)
     for needed in (t.state, "/reference/state", "/controller/estimates", t.command):
         if not topics.get(needed):
             raise _no_messages(path, needed)
     measured = np.array([m.data for _, m in topics[t.state]])
-    truth_topic = f"{t.prefix}/truth"
-    state = np.array([m.data for _, m in topics[truth_topic]]) if topics.get(truth_topic) else measured
+    state = np.array([m.data for _, m in topics[t.truth]]) if topics.get(t.truth) else measured
     ref = np.array([m.data for _, m in topics["/reference/state"]])
     est = np.array([m.data for _, m in topics["/controller/estimates"]])
     diag = [m.data for _, m in topics.get("/controller/diagnostics", ())]

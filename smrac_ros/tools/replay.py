@@ -49,7 +49,6 @@ def _parse(argv):
     return args
 
 
-@exits_on_setup_error("replay")
 def _run_topics(path) -> dict:
     """{topic: type name} of every topic of the recorded run's system (what a live node may publish)."""
     from smrac_ros.ros.system_topics import SystemTopics
@@ -60,6 +59,7 @@ def _run_topics(path) -> dict:
     return SystemTopics.of_run(system, system.build(sc)).table()
 
 
+@exits_on_setup_error("replay")
 def main(argv=None) -> int:
     args = _parse(argv)
     try:

@@ -67,8 +67,11 @@ def main(argv=None) -> int:
             overrides.update({"plant.real_time_factor": args.real_time, "controller.mode": "timer",
                               "reference.mode": "timer"})
         sc = Scenario.from_files([args.config] + args.fragments, overrides)
+        from smrac_ros.ros.system_topics import SystemTopics
         from smrac_ros.systems import system_of
-        system_of(sc).build(sc)   # the system's cross-field checks (limits, the reference's fit) before any node starts
+        system = system_of(sc)
+        # the system's cross-field checks (limits, the reference's fit) before any node starts; its topics
+        topics = SystemTopics.of_run(system, system.build(sc))
     except ScenarioError as exc:
         return _fail(f"invalid scenario: {exc}")
     from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
@@ -83,12 +86,12 @@ def main(argv=None) -> int:
     except DomainInUse as exc:
         return _fail(str(exc))
     try:
-        return _main(args, sc, dds_profile, lease)
+        return _main(args, sc, topics, dds_profile, lease)
     finally:
         lease.release()
 
 
-def _main(args, sc, dds_profile, lease) -> int:
+def _main(args, sc, topics, dds_profile, lease) -> int:
     try:
         out = prepare_output_dir(args.output or DEFAULT_OUTPUT, create_parents=args.output is None)
     except OutputError as exc:
@@ -104,7 +107,7 @@ def _main(args, sc, dds_profile, lease) -> int:
     params_file.write_text(sc.to_ros_yaml(use_sim_time=True if paced else None))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     mcap_path = out / "run.mcap"
-    code, failure = _run(sc, params_file, mcap_path, args.in_process, dds_profile)
+    code, failure = _run(sc, topics, params_file, mcap_path, args.in_process, dds_profile)
     if failure:
         print(f"run_all: {failure}", file=sys.stderr)
     print(f"run_all: recording {mcap_path}")
@@ -160,14 +163,12 @@ def _clean_shared_memory(killed, before: set, owned: set) -> None:
               file=sys.stderr)
 
 
-def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
+def _run(sc, topics, params_file, mcap_path, in_process, dds_profile=None):
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     from smrac_ros.ros.domain import ForeignPublishers
     from smrac_ros.ros.lockstep import FOREIGN_CHECK_S, StopSignals, make_executor, scenario_overrides, spin_until
-    from smrac_ros.ros.system_topics import SystemTopics
-    from smrac_ros.systems import system_of
     from smrac_ros.ros.memory import RssMonitor
     from smrac_ros.ros.recorder import RecorderNode
     from smrac_ros.ros.shm import fastdds_files, mapped_by
@@ -181,11 +182,9 @@ def _run(sc, params_file, mcap_path, in_process, dds_profile=None):
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     paced = sc["plant.real_time_factor"] > 0
-    # the topics follow the system's labels (smrac_ros.ros.system_topics)
-    system = system_of(sc)
-    table = SystemTopics.of_run(system, system.build(sc))
-    single_publisher = table.single_publisher_topics()
-    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, table.table(), table.closing_topics,
+    # the topics follow the system's labels (``topics``: smrac_ros.ros.system_topics.SystemTopics)
+    single_publisher = topics.single_publisher_topics()
+    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, topics.table(), topics.closing_topics,
                             dt_ns=0 if paced else sc.dt_ns, paced=paced)
     executor = make_executor()
     executor.add_node(recorder)
