@@ -6,6 +6,12 @@ SHA-256 over the exact bytes of a record's arrays (float64, with their shapes) a
 holds a result bit for bit. Each entry also keeps a few plain numbers, so a failure says how far a
 result moved, not only that it did.
 
+The bits depend on the CPU as well as on the code: numpy's vectorised sums and products take another
+order of additions under AVX-512 than under AVX2 (results differ by about 1e-15). So the digests are
+held per platform (:func:`platform`, e.g. ``x86_64/X86_V4``), each set recorded from the same commit.
+On a platform with no set of its own, a result is held to the plain numbers of another set, to a
+relative 1e-9, and the check says it could not compare bits there.
+
 What is held:
 - every shipped scenario through ``run_sampled`` (the aircraft on the structured plant and on JSBSim,
   the spacecraft on our hub and on Basilisk);
@@ -208,17 +214,53 @@ def compute(name: str, names=None, meta_keys=META) -> dict:
     return sampled(name, names, meta_keys)
 
 
-def load() -> dict:
-    """The held entries by name."""
-    return json.loads(HELD.read_text())
+def platform() -> str:
+    """What the bits of a result depend on besides the code: the machine and numpy's SIMD level."""
+    import platform as host
+    from numpy._core._multiarray_umath import __cpu_features__ as features
+    levels = [k for k in ("X86_V2", "X86_V3", "X86_V4") if features.get(k)]
+    return f"{host.machine()}/{levels[-1] if levels else 'baseline'}"
+
+
+def load(tag: str = None) -> dict:
+    """The held entries by name of platform ``tag`` (default: this one's; {} when it has none)."""
+    return json.loads(HELD.read_text())["platforms"].get(tag or platform(), {})
+
+
+PLAIN_RTOL = 1e-9       # on a platform without digests of its own: the plain numbers to this
+
+
+def _plain_moved(want: dict, got: dict) -> dict:
+    """(held, now) of each plain number of an entry that moved: floats beyond ``PLAIN_RTOL``, the rest at all."""
+    moved = {}
+    for k in ("steps", "status", "rows", "columns", "laws", "x_last", "u_abs_sum"):
+        if k not in want:
+            continue
+        w, g = want[k], got.get(k)
+        numeric = isinstance(w, float) or (isinstance(w, list) and bool(w) and all(isinstance(v, float) for v in w))
+        if numeric:
+            same = np.shape(w) == np.shape(g) and bool(np.allclose(w, g, rtol=PLAIN_RTOL, atol=0.0))
+        else:
+            same = w == g
+        if not same:
+            moved[k] = (w, g)
+    return moved
 
 
 def check(name: str) -> None:
     """Fail (AssertionError) unless ``name``'s result now is the held one, saying what moved."""
-    want = load()[name]
+    sets = json.loads(HELD.read_text())["platforms"]
+    own = sets.get(platform())
+    want = (own or next(iter(sets.values())))[name]
     # an entry held without a status was a record whose meta said nothing (the aircraft's recording read
     # back before every record had the loop's meta): its digest has no meta
     got = compute(name, want.get("fields"), META if want.get("status") is not None or "fields" not in want else ())
+    if own is None:
+        moved = _plain_moved(want, got)
+        if moved:
+            raise AssertionError(f"{name}: the result is not the held one (platform {platform()} has no digests; "
+                                 f"held to the plain numbers to {PLAIN_RTOL}); (held, now): {moved}")
+        return
     if got["digest"] != want["digest"]:
         moved = {k: (want.get(k), got.get(k)) for k in got if k != "digest" and want.get(k) != got.get(k)}
         raise AssertionError(f"{name}: the result is not the held one; (held, now) of what moved: "
@@ -230,10 +272,12 @@ NAMES = SCENARIOS + tuple(f"in_process:{n}" for n in IN_PROCESS) + (CAMPAIGN, CO
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--write", action="store_true", help=f"record them in {HELD.relative_to(REPO)}")
+    ap.add_argument("--write", action="store_true", help=f"record them in {HELD.relative_to(REPO)}, as this "
+                    f"platform's ({platform()})")
     ap.add_argument("names", nargs="*", default=list(NAMES))
     args = ap.parse_args(argv)
-    held = json.loads(HELD.read_text()) if HELD.exists() else {}
+    sets = json.loads(HELD.read_text())["platforms"] if HELD.exists() else {}
+    held = sets.setdefault(platform(), {})
     import time
     for name in args.names:
         t0 = time.perf_counter()
@@ -242,7 +286,7 @@ def main(argv=None) -> int:
         held[name] = entry
     if args.write:
         HELD.parent.mkdir(parents=True, exist_ok=True)
-        HELD.write_text(json.dumps(held, indent=1, sort_keys=True) + "\n")
+        HELD.write_text(json.dumps({"platforms": sets}, indent=1, sort_keys=True) + "\n")
     return 0
 
 
