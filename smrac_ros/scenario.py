@@ -127,6 +127,24 @@ SCHEMA: Tuple[Field, ...] = (
           "position limits [rad/s]; 0 = instantaneous", 0.0, 1e4),
     Field("actuators.delay_steps", "int", 0, "Pure transport delay of the surface command, in front of the lag "
           "[control steps]", 0, 10000),
+    Field("actuators.min", "floats", [], "Position limits of the inputs, one per channel or one for all, in "
+          "the system's input units (every system but the aircraft: its actuators.min_deg); empty = none",
+          -1e12, 1e12),
+    Field("actuators.max", "floats", [], "Upper position limits, as actuators.min", -1e12, 1e12),
+    Field("actuators.rate", "floats", [], "Rate limits of the inputs [input unit/s], as actuators.min; 0 = none",
+          0.0, 1e12),
+    Field("sensors.noise_sigma", "floats", [0.0], "White noise on the measured sigma, rms per sample, one for the "
+          "group or one per channel, in the system's units (every system but the aircraft: its degree-named keys)",
+          0.0, 1e12),
+    Field("sensors.noise_omega", "floats", [0.0], "White noise on the measured omega, as sensors.noise_sigma",
+          0.0, 1e12),
+    Field("sensors.noise_eta", "floats", [0.0], "White noise on the measured eta, as sensors.noise_sigma", 0.0, 1e12),
+    Field("sensors.noise_input", "floats", [0.0], "White noise on the measured actuator positions, as "
+          "sensors.noise_sigma", 0.0, 1e12),
+    Field("sensors.bias_sigma", "floats", [0.0], "Constant bias of the measured sigma, as sensors.noise_sigma",
+          -1e12, 1e12),
+    Field("sensors.bias_omega", "floats", [0.0], "Constant bias of the measured omega", -1e12, 1e12),
+    Field("sensors.bias_eta", "floats", [0.0], "Constant bias of the measured eta", -1e12, 1e12),
     Field("sensors.noise_attitude_deg", "float", 0.0, "White noise on the measured phi, theta, psi, rms per "
           "sample [deg]", 0.0, 90.0),
     Field("sensors.noise_rates_dps", "float", 0.0, "White noise on the measured p, q, r, rms per sample [deg/s]",
@@ -146,16 +164,20 @@ SCHEMA: Tuple[Field, ...] = (
     Field("sensors.seed", "int", 0, "Seed of the sensor noise (the same draws under every law)", 0, 2**31 - 1),
     Field("faults.time_s", "float", 6.0, "When the faults below happen (the paper's turn is under way at 6 s) [s]",
           0.0, 36000.0),
-    Field("faults.effectiveness", "floats", [1.0, 1.0, 1.0], "Fraction of each surface's effect left after "
-          "faults.time_s (aileron, rudder, elevator): it scales B's column on the structured plant, the deflection "
-          "the aerodynamics see on JSBSim; the measured positions stay what the actuator did; 1 = no fault",
-          0.0, 1.0, 3),
-    Field("faults.stuck", "str", "none", "A surface frozen where it is at faults.time_s",
-          choices=("none", "aileron", "rudder", "elevator")),
+    Field("faults.effectiveness", "floats", [1.0, 1.0, 1.0], "Fraction of each input's effect left after "
+          "faults.time_s, one per input channel (the aircraft's aileron, rudder, elevator): the plant gets the "
+          "actuator's position times it (on JSBSim: the deflection the aerodynamics see), while the measured "
+          "positions stay what the actuator did; 1 = no fault", 0.0, 1.0),
+    Field("faults.stuck", "str", "none", "An input (its label: the aircraft's aileron, rudder or elevator) frozen "
+          "where it is at faults.time_s"),
     Field("faults.derivatives_fraction", "float", 0.0, "Damage at faults.time_s: every perturbed derivative of the "
           "true airplane times (1 + fraction U(-1,1)), a second draw (on JSBSim: the identified model's change as body "
           "moments); 0 = none", 0.0, 0.95),
     Field("faults.derivatives_seed", "int", 2, "Seed of the damage draw", 0, 2**31 - 1),
+    Field("faults.parameters_fraction", "float", 0.0, "Damage at faults.time_s (every system but the aircraft, "
+          "whose name for it is faults.derivatives_fraction): every nonzero entry of the truth's A and B times "
+          "(1 + fraction U(-1,1)), drawn from faults.seed; 0 = none", 0.0, 0.95),
+    Field("faults.seed", "int", 2, "Seed of the faults.parameters_fraction draw", 0, 2**31 - 1),
     Field("controller.law", "str", "smrac", "The inner law on SMRAC's outer loop: smrac (the paper's); indi "
           "(incremental NDI: filtered rate derivative and surface positions, B of the known model); l1 (L1 adaptive "
           "augmentation of dynamic inversion); dynamic_inversion (SMRAC with adaptation off, as controller.adapt "
@@ -245,11 +267,15 @@ STACK_KEYS = ("system.name", "system.module", "scenario.name", "scenario.duratio
               "ros.expected_recorders", "ros.watchdog_s", "ros.startup_timeout_s",
               # the controller node's own, for every system: lifecycle, timer mode's staleness, ~/save_estimates
               "controller.managed", "controller.max_input_age_s", "controller.save_estimates_file")
-# the aircraft reads every key but the spacecraft's
-AIRCRAFT_READS = frozenset(k for k in FIELDS if k not in {f.key for f in SPACECRAFT_SCHEMA})
-# the gains with one entry per degree of freedom: their length is the system's (3 for the shipped ones)
-PER_AXIS_GAINS = ("controller.Am_diag", "controller.R_diag", "controller.Gamma1_diag", "controller.Gamma2_diag",
-                  "controller.dead_zone")
+# the keys of the class's actuators, sensors and faults that the aircraft names its own way
+CLASS_HARDWARE_ONLY = ("actuators.min", "actuators.max", "actuators.rate", "sensors.noise_sigma", "sensors.noise_omega",
+                       "sensors.noise_eta", "sensors.noise_input", "sensors.bias_sigma", "sensors.bias_omega",
+                       "sensors.bias_eta", "faults.parameters_fraction", "faults.seed")
+# the aircraft reads every key but the spacecraft's and those
+AIRCRAFT_READS = frozenset(k for k in FIELDS if k not in {f.key for f in SPACECRAFT_SCHEMA} | set(CLASS_HARDWARE_ONLY))
+# the gains and faults with one entry per degree of freedom (per input): their length is the system's
+PER_AXIS_KEYS = ("controller.Am_diag", "controller.R_diag", "controller.Gamma1_diag", "controller.Gamma2_diag",
+                  "controller.dead_zone", "faults.effectiveness")
 # Defaults that depend on the plant backend: JSBSim's F-16 flies with its actuators (first order,
 # 20.2 rad/s; rate limits aileron 80, rudder 120, elevator 60 deg/s) and its surface ranges
 # (aileron +-0.375, rudder +-0.524, elevator +-0.436 rad), unless the scenario sets them.
@@ -309,11 +335,11 @@ def fields_of(sc: "Scenario") -> Dict[str, Field]:
 
 def check_value(key: str, value: Any, dof: int = 3) -> Any:
     """One key's value validated as in a scenario file (``ScenarioError`` naming the key); ``dof``: the
-    degrees of freedom of the system flown (the length of ``PER_AXIS_GAINS``)."""
+    degrees of freedom of the system flown (the length of ``PER_AXIS_KEYS``)."""
     if key not in FIELDS:
         raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
     value = _check(FIELDS[key], value)
-    if key in PER_AXIS_GAINS and len(value) != dof:
+    if key in PER_AXIS_KEYS and len(value) != dof:
         raise ScenarioError(f"{key}: expected {dof} numbers (one per degree of freedom), got {len(value)}: {value}")
     return value
 
@@ -367,11 +393,14 @@ class Scenario:
         defaults = BACKEND_DEFAULTS.get(merged.get("plant.backend", "structured"), {})
         for f in SCHEMA + tuple(plugin.values()):
             values[f.key] = _check(f, merged[f.key]) if f.key in merged else defaults.get(f.key, f.default)
-        for key in PER_AXIS_GAINS:        # one number per degree of freedom of the system flown
+        for key in PER_AXIS_KEYS:        # one number per degree of freedom of the system flown
+            if key not in merged and key not in defaults:
+                values[key] = [FIELDS[key].default[0]] * dof
             if len(values[key]) != dof:
                 raise ScenarioError(f"{key}: expected {dof} numbers (one per degree of freedom of system "
                                     f"{values['system.name']}), got {len(values[key])}: {values[key]}")
         _check_consistency(values)
+        _check_inputs(values)
         unread = unread_keys(values, merged, dof)
         if unread:
             key = unread[0]
@@ -476,28 +505,46 @@ def _check_consistency(v: Dict[str, Any]) -> None:
                             f"{v['maneuver.duration']} s")
 
 
-_SYSTEM_READS: Dict[str, frozenset] = {}          # per system.module / system.name, once a process
+_SYSTEMS: Dict[str, Any] = {}          # per system.module / system.name, once a process
+
+
+def _system(values: Dict[str, Any]):
+    """The System ``values`` flies (loaded once a process), or None for an unknown ``system.name``."""
+    spec, name = values.get("system.module", ""), values.get("system.name", FIELDS["system.name"].default)
+    ident = spec or name
+    if ident not in _SYSTEMS:
+        from smrac_ros import systems                # a plug-in may import this module
+        if spec:
+            _SYSTEMS[ident] = systems.load_module_system(spec)
+        elif name in systems.SHIPPED:
+            _SYSTEMS[ident] = systems.shipped(name)
+        else:
+            return None                              # _check_system names it
+    return _SYSTEMS[ident]
 
 
 def keys_read(values: Dict[str, Any]) -> frozenset:
     """Every scenario key the system ``values`` flies reads: the stack's (``STACK_KEYS``), its
-    ``System.reads`` and its own ``fields``."""
-    spec, name = values.get("system.module", ""), values.get("system.name", FIELDS["system.name"].default)
-    ident = spec or name
-    if ident not in _SYSTEM_READS:
-        from smrac_ros import systems                # a plug-in may import this module
-        if spec:
-            system = systems.load_module_system(spec)
-        elif name in systems.SHIPPED:
-            system = systems.shipped(name)
-        else:
-            return frozenset(FIELDS)                 # an unknown system.name: _check_system names it
-        _SYSTEM_READS[ident] = frozenset(STACK_KEYS) | frozenset(system.reads) | {f.key for f in system.fields}
-    return _SYSTEM_READS[ident]
+    ``System.reads``, its own ``fields`` and, on the class's hardware, ``systems.hardware.HARDWARE_KEYS``."""
+    system = _system(values)
+    if system is None:
+        return frozenset(FIELDS)
+    from smrac_ros.systems.hardware import HARDWARE_KEYS
+    hardware = HARDWARE_KEYS if system.hardware == "class" else ()
+    return frozenset(STACK_KEYS) | frozenset(system.reads) | {f.key for f in system.fields} | frozenset(hardware)
+
+
+def _check_inputs(values: Dict[str, Any]) -> None:
+    """``faults.stuck`` names one of the system's inputs."""
+    system = _system(values)
+    stuck = values["faults.stuck"]
+    if system is not None and stuck != "none" and stuck not in system.input_labels:
+        raise ScenarioError(f"faults.stuck: {stuck!r} is no input of system {system.name} "
+                            f"(none, {', '.join(system.input_labels)})")
 
 
 def _is_default(field: Field, value: Any, dof: int) -> bool:
-    if field.key in PER_AXIS_GAINS:                  # the default for dof degrees of freedom
+    if field.key in PER_AXIS_KEYS:                  # the default for dof degrees of freedom
         return list(value) == [field.default[0]] * dof
     return value == field.default
 

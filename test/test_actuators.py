@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.actuator import ActuatorModel, lag_position
+from smrac_ros.systems.actuators import ActuatorModel, lag_position
 from smrac_ros.aircraft.plant import AircraftPlant
 from smrac_ros.scenario import Scenario, ScenarioError
 from smrac_ros.aircraft.build import build

@@ -11,6 +11,7 @@ import pytest
 
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.summary import clopper_pearson
+from smrac_ros.scenario import Scenario
 from smrac_ros.systems import metrics, run_system, system_of
 from smrac_ros.tools import campaign
 
@@ -56,7 +57,7 @@ def test_a_plug_in_campaign_rows_are_its_members_flown_alone_with_the_pass_rate_
     passed = sum(table["passed"])
     assert summary["passed"] == passed and summary["pass_rate_ci95"] == pytest.approx(clopper_pearson(passed, 6))
     assert set(summary["metrics"]) == {"departed", "departure_time_s", "peak_error", "track_rms", "final_error",
-                                       "peak_input", "B_error_initial", "B_error_final"}
+                                       "peak_input", "B_error_initial", "B_error_final", "peak_after_fault"}
     assert (out / "plots" / "attitude_envelope.png").stat().st_size > 0
     assert (out / "worst" / "error.png").stat().st_size > 0
 
@@ -65,7 +66,7 @@ def test_compare_flies_the_plug_ins_laws_on_the_same_members_and_adaptation_remo
     path = _campaign(tmp_path, runs=4)
     out = tmp_path / "cmp"
     assert campaign.main(["--config", str(path), "--workers", "0", "--output", str(out), "--no-progress",
-                          "--compare", "smrac,dynamic_inversion", "--no-resilience"]) == 0
+                          "--compare", "smrac,dynamic_inversion", "--no-resilience", "--no-margins"]) == 0
     result = json.loads((out / "comparison.json").read_text())
     assert result["system"] == "pointmass" and list(result["laws"]) == ["smrac", "dynamic_inversion"]
     rows = {law: pq.read_table(out / law / "members.parquet").to_pydict() for law in result["laws"]}
@@ -77,11 +78,37 @@ def test_compare_flies_the_plug_ins_laws_on_the_same_members_and_adaptation_remo
     assert "unknown law 'indi' (known: smrac, dynamic_inversion)" in capsys.readouterr().err
 
 
-def test_the_spacecraft_campaign_refuses_the_aircrafts_margins_and_names_its_metrics(tmp_path, capsys):
-    from smrac_ros.scenario import shipped_config
-    assert campaign.main(["--config", shipped_config("campaign_spacecraft.yaml"), "--time-delay-margin",
-                          "--output", str(tmp_path / "x")]) == 2
-    assert "system spacecraft has neither" in capsys.readouterr().err
+def test_a_plug_ins_time_delay_margin_is_the_longest_delay_that_still_passes(tmp_path):
+    """The margins delay the class's actuators and sensors, so a plug-in has them. (Its force limit keeps
+    a delayed point mass within its 50-m departure, so the criterion here is the peak error: 1.5 m
+    without delay, tens of metres once the loop has lost its phase.) The margin found passes, one step
+    more does not."""
+    path = _campaign(tmp_path, runs=2)
+    path.write_text(path.read_text().replace("{metric: final_error, max: 0.2}", "{metric: peak_error, max: 3.0}")
+                    .replace("worst_k: 1}", "worst_k: 0, tdm_max_extra_steps: 64}"))
+    out = tmp_path / "out"
+    assert campaign.main(["--config", str(path), "--workers", "0", "--output", str(out), "--no-progress",
+                          "--time-delay-margin"]) == 0
+    table = pq.read_table(out / "members.parquet").to_pydict()
+    spec = CampaignSpec.from_yaml(path)
+    for j, member in enumerate(table["member"]):
+        steps = table["tdm_pass_steps"][j]
+        assert 0 < steps < 64, steps
+        sc = spec.member_scenarios([member])[0]
+        at, past = (metrics(run_system(system_of(s), s))["peak_error"] for s in
+                    (Scenario.from_flat(sc.values, {"actuators.delay_steps": d}) for d in (steps, steps + 1)))
+        assert at <= 3.0 < past
+
+
+def test_margins_are_refused_for_a_system_that_delays_neither_its_input_nor_its_sensors(tmp_path, capsys):
+    path = _campaign(tmp_path, runs=2)
+    base = tmp_path / "pointmass.yaml"
+    base.write_text(base.read_text().replace("support.pointmass_system:pointmass", "support.pointmass_system:own_hardware"))
+    assert campaign.main(["--config", str(path), "--time-delay-margin", "--output", str(tmp_path / "x")]) == 2
+    assert "system pointmass has neither" in capsys.readouterr().err
+
+
+def test_the_spacecraft_campaign_names_its_own_metrics():
     with pytest.raises(CampaignError, match="criteria\\[0\\].metric: unknown metric 'all.attitude.peak'"):
         CampaignSpec.from_text("campaign: {base: spacecraft_disturbed.yaml}\n"
                                "criteria: [{metric: all.attitude.peak, max: 1.0}]\n")
@@ -95,8 +122,31 @@ def test_an_exported_plug_in_member_holds_only_the_keys_its_system_reads_and_fli
     text = export_text(spec, 3)
     exported = Scenario.from_yaml_text(text)
     assert exported.values == spec.member_scenarios([3])[0].values       # the member, nothing lost
-    for word in ("departure_deg", "actuators", "sensors", "faults", "aircraft", "spacecraft", "maneuver"):
-        assert f"{word}:" not in text, word                              # no key the point mass does not read
+    # no key the point mass does not read (it takes the class's actuators, sensors and faults, not the
+    # aircraft's names of them)
+    for word in ("departure_deg", "min_deg", "noise_rates_dps", "derivatives_fraction", "aircraft", "spacecraft",
+                 "maneuver"):
+        assert f"{word}:" not in text, word
     assert "pointmass:" in text and "Am_diag" in text
     written = set(flatten(ros_parameters_section(yaml.safe_load(text), "member 3")))
     assert written == set(keys_read(exported.values))
+
+
+def test_compare_flies_a_plug_ins_fault_cases_over_its_inputs_and_sweeps_its_own_uncertainty(tmp_path):
+    """A plug-in names no fault cases: it gets each input at 50 % and the first stuck (the class's faults),
+    judged by the peak error after the fault; and the sweep is its own uncertainty (System.uncertainty)."""
+    path = _campaign(tmp_path, runs=2)
+    path.write_text(path.read_text().replace("  pointmass.error: {dist: uniform, low: 0.0, high: 0.5}\n", ""))
+    out = tmp_path / "cmp"
+    assert campaign.main(["--config", str(path), "--workers", "0", "--output", str(out), "--no-progress",
+                          "--compare", "smrac,dynamic_inversion", "--no-margins"]) == 0
+    result = json.loads((out / "comparison.json").read_text())
+    assert list(result["faults"]) == ["F_x at 50%", "F_y at 50%", "F_z at 50%", "F_x stuck"]
+    for case, rows in result["faults"].items():
+        for law, row in rows.items():
+            assert row["members"] == 2 and np.isfinite(row["peak_after_fault"]["max"]), (case, law)
+    # the fault changes the flight: the stuck input's case is another number than the half-effective one
+    assert result["faults"]["F_x stuck"]["smrac"] != result["faults"]["F_x at 50%"]["smrac"]
+    assert result["resilience"]["key"] == "pointmass.error" and result["resilience"]["values"] == [0.0, 0.3, 0.6]
+    md = (out / "comparison.md").read_text()
+    assert "| F_x stuck | 2/2: " in md and "Fault cases at 6 s" in md

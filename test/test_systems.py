@@ -106,12 +106,12 @@ def test_the_shipped_systems_are_unchanged_by_the_plugin_keys():
 
 
 SPACECRAFT = {"system.name": "spacecraft"}
-# keys of capabilities that the stack does not yet give these systems, each set to something that
-# would change an aircraft's run: refused for them by name, never accepted and ignored
+# the aircraft's own names of the class's hardware, and its keys of air data: each set to something that
+# would change an aircraft's run, refused for the others by name, never accepted and ignored (they take
+# the class's names: test_class_hardware)
 NOT_READ_BY_THE_OTHERS = {
-    "actuators.rate_dps": [60.0, 60.0, 60.0], "actuators.bandwidth_rad_s": 20.0, "actuators.delay_steps": 2,
-    "sensors.noise_rates_dps": 0.1, "sensors.bias_rates_dps": [0.1, 0.0, 0.0], "sensors.latency_steps": 1,
-    "faults.effectiveness": [0.5, 1.0, 1.0], "faults.stuck": "rudder", "faults.derivatives_fraction": 0.3,
+    "actuators.rate_dps": [60.0, 60.0, 60.0], "actuators.min_deg": [-10.0, -10.0, -10.0],
+    "sensors.noise_rates_dps": 0.1, "sensors.bias_rates_dps": [0.1, 0.0, 0.0], "faults.derivatives_fraction": 0.3,
     "disturbance.accel_dps2": [6.0, 6.0, 6.0], "initial_errors.air_data_deg": [1.0, 0.0]}
 
 
@@ -153,18 +153,18 @@ def test_run_all_and_campaigns_refuse_an_unread_key_in_one_line(tmp_path, capsys
     camp.write_text(textwrap.dedent("""\
         campaign: {name: c, base: spacecraft_ideal.yaml, runs: 4, overrides: {scenario.duration: 5.0}}
         dispersions:
-          faults.effectiveness[0]: {dist: uniform, low: 0.5, high: 1.0}
+          faults.derivatives_fraction: {dist: uniform, low: 0.1, high: 0.3}
         criteria:
           - {metric: departed, max: 0}
         """))
     assert campaign.main(["--config", str(camp), "--output", str(tmp_path / "out"), "--workers", "0"]) == 2
     err = capsys.readouterr().err
-    assert "dispersions.faults.effectiveness[0]: system spacecraft does not read faults.effectiveness" in err
-    camp.write_text(camp.read_text().replace("faults.effectiveness[0]: {dist: uniform, low: 0.5, high: 1.0}",
+    assert "dispersions.faults.derivatives_fraction: system spacecraft does not read faults.derivatives_fraction" in err
+    camp.write_text(camp.read_text().replace("faults.derivatives_fraction: {dist: uniform, low: 0.1, high: 0.3}",
                                              "perturbation.seed: {dist: seed}"))
     assert campaign.main(["--config", str(camp), "--output", str(tmp_path / "out2"), "--workers", "0",
-                          "--resilience", "sensors.latency_steps=0,1"]) == 2
-    assert "--resilience sensors.latency_steps: system spacecraft does not read this key" in capsys.readouterr().err
+                          "--resilience", "sensors.noise_rates_dps=0,0.1"]) == 2
+    assert "--resilience sensors.noise_rates_dps: system spacecraft does not read this key" in capsys.readouterr().err
 
 
 def test_the_per_axis_gains_take_the_systems_degrees_of_freedom():

@@ -357,7 +357,7 @@ def _float_rk4(params: AircraftParams):
     about half the cost. Tests hold it to rk4_hold (1e-13) and to fourth-order convergence.
 
     ``stage_u``, when given, is the surface position at the 2 * substeps + 1 stage times
-    j * h / 2 of the period (a lagged actuator, ``smrac_ros.aircraft.actuator``): the RK4 of a
+    j * h / 2 of the period (a lagged actuator, ``smrac_ros.systems.actuators``): the RK4 of a
     non-autonomous system, k1 at t, k2 and k3 at t + h/2, k4 at t + h. ``u`` is then unused.
     """
     f, forcing = _scalar_rhs(params)

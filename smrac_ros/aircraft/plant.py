@@ -8,7 +8,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.actuator import ActuatorModel
+from smrac_ros.systems.actuators import ActuatedInput
 from smrac_ros.systems.system import PlantFailure  # noqa: F401  (what the airplane's plants raise)
 
 
@@ -52,8 +52,9 @@ class FaultSpec:
         return any(e != 1.0 for e in self.effectiveness)
 
 
-class ActuatedPlant:
-    """What every plant backend shares: the surfaces behind ``ActuatorModel`` (delay, lag, limits).
+class ActuatedPlant(ActuatedInput):
+    """What every plant backend shares: the class's actuators (delay, lag, limits; ``smrac_ros.systems.
+    actuators``) on the three surfaces, under the airplane's names.
 
     Parameters
     ----------
@@ -64,79 +65,20 @@ class ActuatedPlant:
 
     def __init__(self, surface_rate, surface_min, surface_max, substeps: int, bandwidth: float,
                  delay_steps: int) -> None:
-        self.substeps = int(substeps)
-        self.surfaces = np.zeros(3)          # actuator positions [rad]
-        self._limits = [list(map(float, v)) for v in (surface_rate, surface_min, surface_max)]
-        self.actuator = ActuatorModel(bandwidth, delay_steps, *self._limits)
-        self._lagged, self._delayed = self.actuator.lagged, self.actuator.delay_steps > 0
-        self._stage_times = [j * 0.5 / self.substeps for j in range(2 * self.substeps + 1)]   # x dt
-        self._stage_u = None          # lagged actuator: surfaces at the RK4 stage times of the period
-        self._first = True
+        super().__init__(surface_rate, surface_min, surface_max, substeps, bandwidth, delay_steps)
         self.fault: Optional[FaultSpec] = None      # set by the builder; None: nothing changes in flight
-        self._period = 0              # control periods actuated so far
-        self._stuck_at = None
 
     @property
-    def fault_active(self) -> bool:
-        """True from the fault's first period on (during and after ``actuate`` of that period)."""
-        return self.fault is not None and self._period > self.fault.step
+    def surfaces(self) -> np.ndarray:
+        """The surface positions [rad] (aileron, rudder, elevator)."""
+        return self.positions
 
-    def airframe_surfaces(self, u):
-        """The deflections the airframe feels for measured positions ``u`` (effectiveness after a fault)."""
-        if self.fault_active and self.fault.scales:
-            return [float(v) * e for v, e in zip(u, self.fault.effectiveness)]
-        return u
+    @surfaces.setter
+    def surfaces(self, value) -> None:
+        self.positions = value
 
-    @property
-    def surface_min(self) -> list:
-        """Position limits of the surfaces [rad] (aileron, rudder, elevator)."""
-        return self._limits[1]
-
-    @property
-    def surface_max(self) -> list:
-        return self._limits[2]
-
-    def actuate(self, command, dt: float) -> np.ndarray:
-        """Move the actuators over the next period; returns the surface positions at its end.
-
-        Instantaneous actuator (bandwidth 0): the surfaces are held over the period, rate-limited
-        per step, then position-limited. Lagged: they follow ``ActuatorModel`` continuously, and
-        the positions at the RK4 stage times are kept for :meth:`step`. The command passes the
-        transport delay first. The first command is taken as the initial actuator position
-        (trimmed start).
-        """
-        self._period += 1
-        if self.fault_active and self.fault.stuck is not None and self._stuck_at is None:
-            self._stuck_at = float(self.surfaces[self.fault.stuck])     # where it was when the fault came
-        surfaces = self._move(command, dt)
-        if self._stuck_at is not None:
-            i = self.fault.stuck
-            surfaces[i] = self._stuck_at
-            if self._stage_u is not None:
-                self._stage_u = [[self._stuck_at if j == i else v for j, v in enumerate(s)] for s in self._stage_u]
-        return surfaces
-
-    def _move(self, command, dt: float) -> np.ndarray:
-        act = self.actuator
-        cmd = act.delayed(command) if self._delayed else [float(c) for c in command]
-        if self._lagged:
-            if self._first:
-                start = act.limited(cmd)
-                self._first = False
-            else:
-                start = self.surfaces.tolist()
-            self._stage_u = act.trajectory(start, cmd, [s * dt for s in self._stage_times])
-            self.surfaces = np.array(self._stage_u[-1])
-            return self.surfaces
-        # per axis in floats (np.clip costs more than the whole limit logic on 3 values)
-        rate, lo, hi = self._limits
-        if self._first:
-            target = cmd
-            self._first = False
-        else:
-            target = [s + min(max(c - s, -rt * dt), rt * dt) for c, s, rt in zip(cmd, self.surfaces.tolist(), rate)]
-        self.surfaces = np.array([min(max(t, a), b) for t, a, b in zip(target, lo, hi)])
-        return self.surfaces
+    surface_min, surface_max = ActuatedInput.input_min, ActuatedInput.input_max
+    airframe_surfaces = ActuatedInput.effective
 
 
 class AircraftPlant(ActuatedPlant):

@@ -24,8 +24,9 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
+from smrac_ros.systems.sensors import NOISE_BLOCK, SensorModel
+
 N_CHANNELS = 11                   # phi, theta, psi, p, q, r, alpha, beta, aileron, rudder, elevator
-NOISE_BLOCK = 256                 # steps of noise drawn at once (the stream does not depend on it)
 
 
 @dataclass(frozen=True)
@@ -73,8 +74,9 @@ class SensorSpec:
         return not self.noisy and not np.any(self.bias != 0.0) and self.latency_steps == 0
 
 
-class Sensors:
-    """The sensors of one airplane: call :meth:`measure` once per control step, in order.
+class Sensors(SensorModel):
+    """The sensors of one airplane (the class's, ``smrac_ros.systems.sensors``, on its 11 channels): call
+    :meth:`measure` once per control step, in order.
 
     Parameters
     ----------
@@ -82,32 +84,17 @@ class Sensors:
     """
 
     def __init__(self, spec: SensorSpec) -> None:
+        super().__init__(spec.sigma, spec.bias, spec.latency_steps, spec.seed)
         self.spec = spec
-        self._sigma, self._bias = spec.sigma, spec.bias
-        self._rng = np.random.default_rng(spec.seed)
-        self._block = np.zeros((0, N_CHANNELS))
-        self._history: list = []          # the last latency_steps + 1 measurements, oldest first
-
-    def _noise(self) -> np.ndarray:
-        if not len(self._block):
-            self._block = self._rng.standard_normal((NOISE_BLOCK, N_CHANNELS))
-        w, self._block = self._block[0], self._block[1:]
-        return w
 
     def measure(self, x, surfaces) -> Tuple[np.ndarray, np.ndarray]:
         """(measured state (8,), measured surface positions (3,)) of this step's truth.
 
         With :attr:`SensorSpec.ideal` the inputs are returned as they are.
         """
-        if self.spec.ideal:
+        if self.ideal:
             return x, surfaces
-        m = np.concatenate([x, surfaces]) + self._bias
-        if self.spec.noisy:
-            m = m + self._sigma * self._noise()
-        self._history.append(m)
-        if len(self._history) > self.spec.latency_steps + 1:
-            self._history.pop(0)
-        seen = self._history[0]
+        seen = self.measure_vector(np.concatenate([x, surfaces]))
         return seen[:8].copy(), seen[8:].copy()
 
 

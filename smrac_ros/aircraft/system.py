@@ -43,7 +43,7 @@ SYSTEM = System(name="aircraft", sigma_labels=ac.STATE_LABELS[0:3], omega_labels
                 summary_metrics=campaign.SUMMARY_METRICS,
                 frames={"sigma": "world_euler", "omega": "body_stability", "omega_dot": "body_stability"},
                 applied_prefix="surface_", state_vectors=(("air_data", "air_data"),), state_vector_values=air_data,
-                reference_sample=ReferenceSample.from_vector)
+                reference_sample=ReferenceSample.from_vector, hardware="own")
 
 
 def system() -> System:

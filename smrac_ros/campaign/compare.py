@@ -79,7 +79,27 @@ def _system_markdown(result: dict) -> List[str]:
     for law, r in result["laws"].items():
         lines.append(f"| {law} | {r['in_control']}/{r['members']} | {r['passed']} | "
                      + " | ".join(_fmt_g(r[k]) for k in keys) + " |")
+    margins = [(k, name) for k, name in (("input_delay_margin", "input delay"), ("sensor_latency_margin", "sensor latency"))
+               if any(k in r for r in result["laws"].values())]
+    if margins:
+        lines += ["", "Time-delay margins, bounded (in control over the whole run) [ms]: least / median member.", "",
+                  "| law | " + " | ".join(name for _, name in margins) + " |", "|---|" + "---:|" * len(margins)]
+        for law, r in result["laws"].items():
+            lines.append(f"| {law} | " + " | ".join(_fmt_ms(r.get(k)) for k, _ in margins) + " |")
+    if result.get("faults"):
+        lines += ["", f"Fault cases at {FAULT_TIME_S:g} s: members in control, and the peak error after the fault "
+                  "(median / 99th / worst).", "", "| case | " + " | ".join(result["laws"]) + " |",
+                  "|---|" + "---:|" * len(result["laws"])]
+        for case, rows in result["faults"].items():
+            lines.append(f"| {case} | " + " | ".join(f"{r['in_control']}/{r['members']}: {_fmt_g(r['peak_after_fault'])}"
+                                                   for r in rows.values()) + " |")
     return lines
+
+
+def _fmt_ms(p: Optional[dict]) -> str:
+    if not p or p.get("min") is None:
+        return "-"
+    return f"{1e3 * p['min']:.0f} / {1e3 * p['p50']:.0f}"
 
 
 def _fmt_g(p: Optional[dict]) -> str:

@@ -314,6 +314,18 @@ class SmracController:
         if self.projection is not None:
             self.projection.Gamma2 = new.Gamma2
 
+    def limit_inputs(self, u_min, u_max) -> None:
+        """Narrow the input limits to ``u_min``, ``u_max`` (n each, inf = none) where they are tighter
+        (the scenario's actuators, which the law is told of)."""
+        n = len(self._u_lo)
+        lo = np.maximum(self._u_lo, np.asarray(u_min, dtype=float).reshape(n))
+        hi = np.minimum(self._u_hi, np.asarray(u_max, dtype=float).reshape(n))
+        if np.any(lo >= hi):
+            raise ValueError(f"u_min/u_max: need u_min < u_max, got {lo.tolist()} / {hi.tolist()}")
+        self._u_lo, self._u_hi = lo, hi
+        self.u_min, self.u_max = lo, hi
+        self._limited = bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
+
     def reset_estimates(self, A_hat, B_hat) -> None:
         """Restart the adaptation from ``A_hat``, ``B_hat`` (hedge and filter states cleared)."""
         A_hat, B_hat = np.array(A_hat, dtype=float), np.array(B_hat, dtype=float)

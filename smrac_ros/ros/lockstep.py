@@ -128,9 +128,12 @@ def token_node(token: str) -> str:
     return token.split("@", 1)[0]
 
 
-def scenario_overrides(sc: Scenario) -> List[Parameter]:
-    """A Scenario as ``parameter_overrides`` (for nodes built in-process)."""
-    return [Parameter(k, value=v) for k, v in sc.values.items()] + [Parameter("use_sim_time", value=True)]
+def scenario_overrides(sc: Scenario, use_sim_time: Optional[bool] = True) -> List[Parameter]:
+    """A Scenario as ``parameter_overrides`` (for nodes built in-process), with ``use_sim_time`` unless None.
+    An empty list has no ROS type (rclpy takes it for bytes): such a key is left unset, which reads back
+    as its default ``[]``."""
+    clock = [] if use_sim_time is None else [Parameter("use_sim_time", value=use_sim_time)]
+    return [Parameter(k, value=v) for k, v in sc.values.items() if v != []] + clock
 
 
 class LockstepNode(Node):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -41,13 +42,18 @@ def _declare(node: Node, fields, mutable) -> None:
             desc.integer_range = [IntegerRange(from_value=int(f.low), to_value=int(f.high), step=1)]
         if f.choices:
             desc.additional_constraints = f"one of {list(f.choices)}"
-        node.declare_parameter(f.key, f.default, desc)
+        # an empty list has no type of its own (rclpy would take it for bytes), and a params file's
+        # ``[]`` sets nothing: such a key is declared by its type, and unset reads as its default
+        node.declare_parameter(f.key, _TYPES[f.kind] if f.default == [] else f.default, desc)
 
 
 def scenario_from_parameters(node: Node) -> Scenario:
     """Validated Scenario from the node's parameters (raises ScenarioError naming the key)."""
     values = {}
     for f in SCHEMA + tuple(_plugin_fields(node)):
-        v = node.get_parameter(f.key).value
+        try:
+            v = node.get_parameter(f.key).value
+        except ParameterUninitializedException:          # declared by its type (an empty list), never set
+            v = f.default
         values[f.key] = list(v) if f.kind == "floats" else v
     return Scenario.from_flat(values)

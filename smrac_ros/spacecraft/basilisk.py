@@ -82,6 +82,7 @@ class BasiliskPlant:
     """
 
     backend = "basilisk"
+    whole_periods = True        # its task rate is fixed at construction: it steps control periods, never a part of one
 
     def __init__(self, truth: SpacecraftParams, x0, d_torque, dt: float, substeps: int = 1,
                  wheel_speeds0=None) -> None:

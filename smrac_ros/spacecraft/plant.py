@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from smrac_ros.spacecraft import mrp
-from smrac_ros.spacecraft.model import SpacecraftParams, rate_inertia
+from smrac_ros.spacecraft.model import SpacecraftParams, rate_inertia, regressor
 
 
 class SpacecraftPlant:
@@ -52,6 +52,18 @@ class SpacecraftPlant:
         self._no_wheels = np.zeros(3)
         self.applied = np.zeros(3)          # the body torque the actuators put on the hub, last period
         self.motor_torque = np.zeros(3)     # the wheels' motor torques u_s, last period
+        self._damage = None                 # (delta_A, delta_B) after a damage fault
+
+    def damage(self, delta_A, delta_B) -> None:
+        """From now on omega' gains delta_A g(omega) + delta_B torque (``faults.parameters_fraction``: the
+        truth's A and B moved by them)."""
+        self._damage = (np.asarray(delta_A, dtype=float), np.asarray(delta_B, dtype=float))
+
+    def _damaged(self, omega_dot, omega, torque):
+        if self._damage is None:
+            return omega_dot
+        dA, dB = self._damage
+        return omega_dot + dA @ regressor(omega) + dB @ torque
 
     @property
     def eta(self) -> np.ndarray:
@@ -67,11 +79,11 @@ class SpacecraftPlant:
 
     def _f(self, sigma, omega, Omega, torque, u_s):
         if self.wheels is None:
-            omega_dot = self.I_inv @ (torque + self.d - mrp.cross(omega, self.I @ omega))
+            omega_dot = self._damaged(self.I_inv @ (torque + self.d - mrp.cross(omega, self.I @ omega)), omega, torque)
             return mrp.J(sigma) @ omega, omega_dot, self._no_wheels
         w = self.wheels
         h_w = w.G_s @ (w.J_s * Omega)
-        omega_dot = self.I_inv @ (torque + self.d - mrp.cross(omega, self.I @ omega + h_w))
+        omega_dot = self._damaged(self.I_inv @ (torque + self.d - mrp.cross(omega, self.I @ omega + h_w)), omega, torque)
         return mrp.J(sigma) @ omega, omega_dot, u_s / w.J_s - w.G_s.T @ omega_dot
 
     def step(self, u, dt: float) -> np.ndarray:

@@ -13,7 +13,7 @@ from smrac_ros.systems import RunRecord
 
 FINAL_WINDOW_S = 10.0          # "final error": the largest error over the last 10 s
 METRIC_KEYS = ("peak_error_deg", "track_rms_deg", "final_error_deg", "peak_torque_nm", "B_error_initial",
-               "B_error_final")
+               "B_error_final", "peak_after_fault_deg")
 
 
 def write_report(records: Sequence[RunRecord], names: Sequence[str], out) -> Dict[str, dict]:
@@ -76,8 +76,10 @@ def _figures(records: List[RunRecord], names: Sequence[str], out: Path) -> None:
 def metrics(rec: RunRecord) -> Dict[str, float]:
     """The numbers the spacecraft's targets judge, in degrees and N m: the tracking phase's RMS attitude error, the
     final error (the largest over the last ``FINAL_WINDOW_S``), the peak error, the peak torque
-    command, and ``norm(B_hat - B_true)`` (Frobenius) at the start and the end (``smrac_ros.systems.metrics``)."""
+    command, ``norm(B_hat - B_true)`` (Frobenius) at the start and the end, and the peak error from an
+    in-flight fault on (NaN without one; ``smrac_ros.systems.metrics``)."""
     m = systems.metrics(rec, rec.meta["track_start"], FINAL_WINDOW_S)
     return {"status": m["status"], "peak_error_deg": m["peak_error"], "track_rms_deg": m["track_rms"],
             "final_error_deg": m["final_error"], "peak_torque_nm": m["peak_input"],
-            "B_error_initial": m["B_error_initial"], "B_error_final": m["B_error_final"]}
+            "B_error_initial": m["B_error_initial"], "B_error_final": m["B_error_final"],
+            "peak_after_fault_deg": m["peak_after_fault"]}

@@ -24,7 +24,7 @@ from smrac_ros.systems.gains import GAIN_KEYS, gains
 from smrac_ros.spacecraft.reference import SlewAndTrack
 from smrac_ros.spacecraft import report
 from smrac_ros.spacecraft.report import METRIC_KEYS, metrics
-from smrac_ros.systems import RunObjects, System, RunRecord, run_system
+from smrac_ros.systems import RunObjects, System, RunRecord
 
 RPM = 2.0 * math.pi / 60.0
 
@@ -142,6 +142,7 @@ SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"
                 build=run_objects, error=error_deg, error_unit="deg", reads=READS, configure=_configure,
                 describe=lambda sc: describe(sc),
                 metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS, laws=SPACECRAFT_LAWS,
+                fault_metric="peak_after_fault_deg",
                 write_report=report.write_report, print_summary=report.print_summary)
 
 
@@ -154,7 +155,8 @@ def run(sc: Scenario) -> RunRecord:
     """The spacecraft in the generic sampled-data loop (``smrac_ros.systems.run_system``); a run
     whose attitude error passes ``scenario.departure_deg`` ends ``diverged``. With wheels, eta is
     their speeds."""
-    return run_system(SYSTEM.for_scenario(sc), sc)
+    from smrac_ros.systems.registry import run_sampled     # the shipped system, with the class's hardware
+    return run_sampled(sc)
 
 
 def describe(sc: Scenario) -> Dict[str, object]:

@@ -92,6 +92,10 @@ class ClassPlant:
         sigma, omega = x[:n], x[n:]
         return np.concatenate([m.J(sigma) @ omega, m.omega_dot(self.A, self.B, sigma, omega, self.eta, u, self.d)])
 
+    def damage(self, delta_A, delta_B) -> None:
+        """The truth's A and B move by ``delta_A``, ``delta_B`` (``faults.parameters_fraction``)."""
+        self.A, self.B = self.A + delta_A, self.B + delta_B
+
     def step(self, u, dt: float) -> np.ndarray:
         u = np.asarray(u, dtype=float)
         if self.u_min is not None:

@@ -9,6 +9,7 @@ from dataclasses import replace
 from typing import Dict, Optional
 
 from smrac_ros.errors import ScenarioError, SetupError
+from smrac_ros.systems.hardware import equip
 from smrac_ros.systems.loop import run_system
 from smrac_ros.systems.system import RunObjects, RunRecord, System, SystemPluginError
 
@@ -47,23 +48,28 @@ def load_module_system(spec: str) -> System:
     for f in system.fields:
         if not f.key.startswith(system.name + "."):
             raise SystemPluginError(f"system.module: {spec}: its key {f.key!r} must start with {system.name + '.'!r}")
-    return replace(system, build=_guarded(system.build, system.name, spec))
+    if system.hardware not in ("class", "own"):
+        raise SystemPluginError(f"system.module: {spec}: hardware must be 'class' or 'own', got {system.hardware!r}")
+    return replace(system, build=_guarded(system, spec))
 
 
-def _guarded(build, name: str, spec: str):
-    """``build``, with whatever a system's own code raises turned into one line naming the system and the
-    error (the tools print it and exit 2), but a ``ScenarioError`` (which names its key) and a
+def _guarded(system: System, spec: str):
+    """The system's ``build``, with the class's hardware around its objects (``hardware.equip``, unless
+    the system has its own) and whatever its own code raises turned into one line naming the system and
+    the error (the tools print it and exit 2), but a ``ScenarioError`` (which names its key) and a
     ``SetupError`` (the machine's, exit 1)."""
+    build, name = system.build, system.name
     if getattr(build, "guarded", False):
         return build
 
     def guarded_build(sc):
         try:
-            return build(sc)
+            objects = build(sc)
         except (ScenarioError, SetupError):
             raise
         except Exception as exc:              # the system's code: one line, not a traceback
             raise SystemPluginError(f"system {name} ({spec}): build failed: {type(exc).__name__}: {exc}") from None
+        return equip(system, sc, objects) if system.hardware == "class" else objects
     guarded_build.guarded = True
     return guarded_build
 

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, Optional, Tuple
 
@@ -141,6 +142,13 @@ class System:
     reference_sample : callable, optional
         ``reference_sample(t, vector)``: a reference sample rebuilt from its vector, what its law
         takes (default: :class:`ClassSample`).
+    uncertainty : str
+        The sweep ``campaign --compare`` flies by default, ``KEY=v1,v2,...`` over the system's own
+        uncertainty (default: ``perturbation.fraction`` from 0.1 to 0.6 when it reads that key, else none).
+    hardware : str
+        ``class``: the stack puts the class's actuators, sensors and faults around what ``build``
+        returns, and the system reads their keys (``smrac_ros.systems.hardware``); ``own``: its
+        ``build`` applies its own (the aircraft's, with its degree-named keys).
     write_report, print_summary : callable, optional
         ``write_report(records, names, out) -> summary`` and ``print_summary(summary, tool, out)``:
         the system's own report of runs (``report``, ``run_all``; default: the class's,
@@ -167,7 +175,7 @@ class System:
     describe: Optional[Callable[[Any], Dict[str, object]]] = None
     metrics: Optional[Callable[["RunRecord"], Dict[str, object]]] = None
     metric_keys: Tuple[str, ...] = ("peak_error", "track_rms", "final_error", "peak_input", "B_error_initial",
-                                    "B_error_final")
+                                    "B_error_final", "peak_after_fault")
     reference_extra: Tuple[str, ...] = ()
     laws: Tuple[str, ...] = ("smrac", "dynamic_inversion")
     rank_by: str = ""
@@ -185,6 +193,8 @@ class System:
     state_vectors: Tuple[Tuple[str, str], ...] = ()
     state_vector_values: Optional[Callable[..., tuple]] = None
     reference_sample: Optional[Callable[[float, Any], Any]] = None
+    uncertainty: str = ""
+    hardware: str = "class"
     write_report: Optional[Callable[..., Dict[str, dict]]] = None
     print_summary: Optional[Callable[..., None]] = None
 
@@ -204,6 +214,19 @@ class System:
         y^T P y, the dead-zone and projection flags, saturation per input, sigma_min(B_hat)."""
         return (tuple(f"y_{w}" for w in self.omega_labels) + ("V_y", "dead_zone_active", "projection_active")
                 + tuple(f"sat_{u}" for u in self.input_labels) + ("sigma_min_B_hat",))
+
+    def faults_flown(self) -> Tuple[Dict[str, dict], str]:
+        """The fault cases ``campaign --compare`` flies (name -> overrides) and the metric their rows report:
+        the system's own ``fault_cases`` and ``fault_metric``; else, on the class's hardware, each input
+        at 50 % effectiveness and the first one stuck, judged by the peak error after the fault
+        (``peak_after_fault``, or ``fault_metric`` when the system names its own)."""
+        if self.fault_cases or self.hardware != "class":
+            return dict(self.fault_cases), self.fault_metric
+        n = len(self.input_labels)
+        cases = {f"{u} at 50%": {"faults.effectiveness": [0.5 if j == i else 1.0 for j in range(n)]}
+                 for i, u in enumerate(self.input_labels)}
+        cases[f"{self.input_labels[0]} stuck"] = {"faults.stuck": self.input_labels[0]}
+        return cases, self.fault_metric or "peak_after_fault"
 
     def metric_names(self) -> Tuple[str, ...]:
         """A campaign's metric columns: ``departed``, ``departure_time_s`` and ``metric_keys``."""
@@ -286,12 +309,15 @@ class RunRecord:
 
 def metrics(rec: RunRecord, track_start: float = 0.0, final_window: float = 10.0) -> Dict[str, object]:
     """Any system's metrics on its own error: peak, RMS from ``track_start``, final (the largest
-    over the last ``final_window`` s), peak input, and ``norm(B_hat - B_true)`` (Frobenius) at the start and end."""
+    over the last ``final_window`` s), peak input, ``norm(B_hat - B_true)`` (Frobenius) at the start and
+    end, and the peak from an in-flight fault on (``meta["fault_time"]``; NaN without one)."""
     e, t = rec.error, rec.t
     track = t >= track_start
     last = t >= t[-1] - final_window
+    after = t >= rec.meta.get("fault_time", math.inf)
     return {"status": rec.meta["status"], "peak_error": float(e.max()),
             "track_rms": float(np.sqrt(np.mean(e[track] ** 2))) if track.any() else float("nan"),
             "final_error": float(e[last].max()), "peak_input": float(np.abs(rec.u).max()),
             "B_error_initial": float(np.linalg.norm(rec.B_hat[0] - rec.B_true)),
-            "B_error_final": float(np.linalg.norm(rec.B_hat[-1] - rec.B_true))}
+            "B_error_final": float(np.linalg.norm(rec.B_hat[-1] - rec.B_true)),
+            "peak_after_fault": float(e[after].max()) if after.any() else math.nan}

@@ -411,14 +411,15 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
         envelopes[law] = store.envelope()
         result["laws"][law] = compare.law_row(tables[law], base=spec.base())
     if faults:
-        for case, over in system.fault_cases.items():
+        cases, fault_metric = system.faults_flown()
+        for case, over in cases.items():
             result["faults"][case] = {}
             for law in laws:
                 folder = root / law / "faults" / case.replace(" ", "_").replace("%", "pct").replace(",", "")
                 _sub, table, _facts = run_variant(
                     spec, dict(over, **{"controller.law": law, "faults.time_s": compare.FAULT_TIME_S}),
                     f"{spec.name}.{law}.{case}", folder, resume, engine, progress, engine_name, f"{law}, {case}")
-                result["faults"][case][law] = compare.fault_row(table, system.fault_metric)
+                result["faults"][case][law] = compare.fault_row(table, fault_metric)
     if resilience:
         key, values = resilience
         res = {"key": key, "values": values, "runs": spec.runs, "laws": {}}
@@ -519,16 +520,18 @@ def main(argv=None) -> int:
                 compare_laws = parse_laws(args.compare, spec.base())
             except ValueError as exc:
                 raise CampaignError(str(exc)) from None
-        default_sweep = "perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"
         if compare_laws is not None:
             base = spec.base()
+            # the default sweep is the system's own uncertainty (System.uncertainty), never a key it does not read
+            default_sweep = system.uncertainty or ("perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"
+                                                   if "perturbation.fraction" in keys_read(base.values) else "")
             if args.no_resilience:
                 sweep = None
-            elif args.resilience or "perturbation.fraction" in keys_read(base.values):
+            elif args.resilience or default_sweep:
                 sweep = parse_resilience(args.resilience or default_sweep, spec)
-            else:                      # never a sweep over a key the system does not read
-                print(f"campaign: no default sweep for system {base['system.name']}: it does not read "
-                      "perturbation.fraction; --resilience KEY=v1,v2,... sweeps one of its own keys", flush=True)
+            else:
+                print(f"campaign: no default sweep for system {base['system.name']}: it names no uncertainty "
+                      "(System.uncertainty); --resilience KEY=v1,v2,... sweeps one of its own keys", flush=True)
                 sweep = None
             resilience = None
         else:
@@ -562,7 +565,7 @@ def main(argv=None) -> int:
         progress = not args.no_progress
         if compare_laws:
             out = run_compare(spec, compare_laws, root, engine, progress, args.engine, args.resume,
-                              has_margins and not args.no_margins, bool(system.fault_cases) and not args.no_faults,
+                              has_margins and not args.no_margins, bool(system.faults_flown()[0]) and not args.no_faults,
                               sweep)
             sys.stdout.write((root / "comparison.md").read_text())
             print(f"campaign: comparison in {root} (comparison.md, comparison.json, plots/, one folder per law)")

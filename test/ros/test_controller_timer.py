@@ -8,7 +8,6 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.parameter import Parameter
 from rclpy.time import Time as RosTime
 from std_msgs.msg import Float64MultiArray
 
@@ -16,7 +15,7 @@ from smrac_ros.nodes.controller_node import ControllerNode
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.conversions import labelled_array
 from support.topics import REFERENCE_LAYOUT, STATE_LAYOUT
-from smrac_ros.ros.lockstep import make_executor
+from smrac_ros.ros.lockstep import make_executor, scenario_overrides
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.build import build
 from support.ros_calls import call_service
@@ -32,8 +31,7 @@ def ros():
 def _timer_controller(use_sim_time=False, **overrides):
     sc = Scenario.from_yaml("config/paper_ideal.yaml", {"controller.mode": "timer", **overrides})
     # use_sim_time false: the controller's clock is the wall clock, as on a vehicle
-    return sc, ControllerNode(parameter_overrides=[Parameter(k, value=v) for k, v in sc.values.items()]
-                              + [Parameter("use_sim_time", value=use_sim_time)])
+    return sc, ControllerNode(parameter_overrides=scenario_overrides(sc, use_sim_time))
 
 
 def test_timer_mode_keeps_its_rate_on_jittery_lossy_inputs_freezes_when_stale_and_resumes(ros):

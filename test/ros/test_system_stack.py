@@ -16,23 +16,30 @@ from smrac_ros.tools.mcap_run import check_recording, read_topics, recorded_scen
 
 REPO = Path(__file__).resolve().parents[2]
 SUPPORT = REPO / "test"
-FIELDS = ("t", "x", "eta", "ref", "u", "applied", "A_hat", "B_hat", "error")
+FIELDS = ("t", "x", "eta", "ref", "u", "A_hat", "B_hat", "error")
 
 
 def _assert_same_run(rec, sim):
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(rec, name), getattr(sim, name), err_msg=name)
+    # the recording ends at t_N: where the actuators go on the last command (a delayed or rate-limited
+    # one still moves) is in no message, so its last row repeats the one before
+    np.testing.assert_array_equal(rec.applied[:-1], sim.applied[:-1], err_msg="applied")
 
 
 def _pointmass_yaml(path):
     # pointmass.error and .wind_n off their defaults: a node that did not declare the plug-in's keys
-    # would fly the defaults, and its numbers would differ
+    # would fly the defaults, and its numbers would differ; the class's actuators, sensors and a fault
+    # on it, which the plant node must apply as the loop does
     path.write_text(textwrap.dedent("""\
         /**:
           ros__parameters:
             system: {name: pointmass, module: "support.pointmass_system:pointmass"}
             scenario: {name: pointmass_run, duration: 3.0, control_rate_hz: 50.0, plant_substeps: 2}
             pointmass: {error: 0.2, wind_n: [0.8, -0.4, 0.1]}
+            actuators: {delay_steps: 1, rate: [20.0], bandwidth_rad_s: 10.0}
+            sensors: {noise_omega: [0.01], bias_sigma: [0.02, 0.0, 0.0], latency_steps: 1, seed: 3}
+            faults: {time_s: 1.5, effectiveness: [0.5, 1.0, 1.0]}
             controller: {Am_diag: [-1.0, -1.0, -1.0], lam: 1.0, Gamma1_diag: [1.0, 1.0, 1.0],
                          Gamma2_diag: [0.01, 0.01, 0.01]}
         """))
@@ -72,8 +79,12 @@ def test_a_third_system_from_the_test_folder_flies_through_run_all_in_processes(
     sim = run_system(system_of(sc), sc)
     rec = record_from_mcap(mcap, recorded_scenario(mcap))
     _assert_same_run(rec, sim)
+    # the state topic is what the sensors measured (noise, bias, latency), the law's input, as in the loop
+    seen = np.array([list(m.data)[1:] for _, m in topics["/pointmass/state"]])
+    np.testing.assert_array_equal(seen, sim.measured)
+    assert np.abs(sim.measured[:, 3:6] - sim.x[:, 3:6]).max() > 1e-3
     position = np.array([[m.vector.x, m.vector.y, m.vector.z] for _, m in topics["/pointmass/attitude"]])
-    np.testing.assert_array_equal(position, sim.x[:, 0:3])
+    np.testing.assert_array_equal(position, sim.measured[:, 0:3])
     # adaptation acts in the stack: B_hat moves off the known model
     assert np.abs(rec.B_hat[-1] - rec.B_hat[0]).max() > 1e-4
     summary = json.loads((out / "summary.json").read_text())["pointmass_run"]
@@ -84,7 +95,12 @@ def test_a_third_system_from_the_test_folder_flies_through_run_all_in_processes(
 
 @pytest.mark.parametrize("config, overrides", [
     ("spacecraft_disturbed.yaml", {"scenario.duration": 20.0}),             # Basilisk's hub
-    ("spacecraft_disturbed_wheels.yaml", {"scenario.duration": 20.0}),      # our plant, eta = the wheel speeds
+    # our plant, eta = the wheel speeds, behind the class's actuators, sensors and a stuck wheel axis
+    ("spacecraft_disturbed_wheels.yaml", {"scenario.duration": 20.0, "plant.backend": "structured",
+                                          "actuators.delay_steps": 1,
+                                          "actuators.rate": "[0.05]", "actuators.bandwidth_rad_s": 5.0,
+                                          "sensors.noise_eta": "[1.0]", "sensors.latency_steps": 1,
+                                          "faults.time_s": 12.0, "faults.stuck": "torque_3"}),
 ])
 def test_the_spacecraft_flies_the_node_stack_as_the_in_process_loop(tmp_path, config, overrides):
     out = tmp_path / "run"
@@ -144,14 +160,13 @@ def test_the_spacecraft_flies_paced_on_its_plants_clock(tmp_path):
 
 def test_a_managed_controller_of_another_system_waits_unconfigured_then_configures_its_own_topics():
     import rclpy
-    from rclpy.parameter import Parameter
-
     from smrac_ros.nodes.controller_node import ControllerNode
+    from smrac_ros.ros.lockstep import scenario_overrides
     sc = Scenario.from_yaml(REPO / "config/spacecraft_disturbed.yaml", {"controller.managed": True,
                                                                          "plant.backend": "structured"})
     rclpy.init()
     try:
-        node = ControllerNode(parameter_overrides=[Parameter(k, value=v) for k, v in sc.values.items()])
+        node = ControllerNode(parameter_overrides=scenario_overrides(sc, use_sim_time=None))
         assert node.controller is None and node.count_publishers("/controller/torque") == 0
         node.trigger_configure()
         assert node.controller is not None and node.count_publishers("/controller/torque") == 1

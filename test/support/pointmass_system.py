@@ -74,7 +74,7 @@ def pointmass() -> System:
     return System(
         name="pointmass", sigma_labels=("x", "y", "z"), omega_labels=("v_x", "v_y", "v_z"), eta_labels=(),
         units={"sigma": "m", "omega": "m/s", "eta": "", "input": "N"}, input_name="force",
-        input_labels=("F_x", "F_y", "F_z"), build=build,
+        input_labels=("F_x", "F_y", "F_z"), build=build, uncertainty="pointmass.error=0.0,0.3,0.6",
         error=lambda x, r: float(np.linalg.norm(x[0:3] - r[0:3])), error_unit="m", departure=50.0,
         reads=("scenario.plant_substeps", "controller.Am_diag", "controller.lam", "controller.R_diag",
                "controller.Gamma1_diag", "controller.Gamma2_diag", "controller.adapt"),
@@ -96,3 +96,10 @@ def broken() -> System:
     def build_fails(sc):
         return 1 / 0
     return replace(pointmass(), build=build_fails)
+
+
+def own_hardware() -> System:
+    """The point mass with hardware of its own (``System.hardware`` "own", none here): the class's
+    actuators, sensors and faults are not put around it, and their keys are refused."""
+    from dataclasses import replace
+    return replace(pointmass(), hardware="own")

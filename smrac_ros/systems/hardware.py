@@ -1,0 +1,106 @@
+"""The class's actuators, sensors and faults on any system (``System.hardware == "class"``): the
+``actuators.*``, ``sensors.*`` and ``faults.*`` keys over the system's labels and input vector, in
+its own units, put around the objects its ``build`` returns (:func:`equip`).
+
+The aircraft has its own, with its degree-named keys (``actuators.min_deg`` ...), inside its plant's
+RK4 and its batched engine; every other system gets these, and reads their keys.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from smrac_ros.errors import ScenarioError
+from smrac_ros.systems.actuators import ActuatedSystemPlant, InputFault, per_channel
+from smrac_ros.systems.sensors import ClassSensors, group_values
+
+ACTUATOR_KEYS = ("actuators.min", "actuators.max", "actuators.rate", "actuators.bandwidth_rad_s", "actuators.delay_steps")
+SENSOR_KEYS = ("sensors.noise_sigma", "sensors.noise_omega", "sensors.noise_eta", "sensors.noise_input",
+               "sensors.bias_sigma", "sensors.bias_omega", "sensors.bias_eta", "sensors.latency_steps", "sensors.seed")
+FAULT_KEYS = ("faults.time_s", "faults.effectiveness", "faults.stuck", "faults.parameters_fraction", "faults.seed")
+# what a system of the class's hardware reads besides its own keys (``smrac_ros.scenario.keys_read``)
+HARDWARE_KEYS = ACTUATOR_KEYS + SENSOR_KEYS + FAULT_KEYS
+
+
+def equip(system, sc, objects):
+    """``objects`` (a ``RunObjects`` of ``system``) with the scenario's actuators, faults and sensors.
+
+    With every key at its default the objects come back as they are (a run stays bit for bit the bare
+    system's). The law is told the actuators' position limits (``SmracController.limit_inputs``).
+    """
+    o = objects
+    labels, n_u = system.input_labels, len(system.input_labels)
+    rate = [r if r > 0 else math.inf for r in per_channel("actuators.rate", sc["actuators.rate"], n_u, labels, 0.0)]
+    lo = per_channel("actuators.min", sc["actuators.min"], n_u, labels, -math.inf)
+    hi = per_channel("actuators.max", sc["actuators.max"], n_u, labels, math.inf)
+    if any(a >= b for a, b in zip(lo, hi)):
+        raise ScenarioError(f"actuators.min: must be below actuators.max channel by channel, got {lo} / {hi}")
+    bandwidth, delay = sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"]
+    fault = _fault(system, sc, o)
+    moves = bandwidth > 0 or delay > 0 or any(math.isfinite(v) for v in rate + lo + hi)
+    plant = o.plant
+    if moves or fault is not None:
+        if bandwidth > 0 and getattr(plant, "whole_periods", False):
+            raise ScenarioError(f"actuators.bandwidth_rad_s: {bandwidth}: the {sc['plant.backend']} plant of system "
+                                f"{system.name} steps whole control periods, so a lag cannot move inside one; "
+                                "an instantaneous actuator (0) with limits and delay works")
+        plant = ActuatedSystemPlant(plant, rate, lo, hi, sc["scenario.plant_substeps"], bandwidth, delay, fault)
+        if any(math.isfinite(v) for v in lo + hi):
+            law = getattr(o.controller, "estimates", None)
+            if hasattr(law, "limit_inputs"):
+                law.limit_inputs(lo, hi)
+    sensors = _sensors(system, sc, o)
+    if sensors is not None and o.sensors is not None:
+        raise ScenarioError(f"sensors.*: system {system.name}'s build gives its own sensors; leave the class's keys out")
+    if plant is o.plant and sensors is None:
+        return o
+    meta = o.meta if fault is None else dict(o.meta, fault_time=fault.step * sc.dt_ns * 1e-9)   # the metrics' after-fault part
+    return replace(o, plant=plant, sensors=sensors if sensors is not None else o.sensors, meta=meta)
+
+
+def _fault(system, sc, o):
+    """The scenario's ``InputFault``, or None when ``faults.*`` change nothing."""
+    n_u = len(system.input_labels)
+    eff = list(sc["faults.effectiveness"])
+    if len(eff) != n_u:
+        raise ScenarioError(f"faults.effectiveness: expected {n_u} numbers (one per input: "
+                            f"{', '.join(system.input_labels)}), got {len(eff)}: {eff}")
+    stuck_label, fraction = sc["faults.stuck"], sc["faults.parameters_fraction"]
+    if stuck_label != "none" and stuck_label not in system.input_labels:
+        raise ScenarioError(f"faults.stuck: {stuck_label!r} is no input of system {system.name} "
+                            f"(none, {', '.join(system.input_labels)})")
+    stuck = None if stuck_label == "none" else system.input_labels.index(stuck_label)
+    if all(e == 1.0 for e in eff) and stuck is None and fraction == 0.0:
+        return None
+    delta_A = delta_B = None
+    if fraction > 0.0:
+        if not hasattr(o.plant, "damage"):
+            raise ScenarioError(f"faults.parameters_fraction: the {sc['plant.backend']} plant of system {system.name} "
+                                "cannot be damaged (it has no damage(delta_A, delta_B))")
+        delta_A, delta_B = damage_draw(o.A_true, o.B_true, fraction, sc["faults.seed"])
+    step = int(math.ceil(sc["faults.time_s"] * 1e9 / sc.dt_ns - 1e-9))
+    return InputFault(step, eff, stuck, delta_A, delta_B)
+
+
+def damage_draw(A, B, fraction: float, seed: int):
+    """(delta_A, delta_B): every nonzero entry of the truth's A and B times fraction U(-1, 1), drawn
+    from ``seed`` (A's entries row by row, then B's)."""
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    xi = np.random.default_rng(seed).uniform(-1.0, 1.0, A.size + B.size)
+    return fraction * xi[:A.size].reshape(A.shape) * A, fraction * xi[A.size:].reshape(B.shape) * B
+
+
+def _sensors(system, sc, o):
+    """The scenario's ``ClassSensors``, or None when ``sensors.*`` change nothing."""
+    n_eta = len(np.asarray(o.plant.eta))
+    eta_labels = system.eta_labels if len(system.eta_labels) == n_eta else tuple(f"eta_{i + 1}" for i in range(n_eta))
+    groups = {"sigma": system.sigma_labels, "omega": system.omega_labels, "eta": eta_labels, "input": system.input_labels}
+    noise = {g: group_values(f"sensors.noise_{g}", sc[f"sensors.noise_{g}"], groups[g]) for g in groups}
+    bias = {g: group_values(f"sensors.bias_{g}", sc[f"sensors.bias_{g}"], groups[g]) for g in ("sigma", "omega", "eta")}
+    if not any(np.any(v != 0) for v in list(noise.values()) + list(bias.values())) and sc["sensors.latency_steps"] == 0:
+        return None
+    return ClassSensors(system.n, n_eta, len(system.input_labels), noise, bias, sc["sensors.latency_steps"],
+                        sc["sensors.seed"])
