@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from smrac_ros.scenario import Scenario, ScenarioError
-from smrac_ros.systems import SystemPluginError, load_module_system, run_system, system_of
+from smrac_ros.systems import SystemPluginError, load_module_system, run_sampled, run_system, system_of
 from smrac_ros.tools import simulate
 
 PLUGIN = {"system.name": "pointmass", "system.module": "support.pointmass_system:pointmass",
@@ -123,9 +123,18 @@ def test_a_key_the_system_does_not_read_is_refused_naming_key_and_system(base, k
         Scenario.from_flat(dict(base, **{key: NOT_READ_BY_THE_OTHERS[key]}))
 
 
-def test_a_plugin_that_does_not_start_from_saved_estimates_refuses_the_key():
-    with pytest.raises(ScenarioError, match=r"^controller.initial_estimates_file: system pointmass does not read this key"):
-        Scenario.from_flat(dict(PLUGIN, **{"controller.initial_estimates_file": "estimates.yaml"}))
+def test_a_plugin_starts_from_the_estimates_a_former_flight_saved(tmp_path):
+    """controller.initial_estimates_file is the class's: a flight starts where ~/save_estimates left the
+    former one, and a file of the wrong shape is named in one line."""
+    from smrac_ros.systems.estimates import save_estimates
+    first = run_sampled(Scenario.from_flat(PLUGIN))
+    saved = save_estimates(tmp_path / "estimates.yaml", first.A_hat[-1], first.B_hat[-1])
+    second = run_sampled(Scenario.from_flat(dict(PLUGIN, **{"controller.initial_estimates_file": str(saved)})))
+    np.testing.assert_array_equal(second.A_hat[0], first.A_hat[-1])
+    np.testing.assert_array_equal(second.B_hat[0], first.B_hat[-1])
+    save_estimates(tmp_path / "small.yaml", first.A_hat[-1][:, :2], first.B_hat[-1])
+    with pytest.raises(ScenarioError, match=r"^controller.initial_estimates_file: .*small.yaml: A_hat must be 3 x 7"):
+        run_sampled(Scenario.from_flat(dict(PLUGIN, **{"controller.initial_estimates_file": str(tmp_path / "small.yaml")})))
 
 
 def test_what_each_system_reads_passes_and_so_do_defaults_written_back():

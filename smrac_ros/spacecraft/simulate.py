@@ -97,23 +97,7 @@ def build(sc: Scenario) -> SpacecraftObjects:
                                 servo_integral_limit=sc["controller.servo_integral_limit"])
     else:
         ctrl = SpacecraftController(known, gains(sc), dt, sc["controller.saturation_freeze"])
-    if sc["controller.initial_estimates_file"]:
-        _start_from_saved_estimates(sc, ctrl, law)
     return SpacecraftObjects(known, truth, ref, plant, ctrl, x0, d)
-
-
-def _start_from_saved_estimates(sc: Scenario, ctrl, law: str) -> None:
-    """The law's estimates start from ``controller.initial_estimates_file`` (``~/save_estimates``'s file);
-    ``~/reset_estimates`` still goes back to the known craft."""
-    key = "controller.initial_estimates_file"
-    if not isinstance(ctrl, SpacecraftController):
-        raise ScenarioError(f"{key}: controller.law {law} learns no estimates to start from")
-    from smrac_ros.systems.estimates import EstimatesFileError, load_estimates
-    try:
-        A, B = load_estimates(sc[key], ctrl.A_0.shape[1], *ctrl.B_0.shape)
-        ctrl.smrac.reset_estimates(A, B)
-    except (EstimatesFileError, ValueError) as exc:
-        raise ScenarioError(f"{key}: {exc}") from None
 
 
 def run_objects(sc: Scenario) -> RunObjects:
@@ -132,7 +116,6 @@ def _configure(system: System, sc: Scenario) -> System:
 # the class's keys build reads: SMRAC's gains, the plant's substeps, the inertia's draw, the initial errors
 # (the attitude's as a rotation vector), the departure, and its own keys (spacecraft.*, Basilisk's laws' gains)
 READS = GAIN_KEYS + ("scenario.plant_substeps", "scenario.departure_deg", "perturbation.fraction", "perturbation.seed",
-                     "controller.initial_estimates_file",
                      "initial_errors.attitude_deg", "initial_errors.body_rates_dps") + tuple(f.key for f in SPACECRAFT_SCHEMA)
 
 SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"),

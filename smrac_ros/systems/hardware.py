@@ -21,17 +21,21 @@ ACTUATOR_KEYS = ("actuators.min", "actuators.max", "actuators.rate", "actuators.
 SENSOR_KEYS = ("sensors.noise_sigma", "sensors.noise_omega", "sensors.noise_eta", "sensors.noise_input",
                "sensors.bias_sigma", "sensors.bias_omega", "sensors.bias_eta", "sensors.latency_steps", "sensors.seed")
 FAULT_KEYS = ("faults.time_s", "faults.effectiveness", "faults.stuck", "faults.parameters_fraction", "faults.seed")
+START_KEYS = ("controller.initial_estimates_file",)
 # what a system of the class's hardware reads besides its own keys (``smrac_ros.scenario.keys_read``)
-HARDWARE_KEYS = ACTUATOR_KEYS + SENSOR_KEYS + FAULT_KEYS
+HARDWARE_KEYS = ACTUATOR_KEYS + SENSOR_KEYS + FAULT_KEYS + START_KEYS
 
 
 def equip(system, sc, objects):
     """``objects`` (a ``RunObjects`` of ``system``) with the scenario's actuators, faults and sensors.
 
     With every key at its default the objects come back as they are (a run stays bit for bit the bare
-    system's). The law is told the actuators' position limits (``SmracController.limit_inputs``).
+    system's). The law is told the actuators' position limits (``SmracController.limit_inputs``), and
+    starts from ``controller.initial_estimates_file`` when one is given.
     """
     o = objects
+    if sc["controller.initial_estimates_file"]:
+        _start_from_saved_estimates(sc, o.controller)
     labels, n_u = system.input_labels, len(system.input_labels)
     rate = [r if r > 0 else math.inf for r in per_channel("actuators.rate", sc["actuators.rate"], n_u, labels, 0.0)]
     lo = per_channel("actuators.min", sc["actuators.min"], n_u, labels, -math.inf)
@@ -104,3 +108,18 @@ def _sensors(system, sc, o):
         return None
     return ClassSensors(system.n, n_eta, len(system.input_labels), noise, bias, sc["sensors.latency_steps"],
                         sc["sensors.seed"])
+
+
+def _start_from_saved_estimates(sc, controller) -> None:
+    """The law's estimates start from ``controller.initial_estimates_file`` (``~/save_estimates``'s file);
+    ``~/reset_estimates`` still goes back to the known model."""
+    from smrac_ros.systems.estimates import EstimatesFileError, load_estimates
+    key = "controller.initial_estimates_file"
+    law = getattr(controller, "estimates", None)
+    if not hasattr(law, "reset_estimates") or not hasattr(law, "A_hat"):
+        raise ScenarioError(f"{key}: controller.law {sc['controller.law']} learns no estimates to start from")
+    try:
+        A, B = load_estimates(sc[key], law.A_hat.shape[1], *law.B_hat.shape)
+        law.reset_estimates(A, B)
+    except (EstimatesFileError, ValueError) as exc:
+        raise ScenarioError(f"{key}: {exc}") from None
