@@ -185,7 +185,8 @@ SCHEMA: Tuple[Field, ...] = (
           "model to the filtered measurements: controller.rls_*); system spacecraft also mrp_feedback and "
           "mrp_steering (Basilisk's own laws, controller.mrp_*)", choices=LAW_CHOICES + SPACECRAFT_LAWS[2:]),
     Field("controller.indi_filter_rad_s", "float", 160.0, "INDI: natural frequency of the synchronised "
-          "second-order filters on the rates and the surface positions (bench/tune_laws.py's pick) [rad/s]", 1.0, 1e4),
+          "second-order filters on omega and the actuator positions (the aircraft's: bench/tune_laws.py's pick) "
+          "[rad/s]", 1.0, 1e4),
     Field("controller.indi_filter_damping", "float", 0.7, "INDI: damping ratio of those filters", 0.1, 2.0),
     Field("controller.indi_surfaces", "str", "measured", "INDI: surface positions from the sensors (measured) "
           "or from the law's own model of the scenario's actuator (model: an airplane without surface sensors)",
@@ -525,12 +526,14 @@ def _system(values: Dict[str, Any]):
 
 def keys_read(values: Dict[str, Any]) -> frozenset:
     """Every scenario key the system ``values`` flies reads: the stack's (``STACK_KEYS``), its
-    ``System.reads``, its own ``fields`` and, on the class's hardware, ``systems.hardware.HARDWARE_KEYS``."""
+    ``System.reads``, its own ``fields`` and, on the class's hardware, ``systems.hardware.HARDWARE_KEYS`` and
+    the class's laws' ``systems.class_laws.LAW_KEYS``."""
     system = _system(values)
     if system is None:
         return frozenset(FIELDS)
+    from smrac_ros.systems.class_laws import LAW_KEYS
     from smrac_ros.systems.hardware import HARDWARE_KEYS
-    hardware = HARDWARE_KEYS if system.hardware == "class" else ()
+    hardware = HARDWARE_KEYS + LAW_KEYS if system.hardware == "class" else ()
     return frozenset(STACK_KEYS) | frozenset(system.reads) | {f.key for f in system.fields} | frozenset(hardware)
 
 
@@ -575,17 +578,19 @@ def _check_system(v: Dict[str, Any]) -> None:
     """The keys that only one system takes."""
     law, backend = v["controller.law"], v["plant.backend"]
     if v["system.module"]:
-        if law not in ("smrac", "dynamic_inversion") or backend != "structured":
-            raise ScenarioError(f"controller.law, plant.backend: a plug-in system flies smrac or dynamic_inversion "
-                                f"on its own plants (structured), got {law!r} on {backend!r}")
+        from smrac_ros.systems.class_laws import law_choices
+        laws = law_choices(_system(v))
+        if law not in laws or backend != "structured":
+            raise ScenarioError(f"controller.law, plant.backend: plug-in system {v['system.name']} flies "
+                                f"{', '.join(laws)} on its own plants (structured), got {law!r} on {backend!r}")
         return
     if v["system.name"] not in SYSTEMS:
         raise ScenarioError(f"system.name: {v['system.name']!r} is none of {', '.join(SYSTEMS)} (a system of your "
                             "own: system.module)")
     if v["system.name"] == "spacecraft":
-        if law not in SPACECRAFT_LAWS:
+        if law not in SPACECRAFT_LAWS + ("indi",):      # the class's INDI too (smrac_ros.systems.class_laws)
             raise ScenarioError(f"controller.law: {law!r} is an aircraft law; system spacecraft flies "
-                                f"{', '.join(SPACECRAFT_LAWS)}")
+                                f"{', '.join(SPACECRAFT_LAWS + ('indi',))}")
         if backend == "jsbsim":
             raise ScenarioError("plant.backend: jsbsim flies an aircraft; system spacecraft takes structured or basilisk")
         if v["spacecraft.track_start_s"] < v["spacecraft.slew_start_s"] + v["spacecraft.slew_duration_s"]:

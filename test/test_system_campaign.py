@@ -74,8 +74,8 @@ def test_compare_flies_the_plug_ins_laws_on_the_same_members_and_adaptation_remo
     smrac, fixed = (np.array(rows[law]["final_error"]) for law in ("smrac", "dynamic_inversion"))
     assert np.all(smrac < fixed)
     assert "| smrac | 4/4 |" in (out / "comparison.md").read_text()
-    assert campaign.main(["--config", str(path), "--compare", "smrac,indi", "--output", str(tmp_path / "no")]) == 2
-    assert "unknown law 'indi' (known: smrac, dynamic_inversion)" in capsys.readouterr().err
+    assert campaign.main(["--config", str(path), "--compare", "smrac,l1", "--output", str(tmp_path / "no")]) == 2
+    assert "unknown law 'l1' (known: smrac, dynamic_inversion, indi)" in capsys.readouterr().err
 
 
 def test_a_plug_ins_time_delay_margin_is_the_longest_delay_that_still_passes(tmp_path):
@@ -139,8 +139,9 @@ def test_compare_flies_a_plug_ins_fault_cases_over_its_inputs_and_sweeps_its_own
     path.write_text(path.read_text().replace("  pointmass.error: {dist: uniform, low: 0.0, high: 0.5}\n", ""))
     out = tmp_path / "cmp"
     assert campaign.main(["--config", str(path), "--workers", "0", "--output", str(out), "--no-progress",
-                          "--compare", "smrac,dynamic_inversion", "--no-margins"]) == 0
+                          "--compare", "smrac,indi", "--no-margins"]) == 0
     result = json.loads((out / "comparison.json").read_text())
+    assert list(result["laws"]) == ["smrac", "indi"]                # the class's INDI, as any law
     assert list(result["faults"]) == ["F_x at 50%", "F_y at 50%", "F_z at 50%", "F_x stuck"]
     for case, rows in result["faults"].items():
         for law, row in rows.items():

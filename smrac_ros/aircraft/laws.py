@@ -49,42 +49,9 @@ from smrac_ros.aircraft.controller import DIAGNOSTIC_LABELS
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.core import SmracGains, desired_acceleration
 from smrac_ros.core.composite import FilteredRls, SecondOrderFilter  # noqa: F401 (SecondOrderFilter: re-exported)
-from smrac_ros.core.law import _sigma_min3, _solve3
+from smrac_ros.core.law import _solve3
 from smrac_ros.scenario import LAW_CHOICES as LAWS       # controller.law's values, defined once
-
-
-class FixedEstimates:
-    """What the node and the records read of a law's model when the law learns none (INDI, L1).
-
-    The same attributes as :class:`smrac_ros.core.SmracController` offers for them: A_hat and
-    B_hat (the known model, constant), the saturation and projection flags, sigma_min(B_hat).
-    """
-
-    def __init__(self, A_0: np.ndarray, B_0: np.ndarray, law: str) -> None:
-        self.A_hat, self.B_hat = A_0.copy(), B_0.copy()
-        self.law = law
-        self.gains = SimpleNamespace(adapt=False)        # what /diagnostics reports as "adaptation"
-        self.learns = False                              # set by a law that learns its model: adapt may change
-        self.saturated = np.zeros(3, dtype=bool)
-        self.projection_active = False
-        self.dead_zone_active = False
-        self._sigma_min = _sigma_min3(self.B_hat)
-
-    def min_singular_value_B_hat(self) -> float:
-        return self._sigma_min
-
-    def set(self, A_hat: np.ndarray, B_hat: np.ndarray) -> None:
-        """A law that learns its model (``IncrementalSmracController``) sets it here."""
-        self.A_hat, self.B_hat = A_hat, B_hat
-        self._sigma_min = _sigma_min3(B_hat)
-
-    def retune(self, **changes) -> None:
-        """A law that learns its model may switch the learning (``adapt``); no law here has other gains."""
-        others = sorted(set(changes) - ({"adapt"} if self.learns else set()))
-        if others:
-            raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(others)})")
-        if "adapt" in changes:
-            self.gains.adapt = bool(changes["adapt"])
+from smrac_ros.systems.class_laws import FixedEstimates       # what a law that learns nothing offers of its model
 
 
 class _OuterLoop:

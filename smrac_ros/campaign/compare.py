@@ -22,9 +22,10 @@ FAULT_TIME_S = 6.0          # the fault cases' faults.time_s (the system's own c
 
 
 def known_laws(base) -> tuple:
-    """The laws the system of ``base`` (a Scenario) flies (``System.laws``)."""
+    """The laws the system of ``base`` (a Scenario) flies (``System.laws`` and the class's)."""
     from smrac_ros.systems import system_of
-    return tuple(system_of(base).laws)
+    from smrac_ros.systems.class_laws import law_choices
+    return tuple(law_choices(system_of(base)))
 
 
 def parse_laws(text: str, base) -> List[str]:

@@ -57,9 +57,14 @@ class SpacecraftController:
     def estimates(self) -> SmracController:
         return self.smrac
 
+    @staticmethod
+    def measured_sigma(x, ref: AttitudeSample) -> np.ndarray:
+        """The measured sigma in the MRP set nearest sigma_r (what every law of the craft takes)."""
+        return mrp.nearest_set(x[0:3], ref.sigma_r)
+
     def command(self, x, eta, ref: AttitudeSample) -> np.ndarray:
         """Body-torque command [N m] for the measured sigma, omega (``x``, 6) and wheel speeds ``eta``."""
-        sigma = mrp.nearest_set(x[0:3], ref.sigma_r)
+        sigma = self.measured_sigma(x, ref)
         return self.smrac.command(sigma, x[3:6], eta, ref.sigma_r, ref.omega_r, ref.omega_r_dot)
 
     def step_estimates(self, dt: float, u, applied=None) -> None:

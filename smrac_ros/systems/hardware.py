@@ -53,7 +53,7 @@ def equip(system, sc, objects):
                                 "an instantaneous actuator (0) with limits and delay works")
         plant = ActuatedSystemPlant(plant, rate, lo, hi, sc["scenario.plant_substeps"], bandwidth, delay, fault)
         if any(math.isfinite(v) for v in lo + hi):
-            law = getattr(o.controller, "estimates", None)
+            law = o.controller if hasattr(o.controller, "limit_inputs") else getattr(o.controller, "estimates", None)
             if hasattr(law, "limit_inputs"):
                 law.limit_inputs(lo, hi)
     sensors = _sensors(system, sc, o)

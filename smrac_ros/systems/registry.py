@@ -9,6 +9,7 @@ from dataclasses import replace
 from typing import Dict, Optional
 
 from smrac_ros.errors import ScenarioError, SetupError
+from smrac_ros.systems.class_laws import with_class_law
 from smrac_ros.systems.hardware import equip
 from smrac_ros.systems.loop import run_system
 from smrac_ros.systems.system import RunObjects, RunRecord, System, SystemPluginError
@@ -69,7 +70,7 @@ def _guarded(system: System, spec: str):
             raise
         except Exception as exc:              # the system's code: one line, not a traceback
             raise SystemPluginError(f"system {name} ({spec}): build failed: {type(exc).__name__}: {exc}") from None
-        return equip(system, sc, objects) if system.hardware == "class" else objects
+        return equip(system, sc, with_class_law(system, sc, objects)) if system.hardware == "class" else objects
     guarded_build.guarded = True
     return guarded_build
 

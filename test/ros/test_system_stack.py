@@ -101,6 +101,9 @@ def test_a_third_system_from_the_test_folder_flies_through_run_all_in_processes(
                                           "actuators.rate": "[0.05]", "actuators.bandwidth_rad_s": 5.0,
                                           "sensors.noise_eta": "[1.0]", "sensors.latency_steps": 1,
                                           "faults.time_s": 12.0, "faults.stuck": "torque_3"}),
+    # the class's INDI in the controller node
+    ("spacecraft_disturbed.yaml", {"scenario.duration": 20.0, "plant.backend": "structured", "controller.law": "indi",
+                                   "controller.indi_filter_rad_s": 10.0}),
 ])
 def test_the_spacecraft_flies_the_node_stack_as_the_in_process_loop(tmp_path, config, overrides):
     out = tmp_path / "run"

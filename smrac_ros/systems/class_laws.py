@@ -1,0 +1,165 @@
+"""The practitioners' laws over the class, for every system of the class's hardware: INDI on SMRAC's
+outer loop (:class:`ClassIndi`), built from the system's own SMRAC law (its structured model, gains,
+known A_0 and B_0 and input limits), so no system writes it again.
+
+**INDI** (incremental nonlinear dynamic inversion; Sieberling, Chu and Mulder, JGCD 2010; Smeur,
+Chu and de Croon, JGCD 2016): the plant's own response replaces the model terms,
+
+    u_k = u_f + B_0^-1 (nu_k - omega_dot_f),
+
+with nu SMRAC's desired angular acceleration (``smrac_ros.core.desired_acceleration``: y' = A_m y),
+omega_dot_f the derivative of the measured omega through a second-order low-pass filter
+(``controller.indi_filter_rad_s``, ``controller.indi_filter_damping``) and u_f the measured actuator
+positions through the same filter (synchronised, so both lag alike).
+
+The aircraft's INDI, L1 and incremental SMRAC (``smrac_ros.aircraft.laws``) are still its own, on
+its 8-state vector and its alpha/beta loop; this is the one they are to become.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from types import SimpleNamespace
+from typing import Sequence
+
+import numpy as np
+
+from smrac_ros.core import desired_acceleration
+from smrac_ros.core.composite import SecondOrderFilter
+from smrac_ros.core.law import _sigma_min3
+from smrac_ros.errors import ScenarioError
+
+LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping")
+CLASS_LAWS = ("indi",)        # the controller.law values the class gives every system of its hardware
+
+
+class FixedEstimates:
+    """What the node and the records read of a law's model when the law learns none (INDI, L1).
+
+    The same attributes as :class:`smrac_ros.core.SmracController` offers for them: A_hat and
+    B_hat (the known model, constant), the saturation and projection flags, sigma_min(B_hat).
+    """
+
+    def __init__(self, A_0: np.ndarray, B_0: np.ndarray, law: str) -> None:
+        self.A_hat, self.B_hat = A_0.copy(), B_0.copy()
+        self.law = law
+        self.gains = SimpleNamespace(adapt=False)        # what /diagnostics reports as "adaptation"
+        self.learns = False                              # set by a law that learns its model: adapt may change
+        self.saturated = np.zeros(B_0.shape[1], dtype=bool)
+        self.projection_active = False
+        self.dead_zone_active = False
+        self._sigma_min = self._singular(self.B_hat)
+
+    @staticmethod
+    def _singular(B) -> float:
+        return _sigma_min3(B) if B.shape == (3, 3) else float(np.linalg.svd(B, compute_uv=False)[-1])
+
+    def min_singular_value_B_hat(self) -> float:
+        return self._sigma_min
+
+    def set(self, A_hat: np.ndarray, B_hat: np.ndarray) -> None:
+        """A law that learns its model (the aircraft's incremental SMRAC) sets it here."""
+        self.A_hat, self.B_hat = A_hat, B_hat
+        self._sigma_min = self._singular(B_hat)
+
+    def retune(self, **changes) -> None:
+        """A law that learns its model may switch the learning (``adapt``); no law here has other gains."""
+        others = sorted(set(changes) - ({"adapt"} if self.learns else set()))
+        if others:
+            raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(others)})")
+        if "adapt" in changes:
+            self.gains.adapt = bool(changes["adapt"])
+
+
+class ClassIndi:
+    """INDI on SMRAC's outer loop for any member of the class (see the module docstring).
+
+    Parameters
+    ----------
+    smrac : SmracController
+        The system's own SMRAC law: its model, A_m, lambda and P, its known A_0, B_0 and input limits.
+    sample_time : float
+    filter_bandwidth, filter_damping : float
+        The synchronised second-order filters on omega and the actuator positions.
+    sigma_of : callable, optional
+        ``sigma_of(x, ref) -> sigma`` the law takes of the measured state (the spacecraft's MRP set
+        nearest the reference); default ``x[:n]``.
+    """
+
+    law = "indi"
+
+    def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
+                 sigma_of=None) -> None:
+        self.model, self.n = smrac.model, smrac.B_0.shape[0]
+        self._Am, self._lam, self._P = smrac.gains.Am, smrac.gains.lam, smrac.gains.P
+        self.A_0, self.B_0 = smrac.A_0.copy(), smrac.B_0.copy()
+        self._B0_inv = np.linalg.inv(self.B_0)
+        self._lo, self._hi = smrac._u_lo.copy(), smrac._u_hi.copy()
+        self.estimates = FixedEstimates(self.A_0, self.B_0, self.law)
+        self._sigma_of = sigma_of or (lambda x, ref: x[:self.n])
+        self._rates = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, self.n)
+        self._inputs = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, self.n)
+        self.y = np.zeros(self.n)
+        self._omega, self._u_f, self._first = None, None, True
+
+    def command(self, x, eta, ref) -> np.ndarray:
+        """The input for the measured ``x`` (sigma, omega), ``eta`` and the reference sample ``ref``."""
+        n = self.n
+        sigma, omega = self._sigma_of(x, ref), x[n:2 * n]
+        self._omega = omega
+        _J, self.y, nu = desired_acceleration(self.model, self._Am, self._lam, sigma, omega, ref.sigma_r,
+                                              ref.omega_r, ref.omega_r_dot)
+        omega_dot_f = self._rates.peek()[1] if self._rates._started else np.zeros(n)
+        if self._u_f is None:       # the first step: no increment to build on, so the model's inversion
+            H = self.model.H(sigma, omega, eta)
+            u = self._B0_inv.dot(nu - self.A_0.dot(self.model.g(sigma, omega, eta)) - H)
+        else:
+            u = self._u_f + self._B0_inv.dot(nu - omega_dot_f)
+        clipped = np.minimum(np.maximum(u, self._lo), self._hi)
+        self.estimates.saturated = clipped != u
+        return clipped
+
+    def limit_inputs(self, u_min, u_max) -> None:
+        """Narrow the input limits where ``u_min``, ``u_max`` are tighter (the scenario's actuators)."""
+        self._lo, self._hi = np.maximum(self._lo, u_min), np.minimum(self._hi, u_max)
+
+    def step_estimates(self, dt: float, u, applied=None) -> None:
+        """Advance the filters by one period with this step's omega and actuator positions (the command
+        itself on the first step: the actuators start on it)."""
+        positions = np.asarray(u if (self._first or applied is None) else applied, dtype=float)
+        self._first = False
+        self._rates.update(self._omega)
+        self._inputs.update(positions)
+        self._u_f = self._inputs.peek()[0]
+
+    def diagnostics(self) -> np.ndarray:
+        """The class's diagnostics (``System.diagnostic_labels``): y, y^T P y, the dead-zone and projection
+        flags (never on), saturation per input, sigma_min(B_0)."""
+        y, e = self.y, self.estimates
+        return np.array(y.tolist() + [float(y.dot(self._P).dot(y)), 0.0, 0.0]
+                        + [float(s) for s in e.saturated.tolist()] + [e.min_singular_value_B_hat()])
+
+    def reset_estimates(self) -> None:
+        """Nothing learned to forget but the filters' states."""
+        self._rates._started = self._inputs._started = False
+        self._u_f, self._first = None, True
+
+
+def with_class_law(system, sc, objects):
+    """``objects`` flying ``controller.law`` when it is one of the class's (``CLASS_LAWS``), built from the
+    system's own SMRAC law; as they are otherwise."""
+    law = sc["controller.law"]
+    if law not in CLASS_LAWS:
+        return objects
+    smrac = getattr(objects.controller, "estimates", None)
+    if not hasattr(smrac, "gains") or not hasattr(smrac, "_u_lo"):
+        raise ScenarioError(f"controller.law: {law}: system {system.name}'s build gives no SMRAC law to build it on")
+    sigma_of = getattr(objects.controller, "measured_sigma", None)
+    ctrl = ClassIndi(smrac, sc.dt_ns * 1e-9, sc["controller.indi_filter_rad_s"], sc["controller.indi_filter_damping"],
+                     sigma_of)
+    return replace(objects, controller=ctrl)
+
+
+def law_choices(system) -> Sequence[str]:
+    """The ``controller.law`` values ``system`` flies: its own ``laws`` and, on the class's hardware, the class's."""
+    return tuple(system.laws) + tuple(l for l in CLASS_LAWS if system.hardware == "class" and l not in system.laws)

@@ -1,0 +1,60 @@
+"""The class's INDI on any system of the class's hardware: it flies the plug-in and the spacecraft from their
+own SMRAC law's model, rejects a constant disturbance that dynamic inversion keeps, and goes through
+the campaign's comparison like any law."""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
+from smrac_ros.systems import run_sampled
+from smrac_ros.systems.class_laws import ClassIndi
+
+PLUGIN = {"system.name": "pointmass", "system.module": "support.pointmass_system:pointmass",
+          "scenario.duration": 20.0, "scenario.control_rate_hz": 50.0, "scenario.plant_substeps": 2,
+          "controller.Am_diag": [-1.0] * 3, "controller.lam": 1.0, "controller.Gamma1_diag": [1.0] * 3,
+          "controller.Gamma2_diag": [0.01] * 3, "controller.indi_filter_rad_s": 20.0}
+
+
+def test_indi_rejects_the_constant_wind_that_dynamic_inversion_keeps():
+    """omega_dot_f holds the plant's whole response, the wind's force included, so the increment cancels
+    it; dynamic inversion on the known model (no wind column) keeps a steady error."""
+    runs = {law: run_sampled(Scenario.from_flat(dict(PLUGIN, **{"controller.law": law, "pointmass.wind_n": [3.0, -2.0, 1.0]})))
+            for law in ("indi", "dynamic_inversion")}
+    final = {law: float(r.error[-100:].max()) for law, r in runs.items()}
+    assert all(r.meta["status"] == "ok" for r in runs.values())
+    assert final["indi"] < 0.1 * final["dynamic_inversion"], final
+    np.testing.assert_array_equal(runs["indi"].B_hat[-1], runs["indi"].B_hat[0])     # INDI learns nothing
+
+
+def test_indi_is_built_on_the_systems_own_law_and_reports_the_class_diagnostics():
+    from smrac_ros.systems.registry import system_of
+    sc = Scenario.from_flat(dict(PLUGIN, **{"controller.law": "indi"}))
+    system = system_of(sc)
+    o = system.build(sc)
+    assert isinstance(o.controller, ClassIndi)
+    from support.pointmass_system import build
+    known = build(Scenario.from_flat(PLUGIN)).controller.smrac
+    np.testing.assert_array_equal(o.controller.B_0, known.B_0)
+    rec = run_sampled(sc)
+    assert rec.diagnostics.shape[1] == len(system.diagnostic_labels())
+    # the command stays within the input limits the law was built with (the point mass's 50 N)
+    assert np.abs(rec.u).max() <= 50.0
+
+
+def test_the_spacecraft_flies_indi_on_its_nearest_mrp_set_and_basilisks_laws_stay_its_own():
+    rec = run_sampled(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"),
+                                         {"controller.law": "indi", "plant.backend": "structured",
+                                          "controller.indi_filter_rad_s": 10.0}))
+    assert rec.meta["status"] == "ok" and rec.error[-100:].max() < 0.01
+    with pytest.raises(ScenarioError, match=r"^controller.initial_estimates_file: controller.law indi learns no"):
+        run_sampled(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"),
+                                       {"controller.law": "indi", "controller.initial_estimates_file": "x.yaml"}))
+
+
+def test_a_law_the_system_does_not_fly_is_refused_naming_its_laws():
+    with pytest.raises(ScenarioError, match=r"plug-in system pointmass flies smrac, dynamic_inversion, indi"):
+        Scenario.from_flat(dict(PLUGIN, **{"controller.law": "l1"}))
