@@ -588,9 +588,10 @@ def _check_system(v: Dict[str, Any]) -> None:
         raise ScenarioError(f"system.name: {v['system.name']!r} is none of {', '.join(SYSTEMS)} (a system of your "
                             "own: system.module)")
     if v["system.name"] == "spacecraft":
-        if law not in SPACECRAFT_LAWS + ("indi",):      # the class's INDI too (smrac_ros.systems.class_laws)
-            raise ScenarioError(f"controller.law: {law!r} is an aircraft law; system spacecraft flies "
-                                f"{', '.join(SPACECRAFT_LAWS + ('indi',))}")
+        from smrac_ros.systems.class_laws import law_choices        # its own and the class's laws
+        laws = law_choices(_system(v))
+        if law not in laws:
+            raise ScenarioError(f"controller.law: {law!r} is an aircraft law; system spacecraft flies {', '.join(laws)}")
         if backend == "jsbsim":
             raise ScenarioError("plant.backend: jsbsim flies an aircraft; system spacecraft takes structured or basilisk")
         if v["spacecraft.track_start_s"] < v["spacecraft.slew_start_s"] + v["spacecraft.slew_duration_s"]:

@@ -56,5 +56,24 @@ def test_the_spacecraft_flies_indi_on_its_nearest_mrp_set_and_basilisks_laws_sta
 
 
 def test_a_law_the_system_does_not_fly_is_refused_naming_its_laws():
-    with pytest.raises(ScenarioError, match=r"plug-in system pointmass flies smrac, dynamic_inversion, indi"):
-        Scenario.from_flat(dict(PLUGIN, **{"controller.law": "l1"}))
+    with pytest.raises(ScenarioError, match=r"plug-in system pointmass flies smrac, dynamic_inversion, indi, l1"):
+        Scenario.from_flat(dict(PLUGIN, **{"controller.law": "incremental_smrac"}))
+
+
+def test_l1_learns_the_wind_as_its_lumped_uncertainty_and_removes_most_of_its_error():
+    """sigma_hat settles at e^(-a T) of a constant uncertainty (the piecewise-constant law), so L1 removes
+    most of the steady error dynamic inversion keeps, and its sigma_hat points along the wind's force."""
+    wind = [3.0, -2.0, 1.0]
+    keys = {"pointmass.wind_n": wind, "controller.l1_bandwidth_rad_s": 5.0, "controller.l1_predictor_pole_rad_s": 3.0}
+    runs = {law: run_sampled(Scenario.from_flat(dict(PLUGIN, **keys, **{"controller.law": law})))
+            for law in ("l1", "dynamic_inversion")}
+    final = {law: float(r.error[-100:].max()) for law, r in runs.items()}
+    assert final["l1"] < 0.1 * final["dynamic_inversion"], final
+    from smrac_ros.systems.registry import system_of
+    sc = Scenario.from_flat(dict(PLUGIN, **keys, **{"controller.law": "l1"}))
+    o = system_of(sc).build(sc)
+    from smrac_ros.systems.loop import run_system
+    run_system(system_of(sc), sc, o)
+    # the wind's acceleration on the known model: force / known mass (pointmass.error: the known mass is 1.3 m)
+    along = o.controller.sigma_hat @ np.array(wind) / (np.linalg.norm(o.controller.sigma_hat) * np.linalg.norm(wind))
+    assert along > 0.9

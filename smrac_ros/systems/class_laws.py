@@ -1,6 +1,6 @@
-"""The practitioners' laws over the class, for every system of the class's hardware: INDI on SMRAC's
-outer loop (:class:`ClassIndi`), built from the system's own SMRAC law (its structured model, gains,
-known A_0 and B_0 and input limits), so no system writes it again.
+"""The practitioners' laws over the class, for every system of the class's hardware: INDI and L1 on
+SMRAC's outer loop (:class:`ClassIndi`, :class:`ClassL1`), built from the system's own SMRAC law (its
+structured model, gains, known A_0 and B_0 and input limits), so no system writes them again.
 
 **INDI** (incremental nonlinear dynamic inversion; Sieberling, Chu and Mulder, JGCD 2010; Smeur,
 Chu and de Croon, JGCD 2016): the plant's own response replaces the model terms,
@@ -12,12 +12,13 @@ omega_dot_f the derivative of the measured omega through a second-order low-pass
 (``controller.indi_filter_rad_s``, ``controller.indi_filter_damping``) and u_f the measured actuator
 positions through the same filter (synchronised, so both lag alike).
 
-The aircraft's INDI, L1 and incremental SMRAC (``smrac_ros.aircraft.laws``) are still its own, on
-its 8-state vector and its alpha/beta loop; this is the one they are to become.
+**L1**: see :class:`ClassL1`. The aircraft's INDI, L1 and incremental SMRAC (``smrac_ros.aircraft.laws``)
+are still its own, on its 8-state vector and its alpha/beta loop; these are the ones they are to become.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from types import SimpleNamespace
 from typing import Sequence
@@ -29,8 +30,9 @@ from smrac_ros.core.composite import SecondOrderFilter
 from smrac_ros.core.law import _sigma_min3
 from smrac_ros.errors import ScenarioError
 
-LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping")
-CLASS_LAWS = ("indi",)        # the controller.law values the class gives every system of its hardware
+LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "controller.l1_bandwidth_rad_s",
+            "controller.l1_predictor_pole_rad_s", "controller.l1_predictor_input")
+CLASS_LAWS = ("indi", "l1")        # the controller.law values the class gives every system of its hardware
 
 
 class FixedEstimates:
@@ -71,7 +73,48 @@ class FixedEstimates:
             self.gains.adapt = bool(changes["adapt"])
 
 
-class ClassIndi:
+class _ClassOuterLoop:
+    """What the class's laws share: the system's SMRAC law's model and outer loop (y, nu), its known
+    A_0, B_0 and input limits, the estimates the node reads, and the class's diagnostics."""
+
+    law = ""
+
+    def __init__(self, smrac, sigma_of=None) -> None:
+        self.model, self.n = smrac.model, smrac.B_0.shape[0]
+        self._Am, self._lam, self._P = smrac.gains.Am, smrac.gains.lam, smrac.gains.P
+        self.A_0, self.B_0 = smrac.A_0.copy(), smrac.B_0.copy()
+        self._B0_inv = np.linalg.inv(self.B_0)
+        self._lo, self._hi = smrac._u_lo.copy(), smrac._u_hi.copy()
+        self.estimates = FixedEstimates(self.A_0, self.B_0, self.law)
+        self._sigma_of = sigma_of or (lambda x, ref: x[:self.n])
+        self.y = np.zeros(self.n)
+
+    def _nu(self, x, ref):
+        """(sigma as the law takes it, omega, nu): SMRAC's desired acceleration, y' = A_m y."""
+        n = self.n
+        sigma, omega = self._sigma_of(x, ref), x[n:2 * n]
+        _J, self.y, nu = desired_acceleration(self.model, self._Am, self._lam, sigma, omega, ref.sigma_r,
+                                              ref.omega_r, ref.omega_r_dot)
+        return sigma, omega, nu
+
+    def _limit(self, u) -> np.ndarray:
+        clipped = np.minimum(np.maximum(u, self._lo), self._hi)
+        self.estimates.saturated = clipped != u
+        return clipped
+
+    def limit_inputs(self, u_min, u_max) -> None:
+        """Narrow the input limits where ``u_min``, ``u_max`` are tighter (the scenario's actuators)."""
+        self._lo, self._hi = np.maximum(self._lo, u_min), np.minimum(self._hi, u_max)
+
+    def diagnostics(self) -> np.ndarray:
+        """The class's diagnostics (``System.diagnostic_labels``): y, y^T P y, the dead-zone and projection
+        flags (never on), saturation per input, sigma_min(B_0)."""
+        y, e = self.y, self.estimates
+        return np.array(y.tolist() + [float(y.dot(self._P).dot(y)), 0.0, 0.0]
+                        + [float(s) for s in e.saturated.tolist()] + [e.min_singular_value_B_hat()])
+
+
+class ClassIndi(_ClassOuterLoop):
     """INDI on SMRAC's outer loop for any member of the class (see the module docstring).
 
     Parameters
@@ -90,38 +133,21 @@ class ClassIndi:
 
     def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
                  sigma_of=None) -> None:
-        self.model, self.n = smrac.model, smrac.B_0.shape[0]
-        self._Am, self._lam, self._P = smrac.gains.Am, smrac.gains.lam, smrac.gains.P
-        self.A_0, self.B_0 = smrac.A_0.copy(), smrac.B_0.copy()
-        self._B0_inv = np.linalg.inv(self.B_0)
-        self._lo, self._hi = smrac._u_lo.copy(), smrac._u_hi.copy()
-        self.estimates = FixedEstimates(self.A_0, self.B_0, self.law)
-        self._sigma_of = sigma_of or (lambda x, ref: x[:self.n])
+        super().__init__(smrac, sigma_of)
         self._rates = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, self.n)
         self._inputs = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, self.n)
-        self.y = np.zeros(self.n)
         self._omega, self._u_f, self._first = None, None, True
 
     def command(self, x, eta, ref) -> np.ndarray:
         """The input for the measured ``x`` (sigma, omega), ``eta`` and the reference sample ``ref``."""
-        n = self.n
-        sigma, omega = self._sigma_of(x, ref), x[n:2 * n]
+        sigma, omega, nu = self._nu(x, ref)
         self._omega = omega
-        _J, self.y, nu = desired_acceleration(self.model, self._Am, self._lam, sigma, omega, ref.sigma_r,
-                                              ref.omega_r, ref.omega_r_dot)
-        omega_dot_f = self._rates.peek()[1] if self._rates._started else np.zeros(n)
+        omega_dot_f = self._rates.peek()[1] if self._rates._started else np.zeros(self.n)
         if self._u_f is None:       # the first step: no increment to build on, so the model's inversion
-            H = self.model.H(sigma, omega, eta)
-            u = self._B0_inv.dot(nu - self.A_0.dot(self.model.g(sigma, omega, eta)) - H)
+            u = self._B0_inv.dot(nu - self.A_0.dot(self.model.g(sigma, omega, eta)) - self.model.H(sigma, omega, eta))
         else:
             u = self._u_f + self._B0_inv.dot(nu - omega_dot_f)
-        clipped = np.minimum(np.maximum(u, self._lo), self._hi)
-        self.estimates.saturated = clipped != u
-        return clipped
-
-    def limit_inputs(self, u_min, u_max) -> None:
-        """Narrow the input limits where ``u_min``, ``u_max`` are tighter (the scenario's actuators)."""
-        self._lo, self._hi = np.maximum(self._lo, u_min), np.minimum(self._hi, u_max)
+        return self._limit(u)
 
     def step_estimates(self, dt: float, u, applied=None) -> None:
         """Advance the filters by one period with this step's omega and actuator positions (the command
@@ -132,17 +158,65 @@ class ClassIndi:
         self._inputs.update(positions)
         self._u_f = self._inputs.peek()[0]
 
-    def diagnostics(self) -> np.ndarray:
-        """The class's diagnostics (``System.diagnostic_labels``): y, y^T P y, the dead-zone and projection
-        flags (never on), saturation per input, sigma_min(B_0)."""
-        y, e = self.y, self.estimates
-        return np.array(y.tolist() + [float(y.dot(self._P).dot(y)), 0.0, 0.0]
-                        + [float(s) for s in e.saturated.tolist()] + [e.min_singular_value_B_hat()])
-
     def reset_estimates(self) -> None:
         """Nothing learned to forget but the filters' states."""
         self._rates._started = self._inputs._started = False
         self._u_f, self._first = None, True
+
+
+class ClassL1(_ClassOuterLoop):
+    """L1 adaptive augmentation of dynamic inversion on SMRAC's outer loop, for any member of the class.
+
+    u = B_0^-1 (nu - A_0 g - H - eta_f), eta_f = C(s) sigma_hat with C(s) = w_c / (s + w_c), and the
+    piecewise-constant adaptation sigma_hat = -a e^(-a T) / (1 - e^(-a T)) (omega_hat - omega) of the
+    predictor omega_hat' = -a (omega_hat - omega) + A_0 g + B_0 u_p + H + sigma_hat (Hovakimyan and Cao,
+    2010), with u_p the measured actuator positions (``predictor_input`` "measured") or the command.
+
+    Parameters
+    ----------
+    smrac, sigma_of : as :class:`ClassIndi`.
+    sample_time : float
+        T, the adaptation's piecewise-constant interval [s].
+    bandwidth, predictor_pole : float
+        w_c and a [rad/s].
+    predictor_input : {"measured", "command"}
+    """
+
+    law = "l1"
+
+    def __init__(self, smrac, sample_time: float, bandwidth: float = 40.0, predictor_pole: float = 3.0,
+                 predictor_input: str = "measured", sigma_of=None) -> None:
+        super().__init__(smrac, sigma_of)
+        T, a = float(sample_time), float(predictor_pole)
+        self.a, self.predictor_input = a, predictor_input
+        self._decay = math.exp(-a * T)
+        self._adapt_gain = -self._decay * a / (1.0 - self._decay)        # sigma_hat = gain * omega_tilde
+        self._eta_decay = math.exp(-float(bandwidth) * T)                  # C(s), exact for a held sigma_hat
+        self.reset_estimates()
+
+    def command(self, x, eta, ref) -> np.ndarray:
+        sigma, omega, nu = self._nu(x, ref)
+        if self.omega_hat is None:
+            self.omega_hat = np.array(omega, dtype=float)
+        self.sigma_hat = self._adapt_gain * (self.omega_hat - omega)                      # piecewise-constant law
+        self.eta_f = self._eta_decay * self.eta_f + (1.0 - self._eta_decay) * self.sigma_hat   # C(s)
+        g, H = self.model.g(sigma, omega, eta), self.model.H(sigma, omega, eta)
+        self._omega, self._g, self._H = np.array(omega, dtype=float), g, H
+        return self._limit(self._B0_inv.dot(nu - self.A_0.dot(g) - H - self.eta_f))
+
+    def step_estimates(self, dt: float, u, applied=None) -> None:
+        """The predictor over the period, exact for its linear part with its inputs held (the command on the
+        first step: the actuators start on it)."""
+        u_p = np.asarray(u if (self._first or applied is None or self.predictor_input == "command") else applied,
+                         dtype=float)
+        self._first = False
+        f = self.A_0.dot(self._g) + self.B_0.dot(u_p) + self._H + self.sigma_hat
+        self.omega_hat = self._decay * self.omega_hat + (1.0 - self._decay) * (self._omega + f / self.a)
+
+    def reset_estimates(self) -> None:
+        """The predictor starts again on the next measurement."""
+        self.omega_hat, self._first = None, True
+        self.sigma_hat, self.eta_f = np.zeros(self.n), np.zeros(self.n)
 
 
 def with_class_law(system, sc, objects):
@@ -154,9 +228,12 @@ def with_class_law(system, sc, objects):
     smrac = getattr(objects.controller, "estimates", None)
     if not hasattr(smrac, "gains") or not hasattr(smrac, "_u_lo"):
         raise ScenarioError(f"controller.law: {law}: system {system.name}'s build gives no SMRAC law to build it on")
-    sigma_of = getattr(objects.controller, "measured_sigma", None)
-    ctrl = ClassIndi(smrac, sc.dt_ns * 1e-9, sc["controller.indi_filter_rad_s"], sc["controller.indi_filter_damping"],
-                     sigma_of)
+    sigma_of, dt = getattr(objects.controller, "measured_sigma", None), sc.dt_ns * 1e-9
+    if law == "indi":
+        ctrl = ClassIndi(smrac, dt, sc["controller.indi_filter_rad_s"], sc["controller.indi_filter_damping"], sigma_of)
+    else:
+        ctrl = ClassL1(smrac, dt, sc["controller.l1_bandwidth_rad_s"], sc["controller.l1_predictor_pole_rad_s"],
+                       sc["controller.l1_predictor_input"], sigma_of)
     return replace(objects, controller=ctrl)
 
 
