@@ -50,14 +50,15 @@ def test_the_spacecraft_flies_indi_on_its_nearest_mrp_set_and_basilisks_laws_sta
                                          {"controller.law": "indi", "plant.backend": "structured",
                                           "controller.indi_filter_rad_s": 10.0}))
     assert rec.meta["status"] == "ok" and rec.error[-100:].max() < 0.01
-    with pytest.raises(ScenarioError, match=r"^controller.initial_estimates_file: controller.law indi learns no"):
+    with pytest.raises(ScenarioError, match=r"^controller.initial_estimates_file: controller.law indi does not start from saved"):
         run_sampled(Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"),
                                        {"controller.law": "indi", "controller.initial_estimates_file": "x.yaml"}))
 
 
 def test_a_law_the_system_does_not_fly_is_refused_naming_its_laws():
-    with pytest.raises(ScenarioError, match=r"plug-in system pointmass flies smrac, dynamic_inversion, indi, l1"):
-        Scenario.from_flat(dict(PLUGIN, **{"controller.law": "incremental_smrac"}))
+    with pytest.raises(ScenarioError, match=r"plug-in system pointmass flies smrac, dynamic_inversion, indi, l1, "
+                                            r"incremental_smrac"):
+        Scenario.from_flat(dict(PLUGIN, **{"controller.law": "mrp_feedback"}))
 
 
 def test_l1_learns_the_wind_as_its_lumped_uncertainty_and_removes_most_of_its_error():
@@ -77,3 +78,19 @@ def test_l1_learns_the_wind_as_its_lumped_uncertainty_and_removes_most_of_its_er
     # the wind's acceleration on the known model: force / known mass (pointmass.error: the known mass is 1.3 m)
     along = o.controller.sigma_hat @ np.array(wind) / (np.linalg.norm(o.controller.sigma_hat) * np.linalg.norm(wind))
     assert along > 0.9
+
+
+def test_the_incremental_smrac_learns_the_mass_it_was_told_wrong_where_the_flight_excites_it():
+    """The known mass is 30 % off (B_0 = I / 1.3 m). The circle moves the force on x and y all the time, and
+    the estimator's B_hat comes to the truth's there; the steady climb never changes the force on z, so
+    nothing is learned of it (no persistent excitation) and B_hat stays near B_0. All within the box."""
+    keys = {"pointmass.error": 0.3, "controller.law": "incremental_smrac", "scenario.duration": 40.0}
+    rec = run_sampled(Scenario.from_flat(dict(PLUGIN, **keys)))
+    truth, start, end = np.diag(rec.B_true), np.diag(rec.B_hat[0]), np.diag(rec.B_hat[-1])
+    assert rec.meta["status"] == "ok"
+    np.testing.assert_allclose(end[:2], truth[:2], rtol=0.03)
+    assert abs(start[0] - truth[0]) > 0.2 * truth[0]                     # it did have to learn
+    assert abs(end[2] - start[2]) < 0.05 * start[2]
+    assert np.all(np.abs(rec.B_hat - rec.B_hat[0]) <= 0.8 * np.abs(rec.B_hat[0]) + 1e-12)     # the box
+    frozen = run_sampled(Scenario.from_flat(dict(PLUGIN, **keys, **{"controller.adapt": False})))
+    np.testing.assert_array_equal(frozen.B_hat[-1], frozen.B_hat[0])                       # adapt off: B_0 held

@@ -153,9 +153,8 @@ def test_adaptation_removes_the_disturbances_offset_that_inversion_keeps():
 
 
 def test_spacecraft_keys_are_checked_by_name():
-    with pytest.raises(ScenarioError, match="controller.law: 'incremental_smrac' is an aircraft law; system spacecraft "
-                                            "flies .*indi, l1"):
-        Scenario.from_flat({"system.name": "spacecraft", "controller.law": "incremental_smrac"})
+    with pytest.raises(ScenarioError, match="controller.law: 'mrp_feedback' is a spacecraft law"):
+        Scenario.from_flat({"controller.law": "mrp_feedback"})
     with pytest.raises(ScenarioError, match="plant.backend: basilisk flies a spacecraft"):
         Scenario.from_flat({"plant.backend": "basilisk"})
     with pytest.raises(ScenarioError, match="spacecraft.inertia: .* is not a rigid body"):

@@ -1,5 +1,6 @@
-"""The practitioners' laws over the class, for every system of the class's hardware: INDI and L1 on
-SMRAC's outer loop (:class:`ClassIndi`, :class:`ClassL1`), built from the system's own SMRAC law (its
+"""The practitioners' laws over the class, for every system of the class's hardware: INDI, the
+incremental SMRAC and L1 on SMRAC's outer loop (:class:`ClassIndi`, :class:`ClassIncrementalSmrac`,
+:class:`ClassL1`), built from the system's own SMRAC law (its
 structured model, gains, known A_0 and B_0 and input limits), so no system writes them again.
 
 **INDI** (incremental nonlinear dynamic inversion; Sieberling, Chu and Mulder, JGCD 2010; Smeur,
@@ -26,13 +27,15 @@ from typing import Sequence
 import numpy as np
 
 from smrac_ros.core import desired_acceleration
-from smrac_ros.core.composite import SecondOrderFilter
+from smrac_ros.core.composite import FilteredRls, SecondOrderFilter
 from smrac_ros.core.law import _sigma_min3
 from smrac_ros.errors import ScenarioError
 
 LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "controller.l1_bandwidth_rad_s",
-            "controller.l1_predictor_pole_rad_s", "controller.l1_predictor_input")
-CLASS_LAWS = ("indi", "l1")        # the controller.law values the class gives every system of its hardware
+            "controller.l1_predictor_pole_rad_s", "controller.l1_predictor_input", "controller.rls_filter_rad_s",
+            "controller.rls_forgetting", "controller.rls_prior_fraction", "controller.rls_box_fraction")
+# the controller.law values the class gives every system of its hardware
+CLASS_LAWS = ("indi", "l1", "incremental_smrac")
 
 
 class FixedEstimates:
@@ -108,9 +111,10 @@ class _ClassOuterLoop:
 
     def diagnostics(self) -> np.ndarray:
         """The class's diagnostics (``System.diagnostic_labels``): y, y^T P y, the dead-zone and projection
-        flags (never on), saturation per input, sigma_min(B_0)."""
+        flags (no dead zone; the projection: the incremental SMRAC's box), saturation per input,
+        sigma_min(B_hat)."""
         y, e = self.y, self.estimates
-        return np.array(y.tolist() + [float(y.dot(self._P).dot(y)), 0.0, 0.0]
+        return np.array(y.tolist() + [float(y.dot(self._P).dot(y)), 0.0, float(e.projection_active)]
                         + [float(s) for s in e.saturated.tolist()] + [e.min_singular_value_B_hat()])
 
 
@@ -146,8 +150,13 @@ class ClassIndi(_ClassOuterLoop):
         if self._u_f is None:       # the first step: no increment to build on, so the model's inversion
             u = self._B0_inv.dot(nu - self.A_0.dot(self.model.g(sigma, omega, eta)) - self.model.H(sigma, omega, eta))
         else:
-            u = self._u_f + self._B0_inv.dot(nu - omega_dot_f)
+            u = self._u_f + self._increment(nu - omega_dot_f)
+        self._sigma, self._eta = sigma, eta
         return self._limit(u)
+
+    def _increment(self, v) -> np.ndarray:
+        """B^-1 v with the B the law inverts: INDI's is the known B_0."""
+        return self._B0_inv.dot(v)
 
     def step_estimates(self, dt: float, u, applied=None) -> None:
         """Advance the filters by one period with this step's omega and actuator positions (the command
@@ -162,6 +171,60 @@ class ClassIndi(_ClassOuterLoop):
         """Nothing learned to forget but the filters' states."""
         self._rates._started = self._inputs._started = False
         self._u_f, self._first = None, True
+
+
+class ClassIncrementalSmrac(ClassIndi):
+    """SMRAC's structured outer loop and model, INDI's inner law, and B_hat learned from the plant.
+
+    u = u_f + B_hat^-1 (nu - omega_dot_f), B_hat the B of a :class:`smrac_ros.core.composite.FilteredRls`
+    on the structured model (omega_dot_f - H_f = A g_f + B u_f + d; the entries learned are the SMRAC
+    law's masks, or the known model's nonzero ones), clipped to B_0 +- ``box_fraction`` |B_0|. A_hat and d_hat are learned alongside and
+    recorded; they serve no command.
+
+    Parameters
+    ----------
+    smrac, sample_time, filter_bandwidth, filter_damping, sigma_of : as :class:`ClassIndi`.
+    rls_filter_bandwidth, forgetting, prior_fraction : float
+        The estimator's filter F(s) [rad/s], forgetting factor per sample, and how far (a fraction of
+        each entry) the known model is taken to be off.
+    box_fraction : float
+    """
+
+    law = "incremental_smrac"
+
+    def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
+                 sigma_of=None, *, rls_filter_bandwidth: float = 10.0, forgetting: float = 0.999,
+                 prior_fraction: float = 0.3, box_fraction: float = 0.8) -> None:
+        super().__init__(smrac, sample_time, filter_bandwidth, filter_damping, sigma_of)
+        # the structure: the SMRAC law's masks, else the known model's nonzero entries (d is learned apart)
+        masks = [M != 0 if mask is None else mask for M, mask in ((self.A_0, smrac.A_mask), (self.B_0, smrac.B_mask))]
+        self._rls_args = (self.A_0, self.B_0, *masks, sample_time, rls_filter_bandwidth, forgetting, prior_fraction)
+        self.rls = FilteredRls(*self._rls_args)
+        half = float(box_fraction) * np.abs(self.B_0)
+        self._B_lo, self._B_hi = self.B_0 - half, self.B_0 + half
+        self.estimates.gains = SimpleNamespace(adapt=bool(smrac.gains.adapt))
+        self.estimates.learns = True
+
+    def _increment(self, v) -> np.ndarray:
+        return np.linalg.solve(self.estimates.B_hat, v)
+
+    def step_estimates(self, dt: float, u, applied=None) -> None:
+        """INDI's filters, then one estimator sample on this step's measurements and actuator positions."""
+        positions = np.asarray(u if (self._first or applied is None) else applied, dtype=float)
+        if self.estimates.gains.adapt:
+            omega = self._omega
+            self.rls.update(omega, self.model.g(self._sigma, omega, self._eta), self.model.H(self._sigma, omega, self._eta),
+                            positions)
+        super().step_estimates(dt, u, applied)
+        B_new = np.minimum(np.maximum(self.rls.B_hat, self._B_lo), self._B_hi)
+        self.estimates.projection_active = bool((B_new != self.rls.B_hat).any())
+        self.estimates.set(self.rls.A_hat.copy(), B_new)
+
+    def reset_estimates(self) -> None:
+        """Back to the known model: the estimator restarts from its prior, the filters from rest."""
+        super().reset_estimates()
+        self.rls = FilteredRls(*self._rls_args)
+        self.estimates.set(self.A_0.copy(), self.B_0.copy())
 
 
 class ClassL1(_ClassOuterLoop):
@@ -231,6 +294,12 @@ def with_class_law(system, sc, objects):
     sigma_of, dt = getattr(objects.controller, "measured_sigma", None), sc.dt_ns * 1e-9
     if law == "indi":
         ctrl = ClassIndi(smrac, dt, sc["controller.indi_filter_rad_s"], sc["controller.indi_filter_damping"], sigma_of)
+    elif law == "incremental_smrac":
+        ctrl = ClassIncrementalSmrac(smrac, dt, sc["controller.indi_filter_rad_s"], sc["controller.indi_filter_damping"],
+                                     sigma_of, rls_filter_bandwidth=sc["controller.rls_filter_rad_s"],
+                                     forgetting=sc["controller.rls_forgetting"],
+                                     prior_fraction=sc["controller.rls_prior_fraction"],
+                                     box_fraction=sc["controller.rls_box_fraction"])
     else:
         ctrl = ClassL1(smrac, dt, sc["controller.l1_bandwidth_rad_s"], sc["controller.l1_predictor_pole_rad_s"],
                        sc["controller.l1_predictor_input"], sigma_of)

@@ -117,7 +117,7 @@ def _start_from_saved_estimates(sc, controller) -> None:
     key = "controller.initial_estimates_file"
     law = getattr(controller, "estimates", None)
     if not hasattr(law, "reset_estimates") or not hasattr(law, "A_hat"):
-        raise ScenarioError(f"{key}: controller.law {sc['controller.law']} learns no estimates to start from")
+        raise ScenarioError(f"{key}: controller.law {sc['controller.law']} does not start from saved estimates")
     try:
         A, B = load_estimates(sc[key], law.A_hat.shape[1], *law.B_hat.shape)
         law.reset_estimates(A, B)
