@@ -177,6 +177,6 @@ def test_a_flight_starts_from_the_estimates_a_former_one_saved_and_a_bad_file_is
     bad = save_estimates(tmp_path / "bad.yaml", first.A_hat[-1][:, :2], first.B_hat[-1])
     with pytest.raises(ScenarioError, match="controller.initial_estimates_file: .*A_hat must be 3 x"):
         run(Scenario.from_yaml("config/spacecraft_disturbed.yaml", dict(base, **{"controller.initial_estimates_file": str(bad)})))
-    with pytest.raises(ScenarioError, match="controller.initial_estimates_file: controller.law mrp_feedback learns no"):
+    with pytest.raises(ScenarioError, match="controller.initial_estimates_file: controller.law mrp_feedback does not start from saved"):
         run(Scenario.from_yaml("config/spacecraft_disturbed.yaml", dict(base, **{"controller.initial_estimates_file": str(path),
                                                                                 "controller.law": "mrp_feedback"})))

@@ -74,8 +74,9 @@ def test_compare_flies_the_plug_ins_laws_on_the_same_members_and_adaptation_remo
     smrac, fixed = (np.array(rows[law]["final_error"]) for law in ("smrac", "dynamic_inversion"))
     assert np.all(smrac < fixed)
     assert "| smrac | 4/4 |" in (out / "comparison.md").read_text()
-    assert campaign.main(["--config", str(path), "--compare", "smrac,incremental_smrac", "--output", str(tmp_path / "no")]) == 2
-    assert "unknown law 'incremental_smrac' (known: smrac, dynamic_inversion, indi, l1)" in capsys.readouterr().err
+    assert campaign.main(["--config", str(path), "--compare", "smrac,mrp_feedback", "--output", str(tmp_path / "no")]) == 2
+    assert ("unknown law 'mrp_feedback' (known: smrac, dynamic_inversion, indi, l1, incremental_smrac)"
+            in capsys.readouterr().err)
 
 
 def test_a_plug_ins_time_delay_margin_is_the_longest_delay_that_still_passes(tmp_path):

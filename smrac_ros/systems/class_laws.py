@@ -178,8 +178,8 @@ class ClassIncrementalSmrac(ClassIndi):
 
     u = u_f + B_hat^-1 (nu - omega_dot_f), B_hat the B of a :class:`smrac_ros.core.composite.FilteredRls`
     on the structured model (omega_dot_f - H_f = A g_f + B u_f + d; the entries learned are the SMRAC
-    law's masks, or the known model's nonzero ones), clipped to B_0 +- ``box_fraction`` |B_0|. A_hat and d_hat are learned alongside and
-    recorded; they serve no command.
+    law's masks, or the known model's nonzero ones), clipped to B_0 +- ``box_fraction`` abs(B_0).
+    A_hat and d_hat are learned alongside and recorded; they serve no command.
 
     Parameters
     ----------

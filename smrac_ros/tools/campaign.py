@@ -525,13 +525,18 @@ def main(argv=None) -> int:
             # the default sweep is the system's own uncertainty (System.uncertainty), never a key it does not read
             default_sweep = system.uncertainty or ("perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"
                                                    if "perturbation.fraction" in keys_read(base.values) else "")
+            if default_sweep and default_sweep.split("=")[0] in {d.key for d in spec.dimensions}:
+                print(f"campaign: no default sweep: {default_sweep.split('=')[0]} is dispersed in this campaign; "
+                      "--resilience KEY=v1,v2,... sweeps another key", flush=True)
+                default_sweep = ""
             if args.no_resilience:
                 sweep = None
             elif args.resilience or default_sweep:
                 sweep = parse_resilience(args.resilience or default_sweep, spec)
             else:
-                print(f"campaign: no default sweep for system {base['system.name']}: it names no uncertainty "
-                      "(System.uncertainty); --resilience KEY=v1,v2,... sweeps one of its own keys", flush=True)
+                if not system.uncertainty and "perturbation.fraction" not in keys_read(base.values):
+                    print(f"campaign: no default sweep for system {base['system.name']}: it names no uncertainty "
+                          "(System.uncertainty); --resilience KEY=v1,v2,... sweeps one of its own keys", flush=True)
                 sweep = None
             resilience = None
         else:
