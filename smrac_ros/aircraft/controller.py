@@ -8,9 +8,9 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.core import SmracController, SmracGains
 from smrac_ros.systems.class_parts import law_diagnostics
+from smrac_ros.systems.system import law_diagnostic_labels
 
-DIAGNOSTIC_LABELS = ("y_p", "y_q", "y_r", "V_y", "dead_zone_active", "projection_active",
-                     "sat_aileron", "sat_rudder", "sat_elevator", "sigma_min_B_hat")
+DIAGNOSTIC_LABELS = law_diagnostic_labels(ac.STATE_LABELS[3:6], ac.SURFACE_LABELS)     # the class's, on its labels
 
 HINGE_SPAN = np.radians(10.0)     # a hinge's pitch_terms_max is what it adds 10 deg past its breakpoint
 

@@ -210,10 +210,8 @@ class System:
         return ClassSample.from_vector(t, vector, self.n)
 
     def diagnostic_labels(self) -> Tuple[str, ...]:
-        """The labels of the class's law's own diagnostics (``class_parts.law_diagnostics``): y per axis,
-        y^T P y, the dead-zone and projection flags, saturation per input, sigma_min(B_hat)."""
-        return (tuple(f"y_{w}" for w in self.omega_labels) + ("V_y", "dead_zone_active", "projection_active")
-                + tuple(f"sat_{u}" for u in self.input_labels) + ("sigma_min_B_hat",))
+        """The labels of the class's law's own diagnostics (``class_parts.law_diagnostics``)."""
+        return law_diagnostic_labels(self.omega_labels, self.input_labels)
 
     def faults_flown(self) -> Tuple[Dict[str, dict], str]:
         """The fault cases ``campaign --compare`` flies (name -> overrides) and the metric their rows report:
@@ -245,6 +243,13 @@ class System:
         """The system as ``sc`` flies it: ``configure(system, sc)`` when it has one (the spacecraft's
         wheel speeds are its eta only with wheels, its departure is ``scenario.departure_deg``)."""
         return self.configure(self, sc) if self.configure is not None else self
+
+
+def law_diagnostic_labels(omega_labels, input_labels) -> Tuple[str, ...]:
+    """The labels of the class's law's diagnostics: y per axis, y^T P y, the dead-zone and projection flags,
+    saturation per input, sigma_min(B_hat)."""
+    return (tuple(f"y_{w}" for w in omega_labels) + ("V_y", "dead_zone_active", "projection_active")
+            + tuple(f"sat_{u}" for u in input_labels) + ("sigma_min_B_hat",))
 
 
 @dataclass
