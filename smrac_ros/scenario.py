@@ -507,6 +507,7 @@ def _check_consistency(v: Dict[str, Any]) -> None:
 
 
 _SYSTEMS: Dict[str, Any] = {}          # per system.module / system.name, once a process
+_READS: Dict[str, frozenset] = {}      # keys_read of each of them
 
 
 def _system(values: Dict[str, Any]):
@@ -531,10 +532,14 @@ def keys_read(values: Dict[str, Any]) -> frozenset:
     system = _system(values)
     if system is None:
         return frozenset(FIELDS)
-    from smrac_ros.systems.class_laws import LAW_KEYS
-    from smrac_ros.systems.hardware import HARDWARE_KEYS
-    hardware = HARDWARE_KEYS + LAW_KEYS if system.hardware == "class" else ()
-    return frozenset(STACK_KEYS) | frozenset(system.reads) | {f.key for f in system.fields} | frozenset(hardware)
+    ident = values.get("system.module", "") or system.name
+    if ident not in _READS:                   # every scenario's check asks: once a system, not once a member
+        from smrac_ros.systems.class_laws import LAW_KEYS
+        from smrac_ros.systems.hardware import HARDWARE_KEYS
+        hardware = HARDWARE_KEYS + LAW_KEYS if system.hardware == "class" else ()
+        _READS[ident] = (frozenset(STACK_KEYS) | frozenset(system.reads) | {f.key for f in system.fields}
+                         | frozenset(hardware))
+    return _READS[ident]
 
 
 def _check_inputs(values: Dict[str, Any]) -> None:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence
 
 import numpy as np
 
@@ -292,17 +292,3 @@ class ActuatedSystemPlant(ActuatedInput):
         """The command stamped at the end of the run: the actuators take it (no step follows)."""
         self.actuate(u, dt)
 
-
-def per_channel(key: str, value: Sequence[float], n: int, labels: Tuple[str, ...], default: float) -> List[float]:
-    """``value`` of a per-channel key as n numbers: empty = ``default`` each, one number = it for every
-    channel, n numbers as they are (``ScenarioError`` naming the key otherwise)."""
-    from smrac_ros.errors import ScenarioError
-    value = list(value)
-    if not value:
-        return [default] * n
-    if len(value) == 1:
-        return value * n
-    if len(value) != n:
-        raise ScenarioError(f"{key}: expected 1 or {n} numbers (one per channel: {', '.join(labels)}), "
-                            f"got {len(value)}: {value}")
-    return value

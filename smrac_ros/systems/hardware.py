@@ -14,8 +14,8 @@ from dataclasses import replace
 import numpy as np
 
 from smrac_ros.errors import ScenarioError
-from smrac_ros.systems.actuators import ActuatedSystemPlant, InputFault, per_channel
-from smrac_ros.systems.sensors import ClassSensors, group_values
+from smrac_ros.systems.actuators import ActuatedSystemPlant, InputFault
+from smrac_ros.systems.sensors import ClassSensors
 
 ACTUATOR_KEYS = ("actuators.min", "actuators.max", "actuators.rate", "actuators.bandwidth_rad_s", "actuators.delay_steps")
 SENSOR_KEYS = ("sensors.noise_sigma", "sensors.noise_omega", "sensors.noise_eta", "sensors.noise_input",
@@ -37,9 +37,10 @@ def equip(system, sc, objects):
     if sc["controller.initial_estimates_file"]:
         _start_from_saved_estimates(sc, o.controller)
     labels, n_u = system.input_labels, len(system.input_labels)
-    rate = [r if r > 0 else math.inf for r in per_channel("actuators.rate", sc["actuators.rate"], n_u, labels, 0.0)]
-    lo = per_channel("actuators.min", sc["actuators.min"], n_u, labels, -math.inf)
-    hi = per_channel("actuators.max", sc["actuators.max"], n_u, labels, math.inf)
+    channels = f"one per channel: {', '.join(labels)}"
+    rate = [r if r > 0 else math.inf for r in per_label("actuators.rate", sc["actuators.rate"], labels, channels, 0.0)]
+    lo = per_label("actuators.min", sc["actuators.min"], labels, channels, -math.inf)
+    hi = per_label("actuators.max", sc["actuators.max"], labels, channels, math.inf)
     if any(a >= b for a, b in zip(lo, hi)):
         raise ScenarioError(f"actuators.min: must be below actuators.max channel by channel, got {lo} / {hi}")
     bandwidth, delay = sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"]
@@ -67,15 +68,9 @@ def equip(system, sc, objects):
 
 def _fault(system, sc, o):
     """The scenario's ``InputFault``, or None when ``faults.*`` change nothing."""
-    n_u = len(system.input_labels)
+    # the scenario has checked both against the system: one effectiveness per input, stuck one of its labels
     eff = list(sc["faults.effectiveness"])
-    if len(eff) != n_u:
-        raise ScenarioError(f"faults.effectiveness: expected {n_u} numbers (one per input: "
-                            f"{', '.join(system.input_labels)}), got {len(eff)}: {eff}")
     stuck_label, fraction = sc["faults.stuck"], sc["faults.parameters_fraction"]
-    if stuck_label != "none" and stuck_label not in system.input_labels:
-        raise ScenarioError(f"faults.stuck: {stuck_label!r} is no input of system {system.name} "
-                            f"(none, {', '.join(system.input_labels)})")
     stuck = None if stuck_label == "none" else system.input_labels.index(stuck_label)
     if all(e == 1.0 for e in eff) and stuck is None and fraction == 0.0:
         return None
@@ -102,9 +97,10 @@ def _sensors(system, sc, o):
     n_eta = len(np.asarray(o.plant.eta))
     eta_labels = system.eta_labels if len(system.eta_labels) == n_eta else tuple(f"eta_{i + 1}" for i in range(n_eta))
     groups = {"sigma": system.sigma_labels, "omega": system.omega_labels, "eta": eta_labels, "input": system.input_labels}
-    noise = {g: group_values(f"sensors.noise_{g}", sc[f"sensors.noise_{g}"], groups[g]) for g in groups}
-    bias = {g: group_values(f"sensors.bias_{g}", sc[f"sensors.bias_{g}"], groups[g]) for g in ("sigma", "omega", "eta")}
-    if not any(np.any(v != 0) for v in list(noise.values()) + list(bias.values())) and sc["sensors.latency_steps"] == 0:
+    what = {g: f"the group, or one each for {', '.join(labels) or 'no channel'}" for g, labels in groups.items()}
+    noise = {g: per_label(f"sensors.noise_{g}", sc[f"sensors.noise_{g}"], groups[g], what[g]) for g in groups}
+    bias = {g: per_label(f"sensors.bias_{g}", sc[f"sensors.bias_{g}"], groups[g], what[g]) for g in ("sigma", "omega", "eta")}
+    if not any(any(v) for v in list(noise.values()) + list(bias.values())) and sc["sensors.latency_steps"] == 0:
         return None
     return ClassSensors(system.n, n_eta, len(system.input_labels), noise, bias, sc["sensors.latency_steps"],
                         sc["sensors.seed"])
@@ -123,3 +119,17 @@ def _start_from_saved_estimates(sc, controller) -> None:
         law.reset_estimates(A, B)
     except (EstimatesFileError, ValueError) as exc:
         raise ScenarioError(f"{key}: {exc}") from None
+
+
+def per_label(key: str, value, labels, what: str, empty: float = None) -> list:
+    """A per-channel key's value as one number per label: one number for all of them, or one each (``what``
+    says which, in the error), and, where ``empty`` is given, an empty list as ``empty`` each
+    (``ScenarioError`` naming the key otherwise)."""
+    value = [float(v) for v in value]
+    if not value and empty is not None:
+        return [empty] * len(labels)
+    if len(value) == 1:
+        return value * len(labels)
+    if len(value) != len(labels):
+        raise ScenarioError(f"{key}: expected 1 or {len(labels)} numbers ({what}), got {len(value)}: {value}")
+    return value

@@ -14,7 +14,7 @@ latency the measurement *is* the truth (the same arrays, so a record stays bit f
 
 from __future__ import annotations
 
-from typing import Sequence, Tuple
+from typing import Tuple
 
 import numpy as np
 
@@ -90,15 +90,3 @@ class ClassSensors(SensorModel):
         a, b = self._cut
         return seen[:a].copy(), seen[a:b].copy(), seen[b:].copy()
 
-
-def group_values(key: str, value: Sequence[float], labels: Tuple[str, ...]) -> np.ndarray:
-    """A group's key as one number per channel: one number for the whole group, or one per label
-    (``ScenarioError`` naming the key and the labels otherwise)."""
-    from smrac_ros.errors import ScenarioError
-    value = [float(v) for v in value]
-    if len(value) == 1:
-        return np.full(len(labels), value[0])
-    if len(value) != len(labels):
-        raise ScenarioError(f"{key}: expected 1 or {len(labels)} numbers (the group, or one each for "
-                            f"{', '.join(labels) or 'no channel'}), got {len(value)}: {value}")
-    return np.array(value)
