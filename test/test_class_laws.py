@@ -56,9 +56,12 @@ def test_the_spacecraft_flies_indi_on_its_nearest_mrp_set_and_basilisks_laws_sta
 
 
 def test_a_law_the_system_does_not_fly_is_refused_naming_its_laws():
-    with pytest.raises(ScenarioError, match=r"plug-in system pointmass flies smrac, dynamic_inversion, indi, l1, "
-                                            r"incremental_smrac"):
+    with pytest.raises(ScenarioError, match=r"^controller.law: 'mrp_feedback' is no law of system pointmass; it flies "
+                                            r"smrac, dynamic_inversion, indi, l1, incremental_smrac$"):
         Scenario.from_flat(dict(PLUGIN, **{"controller.law": "mrp_feedback"}))
+    with pytest.raises(ScenarioError, match=r"^plant.backend: 'jsbsim' is no plant of system pointmass; it flies "
+                                            r"structured$"):
+        Scenario.from_flat(dict(PLUGIN, **{"plant.backend": "jsbsim"}))
 
 
 def test_l1_learns_the_wind_as_its_lumped_uncertainty_and_removes_most_of_its_error():

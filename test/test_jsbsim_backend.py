@@ -208,7 +208,8 @@ def test_backend_defaults_put_the_f16_actuators_in_unless_the_scenario_sets_them
     assert sc["actuators.bandwidth_rad_s"] == 20.2 and sc["actuators.rate_dps"] == [80.0, 120.0, 60.0]
     assert Scenario.from_flat({"plant.backend": "jsbsim", "actuators.bandwidth_rad_s": 0.0})["actuators.bandwidth_rad_s"] == 0.0
     assert Scenario.from_flat({})["actuators.bandwidth_rad_s"] == 0.0            # the structured default unchanged
-    with pytest.raises(ScenarioError, match="plant.backend: must be one of"):
+    with pytest.raises(ScenarioError, match="plant.backend: 'xplane' is no plant of system aircraft; it flies "
+                                            "structured, jsbsim"):
         Scenario.from_flat({"plant.backend": "xplane"})
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from smrac_ros.scenario import SCHEMA
+from smrac_ros.scenario import all_fields
 
 REPO = Path(__file__).resolve().parents[1]
 PAGES = [REPO / "README.md"] + sorted((REPO / "doc").rglob("*.md"))
@@ -58,7 +58,7 @@ def test_the_built_manual_reads_as_a_reader_sees_it(built_manual):
 
 def test_the_scenario_key_table_is_the_schema(built_manual):
     text = html.unescape(re.sub(r"<[^>]+>", "", (built_manual / "running.html").read_text()))
-    for field in SCHEMA:
+    for field in (f for _, fields in all_fields() for f in fields):
         assert field.key in text, field.key
         assert " ".join(field.description.split()[:4]) in " ".join(text.split()), field.key
 

@@ -153,10 +153,18 @@ def test_adaptation_removes_the_disturbances_offset_that_inversion_keeps():
 
 
 def test_spacecraft_keys_are_checked_by_name():
-    with pytest.raises(ScenarioError, match="controller.law: 'mrp_feedback' is a spacecraft law"):
+    with pytest.raises(ScenarioError, match="controller.law: 'mrp_feedback' is no law of system aircraft; it flies smrac"):
         Scenario.from_flat({"controller.law": "mrp_feedback"})
-    with pytest.raises(ScenarioError, match="plant.backend: basilisk flies a spacecraft"):
+    with pytest.raises(ScenarioError, match="plant.backend: 'basilisk' is no plant of system aircraft; it flies "
+                                            "structured, jsbsim"):
         Scenario.from_flat({"plant.backend": "basilisk"})
+    with pytest.raises(ScenarioError, match="plant.backend: 'jsbsim' is no plant of system spacecraft"):
+        Scenario.from_flat({"system.name": "spacecraft", "plant.backend": "jsbsim"})
+    # the other system's own keys: refused by name, naming the system that does not read them
+    with pytest.raises(ScenarioError, match="^maneuver.load_factor: system spacecraft does not read this key"):
+        Scenario.from_flat({"system.name": "spacecraft", "maneuver.load_factor": 5.0})
+    with pytest.raises(ScenarioError, match="^controller.mrp_K: system aircraft does not read this key"):
+        Scenario.from_flat({"controller.mrp_K": 1.0})
     with pytest.raises(ScenarioError, match="spacecraft.inertia: .* is not a rigid body"):
         build(Scenario.from_flat({"system.name": "spacecraft", "spacecraft.inertia": [900, 0, 0, 0, 100, 0, 0, 0, 100]}))
     with pytest.raises(ScenarioError, match="spacecraft.track_start_s: 50.0 s is inside the slew"):

@@ -168,7 +168,7 @@ def test_run_all_and_campaigns_refuse_an_unread_key_in_one_line(tmp_path, capsys
         """))
     assert campaign.main(["--config", str(camp), "--output", str(tmp_path / "out"), "--workers", "0"]) == 2
     err = capsys.readouterr().err
-    assert "dispersions.faults.derivatives_fraction: system spacecraft does not read faults.derivatives_fraction" in err
+    assert "dispersions.faults.derivatives_fraction: system spacecraft does not read this key" in err
     camp.write_text(camp.read_text().replace("faults.derivatives_fraction: {dist: uniform, low: 0.1, high: 0.3}",
                                              "perturbation.seed: {dist: seed}"))
     assert campaign.main(["--config", str(camp), "--output", str(tmp_path / "out2"), "--workers", "0",

@@ -1,8 +1,9 @@
 """Sphinx directives of the smrac_ros manual: tables generated from the code, so they cannot drift.
 
-``scenario-keys``: every scenario key of :data:`smrac_ros.scenario.SCHEMA` with its type, default,
-range and description, and the plant backends' own defaults (``BACKEND_DEFAULTS``). Option
-``:prefix:`` limits the table to the keys starting with it (``controller.``).
+``scenario-keys``: the scenario keys of the class (:data:`smrac_ros.scenario.SCHEMA`, option ``:system:
+class``, the default) or of a shipped system's own (``:system: aircraft``: its ``System.fields``), with
+their type, default, range and description, and the plant backends' own defaults
+(``System.backend_defaults``). Option ``:prefix:`` limits the table to the keys starting with it.
 """
 
 from docutils import nodes
@@ -37,25 +38,30 @@ def _default(value) -> str:
 
 class ScenarioKeys(Directive):
     has_content = False
-    option_spec = {"prefix": directives.unchanged}
+    option_spec = {"prefix": directives.unchanged, "system": directives.unchanged}
 
     def run(self):
-        from smrac_ros.scenario import BACKEND_DEFAULTS, SCHEMA
+        from smrac_ros import systems
+        from smrac_ros.scenario import all_fields
 
-        prefix = self.options.get("prefix", "")
-        fields = [f for f in SCHEMA if f.key.startswith(prefix)]
+        prefix, system = self.options.get("prefix", ""), self.options.get("system", "class")
+        listed = dict(all_fields())
+        if system not in listed:
+            raise self.error(f"scenario-keys: system {system!r} is none of {', '.join(listed)}")
+        fields = [f for f in listed[system] if f.key.startswith(prefix)]
         if not fields:
-            raise self.error(f"scenario-keys: no key starts with {prefix!r}")
+            raise self.error(f"scenario-keys: no key of {system} starts with {prefix!r}")
+        backend_defaults = systems.shipped(system).backend_defaults if system != "class" else {}
         rows = [".. list-table::", "   :header-rows: 1", "   :widths: 22 10 14 14 40", "",
                 "   * - key", "     - type", "     - default", "     - range", "     - what it sets"]
         for f in fields:
-            backend = "; ".join(f"{name} backend: {_default(d[f.key])}" for name, d in BACKEND_DEFAULTS.items()
+            backend = "; ".join(f"{name} backend: {_default(d[f.key])}" for name, d in backend_defaults.items()
                                 if f.key in d)
             rows += [f"   * - ``{f.key}``", f"     - {_kind(f)}",
                      f"     - {_default(f.default)}" + (f" ({backend})" if backend else ""),
                      f"     - {_range(f) or ' '}", f"     - {_escape(f.description)}"]
         container = nodes.container()
-        self.state.nested_parse(StringList(rows, source="smrac_ros.scenario.SCHEMA"), self.content_offset, container)
+        self.state.nested_parse(StringList(rows, source=f"scenario keys of {system}"), self.content_offset, container)
         return container.children
 
 

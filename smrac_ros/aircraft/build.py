@@ -13,7 +13,8 @@ from smrac_ros.systems.estimates import EstimatesFileError, load_estimates
 from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSpec
 from smrac_ros.aircraft.plant import ActuatedPlant, AircraftPlant, FaultSpec
 from smrac_ros.aircraft.sensors import Sensors, SensorSpec
-from smrac_ros.scenario import DERIVATIVES_PERTURBED_DEFAULT, SAMPLED_DATA_LAWS, Scenario, ScenarioError
+from smrac_ros.aircraft.keys import DERIVATIVES_PERTURBED_DEFAULT, SAMPLED_DATA_LAWS
+from smrac_ros.scenario import Scenario, ScenarioError
 from smrac_ros.systems.gains import gains, scenario_key
 
 

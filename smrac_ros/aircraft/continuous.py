@@ -20,7 +20,9 @@ from scipy.integrate import solve_ivp
 from scipy.integrate._ivp.ivp import OdeResult
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.scenario import SAMPLED_DATA_LAWS, SCHEMA, Scenario, ScenarioError
+from smrac_ros.aircraft import keys
+from smrac_ros.aircraft.keys import SAMPLED_DATA_LAWS
+from smrac_ros.scenario import SCHEMA, Scenario, ScenarioError
 from smrac_ros.aircraft.build import build
 
 
@@ -42,7 +44,7 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
                                 f"continuous simulator does not model; use run_sampled (simulate) or set it to 0")
     o = build(sc)
     if not o.sensors.spec.ideal:
-        key = next(f.key for f in SCHEMA if f.key.startswith("sensors.") and f.key != "sensors.seed"
+        key = next(f.key for f in SCHEMA + keys.FIELDS if f.key.startswith("sensors.") and f.key != "sensors.seed"
                    and sc[f.key] != f.default)
         raise ScenarioError(f"{key}: {sc[key]}: sensors are sampled per control step; the continuous simulator "
                             f"sees the truth (use run_sampled / simulate, or set the sensors.* keys to 0)")

@@ -50,7 +50,7 @@ from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.core import SmracGains, desired_acceleration
 from smrac_ros.core.composite import FilteredRls, SecondOrderFilter  # noqa: F401 (SecondOrderFilter: re-exported)
 from smrac_ros.core.law import _solve3
-from smrac_ros.scenario import LAW_CHOICES as LAWS       # controller.law's values, defined once
+from smrac_ros.aircraft.keys import LAWS       # controller.law's values, defined once
 from smrac_ros.systems.class_laws import FixedEstimates       # what a law that learns nothing offers of its model
 
 

@@ -8,12 +8,11 @@ input the three surfaces [rad] (``smrac_ros.aircraft.adapters``); its campaigns 
 
 from __future__ import annotations
 
-from smrac_ros.aircraft import campaign
+from smrac_ros.aircraft import campaign, keys
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.adapters import (FIRST_ETA, AirframeLaw, AirframePlant, AirframeSensors,  # noqa: F401
                                          air_data, attitude_error_deg, describe, record, run_objects)
 from smrac_ros.aircraft.maneuver import ReferenceSample
-from smrac_ros.scenario import AIRCRAFT_READS, LAW_CHOICES
 from smrac_ros.systems.system import System
 
 
@@ -33,9 +32,11 @@ SYSTEM = System(name="aircraft", sigma_labels=ac.STATE_LABELS[0:3], omega_labels
                 input_name="surfaces", input_labels=ac.SURFACE_LABELS,
                 reference_extra=tuple(f"u_r_{s}" for s in ac.SURFACE_LABELS) + ("alpha_r", "beta_r"),
                 build=run_objects, error=attitude_error_deg,
-                error_unit="deg", reads=tuple(sorted(AIRCRAFT_READS)), configure=_configure, describe=describe,
+                error_unit="deg", fields=keys.FIELDS, reads=keys.READS, configure=_configure, describe=describe,
                 write_report=lambda *a: _report().write_records(*a), print_summary=lambda *a: _report().print_summary(*a),
-                metric_keys=campaign.METRIC_KEYS, laws=LAW_CHOICES, rank_by="all.attitude.peak",
+                metric_keys=campaign.METRIC_KEYS, laws=keys.LAWS, backends=keys.BACKENDS,
+                backend_defaults=keys.BACKEND_DEFAULTS, check_scenario=keys.check, uncertainty=keys.UNCERTAINTY,
+                rank_by="all.attitude.peak",
                 run_members=campaign.run_members, batches=campaign.batches,
                 compare_columns=campaign.COMPARE_COLUMNS, compare_markdown=campaign.compare_markdown,
                 fault_cases=campaign.FAULT_CASES, fault_metric="after_fault.attitude.peak",

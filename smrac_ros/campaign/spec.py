@@ -49,7 +49,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 import yaml
 
-from smrac_ros.scenario import Scenario, ScenarioError, check_field, fields_of, keys_read, shipped_config
+from smrac_ros.scenario import Scenario, ScenarioError, check_field, fields_of, keys_read, refusal, shipped_config
 
 
 class CampaignError(ValueError):
@@ -363,11 +363,8 @@ def _dimensions(tree: Any, base: Scenario) -> List[Dimension]:
         where = f"dispersions.{name}"
         m = _INDEXED.match(str(name))
         key, index = (m["key"], int(m["i"])) if m else (str(name), None)
-        if key not in fields:
-            raise CampaignError(f"{where}: unknown scenario key {key!r}")
-        if key not in reads:
-            raise CampaignError(f"{where}: system {base['system.name']} does not read {key}, so dispersing it "
-                                f"would change nothing")
+        if key not in fields or key not in reads:
+            raise CampaignError(refusal(key, base.values, where=where))
         fld = fields[key]
         if not isinstance(spec, dict) or "dist" not in spec:
             raise CampaignError(f"{where}: expected {{dist: one of {list(DISTRIBUTIONS)}, ...}}, got {spec!r}")

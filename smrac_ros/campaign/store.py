@@ -24,7 +24,7 @@ from typing import Dict, Iterable, List, Optional, Set
 import numpy as np
 
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
-from smrac_ros.scenario import SCHEMA
+from smrac_ros.scenario import all_fields
 
 KINDS = ("members", "tdm", "tlm")        # tlm: the sensor-latency margins
 
@@ -39,7 +39,7 @@ def campaign_differences(stored: dict, payload: dict) -> List[str]:
     """
     diff = sorted(k for k in set(stored) | set(payload)
                   if k not in ("base_values", "overrides") and stored.get(k) != payload.get(k))
-    defaults = json.loads(json.dumps({f.key: f.default for f in SCHEMA}))
+    defaults = json.loads(json.dumps({f.key: f.default for _, fields in all_fields() for f in fields}))
 
     def members_see(p: dict) -> dict:
         return {**defaults, **p.get("base_values", {}), **p.get("overrides", {})}

@@ -7,29 +7,25 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from smrac_ros.scenario import SCHEMA, Scenario
+from smrac_ros.scenario import SCHEMA, Scenario, own_fields
 
 
-def _plugin_fields(node: Node) -> tuple:
-    """The keys of the plug-in the node's ``system.module`` names (none without one)."""
-    spec = node.get_parameter("system.module").value
-    if not spec:
-        return ()
-    from smrac_ros.systems import load_module_system
-    return load_module_system(spec).fields
+def _system_fields(node: Node) -> tuple:
+    """The own keys of the system the node's ``system.name`` / ``system.module`` name (its ``System.fields``)."""
+    return own_fields({key: node.get_parameter(key).value for key in ("system.name", "system.module")})
 
 _TYPES = {"float": Parameter.Type.DOUBLE, "int": Parameter.Type.INTEGER, "bool": Parameter.Type.BOOL,
           "str": Parameter.Type.STRING, "floats": Parameter.Type.DOUBLE_ARRAY}
 
 
 def declare_scenario(node: Node, mutable=()) -> None:
-    """Declare every scenario key on ``node`` with its default, description and range, and then the
-    keys of the plug-in its ``system.module`` names (``smrac_ros.systems``).
+    """Declare every key of the class on ``node`` with its default, description and range, and then the
+    own keys of the system its ``system.name`` / ``system.module`` name (``smrac_ros.systems``).
 
     Every key is read-only except those in ``mutable`` (the node validates changes to them).
     """
     _declare(node, SCHEMA, mutable)
-    _declare(node, _plugin_fields(node), mutable)
+    _declare(node, _system_fields(node), mutable)
 
 
 def _declare(node: Node, fields, mutable) -> None:
@@ -50,7 +46,7 @@ def _declare(node: Node, fields, mutable) -> None:
 def scenario_from_parameters(node: Node) -> Scenario:
     """Validated Scenario from the node's parameters (raises ScenarioError naming the key)."""
     values = {}
-    for f in SCHEMA + tuple(_plugin_fields(node)):
+    for f in SCHEMA + _system_fields(node):
         try:
             v = node.get_parameter(f.key).value
         except ParameterUninitializedException:          # declared by its type (an empty list), never set

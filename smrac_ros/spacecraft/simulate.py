@@ -15,7 +15,8 @@ from typing import Dict
 
 import numpy as np
 
-from smrac_ros.scenario import SPACECRAFT_LAWS, SPACECRAFT_SCHEMA, Scenario, ScenarioError
+from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.spacecraft import keys
 from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.controller import SpacecraftController
@@ -113,10 +114,9 @@ def _configure(system: System, sc: Scenario) -> System:
     return replace(system, eta_labels=eta_labels, departure=sc["scenario.departure_deg"])
 
 
-# the class's keys build reads: SMRAC's gains, the plant's substeps, the inertia's draw, the initial errors
-# (the attitude's as a rotation vector), the departure, and its own keys (spacecraft.*, Basilisk's laws' gains)
-READS = GAIN_KEYS + ("scenario.plant_substeps", "scenario.departure_deg", "perturbation.fraction", "perturbation.seed",
-                     "initial_errors.attitude_deg", "initial_errors.body_rates_dps") + tuple(f.key for f in SPACECRAFT_SCHEMA)
+# the class's keys build reads: SMRAC's gains, the plant's substeps and the departure (its own keys, keys.FIELDS,
+# are the inertia's draw, the initial errors, spacecraft.* and Basilisk's laws' gains)
+READS = GAIN_KEYS + ("scenario.plant_substeps", "scenario.departure_deg")
 
 SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"),
                 omega_labels=("omega_1", "omega_2", "omega_3"), eta_labels=(),
@@ -124,7 +124,8 @@ SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"
                 input_name="torque", input_labels=("torque_1", "torque_2", "torque_3"),
                 build=run_objects, error=error_deg, error_unit="deg", reads=READS, configure=_configure,
                 describe=lambda sc: describe(sc),
-                metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS, laws=SPACECRAFT_LAWS,
+                metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS, laws=keys.LAWS, fields=keys.FIELDS, backends=keys.BACKENDS,
+                check_scenario=keys.check, uncertainty=keys.UNCERTAINTY,
                 fault_metric="peak_after_fault_deg",
                 write_report=report.write_report, print_summary=report.print_summary)
 

@@ -82,7 +82,9 @@ class System:
         ``error(x, ref_vector) -> float``: the tracking error of one step in the system's own
         measure (degrees of attitude for both shipped systems), the metrics' error definition.
     fields : tuple of smrac_ros.scenario.Field
-        Its own scenario keys, each starting with ``<name>.``.
+        Its own scenario keys: they exist only where it flies. A plug-in's each start with ``<name>.``;
+        a shipped system's may take any name the class's ``SCHEMA`` does not (the aircraft's
+        ``maneuver.*``).
     reads : tuple of str
         The class's scenario keys its ``build`` applies, beyond the stack's own
         (``smrac_ros.scenario.STACK_KEYS``) and its ``fields``: ``smrac_ros.systems.gains.GAIN_KEYS`` for
@@ -144,7 +146,13 @@ class System:
         takes (default: :class:`ClassSample`).
     uncertainty : str
         The sweep ``campaign --compare`` flies by default, ``KEY=v1,v2,...`` over the system's own
-        uncertainty (default: ``perturbation.fraction`` from 0.1 to 0.6 when it reads that key, else none).
+        uncertainty (default: none).
+    backends : tuple of str
+        The ``plant.backend`` values it flies: ``structured`` (its own model) and any simulator of its own.
+    backend_defaults : dict
+        backend -> {key: default}: defaults of its keys that depend on the plant (JSBSim's actuators).
+    check_scenario : callable, optional
+        ``check_scenario(values)``: raises ``ScenarioError`` naming a key when its keys do not fit together.
     hardware : str
         ``class``: the stack puts the class's actuators, sensors and faults around what ``build``
         returns, and the system reads their keys (``smrac_ros.systems.hardware``); ``own``: its
@@ -194,6 +202,9 @@ class System:
     state_vector_values: Optional[Callable[..., tuple]] = None
     reference_sample: Optional[Callable[[float, Any], Any]] = None
     uncertainty: str = ""
+    backends: Tuple[str, ...] = ("structured",)
+    backend_defaults: Dict[str, Dict[str, Any]] = field(default_factory=dict)
+    check_scenario: Optional[Callable[[Dict[str, Any]], None]] = None
     hardware: str = "class"
     write_report: Optional[Callable[..., Dict[str, dict]]] = None
     print_summary: Optional[Callable[..., None]] = None

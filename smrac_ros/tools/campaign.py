@@ -37,7 +37,7 @@ from smrac_ros.campaign.metrics import severity
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
-from smrac_ros.scenario import ScenarioError, check_field, fields_of, keys_read, parse_overrides, shipped_config
+from smrac_ros.scenario import ScenarioError, check_field, fields_of, keys_read, parse_overrides, refusal, shipped_config
 from smrac_ros.errors import exits_on_setup_error
 from smrac_ros.systems import system_of
 
@@ -338,11 +338,8 @@ def parse_resilience(text: str, spec: CampaignSpec):
         raise CampaignError(f"--resilience {key}: give at least two values, got {vals!r}")
     base = spec.base()
     fields = fields_of(base)                   # a plug-in's own keys sweep like any other
-    if key not in fields:
-        raise CampaignError(f"--resilience {key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
-    if key not in keys_read(base.values):
-        raise CampaignError(f"--resilience {key}: system {base['system.name']} does not read this key, so the "
-                            f"sweep would change nothing")
+    if key not in fields or key not in keys_read(base.values):
+        raise CampaignError(f"--resilience {refusal(key, base.values)}")
     for v in values:
         try:
             check_field(fields[key], v)
@@ -523,8 +520,7 @@ def main(argv=None) -> int:
         if compare_laws is not None:
             base = spec.base()
             # the default sweep is the system's own uncertainty (System.uncertainty), never a key it does not read
-            default_sweep = system.uncertainty or ("perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"
-                                                   if "perturbation.fraction" in keys_read(base.values) else "")
+            default_sweep = system.uncertainty
             if default_sweep and default_sweep.split("=")[0] in {d.key for d in spec.dimensions}:
                 print(f"campaign: no default sweep: {default_sweep.split('=')[0]} is dispersed in this campaign; "
                       "--resilience KEY=v1,v2,... sweeps another key", flush=True)
@@ -534,7 +530,7 @@ def main(argv=None) -> int:
             elif args.resilience or default_sweep:
                 sweep = parse_resilience(args.resilience or default_sweep, spec)
             else:
-                if not system.uncertainty and "perturbation.fraction" not in keys_read(base.values):
+                if not system.uncertainty:
                     print(f"campaign: no default sweep for system {base['system.name']}: it names no uncertainty "
                           "(System.uncertainty); --resilience KEY=v1,v2,... sweeps one of its own keys", flush=True)
                 sweep = None
