@@ -40,7 +40,16 @@ def test_indi_is_built_on_the_systems_own_law_and_reports_the_class_diagnostics(
     known = build(Scenario.from_flat(PLUGIN)).controller.smrac
     np.testing.assert_array_equal(o.controller.B_0, known.B_0)
     rec = run_sampled(sc)
-    assert rec.diagnostics.shape[1] == len(system.diagnostic_labels())
+    # the class's diagnostics, then INDI's own signals over the system's labels
+    labels = o.controller.diagnostic_labels
+    assert labels[:len(system.diagnostic_labels())] == system.diagnostic_labels()
+    assert labels[len(system.diagnostic_labels()):] == tuple(
+        f"{what}_{w}" for what in ("nu", "omega_dot_f") for w in system.omega_labels) + tuple(
+        f"delta_f_{u}" for u in system.input_labels)
+    assert rec.diagnostics.shape[1] == len(labels)
+    # nu is SMRAC's desired acceleration: its column is what the law inverted, finite from the first step
+    nu = rec.diagnostics[:, labels.index("nu_v_x"):labels.index("nu_v_z") + 1]
+    assert np.isfinite(nu).all() and np.abs(nu).max() > 0
     # the command stays within the input limits the law was built with (the point mass's 50 N)
     assert np.abs(rec.u).max() <= 50.0
 

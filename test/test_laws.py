@@ -8,8 +8,8 @@ import pytest
 
 from smrac_ros.aircraft import system as airframe
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.laws import IndiController, L1Controller, SecondOrderFilter
-from smrac_ros.core.composite import FilteredRls
+from smrac_ros.core.composite import FilteredRls, SecondOrderFilter
+from smrac_ros.systems.class_laws import ClassIndi, ClassL1
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
 from smrac_ros.aircraft.batched import run_batched
 from smrac_ros.aircraft.build import build
@@ -31,7 +31,7 @@ def test_indi_with_exact_b_and_an_instant_actuator_reaches_nu_within_its_filters
     sc = Scenario.from_yaml(IDEAL, {"controller.law": "indi", "controller.indi_filter_rad_s": bandwidth,
                                     "perturbation.fraction": 0.0})
     o = build(sc)
-    assert isinstance(o.controller, IndiController)
+    assert isinstance(o.controller, ClassIndi)
     np.testing.assert_array_equal(o.controller.B_0, ac.b_matrix(o.truth))      # exact B
     rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
     dt = rec.meta["dt"]
@@ -67,7 +67,7 @@ def test_l1s_predictor_error_stays_inside_its_bound_on_the_ideal_case():
     sc = Scenario.from_yaml(IDEAL, {"controller.law": "l1", "perturbation.fraction": 0.0})
     o = build(sc)
     ctrl = o.controller
-    assert isinstance(ctrl, L1Controller)
+    assert isinstance(ctrl, ClassL1)
     rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
     dt = rec.meta["dt"]
     labels = ctrl.diagnostic_labels

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
+from smrac_ros.aircraft.controller import AircraftController
 from smrac_ros.systems.system import RunObjects, RunRecord
 
 FIRST_ETA = 6        # the airplane's state vector: sigma (3), omega (3), then eta = alpha, beta
@@ -106,7 +107,9 @@ def run_objects(sc, cache=None, objects=None) -> RunObjects:
         from smrac_ros.aircraft.build import build
         objects = build(sc, cache)
     o = objects
-    return RunObjects(AirframePlant(o.plant), o.maneuver, AirframeLaw(o.controller), o.plant.x[0:FIRST_ETA].copy(),
+    # SMRAC on its 8-state vector behind the adapter; the class's laws take (x, eta) as they are
+    law = AirframeLaw(o.controller) if isinstance(o.controller, AircraftController) else o.controller
+    return RunObjects(AirframePlant(o.plant), o.maneuver, law, o.plant.x[0:FIRST_ETA].copy(),
                       ac.a_matrix(o.truth), ac.b_matrix(o.truth), sensors=AirframeSensors(o.sensors), own=o,
                       meta={"roll_out_start": o.maneuver.roll_out_start},
                       regressor_labels=ac.regressor_labels(o.nominal))

@@ -400,9 +400,9 @@ class _Batch:
         self.A_0, self.B_0 = self.A_hat.copy(), self.B_hat.copy()
         self.e_h = np.zeros((self.n, 3))
         self.u_ad = np.zeros((self.n, 3))
-        self.ab_loop = np.array([o.controller.alpha_beta_loop for o in objs])
-        self.k_alpha = col([o.controller.k_alpha for o in objs])
-        self.k_beta = col([o.controller.k_beta for o in objs])
+        self.ab_loop = np.array([sc["controller.alpha_beta_loop"] for sc in self.scenarios])
+        self.k_alpha = col([sc["controller.k_alpha"] for sc in self.scenarios])
+        self.k_beta = col([sc["controller.k_beta"] for sc in self.scenarios])
         self.limit = np.radians(col([sc["scenario.departure_deg"] for sc in self.scenarios]))
         # which options any member uses (the others' terms are skipped for the whole batch)
         self.any_ab_loop = bool(self.ab_loop.any())
@@ -420,7 +420,7 @@ class _Batch:
         self.P_diag = np.diagonal(self.P, axis1=1, axis2=2).copy() if diagonal.all() else None
 
     def _init_law(self, objs) -> None:
-        """The state of the INDI or L1 law of every member (``aircraft.laws``), as arrays."""
+        """The state of the INDI or L1 law of every member (``systems.class_laws``), as arrays."""
         n = self.n
         self.dead_zone_active = np.zeros(n, dtype=bool)
         self.projection_active = np.zeros(n, dtype=bool)
@@ -433,7 +433,7 @@ class _Batch:
             self.z_surf = np.zeros((n, 2, 3))
             self.delta_f = None
             # indi_surfaces "model": the law's own copy of the scenario's actuator, driven by its commands
-            self.model_surfaces = np.array([o.controller.surfaces_source == "model" for o in objs])
+            self.model_surfaces = np.array([o.controller.inputs_source == "model" for o in objs])
             self.any_model_surfaces = bool(self.model_surfaces.any())
             self.m_line, self.m_surfaces = np.zeros_like(self.line), np.zeros((n, 3))
             self._k_law = 0
@@ -523,7 +523,7 @@ class _Batch:
         self.saturated = clipped != u
         return clipped, K, y, g
 
-    # INDI and L1 (``aircraft.laws.IndiController``, ``L1Controller``), member for member
+    # INDI and L1 (``systems.class_laws.ClassIndi``, ``ClassL1``), member for member
     def _indi_command(self, x, ref, nu):
         if self.delta_f is None:                  # the first step: no history; the filters start on it
             self.omega_dot_f = np.zeros((self.n, 3))
@@ -554,7 +554,7 @@ class _Batch:
         self.delta_f = self.z_surf[:, 0].copy()
 
     def _rls_step(self, g, applied):
-        """``FilteredRls.update`` and the B_hat box of ``IncrementalSmracController``, member for member."""
+        """``FilteredRls.update`` and the B_hat box of ``ClassIncrementalSmrac``, member for member."""
         signals = np.concatenate([self._x_seen[:, 3:6], g, applied, self._H], 1)
         if self.rls_k == 0:
             self.rls_z[:, 0], self.rls_z[:, 1] = signals, 0.0

@@ -11,10 +11,12 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.controller import AircraftController
 from smrac_ros.systems.estimates import EstimatesFileError, load_estimates
 from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSpec
-from smrac_ros.aircraft.plant import ActuatedPlant, AircraftPlant, FaultSpec
+from smrac_ros.aircraft.plant import AircraftPlant, FaultSpec
 from smrac_ros.aircraft.sensors import Sensors, SensorSpec
 from smrac_ros.aircraft.keys import DERIVATIVES_PERTURBED_DEFAULT, SAMPLED_DATA_LAWS
 from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.systems.actuators import ActuatedInput
+from smrac_ros.systems.class_laws import class_law
 from smrac_ros.systems.gains import gains, scenario_key
 
 
@@ -159,32 +161,18 @@ def maneuver(sc: Scenario, nominal: ac.AircraftParams) -> HeldInputReference:
 def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):
     """The law of ``controller.law`` on the known model (an ``AircraftController`` for SMRAC and dynamic
     inversion, starting from the nominal model or ``controller.initial_estimates_file``; an
-    ``IndiController`` or ``L1Controller`` otherwise)."""
+    INDI, L1 and the incremental SMRAC otherwise: the class's, ``smrac_ros.systems.class_laws``)."""
     law = sc["controller.law"]
-    if law in SAMPLED_DATA_LAWS:
-        from smrac_ros.aircraft import laws
-        loop = (nominal, gains(sc, cache), sc["controller.alpha_beta_loop"], sc["controller.k_alpha"],
-                sc["controller.k_beta"])
-        dt = sc.dt_ns * 1e-9
-        if law in ("indi", "incremental_smrac"):
-            actuator = None
-            if sc["controller.indi_surfaces"] == "model":
-                actuator = ActuatedPlant(nominal.surface_rate, nominal.surface_min, nominal.surface_max,
-                                         sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"],
-                                         sc["actuators.delay_steps"])
-            inner = dict(sample_time=dt, filter_bandwidth=sc["controller.indi_filter_rad_s"],
-                         filter_damping=sc["controller.indi_filter_damping"], surfaces=sc["controller.indi_surfaces"],
-                         actuator=actuator)
-            if law == "indi":
-                return laws.IndiController(*loop, **inner)
-            return laws.IncrementalSmracController(*loop, **inner, rls_filter_bandwidth=sc["controller.rls_filter_rad_s"],
-                                                   forgetting=sc["controller.rls_forgetting"],
-                                                   prior_fraction=sc["controller.rls_prior_fraction"],
-                                                   box_fraction=sc["controller.rls_box_fraction"],
-                                                   adapt=sc["controller.adapt"])
-        return laws.L1Controller(*loop, sample_time=dt, bandwidth=sc["controller.l1_bandwidth_rad_s"],
-                                 predictor_pole=sc["controller.l1_predictor_pole_rad_s"],
-                                 predictor_input=sc["controller.l1_predictor_input"])
+    if law in SAMPLED_DATA_LAWS:           # the class's, on this airplane's SMRAC law and its alpha/beta loop
+        outer = AircraftController(nominal, gains(sc, cache), sc["controller.alpha_beta_loop"], sc["controller.k_alpha"],
+                                   sc["controller.k_beta"])
+        input_model = None
+        if sc["controller.indi_surfaces"] == "model" and law != "l1":
+            input_model = ActuatedInput(nominal.surface_rate, nominal.surface_min, nominal.surface_max,
+                                        sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"],
+                                        sc["actuators.delay_steps"])
+        return class_law(sc, outer.smrac, (ac.STATE_LABELS[3:6], ac.SURFACE_LABELS),
+                         reference_rates=outer.reference_rates, input_model=input_model)
     initial = None
     if sc["controller.initial_estimates_file"]:
         try:

@@ -19,7 +19,7 @@ class AircraftController:
     """SMRAC on sigma = [phi, theta, psi], omega = [p, q, r], eta = [alpha, beta].
 
     ``controller.law`` smrac and dynamic_inversion (adaptation off); the other laws on the same
-    outer loop are in :mod:`smrac_ros.aircraft.laws`.
+    outer loop are the class's (:mod:`smrac_ros.systems.class_laws`), built on this one.
 
     Parameters
     ----------
@@ -77,6 +77,14 @@ class AircraftController:
         d_omega = np.array([0.0, -self.k_alpha * e_ab[0], self.k_beta * e_ab[1]])
         d_omega_dot = np.array([0.0, -self.k_alpha * e_ab_dot[0], self.k_beta * e_ab_dot[1]])
         return d_omega, d_omega_dot
+
+    def reference_rates(self, x, eta, ref: ReferenceSample):
+        """The rates the outer loop tracks for the measured ``x`` (6,), ``eta`` (alpha, beta): the reference's,
+        modified by the alpha/beta loop when it is on (the class's laws take them from here)."""
+        if not self.alpha_beta_loop:
+            return ref.omega_r, ref.omega_r_dot
+        d_omega, d_omega_dot = self._rate_modification(np.concatenate([x, eta]), ref)
+        return ref.omega_r + d_omega, ref.omega_r_dot + d_omega_dot
 
     def command(self, x, ref: ReferenceSample) -> np.ndarray:
         """Surface command [rad] for measured state ``x`` (8,) and reference sample ``ref``."""

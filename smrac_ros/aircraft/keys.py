@@ -11,7 +11,7 @@ from typing import Any, Dict, Tuple
 
 from smrac_ros.scenario import SCHEMA, Field, ScenarioError
 
-LAWS = ("smrac", "indi", "l1", "dynamic_inversion", "incremental_smrac")     # controller.law (smrac_ros.aircraft.laws)
+LAWS = ("smrac", "indi", "l1", "dynamic_inversion", "incremental_smrac")     # controller.law: SMRAC (its own controller) and the class's laws
 SAMPLED_DATA_LAWS = ("indi", "l1", "incremental_smrac")     # filters at the control rate (no continuous-time form)
 BACKENDS = ("structured", "jsbsim")       # our 8-state model, JSBSim's F-16 (smrac_ros.aircraft.jsbsim_plant)
 UNCERTAINTY = "perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"     # campaign --compare's default sweep

@@ -19,7 +19,7 @@ Theta wherever the signals excite it, so the estimates can be monitored. The con
 the class's d (and the constant part of any model error).
 
 Beyond the paper: the paper's laws are gradient laws on y; this estimator is used by the
-incremental law (``smrac_ros.aircraft.laws.IncrementalSmracController``) for its B_hat.
+incremental law (``smrac_ros.systems.class_laws.ClassIncrementalSmrac``) for its B_hat.
 """
 
 from __future__ import annotations
