@@ -11,7 +11,8 @@ from setuptools import find_packages, setup
 PACKAGE = "smrac_ros"
 
 NODES = ["reference_node", "plant_node", "controller_node"]
-TOOLS = ["run_all", "simulate", "replay", "report", "campaign", "identify"]
+TOOLS = ["run_all", "simulate", "replay", "report", "campaign"]
+SYSTEM_TOOLS = {"identify": "aircraft.identify"}       # a system's own tools live in its folder
 
 
 def _entry(name, module):
@@ -36,6 +37,6 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [_entry(n, f"nodes.{n}") for n in NODES]
-        + [_entry(t, f"tools.{t}") for t in TOOLS],
+        + [_entry(t, f"tools.{t}") for t in TOOLS] + [_entry(t, m) for t, m in SYSTEM_TOOLS.items()],
     },
 )

@@ -278,7 +278,7 @@ def test_an_unknown_aircraft_is_refused_before_any_node_starts(tmp_path):
 
 def test_the_identify_command_writes_the_model_and_the_hinge_slopes_and_refuses_an_untrimmable_condition(tmp_path, capfd):
     import yaml
-    from smrac_ros.tools import identify as tool
+    tool = I
     out = tmp_path / "f16.yaml"
     assert tool.main(["--pitch-hinges-deg", "10", "0", "5", "--output", str(out)]) == 0
     doc = yaml.safe_load(out.read_text())

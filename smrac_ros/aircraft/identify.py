@@ -1,7 +1,9 @@
 """The F-16's nominal model in our structured form, from JSBSim's own data.
 
-``identify --altitude-ft 5000 --airspeed-fps 900 [--output FILE]`` (``smrac_ros.tools.identify``)
-prints or writes it.
+``identify [--altitude-ft 5000] [--airspeed-fps 900] [--pitch-hinges-deg A ...] [--output FILE]`` (:func:`main`,
+the airplane's own tool) prints or writes it; with ``--pitch-hinges-deg``, also the hinge slopes of
+``controller.pitch_terms`` (:func:`hinge_slopes`). Exit 2 for a condition that cannot be trimmed, 1 when
+JSBSim or its cache cannot be used.
 
 1. **Level trim**, our own: Newton on (alpha, elevator, throttle) for zero u', w', q' in wings-level
    flight with theta = alpha (zero flight-path angle), engine at steady state, fuel frozen.
@@ -21,15 +23,18 @@ beta (the slope a 9-g manoeuvre sees, not the tangent at a kink) and 1e-3 rad/s,
 
 from __future__ import annotations
 
+import argparse
 import math
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Dict, Tuple
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
 from smrac_ros.aircraft import jsbsim_f16 as J
 from smrac_ros.aircraft.model import AircraftParams, DERIVATIVES
+from smrac_ros.errors import exits_on_setup_error
 
 G0_FPS2 = 32.174
 ALPHA_STEP = math.radians(1.0)
@@ -293,3 +298,34 @@ def to_yaml(ident: Identified) -> str:
                                 "trim_thrust_lbf": t.thrust_lbf, "trim_residual": list(t.residual)},
            "derivatives": {k: [ident.params[k], ident.tags[k]] for k in DERIVATIVES}}
     return yaml.safe_dump(doc, sort_keys=False)
+
+
+@exits_on_setup_error("identify")
+def main(argv: Optional[list] = None) -> int:
+    ap = argparse.ArgumentParser(prog="identify", description="The F-16's structured-model derivatives from JSBSim")
+    ap.add_argument("--altitude-ft", type=float, default=5000.0)
+    ap.add_argument("--airspeed-fps", type=float, default=900.0)
+    ap.add_argument("--pitch-hinges-deg", type=float, nargs="+", metavar="ALPHA",
+                    help="also the slopes of the hinge terms max(0, alpha - ALPHA) (controller.pitch_hinges_deg)")
+    ap.add_argument("--output", help="write the YAML here (default: print it)")
+    args = ap.parse_args(argv)
+    try:
+        text = to_yaml(identify(args.altitude_ft, args.airspeed_fps))
+        if args.pitch_hinges_deg:
+            import yaml
+            values, tags = hinge_slopes(args.altitude_ft, args.airspeed_fps,
+                                        tuple(math.radians(a) for a in sorted(set(args.pitch_hinges_deg))))
+            text += yaml.safe_dump({"pitch_terms": {k: [v, tags[k]] for k, v in values.items()}}, sort_keys=False)
+    except TrimError as exc:
+        print(f"identify: {exc}", file=sys.stderr)
+        return 2
+    if args.output:
+        with open(args.output, "w") as fh:
+            fh.write(text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
