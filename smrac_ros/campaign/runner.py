@@ -95,7 +95,7 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
     """The time-delay margins of members ``indices``, by bisection with all of them in one batch.
 
     ``prefix`` "tdm": the input delay, ``actuators.delay_steps`` (in front of the actuator: a law that
-    reads the surface sensors sees it there); "tlm": the sensor latency, ``sensors.latency_steps``
+    reads the position sensors sees it there); "tlm": the sensor latency, ``sensors.latency_steps``
     (no law sees it). The columns are named ``{prefix}_bounded_s`` and so on.
 
     For every member, the largest extra delay steps (on top of its own) with which

@@ -135,7 +135,7 @@ class FilteredRls:
         return self.theta[:, -1]
 
     def update(self, omega, g, H, u) -> None:
-        """One sample: the measured rates, g and H at them, and the surfaces' positions (held over the period)."""
+        """One sample: the measured rates, g and H at them, and the actuators' positions (held over the period)."""
         n, p, m = self.n, self.p, self.m
         out, rate = self.filter.update(np.concatenate([omega, g, u, H]))
         self.k += 1

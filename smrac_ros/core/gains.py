@@ -64,7 +64,7 @@ class SmracGains:
 
     hedge : bool, default False
         Pseudo-control hedging in the error space: the adaptive law sees the error the actuator
-        shortfall did not cause, and regresses on the applied surface positions.
+        shortfall did not cause, and regresses on the applied actuator positions.
     e_mod : float, default 0
         e-modification: leakage ``-e_mod |y| (Theta_hat - Theta_0)`` towards the initial estimates.
     normalize : float, default 0

@@ -200,7 +200,7 @@ class SmracController:
     Theta_0 = the initial A_hat, B_hat):
 
     - ``hedge`` (pseudo-control hedging, Johnson and Calise, written in the error space): with
-      the surfaces at delta instead of the commanded u, the error dynamics of Eq. (18) read
+      the actuators at delta instead of the commanded u, the error dynamics of Eq. (18) read
       y' = A_m y + J [A~ g + B~ delta] + J B_hat (delta - u). The last term is known: it is what
       the actuator's shortfall does. The law keeps the hedge state e_h' = A_m e_h + J B_hat (delta - u)
       (the reference model moved by the estimated shortfall) and adapts on y~ = y - e_h with the
@@ -434,7 +434,7 @@ class SmracController:
         """Eqs. (21)-(22) with fixed-nu leakage (24)-(25), the dead zone (32) and the options.
 
         ``y`` is the error the law adapts on (y, or y~ = y - e_h with ``hedge``) and ``u`` the
-        regressor (the applied command, or the surface positions with ``hedge``).
+        regressor (the applied command, or the actuator positions with ``hedge``).
         """
         gains = self.gains
         if not gains.adapt:
@@ -501,7 +501,7 @@ class SmracController:
         u : array_like (n,)
             The command sent (as :meth:`command` returned it).
         applied : array_like (n,), optional
-            The surface positions at this instant (measured): needed by ``gains.hedge``.
+            The actuator positions at this instant (measured): needed by ``gains.hedge``.
         """
         if self.last is None:
             raise RuntimeError("step_estimates: call command() first")
@@ -511,7 +511,7 @@ class SmracController:
         self.projection_active = False             # set again below by whichever projection acts
         if self.gains.hedge:
             if applied is None:
-                raise ValueError("applied: the hedged law (gains.hedge) needs the surface positions")
+                raise ValueError("applied: the hedged law (gains.hedge) needs the actuator positions")
             applied = np.asarray(applied, dtype=float)
             A_dot, B_dot = self._rates(sig.J, sig.y - self.e_h, sig.g, applied)
             # e_h' = A_m e_h + J B_hat (delta - u): the error the actuator shortfall causes

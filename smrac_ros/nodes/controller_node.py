@@ -1,7 +1,7 @@
 """controller_node: the scenario's law on its system's state (/<system>/state) and /reference/state.
 
-The law is the system's (``System.build``: SMRAC on the class, the aircraft's INDI, L1 and
-incremental SMRAC, the spacecraft's Basilisk laws); its topics are the system's
+The law is the system's (``System.build``: SMRAC on the class, the class's INDI, L1 and
+incremental SMRAC built on it, or a law of the system's own such as Basilisk's); its topics are the system's
 (``smrac_ros.ros.system_topics``). The command goes out on /controller/<input>, with the estimates
 it was computed with and, after they step, the law's own diagnostics.
 
