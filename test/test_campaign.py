@@ -141,9 +141,37 @@ def test_a_local_dask_cluster_gives_the_in_process_results(reference, tmp_path):
     r = run(campaign_cmd("--config", cfg, "--output", out, "--workers", 2, "--time-delay-margin"), timeout=600)
     assert r.returncode == 0, r.stderr
     assert "Dask local cluster, 2 worker(s)" in r.stderr
+    assert "Traceback" not in r.stderr and "CommClosedError" not in r.stderr, r.stderr
     _same(_rows(out / "members.parquet"), _rows(ref_out / "members.parquet"))
     workers = {json.loads((out / "summary.json").read_text())["run"]["engine"]}
     assert workers == {"Dask local cluster, 2 worker(s)"}
+
+
+def test_the_cluster_closes_even_when_the_clients_close_times_out(capsys):
+    """A client whose close times out (a loaded machine) must not leave the cluster to close at interpreter
+    exit under it: the cluster is closed anyway, Dask's loggers are back at their level, and one line says so."""
+    import logging
+
+    closed = []
+
+    class Part:
+        def __init__(self, name, fails):
+            self.name, self.fails = name, fails
+
+        def close(self, timeout):
+            closed.append(self.name)
+            assert logging.getLogger("distributed").level == logging.CRITICAL     # shutdown noise held back
+            if self.fails:
+                raise TimeoutError(f"timed out after {timeout} s")
+
+    engine = tool.Engine(None, 0)
+    engine.client, engine.cluster = Part("client", True), Part("cluster", False)
+    before = logging.getLogger("distributed").level
+    engine.close()
+    assert closed == ["client", "cluster"]
+    assert logging.getLogger("distributed").level == before
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["campaign: the Dask cluster did not close cleanly (Part: TimeoutError); the results are complete"]
 
 
 def test_the_sampled_engine_gives_the_batched_results_to_1e_9(reference, tmp_path):

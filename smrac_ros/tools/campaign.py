@@ -42,6 +42,7 @@ from smrac_ros.errors import exits_on_setup_error
 from smrac_ros.systems import system_of
 
 CONNECT_TIMEOUT_S = 5.0
+CLOSE_TIMEOUT_S = 30.0        # closing a client or a local cluster, given time on a loaded machine
 TASK_RETRIES = 3
 MIN_CHUNK, MAX_CHUNK = 64, 2000
 PER_MEMBER_TASKS = 4
@@ -171,10 +172,32 @@ class Engine:
         return out
 
     def close(self) -> None:
-        if self.client is not None:
-            self.client.close(timeout=5)
-        if self.cluster is not None:
-            self.cluster.close(timeout=5)
+        """The client, then the cluster, each closed even when the other fails.
+
+        On a busy machine the client's close can time out. The cluster must still close, or its
+        scheduler and workers go down at interpreter exit under a client that is still reading,
+        which logs a ``CommClosedError`` traceback. What the comms log while they close is shutdown
+        noise, not a result: every member is on disk by now. So Dask's loggers are held at
+        CRITICAL for the close, and a failure to close is reported in one line."""
+        quiet = [logging.getLogger(name) for name in ("distributed", "tornado", "asyncio")]
+        levels = [log.level for log in quiet]
+        for log in quiet:
+            log.setLevel(logging.CRITICAL)
+        failed = []
+        try:
+            for part in (self.client, self.cluster):
+                if part is None:
+                    continue
+                try:
+                    part.close(timeout=CLOSE_TIMEOUT_S)
+                except Exception as exc:        # TimeoutError, OSError, or Dask's own on a loaded machine
+                    failed.append(f"{type(part).__name__}: {type(exc).__name__}")
+        finally:
+            for log, level in zip(quiet, levels):
+                log.setLevel(level)
+        if failed:
+            print(f"campaign: the Dask cluster did not close cleanly ({'; '.join(failed)}); the results are "
+                  "complete", file=sys.stderr)
 
 
 def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
@@ -613,10 +636,7 @@ def main(argv=None) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         if engine is not None:
-            try:
-                engine.close()
-            except Exception:   # closing a cluster while interrupted: the results are already on disk
-                pass
+            engine.close()      # never raises: the results are already on disk
 
 
 def print_summary(s: dict, root: Path) -> None:
