@@ -5,13 +5,11 @@ classes, no checks, no fast path),
 both measured in this run.    python bench/bench_core.py
 """
 
-import math
 import time
 
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.maneuver import Maneuver
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.build import build
 

@@ -9,7 +9,6 @@ from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.summary import clopper_pearson, envelope_percentiles, zero_failure_reliability
 from smrac_ros.campaign.runner import ENVELOPE_EDGES, envelope_counts
 from smrac_ros.scenario import Scenario
-from smrac_ros.aircraft.build import build
 from support.campaigns import DISPERSIONS, campaign_cmd, campaign_yaml, run
 
 

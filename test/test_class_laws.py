@@ -2,9 +2,6 @@
 own SMRAC law's model, rejects a constant disturbance that dynamic inversion keeps, and goes through
 the campaign's comparison like any law."""
 
-import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest

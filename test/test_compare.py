@@ -1,7 +1,6 @@
 """campaign --compare: every law flies the same members and noise draws, and each row is its member's run."""
 
 import json
-import math
 
 import numpy as np
 import pyarrow.parquet as pq

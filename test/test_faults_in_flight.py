@@ -2,14 +2,13 @@
 aerodynamics see), a stuck surface, and damage (a second draw of the derivatives), from faults.time_s on,
 in every plant; the measured surface positions stay what the actuator did."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.plant import AircraftPlant
-from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
+from smrac_ros.scenario import Scenario, shipped_config
 from smrac_ros.aircraft.batched import run_batched
 from smrac_ros.aircraft.build import build
 from smrac_ros.systems import run_sampled

@@ -9,7 +9,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 
 from smrac_ros.aircraft import jsbsim_f16 as J
 

@@ -136,11 +136,6 @@ def known_and_true(sc: Scenario):
     return (perturbed, nominal) if sc["plant.backend"] == "jsbsim" else (nominal, perturbed)
 
 
-def known_params(sc: Scenario) -> ac.AircraftParams:
-    """The model the controller and the reference generator start from (``known_and_true``)."""
-    return known_and_true(sc)[0]
-
-
 def design(sc: Scenario, nominal: ac.AircraftParams) -> Maneuver:
     """The continuous reference maneuver of the scenario, from the nominal model."""
     spec = ManeuverSpec(load_factor=sc["maneuver.load_factor"],

@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 from typing import Dict, List, Optional, Sequence
 
-import numpy as np
 
 from smrac_ros.aircraft.model import SURFACE_LABELS
 from smrac_ros.aircraft.report import PHASES

@@ -158,11 +158,3 @@ class CampaignStore:
         pq.write_table(t, tmp)
         os.replace(tmp, self.root / "members.parquet")
         return t
-
-
-def spec_of(root) -> CampaignSpec:
-    """The campaign an output directory holds."""
-    marker = Path(root) / "campaign.json"
-    if not marker.is_file():
-        raise CampaignError(f"{root}: holds no campaign (no campaign.json)")
-    return CampaignSpec.from_payload(json.loads(marker.read_text()))

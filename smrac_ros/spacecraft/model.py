@@ -61,10 +61,6 @@ class SpacecraftParams:
     wheels: Optional[Wheels] = None
 
     @property
-    def eta_size(self) -> int:
-        return 0 if self.wheels is None else 3
-
-    @property
     def body_torque_limit(self) -> np.ndarray:
         """(3,) the body torque the actuators can give per axis [N m]: the torquer's, or the wheels'
         (each axis the sum of the wheels' limits along it)."""

@@ -36,7 +36,7 @@ def equip(system, sc, objects):
     o = objects
     if sc["controller.initial_estimates_file"]:
         _start_from_saved_estimates(sc, o.controller)
-    labels, n_u = system.input_labels, len(system.input_labels)
+    labels = system.input_labels
     channels = f"one per channel: {', '.join(labels)}"
     rate = [r if r > 0 else math.inf for r in per_label("actuators.rate", sc["actuators.rate"], labels, channels, 0.0)]
     lo = per_label("actuators.min", sc["actuators.min"], labels, channels, -math.inf)

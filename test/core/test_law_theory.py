@@ -7,7 +7,7 @@ import scipy.linalg
 
 from smrac_ros.core import SmracController, SmracGains
 from smrac_ros.core.law import error_signals
-from support.systems import closed_loop, polar_mass, reference_rates, spacecraft, y_of
+from support.systems import closed_loop, polar_mass, spacecraft, y_of
 
 INSTANCES = {"spacecraft": spacecraft, "polar_mass": polar_mass}
 

@@ -18,9 +18,7 @@ from support.topics import REFERENCE_LAYOUT, STATE_LAYOUT
 from smrac_ros.ros.lockstep import LOCKSTEP_QOS
 from smrac_ros.ros.shm import fastdds_files, mapped_by, stale_files
 from smrac_ros.scenario import Scenario
-from smrac_ros.aircraft.build import build
 from smrac_ros.systems import run_sampled
-from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import check_recording, read_topics, record_from_mcap, run_end
 from support.campaigns import wait_for
 

@@ -13,7 +13,6 @@ from smrac_ros.nodes.controller_node import ControllerNode
 from smrac_ros.nodes.plant_node import PlantNode
 from smrac_ros.nodes.reference_node import ReferenceNode
 from smrac_ros.scenario import Scenario
-from smrac_ros.aircraft.build import build
 from smrac_ros.systems import run_sampled
 from smrac_ros.tools import run_all
 from smrac_ros.tools.mcap_run import record_from_mcap

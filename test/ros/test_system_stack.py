@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smrac_ros.scenario import Scenario, ScenarioError
+from smrac_ros.scenario import Scenario
 from smrac_ros.systems import metrics, run_system, system_of
 from smrac_ros.tools import report, run_all
 from smrac_ros.tools.mcap_run import check_recording, read_topics, recorded_scenario, record_from_mcap

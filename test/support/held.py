@@ -122,7 +122,6 @@ def sampled(name: str, names=None, meta_keys=META) -> dict:
 
 def in_process(name: str, names=None, meta_keys=META) -> dict:
     """``run_all --in-process`` of a shipped scenario, read back from its recording."""
-    from smrac_ros.scenario import Scenario
     from smrac_ros.tools import mcap_run
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"

@@ -169,7 +169,6 @@ def sampled_loop(inst: Instance, ctrl: SmracController, t_end: float, dt: float,
     Returns a dict of per-sample arrays: t, sigma, omega, sigma_r, omega_r, y, u, A_hat, B_hat,
     and the flags dead_zone, projection.
     """
-    n = inst.n
     m = inst.model
     sigma_r0 = inst.sigma0 if sigma_r0 is None else sigma_r0
     omega_r0 = inst.omega0 if omega_r0 is None else omega_r0
