@@ -55,6 +55,25 @@ def test_with_exact_parameters_the_plugins_error_follows_the_reference_model():
     assert np.abs(y - want).max() < 2e-2 * np.abs(y[0]).max()
 
 
+def test_each_system_has_its_own_keys_and_another_systems_default_written_back_passes():
+    """A scenario carries the class's keys and its own system's, no other's: a recording written when every
+    system's keys were in every scenario still reads (another system's key at its default is dropped), and
+    such a key set to anything else is refused naming the system that does not read it."""
+    from smrac_ros.scenario import SCHEMA, own_fields
+    aircraft, spacecraft = (Scenario.from_flat({"system.name": n}) for n in ("aircraft", "spacecraft"))
+    assert "maneuver.load_factor" in aircraft.values and "maneuver.load_factor" not in spacecraft.values
+    assert "spacecraft.inertia" in spacecraft.values and "spacecraft.inertia" not in aircraft.values
+    assert set(spacecraft.values) == {f.key for f in SCHEMA} | {f.key for f in own_fields(spacecraft.values)}
+    # the same key, each system's own meaning: the spacecraft's attitude error is a rotation vector
+    assert own_fields(spacecraft.values) != own_fields(aircraft.values)
+    old = dict(spacecraft.values, **{k: v for k, v in aircraft.values.items() if k not in spacecraft.values})
+    assert Scenario.from_flat(old).values == spacecraft.values
+    with pytest.raises(ScenarioError, match=r"^maneuver.load_factor: system spacecraft does not read this key, so 5.0"):
+        Scenario.from_flat(dict(old, **{"maneuver.load_factor": 5.0}))
+    # what a system writes back is what it takes: its exported scenario reads again, key for key
+    assert Scenario.from_yaml_text(spacecraft.to_ros_yaml()).values == spacecraft.values
+
+
 def test_a_plugins_keys_are_checked_by_name_and_unknown_keys_refused():
     with pytest.raises(ScenarioError, match=r"pointmass.error: 1.5 is outside \[0.0, 0.9\]"):
         Scenario.from_flat(dict(PLUGIN, **{"pointmass.error": 1.5}))
