@@ -140,7 +140,7 @@ def test_a_local_dask_cluster_gives_the_in_process_results(reference, tmp_path):
     out = tmp_path / "out"
     r = run(campaign_cmd("--config", cfg, "--output", out, "--workers", 2, "--time-delay-margin"), timeout=600)
     assert r.returncode == 0, r.stderr
-    assert "Dask local cluster, 2 worker(s)" in r.stderr
+    assert "Dask local cluster, 2 worker(s), batched" in r.stderr
     assert "Traceback" not in r.stderr and "CommClosedError" not in r.stderr, r.stderr
     _same(_rows(out / "members.parquet"), _rows(ref_out / "members.parquet"))
     workers = {json.loads((out / "summary.json").read_text())["run"]["engine"]}

@@ -39,10 +39,13 @@ def _campaign(tmp_path, runs=6):
     return path
 
 
-def test_a_plug_in_campaign_rows_are_its_members_flown_alone_with_the_pass_rate_and_interval(tmp_path):
+def test_a_plug_in_campaign_rows_are_its_members_flown_alone_with_the_pass_rate_and_interval(tmp_path, capsys):
     path = _campaign(tmp_path)
     out = tmp_path / "out"
     assert campaign.main(["--config", str(path), "--workers", "0", "--output", str(out), "--no-progress"]) == 0
+    # the first line says how the members run: this system has no batch engine
+    first = capsys.readouterr().err.splitlines()[0]
+    assert "one member at a time (system pointmass has no batch engine)" in first, first
     table = pq.read_table(out / "members.parquet").to_pydict()
     spec = CampaignSpec.from_yaml(path)
     assert sorted(table["member"]) == list(range(6))

@@ -204,6 +204,24 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
     return [list(indices[i:i + size]) for i in range(0, len(indices), size)]
 
 
+def batched(spec: CampaignSpec, engine_name: str = "batched") -> bool:
+    """The members of ``spec`` step together: its system's batch engine takes its base scenario
+    (``System.batches``), and ``--engine sampled`` was not asked for."""
+    system = system_of(spec.base())
+    return engine_name != "sampled" and system.batches is not None and bool(system.batches(spec.base()))
+
+
+def how_members_run(spec: CampaignSpec, engine_name: str) -> str:
+    """The campaign's first line says it: batched, or one member at a time and why."""
+    if batched(spec, engine_name):
+        return "batched"
+    if engine_name == "sampled":
+        return "one member at a time (--engine sampled)"
+    system = system_of(spec.base())
+    why = "no batch engine" if system.batches is None else "no batch engine for this scenario"
+    return f"one member at a time (system {system.name} has {why})"
+
+
 def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "batched") -> int:
     """The campaign's chunk_size, or: as few tasks as keep every worker busy, at most 2000 members each.
 
@@ -219,8 +237,7 @@ def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "
     """
     if spec.chunk_size:
         return spec.chunk_size
-    system = system_of(spec.base())
-    if engine_name == "sampled" or system.batches is None or not system.batches(spec.base()):
+    if not batched(spec, engine_name):
         return max(1, math.ceil(todo / (workers * PER_MEMBER_TASKS)))
     tasks = workers * math.ceil(todo / (workers * MAX_CHUNK))
     return max(MIN_CHUNK, math.ceil(todo / tasks))
@@ -585,7 +602,8 @@ def main(argv=None) -> int:
         except EngineError as exc:
             print(f"campaign: {exc}", file=sys.stderr)
             return 2
-        print(f"campaign {spec.name}: {spec.runs} members on {engine.describe()} -> {root}", file=sys.stderr)
+        print(f"campaign {spec.name}: {spec.runs} members on {engine.describe()}, {how_members_run(spec, args.engine)} "
+              f"-> {root}", file=sys.stderr)
         progress = not args.no_progress
         if compare_laws:
             out = run_compare(spec, compare_laws, root, engine, progress, args.engine, args.resume,
