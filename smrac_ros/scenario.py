@@ -484,6 +484,10 @@ def _system_fields(merged: Dict[str, Any]) -> Tuple[Dict[str, Field], int]:
     system = _system(merged)
     if spec and name != system.name:
         raise ScenarioError(f"system.name: {name!r}, but system.module {spec} is the system {system.name!r}")
+    taken = [f.key for f in system.fields if f.key in FIELDS]
+    if taken:
+        raise ScenarioError(f"system.name: system {system.name}'s own key {taken[0]!r} is one of the class's "
+                            "(smrac_ros.scenario.SCHEMA)")
     return {f.key: f for f in system.fields}, system.n
 
 

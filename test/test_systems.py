@@ -97,6 +97,12 @@ def test_a_bad_plugin_is_named_in_one_line(spec, message):
         load_module_system(spec)
 
 
+def test_a_systems_own_key_may_not_be_one_of_the_class():
+    with pytest.raises(ScenarioError, match=r"^system.name: system controller's own key 'controller.nu' is one of "
+                                            r"the class's"):
+        Scenario.from_flat({"system.name": "controller", "system.module": "support.pointmass_system:takes_a_class_key"})
+
+
 def test_a_plugin_whose_build_fails_is_named_in_one_line_by_every_tool(tmp_path, capsys):
     config = tmp_path / "broken.yaml"
     config.write_text(Path(_yaml(tmp_path / "a.yaml", "broken", True)).read_text().replace(

@@ -46,10 +46,7 @@ def load_module_system(spec: str) -> System:
         raise SystemPluginError(f"system.module: {spec}() failed: {type(exc).__name__}: {exc}") from None
     if not isinstance(system, System):
         raise SystemPluginError(f"system.module: {spec} returned {type(system).__name__}, not a smrac_ros.systems.System")
-    from smrac_ros.scenario import FIELDS              # the class's keys (this module is below the scenario's)
-    for f in system.fields:
-        if f.key in FIELDS:
-            raise SystemPluginError(f"system.module: {spec}: its key {f.key!r} is one of the class's")
+    for f in system.fields:           # a shipped system's keys are checked against the class's by the scenario
         if spec not in SHIPPED.values() and not f.key.startswith(system.name + "."):
             raise SystemPluginError(f"system.module: {spec}: its key {f.key!r} must start with {system.name + '.'!r}")
     if system.hardware not in ("class", "own"):

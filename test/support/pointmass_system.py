@@ -103,3 +103,10 @@ def own_hardware() -> System:
     actuators, sensors and faults are not put around it, and their keys are refused."""
     from dataclasses import replace
     return replace(pointmass(), hardware="own")
+
+
+def takes_a_class_key() -> System:
+    """A system named ``controller`` whose own key ``controller.nu`` is one of the class's: refused by name."""
+    from dataclasses import replace
+    return replace(pointmass(), name="controller",
+                   fields=(Field("controller.nu", "float", 0.0, "a second meaning of the class's key"),))
