@@ -298,7 +298,7 @@ class Scenario:
         system = _system(merged)
         for key in list(merged):
             if key not in FIELDS and key not in own:
-                if _another_systems_default(key, merged[key]):
+                if another_systems_default(key, merged[key]):
                     del merged[key]          # a key of another system written back at its default (a recording's)
                     continue
                 raise ScenarioError(refusal(key, merged, merged[key]))
@@ -496,7 +496,7 @@ def _other_systems_fields() -> Dict[str, Field]:
     return {f.key: f for _, fields in all_fields()[1:] for f in fields}
 
 
-def _another_systems_default(key: str, value: Any) -> bool:
+def another_systems_default(key: str, value: Any) -> bool:
     """``key`` is another shipped system's own, set to its default."""
     f = _other_systems_fields().get(key)
     try:

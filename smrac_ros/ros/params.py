@@ -7,12 +7,13 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from smrac_ros.scenario import SCHEMA, Scenario, own_fields
+from smrac_ros.scenario import SCHEMA, Scenario, ScenarioError, another_systems_default, own_fields, refusal
 
 
 def _system_fields(node: Node) -> tuple:
     """The own keys of the system the node's ``system.name`` / ``system.module`` name (its ``System.fields``)."""
     return own_fields({key: node.get_parameter(key).value for key in ("system.name", "system.module")})
+
 
 _TYPES = {"float": Parameter.Type.DOUBLE, "int": Parameter.Type.INTEGER, "bool": Parameter.Type.BOOL,
           "str": Parameter.Type.STRING, "floats": Parameter.Type.DOUBLE_ARRAY}
@@ -26,6 +27,30 @@ def declare_scenario(node: Node, mutable=()) -> None:
     """
     _declare(node, SCHEMA, mutable)
     _declare(node, _system_fields(node), mutable)
+    _refuse_undeclared(node)
+
+
+# rclpy's own parameters, which a parameters file or the command line may set on any node
+ROS_OWN = ("use_sim_time", "start_type_description_service")
+
+
+def _refuse_undeclared(node: Node) -> None:
+    """A value given for a key the node did not declare (another system's, or no system's) would be dropped
+    by rclpy without a word: it is refused by name (``ScenarioError``), as the scenario check refuses it.
+
+    rclpy keeps the command line's and the parameters files' values in ``Node._parameter_overrides``
+    (no public accessor in Jazzy's rclpy); without it nothing is checked here.
+    """
+    given = getattr(node, "_parameter_overrides", {}) or {}
+    values = {key: node.get_parameter(key).value for key in ("system.name", "system.module")}
+    for key, param in given.items():
+        if node.has_parameter(key) or key in ROS_OWN or key.startswith("qos_overrides."):
+            continue
+        value = list(param.value) if isinstance(param.value, (list, tuple)) or hasattr(param.value, "tolist") \
+            else param.value
+        if another_systems_default(key, value):        # written back at its default (an older file): no choice
+            continue
+        raise ScenarioError(refusal(key, values, value))
 
 
 def _declare(node: Node, fields, mutable) -> None:

@@ -66,6 +66,29 @@ def test_node_refuses_an_invalid_parameter_at_startup_naming_it(name, param, val
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.parametrize("name, config, param, words", [
+    # another system's key, which this node does not declare: rclpy alone would drop it without a word
+    ("plant_node", "spacecraft_disturbed.yaml", "maneuver.load_factor:=5.0",
+     "maneuver.load_factor: system spacecraft does not read this key, so 5.0 would change nothing"),
+    ("controller_node", "paper_disturbed.yaml", "spacecraft.wheels:=true",
+     "spacecraft.wheels: system aircraft does not read this key, so True would change nothing"),
+    ("reference_node", "paper_disturbed.yaml", "pointmass.mass:=2.0", "pointmass.mass: unknown scenario key"),
+    # ... but at its default it is no choice (an older file that carried every system's keys): the node starts
+    ("plant_node", "spacecraft_disturbed.yaml", "maneuver.load_factor:=9.0", None),
+])
+def test_node_refuses_a_key_its_system_does_not_have(name, config, param, words):
+    if words is None:        # the node gets past its parameters: it waits for its peers, and the watchdog ends it
+        proc = _run_node(name, "--params-file", str(REPO / "config" / config), "-p", param,
+                         "-p", "ros.startup_timeout_s:=1.0")
+        assert "invalid parameter" not in proc.stderr and "watchdog: nothing from" in proc.stderr, proc.stderr
+        return
+    proc = _run_node(name, "--params-file", str(REPO / "config" / config), "-p", param)
+    assert proc.returncode == 2, proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"{name}: invalid parameter: {words}"), last
+    assert "Traceback" not in proc.stderr
+
+
 def test_parameters_are_declared_with_descriptions_and_ranges():
     import rclpy
     from smrac_ros.ros.lockstep import scenario_overrides
