@@ -105,6 +105,9 @@ SCHEMA: Tuple[Field, ...] = (
           "second-order filters on omega and the actuator positions (bench/tune_laws.py's pick) "
           "[rad/s]", 1.0, 1e4),
     Field("controller.indi_filter_damping", "float", 0.7, "INDI: damping ratio of those filters", 0.1, 2.0),
+    Field("controller.indi_inputs", "str", "measured", "INDI and incremental_smrac: the actuator positions from "
+          "the sensors (measured), or from the law's own copy of the scenario's actuators driven by its commands "
+          "(model: a system without position sensors; a system may name it its own way)", choices=("measured", "model")),
     Field("controller.rls_filter_rad_s", "float", 10.0, "incremental_smrac: natural frequency of the "
           "second-order filter on every signal of the model fit (rates, g, H, inputs; bench/tune_laws.py's "
           "pick) [rad/s]", 1.0, 1e4),

@@ -70,6 +70,31 @@ def test_a_law_the_system_does_not_fly_is_refused_naming_its_laws():
         Scenario.from_flat(dict(PLUGIN, **{"plant.backend": "jsbsim"}))
 
 
+@pytest.mark.parametrize("law", ["indi", "incremental_smrac"])
+def test_the_laws_own_model_of_the_actuators_stands_in_for_position_sensors(law):
+    """controller.indi_inputs "model": the law drives its own copy of the scenario's actuators (lag, rate and
+    position limits, delay). With exact sensors that copy is where the actuators are, so the run is the
+    measured one bit for bit; with noisy position sensors, the modelled law never sees the noise."""
+    keys = dict(PLUGIN, **{"controller.law": law, "pointmass.wind_n": [3.0, -2.0, 1.0], "actuators.bandwidth_rad_s": 30.0,
+                           "actuators.rate": [40.0], "actuators.max": [20.0], "actuators.min": [-20.0],
+                           "actuators.delay_steps": 1, "scenario.plant_substeps": 4})
+    runs = {inputs: run_sampled(Scenario.from_flat(dict(keys, **{"controller.indi_inputs": inputs})))
+            for inputs in ("measured", "model")}
+    assert runs["measured"].meta["status"] == "ok"
+    np.testing.assert_array_equal(runs["model"].u, runs["measured"].u)
+    noisy = {inputs: run_sampled(Scenario.from_flat(dict(keys, **{"controller.indi_inputs": inputs,
+                                                                  "sensors.noise_input": [0.5], "sensors.seed": 3})))
+             for inputs in ("measured", "model")}
+    np.testing.assert_array_equal(noisy["model"].u, runs["model"].u)
+    assert not np.array_equal(noisy["measured"].u, runs["measured"].u)
+
+
+def test_the_aircraft_names_the_input_model_its_own_way():
+    with pytest.raises(ScenarioError, match=r"^controller.indi_inputs: system aircraft does not read this key"):
+        Scenario.from_flat({"controller.law": "indi", "controller.indi_inputs": "model"})
+    assert Scenario.from_flat({"controller.law": "indi", "controller.indi_surfaces": "model"})["controller.indi_surfaces"] == "model"
+
+
 def test_l1_learns_the_wind_as_its_lumped_uncertainty_and_removes_most_of_its_error():
     """sigma_hat settles at e^(-a T) of a constant uncertainty (the piecewise-constant law), so L1 removes
     most of the steady error dynamic inversion keeps, and its sigma_hat points along the wind's force."""

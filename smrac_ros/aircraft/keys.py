@@ -75,10 +75,10 @@ FIELDS: Tuple[Field, ...] = (
     Field("maneuver.duration", "float", 20.0, "Length of the maneuver timeline [s]; the reference holds after it", 1.0, 36000.0),
 )
 
-# the class's keys of actuators, sensors and damage that the airplane names its own way (above)
+# the class's keys of actuators, sensors, damage and INDI's input model that the airplane names its own way (above)
 CLASS_HARDWARE_ONLY = ("actuators.min", "actuators.max", "actuators.rate", "sensors.noise_sigma", "sensors.noise_omega",
                        "sensors.noise_eta", "sensors.noise_input", "sensors.bias_sigma", "sensors.bias_omega",
-                       "sensors.bias_eta", "faults.parameters_fraction", "faults.seed")
+                       "sensors.bias_eta", "faults.parameters_fraction", "faults.seed", "controller.indi_inputs")
 # the class's keys the airplane reads: all but those (its own, FIELDS, it reads by being its own)
 READS = tuple(f.key for f in SCHEMA if f.key not in CLASS_HARDWARE_ONLY)
 # Defaults that depend on the plant backend: JSBSim's F-16 flies with its actuators (first order,

@@ -35,9 +35,11 @@ from smrac_ros.core import desired_acceleration
 from smrac_ros.core.composite import FilteredRls, SecondOrderFilter
 from smrac_ros.core.law import _sigma_min3, _solve3
 from smrac_ros.errors import ScenarioError
+from smrac_ros.systems.hardware import actuated_input
 from smrac_ros.systems.system import law_diagnostic_labels
 
-LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "controller.l1_bandwidth_rad_s",
+LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "controller.indi_inputs",
+            "controller.l1_bandwidth_rad_s",
             "controller.l1_predictor_pole_rad_s", "controller.l1_predictor_input", "controller.rls_filter_rad_s",
             "controller.rls_forgetting", "controller.rls_prior_fraction", "controller.rls_box_fraction")
 # the controller.law values the class gives every system of its hardware
@@ -372,8 +374,11 @@ def with_class_law(system, sc, objects):
     smrac = getattr(objects.controller, "estimates", None)
     if not hasattr(smrac, "gains") or not hasattr(smrac, "_u_lo"):
         raise ScenarioError(f"controller.law: {law}: system {system.name}'s build gives no SMRAC law to build it on")
+    input_model = None
+    if sc["controller.indi_inputs"] == "model" and law != "l1":      # the law's own copy of the scenario's actuators
+        input_model = actuated_input(system, sc)
     ctrl = class_law(sc, smrac, (system.omega_labels, system.input_labels),
-                     sigma_of=getattr(objects.controller, "measured_sigma", None))
+                     sigma_of=getattr(objects.controller, "measured_sigma", None), input_model=input_model)
     return replace(objects, controller=ctrl)
 
 

@@ -14,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 
 from smrac_ros.errors import ScenarioError
-from smrac_ros.systems.actuators import ActuatedSystemPlant, InputFault
+from smrac_ros.systems.actuators import ActuatedInput, ActuatedSystemPlant, InputFault
 from smrac_ros.systems.sensors import ClassSensors
 
 ACTUATOR_KEYS = ("actuators.min", "actuators.max", "actuators.rate", "actuators.bandwidth_rad_s", "actuators.delay_steps")
@@ -36,13 +36,7 @@ def equip(system, sc, objects):
     o = objects
     if sc["controller.initial_estimates_file"]:
         _start_from_saved_estimates(sc, o.controller)
-    labels = system.input_labels
-    channels = f"one per channel: {', '.join(labels)}"
-    rate = [r if r > 0 else math.inf for r in per_label("actuators.rate", sc["actuators.rate"], labels, channels, 0.0)]
-    lo = per_label("actuators.min", sc["actuators.min"], labels, channels, -math.inf)
-    hi = per_label("actuators.max", sc["actuators.max"], labels, channels, math.inf)
-    if any(a >= b for a, b in zip(lo, hi)):
-        raise ScenarioError(f"actuators.min: must be below actuators.max channel by channel, got {lo} / {hi}")
+    rate, lo, hi = actuator_limits(system, sc)
     bandwidth, delay = sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"]
     fault = _fault(system, sc, o)
     moves = bandwidth > 0 or delay > 0 or any(math.isfinite(v) for v in rate + lo + hi)
@@ -64,6 +58,26 @@ def equip(system, sc, objects):
         return o
     meta = o.meta if fault is None else dict(o.meta, fault_time=fault.step * sc.dt_ns * 1e-9)   # the metrics' after-fault part
     return replace(o, plant=plant, sensors=sensors if sensors is not None else o.sensors, meta=meta)
+
+
+def actuator_limits(system, sc):
+    """(rate, lo, hi), one per input channel, of the scenario's ``actuators.rate``, ``min`` and ``max``
+    (inf where none)."""
+    labels = system.input_labels
+    channels = f"one per channel: {', '.join(labels)}"
+    rate = [r if r > 0 else math.inf for r in per_label("actuators.rate", sc["actuators.rate"], labels, channels, 0.0)]
+    lo = per_label("actuators.min", sc["actuators.min"], labels, channels, -math.inf)
+    hi = per_label("actuators.max", sc["actuators.max"], labels, channels, math.inf)
+    if any(a >= b for a, b in zip(lo, hi)):
+        raise ScenarioError(f"actuators.min: must be below actuators.max channel by channel, got {lo} / {hi}")
+    return rate, lo, hi
+
+
+def actuated_input(system, sc) -> ActuatedInput:
+    """A copy of the scenario's actuators (delay, lag, rate and position limits; no fault) for a law that
+    models its input positions (``controller.indi_inputs: model``)."""
+    return ActuatedInput(*actuator_limits(system, sc), sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"],
+                         sc["actuators.delay_steps"])
 
 
 def _fault(system, sc, o):
