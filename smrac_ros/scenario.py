@@ -218,12 +218,12 @@ def check_field(field: Field, value: Any) -> Any:
 
 def fields_of(sc: "Scenario") -> Dict[str, Field]:
     """Every key ``sc`` takes: ``SCHEMA``'s and those of the system it flies (its ``System.fields``)."""
-    return dict(FIELDS, **_system_fields(sc.values)[0])
+    return dict(FIELDS, **{f.key: f for f in own_fields(sc.values)})
 
 
 def own_fields(values: Dict[str, Any]) -> Tuple[Field, ...]:
     """The own keys of the system ``values`` names with ``system.name`` / ``system.module`` (its ``System.fields``)."""
-    return tuple(_system_fields(values)[0].values())
+    return tuple(_named_system(values).fields)
 
 
 def refusal(key: str, values: Dict[str, Any], value: Any = None, where: str = "") -> str:
@@ -297,8 +297,8 @@ class Scenario:
         """Validate a flat mapping (unknown keys are errors; missing keys take defaults)."""
         merged = dict(flat)
         merged.update(overrides or {})
-        own, dof = _system_fields(merged)
-        system = _system(merged)
+        system = _named_system(merged)
+        own, dof = {f.key: f for f in system.fields}, system.n
         for key in list(merged):
             if key not in FIELDS and key not in own:
                 if another_systems_default(key, merged[key]):
@@ -397,6 +397,7 @@ def _flat_params(text: str, source: str) -> Dict[str, Any]:
 def _check_consistency(v: Dict[str, Any], system) -> None:
     """The keys together: the law and the plant are the system's, the lag is resolved, and the system's own
     ``check_scenario``."""
+    from smrac_ros.systems.class_laws import law_choices        # its own laws and the class's
     laws = law_choices(system)
     if v["controller.law"] not in laws:
         raise ScenarioError(f"controller.law: {v['controller.law']!r} is no law of system {system.name}; it flies "
@@ -419,12 +420,6 @@ def _check_consistency(v: Dict[str, Any], system) -> None:
         system.check_scenario(v)
 
 
-def law_choices(system) -> Tuple[str, ...]:
-    """The ``controller.law`` values ``system`` flies (``smrac_ros.systems.class_laws.law_choices``)."""
-    from smrac_ros.systems.class_laws import law_choices as choices
-    return tuple(choices(system))
-
-
 _SYSTEMS: Dict[str, Any] = {}          # per system.module / system.name, once a process
 _READS: Dict[str, frozenset] = {}      # keys_read of each of them
 
@@ -436,11 +431,16 @@ def _system(values: Dict[str, Any]):
     if ident not in _SYSTEMS:
         from smrac_ros import systems                # a plug-in may import this module
         if spec:
-            _SYSTEMS[ident] = systems.load_module_system(spec)
+            system = systems.load_module_system(spec)
         elif name in systems.SHIPPED:
-            _SYSTEMS[ident] = systems.shipped(name)
+            system = systems.shipped(name)
         else:
-            return None                              # _system_fields names it
+            return None                              # _named_system names it
+        taken = [f.key for f in system.fields if f.key in FIELDS]      # checked once, when it is loaded
+        if taken:
+            raise ScenarioError(f"system.name: system {system.name}'s own key {taken[0]!r} is one of the class's "
+                                "(smrac_ros.scenario.SCHEMA)")
+        _SYSTEMS[ident] = system
     return _SYSTEMS[ident]
 
 
@@ -475,9 +475,9 @@ def unread_keys(values: Dict[str, Any], given: Iterable[str], dof: int = 3) -> l
     return [k for k in given if k in FIELDS and k not in reads and not _is_default(FIELDS[k], values[k], dof)]
 
 
-def _system_fields(merged: Dict[str, Any]) -> Tuple[Dict[str, Field], int]:
-    """The own keys of the system ``merged`` flies (its ``System.fields``) and its degrees of freedom, once
-    ``system.name`` and ``system.module`` name a system (``ScenarioError`` naming the key else)."""
+def _named_system(merged: Dict[str, Any]):
+    """The System ``merged`` names with ``system.name`` and ``system.module`` (``ScenarioError`` naming the
+    key when they name none, or two different ones)."""
     from smrac_ros import systems                          # a plug-in may import this module
     spec = _check(FIELDS["system.module"], merged.get("system.module", ""))
     name = _check(FIELDS["system.name"], merged.get("system.name", FIELDS["system.name"].default))
@@ -487,11 +487,7 @@ def _system_fields(merged: Dict[str, Any]) -> Tuple[Dict[str, Field], int]:
     system = _system(merged)
     if spec and name != system.name:
         raise ScenarioError(f"system.name: {name!r}, but system.module {spec} is the system {system.name!r}")
-    taken = [f.key for f in system.fields if f.key in FIELDS]
-    if taken:
-        raise ScenarioError(f"system.name: system {system.name}'s own key {taken[0]!r} is one of the class's "
-                            "(smrac_ros.scenario.SCHEMA)")
-    return {f.key: f for f in system.fields}, system.n
+    return system
 
 
 def _other_systems_fields() -> Dict[str, Field]:

@@ -78,20 +78,21 @@ class AircraftController:
         d_omega_dot = np.array([0.0, -self.k_alpha * e_ab_dot[0], self.k_beta * e_ab_dot[1]])
         return d_omega, d_omega_dot
 
-    def reference_rates(self, x, eta, ref: ReferenceSample):
-        """The rates the outer loop tracks for the measured ``x`` (6,), ``eta`` (alpha, beta): the reference's,
-        modified by the alpha/beta loop when it is on (the class's laws take them from here)."""
+    def _tracked_rates(self, x, ref: ReferenceSample):
+        """(omega_r, omega_r_dot) the outer loop tracks for the measured ``x`` (8,): the reference's, modified
+        by the alpha/beta loop when it is on."""
         if not self.alpha_beta_loop:
             return ref.omega_r, ref.omega_r_dot
-        d_omega, d_omega_dot = self._rate_modification(np.concatenate([x, eta]), ref)
+        d_omega, d_omega_dot = self._rate_modification(x, ref)
         return ref.omega_r + d_omega, ref.omega_r_dot + d_omega_dot
+
+    def reference_rates(self, x, eta, ref: ReferenceSample):
+        """``_tracked_rates`` over the class's (x, eta): the class's laws take them from here."""
+        return self._tracked_rates(np.concatenate([x, eta]), ref)
 
     def command(self, x, ref: ReferenceSample) -> np.ndarray:
         """Surface command [rad] for measured state ``x`` (8,) and reference sample ``ref``."""
-        omega_r, omega_r_dot = ref.omega_r, ref.omega_r_dot
-        if self.alpha_beta_loop:
-            d_omega, d_omega_dot = self._rate_modification(x, ref)
-            omega_r, omega_r_dot = omega_r + d_omega, omega_r_dot + d_omega_dot
+        omega_r, omega_r_dot = self._tracked_rates(x, ref)
         self._omega_r_used = omega_r
         return self.smrac.command(x[0:3], x[3:6], x[6:8], ref.sigma_r, omega_r, omega_r_dot)
 

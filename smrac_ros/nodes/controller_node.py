@@ -43,7 +43,7 @@ from std_srvs.srv import Trigger
 from smrac_ros.ros import diagnostics
 from smrac_ros.ros.cdr import CdrError as LayoutError
 from smrac_ros.ros.lockstep import LATEST_QOS, LOCKSTEP_QOS, LockstepNode, run_node
-from smrac_ros.ros.params import scenario_from_parameters
+from smrac_ros.ros.params import plain, scenario_from_parameters
 from smrac_ros.ros.system_topics import SystemTopics
 from smrac_ros.scenario import ScenarioError, check_value
 from smrac_ros.systems import system_of
@@ -176,7 +176,7 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
         for p in params:
             if p.name not in RETUNE:
                 continue                         # read-only keys are refused by rclpy itself
-            value = list(p.value) if isinstance(p.value, (list, tuple)) or hasattr(p.value, "tolist") else p.value
+            value = plain(p.value)
             try:
                 values[p.name] = check_value(p.name, value)
             except ScenarioError as exc:

@@ -10,9 +10,15 @@ from rclpy.parameter import Parameter
 from smrac_ros.scenario import SCHEMA, Scenario, ScenarioError, another_systems_default, own_fields, refusal
 
 
-def _system_fields(node: Node) -> tuple:
-    """The own keys of the system the node's ``system.name`` / ``system.module`` name (its ``System.fields``)."""
-    return own_fields({key: node.get_parameter(key).value for key in ("system.name", "system.module")})
+def _naming(node: Node) -> dict:
+    """The node's ``system.name`` and ``system.module``: the system whose own keys it declares."""
+    return {key: node.get_parameter(key).value for key in ("system.name", "system.module")}
+
+
+def plain(value):
+    """A parameter's value as the scenario takes it: a list for an array (rclpy gives arrays as array.array or
+    numpy arrays)."""
+    return list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
 
 
 _TYPES = {"float": Parameter.Type.DOUBLE, "int": Parameter.Type.INTEGER, "bool": Parameter.Type.BOOL,
@@ -26,7 +32,7 @@ def declare_scenario(node: Node, mutable=()) -> None:
     Every key is read-only except those in ``mutable`` (the node validates changes to them).
     """
     _declare(node, SCHEMA, mutable)
-    _declare(node, _system_fields(node), mutable)
+    _declare(node, own_fields(_naming(node)), mutable)
     _refuse_undeclared(node)
 
 
@@ -42,15 +48,13 @@ def _refuse_undeclared(node: Node) -> None:
     (no public accessor in Jazzy's rclpy); without it nothing is checked here.
     """
     given = getattr(node, "_parameter_overrides", {}) or {}
-    values = {key: node.get_parameter(key).value for key in ("system.name", "system.module")}
     for key, param in given.items():
         if node.has_parameter(key) or key in ROS_OWN or key.startswith("qos_overrides."):
             continue
-        value = list(param.value) if isinstance(param.value, (list, tuple)) or hasattr(param.value, "tolist") \
-            else param.value
+        value = plain(param.value)
         if another_systems_default(key, value):        # written back at its default (an older file): no choice
             continue
-        raise ScenarioError(refusal(key, values, value))
+        raise ScenarioError(refusal(key, _naming(node), value))
 
 
 def _declare(node: Node, fields, mutable) -> None:
@@ -71,7 +75,7 @@ def _declare(node: Node, fields, mutable) -> None:
 def scenario_from_parameters(node: Node) -> Scenario:
     """Validated Scenario from the node's parameters (raises ScenarioError naming the key)."""
     values = {}
-    for f in SCHEMA + _system_fields(node):
+    for f in SCHEMA + own_fields(_naming(node)):
         try:
             v = node.get_parameter(f.key).value
         except ParameterUninitializedException:          # declared by its type (an empty list), never set
