@@ -23,7 +23,8 @@ def _well_conditioned(rec):
 
 
 def _random_members(n, seed):
-    """Members with every option drawn at random (one of them loses control, one is not vectorised)."""
+    """Members with every option drawn at random (one of them loses control, one is not vectorised: the
+    extra pitch terms)."""
     rng = np.random.default_rng(seed)
     members = []
     for i in range(n):
@@ -43,13 +44,17 @@ def _random_members(n, seed):
     members.append(Scenario.from_yaml("config/paper_disturbed.yaml", {          # the paper's law diverges here
         "scenario.duration": 4.0, "actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0]}))
     members.append(Scenario.from_yaml("config/paper_disturbed.yaml", {"scenario.duration": 4.0, "controller.b_floor": 0.2}))
+    members.append(Scenario.from_yaml("config/paper_disturbed.yaml", {"scenario.duration": 4.0,
+                                                                      "controller.propagate_inverse": True}))
+    members.append(Scenario.from_yaml("config/paper_disturbed.yaml", {"scenario.duration": 4.0,
+                                                                      "controller.pitch_terms": "bias"}))
     return members
 
 
 def test_every_member_equals_run_sampled_to_1e_9_with_every_option():
     members = _random_members(8, seed=11)
     batched = run_batched(members)
-    assert [r.meta["engine"] for r in batched].count("run_sampled") == 1          # the b_floor member
+    assert [r.meta["engine"] for r in batched].count("run_sampled") == 1          # the pitch terms' member
     statuses, held = [], 0
     for sc, b in zip(members, batched):
         s = run_sampled(sc)
@@ -123,14 +128,21 @@ def test_the_compiled_plant_sines_are_libms_to_an_ulp():
     np.testing.assert_allclose(c, np.cos(x), rtol=0, atol=2.3e-16)
 
 
-def test_the_compiled_3x3_solve_is_numpys():
-    from smrac_ros.aircraft.plant_kernel import solve_3x3
+def test_the_laws_compiled_solve_is_numpys():
+    """The core law's B^-1 r over the members: the adjugate for 3 x 3 (``law._solve3``'s bits), LAPACK's
+    for the rest."""
+    from smrac_ros.core.law import _solve3
+    from smrac_ros.core.law_kernels import solve_rows
     rng = np.random.default_rng(8)
-    M = rng.normal(size=(2000, 3, 3)) * rng.uniform(0.1, 30.0, (2000, 3, 1))
-    M[0] = [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 2.0]]          # needs pivoting
-    v = rng.normal(size=(2000, 3))
-    want = np.linalg.solve(M, v[..., None])[..., 0]
-    np.testing.assert_allclose(solve_3x3(M, v), want, rtol=1e-9, atol=1e-12)
+    for n in (2, 3, 4):
+        M = rng.normal(size=(2000, n, n)) * rng.uniform(0.1, 30.0, (2000, n, 1))
+        M[0] = np.eye(n)[::-1] * np.arange(1.0, n + 1)                  # needs pivoting
+        v = rng.normal(size=(2000, n))
+        want = np.linalg.solve(M, v[..., None])[..., 0]
+        got = solve_rows(M, v)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+        if n == 3:
+            assert all(np.array_equal(got[i], _solve3(M[i], v[i])) for i in range(50))
 
 
 def test_a_reference_read_back_from_its_memo_is_the_generated_one_bit_for_bit():

@@ -35,7 +35,7 @@ def test_indi_is_built_on_the_systems_own_law_and_reports_the_class_diagnostics(
     assert isinstance(o.controller, ClassIndi)
     from support.pointmass_system import build
     known = build(Scenario.from_flat(PLUGIN)).controller.smrac
-    np.testing.assert_array_equal(o.controller.B_0, known.B_0)
+    np.testing.assert_array_equal(o.controller.B_0[0], known.B_0)
     rec = run_sampled(sc)
     # the class's diagnostics, then INDI's own signals over the system's labels
     labels = o.controller.diagnostic_labels

@@ -32,7 +32,7 @@ def test_indi_with_exact_b_and_an_instant_actuator_reaches_nu_within_its_filters
                                     "perturbation.fraction": 0.0})
     o = build(sc)
     assert isinstance(o.controller, ClassIndi)
-    np.testing.assert_array_equal(o.controller.B_0, ac.b_matrix(o.truth))      # exact B
+    np.testing.assert_array_equal(o.controller.B_0[0], ac.b_matrix(o.truth))      # exact B
     rec = run_sampled(sc, airframe.run_objects(sc, objects=o))
     dt = rec.meta["dt"]
     achieved = np.diff(rec.x[:, 3:6], axis=0) / dt                 # omega' over each period
@@ -74,9 +74,9 @@ def test_l1s_predictor_error_stays_inside_its_bound_on_the_ideal_case():
     tilde = rec.diagnostics[:, labels.index("omega_tilde_p"):labels.index("omega_tilde_r") + 1]
     f = _model_terms(o, rec)
     omega_dot = np.abs(np.diff(rec.x[:, 3:6], axis=0)).max() / dt
-    surface_gap = np.abs((rec.applied[1:] - rec.measured[1:, 8:]) @ ctrl.B_0.T).max()
-    sigma_max = np.abs(np.diff(f, axis=0)).max() + ctrl.a * dt * omega_dot + surface_gap
-    assert np.abs(tilde).max() <= 1.05 * ctrl.Phi * sigma_max, (np.abs(tilde).max(), ctrl.Phi * sigma_max)
+    surface_gap = np.abs((rec.applied[1:] - rec.measured[1:, 8:]) @ ctrl.B_0[0].T).max()
+    sigma_max = np.abs(np.diff(f, axis=0)).max() + ctrl.a[0] * dt * omega_dot + surface_gap
+    assert np.abs(tilde).max() <= 1.05 * ctrl.Phi[0] * sigma_max, (np.abs(tilde).max(), ctrl.Phi[0] * sigma_max)
     # a real uncertainty (the disturbed case) is what sigma_hat then learns: far above that bound
     dist = run_sampled(Scenario.from_yaml(shipped_config("paper_disturbed.yaml"), {"controller.law": "l1"}))
     sig = dist.diagnostics[-200:, labels.index("sigma_hat_p"):labels.index("sigma_hat_r") + 1]
@@ -174,14 +174,14 @@ def test_the_filtered_least_squares_recovers_a_known_member_of_the_class():
         u = np.sin(freqs * t).sum(1)
         g = np.array([omega[0], omega[1]])
         H = np.array([0.1 * math.sin(omega[1]), 0.0])
-        est.update(omega, g, H, u)
+        est.update(omega[None], g[None], H[None], u[None])
         f = lambda w: A.dot(w) + B.dot(u) + np.array([0.1 * math.sin(w[1]), 0.0]) + d
         k1 = f(omega); k2 = f(omega + 0.5 * dt * k1); k3 = f(omega + 0.5 * dt * k2); k4 = f(omega + dt * k3)
         omega = omega + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    np.testing.assert_allclose(est.A_hat, A, atol=0.02)
-    np.testing.assert_allclose(est.B_hat, B, atol=0.02)
-    np.testing.assert_allclose(est.d_hat, d, atol=0.01)
-    assert est.B_hat[0, 1] == 0.0                       # outside the structure: never learned
+    np.testing.assert_allclose(est.A_hat[0], A, atol=0.02)
+    np.testing.assert_allclose(est.B_hat[0], B, atol=0.02)
+    np.testing.assert_allclose(est.d_hat[0], d, atol=0.01)
+    assert est.B_hat[0, 0, 1] == 0.0                       # outside the structure: never learned
 
 
 def test_incremental_smrac_learns_the_airplane_and_the_disturbance_it_is_flying():

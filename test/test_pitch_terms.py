@@ -77,7 +77,7 @@ def test_the_box_gives_a_zero_nominal_term_the_configured_half_width():
                                     "controller.pitch_terms_max_dps2": 3.0,
                                     "disturbance.accel_dps2": [0.0, 6.0, 0.0], "scenario.duration": 8.0})
     o = build(sc)
-    (lo, hi), _ = o.controller.smrac._box
+    (lo, hi), _ = o.controller.smrac.box
     assert hi[1, 10] == pytest.approx(math.radians(3.0)) and lo[1, 10] == pytest.approx(-math.radians(3.0))
     assert hi[1, 12] == pytest.approx(math.radians(3.0) / math.radians(10.0))
     rec = run_sampled(sc)

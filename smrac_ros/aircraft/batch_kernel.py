@@ -1,14 +1,14 @@
-"""The batch's per-step work beside the plant, compiled: a metrics batch's accumulators, the actuators'
-stages, the law's structured terms, the incremental law's least squares and filters.
+"""The batch's per-step work beside the plant and the law, compiled: a metrics batch's accumulators, the
+actuators' stages, and the airframes' structured terms (``law_terms``, what the law takes of the model).
 
 In numpy each of these is tens of passes over (N, ...) temporaries a control step, each pass with a
 fixed cost. At N = 1,000 that cost, not the arithmetic, was most of a batch (a metrics batch of
 dynamic inversion: 3.3 s for its accumulators, 3.0 s for the actuators, 2.5 s for the command of a
 19.6-s run of 2,001 steps). Member by member in registers it is a few percent. The arithmetic is
 the numpy version's, element for element: ``_Metrics.add`` keeps the fields of ``record_metrics``,
-``actuator.lag_position`` gives the surfaces, ``command_terms`` is ``core.desired_acceleration``
-and the aircraft's regressor, ``rls_rows_step`` is ``core.composite.rls_step`` (tests hold the
-batch to ``run_sampled`` to 1e-9 for every law).
+``actuator.lag_position`` gives the surfaces, ``law_terms`` is ``model.structured_model``'s callables
+(tests hold the batch to ``run_sampled`` to 1e-9 for every law). The law itself is the core's,
+``smrac_ros.core.law_kernels``.
 """
 
 from __future__ import annotations
@@ -162,132 +162,44 @@ def actuator_stages(start, target, held, bandwidth, rate, tau):
 
 
 @njit(cache=True, nogil=True)
-def _J(sf, cf, tt, sec, p, q, r):
-    """sigma' = J(sigma) omega of the 3-2-1 Euler angles (``batched._Kinematics.J``)."""
-    a = q * sf + r * cf
-    return p + a * tt, q * cf - r * sf, a * sec
+def _euler_rows(S, w, m, Jm, Jd, sd):
+    """Row m of J(S) (``model.euler_J``), S' = J w and J' along it (``model.euler_J_dot``), in place."""
+    sf, cf = math.sin(S[m, 0]), math.cos(S[m, 0])
+    st, ct, tn = math.sin(S[m, 1]), math.cos(S[m, 1]), math.tan(S[m, 1])
+    Jm[m, 0, 0], Jm[m, 0, 1], Jm[m, 0, 2] = 1.0, sf * tn, cf * tn
+    Jm[m, 1, 1], Jm[m, 1, 2] = cf, -sf
+    Jm[m, 2, 1], Jm[m, 2, 2] = sf / ct, cf / ct
+    for i in range(3):
+        sd[m, i] = Jm[m, i, 0] * w[m, 0] + Jm[m, i, 1] * w[m, 1] + Jm[m, i, 2] * w[m, 2]
+    tt, sec2 = st / ct, 1.0 / (ct * ct)
+    fd, td = sd[m, 0], sd[m, 1]
+    Jd[m, 0, 1], Jd[m, 0, 2] = cf * tt * fd + sf * sec2 * td, -sf * tt * fd + cf * sec2 * td
+    Jd[m, 1, 1], Jd[m, 1, 2] = -sf * fd, -cf * fd
+    Jd[m, 2, 1], Jd[m, 2, 2] = cf / ct * fd + sf * st * sec2 * td, -sf / ct * fd + cf * st * sec2 * td
 
 
 @njit(cache=True, nogil=True)
-def _J_dot(sf, cf, tt, sec, fd, td, q, r):
-    """J'(sigma, sigma') omega: the time derivative of ``model.euler_J`` along sigma'."""
-    sec2 = sec * sec
-    return ((cf * tt * fd + sf * sec2 * td) * q + (-sf * tt * fd + cf * sec2 * td) * r,
-            -sf * fd * q - cf * fd * r,
-            (cf * sec * fd + sf * tt * sec * td) * q + (-sf * sec * fd + cf * tt * sec * td) * r)
-
-
-@njit(cache=True, nogil=True)
-def command_terms(x, sigma_r, omega_r, omega_r_dot, Am, lam, i1, i2, i3, alpha0, gV, c0):
-    """The structured terms of Eq. (17) for every member: y, nu, H, psi = nu - H and g.
-
-    y = s' + lambda s (Eq. 9's composite error, s = sigma - sigma_r); nu = J^-1 (A_m y +
-    d/dt(J_r omega_r) - lambda s' - J' omega), the desired angular acceleration
-    (``core.desired_acceleration``); H the nominal inertia coupling; g the regressor of the
-    aircraft's A (``aircraft.model.regressor``). ``Am`` (N, 3) is diag(A_m) of each member. The
-    arithmetic of ``model.euler_J`` and of ``_Batch.command`` before it was compiled, member by member.
-    """
-    n = x.shape[0]
-    y, nu, H, psi = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    g = np.empty((n, 10))
-    for m in range(n):
-        phi, theta = x[m, 0], x[m, 1]
-        p, q, r = x[m, 3], x[m, 4], x[m, 5]
-        sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-        tt, sec = st / ct, 1.0 / ct
-        sfr, cfr = math.sin(sigma_r[m, 0]), math.cos(sigma_r[m, 0])
-        str_, ctr = math.sin(sigma_r[m, 1]), math.cos(sigma_r[m, 1])
-        ttr, secr = str_ / ctr, 1.0 / ctr
-        pr, qr, rr = omega_r[m, 0], omega_r[m, 1], omega_r[m, 2]
-        sd0, sd1, sd2 = _J(sf, cf, tt, sec, p, q, r)
-        rd0, rd1, rd2 = _J(sfr, cfr, ttr, secr, pr, qr, rr)
-        ja0, ja1, ja2 = _J(sfr, cfr, ttr, secr, omega_r_dot[m, 0], omega_r_dot[m, 1], omega_r_dot[m, 2])
-        jr0, jr1, jr2 = _J_dot(sfr, cfr, ttr, secr, rd0, rd1, qr, rr)
-        jd0, jd1, jd2 = _J_dot(sf, cf, tt, sec, sd0, sd1, q, r)
-        lm = lam[m]
-        s0, s1, s2 = x[m, 0] - sigma_r[m, 0], x[m, 1] - sigma_r[m, 1], x[m, 2] - sigma_r[m, 2]
-        e0, e1, e2 = sd0 - rd0, sd1 - rd1, sd2 - rd2
-        y0, y1, y2 = e0 + lm * s0, e1 + lm * s1, e2 + lm * s2
-        v0 = Am[m, 0] * y0 + ja0 + jr0 - lm * e0 - jd0
-        v1 = Am[m, 1] * y1 + ja1 + jr1 - lm * e1 - jd1
-        v2 = Am[m, 2] * y2 + ja2 + jr2 - lm * e2 - jd2
-        n0, n1, n2 = v0 - st * v2, cf * v1 + sf * ct * v2, -sf * v1 + cf * ct * v2       # J^-1 v
-        h0, h1, h2 = -i1[m] * q * r, i2[m] * p * r, -i3[m] * p * q
-        y[m, 0], y[m, 1], y[m, 2] = y0, y1, y2
-        nu[m, 0], nu[m, 1], nu[m, 2] = n0, n1, n2
-        H[m, 0], H[m, 1], H[m, 2] = h0, h1, h2
-        psi[m, 0], psi[m, 1], psi[m, 2] = n0 - h0, n1 - h1, n2 - h2
-        da, b = x[m, 6] - alpha0[m], x[m, 7]
-        G = gV[m] * (ct * cf - c0[m])
+def law_terms(sigma, omega, eta, sigma_r, omega_r, i1, i2, i3, alpha0, gV, c0):
+    """``StructuredModel.law_terms`` of N airframes at once: J, J^-1, J_r, J', J_r', sigma', sigma_r', g and H
+    in ``model.euler_J``'s, ``euler_J_inv``'s, ``euler_J_dot``'s, ``make_regressor``'s and ``make_H``'s
+    arithmetic, member by member (the nominal i1, i2, i3, alpha0, g/V and cos(theta0) per member)."""
+    N = sigma.shape[0]
+    J, J_inv, J_r = np.zeros((N, 3, 3)), np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
+    J_dot, J_r_dot = np.zeros((N, 3, 3)), np.zeros((N, 3, 3))
+    sigma_dot, sigma_r_dot = np.empty((N, 3)), np.empty((N, 3))
+    g, H = np.empty((N, 10)), np.empty((N, 3))
+    for m in range(N):
+        _euler_rows(sigma, omega, m, J, J_dot, sigma_dot)
+        _euler_rows(sigma_r, omega_r, m, J_r, J_r_dot, sigma_r_dot)
+        sf, cf = math.sin(sigma[m, 0]), math.cos(sigma[m, 0])
+        st, ct = math.sin(sigma[m, 1]), math.cos(sigma[m, 1])
+        J_inv[m, 0, 0], J_inv[m, 0, 2] = 1.0, -st
+        J_inv[m, 1, 1], J_inv[m, 1, 2] = cf, sf * ct
+        J_inv[m, 2, 1], J_inv[m, 2, 2] = -sf, cf * ct
+        p, q, r = omega[m, 0], omega[m, 1], omega[m, 2]
+        da, b = eta[m, 0] - alpha0[m], eta[m, 1]
+        G = gV[m] * (math.cos(sigma[m, 1]) * math.cos(sigma[m, 0]) - c0[m])
         g[m, 0], g[m, 1], g[m, 2], g[m, 3], g[m, 4] = b, q, r, b * da, r * da
         g[m, 5], g[m, 6], g[m, 7], g[m, 8], g[m, 9] = p, da, p * b, G, p * da
-    return y, nu, H, psi, g
-
-
-@njit(cache=True, nogil=True)
-def rls_rows_step(theta, P, mask, phi, target, forgetting, trace_cap, learn):
-    """``core.composite.rls_step`` of every row of every member with ``learn[m]``, in place.
-
-    theta (N, rows, q), P (N, rows, q, q), mask (rows, q) the structure, phi (N, q) the regressor,
-    target (N, rows), forgetting (N,), trace_cap (N, rows). The numpy version's arithmetic: the
-    gain from P before the step, P deflated and divided by the forgetting factor, symmetrised,
-    then scaled down to its trace cap. Only a row's free entries are visited: ``rls_prior`` gives
-    the others zero covariance, which no step changes, and a zero regressor entry.
-    """
-    n, rows, q = theta.shape
-    free = np.empty(q, dtype=np.int64)
-    x, Px, Pl = np.empty(q), np.empty(q), np.empty((q, q))     # the row's free entries, packed
-    for m in range(n):
-        if not learn[m]:
-            continue
-        lam = forgetting[m]
-        for i in range(rows):
-            nf = 0
-            for j in range(q):
-                if mask[i, j] != 0.0:
-                    free[nf] = j
-                    nf += 1
-            fit = 0.0
-            for a in range(nf):
-                x[a] = phi[m, free[a]]
-                fit += theta[m, i, free[a]] * x[a]
-                for b in range(nf):
-                    Pl[a, b] = P[m, i, free[a], free[b]]
-            residual = target[m, i] - fit
-            quad = 0.0
-            for a in range(nf):
-                s = 0.0
-                for b in range(nf):
-                    s += Pl[a, b] * x[b]
-                Px[a] = s
-                quad += x[a] * s
-            denom = lam + quad
-            for a in range(nf):
-                theta[m, i, free[a]] += Px[a] / denom * residual
-            for a in range(nf):
-                ga = Px[a] / denom
-                for b in range(nf):
-                    Pl[a, b] = (Pl[a, b] - ga * Px[b]) / lam
-            trace = 0.0
-            for a in range(nf):
-                trace += Pl[a, a]
-                for b in range(a + 1, nf):
-                    v = 0.5 * (Pl[a, b] + Pl[b, a])
-                    Pl[a, b], Pl[b, a] = v, v
-            scale = min(1.0, trace_cap[m, i] / trace)
-            for a in range(nf):
-                for b in range(nf):
-                    P[m, i, free[a], free[b]] = Pl[a, b] * scale
-
-
-@njit(cache=True, nogil=True)
-def second_order_step(Ad, Bd, z, u):
-    """z' = Ad z + Bd u of N discrete second-order filters: Ad (N, 2, 2), Bd (N, 2), z (N, 2, k), u (N, k)."""
-    n, _, k = z.shape
-    out = np.empty_like(z)
-    for m in range(n):
-        for i in range(2):
-            a0, a1, b = Ad[m, i, 0], Ad[m, i, 1], Bd[m, i]
-            for j in range(k):
-                out[m, i, j] = a0 * z[m, 0, j] + a1 * z[m, 1, j] + b * u[m, j]
-    return out
+        H[m, 0], H[m, 1], H[m, 2] = -i1[m] * q * r, i2[m] * p * r, -i3[m] * p * q
+    return J, J_inv, J_r, J_dot, J_r_dot, sigma_dot, sigma_r_dot, g, H

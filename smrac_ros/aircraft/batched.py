@@ -5,15 +5,16 @@ i of ``run_batched(scenarios)`` equals ``run_sampled(scenarios[i])`` in every re
 (a test holds random members with every option to 1e-9; a member flying a saturated limit cycle
 amplifies round-off exponentially and parts from run_sampled at that level). Per step, for all
 members at once:
-the reference sample (one sequence per distinct reference, shared), the law of Eq. (17) with the
-alpha/beta loop, the estimate update (Eqs. 21-25, 32, masks, the hedge, e-mod, normalisation,
-projection box, low-pass filter), and the plant's RK4 through its actuators (delay, lag, rate and
-position limits; the RK4 itself is a compiled loop over the members, ``plant_kernel``). A member that loses control (``sampled.departed``) is frozen there with status
-"diverged" and never touches the others.
+the reference sample (one sequence per distinct reference, shared), the alpha/beta loop's reference
+rates, the members' own law stacked over the member axis (the core's SMRAC, ``core.law.SmracLaw``, or
+one of the class's laws, ``systems.class_laws``: the very implementation ``run_sampled`` flies as a
+batch of one), and the plant's RK4 through its actuators (delay, lag, rate and position limits; the
+RK4 itself is a compiled loop over the members, ``plant_kernel``). A member that loses control
+(``sampled.departed``) is frozen there with status "diverged" and never touches the others.
 
 Members run batched when they share the control period, the run length and the RK4 substeps; a
-member with an option that is not vectorised (the B_hat projection floor, the propagated inverse)
-or a JSBSim plant runs through ``run_sampled`` itself (``run_batched`` says which in ``meta["engine"]``).
+member with the extra pitch terms or a JSBSim plant runs through ``run_sampled`` itself
+(``run_batched`` says which in ``meta["engine"]``).
 """
 
 from __future__ import annotations
@@ -27,11 +28,12 @@ from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.report import PHASES
-from smrac_ros.aircraft.build import AircraftObjects, build, gains, reference_key
-from smrac_ros.aircraft.batch_kernel import (accumulate_step, accumulate_surfaces, actuator_stages, command_terms,
-                                          rls_rows_step, second_order_step)
-from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3, solve_3x3
+from smrac_ros.aircraft.build import AircraftObjects, build, reference_key
+from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces, actuator_stages
+from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3
 from smrac_ros.aircraft import adapters as airframe
+from smrac_ros.core.law import SmracLaw
+from smrac_ros.systems import class_laws
 from smrac_ros.systems import RunRecord, run_sampled
 from smrac_ros.systems.loop import TRACE_PERIOD_S, trace_stride  # noqa: F401  (the traces' period)
 
@@ -41,8 +43,7 @@ STEP_FIELDS = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics"
 def vectorised(sc: Scenario) -> bool:
     """True when every option of ``sc`` has a batched form here (JSBSim's plant and the extra pitch terms
     run member by member)."""
-    return (not sc["controller.b_floor"] and not sc["controller.propagate_inverse"]
-            and sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none")
+    return sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none"
 
 
 def inner_law(sc: Scenario) -> str:
@@ -239,36 +240,7 @@ def _reference_samples(sc: Scenario, o: AircraftObjects, cache: Dict[tuple, obje
     return cache[key]
 
 
-class _Kinematics:
-    """The 3-2-1 Euler kinematics of N attitudes, component by component (no 3x3 matrices formed).
-
-    ``J`` maps body rates to Euler-angle rates (sigma' = J(sigma) omega, ``model.euler_J``).
-    """
-
-    def __init__(self, phi, theta):
-        self.sf, self.cf, self.st, self.ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
-        self.tt = self.st / self.ct
-        self.sec = 1.0 / self.ct
-
-    def J(self, w):
-        """J w for w (N, 3)."""
-        p, q, r = w[:, 0], w[:, 1], w[:, 2]
-        a = q * self.sf + r * self.cf
-        return np.stack([p + a * self.tt, q * self.cf - r * self.sf, a * self.sec], -1)
-
-    def JT(self, w):
-        """J^T w."""
-        a, b, c = w[:, 0], w[:, 1], w[:, 2]
-        return np.stack([a, a * self.sf * self.tt + b * self.cf + c * self.sf * self.sec,
-                         a * self.cf * self.tt - b * self.sf + c * self.cf * self.sec], -1)
-
-
 INCREMENTAL = ("indi", "incremental_smrac")      # the laws on INDI's inner law
-
-
-def _mv(M, v):
-    """Batched matrix-vector product."""
-    return np.einsum("nij,nj->ni", M, v)
 
 
 # A metrics batch drops its departed members once they are this share of it (and it has at least
@@ -349,7 +321,7 @@ class _Batch:
         self.t_c0 = np.cos(col([o.truth.theta0 for o in objs]))
         self.t_sa0, self.t_ca0 = np.sin(self.t_alpha0), np.cos(self.t_alpha0)
         self.coef = coefficient_rows(self.truth)
-        self.nom = {k: col([o.nominal[k] for o in objs]) for k in ("i1", "i2", "i3", "za", "yb")}
+        self.nom = {k: col([o.nominal[k] for o in objs]) for k in ("za", "yb")}     # the alpha/beta loop's
         self.n_alpha0 = col([o.nominal.alpha0 for o in objs])
         self.n_gV = col([o.nominal.g_over_V for o in objs])
         self.n_c0 = np.cos(col([o.nominal.theta0 for o in objs]))
@@ -364,105 +336,28 @@ class _Batch:
         self.delay = np.array([o.plant.actuator.delay_steps for o in objs], dtype=int)
         self.line = np.zeros((self.n, max(1, self.delay.max()) + 1, 3))
         self.surfaces = np.zeros((self.n, 3))
-        # controller
+        # the law: each member's own, stacked over the member axis (SMRAC's, dynamic inversion's, or one of the
+        # class's laws), so the batch steps the very law run_sampled flies
         self.law = inner_law(sc0)
-        smr = [o.controller.estimates for o in objs]      # SMRAC's estimates, or a law's fixed model
-        g = [gains(sc, cache) for sc in self.scenarios]
-        self.u_lo = np.stack([o.nominal.surface_min for o in objs])
-        self.u_hi = np.stack([o.nominal.surface_max for o in objs])
-        self.Am = np.stack([np.diag(x.Am) for x in g])
-        self.lam = col([x.lam for x in g])
-        self.P = np.stack([x.P for x in g])
-        self.G1 = np.stack([np.diag(x.Gamma1) for x in g])
-        self.G2 = np.stack([np.diag(x.Gamma2) for x in g])
-        self.half_nu = col([0.5 * x.nu for x in g])
-        self.dz = np.stack([x.dead_zone for x in g])
-        self.adapt = np.array([x.adapt for x in g])
-        self.hedge = np.array([x.hedge for x in g])
-        self.e_mod = col([x.e_mod for x in g])
-        self.kappa = col([x.normalize for x in g])
-        smrac = self.law == "smrac"
-        if not smrac:                       # the laws on SMRAC's outer loop learn nothing here
-            self.adapt[:] = False
-        self.filter_gain = col([s._filter_gain if smrac else 0.0 for s in smr])
-        # projection boxes as arrays (+-inf where a member has none)
-        inf_box = ((np.full((3, 10), -np.inf), np.full((3, 10), np.inf)), (np.full((3, 3), -np.inf), np.full((3, 3), np.inf)))
-        boxes = [s._box if smrac and s._box is not None else inf_box for s in smr]
-        self.has_box = smrac and any(s._box is not None for s in smr)
-        self.A_lo, self.A_hi = (np.stack([b[0][j] for b in boxes]) for j in (0, 1))
-        self.B_lo, self.B_hi = (np.stack([b[1][j] for b in boxes]) for j in (0, 1))
-        if smrac:
-            self.A_mask, self.B_mask = smr[0].A_mask, smr[0].B_mask
-        self._init_law(objs)
+        ctrls = [o.controller for o in objs]
+        if self.law == "smrac":
+            self.control = SmracLaw.stack([c.estimates.law for c in ctrls])
+        else:
+            self.control = class_laws.stack(ctrls)
+            self.model_inputs = np.array([c.inputs_source == "model" for c in ctrls]) if self.law in INCREMENTAL else None
+            if self.model_inputs is not None and self.model_inputs.any():
+                # controller.indi_surfaces model: the law's own copy of the scenario's actuators, driven by its commands
+                self.m_line, self.m_surfaces, self._k_law = np.zeros_like(self.line), np.zeros((self.n, 3)), 0
         self._init_faults(objs)
-        self.A_hat = np.stack([s.A_hat for s in smr])
-        self.B_hat = np.stack([s.B_hat for s in smr])
-        self.A_0, self.B_0 = self.A_hat.copy(), self.B_hat.copy()
-        self.e_h = np.zeros((self.n, 3))
-        self.u_ad = np.zeros((self.n, 3))
+        self.A_0 = np.stack([c.estimates.A_hat for c in ctrls])
+        self.B_0 = np.stack([c.estimates.B_hat for c in ctrls])
         self.ab_loop = np.array([sc["controller.alpha_beta_loop"] for sc in self.scenarios])
         self.k_alpha = col([sc["controller.k_alpha"] for sc in self.scenarios])
         self.k_beta = col([sc["controller.k_beta"] for sc in self.scenarios])
         self.limit = np.radians(col([sc["scenario.departure_deg"] for sc in self.scenarios]))
         # which options any member uses (the others' terms are skipped for the whole batch)
         self.any_ab_loop = bool(self.ab_loop.any())
-        self.any_filter = bool(self.filter_gain.any())
-        self.any_hedge = smrac and bool(self.hedge.any())
-        self.has_dead_zone = self.dz.any(1)
-        self.any_dead_zone = bool(self.has_dead_zone.any())
-        self.any_normalize = bool(self.kappa.any())
-        self.any_nu = bool(self.half_nu.any())
-        self.any_e_mod = bool(self.e_mod.any())
-        self.all_adapt = bool(self.adapt.all())
-        self.any_adapt = bool(self.adapt.any())
         self.any_lag = bool((self.bw > 0).any())
-        diagonal = np.all(self.P == self.P * np.eye(3), axis=(1, 2))
-        self.P_diag = np.diagonal(self.P, axis1=1, axis2=2).copy() if diagonal.all() else None
-
-    def _init_law(self, objs) -> None:
-        """The state of the INDI or L1 law of every member (``systems.class_laws``), as arrays."""
-        n = self.n
-        self.dead_zone_active = np.zeros(n, dtype=bool)
-        self.projection_active = np.zeros(n, dtype=bool)
-        self.saturated = np.zeros((n, 3), dtype=bool)
-        if self.law in INCREMENTAL:
-            filters = [o.controller._rates for o in objs]        # rates and surfaces share the filter
-            self.f_Ad = np.stack([f.Ad for f in filters])          # (N, 2, 2)
-            self.f_Bd = np.stack([f.Bd for f in filters])          # (N, 2)
-            self.z_rates = np.zeros((n, 2, 3))
-            self.z_surf = np.zeros((n, 2, 3))
-            self.delta_f = None
-            # indi_surfaces "model": the law's own copy of the scenario's actuator, driven by its commands
-            self.model_surfaces = np.array([o.controller.inputs_source == "model" for o in objs])
-            self.any_model_surfaces = bool(self.model_surfaces.any())
-            self.m_line, self.m_surfaces = np.zeros_like(self.line), np.zeros((n, 3))
-            self._k_law = 0
-            self.nu_k = np.zeros((n, 3))
-            self.omega_dot_f = np.zeros((n, 3))
-        if self.law == "incremental_smrac":            # core.composite.FilteredRls, member for member
-            est = [o.controller.rls for o in objs]
-            self.rls_theta = np.stack([e.theta for e in est])           # (N, 3, q)
-            self.rls_P = np.stack([e.P for e in est])                   # (N, 3, q, q)
-            self.rls_mask = est[0].mask                                 # the structure: one for the batch
-            self.rls_forget = np.array([e.forgetting for e in est])
-            self.rls_cap = np.stack([e.trace_cap for e in est])
-            self.rls_Ad = np.stack([e.filter.Ad for e in est])
-            self.rls_Bd = np.stack([e.filter.Bd for e in est])
-            self.rls_z = np.zeros((n, 2, est[0].filter.z.shape[1]))
-            self.rls_warmup = np.array([e.warmup for e in est])
-            self.rls_adapt = np.array([o.controller.estimates.gains.adapt for o in objs])   # controller.adapt
-            self.rls_k = 0
-            self.rls_B_lo = np.stack([o.controller._B_lo for o in objs])
-            self.rls_B_hi = np.stack([o.controller._B_hi for o in objs])
-        elif self.law == "l1":
-            ctrls = [o.controller for o in objs]
-            self.l1_a = np.array([c.a for c in ctrls])
-            self.l1_decay = np.array([c._decay for c in ctrls])
-            self.l1_gain = np.array([c._adapt_gain for c in ctrls])
-            self.l1_eta_decay = np.array([c._eta_decay for c in ctrls])
-            self.l1_command_input = np.array([c.predictor_input == "command" for c in ctrls])
-            self.omega_hat = None
-            self.sigma_hat, self.eta, self.omega_tilde = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
 
     def _init_faults(self, objs) -> None:
         """In-flight faults (``FaultSpec``) as arrays: the step, effectiveness, a stuck surface, the damaged coefficients."""
@@ -492,7 +387,8 @@ class _Batch:
         return np.stack([a_dot, b_dot], -1)
 
     def command(self, x, ref):
-        """u (N, 3) of Eq. (17) as ``SmracController.command`` (plus the signals the update needs)."""
+        """u (N, 3) of every member's law, with the alpha/beta loop's reference rates
+        (``AircraftController.reference_rates``)."""
         sigma = x[:, 0:3]
         sigma_r, omega_r, omega_r_dot = ref[:, 0:3], ref[:, 3:6].copy(), ref[:, 6:9].copy()
         if self.any_ab_loop:
@@ -504,167 +400,33 @@ class _Batch:
             omega_r[:, 2] += on * self.k_beta * e_ab[:, 1]
             omega_r_dot[:, 1] -= on * self.k_alpha * e_ab_dot[:, 0]
             omega_r_dot[:, 2] += on * self.k_beta * e_ab_dot[:, 1]
-        K = _Kinematics(sigma[:, 0], sigma[:, 1])
-        y, nu, H, psi, g = command_terms(x, sigma_r, omega_r, omega_r_dot, self.Am, self.lam, self.nom["i1"],
-                                         self.nom["i2"], self.nom["i3"], self.n_alpha0, self.n_gV, self.n_c0)
-        if self.law in INCREMENTAL:
-            self._H = H
-            u = self._indi_command(x, ref, nu)
-        elif self.law == "l1":
-            u = self._l1_command(x, nu, g, H)
-        else:
-            u = solve_3x3(self.B_hat, psi - _mv(self.A_hat, g))
-        if self.any_filter:
-            u_0 = solve_3x3(self.B_0, psi - _mv(self.A_0, g))
-            fg = self.filter_gain[:, None]
-            self.u_ad_next = np.where(fg > 0, self.u_ad + fg * ((u - u_0) - self.u_ad), 0.0)
-            u = np.where(fg > 0, u_0 + self.u_ad_next, u)
-        clipped = np.minimum(np.maximum(u, self.u_lo), self.u_hi)
-        self.saturated = clipped != u
-        return clipped, K, y, g
+        if self.law == "smrac":
+            return self.control.command(sigma, x[:, 3:6], x[:, 6:8], sigma_r, omega_r, omega_r_dot)
+        # the trim surfaces: where INDI's first increment starts (the reference's u_r)
+        return self.control.command_rows(sigma, x[:, 3:6], x[:, 6:8], sigma_r, omega_r, omega_r_dot, ref[:, 9:12])
 
-    # INDI and L1 (``systems.class_laws.ClassIndi``, ``ClassL1``), member for member
-    def _indi_command(self, x, ref, nu):
-        if self.delta_f is None:                  # the first step: no history; the filters start on it
-            self.omega_dot_f = np.zeros((self.n, 3))
-            delta_f = ref[:, 9:12]
-        else:
-            self.omega_dot_f = self.z_rates[:, 1].copy()
-            delta_f = self.delta_f
-        self.nu_k = nu
-        self._x_seen = x
-        return delta_f + solve_3x3(self.B_hat, nu - self.omega_dot_f)      # INDI: B_hat is B_0, constant
-
-    def _filter(self, z, u, first):
-        if first:
-            z[:, 0], z[:, 1] = u, 0.0
-        return second_order_step(self.f_Ad, self.f_Bd, z, u)
-
-    def _indi_step(self, u, applied, g):
-        first = self.delta_f is None
-        if self.any_model_surfaces:
-            modelled = u if first else self.m_surfaces
-            self.m_surfaces = self._actuator_stages(u, self._k_law, self.m_line, self.m_surfaces)[-1].copy()
-            applied = np.where(self.model_surfaces[:, None], modelled, applied)
-        if self.law == "incremental_smrac":
-            self._rls_step(g, applied)
-        self._k_law += 1
-        self.z_rates = self._filter(self.z_rates, self._x_seen[:, 3:6], first)
-        self.z_surf = self._filter(self.z_surf, applied, first)
-        self.delta_f = self.z_surf[:, 0].copy()
-
-    def _rls_step(self, g, applied):
-        """``FilteredRls.update`` and the B_hat box of ``ClassIncrementalSmrac``, member for member."""
-        signals = np.concatenate([self._x_seen[:, 3:6], g, applied, self._H], 1)
-        if self.rls_k == 0:
-            self.rls_z[:, 0], self.rls_z[:, 1] = signals, 0.0
-        out, rate = self.rls_z[:, 0].copy(), self.rls_z[:, 1].copy()
-        self.rls_z = second_order_step(self.rls_Ad, self.rls_Bd, self.rls_z, signals)
-        self.rls_k += 1
-        learn = (self.rls_k > self.rls_warmup) & self.rls_adapt
-        if learn.any():
-            phi = np.concatenate([out[:, 3:16], np.ones((self.n, 1))], 1)
-            rls_rows_step(self.rls_theta, self.rls_P, self.rls_mask, phi, rate[:, 0:3] - out[:, 16:19],
-                          self.rls_forget, self.rls_cap, learn)
-        self.A_hat = self.rls_theta[:, :, 0:10].copy()
-        rls_B = self.rls_theta[:, :, 10:13]
-        self.B_hat = np.minimum(np.maximum(rls_B, self.rls_B_lo), self.rls_B_hi)
-        self.projection_active = (self.B_hat != rls_B).any(axis=(1, 2))
-
-    def _l1_command(self, x, nu, g, H):
-        omega = x[:, 3:6]
-        if self.omega_hat is None:
-            self.omega_hat = omega.copy()
-        self.omega_tilde = self.omega_hat - omega
-        self.sigma_hat = self.l1_gain[:, None] * self.omega_tilde
-        e = self.l1_eta_decay[:, None]
-        self.eta = e * self.eta + (1.0 - e) * self.sigma_hat
-        self._l1_omega, self._l1_g, self._l1_H = omega.copy(), g, H
-        return solve_3x3(self.B_0, nu - _mv(self.A_0, g) - H - self.eta)
-
-    def _l1_step(self, u, applied):
-        delta = np.where(self.l1_command_input[:, None], u, applied)
-        f = _mv(self.A_0, self._l1_g) + _mv(self.B_0, delta) + self._l1_H + self.sigma_hat
-        d = self.l1_decay[:, None]
-        self.omega_hat = d * self.omega_hat + (1.0 - d) * (self._l1_omega + f / self.l1_a[:, None])
-
-    def law_diagnostics(self):
-        """The law's own columns after the common ten (``diagnostic_labels``)."""
-        if self.law in INCREMENTAL:
-            delta_f = self.delta_f if self.delta_f is not None else np.zeros((self.n, 3))
-            if self.law == "incremental_smrac":
-                return [self.nu_k, self.omega_dot_f, delta_f, self.rls_theta[:, :, -1]]
-            return [self.nu_k, self.omega_dot_f, delta_f]
-        if self.law == "l1":
-            return [self.sigma_hat, self.eta, self.omega_tilde]
-        return []
-
-    def step_estimates(self, u, K, y, g, applied):
-        """One Euler step of the estimates, as ``SmracController.step_estimates`` (INDI: its filters;
-        L1: its predictor).
-
-        An option no member uses is skipped (its term would be zero or the identity for all).
-        """
-        if self.law in INCREMENTAL:
-            return self._indi_step(u, applied, g)
-        if self.law == "l1":
-            return self._l1_step(u, applied)
-        if self.any_filter:
-            self.u_ad = self.u_ad_next
-        if not self.any_adapt:        # dynamic inversion: nothing learned, so only the hedge's state moves
-            self.dead_zone_active = np.zeros(self.n, dtype=bool)
-            self.projection_active = np.zeros(self.n, dtype=bool)
-            if self.any_hedge:
-                self._hedge_step(u, K, applied)
+    def step_estimates(self, u, applied):
+        """One step of every member's law (``step_estimates`` of its per-run form): SMRAC's estimates, INDI's
+        filters, the incremental SMRAC's estimator, L1's predictor."""
+        if self.law == "smrac":
+            self.control.step_estimates(self.dt, u, applied)
             return
-        if self.any_hedge:
-            hedge = self.hedge[:, None]
-            y_t = np.where(hedge, y - self.e_h, y)
-            reg = np.where(hedge, applied, u)
-        else:
-            y_t, reg = y, u
-        if self.any_dead_zone:
-            y_eff = y_t - np.minimum(np.maximum(y_t, -self.dz), self.dz)           # Eq. (32), 0 width = off
-            self.dead_zone_active = self.has_dead_zone & ~y_eff.any(1) & self.adapt
-        else:
-            y_eff = y_t
-            self.dead_zone_active = np.zeros(self.n, dtype=bool)
-        Py = self.P_diag * y_eff if self.P_diag is not None else _mv(self.P, y_eff)
-        z = K.JT(Py)                                                                # J^T P pi(y), Eqs. (21-22)
-        if self.any_normalize:
-            norm = 1.0 + self.kappa * (np.einsum("ni,ni->n", g, g) + np.einsum("ni,ni->n", reg, reg))
-            z = np.where(self.kappa[:, None] > 0, z / norm[:, None], z)
-        A_dot = (self.G1 * z)[:, :, None] * g[:, None, :]
-        B_dot = (self.G2 * z)[:, :, None] * reg[:, None, :]
-        if self.any_nu:                                                             # Eqs. (24-25)
-            A_dot -= self.half_nu[:, None, None] * self.A_hat
-            B_dot -= self.half_nu[:, None, None] * self.B_hat
-        if self.any_e_mod:
-            leak = self.e_mod * np.sqrt(np.einsum("ni,ni->n", y_eff, y_eff))
-            A_dot -= leak[:, None, None] * (self.A_hat - self.A_0)
-            B_dot -= leak[:, None, None] * (self.B_hat - self.B_0)
-        A_dot *= self.A_mask
-        B_dot *= self.B_mask
-        if not self.all_adapt:
-            off = ~self.adapt
-            A_dot[off] = 0.0
-            B_dot[off] = 0.0
-        if self.any_hedge:
-            self._hedge_step(u, K, applied)
-        A_new = self.A_hat + self.dt * A_dot
-        B_new = self.B_hat + self.dt * B_dot
-        self.projection_active = np.zeros(self.n, dtype=bool)
-        if self.has_box:
-            A_b = np.minimum(np.maximum(A_new, self.A_lo), self.A_hi)
-            B_b = np.minimum(np.maximum(B_new, self.B_lo), self.B_hi)
-            self.projection_active = (A_b != A_new).any(axis=(1, 2)) | (B_b != B_new).any(axis=(1, 2))
-            A_new, B_new = A_b, B_b
-        self.A_hat, self.B_hat = A_new, B_new
+        if self.model_inputs is not None and self.model_inputs.any():
+            modelled = u if self._k_law == 0 else self.m_surfaces
+            self.m_surfaces = self._actuator_stages(u, self._k_law, self.m_line, self.m_surfaces)[-1].copy()
+            applied = np.where(self.model_inputs[:, None], modelled, applied)
+            self._k_law += 1
+        self.control.step_rows(u, applied)
 
-    def _hedge_step(self, u, K, applied):
-        """e_h' = A_m e_h + J B_hat (delta - u) for the hedged members (``SmracController.step_estimates``)."""
-        self.e_h = np.where(self.hedge[:, None], self.e_h + self.dt * (self.Am * self.e_h + K.J(_mv(self.B_hat, applied - u))),
-                            self.e_h)
+    def diagnostics(self, V):
+        """The class's diagnostics of every member (y, V, the dead-zone and projection flags, saturation,
+        sigma_min(B_hat)), then the law's own."""
+        c = self.control
+        own = [] if self.law == "smrac" else c.own_signal_rows()
+        dz = c.dead_zone_active if self.law == "smrac" else np.zeros(self.n, dtype=bool)
+        y = c.last[1] if self.law == "smrac" else c.y
+        return np.concatenate([y, V[:, None], dz[:, None].astype(float), c.projection_active[:, None].astype(float),
+                               c.saturated.astype(float), sigma_min_3x3(c.B_hat)[:, None]] + own, 1)
 
     # -- the plant --------------------------------------------------------------------------
     def _forcing(self, u):
@@ -764,8 +526,9 @@ class _Batch:
                 # frozen: its record ends here; the arrays go on with harmless finite values
                 ends[index[out]], departure[index[out]] = k, t
                 self.alive &= ~out
-                self.x[out], self.A_hat[out], self.B_hat[out] = self.x0[out], self.A_0[out], self.B_0[out]
-                self.e_h[out], self.u_ad[out] = 0.0, 0.0
+                self.x[out] = self.x0[out]
+                if self.law == "smrac":
+                    self.control.restart(np.flatnonzero(out), self.A_0[out], self.B_0[out])
                 x = self.x.copy()
                 if (acc is not None and self.n >= COMPACT_MIN_MEMBERS
                         and (~self.alive).sum() >= COMPACT_DEAD_FRACTION * self.n and self.alive.any()):
@@ -775,25 +538,27 @@ class _Batch:
                     rows, m = np.flatnonzero(self.alive), self.n
                     for obj in (self, acc):
                         _keep_rows(obj, rows, m)
+                    if self.law == "smrac":
+                        self.control.keep(rows)
+                    else:
+                        class_laws.keep(self.control, rows)
                     sensors.keep_rows(rows)
                     index, x = index[rows], self.x.copy()
                     ref = self.refs[k]
             if not self.alive.any():
                 break
             x_seen, surfaces_seen = sensors.measure(x, self.surfaces)
-            u, J, y, g = self.command(x_seen, ref)
+            u = self.command(x_seen, ref)
+            law = self.control
             if acc is not None:
-                A_before, B_before = self.A_hat.copy(), self.B_hat.copy()
+                A_before, B_before = law.A_hat.copy(), law.B_hat.copy()
             else:
-                rec.put("A_hat", k, self.A_hat)
-                rec.put("B_hat", k, self.B_hat)
+                rec.put("A_hat", k, law.A_hat)
+                rec.put("B_hat", k, law.B_hat)
             applied = u if k == 0 else surfaces_seen
-            self.step_estimates(u, J, y, g, applied)
-            V = np.einsum("ni,nij,nj->n", y, self.P, y)
-            sigma_min = sigma_min_3x3(self.B_hat)
-            diag = np.concatenate([y, V[:, None], self.dead_zone_active[:, None].astype(float),
-                                   self.projection_active[:, None].astype(float),
-                                   self.saturated.astype(float), sigma_min[:, None]] + self.law_diagnostics(), 1)
+            self.step_estimates(u, applied)
+            y = law.last[1] if self.law == "smrac" else law.y
+            diag = self.diagnostics(np.einsum("ni,nij,nj->n", y, law.P, y))
             if acc is not None:
                 acc.add(self.alive, k, t, x, ref, A_before, B_before, diag)
             else:

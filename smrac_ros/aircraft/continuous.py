@@ -96,11 +96,11 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
         last = smrac.last
         if hedge:
             e_h = z[-3:]
-            A_dot, B_dot = smrac._rates(last.J, last.y - e_h, last.g, delta)
+            A_dot, B_dot = smrac.adaptation_rates(u, delta, e_h)
             # e_h' = A_m e_h + J B_hat (delta - u) (SmracController: hedge)
-            tail.append(smrac._Am.dot(e_h) + last.J.dot(smrac.B_hat.dot(delta - u)))
+            tail.append(smrac.gains.Am.dot(e_h) + last.J.dot(smrac.B_hat.dot(delta - u)))
         else:
-            A_dot, B_dot = smrac._rates(last.J, last.y, last.g, u)
+            A_dot, B_dot = smrac.adaptation_rates(u)
         return np.concatenate([ac.state_derivative(truth, z[:8], delta, d), A_dot.ravel(), B_dot.ravel(), *tail])
 
     limit = np.radians(sc["scenario.departure_deg"])

@@ -28,7 +28,9 @@ from typing import Dict, Optional, Tuple
 import numpy as np
 import yaml
 
+from smrac_ros.aircraft import batch_kernel
 from smrac_ros.core import StructuredModel
+from smrac_ros.core.model import LawTerms, MemberModels
 
 DERIVATIVES = ("lb", "lq", "lr", "lba", "lra", "lp", "i1", "lda", "ldr", "mba", "mbq", "mad", "i2",
                "mde", "za", "yb", "nb", "nr", "np", "npa", "i3", "nq", "nda", "ndr")
@@ -246,9 +248,41 @@ def structure_masks(params: Optional[AircraftParams] = None):
 
 
 def structured_model(params: AircraftParams) -> StructuredModel:
-    """The aircraft as a core :class:`StructuredModel` (analytic J_inv and J_dot)."""
-    return StructuredModel(euler_J, make_regressor(params), make_H(params), J_dot=euler_J_dot,
-                           J_inv=euler_J_inv)
+    """The aircraft as a core :class:`StructuredModel` (analytic J_inv and J_dot), which a batch of
+    airframes evaluates at once (:class:`Airframes`)."""
+    model = StructuredModel(euler_J, make_regressor(params), make_H(params), J_dot=euler_J_dot,
+                            J_inv=euler_J_inv, stack=Airframes.of)
+    model.airframe = params
+    return model
+
+
+class Airframes:
+    """N airframes' structured models over a leading member axis (``StructuredModel.stack``): the law's
+    terms of all members in one compiled pass (``batch_kernel.law_terms``). Airframes with extra pitch
+    terms go member by member (``core.model.MemberModels``)."""
+
+    def __init__(self, params) -> None:
+        self.params = list(params)
+        col = lambda values: np.array(values, dtype=float)      # noqa: E731
+        self._i = [col([P[k] for P in self.params]) for k in ("i1", "i2", "i3")]
+        self._alpha0 = col([P.alpha0 for P in self.params])
+        self._gV = col([P.g_over_V for P in self.params])
+        self._c0 = np.cos(col([P.theta0 for P in self.params]))
+
+    @classmethod
+    def of(cls, models):
+        """The batched form of ``models`` (each ``structured_model``'s)."""
+        params = [m.airframe for m in models]
+        if any(P.pitch_terms for P in params):
+            return MemberModels(models)
+        return cls(params)
+
+    def law_terms(self, sigma, omega, eta, sigma_r, omega_r):
+        return LawTerms(*batch_kernel.law_terms(sigma, omega, eta, sigma_r, omega_r, *self._i, self._alpha0, self._gV, self._c0))
+
+    def keep(self, rows) -> "Airframes":
+        """The airframes of members ``rows`` only."""
+        return Airframes([self.params[i] for i in rows])
 
 
 def alpha_beta_rates(params: AircraftParams, x) -> np.ndarray:

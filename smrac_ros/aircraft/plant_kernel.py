@@ -135,37 +135,6 @@ def sigma_min_3x3(B):
     return out
 
 
-@njit(cache=True, nogil=True)
-def solve_3x3(M, v):
-    """x (N, 3) with M[n] x[n] = v[n]: Gaussian elimination with partial pivoting, per member.
-
-    What ``np.linalg.solve`` does (LAPACK gesv) on each 3x3, without its per-matrix call cost.
-    """
-    n = M.shape[0]
-    out = np.empty((n, 3))
-    A = np.empty((3, 4))
-    for m in range(n):
-        for i in range(3):
-            A[i, 0], A[i, 1], A[i, 2], A[i, 3] = M[m, i, 0], M[m, i, 1], M[m, i, 2], v[m, i]
-        for k in range(3):
-            piv = k
-            for i in range(k + 1, 3):
-                if abs(A[i, k]) > abs(A[piv, k]):
-                    piv = i
-            if piv != k:
-                for j in range(4):
-                    A[k, j], A[piv, j] = A[piv, j], A[k, j]
-            for i in range(k + 1, 3):
-                f = A[i, k] / A[k, k]
-                for j in range(k, 4):
-                    A[i, j] -= f * A[k, j]
-        x2 = A[2, 3] / A[2, 2]
-        x1 = (A[1, 3] - A[1, 2] * x2) / A[1, 1]
-        x0 = (A[0, 3] - A[0, 1] * x1 - A[0, 2] * x2) / A[0, 0]
-        out[m, 0], out[m, 1], out[m, 2] = x0, x1, x2
-    return out
-
-
 @njit(cache=True)
 def sincos_array(x):
     """``_sincos`` over an array (for the test that holds it to libm)."""

@@ -24,40 +24,75 @@ incremental law (``smrac_ros.systems.class_laws.ClassIncrementalSmrac``) for its
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Tuple
 
 import numpy as np
 
+from smrac_ros.core import law_kernels
+
+
+def stack_rows(objects):
+    """A shallow copy of ``objects[0]`` whose member-axis state joins that of all of them, in order: the arrays
+    its class names in ``ROWS`` (the member first), and likewise the objects it names in ``NESTED``."""
+    first = objects[0]
+    out = copy.copy(first)
+    for k in type(first).ROWS:
+        setattr(out, k, np.concatenate([getattr(o, k) for o in objects]))
+    for k in getattr(type(first), "NESTED", ()):
+        setattr(out, k, stack_rows([getattr(o, k) for o in objects]))
+    return out
+
+
+def keep_rows(obj, rows) -> None:
+    """Keep members ``rows`` of ``obj``'s member-axis state (``ROWS``, ``NESTED``) only, in place."""
+    for k in type(obj).ROWS:
+        setattr(obj, k, getattr(obj, k)[rows])
+    for k in getattr(type(obj), "NESTED", ()):
+        keep_rows(getattr(obj, k), rows)
+
 
 class SecondOrderFilter:
-    """omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2) per channel, discretised exactly (zero-order hold).
+    """omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2) per channel, discretised exactly (zero-order hold),
+    for N members at once (one member: the batch of one).
 
     :meth:`update` takes the input held over the coming period and returns (output, its
     derivative) at the start of that period, i.e. the filtered signal and its rate up to the
-    previous sample, as a sampled INDI uses them.
+    previous sample, as a sampled INDI uses them. Its state ``z`` is (N, 2, channels): rows output
+    and derivative; each member starts at rest on its first input (a trimmed start).
     """
+
+    ROWS = ("Ad", "Bd", "z", "started")
 
     def __init__(self, omega_n: float, zeta: float, dt: float, n: int = 3) -> None:
         from scipy.linalg import expm
         A = np.array([[0.0, 1.0], [-omega_n ** 2, -2.0 * zeta * omega_n]])
         B = np.array([[0.0], [omega_n ** 2]])
         M = expm(np.block([[A, B], [np.zeros((1, 3))]]) * dt)
-        self.Ad, self.Bd = M[:2, :2], M[:2, 2]
-        self.z = np.zeros((2, n))           # rows: output, derivative; a column per channel
-        self._started = False
+        self.Ad, self.Bd = M[None, :2, :2].copy(), M[None, :2, 2].copy()
+        self.z = np.zeros((1, 2, n))
+        self.started = np.zeros(1, dtype=bool)
 
     def update(self, u) -> Tuple[np.ndarray, np.ndarray]:
-        u = np.asarray(u, dtype=float)
-        if not self._started:                # start at rest on the first input (a trimmed start)
-            self.z[0], self.z[1] = u, 0.0
-            self._started = True
-        out, rate = self.z[0].copy(), self.z[1].copy()
-        self.z = self.Ad.dot(self.z) + np.outer(self.Bd, u)
+        """One member's update (``u`` of its channels): its (output, derivative) before it."""
+        out, rate = self.update_rows(np.asarray(u, dtype=float)[None])
+        return out[0], rate[0]
+
+    def update_rows(self, u, active=None) -> Tuple[np.ndarray, np.ndarray]:
+        """Every member's update (``u`` (N, channels)); only ``active`` members' when given (N bools)."""
+        fresh = ~self.started if active is None else ~self.started & active
+        if fresh.any():
+            self.z[fresh, 0], self.z[fresh, 1] = u[fresh], 0.0
+            self.started = self.started | fresh
+        out, rate = self.z[:, 0].copy(), self.z[:, 1].copy()
+        z = law_kernels.second_order_step(self.Ad, self.Bd, self.z, u)
+        self.z = z if active is None else np.where(active[:, None, None], z, self.z)
         return out, rate
 
     def peek(self) -> Tuple[np.ndarray, np.ndarray]:
-        return self.z[0].copy(), self.z[1].copy()
+        """One member's (output, derivative) now."""
+        return self.z[0, 0].copy(), self.z[0, 1].copy()
 
 
 def rls_prior(theta_0: np.ndarray, mask: np.ndarray, fraction: float, floor: float, bias_sd: float) -> np.ndarray:
@@ -70,7 +105,8 @@ def rls_prior(theta_0: np.ndarray, mask: np.ndarray, fraction: float, floor: flo
 
 
 class FilteredRls:
-    """Theta_hat = [A_hat, B_hat, d_hat] of the class from filtered measurements (see the module docstring).
+    """Theta_hat = [A_hat, B_hat, d_hat] of the class from filtered measurements (see the module docstring),
+    for N members at once (:meth:`stack`; one member: the batch of one).
 
     Parameters
     ----------
@@ -97,10 +133,13 @@ class FilteredRls:
     Each row's covariance is held to at most ``covariance_cap`` times its initial trace, so that
     forgetting on signals that excite nothing (a steady turn) cannot wind it up; and no update is
     made over the filter's start-up transient (the filters start at rest on the first sample, so
-    omega_dot_f is 0 there while the airplane's is not).
+    omega_dot_f is 0 there while the airplane's is not). The arithmetic is the compiled
+    ``law_kernels.rls_rows_step``.
     """
 
     covariance_cap = 10.0
+    ROWS = ("theta", "mask", "P", "trace_cap", "forgetting", "warmup", "k")
+    NESTED = ("filter",)
 
     def __init__(self, A_0, B_0, A_mask, B_mask, dt: float, filter_bandwidth: float = 40.0,
                  forgetting: float = 0.995, prior_fraction: float = 0.3, prior_floor: float = 0.05,
@@ -111,56 +150,41 @@ class FilteredRls:
         self.n, self.p = A_0.shape
         self.m = B_0.shape[1]
         n = self.n
-        self.theta = np.concatenate([A_0, B_0, np.zeros((n, 1))], 1)            # (n, q)
-        self.mask = np.concatenate([np.asarray(A_mask, bool), np.asarray(B_mask, bool),
-                                    np.ones((n, 1), bool)], 1).astype(float)
-        self.P = rls_prior(self.theta, self.mask, prior_fraction, prior_floor, bias_sd)
-        self.trace_cap = self.covariance_cap * np.einsum("ijj->i", self.P)
-        self.forgetting = float(forgetting)
+        theta = np.concatenate([A_0, B_0, np.zeros((n, 1))], 1)                   # (n, q)
+        mask = np.concatenate([np.asarray(A_mask, bool), np.asarray(B_mask, bool), np.ones((n, 1), bool)],
+                              1).astype(float)
+        P = rls_prior(theta, mask, prior_fraction, prior_floor, bias_sd)
+        self.theta, self.mask, self.P = theta[None], mask[None], P[None]
+        self.trace_cap = self.covariance_cap * np.einsum("ijj->i", P)[None]
+        self.forgetting = np.array([float(forgetting)])
         self.filter = SecondOrderFilter(filter_bandwidth, damping, dt, n=n + self.p + self.m + n)
-        self.warmup = int(math.ceil(4.0 / (damping * filter_bandwidth * dt)))    # ~4 time constants
-        self.k = 0
-        self.residual = np.zeros(n)          # omega_dot_f - H_f - Theta_hat phi before the last update
+        self.warmup = np.array([int(math.ceil(4.0 / (damping * filter_bandwidth * dt)))])    # ~4 time constants
+        self.k = np.zeros(1, dtype=int)
 
     @property
     def A_hat(self) -> np.ndarray:
-        return self.theta[:, :self.p]
+        """A_hat of every member (N, n, p)."""
+        return self.theta[:, :, :self.p]
 
     @property
     def B_hat(self) -> np.ndarray:
-        return self.theta[:, self.p:self.p + self.m]
+        return self.theta[:, :, self.p:self.p + self.m]
 
     @property
     def d_hat(self) -> np.ndarray:
-        return self.theta[:, -1]
+        return self.theta[:, :, -1]
 
-    def update(self, omega, g, H, u) -> None:
-        """One sample: the measured rates, g and H at them, and the actuators' positions (held over the period)."""
+    def update(self, omega, g, H, u, active=None) -> None:
+        """One sample of every member (``active`` ones only, when given): the measured rates, g and H at them,
+        and the actuators' positions (held over the period), each (N, ...)."""
         n, p, m = self.n, self.p, self.m
-        out, rate = self.filter.update(np.concatenate([omega, g, u, H]))
-        self.k += 1
-        if self.k <= self.warmup:
+        out, rate = self.filter.update_rows(np.concatenate([omega, g, u, H], 1), active)
+        self.k = self.k + (1 if active is None else active)
+        learn = self.k > self.warmup
+        if active is not None:
+            learn &= active
+        if not learn.any():
             return
-        phi = np.concatenate([out[n:n + p + m], [1.0]])
-        target = rate[:n] - out[n + p + m:]
-        self.theta, self.P, self.residual = rls_step(self.theta, self.P, self.mask, phi, target,
-                                                     self.forgetting, self.trace_cap)
-
-
-def rls_step(theta, P, mask, phi, target, forgetting, trace_cap):
-    """One recursive-least-squares step of every row (leading axes broadcast: (n, q) or (N, n, q)).
-
-    Row i regresses ``target[i]`` on ``phi * mask[i]``; ``forgetting`` and ``trace_cap`` broadcast to
-    the rows' shape. Returns (theta, P, residual before the step).
-    """
-    phi_i = mask * phi[..., None, :]                                      # (..., n, q)
-    P_phi = np.einsum("...ij,...j->...i", P, phi_i)
-    residual = target - np.einsum("...j,...j->...", theta, phi_i)
-    lam = np.broadcast_to(forgetting, residual.shape)                   # a factor per row
-    gain = P_phi / (lam + np.einsum("...j,...j->...", phi_i, P_phi))[..., None]
-    theta = theta + gain * residual[..., None]
-    P = (P - gain[..., :, None] * P_phi[..., None, :]) / lam[..., None, None]
-    P = 0.5 * (P + np.swapaxes(P, -1, -2))                                # keep it symmetric under round-off
-    trace = np.einsum("...jj->...", P)
-    P = P * np.minimum(1.0, trace_cap / trace)[..., None, None]
-    return theta, P, residual
+        phi = np.concatenate([out[:, n:n + p + m], np.ones((len(out), 1))], 1)
+        target = rate[:, :n] - out[:, n + p + m:]
+        law_kernels.rls_rows_step(self.theta, self.P, self.mask, phi, target, self.forgetting, self.trace_cap, learn)

@@ -8,9 +8,10 @@ import math
 
 import numpy as np
 
-from smrac_ros.core.adaptive import BHatProjection, dead_zone_function
+from smrac_ros.core.adaptive import BHatProjection
 from smrac_ros.core.gains import SmracGains
-from smrac_ros.core.model import StructuredModel
+from smrac_ros.core import law_kernels
+from smrac_ros.core.model import StructuredModel, stack_models
 
 
 class ErrorSignals:
@@ -228,7 +229,6 @@ class SmracController:
             raise ValueError(f"gains: expected SmracGains, got {type(gains).__name__}")
         n = gains.n
         self.model = model
-        self.gains = gains
         A_hat = np.array(A_hat, dtype=float)
         B_hat = np.array(B_hat, dtype=float)
         if A_hat.ndim != 2 or A_hat.shape[0] != n:
@@ -247,13 +247,10 @@ class SmracController:
         self.u_max = None if u_max is None else self._limit("u_max", u_max, n)
         if self.u_min is not None and self.u_max is not None and np.any(self.u_min >= self.u_max):
             raise ValueError(f"u_min/u_max: need u_min < u_max, got {self.u_min.tolist()} / {self.u_max.tolist()}")
-        self.A_hat = A_hat
-        self.B_hat = B_hat
-        self.A_0, self.B_0 = A_hat.copy(), B_hat.copy()
-        self._box = None
+        box = None
         if gains.box_fraction is not None:
             f = gains.box_fraction
-            half = [f * np.abs(self.A_0), f * np.abs(self.B_0)]
+            half = [f * np.abs(A_hat), f * np.abs(B_hat)]
             for j, (name, floor) in enumerate((("A_box_halfwidth", A_box_halfwidth), ("B_box_halfwidth", B_box_halfwidth))):
                 if floor is None:
                     continue
@@ -262,35 +259,99 @@ class SmracController:
                 if floor.shape != shape or not np.all(floor >= 0):
                     raise ValueError(f"{name}: expected {shape} non-negative numbers, got {floor.tolist()}")
                 half[j] = np.maximum(half[j], floor)
-            self._box = [(M - h, M + h) for M, h in zip((self.A_0, self.B_0), half)]
-        self._filter_gain = 0.0
+            box = [(M - h, M + h) for M, h in zip((A_hat, B_hat), half)]
+        filter_gain = 0.0
         if gains.filter_bandwidth > 0:
             if sample_time is None or not float(sample_time) > 0:
                 raise ValueError(f"sample_time: the low-pass filter (filter_bandwidth {gains.filter_bandwidth}) "
                                  f"needs the control period > 0, got {sample_time!r}")
-            self._filter_gain = 1.0 - math.exp(-gains.filter_bandwidth * float(sample_time))
-        self._u_ad = np.zeros(n)          # filtered adaptive part of the command (committed per step)
-        self._u_ad_next = self._u_ad
-        self.e_h = np.zeros(n)            # hedge state (error caused by the actuator shortfall)
-        self.M = np.linalg.inv(B_hat) if gains.propagate_inverse else None
-        self.projection = (BHatProjection(B_hat.copy(), gains.b_floor, gains.Gamma2, self.B_mask)
-                           if gains.b_floor is not None else None)
-        self.P = gains.P
-        self._lam = float(gains.lam)
-        self._Am = gains.Am
-        self._n3 = n == 3
-        self._limited = self.u_min is not None or self.u_max is not None
-        self._u_lo = self.u_min if self.u_min is not None else np.full(n, -np.inf)
-        self._u_hi = self.u_max if self.u_max is not None else np.full(n, np.inf)
-        # Constants of the adaptive law, looked up on every step
-        self._half_nu = 0.5 * gains.nu
-        self._use_dead_zone = bool(np.any(gains.dead_zone > 0))
-        self.last: Optional[_LawSignals] = None
-        self._last_inputs = None
-        self.saturated = np.zeros(n, dtype=bool)
-        self.projection_active = False
-        self.dead_zone_active = False
+            filter_gain = 1.0 - math.exp(-gains.filter_bandwidth * float(sample_time))
+        lo = self.u_min if self.u_min is not None else np.full(n, -np.inf)
+        hi = self.u_max if self.u_max is not None else np.full(n, np.inf)
+        self.law = SmracLaw.of_member(model, gains, A_hat, B_hat, self.A_mask, self.B_mask, lo, hi, box, filter_gain)
         self._shapes_checked = False
+
+    # -- the member's state: row 0 of its batch of one -------------------------------------
+    @property
+    def gains(self) -> SmracGains:
+        return self.law.gains[0]
+
+    @property
+    def A_hat(self) -> np.ndarray:
+        return self.law.A_hat[0]
+
+    @A_hat.setter
+    def A_hat(self, value) -> None:
+        self.law.A_hat[0] = value
+
+    @property
+    def B_hat(self) -> np.ndarray:
+        return self.law.B_hat[0]
+
+    @B_hat.setter
+    def B_hat(self, value) -> None:
+        self.law.B_hat[0] = value
+        if self.law.use_M[0]:
+            self.law.M[0] = np.linalg.inv(self.law.B_hat[0])
+
+    @property
+    def A_0(self) -> np.ndarray:
+        return self.law.A_0[0]
+
+    @property
+    def B_0(self) -> np.ndarray:
+        return self.law.B_0[0]
+
+    @property
+    def M(self) -> Optional[np.ndarray]:
+        """B_hat^-1 as propagated (``gains.propagate_inverse``), else None."""
+        return self.law.M[0] if self.law.use_M[0] else None
+
+    @property
+    def e_h(self) -> np.ndarray:
+        return self.law.e_h[0]
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.law.P[0]
+
+    @property
+    def projection(self):
+        return self.law.projections[0]
+
+    @property
+    def saturated(self) -> np.ndarray:
+        return self.law.saturated[0]
+
+    @property
+    def projection_active(self) -> bool:
+        return bool(self.law.projection_active[0])
+
+    @property
+    def dead_zone_active(self) -> bool:
+        return bool(self.law.dead_zone_active[0])
+
+    @property
+    def last(self) -> Optional[_LawSignals]:
+        """J(sigma), y and g of the last :meth:`command`."""
+        last = self.law.last
+        return None if last is None else _LawSignals(last[0].J[0], last[1][0], last[0].g[0])
+
+    @property
+    def input_limits(self):
+        """(lo, hi) of the command (-inf / inf where unlimited)."""
+        return self.law.lo[0], self.law.hi[0]
+
+    @property
+    def box(self):
+        """((A_lo, A_hi), (B_lo, B_hi)) of ``gains.box_fraction``, or None."""
+        L = self.law
+        return ((L.A_lo[0], L.A_hi[0]), (L.B_lo[0], L.B_hi[0])) if L.has_box[0] else None
+
+    @property
+    def filter_gain(self) -> float:
+        """1 - e^(-w T) of ``gains.filter_bandwidth`` (0: no filter)."""
+        return float(self.law.filter_gain[0])
 
     # -- changes while running ------------------------------------------------------------
     RETUNABLE = ("adapt", "nu", "dead_zone", "Gamma1", "Gamma2")
@@ -308,23 +369,19 @@ class SmracController:
         new = self.gains.replaced(**changes)
         self._mask("A_mask", self.A_mask, self.A_hat.shape, new.Gamma1)
         self._mask("B_mask", self.B_mask, self.B_hat.shape, new.Gamma2)
-        self.gains = new
-        self._half_nu = 0.5 * new.nu
-        self._use_dead_zone = bool(np.any(new.dead_zone > 0))
-        if self.projection is not None:
-            self.projection.Gamma2 = new.Gamma2
+        self.law.set_gains(0, new)
 
     def limit_inputs(self, u_min, u_max) -> None:
         """Narrow the input limits to ``u_min``, ``u_max`` (n each, inf = none) where they are tighter
         (the scenario's actuators, which the law is told of)."""
-        n = len(self._u_lo)
-        lo = np.maximum(self._u_lo, np.asarray(u_min, dtype=float).reshape(n))
-        hi = np.minimum(self._u_hi, np.asarray(u_max, dtype=float).reshape(n))
+        L = self.law
+        n = L.lo.shape[1]
+        lo = np.maximum(L.lo[0], np.asarray(u_min, dtype=float).reshape(n))
+        hi = np.minimum(L.hi[0], np.asarray(u_max, dtype=float).reshape(n))
         if np.any(lo >= hi):
             raise ValueError(f"u_min/u_max: need u_min < u_max, got {lo.tolist()} / {hi.tolist()}")
-        self._u_lo, self._u_hi = lo, hi
-        self.u_min, self.u_max = lo, hi
-        self._limited = bool(np.any(np.isfinite(lo)) or np.any(np.isfinite(hi)))
+        L.lo[0], L.hi[0] = lo, hi
+        self.u_min, self.u_max = lo.copy(), hi.copy()
 
     def reset_estimates(self, A_hat, B_hat) -> None:
         """Restart the adaptation from ``A_hat``, ``B_hat`` (hedge and filter states cleared)."""
@@ -334,11 +391,7 @@ class SmracController:
                              f"got {A_hat.shape}, {B_hat.shape}")
         if not (np.all(np.isfinite(A_hat)) and np.all(np.isfinite(B_hat))) or np.linalg.matrix_rank(B_hat) < B_hat.shape[0]:
             raise ValueError("A_hat, B_hat: must be finite, and B_hat invertible")
-        self.A_hat, self.B_hat = A_hat, B_hat
-        if self.M is not None:
-            self.M = np.linalg.inv(B_hat)
-        self.e_h = np.zeros_like(self.e_h)
-        self._u_ad = self._u_ad_next = np.zeros_like(self._u_ad)
+        self.law.restart(np.array([0]), A_hat[None], B_hat[None])
 
     # -- construction helpers -------------------------------------------------------------
     @staticmethod
@@ -393,81 +446,20 @@ class SmracController:
             sigma_r'' = J_r omega_r' + J_r' omega_r.
 
         :func:`error_signals` keeps the term-by-term form (all of s, x, y, s~, s~', phi, psi);
-        the tests hold the two to 1e-10. ``self.last`` keeps J, y and g for the adaptive law;
-        :meth:`signals` gives the full set on demand.
+        the tests hold the two to 1e-10. This member is the batch of one of :class:`SmracLaw`.
         """
         if not self._shapes_checked:
             self._check_shapes(self.signals(sigma, omega, eta, sigma_r, omega_r, omega_r_dot))
-        # ndarray.dot, not @: about half the per-call overhead on 3-vectors (the cost that dominates here)
-        m = self.model
-        J, y, nu = desired_acceleration(m, self._Am, self._lam, sigma, omega, sigma_r, omega_r, omega_r_dot)
-        psi = nu - m.H(sigma, omega, eta)                                # Eqs. (8), (13)
-        g = m.g(sigma, omega, eta)
-        u = self._solve(psi - self.A_hat.dot(g))
-        if self._filter_gain:
-            u_0 = self._solve(psi - self.A_0.dot(g), self.B_0)
-            self._u_ad_next = self._u_ad + self._filter_gain * ((u - u_0) - self._u_ad)
-            u = u_0 + self._u_ad_next
+        u = self.law.command(sigma[None], omega[None], None if eta is None else eta[None], sigma_r[None],
+                             omega_r[None], omega_r_dot[None])[0]
         if not np.isfinite(u.sum()):
             self._diagnose(sigma=sigma, omega=omega, eta=eta, sigma_r=sigma_r, omega_r=omega_r,
                            omega_r_dot=omega_r_dot)
-        if self._limited:
-            u_clipped = np.minimum(np.maximum(u, self._u_lo), self._u_hi)
-            self.saturated = u_clipped != u
-            u = u_clipped
-        self.last = _LawSignals(J, y, g)
-        # estimate_rates with these very arrays reuses J, y and g (the usual call pattern)
-        self._last_inputs = (sigma, omega, eta, sigma_r, omega_r)
         return u
 
-    def _solve(self, rhs, B=None):
-        """B_hat^-1 rhs (or B^-1 rhs)."""
-        if B is None:
-            if self.M is not None:
-                return self.M.dot(rhs)
-            B = self.B_hat
-        if self._n3:
-            return _solve3(B, rhs)
-        return np.linalg.solve(B, rhs)
-
-    def _rates(self, J, y, g, u):
-        """Eqs. (21)-(22) with fixed-nu leakage (24)-(25), the dead zone (32) and the options.
-
-        ``y`` is the error the law adapts on (y, or y~ = y - e_h with ``hedge``) and ``u`` the
-        regressor (the applied command, or the actuator positions with ``hedge``).
-        """
-        gains = self.gains
-        if not gains.adapt:
-            self.dead_zone_active = False
-            n = gains.n
-            return np.zeros((n, self.p)), np.zeros((n, n))
-        if self._use_dead_zone:
-            y_eff = dead_zone_function(y, gains.dead_zone)
-            self.dead_zone_active = not y_eff.any()
-        else:
-            y_eff = y
-        z = self.P.dot(y_eff).dot(J)                            # J^T P pi(y)
-        if gains.normalize:
-            z = z / (1.0 + gains.normalize * (g.dot(g) + u.dot(u)))
-        A_dot = gains.Gamma1.dot(z)[:, None] * g                # Eq. (21): Gamma1 J^T P y g^T
-        B_dot = gains.Gamma2.dot(z)[:, None] * u                # Eq. (22): Gamma2 J^T P y u^T
-        if self._half_nu:
-            A_dot -= self._half_nu * self.A_hat
-            B_dot -= self._half_nu * self.B_hat
-        if gains.e_mod:
-            leak = gains.e_mod * math.sqrt(y_eff.dot(y_eff))
-            A_dot -= leak * (self.A_hat - self.A_0)
-            B_dot -= leak * (self.B_hat - self.B_0)
-        if self.A_mask is not None:
-            A_dot *= self.A_mask
-        if self.B_mask is not None:
-            B_dot *= self.B_mask
-        if self.projection is not None:
-            B_dot, self.projection_active = self.projection.project_rate(self.B_hat, B_dot)
-        return A_dot, B_dot
-
     def estimate_rates(self, sigma, omega, eta, sigma_r, omega_r, u):
-        """Time derivatives of A_hat and B_hat (Eqs. 21-22, 24-25, 32, projection).
+        """Time derivatives of A_hat and B_hat (Eqs. 21-22, 24-25, 32, projection) at the last
+        :meth:`command`'s signals (the arguments name the instant; they are those of that call).
 
         Parameters
         ----------
@@ -479,14 +471,20 @@ class SmracController:
         -------
         (A_hat_dot, B_hat_dot) : ndarray (n, p), ndarray (n, n)
         """
-        u = np.asarray(u, dtype=float)
-        last = self._last_inputs
-        if (last is not None and last[0] is sigma and last[1] is omega and last[2] is eta
-                and last[3] is sigma_r and last[4] is omega_r):
-            return self._rates(self.last.J, self.last.y, self.last.g, u)
-        J = self.model.J(sigma)
-        y = J @ omega - self.model.J(sigma_r) @ omega_r + self.gains.lam * (sigma - sigma_r)
-        return self._rates(J, y, self.model.g(sigma, omega, eta), u)
+        return self.adaptation_rates(u)
+
+    def adaptation_rates(self, u, applied=None, e_h=None):
+        """(A_dot, B_dot) at the last :meth:`command`'s signals for the command ``u``; with ``gains.hedge``
+        on the hedge state ``e_h`` (default: the law's own) and the regressor ``applied`` (a
+        continuous-time integration carries its own e_h)."""
+        if self.law.last is None:
+            raise RuntimeError("estimate_rates: call command() first")
+        u = np.asarray(u, dtype=float)[None]
+        applied = u if applied is None else np.asarray(applied, dtype=float)[None]
+        if e_h is not None:
+            self.law.e_h[0] = e_h
+        A_dot, B_dot, _ = self.law.rates(u, applied)
+        return A_dot[0], B_dot[0]
 
     def step_estimates(self, dt: float, u, applied=None) -> None:
         """Advance the estimates (and the filter and hedge states) by one forward-Euler step.
@@ -503,40 +501,12 @@ class SmracController:
         applied : array_like (n,), optional
             The actuator positions at this instant (measured): needed by ``gains.hedge``.
         """
-        if self.last is None:
+        if self.law.last is None:
             raise RuntimeError("step_estimates: call command() first")
-        sig = self.last
-        u = np.asarray(u, dtype=float)
-        self._u_ad = self._u_ad_next
-        self.projection_active = False             # set again below by whichever projection acts
-        if self.gains.hedge:
-            if applied is None:
-                raise ValueError("applied: the hedged law (gains.hedge) needs the actuator positions")
-            applied = np.asarray(applied, dtype=float)
-            A_dot, B_dot = self._rates(sig.J, sig.y - self.e_h, sig.g, applied)
-            # e_h' = A_m e_h + J B_hat (delta - u): the error the actuator shortfall causes
-            self.e_h = self.e_h + dt * (self._Am.dot(self.e_h) + sig.J.dot(self.B_hat.dot(applied - u)))
-        else:
-            A_dot, B_dot = self._rates(sig.J, sig.y, sig.g, u)
-        A_new = self.A_hat + dt * A_dot
-        B_new = self.B_hat + dt * B_dot
-        boxed = False
-        if self._box is not None:
-            (A_lo, A_hi), (B_lo, B_hi) = self._box
-            A_box, B_box = np.minimum(np.maximum(A_new, A_lo), A_hi), np.minimum(np.maximum(B_new, B_lo), B_hi)
-            boxed = bool(np.any(A_box != A_new) or np.any(B_box != B_new))
-            self.projection_active = self.projection_active or boxed
-            A_new, B_new = A_box, B_box
-        self.A_hat = A_new
-        if self.projection is not None:
-            B_new, pulled = self.projection.pull_back(B_new)
-            self.projection_active = self.projection_active or pulled
-        else:
-            pulled = False
-        if self.M is not None:
-            # (d/dt) B_hat^-1 = -M (d/dt B_hat) M (text after Eq. 22); re-sync after a pull-back.
-            self.M = np.linalg.inv(B_new) if pulled or boxed else self.M - dt * (self.M @ B_dot @ self.M)
-        self.B_hat = B_new
+        if self.law.hedge[0] and applied is None:
+            raise ValueError("applied: the hedged law (gains.hedge) needs the actuator positions")
+        u = np.asarray(u, dtype=float)[None]
+        self.law.step_estimates(dt, u, None if applied is None else np.asarray(applied, dtype=float)[None])
 
     def lyapunov(self, y, A, B) -> float:
         """V of Eq. (19) for the true parameters ``A``, ``B``."""
@@ -549,6 +519,157 @@ class SmracController:
 
     def min_singular_value_B_hat(self) -> float:
         """Smallest singular value of the current B_hat."""
-        if self.B_hat.shape == (3, 3):
-            return _sigma_min3(self.B_hat)
-        return float(np.linalg.svd(self.B_hat, compute_uv=False)[-1])
+        return sigma_min(self.B_hat)
+
+
+def sigma_min(B: np.ndarray) -> float:
+    """Smallest singular value of ``B`` (the closed form for 3 x 3)."""
+    if B.shape == (3, 3):
+        return _sigma_min3(B)
+    return float(np.linalg.svd(B, compute_uv=False)[-1])
+
+
+class SmracLaw:
+    """The SMRAC law of N members at once, over a leading member axis (Eqs. 5-25, 32 and the options of
+    :class:`SmracController`).
+
+    Every state and gain is an array whose first axis is the member: A_hat (N, n, p), B_hat (N, n, n), the
+    hedge state e_h and the filter state (N, n), A_m, P and the Gammas (N, n, n), and so on; a member
+    without an option carries its neutral value (no box: +-inf; no mask: ones). The arithmetic is the
+    compiled :mod:`smrac_ros.core.law_kernels`; the user's callables come in through the batched model
+    (``smrac_ros.core.model.stack_models``). :class:`SmracController` is one member, the batch of one;
+    :meth:`stack` joins members into one batch (a campaign's).
+    """
+
+    # the member-axis arrays (stack and keep go through these)
+    ROWS = ("A_hat", "B_hat", "A_0", "B_0", "A_mask", "B_mask", "e_h", "u_ad", "u_ad_next", "M", "use_M",
+            "Am", "lam", "P", "Gamma1", "Gamma2", "half_nu", "dead_zone", "use_dead_zone", "adapt", "hedge", "e_mod",
+            "kappa", "filter_gain", "has_box", "A_lo", "A_hi", "B_lo", "B_hi", "lo", "hi", "saturated",
+            "projection_active", "dead_zone_active")
+
+    def __init__(self, members, gains, projections, arrays) -> None:
+        self.members = list(members)              # each member's StructuredModel
+        self.model = stack_models(self.members)
+        self.gains = list(gains)
+        self.projections = list(projections)
+        self.any_projection = any(p is not None for p in self.projections)
+        for k in self.ROWS:
+            setattr(self, k, arrays[k])
+        self.last = None                           # (LawTerms, y) of the last command
+
+    @property
+    def n_members(self) -> int:
+        return self.A_hat.shape[0]
+
+    @classmethod
+    def of_member(cls, model, gains: SmracGains, A_hat, B_hat, A_mask, B_mask, lo, hi, box, filter_gain) -> "SmracLaw":
+        """The batch of one member (validated by :class:`SmracController`)."""
+        n, p = A_hat.shape
+        inf = ((np.full((n, p), -np.inf), np.full((n, p), np.inf)), (np.full((n, n), -np.inf), np.full((n, n), np.inf)))
+        (A_lo, A_hi), (B_lo, B_hi) = box if box is not None else inf
+        arrays = dict(A_hat=A_hat, B_hat=B_hat, A_0=A_hat.copy(), B_0=B_hat.copy(),
+                      A_mask=np.ones((n, p)) if A_mask is None else A_mask,
+                      B_mask=np.ones((n, n)) if B_mask is None else B_mask,
+                      e_h=np.zeros(n), u_ad=np.zeros(n), u_ad_next=np.zeros(n),
+                      M=np.linalg.inv(B_hat) if gains.propagate_inverse else np.zeros((n, n)),
+                      use_M=np.array(gains.propagate_inverse), filter_gain=np.array(float(filter_gain)),
+                      has_box=np.array(box is not None), A_lo=A_lo, A_hi=A_hi, B_lo=B_lo, B_hi=B_hi,
+                      lo=np.array(lo, dtype=float), hi=np.array(hi, dtype=float), saturated=np.zeros(n, dtype=bool),
+                      projection_active=np.array(False), dead_zone_active=np.array(False), **_gain_rows(gains))
+        projection = (BHatProjection(B_hat.copy(), gains.b_floor, gains.Gamma2, B_mask)
+                      if gains.b_floor is not None else None)
+        return cls([model], [gains], [projection], {k: np.asarray(v)[None].copy() for k, v in arrays.items()})
+
+    @classmethod
+    def stack(cls, laws) -> "SmracLaw":
+        """One batch of the members of ``laws`` (each a batch, usually of one), in order: their state as it is."""
+        laws = list(laws)
+        return cls([m for L in laws for m in L.members], [g for L in laws for g in L.gains],
+                   [p for L in laws for p in L.projections],
+                   {k: np.concatenate([getattr(L, k) for L in laws]) for k in cls.ROWS})
+
+    def keep(self, rows) -> None:
+        """Keep members ``rows`` only (a campaign's batch drops its departed members)."""
+        rows = np.asarray(rows)
+        for k in self.ROWS:
+            setattr(self, k, getattr(self, k)[rows])
+        self.members = [self.members[i] for i in rows]
+        self.model = self.model.keep(rows)
+        self.gains = [self.gains[i] for i in rows]
+        self.projections = [self.projections[i] for i in rows]
+        if self.last is not None:
+            self.last = None
+
+    def set_gains(self, row: int, gains: SmracGains) -> None:
+        """Member ``row`` flies ``gains`` from now on (its estimates and states kept; ``SmracController.retune``)."""
+        for k, v in _gain_rows(gains).items():
+            getattr(self, k)[row] = v
+        self.gains[row] = gains
+        if self.projections[row] is not None:
+            self.projections[row].Gamma2 = gains.Gamma2
+
+    def restart(self, rows, A_hat, B_hat) -> None:
+        """Members ``rows`` start again from ``A_hat``, ``B_hat`` (N_rows, ...): hedge and filter states cleared."""
+        self.A_hat[rows], self.B_hat[rows] = A_hat, B_hat
+        for r in np.atleast_1d(rows):
+            if self.use_M[r]:
+                self.M[r] = np.linalg.inv(self.B_hat[r])
+        self.e_h[rows] = 0.0
+        self.u_ad[rows] = self.u_ad_next[rows] = 0.0
+
+    def command(self, sigma, omega, eta, sigma_r, omega_r, omega_r_dot) -> np.ndarray:
+        """u (N, n) of Eq. (17) for every member (each argument (N, ...); ``eta`` may be None)."""
+        T = self.model.law_terms(sigma, omega, eta, sigma_r, omega_r)
+        u, y, self.u_ad_next, self.saturated = law_kernels.command(
+            T.J_inv, T.J_r, T.J_dot, T.J_r_dot, T.sigma_dot, T.sigma_r_dot, sigma - sigma_r, omega, omega_r,
+            omega_r_dot, T.H, T.g, self.Am, self.lam, self.A_hat, self.B_hat, self.A_0, self.B_0, self.M, self.use_M,
+            self.filter_gain, self.u_ad, self.lo, self.hi)
+        self.last = (T, y)
+        return u
+
+    def rates(self, u, applied):
+        """(A_dot, B_dot, dead_zone_active) of Eqs. (21)-(25), (32) at the last command's signals (no projection)."""
+        T, y = self.last
+        return law_kernels.rates(T.J, y, self.e_h, T.g, u, applied, self.A_hat, self.B_hat, self.A_0, self.B_0,
+                                 self.P, self.Gamma1, self.Gamma2, self.half_nu, self.dead_zone, self.use_dead_zone,
+                                 self.adapt, self.e_mod, self.kappa, self.A_mask, self.B_mask, self.hedge)
+
+    def step_estimates(self, dt: float, u, applied=None) -> None:
+        """One forward-Euler step of every member's estimates, hedge and filter states (``SmracController``)."""
+        T = self.last[0]
+        applied = u if applied is None else applied
+        self.u_ad = self.u_ad_next
+        A_dot, B_dot, self.dead_zone_active = self.rates(u, applied)
+        projected = np.zeros(self.n_members, dtype=bool)
+        if self.any_projection:
+            for r, proj in enumerate(self.projections):
+                if proj is not None and self.adapt[r]:
+                    B_dot[r], projected[r] = proj.project_rate(self.B_hat[r], B_dot[r])
+        if self.hedge.any():
+            self.e_h = law_kernels.hedge_step(self.e_h, self.Am, T.J, self.B_hat, u, applied, self.hedge, dt)
+        A_new, B_new, boxed = law_kernels.euler_box(self.A_hat, self.B_hat, A_dot, B_dot, dt, self.has_box,
+                                                    self.A_lo, self.A_hi, self.B_lo, self.B_hi)
+        pulled = np.zeros_like(projected)
+        if self.any_projection:
+            for r, proj in enumerate(self.projections):
+                if proj is not None:
+                    B_new[r], pulled[r] = proj.pull_back(B_new[r])
+        if self.use_M.any():
+            # (d/dt) B_hat^-1 = -M (d/dt B_hat) M (text after Eq. 22); re-sync after a pull-back or the box.
+            for r in np.flatnonzero(self.use_M):
+                self.M[r] = (np.linalg.inv(B_new[r]) if pulled[r] or boxed[r]
+                             else self.M[r] - dt * (self.M[r] @ B_dot[r] @ self.M[r]))
+        self.projection_active = projected | boxed | pulled
+        self.A_hat, self.B_hat = A_new, B_new
+
+    def sigma_min_B_hat(self) -> np.ndarray:
+        """sigma_min(B_hat) of every member (N,)."""
+        return np.array([sigma_min(B) for B in self.B_hat])
+
+
+def _gain_rows(gains: SmracGains) -> dict:
+    """One member's gains as the law's per-member entries."""
+    return dict(Am=gains.Am, lam=np.array(float(gains.lam)), P=gains.P, Gamma1=gains.Gamma1, Gamma2=gains.Gamma2,
+                half_nu=np.array(0.5 * gains.nu), dead_zone=gains.dead_zone,
+                use_dead_zone=np.array(bool(np.any(gains.dead_zone > 0))), adapt=np.array(gains.adapt),
+                hedge=np.array(gains.hedge), e_mod=np.array(gains.e_mod), kappa=np.array(gains.normalize))

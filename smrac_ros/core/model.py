@@ -38,6 +38,10 @@ class StructuredModel:
         accurate for smooth J of order one).
     J_inv : callable, optional
         ``J_inv(sigma) -> (n, n)``; an analytic inverse saves a matrix inversion per step.
+    stack : callable, optional
+        ``stack(models) -> batched model``: the system's vectorised form of N members' models (an
+        object with ``law_terms`` and ``keep`` over a leading member axis, as :class:`MemberModels`),
+        which a batch of members takes instead of evaluating them one by one.
     """
 
     def __init__(
@@ -47,6 +51,7 @@ class StructuredModel:
         H: ArrayFn,
         J_dot: Optional[ArrayFn] = None,
         J_inv: Optional[ArrayFn] = None,
+        stack: Optional[Callable] = None,
     ) -> None:
         for name, fn in (("J", J), ("g", g), ("H", H)):
             if not callable(fn):
@@ -59,6 +64,7 @@ class StructuredModel:
         self.H = H
         self._J_dot = J_dot
         self._J_inv = J_inv
+        self.stack = stack
 
     def J_dot(self, sigma: np.ndarray, sigma_dot: np.ndarray) -> np.ndarray:
         """Time derivative of J(sigma) along ``sigma_dot``, (n, n)."""
@@ -81,7 +87,62 @@ class StructuredModel:
             return self._J_inv(sigma)
         return np.linalg.inv(self.J(sigma))
 
+    def law_terms(self, sigma, omega, eta, sigma_r, omega_r):
+        """What the law takes of the callables for one member (1-D arrays): ``LawTerms`` of one row."""
+        J, J_r = self.J(sigma), self.J(sigma_r)
+        sigma_dot, sigma_r_dot = J.dot(omega), J_r.dot(omega_r)
+        return LawTerms(J[None], self.J_inv(sigma)[None], J_r[None], self.J_dot(sigma, sigma_dot)[None],
+                        self.J_dot(sigma_r, sigma_r_dot)[None], sigma_dot[None], sigma_r_dot[None],
+                        self.g(sigma, omega, eta)[None], self.H(sigma, omega, eta)[None])
+
     def omega_dot(self, A, B, sigma, omega, eta, u, d=None) -> np.ndarray:
         """Right-hand side of Eq. (2) for given parameters ``A`` (n, p), ``B`` (n, n)."""
         out = A @ self.g(sigma, omega, eta) + B @ u + self.H(sigma, omega, eta)
         return out if d is None else out + d
+
+
+class LawTerms:
+    """The callables' values the law takes at one instant, each over a leading member axis.
+
+    J, J_inv, J_r (J(sigma_r)), J_dot (J' along sigma'), J_r_dot: (N, n, n); sigma_dot = J omega and
+    sigma_r_dot = J_r omega_r: (N, n); g: (N, p); H: (N, n).
+    """
+
+    __slots__ = ("J", "J_inv", "J_r", "J_dot", "J_r_dot", "sigma_dot", "sigma_r_dot", "g", "H")
+
+    def __init__(self, J, J_inv, J_r, J_dot, J_r_dot, sigma_dot, sigma_r_dot, g, H) -> None:
+        self.J, self.J_inv, self.J_r, self.J_dot, self.J_r_dot = J, J_inv, J_r, J_dot, J_r_dot
+        self.sigma_dot, self.sigma_r_dot, self.g, self.H = sigma_dot, sigma_r_dot, g, H
+
+
+class MemberModels:
+    """N members' structured models evaluated member by member (``law_terms`` of each, stacked).
+
+    What a batch of members takes when their system offers no vectorised form of its model
+    (``StructuredModel.stack``); one member's own model is its batch of one.
+    """
+
+    def __init__(self, models) -> None:
+        self.models = list(models)
+
+    def law_terms(self, sigma, omega, eta, sigma_r, omega_r) -> LawTerms:
+        """``LawTerms`` of every member: row i from ``models[i]`` at row i of each argument (eta may be None)."""
+        rows = [m.law_terms(sigma[i], omega[i], None if eta is None else eta[i], sigma_r[i], omega_r[i])
+                for i, m in enumerate(self.models)]
+        if len(rows) == 1:
+            return rows[0]
+        return LawTerms(*(np.concatenate([getattr(r, k) for r in rows]) for k in LawTerms.__slots__))
+
+    def keep(self, rows) -> "MemberModels":
+        """The models of members ``rows`` only."""
+        return MemberModels([self.models[i] for i in rows])
+
+
+def stack_models(models):
+    """N members' models as one batched model: their system's ``stack`` when they share one, else
+    :class:`MemberModels`."""
+    models = list(models)
+    stack = getattr(models[0], "stack", None)
+    if stack is not None and all(getattr(m, "stack", None) == stack for m in models):
+        return stack(models)
+    return MemberModels(models)

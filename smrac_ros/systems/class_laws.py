@@ -15,6 +15,10 @@ positions through the same filter (synchronised, so both lag alike).
 
 **L1**: see :class:`ClassL1`.
 
+Each law is written once, over a leading member axis (its ``*_rows`` methods, arrays (N, ...)): a
+campaign's batch steps N members through them at once (:func:`stack`), and one member, as the loop and
+the nodes fly it (``command``, ``step_estimates``), is the batch of one.
+
 A system's own needs come in through hooks, not through laws of its own: the MRP set the law takes of
 the measured attitude (``sigma_of``: the spacecraft's), a reference modified by the measured state
 (``reference_rates``: the aircraft's alpha/beta loop), the reference's own input to start the first
@@ -26,14 +30,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from types import SimpleNamespace
 from typing import Sequence, Tuple
 
 import numpy as np
 
-from smrac_ros.core import desired_acceleration
-from smrac_ros.core.composite import FilteredRls, SecondOrderFilter
-from smrac_ros.core.law import _sigma_min3, _solve3
+from smrac_ros.core import law_kernels
+from smrac_ros.core.composite import FilteredRls, SecondOrderFilter, keep_rows, stack_rows
+from smrac_ros.core.law import sigma_min
+from smrac_ros.core.model import stack_models
 from smrac_ros.errors import ScenarioError
 from smrac_ros.systems.hardware import actuated_input
 from smrac_ros.systems.system import law_diagnostic_labels
@@ -46,47 +50,87 @@ LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "c
 CLASS_LAWS = ("indi", "l1", "incremental_smrac")
 
 
+
+def _mv(M, v):
+    """M[m] v[m] of every member."""
+    return np.einsum("nij,nj->ni", M, v)
+
+
+def stack(laws):
+    """One law of the members of ``laws`` (each a class law of the same kind, usually of one member): their
+    member-axis state (``ROWS``, and that of the filters and estimators in ``NESTED``) joined in order."""
+    laws = list(laws)
+    out = stack_rows(laws)
+    out.members = [m for law in laws for m in law.members]
+    out.model = stack_models(out.members)
+    out.estimates = FixedEstimates(out)
+    return out
+
+
+def keep(law, rows) -> None:
+    """Keep members ``rows`` of ``law`` only (a campaign's batch drops its departed members)."""
+    keep_rows(law, rows)
+    law.members = [law.members[i] for i in rows]
+    law.model = law.model.keep(rows)
+
+
+class _Adaptation:
+    """``estimates.gains`` of a class law: ``adapt`` is member 0's learning switch (a law that learns)."""
+
+    def __init__(self, law) -> None:
+        self._law = law
+
+    @property
+    def adapt(self) -> bool:
+        return bool(self._law.adapt[0])
+
+    @adapt.setter
+    def adapt(self, value) -> None:
+        self._law.adapt[0] = bool(value)
+
+
 class FixedEstimates:
-    """What the node and the records read of a law's model when the law learns none (INDI, L1).
+    """What the node and the records read of a class law's model (member 0's), as
+    :class:`smrac_ros.core.SmracController` offers it: A_hat and B_hat (the known model, or the incremental
+    SMRAC's learned one), the saturation and projection flags, sigma_min(B_hat), ``gains.adapt``."""
 
-    The same attributes as :class:`smrac_ros.core.SmracController` offers for them: A_hat and
-    B_hat (the known model, constant), the saturation and projection flags, sigma_min(B_hat).
-    """
+    dead_zone_active = False
 
-    def __init__(self, A_0: np.ndarray, B_0: np.ndarray, law: str) -> None:
-        self.A_hat, self.B_hat = A_0.copy(), B_0.copy()
-        self.law = law
-        self.gains = SimpleNamespace(adapt=False)        # what /diagnostics reports as "adaptation"
-        self.learns = False                              # set by a law that learns its model: adapt may change
-        self.saturated = np.zeros(B_0.shape[1], dtype=bool)
-        self.projection_active = False
-        self.dead_zone_active = False
-        self._sigma_min = self._singular(self.B_hat)
+    def __init__(self, law) -> None:
+        self._law = law
+        self.law = law.law
+        self.gains = _Adaptation(law)
+        self._sigma_min = (None, 0.0)            # (the B_hat it is of, sigma_min): INDI's never changes
 
-    @staticmethod
-    def _singular(B) -> float:
-        return _sigma_min3(B) if B.shape == (3, 3) else float(np.linalg.svd(B, compute_uv=False)[-1])
+    @property
+    def A_hat(self) -> np.ndarray:
+        return self._law.A_hat[0]
+
+    @property
+    def B_hat(self) -> np.ndarray:
+        return self._law.B_hat[0]
+
+    @property
+    def saturated(self) -> np.ndarray:
+        return self._law.saturated[0]
+
+    @property
+    def projection_active(self) -> bool:
+        return bool(self._law.projection_active[0])
 
     def min_singular_value_B_hat(self) -> float:
-        return self._sigma_min
-
-    def set(self, A_hat: np.ndarray, B_hat: np.ndarray) -> None:
-        """A law that learns its model (the aircraft's incremental SMRAC) sets it here."""
-        self.A_hat, self.B_hat = A_hat, B_hat
-        self._sigma_min = self._singular(B_hat)
+        B = self._law.B_hat
+        if self._sigma_min[0] is not B:
+            self._sigma_min = (B, sigma_min(B[0]))
+        return self._sigma_min[1]
 
     def retune(self, **changes) -> None:
         """A law that learns its model may switch the learning (``adapt``); no law here has other gains."""
-        others = sorted(set(changes) - ({"adapt"} if self.learns else set()))
+        others = sorted(set(changes) - ({"adapt"} if self._law.learns else set()))
         if others:
             raise ValueError(f"law {self.law} has no adaptation gains to change ({', '.join(others)})")
         if "adapt" in changes:
-            self.gains.adapt = bool(changes["adapt"])
-
-
-def _solve(B: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """B^-1 v: by the adjugate for 3 x 3 (``core.law._solve3``, what SMRAC's law takes), else numpy's."""
-    return _solve3(B, v) if B.shape == (3, 3) else np.linalg.solve(B, v)
+            self.gains.adapt = changes["adapt"]
 
 
 class _ClassOuterLoop:
@@ -105,21 +149,32 @@ class _ClassOuterLoop:
         the system modifies the reference's (the aircraft's alpha/beta loop); default the reference's own.
     labels : (omega labels, input labels), optional
         The names of the diagnostics' columns (``diagnostic_labels``).
+
+    Every array attribute named in ``ROWS`` has the member first: A_0 (N, n, p), y (N, n), ...
     """
 
     law = ""
+    learns = False
+    ROWS = ("A_0", "B_0", "A_hat", "B_hat", "lo", "hi", "Am", "lam", "P", "adapt", "y", "saturated",
+            "projection_active")
 
     def __init__(self, smrac, sigma_of=None, reference_rates=None, labels=None) -> None:
-        self.model, self.n = smrac.model, smrac.B_0.shape[0]
-        self._Am, self._lam, self._P = smrac.gains.Am, smrac.gains.lam, smrac.gains.P
-        self.A_0, self.B_0 = smrac.A_0.copy(), smrac.B_0.copy()
-        self._lo, self._hi = smrac._u_lo.copy(), smrac._u_hi.copy()
-        self.estimates = FixedEstimates(self.A_0, self.B_0, self.law)
+        L = smrac.law
+        self.members, self.model = list(L.members), L.model
+        self.n = L.B_0.shape[1]
+        self.A_0, self.B_0 = L.A_0.copy(), L.B_0.copy()
+        self.A_hat, self.B_hat = L.A_0.copy(), L.B_0.copy()
+        self.lo, self.hi = L.lo.copy(), L.hi.copy()
+        self.Am, self.lam, self.P = L.Am.copy(), L.lam.copy(), L.P.copy()
+        self.adapt = L.adapt.copy() if self.learns else np.zeros(1, dtype=bool)
+        self.y = np.zeros((1, self.n))
+        self.saturated = np.zeros((1, self.n), dtype=bool)
+        self.projection_active = np.zeros(1, dtype=bool)
+        self.estimates = FixedEstimates(self)
         self._sigma_of = sigma_of or (lambda x, ref: x[:self.n])
         self._reference_rates = reference_rates
         numbered = tuple(str(i + 1) for i in range(self.n))
         self._omega_labels, self._input_labels = labels or (numbered, numbered)
-        self.y = np.zeros(self.n)
 
     @property
     def diagnostic_labels(self) -> Tuple[str, ...]:
@@ -129,35 +184,46 @@ class _ClassOuterLoop:
     def _own_labels(self) -> Tuple[str, ...]:
         return ()
 
-    def _nu(self, x, eta, ref):
-        """(sigma as the law takes it, omega, nu): SMRAC's desired acceleration, y' = A_m y."""
+    # -- one member: the hooks, then the batch of one -------------------------------------------
+    def command(self, x, eta, ref) -> np.ndarray:
+        """The input for the measured ``x`` (sigma, omega), ``eta`` and the reference sample ``ref``."""
         n = self.n
         sigma, omega = self._sigma_of(x, ref), x[n:2 * n]
         omega_r, omega_r_dot = (ref.omega_r, ref.omega_r_dot) if self._reference_rates is None else \
             self._reference_rates(x, eta, ref)
-        _J, self.y, nu = desired_acceleration(self.model, self._Am, self._lam, sigma, omega, ref.sigma_r,
-                                              omega_r, omega_r_dot)
-        return sigma, omega, nu
+        u_r = getattr(ref, "u_r", None)
+        return self.command_rows(sigma[None], np.asarray(omega)[None], None if eta is None else np.asarray(eta)[None],
+                                 np.asarray(ref.sigma_r)[None], np.asarray(omega_r)[None],
+                                 np.asarray(omega_r_dot)[None], None if u_r is None else np.asarray(u_r)[None])[0]
+
+    def diagnostics(self) -> np.ndarray:
+        """The class's diagnostics (``System.diagnostic_labels``) of the last step: y, y^T P y, the dead-zone
+        and projection flags (no dead zone; the projection: the incremental SMRAC's box), saturation per
+        input, sigma_min(B_hat); then the law's own signals."""
+        y, e = self.y[0], self.estimates
+        return np.array(y.tolist() + [float(y.dot(self.P[0]).dot(y)), 0.0, float(e.projection_active)]
+                        + [float(s) for s in e.saturated.tolist()] + [e.min_singular_value_B_hat()]
+                        + [v for a in self.own_signal_rows() for v in a[0].tolist()])
+
+    # -- every member ----------------------------------------------------------------------------
+    def _outer_rows(self, sigma, omega, eta, sigma_r, omega_r, omega_r_dot):
+        """(the model's terms, nu): SMRAC's desired acceleration, y' = A_m y, of every member."""
+        T = self.model.law_terms(sigma, omega, eta, sigma_r, omega_r)
+        self.y, nu = law_kernels.outer_loop(T.J_inv, T.J_r, T.J_dot, T.J_r_dot, T.sigma_dot, T.sigma_r_dot,
+                                            sigma - sigma_r, omega, omega_r, omega_r_dot, self.Am, self.lam)
+        return T, nu
 
     def _limit(self, u) -> np.ndarray:
-        clipped = np.minimum(np.maximum(u, self._lo), self._hi)
-        self.estimates.saturated = clipped != u
+        clipped = np.minimum(np.maximum(u, self.lo), self.hi)
+        self.saturated = clipped != u
         return clipped
 
     def limit_inputs(self, u_min, u_max) -> None:
         """Narrow the input limits where ``u_min``, ``u_max`` are tighter (the scenario's actuators)."""
-        self._lo, self._hi = np.maximum(self._lo, u_min), np.minimum(self._hi, u_max)
+        self.lo, self.hi = np.maximum(self.lo, u_min), np.minimum(self.hi, u_max)
 
-    def diagnostics(self) -> np.ndarray:
-        """The class's diagnostics (``System.diagnostic_labels``): y, y^T P y, the dead-zone and projection
-        flags (no dead zone; the projection: the incremental SMRAC's box), saturation per input,
-        sigma_min(B_hat); then the law's own signals."""
-        y, e = self.y, self.estimates
-        return np.array(y.tolist() + [float(y.dot(self._P).dot(y)), 0.0, float(e.projection_active)]
-                        + [float(s) for s in e.saturated.tolist()] + [e.min_singular_value_B_hat()]
-                        + self._own_signals())
-
-    def _own_signals(self) -> list:
+    def own_signal_rows(self) -> list:
+        """The law's own diagnostics of every member: arrays (N, k), in ``_own_labels``' order."""
         return []
 
 
@@ -174,42 +240,46 @@ class ClassIndi(_ClassOuterLoop):
     input_model : ActuatedInput, optional
         The law's own copy of the actuators (``smrac_ros.systems.actuators.ActuatedInput``), driven by its
         commands: the positions u_f filters come from it instead of the sensors (an airplane without
-        surface sensors).
+        surface sensors). A batch of members computes these positions itself.
     """
 
     law = "indi"
+    ROWS = _ClassOuterLoop.ROWS + ("u_f", "has_u_f", "first", "nu_k", "omega_dot_f", "omega_seen")
+    NESTED = ("rates", "inputs")
 
     def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
                  sigma_of=None, reference_rates=None, labels=None, input_model=None) -> None:
         super().__init__(smrac, sigma_of, reference_rates, labels)
-        self._rates = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, self.n)
-        self._inputs = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, self.n)
+        n = self.n
+        self.rates = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, n)
+        self.inputs = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, n)
         self._input_model = input_model
         self.inputs_source = "measured" if input_model is None else "model"
-        self._omega, self._u_f, self._first = None, None, True
-        self._nu_k, self._omega_dot_f = np.zeros(self.n), np.zeros(self.n)
+        self.u_f, self.has_u_f, self.first = np.zeros((1, n)), np.zeros(1, dtype=bool), np.ones(1, dtype=bool)
+        self.nu_k, self.omega_dot_f, self.omega_seen = np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n))
 
-    def command(self, x, eta, ref) -> np.ndarray:
-        """The input for the measured ``x`` (sigma, omega), ``eta`` and the reference sample ``ref``.
+    def command_rows(self, sigma, omega, eta, sigma_r, omega_r, omega_r_dot, u_r=None) -> np.ndarray:
+        """u (N, n) of every member (each argument (N, ...); ``eta``, ``u_r`` may be None).
 
         The increment builds on the filtered positions u_f; before there are any, on the reference's own
-        input when it carries one (``ref.u_r``: the aircraft's trim), else on the model's inversion."""
-        sigma, omega, nu = self._nu(x, eta, ref)
-        self._omega, self._sigma, self._eta, self._nu_k = omega, sigma, eta, nu
-        self._omega_dot_f = self._rates.peek()[1] if self._rates._started else np.zeros(self.n)
-        u_f = self._u_f if self._u_f is not None else getattr(ref, "u_r", None)
-        if u_f is None:
-            u = _solve(self.B_0, nu - self.A_0.dot(self.model.g(sigma, omega, eta)) - self.model.H(sigma, omega, eta))
+        input when it carries one (``u_r``: the aircraft's trim), else on the model's inversion."""
+        T, nu = self._outer_rows(sigma, omega, eta, sigma_r, omega_r, omega_r_dot)
+        self._terms, self.omega_seen, self.nu_k = T, omega, nu
+        self.omega_dot_f = np.where(self.rates.started[:, None], self.rates.z[:, 1], 0.0)
+        u = law_kernels.solve_rows(self.B_hat, nu - self.omega_dot_f)       # INDI: B_0; incremental: B_hat
+        if u_r is not None:
+            u = np.where(self.has_u_f[:, None], self.u_f, u_r) + u
         else:
-            u = u_f + _solve(self.estimates.B_hat, nu - self._omega_dot_f)    # INDI: B_0; incremental: B_hat
+            u = self.u_f + u
+            if not self.has_u_f.all():
+                inverted = law_kernels.solve_rows(self.B_0, nu - _mv(self.A_0, T.g) - T.H)
+                u = np.where(self.has_u_f[:, None], u, inverted)
         return self._limit(u)
 
     def _positions(self, u, applied) -> np.ndarray:
-        """The actuator positions at this step: the sensors' (or the law's own actuator model's, before this
-        period); the command on the first step (the actuators start on it)."""
-        if self._first:
-            return np.asarray(u, dtype=float)
-        if self._input_model is not None:
+        """One member's actuator positions at this step: the sensors' (or the law's own actuator model's,
+        before this period); the command on the first step (the actuators start on it)."""
+        if self._input_model is not None and not self.first[0]:
             return self._input_model.positions
         return np.asarray(u if applied is None else applied, dtype=float)
 
@@ -218,23 +288,29 @@ class ClassIndi(_ClassOuterLoop):
         positions = self._positions(u, applied)
         if self._input_model is not None:
             self._input_model.actuate(u, dt)       # what the actuators do over the coming period
-        self._first = False
-        self._rates.update(self._omega)
-        self._inputs.update(positions)
-        self._u_f = self._inputs.peek()[0]
+        self.step_rows(np.asarray(u, dtype=float)[None], np.asarray(positions, dtype=float)[None])
+
+    def step_rows(self, u, positions) -> None:
+        """Every member's filters over one period: this step's omega and actuator positions (N, n) (the
+        command on a member's first step: its actuators start on it)."""
+        positions = np.where(self.first[:, None], u, positions)
+        self.first = np.zeros_like(self.first)
+        self.rates.update_rows(self.omega_seen)
+        self.inputs.update_rows(positions)
+        self.u_f = self.inputs.z[:, 0].copy()
+        self.has_u_f = np.ones_like(self.has_u_f)
 
     def _own_labels(self) -> Tuple[str, ...]:
         return (tuple(f"nu_{w}" for w in self._omega_labels) + tuple(f"omega_dot_f_{w}" for w in self._omega_labels)
                 + tuple(f"delta_f_{u}" for u in self._input_labels))
 
-    def _own_signals(self) -> list:
-        u_f = self._u_f if self._u_f is not None else np.zeros(self.n)
-        return self._nu_k.tolist() + self._omega_dot_f.tolist() + u_f.tolist()
+    def own_signal_rows(self) -> list:
+        return [self.nu_k, self.omega_dot_f, np.where(self.has_u_f[:, None], self.u_f, 0.0)]
 
     def reset_estimates(self) -> None:
         """Nothing learned to forget but the filters' states (the actuators are where they are: no first step)."""
-        self._rates._started = self._inputs._started = False
-        self._u_f = None
+        self.rates.started[:] = self.inputs.started[:] = False
+        self.has_u_f[:] = False
 
 
 class ClassIncrementalSmrac(ClassIndi):
@@ -258,6 +334,9 @@ class ClassIncrementalSmrac(ClassIndi):
     """
 
     law = "incremental_smrac"
+    learns = True
+    ROWS = ClassIndi.ROWS + ("B_lo", "B_hi")
+    NESTED = ClassIndi.NESTED + ("rls",)
 
     def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
                  sigma_of=None, reference_rates=None, labels=None, input_model=None, *,
@@ -266,36 +345,36 @@ class ClassIncrementalSmrac(ClassIndi):
         super().__init__(smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels,
                          input_model)
         # the structure: the SMRAC law's masks, else the known model's nonzero entries (d is learned apart)
-        masks = [M != 0 if mask is None else mask for M, mask in ((self.A_0, smrac.A_mask), (self.B_0, smrac.B_mask))]
-        self._rls_args = (self.A_0, self.B_0, *masks, sample_time, rls_filter_bandwidth, forgetting, prior_fraction)
+        A_0, B_0 = self.A_0[0], self.B_0[0]
+        masks = [M != 0 if mask is None else mask for M, mask in ((A_0, smrac.A_mask), (B_0, smrac.B_mask))]
+        self._rls_args = (A_0, B_0, *masks, sample_time, rls_filter_bandwidth, forgetting, prior_fraction)
         self.rls = FilteredRls(*self._rls_args)
         half = float(box_fraction) * np.abs(self.B_0)
-        self._B_lo, self._B_hi = self.B_0 - half, self.B_0 + half
-        self.estimates.gains = SimpleNamespace(adapt=bool(smrac.gains.adapt))
-        self.estimates.learns = True
+        self.B_lo, self.B_hi = self.B_0 - half, self.B_0 + half
 
-    def step_estimates(self, dt: float, u, applied=None) -> None:
-        """One estimator sample on this step's measurements and actuator positions, then INDI's filters."""
-        if self.estimates.gains.adapt:
-            omega = self._omega
-            self.rls.update(omega, self.model.g(self._sigma, omega, self._eta), self.model.H(self._sigma, omega, self._eta),
-                            self._positions(u, applied))
-        super().step_estimates(dt, u, applied)
-        B_new = np.minimum(np.maximum(self.rls.B_hat, self._B_lo), self._B_hi)
-        self.estimates.projection_active = bool((B_new != self.rls.B_hat).any())
-        self.estimates.set(self.rls.A_hat.copy(), B_new)
+    def step_rows(self, u, positions) -> None:
+        """One estimator sample of every learning member on this step's measurements and actuator positions,
+        then INDI's filters; B_hat is the estimator's, boxed."""
+        if self.adapt.any():
+            T = self._terms
+            self.rls.update(self.omega_seen, T.g, T.H, np.where(self.first[:, None], u, positions), active=self.adapt)
+        super().step_rows(u, positions)
+        B_rls = self.rls.B_hat
+        B_new = np.minimum(np.maximum(B_rls, self.B_lo), self.B_hi)
+        self.projection_active = (B_new != B_rls).any(axis=(1, 2))
+        self.A_hat, self.B_hat = self.rls.A_hat.copy(), B_new
 
     def _own_labels(self) -> Tuple[str, ...]:
         return super()._own_labels() + tuple(f"d_hat_{w}" for w in self._omega_labels)
 
-    def _own_signals(self) -> list:
-        return super()._own_signals() + self.rls.d_hat.tolist()
+    def own_signal_rows(self) -> list:
+        return super().own_signal_rows() + [self.rls.d_hat]
 
     def reset_estimates(self) -> None:
         """Back to the known model: the estimator restarts from its prior, the filters from rest."""
         super().reset_estimates()
         self.rls = FilteredRls(*self._rls_args)
-        self.estimates.set(self.A_0.copy(), self.B_0.copy())
+        self.A_hat, self.B_hat = self.A_0.copy(), self.B_0.copy()
 
 
 class ClassL1(_ClassOuterLoop):
@@ -318,6 +397,9 @@ class ClassL1(_ClassOuterLoop):
     """
 
     law = "l1"
+    ROWS = _ClassOuterLoop.ROWS + ("a", "decay", "Phi", "adapt_gain", "eta_decay", "command_input", "omega_hat",
+                                   "has_hat", "omega_tilde", "sigma_hat", "eta_f", "first", "omega_seen", "g_seen",
+                                   "H_seen")
 
     def __init__(self, smrac, sample_time: float, bandwidth: float = 40.0, predictor_pole: float = 3.0,
                  predictor_input: str = "measured", sigma_of=None, reference_rates=None, labels=None) -> None:
@@ -325,44 +407,55 @@ class ClassL1(_ClassOuterLoop):
         if predictor_input not in ("measured", "command"):
             raise ValueError(f"predictor_input: 'measured' or 'command', got {predictor_input!r}")
         T, a = float(sample_time), float(predictor_pole)
-        self.a, self.predictor_input = a, predictor_input
-        self._decay = math.exp(-a * T)
-        self.Phi = (1.0 - self._decay) / a                       # Phi(T) = a^-1 (1 - e^(-a T))
-        self._adapt_gain = -self._decay / self.Phi                 # sigma_hat = gain * omega_tilde
-        self._eta_decay = math.exp(-float(bandwidth) * T)          # C(s), exact for a held sigma_hat
+        decay = math.exp(-a * T)
+        Phi = (1.0 - decay) / a                                      # Phi(T) = a^-1 (1 - e^(-a T))
+        self.a, self.decay, self.Phi = np.array([a]), np.array([decay]), np.array([Phi])
+        self.adapt_gain = np.array([-decay / Phi])                    # sigma_hat = gain * omega_tilde
+        self.eta_decay = np.array([math.exp(-float(bandwidth) * T)])  # C(s), exact for a held sigma_hat
+        self.command_input = np.array([predictor_input == "command"])
+        n, p = self.n, self.A_0.shape[2]
+        self.omega_seen, self.g_seen, self.H_seen = np.zeros((1, n)), np.zeros((1, p)), np.zeros((1, n))
         self.reset_estimates()
 
-    def command(self, x, eta, ref) -> np.ndarray:
-        sigma, omega, nu = self._nu(x, eta, ref)
-        if self.omega_hat is None:
-            self.omega_hat = np.array(omega, dtype=float)
+    def command_rows(self, sigma, omega, eta, sigma_r, omega_r, omega_r_dot, u_r=None) -> np.ndarray:
+        """u (N, n) of every member (each argument (N, ...); L1 takes no ``u_r``)."""
+        T, nu = self._outer_rows(sigma, omega, eta, sigma_r, omega_r, omega_r_dot)
+        self.omega_hat = np.where(self.has_hat[:, None], self.omega_hat, omega)
+        self.has_hat = np.ones_like(self.has_hat)
         self.omega_tilde = self.omega_hat - omega
-        self.sigma_hat = self._adapt_gain * self.omega_tilde                                    # piecewise-constant law
-        self.eta_f = self._eta_decay * self.eta_f + (1.0 - self._eta_decay) * self.sigma_hat   # C(s)
-        g, H = self.model.g(sigma, omega, eta), self.model.H(sigma, omega, eta)
-        self._omega, self._g, self._H = np.array(omega, dtype=float), g, H
-        return self._limit(_solve(self.B_0, nu - self.A_0.dot(g) - H - self.eta_f))
+        self.sigma_hat = self.adapt_gain[:, None] * self.omega_tilde                          # piecewise-constant law
+        e = self.eta_decay[:, None]
+        self.eta_f = e * self.eta_f + (1.0 - e) * self.sigma_hat                               # C(s)
+        self.omega_seen, self.g_seen, self.H_seen = np.array(omega, dtype=float), T.g, T.H
+        return self._limit(law_kernels.solve_rows(self.B_0, nu - _mv(self.A_0, T.g) - T.H - self.eta_f))
 
     def step_estimates(self, dt: float, u, applied=None) -> None:
-        """The predictor over the period, exact for its linear part with its inputs held (the command on the
-        first step: the actuators start on it)."""
-        u_p = np.asarray(u if (self._first or applied is None or self.predictor_input == "command") else applied,
-                         dtype=float)
-        self._first = False
-        f = self.A_0.dot(self._g) + self.B_0.dot(u_p) + self._H + self.sigma_hat
-        self.omega_hat = self._decay * self.omega_hat + (1.0 - self._decay) * (self._omega + f / self.a)
+        """The predictor over the period (``applied``: the measured actuator positions; the command without)."""
+        u = np.asarray(u, dtype=float)[None]
+        self.step_rows(u, u if applied is None else np.asarray(applied, dtype=float)[None])
+
+    def step_rows(self, u, applied) -> None:
+        """Every member's predictor over the period, exact for its linear part with its inputs held (the command
+        on the first step: the actuators start on it; always, with ``predictor_input`` command)."""
+        u_p = np.where((self.first | self.command_input)[:, None], u, applied)
+        self.first = np.zeros_like(self.first)
+        f = _mv(self.A_0, self.g_seen) + _mv(self.B_0, u_p) + self.H_seen + self.sigma_hat
+        d = self.decay[:, None]
+        self.omega_hat = d * self.omega_hat + (1.0 - d) * (self.omega_seen + f / self.a[:, None])
 
     def _own_labels(self) -> Tuple[str, ...]:
         w = self._omega_labels
         return tuple(f"sigma_hat_{v}" for v in w) + tuple(f"eta_{v}" for v in w) + tuple(f"omega_tilde_{v}" for v in w)
 
-    def _own_signals(self) -> list:
-        return self.sigma_hat.tolist() + self.eta_f.tolist() + self.omega_tilde.tolist()
+    def own_signal_rows(self) -> list:
+        return [self.sigma_hat, self.eta_f, self.omega_tilde]
 
     def reset_estimates(self) -> None:
         """The predictor starts again on the next measurement."""
-        self.omega_hat, self._first = None, True
-        self.sigma_hat, self.eta_f, self.omega_tilde = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
+        N, n = len(self.a), self.n
+        self.omega_hat, self.has_hat = np.zeros((N, n)), np.zeros(N, dtype=bool)
+        self.first = np.ones(N, dtype=bool)
+        self.sigma_hat, self.eta_f, self.omega_tilde = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
 
 
 def with_class_law(system, sc, objects):
@@ -372,7 +465,7 @@ def with_class_law(system, sc, objects):
     if law not in CLASS_LAWS:
         return objects
     smrac = getattr(objects.controller, "estimates", None)
-    if not hasattr(smrac, "gains") or not hasattr(smrac, "_u_lo"):
+    if not hasattr(smrac, "gains") or not hasattr(smrac, "input_limits"):
         raise ScenarioError(f"controller.law: {law}: system {system.name}'s build gives no SMRAC law to build it on")
     input_model = None
     if sc["controller.indi_inputs"] == "model" and law != "l1":      # the law's own copy of the scenario's actuators

@@ -48,7 +48,7 @@ def test_param_set_changes_the_law_live_and_a_bad_value_is_refused_keeping_the_o
     assert n.get_parameter("controller.nu").value == 0.2
     assert _set(ex, client, "controller.Gamma1_diag", [10.0, 20.0, 30.0]).successful
     np.testing.assert_array_equal(smrac.gains.Gamma1, np.diag([10.0, 20.0, 30.0]))
-    assert _set(ex, client, "controller.dead_zone", [0.0, 0.0, 0.0]).successful and not smrac._use_dead_zone
+    assert _set(ex, client, "controller.dead_zone", [0.0, 0.0, 0.0]).successful and not smrac.law.use_dead_zone[0]
     assert _set(ex, client, "controller.adapt", False).successful and not smrac.gains.adapt
     before = (smrac.gains.Gamma2.copy(), smrac.gains.nu)
     refused = [

@@ -172,7 +172,10 @@ def table_entry(path: Path) -> dict:
             arrays[k] = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
             text[k] = [str(x) for x in v]
-    return {"digest": digest_arrays(arrays, text), "rows": len(next(iter(cols.values()))), "columns": sorted(cols)}
+    rows = np.array([arrays[k] for k in sorted(arrays)]).T
+    return {"digest": digest_arrays(arrays, text), "rows": len(next(iter(cols.values()))), "columns": sorted(cols),
+            "member_sums": [float(v) for v in np.nansum(rows, axis=1)],
+            "member_peaks": [float(v) for v in arrays.get("all.attitude.peak", np.zeros(len(rows)))]}
 
 
 def campaign() -> dict:
@@ -188,7 +191,23 @@ def compare() -> dict:
         out = _campaign(Path(tmp), CAMPAIGN_TEXT.replace("runs: 200", "runs: 8"), "--compare", ",".join(COMPARED),
                         "--resilience", "perturbation.fraction=0.3,0.6")
         result = json.loads((out / "comparison.json").read_text())
-        return {"digest": digest_arrays({}, _untimed(result)), "laws": list(COMPARED)}
+        result = _untimed(result)
+        return {"digest": digest_arrays({}, result), "laws": list(COMPARED),
+                "numbers": _numbers({k: v for k, v in result.items() if k != "faults"}),
+                "fault_numbers": _numbers(result.get("faults", {}))}
+
+
+def _numbers(v) -> list:
+    """Every number of a comparison's result, in key order (NaN kept)."""
+    if isinstance(v, dict):
+        return [x for k in sorted(v) for x in _numbers(v[k])]
+    if isinstance(v, list):
+        return [x for e in v for x in _numbers(e)]
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return [float(v)]
+    if v is None:
+        return [float("nan")]
+    return []
 
 
 def _untimed(v):
@@ -228,17 +247,37 @@ def load(tag: str = None) -> dict:
 
 PLAIN_RTOL = 1e-9       # on a platform without digests of its own: the plain numbers to this
 
+# The results before the law was written once over a leading member axis (the one stack's, held bit for
+# bit until then): the law's sums now run in another order, so they moved by rounding. Every result
+# stays within PLAIN_RTOL of them, on every platform, but for the members flying at the edge of control,
+# where round-off grows exponentially: a campaign member whose attitude error passed EDGE_DEG (member 135
+# of the held campaign: 1e-16 apart at 10 s, 4e-4 at 15 s, and it departs in one run and not in the
+# other), and the fault cases of a comparison (members at the departure limit after the fault, and the
+# incremental SMRAC's after the damage: 1e-16 apart at the fault, 1e-5 9 s later), held to FAULT_RTOL.
+BEFORE_ONE_LAW = "before_one_law"
+EDGE_DEG = 30.0
+FAULT_RTOL = 2e-2
+
 
 def _plain_moved(want: dict, got: dict) -> dict:
     """(held, now) of each plain number of an entry that moved: floats beyond ``PLAIN_RTOL``, the rest at all."""
     moved = {}
-    for k in ("steps", "status", "rows", "columns", "laws", "x_last", "u_abs_sum"):
+    if "member_sums" in want:       # a campaign's members, those inside EDGE_DEG
+        inside = [i for i, p in enumerate(want["member_peaks"]) if p < EDGE_DEG]
+        want = dict(want, member_sums=[want["member_sums"][i] for i in inside])
+        got = dict(got, member_sums=[got["member_sums"][i] for i in inside] if len(got.get("member_sums", ())) ==
+                   len(want["member_peaks"]) else got.get("member_sums"))
+    if "fault_numbers" in want:
+        w, g = want["fault_numbers"], got.get("fault_numbers")
+        if np.shape(w) != np.shape(g) or not np.allclose(w, g, rtol=FAULT_RTOL, atol=0.0, equal_nan=True):
+            moved["fault_numbers"] = "beyond FAULT_RTOL"
+    for k in ("steps", "status", "rows", "columns", "laws", "x_last", "u_abs_sum", "member_sums", "numbers"):
         if k not in want:
             continue
         w, g = want[k], got.get(k)
         numeric = isinstance(w, float) or (isinstance(w, list) and bool(w) and all(isinstance(v, float) for v in w))
         if numeric:
-            same = np.shape(w) == np.shape(g) and bool(np.allclose(w, g, rtol=PLAIN_RTOL, atol=0.0))
+            same = np.shape(w) == np.shape(g) and bool(np.allclose(w, g, rtol=PLAIN_RTOL, atol=0.0, equal_nan=True))
         else:
             same = w == g
         if not same:
@@ -248,12 +287,19 @@ def _plain_moved(want: dict, got: dict) -> dict:
 
 def check(name: str) -> None:
     """Fail (AssertionError) unless ``name``'s result now is the held one, saying what moved."""
-    sets = json.loads(HELD.read_text())["platforms"]
+    data = json.loads(HELD.read_text())
+    sets = data["platforms"]
     own = sets.get(platform())
     want = (own or next(iter(sets.values())))[name]
     # an entry held without a status was a record whose meta said nothing (the aircraft's recording read
     # back before every record had the loop's meta): its digest has no meta
     got = compute(name, want.get("fields"), META if want.get("status") is not None or "fields" not in want else ())
+    before = data.get(BEFORE_ONE_LAW, {}).get(name)
+    if before is not None:
+        moved = _plain_moved(before, got)
+        if moved:
+            raise AssertionError(f"{name}: the result moved beyond {PLAIN_RTOL} from the one the law gave before it "
+                                 f"was written over the member axis; (then, now): {moved}")
     if own is None:
         moved = _plain_moved(want, got)
         if moved:
@@ -285,7 +331,9 @@ def main(argv=None) -> int:
         held[name] = entry
     if args.write:
         HELD.parent.mkdir(parents=True, exist_ok=True)
-        HELD.write_text(json.dumps({"platforms": sets}, indent=1, sort_keys=True) + "\n")
+        data = json.loads(HELD.read_text()) if HELD.exists() else {}
+        data["platforms"] = sets
+        HELD.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     return 0
 
 
