@@ -109,15 +109,18 @@ def test_metrics_only_mode_accumulates_what_report_metrics_takes_from_the_record
     assert held >= len(members) - 1
 
 
-def test_closed_form_sigma_min_equals_the_svd():
-    from smrac_ros.aircraft.plant_kernel import sigma_min_3x3 as _sigma_min_3x3
+def test_closed_form_sigma_min_of_every_member_is_the_one_members_and_the_svds():
+    from smrac_ros.core.law import _sigma_min3, sigma_min_rows
     rng = np.random.default_rng(5)
     B = rng.normal(size=(500, 3, 3)) * rng.uniform(0.1, 30.0, (500, 3, 1))
     B[0] = np.diag([2.0, 2.0, 2.0])                       # equal singular values (the closed form's corner)
     B[1] = np.diag([5.0, 5.0, 0.5])
     B[2, 2] = B[2, 1]                                     # singular
     want = np.linalg.svd(B, compute_uv=False)[:, -1]
-    np.testing.assert_allclose(_sigma_min_3x3(B), want, rtol=1e-9, atol=1e-7)
+    got = sigma_min_rows(B)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(B).max())
+    assert all(got[i] == _sigma_min3(B[i]) for i in range(len(B)))          # the loop's, bit for bit
+    np.testing.assert_allclose(sigma_min_rows(B[:, :2, :2]), np.linalg.svd(B[:, :2, :2], compute_uv=False)[:, -1])
 
 
 def test_the_compiled_plant_sines_are_libms_to_an_ulp():

@@ -43,9 +43,9 @@ def test_a_plug_in_campaign_rows_are_its_members_flown_alone_with_the_pass_rate_
     path = _campaign(tmp_path)
     out = tmp_path / "out"
     assert campaign.main(["--config", str(path), "--workers", "0", "--output", str(out), "--no-progress"]) == 0
-    # the first line says how the members run: this system has no batch engine
+    # the first line says how the members run: the class's batch engine steps them together
     first = capsys.readouterr().err.splitlines()[0]
-    assert "one member at a time (system pointmass has no batch engine)" in first, first
+    assert "members on" in first and ", batched" in first, first
     table = pq.read_table(out / "members.parquet").to_pydict()
     spec = CampaignSpec.from_yaml(path)
     assert sorted(table["member"]) == list(range(6))
@@ -53,7 +53,7 @@ def test_a_plug_in_campaign_rows_are_its_members_flown_alone_with_the_pass_rate_
         sc = spec.member_scenarios([member])[0]
         m = metrics(run_system(system_of(sc), sc))
         for key in ("peak_error", "track_rms", "final_error", "peak_input", "B_error_final"):
-            assert table[key][j] == m[key], (member, key)
+            assert table[key][j] == pytest.approx(m[key], rel=1e-9, abs=1e-12), (member, key)
         assert table["passed"][j] == (m["status"] == "ok" and m["final_error"] <= 0.2)
     assert len(set(table["pointmass.error"])) == 6                     # dispersed, one draw a member
     summary = json.loads((out / "summary.json").read_text())

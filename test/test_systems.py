@@ -222,6 +222,12 @@ def test_run_sampled_and_a_campaigns_members_take_any_system():
     via_sampled = run_sampled(sc)
     np.testing.assert_array_equal(via_sampled.u, direct.u)
     np.testing.assert_array_equal(via_sampled.B_hat, direct.B_hat)
-    members = member_results([sc, sc])
-    assert [m["row"] for m in members] == [system_row(system_of(sc), direct)] * 2
-    np.testing.assert_array_equal(members[0]["trace"][:, 0], direct.error[::5])
+    # batched (the class's batch engine) or one at a time, each member's row is the loop's own
+    row = system_row(system_of(sc), direct)
+    for engine in ("batched", "sampled"):
+        members = member_results([sc, sc], engine)
+        for m in members:
+            assert m["row"].keys() == row.keys()
+            np.testing.assert_allclose([m["row"][k] for k in row], list(row.values()), rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(m["trace"][:, 0], direct.error[::5], rtol=1e-9, atol=1e-12)
+    assert [m["row"] for m in member_results([sc], "sampled")] == [row]

@@ -30,9 +30,9 @@ from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.report import PHASES
 from smrac_ros.aircraft.build import AircraftObjects, build, reference_key
 from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces, actuator_stages
-from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period, sigma_min_3x3
+from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period
 from smrac_ros.aircraft import adapters as airframe
-from smrac_ros.core.law import SmracLaw
+from smrac_ros.core.law import SmracLaw, sigma_min_rows
 from smrac_ros.systems import class_laws
 from smrac_ros.systems import RunRecord, run_sampled
 from smrac_ros.systems.loop import TRACE_PERIOD_S, trace_stride  # noqa: F401  (the traces' period)
@@ -426,7 +426,7 @@ class _Batch:
         dz = c.dead_zone_active if self.law == "smrac" else np.zeros(self.n, dtype=bool)
         y = c.last[1] if self.law == "smrac" else c.y
         return np.concatenate([y, V[:, None], dz[:, None].astype(float), c.projection_active[:, None].astype(float),
-                               c.saturated.astype(float), sigma_min_3x3(c.B_hat)[:, None]] + own, 1)
+                               c.saturated.astype(float), sigma_min_rows(c.B_hat)[:, None]] + own, 1)
 
     # -- the plant --------------------------------------------------------------------------
     def _forcing(self, u):

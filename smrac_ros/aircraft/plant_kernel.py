@@ -106,35 +106,6 @@ def rk4_period(x, F, c, alpha0, sa0, ca0, gV, c0, h, substeps, alive):
     return out
 
 
-@njit(cache=True, nogil=True)
-def sigma_min_3x3(B):
-    """Smallest singular value of each (N, 3, 3) matrix: sqrt of the smallest eigenvalue of B^T B.
-
-    The trigonometric solution of the symmetric 3x3 eigenproblem (batched LAPACK SVD costs about
-    1 us a matrix); a test holds it to ``np.linalg.svd``.
-    """
-    n = B.shape[0]
-    out = np.empty(n)
-    C = np.empty((3, 3))
-    for m in range(n):
-        for i in range(3):
-            for j in range(3):
-                C[i, j] = B[m, 0, i] * B[m, 0, j] + B[m, 1, i] * B[m, 1, j] + B[m, 2, i] * B[m, 2, j]
-        q = (C[0, 0] + C[1, 1] + C[2, 2]) / 3.0
-        off = C[0, 1] ** 2 + C[0, 2] ** 2 + C[1, 2] ** 2
-        p = np.sqrt(((C[0, 0] - q) ** 2 + (C[1, 1] - q) ** 2 + (C[2, 2] - q) ** 2 + 2.0 * off) / 6.0)
-        if p == 0.0:
-            out[m] = np.sqrt(max(q, 0.0))
-            continue
-        a, b, c = (C[0, 0] - q) / p, (C[1, 1] - q) / p, (C[2, 2] - q) / p
-        d, e, f = C[0, 1] / p, C[0, 2] / p, C[1, 2] / p
-        half_det = (a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e)) / 2.0
-        half_det = min(max(half_det, -1.0), 1.0)
-        lam = q + 2.0 * p * np.cos(np.arccos(half_det) / 3.0 + 2.0 * np.pi / 3.0)
-        out[m] = np.sqrt(max(lam, 0.0))
-    return out
-
-
 @njit(cache=True)
 def sincos_array(x):
     """``_sincos`` over an array (for the test that holds it to libm)."""

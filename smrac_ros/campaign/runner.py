@@ -19,7 +19,7 @@ import numpy as np
 from smrac_ros.campaign.metrics import metric_names, passes, system_row
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
-from smrac_ros.systems import run_system, system_of
+from smrac_ros.systems import batch, run_system, system_of
 from smrac_ros.systems.loop import trace_stride
 
 ENGINES = ("batched", "sampled")
@@ -29,19 +29,57 @@ ENGINES = ("batched", "sampled")
 ENVELOPE_EDGES = np.concatenate([[0.0], np.geomspace(1e-3, 180.0, 520)])
 
 
+# members the class's batch engine steps at once: each keeps its whole record until its row is made
+BATCH_MEMBERS = 250
+
+
 def member_results(scenarios: Sequence[Scenario], engine: str = "batched") -> List[dict]:
-    """Each member's {"row", "status", "trace"}: its system's own batch (``System.run_members``), or one
-    member at a time in the loop, its row from ``System.record_metrics`` and its trace the error."""
+    """Each member's {"row", "status", "trace"}: its system's own batch (``System.run_members``), the class's
+    batch engine (``smrac_ros.systems.batch``, members with the same period, length and departure together),
+    or, with ``engine`` "sampled" or members that cannot step together, one member at a time in the loop;
+    its row from ``System.record_metrics`` and its trace the error."""
     system = system_of(scenarios[0])
     if system.run_members is not None:
         return system.run_members(scenarios, engine)
-    out = []
-    for sc in scenarios:
-        member = system_of(sc)
-        rec = run_system(member, sc)
-        out.append({"row": system_row(member, rec), "status": rec.meta["status"],
-                    "trace": rec.error[::trace_stride(sc.dt_ns * 1e-9)][:, None]})
+    out: List[dict] = [None] * len(scenarios)
+    built: Dict[int, object] = {}
+    if engine == "batched":
+        groups: Dict[tuple, List[int]] = {}
+        for i, sc in enumerate(scenarios):
+            m = system_of(sc)
+            groups.setdefault((sc.dt_ns, sc.steps, m.departure, m.eta_labels), []).append(i)
+        for members in groups.values():
+            for start in range(0, len(members), BATCH_MEMBERS):
+                part = members[start:start + BATCH_MEMBERS]
+                member = system_of(scenarios[part[0]])
+                objects = [member.build(scenarios[i]) for i in part]
+                built.update(zip(part, objects))
+                if batch.batchable(member, objects) is None:
+                    for i, rec in zip(part, batch.run_batch(member, [scenarios[i] for i in part], objects)):
+                        out[i] = _result(system_of(scenarios[i]), rec, scenarios[i])
+    for i, sc in enumerate(scenarios):
+        if out[i] is None:
+            member = system_of(sc)
+            out[i] = _result(member, run_system(member, sc, built.get(i)), sc)
     return out
+
+
+def _result(system, rec, sc) -> dict:
+    return {"row": system_row(system, rec), "status": rec.meta["status"],
+            "trace": rec.error[::trace_stride(sc.dt_ns * 1e-9)][:, None]}
+
+
+def how_members_run(scenario: Scenario, engine: str = "batched") -> str:
+    """How a campaign of ``scenario``'s members runs: "batched", or "one member at a time (why)"."""
+    if engine == "sampled":
+        return "one member at a time (--engine sampled)"
+    system = system_of(scenario)
+    if system.run_members is not None:
+        if system.batches is not None and system.batches(scenario):
+            return "batched"
+        return f"one member at a time (system {system.name} has no batch engine for this scenario)"
+    why = batch.batchable(system, [system.build(scenario)])
+    return "batched" if why is None else f"one member at a time ({why})"
 
 
 def envelope_counts(traces: np.ndarray) -> np.ndarray:

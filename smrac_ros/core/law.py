@@ -529,6 +529,13 @@ def sigma_min(B: np.ndarray) -> float:
     return float(np.linalg.svd(B, compute_uv=False)[-1])
 
 
+def sigma_min_rows(B: np.ndarray) -> np.ndarray:
+    """:func:`sigma_min` of every member's (N, n, n) matrix (compiled for 3 x 3)."""
+    if B.shape[1:] == (3, 3):
+        return law_kernels.sigma_min3_rows(B)
+    return np.linalg.svd(B, compute_uv=False)[:, -1]
+
+
 class SmracLaw:
     """The SMRAC law of N members at once, over a leading member axis (Eqs. 5-25, 32 and the options of
     :class:`SmracController`).
@@ -634,8 +641,17 @@ class SmracLaw:
                                  self.P, self.Gamma1, self.Gamma2, self.half_nu, self.dead_zone, self.use_dead_zone,
                                  self.adapt, self.e_mod, self.kappa, self.A_mask, self.B_mask, self.hedge)
 
-    def step_estimates(self, dt: float, u, applied=None) -> None:
-        """One forward-Euler step of every member's estimates, hedge and filter states (``SmracController``)."""
+    HELD = ("A_hat", "B_hat", "M", "e_h", "u_ad", "projection_active", "dead_zone_active")
+
+    def step_estimates(self, dt: float, u, applied=None, hold=None) -> None:
+        """One forward-Euler step of every member's estimates, hedge and filter states (``SmracController``);
+        the members in ``hold`` (N bools) keep every one of them as it is (the spacecraft's saturation freeze)."""
+        if hold is not None and hold.any():
+            kept = {k: getattr(self, k)[hold].copy() for k in self.HELD}
+            self.step_estimates(dt, u, applied)
+            for k, v in kept.items():
+                getattr(self, k)[hold] = v
+            return
         T = self.last[0]
         applied = u if applied is None else applied
         self.u_ad = self.u_ad_next
@@ -664,7 +680,7 @@ class SmracLaw:
 
     def sigma_min_B_hat(self) -> np.ndarray:
         """sigma_min(B_hat) of every member (N,)."""
-        return np.array([sigma_min(B) for B in self.B_hat])
+        return sigma_min_rows(self.B_hat)
 
 
 def _gain_rows(gains: SmracGains) -> dict:

@@ -364,3 +364,37 @@ def second_order_step(Ad, Bd, z, u):
             for j in range(k):
                 out[m, i, j] = a0 * z[m, 0, j] + a1 * z[m, 1, j] + b * u[m, j]
     return out
+
+
+@njit(cache=True, nogil=True)
+def sigma_min3_rows(B):
+    """Smallest singular value of each (N, 3, 3) matrix: ``law._sigma_min3``, operation for operation
+    (abs(det B) over the largest singular value of adj(B), from the closed-form largest eigenvalue of
+    adj(B)^T adj(B))."""
+    N = B.shape[0]
+    out = np.empty(N)
+    for k in range(N):
+        a, b, c = B[k, 0, 0], B[k, 0, 1], B[k, 0, 2]
+        d, e, f = B[k, 1, 0], B[k, 1, 1], B[k, 1, 2]
+        g, h, i = B[k, 2, 0], B[k, 2, 1], B[k, 2, 2]
+        A0, A1, A2 = e * i - f * h, f * g - d * i, d * h - e * g
+        m00, m01, m02 = A0, c * h - b * i, b * f - c * e
+        m10, m11, m12 = A1, a * i - c * g, c * d - a * f
+        m20, m21, m22 = A2, b * g - a * h, a * e - b * d
+        det = a * A0 + b * A1 + c * A2
+        if det == 0.0:
+            out[k] = 0.0
+            continue
+        c00, c11, c22 = m00 * m00 + m10 * m10 + m20 * m20, m01 * m01 + m11 * m11 + m21 * m21, m02 * m02 + m12 * m12 + m22 * m22
+        c01, c02, c12 = m00 * m01 + m10 * m11 + m20 * m21, m00 * m02 + m10 * m12 + m20 * m22, m01 * m02 + m11 * m12 + m21 * m22
+        q = (c00 + c11 + c22) / 3.0
+        p2 = (c00 - q) ** 2 + (c11 - q) ** 2 + (c22 - q) ** 2 + 2.0 * (c01 * c01 + c02 * c02 + c12 * c12)
+        if p2 <= 1e-30 * q * q:
+            lam_max = q
+        else:
+            p = np.sqrt(p2 / 6.0)
+            b00, b11, b22, b01, b02, b12 = (c00 - q) / p, (c11 - q) / p, (c22 - q) / p, c01 / p, c02 / p, c12 / p
+            r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
+            lam_max = q + 2.0 * p * np.cos(np.arccos(min(1.0, max(-1.0, r))) / 3.0)
+        out[k] = abs(det) / np.sqrt(lam_max)
+    return out

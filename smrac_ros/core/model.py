@@ -133,6 +133,13 @@ class MemberModels:
             return rows[0]
         return LawTerms(*(np.concatenate([getattr(r, k) for r in rows]) for k in LawTerms.__slots__))
 
+    def dynamics(self, sigma, omega, eta):
+        """(J, g, H) of every member (N, ...): what a plant of the class integrates."""
+        J = np.stack([m.J(s) for m, s in zip(self.models, sigma)])
+        g = np.stack([np.asarray(m.g(s, w, e), dtype=float) for m, s, w, e in zip(self.models, sigma, omega, eta)])
+        H = np.stack([np.asarray(m.H(s, w, e), dtype=float) for m, s, w, e in zip(self.models, sigma, omega, eta)])
+        return J, g, H
+
     def keep(self, rows) -> "MemberModels":
         """The models of members ``rows`` only."""
         return MemberModels([self.models[i] for i in rows])

@@ -14,9 +14,9 @@ import numpy as np
 
 from smrac_ros.core import SmracController, SmracGains
 from smrac_ros.spacecraft import model as scm
-from smrac_ros.spacecraft import mrp
+from smrac_ros.spacecraft import batch_kernel, mrp
 from smrac_ros.spacecraft.reference import AttitudeSample
-from smrac_ros.systems.class_parts import law_diagnostics
+from smrac_ros.systems.class_parts import SmracRows, law_diagnostics
 
 class SpacecraftController:
     """SMRAC (Eq. 17, adaptive laws 21-25, 32) with the torque limits and the MRP set handled.
@@ -80,3 +80,14 @@ class SpacecraftController:
     def reset_estimates(self) -> None:
         """Back to the known craft's A and B (the adaptation restarts from them)."""
         self.smrac.reset_estimates(self.A_0, self.B_0)
+
+    @staticmethod
+    def stack_rows(controllers) -> SmracRows:
+        """The members' laws as one, for the batch engine (``smrac_ros.systems.batch``): the MRP set nearest
+        the reference and the saturation freeze, member by member."""
+        controllers = list(controllers)
+        return SmracRows([c.smrac for c in controllers], sigma_rows=batch_kernel.nearest_sets,
+                         saturation_freeze=np.array([c.saturation_freeze for c in controllers]))
+
+
+SpacecraftController.measured_sigma.rows = batch_kernel.nearest_sets     # the same for every member of a batch

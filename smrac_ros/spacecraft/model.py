@@ -25,7 +25,8 @@ from typing import Optional
 import numpy as np
 
 from smrac_ros.core import StructuredModel
-from smrac_ros.spacecraft import mrp
+from smrac_ros.core.model import LawTerms, MemberModels
+from smrac_ros.spacecraft import batch_kernel, mrp
 
 PRODUCT_LABELS = ("w1^2", "w2^2", "w3^2", "w1w2", "w1w3", "w2w3")
 REGRESSOR_LABELS = PRODUCT_LABELS + ("1",)
@@ -84,7 +85,7 @@ def regressor(omega) -> np.ndarray:
 def gyroscopic_coefficients(I) -> np.ndarray:
     """C (3, 6) with omega x I omega = C products(omega), exact (the map is quadratic in omega)."""
     I = np.asarray(I, dtype=float)
-    q = lambda w: np.cross(w, I @ w)                   # noqa: E731
+    q = lambda w: mrp.cross(w, I @ w)                  # noqa: E731
     e = np.eye(3)
     C = np.zeros((3, 6))
     for j, (a, b) in enumerate(_PAIRS):
@@ -123,7 +124,10 @@ def structured_model(params: SpacecraftParams) -> StructuredModel:
     else:
         I, wheels = params.inertia, params.wheels
         H = lambda sigma, omega, eta: wheel_H(I, wheels, omega, eta)      # noqa: E731
-    return StructuredModel(mrp.J, lambda sigma, omega, eta: regressor(omega), H, J_dot=mrp.J_dot, J_inv=mrp.J_inv)
+    model = StructuredModel(mrp.J, lambda sigma, omega, eta: regressor(omega), H, J_dot=mrp.J_dot, J_inv=mrp.J_inv,
+                            stack=SpacecraftModels.of)
+    model.craft = params
+    return model
 
 
 def omega_dot(I, omega, torque, d_torque=None, wheels: Optional[Wheels] = None, Omega=None) -> np.ndarray:
@@ -165,3 +169,43 @@ def perturbed_inertia(I, fraction: float, seed: int) -> np.ndarray:
         if is_physical_inertia(out):
             return out
     raise ValueError(f"perturbation.fraction: {fraction} draws no physical inertia around {I.tolist()}")
+
+
+class SpacecraftModels:
+    """N craft's structured models (``model.structured_model``) over a leading member axis: MRP kinematics,
+    the regressor and, with wheels, their H."""
+
+    def __init__(self, params) -> None:
+        self.params = list(params)
+        wheels = self.params[0].wheels
+        self._wheels = wheels
+        if wheels is not None:
+            self._I_rw = np.stack([rate_inertia(P.inertia, P.wheels) for P in self.params])
+            self._hw = np.stack([P.wheels.G_s * P.wheels.J_s for P in self.params])       # G_s J_s per member
+
+    @classmethod
+    def of(cls, models):
+        """The batched form of ``models`` (each ``model.structured_model``'s); member by member when some
+        have wheels and some not."""
+        params = [m.craft for m in models]
+        if len({P.wheels is None for P in params}) > 1:
+            return MemberModels(models)
+        return cls(params)
+
+    def _H(self, omega, eta):
+        if self._wheels is None:
+            return np.zeros_like(omega)
+        h_w = np.einsum("nij,nj->ni", self._hw, eta)
+        return -np.linalg.solve(self._I_rw, mrp.cross_rows(omega, h_w)[..., None])[..., 0]
+
+    def law_terms(self, sigma, omega, eta, sigma_r, omega_r) -> LawTerms:
+        return LawTerms(*batch_kernel.law_terms(sigma, omega, sigma_r, omega_r, BIAS), self._H(omega, eta))
+
+    def keep(self, rows) -> "SpacecraftModels":
+        return SpacecraftModels([self.params[i] for i in rows])
+
+
+def regressor_rows(omega) -> np.ndarray:
+    """``model.regressor`` of every row."""
+    w1, w2, w3 = omega[:, 0], omega[:, 1], omega[:, 2]
+    return np.stack([w1 * w1, w2 * w2, w3 * w3, w1 * w2, w1 * w3, w2 * w3, np.full(len(omega), BIAS)], -1)

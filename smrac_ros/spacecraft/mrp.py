@@ -144,3 +144,36 @@ def principal_angle(sigma) -> float:
 def error_angle(sigma_BN, sigma_RN) -> float:
     """The attitude error: the principal angle of B relative to R [rad], whichever set either is in."""
     return principal_angle(relative(sigma_BN, sigma_RN))
+
+
+# -- the same over a leading member axis (N, 3): a campaign's batch ---------------------------------------
+def b_matrix_rows(sigma) -> np.ndarray:
+    """:func:`b_matrix` of every row of ``sigma`` (N, 3): (N, 3, 3), entry for entry."""
+    x, y, z = sigma[:, 0], sigma[:, 1], sigma[:, 2]
+    c = 1.0 - (x * x + y * y + z * z)
+    out = np.empty((len(sigma), 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = c + 2 * x * x, 2 * (x * y - z), 2 * (x * z + y)
+    out[:, 1, 0], out[:, 1, 1], out[:, 1, 2] = 2 * (x * y + z), c + 2 * y * y, 2 * (y * z - x)
+    out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = 2 * (x * z - y), 2 * (y * z + x), c + 2 * z * z
+    return out
+
+
+def J_rows(sigma) -> np.ndarray:
+    """:func:`J` of every row."""
+    return 0.25 * b_matrix_rows(sigma)
+
+
+def cross_rows(a, b) -> np.ndarray:
+    """:func:`cross` of every row."""
+    out = np.empty(a.shape)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def short_set_rows(sigma) -> np.ndarray:
+    """:func:`short_set` of every row."""
+    s2 = np.einsum("ni,ni->n", sigma, sigma)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where((s2 > 1.0)[:, None], -sigma / s2[:, None], sigma)

@@ -16,7 +16,7 @@ from typing import Dict
 import numpy as np
 
 from smrac_ros.scenario import Scenario, ScenarioError
-from smrac_ros.spacecraft import keys
+from smrac_ros.spacecraft import batch, keys
 from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.controller import SpacecraftController
@@ -97,8 +97,18 @@ def build(sc: Scenario) -> SpacecraftObjects:
                                 servo_Ki=sc["controller.servo_Ki"], servo_P=sc["controller.servo_P"],
                                 servo_integral_limit=sc["controller.servo_integral_limit"])
     else:
-        ctrl = SpacecraftController(known, gains(sc), dt, sc["controller.saturation_freeze"])
+        ctrl = SpacecraftController(known, gains(sc, _gains_cache()), dt, sc["controller.saturation_freeze"])
     return SpacecraftObjects(known, truth, ref, plant, ctrl, x0, d)
+
+
+_GAINS: Dict[tuple, object] = {}
+
+
+def _gains_cache() -> Dict[tuple, object]:
+    """The process's SMRAC gains by their keys (a campaign's members share them; each costs a Lyapunov solve)."""
+    if len(_GAINS) > 256:
+        _GAINS.clear()
+    return _GAINS
 
 
 def run_objects(sc: Scenario) -> RunObjects:
@@ -127,7 +137,8 @@ SYSTEM = System(name="spacecraft", sigma_labels=("sigma_1", "sigma_2", "sigma_3"
                 metrics=lambda rec: metrics(rec), metric_keys=METRIC_KEYS, laws=keys.LAWS, fields=keys.FIELDS, backends=keys.BACKENDS,
                 check_scenario=keys.check, uncertainty=keys.UNCERTAINTY,
                 fault_metric="peak_after_fault_deg",
-                write_report=report.write_report, print_summary=report.print_summary)
+                write_report=report.write_report, print_summary=report.print_summary,
+                stack_plants=batch.SpacecraftPlants.of, errors=batch.errors_deg, reference_key=batch.reference_key)
 
 
 def system() -> System:

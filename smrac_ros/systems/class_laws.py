@@ -36,11 +36,11 @@ import numpy as np
 
 from smrac_ros.core import law_kernels
 from smrac_ros.core.composite import FilteredRls, SecondOrderFilter, keep_rows, stack_rows
-from smrac_ros.core.law import sigma_min
+from smrac_ros.core.law import sigma_min, sigma_min_rows
 from smrac_ros.core.model import stack_models
 from smrac_ros.errors import ScenarioError
 from smrac_ros.systems.hardware import actuated_input
-from smrac_ros.systems.system import law_diagnostic_labels
+from smrac_ros.systems.system import ClassSample, law_diagnostic_labels
 
 LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "controller.indi_inputs",
             "controller.l1_bandwidth_rad_s",
@@ -171,6 +171,7 @@ class _ClassOuterLoop:
         self.saturated = np.zeros((1, self.n), dtype=bool)
         self.projection_active = np.zeros(1, dtype=bool)
         self.estimates = FixedEstimates(self)
+        self._own_sigma_of = sigma_of is not None
         self._sigma_of = sigma_of or (lambda x, ref: x[:self.n])
         self._reference_rates = reference_rates
         numbered = tuple(str(i + 1) for i in range(self.n))
@@ -225,6 +226,11 @@ class _ClassOuterLoop:
     def own_signal_rows(self) -> list:
         """The law's own diagnostics of every member: arrays (N, k), in ``_own_labels``' order."""
         return []
+
+    @staticmethod
+    def stack_rows(controllers) -> "ClassLawRows":
+        """The members' laws as one, for the batch engine (``smrac_ros.systems.batch``)."""
+        return ClassLawRows(controllers)
 
 
 class ClassIndi(_ClassOuterLoop):
@@ -456,6 +462,64 @@ class ClassL1(_ClassOuterLoop):
         self.omega_hat, self.has_hat = np.zeros((N, n)), np.zeros(N, dtype=bool)
         self.first = np.ones(N, dtype=bool)
         self.sigma_hat, self.eta_f, self.omega_tilde = np.zeros((N, n)), np.zeros((N, n)), np.zeros((N, n))
+
+
+class ClassLawRows:
+    """N members' class law (:func:`stack`) as the batch engine steps it, from the states and reference
+    vectors of every member (each (N, ...)); the hooks of the members' laws row by row: the system's
+    ``sigma_of`` in its batch form when it has one (``rows`` of the hook), the law's own actuator model
+    member by member.
+    """
+
+    def __init__(self, controllers) -> None:
+        controllers = list(controllers)
+        c0 = controllers[0]
+        if c0._reference_rates is not None:
+            raise ValueError(f"controller.law {c0.law}: its reference-rate hook has no batch form")
+        self.law = stack(controllers)
+        self.n = c0.n
+        self._sigma_of = c0._sigma_of if getattr(c0, "_own_sigma_of", False) else None
+        self._input_models = [getattr(c, "_input_model", None) for c in controllers]
+        if not any(m is not None for m in self._input_models):
+            self._input_models = None
+
+    @property
+    def A_hat(self) -> np.ndarray:
+        return self.law.A_hat
+
+    @property
+    def B_hat(self) -> np.ndarray:
+        return self.law.B_hat
+
+    def command_rows(self, x, eta, ref) -> np.ndarray:
+        """u (N, n) for the measured states ``x`` (N, 2n), ``eta`` and reference vectors ``ref`` (N, >= 3n)."""
+        n = self.n
+        sigma_r = ref[:, 0:n]
+        sigma = x[:, 0:n]
+        if self._sigma_of is not None:
+            rows = getattr(self._sigma_of, "rows", None)
+            sigma = rows(sigma, sigma_r) if rows is not None else np.stack(
+                [self._sigma_of(xi, ClassSample(0.0, r[0:n], r[n:2 * n], r[2 * n:3 * n])) for xi, r in zip(x, ref)])
+        return self.law.command_rows(sigma, x[:, n:2 * n], eta, sigma_r, ref[:, n:2 * n], ref[:, 2 * n:3 * n])
+
+    def step_rows(self, dt: float, u, applied) -> None:
+        """One step of every member's filters, estimator or predictor (the law's own actuator model moved)."""
+        if self._input_models is not None and self.law.law != "l1":
+            applied = np.array(applied, dtype=float)
+            for i, m in enumerate(self._input_models):
+                if m is not None:
+                    if not self.law.first[i]:
+                        applied[i] = m.positions
+                    m.actuate(u[i], dt)
+        self.law.step_rows(u, applied)
+
+    def diagnostic_rows(self) -> np.ndarray:
+        """The class's diagnostics of every member, then the law's own (``diagnostic_labels``)."""
+        L = self.law
+        V = np.einsum("ni,nij,nj->n", L.y, L.P, L.y)
+        sig = sigma_min_rows(L.B_hat)
+        return np.concatenate([L.y, V[:, None], np.zeros((len(V), 1)), L.projection_active[:, None].astype(float),
+                               L.saturated.astype(float), sig[:, None]] + L.own_signal_rows(), 1)
 
 
 def with_class_law(system, sc, objects):

@@ -9,6 +9,8 @@ from typing import Optional
 import numpy as np
 
 from smrac_ros.core import SmracController, SmracGains, StructuredModel
+from smrac_ros.core.law import SmracLaw
+from smrac_ros.core.model import stack_models
 
 
 class ClassController:
@@ -49,6 +51,68 @@ class ClassController:
     def reset_estimates(self) -> None:
         """Back to the known model's A and B (the adaptation restarts from them)."""
         self.smrac.reset_estimates(self.A_0, self.B_0)
+
+    @staticmethod
+    def stack_rows(controllers) -> "SmracRows":
+        """The members' laws as one, for the batch engine (``smrac_ros.systems.batch``)."""
+        return SmracRows([c.smrac for c in controllers])
+
+
+class SmracRows:
+    """N members' SMRAC laws as the batch engine steps them (``smrac_ros.systems.batch``): the core's
+    :class:`~smrac_ros.core.law.SmracLaw` of their laws, fed from the states and reference vectors of
+    every member (each (N, ...)).
+
+    Parameters
+    ----------
+    smracs : sequence of SmracController
+        Each member's law (joined as they are: ``SmracLaw.stack``).
+    sigma_rows : callable, optional
+        ``sigma_rows(sigma, sigma_r) -> sigma`` the law takes of the measured sigma of every member
+        (the spacecraft's MRP set nearest the reference); default the measured one.
+    saturation_freeze : array of bool, optional
+        Members whose estimates hold over a period whose command the limits clipped (the spacecraft's).
+    """
+
+    def __init__(self, smracs, sigma_rows=None, saturation_freeze=None) -> None:
+        self.law = SmracLaw.stack([c.law for c in smracs])
+        self.n = self.law.B_0.shape[1]
+        self._sigma_rows = sigma_rows
+        self._freeze = None if saturation_freeze is None or not np.any(saturation_freeze) else np.asarray(saturation_freeze)
+
+    @property
+    def A_hat(self) -> np.ndarray:
+        return self.law.A_hat
+
+    @property
+    def B_hat(self) -> np.ndarray:
+        return self.law.B_hat
+
+    def command_rows(self, x, eta, ref) -> np.ndarray:
+        """u (N, n) for the measured states ``x`` (N, 2n), ``eta`` (N, m) and reference vectors ``ref`` (N, >= 3n)."""
+        n = self.n
+        sigma_r = ref[:, 0:n]
+        sigma = x[:, 0:n] if self._sigma_rows is None else self._sigma_rows(x[:, 0:n], sigma_r)
+        return self.law.command(sigma, x[:, n:2 * n], eta, sigma_r, ref[:, n:2 * n], ref[:, 2 * n:3 * n])
+
+    def step_rows(self, dt: float, u, applied) -> None:
+        """One step of every member's estimates (Eqs. 21-25, 32), the frozen ones held."""
+        hold = None if self._freeze is None else self._freeze & self.law.saturated.any(axis=1)
+        self.law.step_estimates(dt, u, applied, hold=hold)
+
+    def reset_rows(self, rows) -> None:
+        """Members ``rows`` back at their initial estimates (a departed member's frozen rows)."""
+        L = self.law
+        L.restart(rows, L.A_0[rows], L.B_0[rows])
+
+    def diagnostic_rows(self) -> np.ndarray:
+        """:func:`law_diagnostics` of every member (N, 3n + 4)."""
+        L = self.law
+        y = L.last[1]
+        V = np.einsum("ni,nij,nj->n", y, L.P, y)
+        return np.concatenate([y, V[:, None], L.dead_zone_active[:, None].astype(float),
+                               L.projection_active[:, None].astype(float), L.saturated.astype(float),
+                               L.sigma_min_B_hat()[:, None]], 1)
 
 
 def law_diagnostics(smrac: SmracController) -> np.ndarray:
@@ -113,3 +177,60 @@ class ClassPlant:
         return x.copy()
 
 
+
+
+class ClassPlants:
+    """N :class:`ClassPlant` stepped together (the batch engine's plant for a plug-in that flies the class's
+    own): RK4 of every member over the members' batched model (``core.model.stack_models``), row for row
+    the arithmetic of :meth:`ClassPlant.step`."""
+
+    def __init__(self, plants) -> None:
+        self.plants = list(plants)
+        self.model = stack_models([p.model for p in self.plants])
+        self.A = np.stack([p.A for p in self.plants])
+        self.B = np.stack([p.B for p in self.plants])
+        self.d = np.stack([p.d for p in self.plants])
+        self.x = np.stack([p.x for p in self.plants])
+        self._x0 = self.x.copy()
+        self.n, self.substeps = self.plants[0].n, self.plants[0].substeps
+        n = self.n
+        self.u_min = np.stack([np.full(n, -np.inf) if p.u_min is None else np.asarray(p.u_min, float) for p in self.plants])
+        self.u_max = np.stack([np.full(n, np.inf) if p.u_max is None else np.asarray(p.u_max, float) for p in self.plants])
+        self._limited = any(p.u_min is not None for p in self.plants)
+        self.eta = np.zeros((len(self.plants), 0))
+        self.applied = np.zeros((len(self.plants), n))
+
+    @classmethod
+    def of(cls, plants):
+        """The plants as one, or None unless every one is a :class:`ClassPlant` with the same substeps."""
+        plants = list(plants)
+        if not all(type(p) is ClassPlant for p in plants) or len({p.substeps for p in plants}) > 1:
+            return None
+        return cls(plants)
+
+    def reset_rows(self, rows) -> None:
+        """Members ``rows`` back at their start (a departed member's frozen rows)."""
+        self.x[rows] = self._x0[rows]
+
+    def _f(self, x, u):
+        n = self.n
+        sigma, omega = x[:, :n], x[:, n:]
+        J, g, H = self.model.dynamics(sigma, omega, self.eta)
+        mv = lambda M, v: np.einsum("nij,nj->ni", M, v)       # noqa: E731
+        return np.concatenate([mv(J, omega), mv(self.A, g) + mv(self.B, u) + H + self.d], 1)
+
+    def step(self, u, dt: float) -> np.ndarray:
+        """One control period of every member with its command held (``ClassPlant.step``)."""
+        if self._limited:
+            u = np.minimum(np.maximum(u, self.u_min), self.u_max)
+        self.applied = u
+        h = dt / self.substeps
+        x = self.x
+        for _ in range(self.substeps):
+            k1 = self._f(x, u)
+            k2 = self._f(x + 0.5 * h * k1, u)
+            k3 = self._f(x + 0.5 * h * k2, u)
+            k4 = self._f(x + h * k3, u)
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.x = x
+        return x.copy()

@@ -161,6 +161,16 @@ class System:
         ``write_report(records, names, out) -> summary`` and ``print_summary(summary, tool, out)``:
         the system's own report of runs (``report``, ``run_all``; default: the class's,
         ``smrac_ros.tools.system_report``).
+    stack_plants : callable, optional
+        ``stack_plants(plants) -> plant or None``: N members' plants as one for the batch engine
+        (``smrac_ros.systems.batch``): ``x``, ``eta`` and ``applied`` (N, ...), ``step(u, dt)`` of every
+        member, ``reset_rows(rows)``; None when these plants cannot step together. Default: the class's
+        own for plants of the class (``class_parts.ClassPlants``).
+    errors : callable, optional
+        ``errors(X, R) -> (N,)``: ``error`` of every member at once (default: ``error`` member by member).
+    reference_key : callable, optional
+        ``reference_key(scenario) -> hashable``: members with equal keys fly the same reference, which a
+        batch then samples once (default: every member samples its own).
 
     The topics of its nodes follow the labels (``smrac_ros.ros.system_topics``); sigma, omega and
     the input of length 3 also go out as ``Vector3Stamped``.
@@ -208,6 +218,9 @@ class System:
     hardware: str = "class"
     write_report: Optional[Callable[..., Dict[str, dict]]] = None
     print_summary: Optional[Callable[..., None]] = None
+    stack_plants: Optional[Callable[[Any], Any]] = None
+    errors: Optional[Callable[[np.ndarray, np.ndarray], np.ndarray]] = None
+    reference_key: Optional[Callable[[Any], Any]] = None
 
     def frame(self, what: str) -> str:
         """The ``frame_id`` of ``what`` (sigma, omega, omega_dot, input): ``frames``, else the default."""

@@ -205,21 +205,15 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
 
 
 def batched(spec: CampaignSpec, engine_name: str = "batched") -> bool:
-    """The members of ``spec`` step together: its system's batch engine takes its base scenario
-    (``System.batches``), and ``--engine sampled`` was not asked for."""
-    system = system_of(spec.base())
-    return engine_name != "sampled" and system.batches is not None and bool(system.batches(spec.base()))
+    """The members of ``spec`` step together (``how_members_run``): its system's own batch engine, or the
+    class's, takes its base scenario, and ``--engine sampled`` was not asked for."""
+    return how_members_run(spec, engine_name) == "batched"
 
 
 def how_members_run(spec: CampaignSpec, engine_name: str) -> str:
-    """The campaign's first line says it: batched, or one member at a time and why."""
-    if batched(spec, engine_name):
-        return "batched"
-    if engine_name == "sampled":
-        return "one member at a time (--engine sampled)"
-    system = system_of(spec.base())
-    why = "no batch engine" if system.batches is None else "no batch engine for this scenario"
-    return f"one member at a time (system {system.name} has {why})"
+    """The campaign's first line says it: batched, or one member at a time and why
+    (``campaign.runner.how_members_run``)."""
+    return runner.how_members_run(spec.base(), engine_name)
 
 
 def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "batched") -> int:

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from smrac_ros.core import SmracGains, StructuredModel
+from smrac_ros.core.model import LawTerms
 from smrac_ros.scenario import Field
 from smrac_ros.systems import ClassController, ClassPlant, RunObjects, System
 
@@ -41,7 +42,35 @@ class Circle:
 def _model():
     g = lambda s, v, e: np.concatenate([v, np.linalg.norm(v) * v, [1.0]])      # noqa: E731
     return StructuredModel(lambda s: np.eye(3), g, lambda s, v, e: np.zeros(3),
-                           J_dot=lambda s, sd: np.zeros((3, 3)), J_inv=lambda s: np.eye(3))
+                           J_dot=lambda s, sd: np.zeros((3, 3)), J_inv=lambda s: np.eye(3),
+                           stack=PointMasses.of)
+
+
+class PointMasses:
+    """N point masses' model at once (``StructuredModel.stack``): what a batch of members evaluates instead of
+    calling ``_model``'s functions member by member."""
+
+    def __init__(self, n):
+        self.n = n
+
+    @classmethod
+    def of(cls, models):
+        return cls(len(models))
+
+    def _g(self, v):
+        return np.concatenate([v, np.sqrt(np.einsum("ni,ni->n", v, v))[:, None] * v, np.ones((len(v), 1))], 1)
+
+    def law_terms(self, sigma, omega, eta, sigma_r, omega_r):
+        N = len(sigma)
+        I, Z = np.broadcast_to(np.eye(3), (N, 3, 3)), np.zeros((N, 3, 3))
+        return LawTerms(I, I, I, Z, Z, omega.copy(), omega_r.copy(), self._g(omega), np.zeros((N, 3)))
+
+    def dynamics(self, sigma, omega, eta):
+        N = len(sigma)
+        return np.broadcast_to(np.eye(3), (N, 3, 3)), self._g(omega), np.zeros((N, 3))
+
+    def keep(self, rows):
+        return PointMasses(len(rows))
 
 
 def _params(mass, drag, quad, wind):
@@ -75,6 +104,8 @@ def pointmass() -> System:
         name="pointmass", sigma_labels=("x", "y", "z"), omega_labels=("v_x", "v_y", "v_z"), eta_labels=(),
         units={"sigma": "m", "omega": "m/s", "eta": "", "input": "N"}, input_name="force",
         input_labels=("F_x", "F_y", "F_z"), build=build, uncertainty="pointmass.error=0.0,0.3,0.6",
+        reference_key=lambda sc: (sc["pointmass.radius_m"], sc["pointmass.period_s"]),
+        errors=lambda X, R: np.sqrt(np.einsum("ni,ni->n", X[:, 0:3] - R[:, 0:3], X[:, 0:3] - R[:, 0:3])),
         error=lambda x, r: float(np.linalg.norm(x[0:3] - r[0:3])), error_unit="m", departure=50.0,
         reads=("scenario.plant_substeps", "controller.Am_diag", "controller.lam", "controller.R_diag",
                "controller.Gamma1_diag", "controller.Gamma2_diag", "controller.adapt"),

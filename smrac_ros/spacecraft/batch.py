@@ -1,0 +1,116 @@
+"""The spacecraft over a leading member axis, for the class's batch engine (``smrac_ros.systems.batch``):
+our RK4 hub and wheels of N craft (:class:`SpacecraftPlants`), the attitude errors (:func:`errors_deg`)
+and what makes two members' references the same (:func:`reference_key`); the model's terms of N craft
+are ``model.SpacecraftModels``. Each is the one-member code's arithmetic, row
+by row (tests hold a batch to the loop to 1e-9).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smrac_ros.spacecraft import batch_kernel, mrp
+from smrac_ros.spacecraft.plant import SpacecraftPlant
+
+REFERENCE_KEYS = ("spacecraft.sigma_start", "spacecraft.sigma_target", "spacecraft.slew_start_s",
+                  "spacecraft.slew_duration_s", "spacecraft.track_rate_dps", "spacecraft.track_start_s",
+                  "spacecraft.track_ramp_s")
+
+
+def reference_key(sc) -> tuple:
+    """The keys the reference is built from (``simulate.build``): members equal in them share its samples."""
+    return tuple(tuple(v) if isinstance(v, list) else v for v in (sc[k] for k in REFERENCE_KEYS))
+
+
+def errors_deg(X, R) -> np.ndarray:
+    """``simulate.error_deg`` of every member: the principal angle of B relative to R [deg]."""
+    angle = batch_kernel.error_angles(X[:, 0:3], R[:, 0:3])
+    for i in np.flatnonzero(np.isnan(angle)):      # 180 deg apart in these sets: through the DCMs (rare)
+        angle[i] = mrp.error_angle(X[i, 0:3], R[i, 0:3])
+    return np.degrees(angle)
+
+
+class SpacecraftPlants:
+    """N of our spacecraft plants (``plant.SpacecraftPlant``) stepped together: RK4 of the hub (and wheels)."""
+
+    def __init__(self, plants) -> None:
+        self.plants = list(plants)
+        p0 = self.plants[0]
+        self.substeps, self.has_wheels = p0.substeps, p0.wheels is not None
+        self.I = np.stack([p.I for p in self.plants])
+        self.I_inv = np.stack([p.I_inv for p in self.plants])
+        self.d = np.stack([p.d for p in self.plants])
+        self.x = np.stack([p.x for p in self.plants])
+        self.Omega = np.stack([p.Omega for p in self.plants])
+        self.applied = np.stack([p.applied for p in self.plants])
+        self._x0, self._Omega0 = self.x.copy(), self.Omega.copy()
+        if self.has_wheels:
+            w = [p.wheels for p in self.plants]
+            self.G_s = np.stack([v.G_s for v in w])
+            self.J_s = np.array([v.J_s for v in w])
+            self.w_torque_max = np.array([v.torque_max for v in w])
+            self.w_speed_max = np.array([v.speed_max for v in w])
+        else:
+            self.torque_max = np.stack([np.asarray(p.truth.torque_max, dtype=float) for p in self.plants])
+
+    @classmethod
+    def of(cls, plants):
+        """The plants as one, or None when they cannot step together (another backend, wheels on some only,
+        a damaged truth, different substeps)."""
+        plants = list(plants)
+        if not all(type(p) is SpacecraftPlant and p._damage is None for p in plants):
+            return None
+        if len({p.wheels is None for p in plants}) > 1 or len({p.substeps for p in plants}) > 1:
+            return None
+        return cls(plants)
+
+    @property
+    def eta(self) -> np.ndarray:
+        return self.Omega.copy() if self.has_wheels else np.zeros((len(self.x), 0))
+
+    def reset_rows(self, rows) -> None:
+        """Members ``rows`` back at their start (a departed member's frozen rows)."""
+        self.x[rows], self.Omega[rows] = self._x0[rows], self._Omega0[rows]
+
+    def _actuate(self, u, Omega):
+        """(body torque, motor torques) for the commands ``u`` (``SpacecraftPlant.actuate``)."""
+        if not self.has_wheels:
+            return np.clip(u, -self.torque_max, self.torque_max), None
+        tq = self.w_torque_max[:, None]
+        u_s = np.clip(-np.linalg.solve(self.G_s, u[..., None])[..., 0], -tq, tq)
+        u_s = np.where((np.abs(Omega) >= self.w_speed_max[:, None]) & (np.sign(u_s) == np.sign(Omega)), 0.0, u_s)
+        return -np.einsum("nij,nj->ni", self.G_s, u_s), u_s
+
+    def _f(self, s, w, W, torque, u_s):
+        h = np.einsum("nij,nj->ni", self.I, w)
+        if self.has_wheels:
+            h = h + np.einsum("nij,nj->ni", self.G_s, self.J_s[:, None] * W)
+        w_dot = np.einsum("nij,nj->ni", self.I_inv, torque + self.d - mrp.cross_rows(w, h))
+        s_dot = np.einsum("nij,nj->ni", mrp.J_rows(s), w)
+        if not self.has_wheels:
+            return s_dot, w_dot, np.zeros_like(W)
+        return s_dot, w_dot, u_s / self.J_s[:, None] - np.einsum("nji,nj->ni", self.G_s, w_dot)
+
+    def step(self, u, dt: float) -> np.ndarray:
+        """One control period of every member with its command held (``SpacecraftPlant.step``)."""
+        h = dt / self.substeps
+        if not self.has_wheels:
+            self.x, self.applied = batch_kernel.rk4_hubs(self.x, u, self.I, self.I_inv, self.d, self.torque_max, h,
+                                                         self.substeps)
+            return self.x.copy()
+        s, w, W = self.x[:, 0:3].copy(), self.x[:, 3:6].copy(), self.Omega.copy()
+        for j in range(self.substeps):
+            self.Omega = W
+            torque, u_s = self._actuate(u, W)
+            if j == 0:
+                self.applied = torque
+            k1 = self._f(s, w, W, torque, u_s)
+            k2 = self._f(s + 0.5 * h * k1[0], w + 0.5 * h * k1[1], W + 0.5 * h * k1[2], torque, u_s)
+            k3 = self._f(s + 0.5 * h * k2[0], w + 0.5 * h * k2[1], W + 0.5 * h * k2[2], torque, u_s)
+            k4 = self._f(s + h * k3[0], w + h * k3[1], W + h * k3[2], torque, u_s)
+            s = mrp.short_set_rows(s + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]))
+            w = w + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            W = W + h / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        self.x = np.concatenate([s, w], 1)
+        self.Omega = W
+        return self.x.copy()

@@ -1,0 +1,175 @@
+"""Many members of any system stepped together: the sampled-data loop of :func:`~smrac_ros.systems.loop.run_system`
+over a leading member axis.
+
+Member i of :func:`run_batch` equals ``run_system(system, scenarios[i])`` in every recorded quantity (tests
+hold them to 1e-9). Per step, for all members at once: the reference samples (one sequence per distinct
+reference, ``System.reference_key``), the errors and departures, the law (the members' own law stacked
+over the member axis: the core's SMRAC, ``core.law.SmracLaw``, or one of the class's laws, the very
+implementation the loop flies as a batch of one) and the plant's step (``System.stack_plants``: the
+system's vectorised plant; a plant that cannot be stacked steps member by member while the law steps
+once for all of them). A member that leaves control (``System.departure``, or a non-finite state) is
+frozen there: its record ends, the others go on.
+
+Members run together when they share the control period and the run length (:func:`batchable` says why
+not otherwise); the campaign's first line says how its members run.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from smrac_ros.systems.class_parts import ClassPlants
+from smrac_ros.systems.system import RunRecord, System
+
+_REFERENCES: Dict[tuple, np.ndarray] = {}     # a process's reference samples by (system, key, dt_ns, steps)
+_REFERENCES_LIMIT = 64
+
+
+def batchable(system: System, objects) -> Optional[str]:
+    """None when the members' objects (``RunObjects``) can step together; else why not, in a few words."""
+    if any(hasattr(o.plant, "actuate") and hasattr(o.plant, "plant") for o in objects):
+        return "the class's actuators and faults have no batch form yet"
+    if stack_plants(system, objects) is None:
+        return f"system {system.name}'s plant ({type(objects[0].plant).__name__}) has no batch form"
+    c = objects[0].controller
+    if not hasattr(c, "stack_rows"):
+        return f"its law ({type(c).__name__}) has no batch form"
+    if any(o.sensors is not None for o in objects):
+        return "the class's sensors have no batch form yet"
+    if any(type(o.controller) is not type(c) for o in objects):
+        return "its members fly different laws"
+    return None
+
+
+def stack_plants(system: System, objects):
+    """The members' plants as one: the system's own batch form (``System.stack_plants``), else the class's
+    for plants of the class (``class_parts.ClassPlants``); None when these plants cannot be stacked."""
+    plants = [o.plant for o in objects]
+    if system.stack_plants is not None:
+        return system.stack_plants(plants)
+    return ClassPlants.of(plants)
+
+
+def _reference_rows(system: System, scenarios, objects, dt_ns: int, steps: int) -> np.ndarray:
+    """(steps + 1, N, r): every member's reference vector at every step, sampled once per distinct reference."""
+    rows = []
+    for sc, o in zip(scenarios, objects):
+        key = None if system.reference_key is None else (system.name, system.reference_key(sc), dt_ns, steps)
+        if key is None or key not in _REFERENCES:
+            samples = np.array([o.reference.sample(k * dt_ns * 1e-9).as_vector() for k in range(steps + 1)])
+            if key is None:
+                rows.append(samples)
+                continue
+            if len(_REFERENCES) > _REFERENCES_LIMIT:
+                _REFERENCES.clear()
+            _REFERENCES[key] = samples
+        rows.append(_REFERENCES[key])
+    return np.stack(rows, 1)
+
+
+def errors(system: System, X, R) -> np.ndarray:
+    """Every member's error (``System.errors`` when it has one, else ``System.error`` member by member)."""
+    if system.errors is not None:
+        return system.errors(X, R)
+    return np.array([system.error(x, r) for x, r in zip(X, R)])
+
+
+class _Steps:
+    """The records of a batch, one (steps + 1, N, ...) array a field written a step at a time."""
+
+    def __init__(self, steps: int) -> None:
+        self.steps, self.arrays = steps, {}
+
+    def put(self, key: str, k: int, value: np.ndarray) -> None:
+        a = self.arrays.get(key)
+        if a is None:
+            a = self.arrays[key] = np.zeros((self.steps + 1,) + value.shape, dtype=float)
+        a[k] = value
+
+    def member(self, key: str, i: int, end: int) -> np.ndarray:
+        return self.arrays[key][:end, i]
+
+
+def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunRecord]:
+    """One ``RunRecord`` per scenario, each as ``run_system(system, scenario)`` gives it.
+
+    Parameters
+    ----------
+    system : System
+        The members' system (configured for the first scenario: ``System.for_scenario``).
+    scenarios : sequence of Scenario
+        Members with the same control period and run length.
+    objects : sequence of RunObjects, optional
+        Their built objects (``system.build`` of each, by default).
+
+    Raises
+    ------
+    ValueError
+        When the members cannot step together (:func:`batchable`'s reason).
+    """
+    scenarios = list(scenarios)
+    objects = [system.build(sc) for sc in scenarios] if objects is None else list(objects)
+    dt_ns, steps = scenarios[0].dt_ns, scenarios[0].steps
+    if any(sc.dt_ns != dt_ns or sc.steps != steps for sc in scenarios):
+        raise ValueError("scenarios: a batch's members share the control period and the run length")
+    why = batchable(system, objects)
+    if why is not None:
+        raise ValueError(f"scenarios: these members cannot step together: {why}")
+    n = len(scenarios)
+    dt = dt_ns * 1e-9
+    refs = _reference_rows(system, scenarios, objects, dt_ns, steps)
+    plant = stack_plants(system, objects)
+    law = type(objects[0].controller).stack_rows([o.controller for o in objects])
+    X = np.stack([np.asarray(o.x0, dtype=float) for o in objects])
+    alive = np.ones(n, dtype=bool)
+    ends = np.full(n, steps + 1)
+    departure = np.full(n, math.nan)
+    rec = _Steps(steps)
+    for k in range(steps + 1):
+        t = k * dt_ns * 1e-9
+        R = refs[k]
+        with np.errstate(invalid="ignore"):
+            finite = np.all(np.isfinite(X), axis=1)
+            err = np.where(finite, errors(system, np.where(finite[:, None], X, 0.0), R), math.inf)
+            out = alive & ~(err <= system.departure)
+        if out.any():
+            ends[out], departure[out] = k, t
+            alive &= ~out
+            X = np.where(out[:, None], np.stack([np.asarray(o.x0, dtype=float) for o in objects]), X)
+            plant.reset_rows(np.flatnonzero(out))          # frozen: harmless finite values from here on
+            if hasattr(law, "reset_rows"):
+                law.reset_rows(np.flatnonzero(out))
+            err = np.where(out, 0.0, err)
+        if not alive.any():
+            break
+        eta = plant.eta
+        applied_seen = plant.applied
+        U = law.command_rows(X, eta, R)
+        rec.put("A_hat", k, law.A_hat)
+        rec.put("B_hat", k, law.B_hat)
+        law.step_rows(dt, U, applied_seen)
+        for key, value in (("x", X), ("eta", eta), ("ref", R), ("u", U), ("error", err),
+                           ("measured", np.concatenate([X, eta, applied_seen], 1)),
+                           ("diagnostics", law.diagnostic_rows())):
+            rec.put(key, k, value)
+        if k < steps:
+            X = plant.step(U, dt)
+        elif hasattr(plant, "last_command"):
+            plant.last_command(U, dt)
+        rec.put("applied", k, plant.applied)
+    times = np.arange(steps + 1) * dt_ns * 1e-9
+    records = []
+    for i, (sc, o) in enumerate(zip(scenarios, objects)):
+        end = int(ends[i])
+        arrays = {key: rec.member(key, i, end) for key in rec.arrays}
+        arrays["t"] = times[:end]
+        meta = {"scenario": sc["scenario.name"], "system": system.name, "dt": dt, "status": "ok", "engine": "batched"}
+        if not math.isnan(departure[i]):
+            meta.update(status="diverged", departure_time=float(departure[i]))
+        meta.update(system.describe(sc) if system.describe is not None else {})
+        meta.update(o.meta)
+        records.append(RunRecord(A_true=o.A_true, B_true=o.B_true, meta=meta, **arrays))
+    return records
