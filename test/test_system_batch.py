@@ -27,7 +27,7 @@ def _equal_to_the_loop(members):
         for key in RECORDED:
             got, want = getattr(b, key), getattr(s, key)
             assert got.shape == want.shape, key
-            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9, err_msg=key)
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9, err_msg=key)     # 1e-9, or 1e-9 of a large value
     return batched
 
 
@@ -66,15 +66,53 @@ def test_a_member_that_departs_ends_there_and_the_others_fly_on():
     assert [b.meta["status"] for b in batched] == ["ok", "diverged", "ok"]
 
 
-def test_members_that_cannot_step_together_are_named_and_fly_one_at_a_time():
-    noisy = Scenario.from_flat(dict(PLUGIN, **{"sensors.noise_sigma": [0.01]}))
-    lagged = Scenario.from_flat(dict(PLUGIN, **{"actuators.delay_steps": 2}))
-    basilisk = Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), {"scenario.duration": 2.0})
-    assert "sensors" in runner.how_members_run(noisy)
-    assert "actuators" in runner.how_members_run(lagged)
-    assert "has no batch form" in runner.how_members_run(basilisk)
+# the class's actuators, sensors and faults, one option or several a member, beside members with none
+HARDWARE = ({}, {"actuators.delay_steps": 2, "actuators.rate": [3.0], "actuators.max": [4.0]},
+            {"sensors.noise_sigma": [0.01], "sensors.noise_omega": [0.02, 0.0, 0.01], "sensors.bias_omega": [0.005],
+             "sensors.latency_steps": 1, "sensors.seed": 4},
+            {"faults.time_s": 3.0, "faults.effectiveness": [0.5, 1.0, 0.8]},
+            {"faults.time_s": 2.0, "faults.stuck": "F_y", "actuators.delay_steps": 1},
+            {"faults.time_s": 2.0, "faults.parameters_fraction": 0.4, "faults.seed": 9, "sensors.noise_input": [0.05]})
+
+
+def test_plug_in_members_with_the_class_s_hardware_step_together_as_in_the_loop():
+    members = [Scenario.from_flat(dict(PLUGIN, **over)) for over in HARDWARE]
+    assert runner.how_members_run(members[1]) == runner.how_members_run(members[2]) == "batched"
+    _equal_to_the_loop(members)
+    for law in ("indi", "l1", "incremental_smrac"):
+        _equal_to_the_loop([Scenario.from_flat(dict(PLUGIN, **over, **{"controller.law": law})) for over in HARDWARE])
+
+
+def test_lagged_actuators_step_together_and_a_lag_beside_none_is_told_apart():
+    lag = {"actuators.bandwidth_rad_s": 15.0, "actuators.rate": [2.0]}
+    _equal_to_the_loop([Scenario.from_flat(dict(PLUGIN, **lag, **over)) for over in (
+        {}, {"actuators.delay_steps": 1}, {"faults.time_s": 2.0, "faults.stuck": "F_x"})])
+    mixed = [Scenario.from_flat(dict(PLUGIN, **over)) for over in ({}, lag)]
+    member = system_of(mixed[0])
+    assert batchable(member, [member.build(sc) for sc in mixed]) == "some members' actuators lag and some do not"
+    (a, b) = runner.member_results(mixed)           # one at a time, each the loop's
+    assert b["row"]["peak_error"] == member.record_metrics(run_sampled(mixed[1]))["peak_error"]
+
+
+def test_spacecraft_members_with_the_class_s_hardware_step_together_as_in_the_loop():
+    torque = ({}, {"actuators.delay_steps": 2, "actuators.rate": [0.5]}, {"sensors.noise_omega": [1e-4],
+              "sensors.noise_sigma": [1e-4], "sensors.latency_steps": 1, "sensors.seed": 3},
+              {"faults.time_s": 20.0, "faults.effectiveness": [0.5, 1.0, 1.0]},
+              {"faults.time_s": 20.0, "faults.stuck": "torque_2"},
+              {"faults.time_s": 20.0, "faults.parameters_fraction": 0.3, "faults.seed": 2})
+    _equal_to_the_loop([_spacecraft(over, seeds=(s,))[0] for s, over in enumerate(torque, 1)])
+
+
+def test_plants_that_cannot_be_stacked_step_one_by_one_under_the_batched_law():
+    """Basilisk's hub: each member's instance steps on its own, the law once for all, each the loop's."""
+    members = [Scenario.from_yaml(shipped_config("spacecraft_disturbed.yaml"), {"scenario.duration": 5.0,
+                                                                               "perturbation.seed": s, **over})
+               for s, over in ((1, {}), (2, {"actuators.delay_steps": 1}), (3, {"sensors.noise_omega": [1e-4]}))]
+    assert runner.how_members_run(members[0]) == ("batched, the plants one by one (system spacecraft's BasiliskPlant "
+                                                  "has no batch form)")
+    _equal_to_the_loop(members)
+
+
+def test_members_that_cannot_step_together_fly_one_at_a_time_and_the_campaign_says_how():
     assert runner.how_members_run(Scenario.from_flat(PLUGIN)) == "batched"
     assert runner.how_members_run(Scenario.from_flat(PLUGIN), "sampled") == "one member at a time (--engine sampled)"
-    for sc in (noisy, lagged):          # the campaign's rows are still the loop's
-        (r,) = runner.member_results([sc])
-        assert r["row"]["peak_error"] == system_of(sc).record_metrics(run_sampled(sc))["peak_error"]

@@ -6,7 +6,7 @@ fixed cost. At N = 1,000 that cost, not the arithmetic, was most of a batch (a m
 dynamic inversion: 3.3 s for its accumulators, 3.0 s for the actuators, 2.5 s for the command of a
 19.6-s run of 2,001 steps). Member by member in registers it is a few percent. The arithmetic is
 the numpy version's, element for element: ``_Metrics.add`` keeps the fields of ``record_metrics``,
-``actuator.lag_position`` gives the surfaces, ``law_terms`` is ``model.structured_model``'s callables
+``law_terms`` is ``model.structured_model``'s callables
 (tests hold the batch to ``run_sampled`` to 1e-9 for every law). The law itself is the core's,
 ``smrac_ros.core.law_kernels``.
 """
@@ -120,45 +120,6 @@ def accumulate_surfaces(alive, before, after, dt, rate_limit, rate_sumsq, rate_c
             if abs(rate) >= rate_limit[m, j]:
                 on_limit[m, j] += 1
         rate_count[m] += 1
-
-
-@njit(cache=True, nogil=True)
-def _lag_position(delta0, target, bandwidth, rate, tau, decay):
-    """``actuator.lag_position``, operation for operation; ``decay`` is its exp(-bandwidth tau)."""
-    e0 = target - delta0
-    if e0 == 0.0:
-        return delta0
-    knee = rate / bandwidth
-    abs_e0 = abs(e0)
-    if abs_e0 > knee:
-        t1 = (abs_e0 - knee) / rate
-        sign = 1.0 if e0 > 0 else -1.0
-        if tau <= t1:
-            return delta0 + sign * rate * tau
-        return target - sign * knee * math.exp(-bandwidth * (tau - t1))
-    return target - e0 * decay
-
-
-@njit(cache=True, nogil=True)
-def actuator_stages(start, target, held, bandwidth, rate, tau):
-    """Surface positions (S, N, 3) at the stage times ``tau`` (S,) of one period.
-
-    A member with ``bandwidth`` > 0 follows ``lag_position`` from ``start`` to ``target``; one with
-    an instantaneous actuator holds ``held`` over the period.
-    """
-    n, stages = start.shape[0], tau.shape[0]
-    out = np.empty((stages, n, 3))
-    decay = np.empty(stages)
-    for m in range(n):
-        w = bandwidth[m]
-        if w > 0:
-            for s in range(stages):       # shared by the three surfaces off their rate limits
-                decay[s] = math.exp(-w * tau[s])
-        for j in range(3):
-            for s in range(stages):
-                out[s, m, j] = (_lag_position(start[m, j], target[m, j], w, rate[m, j], tau[s], decay[s]) if w > 0
-                                else held[m, j])
-    return out
 
 
 @njit(cache=True, nogil=True)

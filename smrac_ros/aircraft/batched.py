@@ -29,7 +29,8 @@ from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.report import PHASES
 from smrac_ros.aircraft.build import AircraftObjects, build, reference_key
-from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces, actuator_stages
+from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces
+from smrac_ros.systems.actuator_kernel import actuator_stages
 from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period
 from smrac_ros.aircraft import adapters as airframe
 from smrac_ros.core.law import SmracLaw, sigma_min_rows

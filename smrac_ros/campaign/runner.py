@@ -70,7 +70,8 @@ def _result(system, rec, sc) -> dict:
 
 
 def how_members_run(scenario: Scenario, engine: str = "batched") -> str:
-    """How a campaign of ``scenario``'s members runs: "batched", or "one member at a time (why)"."""
+    """How a campaign of ``scenario``'s members runs: "batched" (the plants one by one where they cannot be
+    stacked: the law still steps once for all), or "one member at a time (why)"."""
     if engine == "sampled":
         return "one member at a time (--engine sampled)"
     system = system_of(scenario)
@@ -78,8 +79,13 @@ def how_members_run(scenario: Scenario, engine: str = "batched") -> str:
         if system.batches is not None and system.batches(scenario):
             return "batched"
         return f"one member at a time (system {system.name} has no batch engine for this scenario)"
-    why = batch.batchable(system, [system.build(scenario)])
-    return "batched" if why is None else f"one member at a time ({why})"
+    objects = [system.build(scenario)]
+    why = batch.batchable(system, objects)
+    if why is not None:
+        return f"one member at a time ({why})"
+    if batch.plants_alone(system, objects):
+        return f"batched, the plants one by one (system {system.name}'s {type(objects[0].plant).__name__} has no batch form)"
+    return "batched"
 
 
 def envelope_counts(traces: np.ndarray) -> np.ndarray:

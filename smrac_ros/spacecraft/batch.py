@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from smrac_ros.spacecraft import batch_kernel, mrp
+from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft.plant import SpacecraftPlant
 
 REFERENCE_KEYS = ("spacecraft.sigma_start", "spacecraft.sigma_target", "spacecraft.slew_start_s",
@@ -44,6 +45,7 @@ class SpacecraftPlants:
         self.Omega = np.stack([p.Omega for p in self.plants])
         self.applied = np.stack([p.applied for p in self.plants])
         self._x0, self._Omega0 = self.x.copy(), self.Omega.copy()
+        self.delta_A, self.delta_B = None, None      # a damage fault's (N, 3, 7), (N, 3, 3), once one comes
         if self.has_wheels:
             w = [p.wheels for p in self.plants]
             self.G_s = np.stack([v.G_s for v in w])
@@ -72,6 +74,15 @@ class SpacecraftPlants:
         """Members ``rows`` back at their start (a departed member's frozen rows)."""
         self.x[rows], self.Omega[rows] = self._x0[rows], self._Omega0[rows]
 
+    def damage_rows(self, rows, delta_A, delta_B) -> None:
+        """From now on members ``rows``' omega' gains delta_A g(omega) + delta_B torque (``SpacecraftPlant.damage``)."""
+        if self.delta_A is None:
+            self.delta_A, self.delta_B = np.zeros((len(self.x), 3, 7)), np.zeros((len(self.x), 3, 3))
+            self._damaged = np.zeros(len(self.x), dtype=bool)
+        for r, dA, dB in zip(rows, delta_A, delta_B):
+            self.delta_A[r], self.delta_B[r] = dA, dB
+            self._damaged[r] = True
+
     def _actuate(self, u, Omega):
         """(body torque, motor torques) for the commands ``u`` (``SpacecraftPlant.actuate``)."""
         if not self.has_wheels:
@@ -86,6 +97,10 @@ class SpacecraftPlants:
         if self.has_wheels:
             h = h + np.einsum("nij,nj->ni", self.G_s, self.J_s[:, None] * W)
         w_dot = np.einsum("nij,nj->ni", self.I_inv, torque + self.d - mrp.cross_rows(w, h))
+        if self.delta_A is not None:
+            hit = self._damaged[:, None]
+            w_dot = np.where(hit, w_dot + np.einsum("nij,nj->ni", self.delta_A, scm.regressor_rows(w))
+                             + np.einsum("nij,nj->ni", self.delta_B, torque), w_dot)
         s_dot = np.einsum("nij,nj->ni", mrp.J_rows(s), w)
         if not self.has_wheels:
             return s_dot, w_dot, np.zeros_like(W)
@@ -94,7 +109,7 @@ class SpacecraftPlants:
     def step(self, u, dt: float) -> np.ndarray:
         """One control period of every member with its command held (``SpacecraftPlant.step``)."""
         h = dt / self.substeps
-        if not self.has_wheels:
+        if not self.has_wheels and self.delta_A is None:
             self.x, self.applied = batch_kernel.rk4_hubs(self.x, u, self.I, self.I_inv, self.d, self.torque_max, h,
                                                          self.substeps)
             return self.x.copy()

@@ -21,8 +21,10 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from smrac_ros.systems.batch_hardware import ActuatedPlants, SensorRows, actuated, lag_mix
 from smrac_ros.systems.class_parts import ClassPlants
-from smrac_ros.systems.system import RunRecord, System
+from smrac_ros.systems.sensors import ClassSensors
+from smrac_ros.systems.system import PlantFailure, RunRecord, System
 
 _REFERENCES: Dict[tuple, np.ndarray] = {}     # a process's reference samples by (system, key, dt_ns, steps)
 _REFERENCES_LIMIT = 64
@@ -30,27 +32,74 @@ _REFERENCES_LIMIT = 64
 
 def batchable(system: System, objects) -> Optional[str]:
     """None when the members' objects (``RunObjects``) can step together; else why not, in a few words."""
-    if any(hasattr(o.plant, "actuate") and hasattr(o.plant, "plant") for o in objects):
-        return "the class's actuators and faults have no batch form yet"
-    if stack_plants(system, objects) is None:
-        return f"system {system.name}'s plant ({type(objects[0].plant).__name__}) has no batch form"
+    plants = [o.plant for o in objects]
+    if lag_mix(plants):
+        return "some members' actuators lag and some do not"
+    bare = [p.plant if actuated(p) else p for p in plants]
+    if any(actuated(p) for p in plants) and any(p.fault is not None and p.fault.delta_A is not None
+                                                for p in plants if actuated(p)) and not hasattr(
+            stack_plants(system, bare), "damage_rows"):
+        return f"system {system.name}'s stacked plant takes no damage"
     c = objects[0].controller
     if not hasattr(c, "stack_rows"):
         return f"its law ({type(c).__name__}) has no batch form"
-    if any(o.sensors is not None for o in objects):
-        return "the class's sensors have no batch form yet"
+    if any(o.sensors is not None and not isinstance(o.sensors, ClassSensors) for o in objects):
+        return f"system {system.name}'s own sensors have no batch form"
     if any(type(o.controller) is not type(c) for o in objects):
         return "its members fly different laws"
     return None
 
 
-def stack_plants(system: System, objects):
-    """The members' plants as one: the system's own batch form (``System.stack_plants``), else the class's
+def stack_plants(system: System, plants):
+    """The members' bare plants as one: the system's own batch form (``System.stack_plants``), else the class's
     for plants of the class (``class_parts.ClassPlants``); None when these plants cannot be stacked."""
-    plants = [o.plant for o in objects]
-    if system.stack_plants is not None:
-        return system.stack_plants(plants)
-    return ClassPlants.of(plants)
+    stacked = system.stack_plants(plants) if system.stack_plants is not None else ClassPlants.of(plants)
+    return stacked if stacked is not None else OneByOne(plants)
+
+
+class OneByOne:
+    """Plants that cannot be stacked (Basilisk's, a plug-in's own) as one: each steps on its own, while the
+    law steps once for all of them. A plant that cannot go on (``PlantFailure``) ends its member there
+    (``failures``), as in the loop."""
+
+    def __init__(self, plants) -> None:
+        self.plants = list(plants)
+        self.failures: Dict[int, str] = {}
+        self._frozen: set = set()
+
+    @property
+    def eta(self) -> np.ndarray:
+        return np.stack([np.asarray(p.eta, dtype=float) for p in self.plants])
+
+    @property
+    def applied(self) -> np.ndarray:
+        return np.stack([np.asarray(p.applied, dtype=float) for p in self.plants])
+
+    def reset_rows(self, rows) -> None:
+        """A departed member's plant is not stepped again (its rows stay as they were)."""
+        self._frozen |= {int(r) for r in rows}
+
+    def step(self, u, dt: float) -> np.ndarray:
+        out = []
+        for i, p in enumerate(self.plants):
+            if i in self._frozen or i in self.failures:
+                out.append(self._last[i])
+                continue
+            try:
+                out.append(np.asarray(p.step(u[i], dt), dtype=float))
+            except PlantFailure as exc:
+                self.failures[i] = str(exc)
+                out.append(self._last[i])
+        self._last = np.stack(out)
+        return self._last.copy()
+
+    def start(self, X) -> None:
+        self._last = np.array(X, dtype=float)
+
+    def last_command(self, u, dt: float) -> None:
+        for i, p in enumerate(self.plants):
+            if hasattr(p, "last_command"):
+                p.last_command(u[i], dt)
 
 
 def _reference_rows(system: System, scenarios, objects, dt_ns: int, steps: int) -> np.ndarray:
@@ -68,6 +117,12 @@ def _reference_rows(system: System, scenarios, objects, dt_ns: int, steps: int) 
             _REFERENCES[key] = samples
         rows.append(_REFERENCES[key])
     return np.stack(rows, 1)
+
+
+def plants_alone(system: System, objects) -> bool:
+    """True when these members' plants cannot be stacked and step one by one (:class:`OneByOne`)."""
+    plants = [o.plant for o in objects]
+    return isinstance(stack_plants(system, [p.plant if actuated(p) else p for p in plants]), OneByOne)
 
 
 def errors(system: System, X, R) -> np.ndarray:
@@ -121,9 +176,19 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
     n = len(scenarios)
     dt = dt_ns * 1e-9
     refs = _reference_rows(system, scenarios, objects, dt_ns, steps)
-    plant = stack_plants(system, objects)
+    plants = [o.plant for o in objects]
+    plant = stack_plants(system, [p.plant if actuated(p) else p for p in plants])
+    if any(actuated(p) for p in plants):
+        plant = ActuatedPlants(plants, plant)
+    sensors = None
+    if any(o.sensors is not None for o in objects):
+        sensors = SensorRows([o.sensors for o in objects], system.n, plant.eta.shape[1], plant.applied.shape[1])
     law = type(objects[0].controller).stack_rows([o.controller for o in objects])
     X = np.stack([np.asarray(o.x0, dtype=float) for o in objects])
+    stepped_alone = plant.inner if isinstance(plant, ActuatedPlants) else plant
+    if isinstance(stepped_alone, OneByOne):
+        stepped_alone.start(X)
+    failure = np.full(n, None, dtype=object)
     alive = np.ones(n, dtype=bool)
     ends = np.full(n, steps + 1)
     departure = np.full(n, math.nan)
@@ -146,17 +211,24 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
         if not alive.any():
             break
         eta = plant.eta
-        applied_seen = plant.applied
-        U = law.command_rows(X, eta, R)
+        x_seen, eta_seen, applied_seen = X, eta, plant.applied
+        if sensors is not None:
+            x_seen, eta_seen, applied_seen = sensors.measure(X, eta, applied_seen)
+        U = law.command_rows(x_seen, eta_seen, R)
         rec.put("A_hat", k, law.A_hat)
         rec.put("B_hat", k, law.B_hat)
         law.step_rows(dt, U, applied_seen)
         for key, value in (("x", X), ("eta", eta), ("ref", R), ("u", U), ("error", err),
-                           ("measured", np.concatenate([X, eta, applied_seen], 1)),
+                           ("measured", np.concatenate([x_seen, eta_seen, applied_seen], 1)),
                            ("diagnostics", law.diagnostic_rows())):
             rec.put(key, k, value)
         if k < steps:
             X = plant.step(U, dt)
+            if isinstance(stepped_alone, OneByOne):
+                for i, why in stepped_alone.failures.items():
+                    if alive[i]:           # the loop's: the record keeps this step, then the run ends
+                        alive[i], ends[i] = False, k + 1
+                        failure[i] = (PlantFailure(why).during_step(t), t)
         elif hasattr(plant, "last_command"):
             plant.last_command(U, dt)
         rec.put("applied", k, plant.applied)
@@ -169,6 +241,8 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
         meta = {"scenario": sc["scenario.name"], "system": system.name, "dt": dt, "status": "ok", "engine": "batched"}
         if not math.isnan(departure[i]):
             meta.update(status="diverged", departure_time=float(departure[i]))
+        if failure[i] is not None:
+            meta.update(status="failed", failure=failure[i][0], failure_time=failure[i][1])
         meta.update(system.describe(sc) if system.describe is not None else {})
         meta.update(o.meta)
         records.append(RunRecord(A_true=o.A_true, B_true=o.B_true, meta=meta, **arrays))

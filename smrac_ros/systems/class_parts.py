@@ -212,6 +212,11 @@ class ClassPlants:
         """Members ``rows`` back at their start (a departed member's frozen rows)."""
         self.x[rows] = self._x0[rows]
 
+    def damage_rows(self, rows, delta_A, delta_B) -> None:
+        """Members ``rows``' truth moves by ``delta_A``, ``delta_B`` (``ClassPlant.damage``, one each)."""
+        for r, dA, dB in zip(rows, delta_A, delta_B):
+            self.A[r], self.B[r] = self.A[r] + dA, self.B[r] + dB
+
     def _f(self, x, u):
         n = self.n
         sigma, omega = x[:, :n], x[:, n:]

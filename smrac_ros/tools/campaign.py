@@ -207,7 +207,7 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
 def batched(spec: CampaignSpec, engine_name: str = "batched") -> bool:
     """The members of ``spec`` step together (``how_members_run``): its system's own batch engine, or the
     class's, takes its base scenario, and ``--engine sampled`` was not asked for."""
-    return how_members_run(spec, engine_name) == "batched"
+    return how_members_run(spec, engine_name).startswith("batched")
 
 
 def how_members_run(spec: CampaignSpec, engine_name: str) -> str:

@@ -1,0 +1,51 @@
+"""The class's actuators over a leading member axis, compiled: the positions of N members' channels at the
+RK4 stage times of a period (``actuators.lag_position``, operation for operation), what a batch of members
+(the aircraft's, ``smrac_ros.aircraft.batched``, and the class's, ``smrac_ros.systems.batch_hardware``)
+moves its actuators with.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def _lag_position(delta0, target, bandwidth, rate, tau, decay):
+    """``actuators.lag_position``, operation for operation; ``decay`` is its exp(-bandwidth tau)."""
+    e0 = target - delta0
+    if e0 == 0.0:
+        return delta0
+    knee = rate / bandwidth
+    abs_e0 = abs(e0)
+    if abs_e0 > knee:
+        t1 = (abs_e0 - knee) / rate
+        sign = 1.0 if e0 > 0 else -1.0
+        if tau <= t1:
+            return delta0 + sign * rate * tau
+        return target - sign * knee * math.exp(-bandwidth * (tau - t1))
+    return target - e0 * decay
+
+
+@njit(cache=True, nogil=True)
+def actuator_stages(start, target, held, bandwidth, rate, tau):
+    """Input positions (S, N, n) at the stage times ``tau`` (S,) of one period.
+
+    A member with ``bandwidth`` > 0 follows ``lag_position`` from ``start`` to ``target``; one with
+    an instantaneous actuator holds ``held`` over the period.
+    """
+    n, stages = start.shape[0], tau.shape[0]
+    out = np.empty((stages, n, start.shape[1]))
+    decay = np.empty(stages)
+    for m in range(n):
+        w = bandwidth[m]
+        if w > 0:
+            for s in range(stages):       # shared by the channels off their rate limits
+                decay[s] = math.exp(-w * tau[s])
+        for j in range(start.shape[1]):
+            for s in range(stages):
+                out[s, m, j] = (_lag_position(start[m, j], target[m, j], w, rate[m, j], tau[s], decay[s]) if w > 0
+                                else held[m, j])
+    return out
