@@ -54,7 +54,7 @@ def _random_members(n, seed):
 def test_every_member_equals_run_sampled_to_1e_9_with_every_option():
     members = _random_members(8, seed=11)
     batched = run_batched(members)
-    assert [r.meta["engine"] for r in batched].count("run_sampled") == 1          # the pitch terms' member
+    assert {r.meta["engine"] for r in batched} == {"batched"}          # the pitch terms' member: its airframe alone
     statuses, held = [], 0
     for sc, b in zip(members, batched):
         s = run_sampled(sc)

@@ -192,15 +192,25 @@ def test_the_ros_stack_on_jsbsim_reproduces_the_in_process_run(tmp_path):
     assert rec.A_hat.shape[1:] == (3, 14) and np.ptp(rec.A_hat[:, 1, 10]) > 0      # the bias adapts
 
 
-def test_a_jsbsim_scenario_is_refused_by_the_continuous_simulator_and_batched_member_by_member():
+def test_a_jsbsim_scenario_is_refused_by_the_continuous_simulator_and_batched_instance_by_instance():
+    """JSBSim's instances step one by one under the batched law (the class's batch engine), every law, each
+    member the loop's to 1e-9."""
     from smrac_ros.aircraft.batched import run_batched
     from smrac_ros.aircraft.continuous import run_continuous
     sc = Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml", {"scenario.duration": 0.5})
     with pytest.raises(ScenarioError, match="plant.backend: jsbsim"):
         run_continuous(sc)
-    (res,) = run_batched([sc])
-    assert res.meta["engine"] == "run_sampled"
-    np.testing.assert_array_equal(res.x, run_sampled(sc).x)
+    for law in ("smrac", "dynamic_inversion", "indi", "l1", "incremental_smrac"):
+        members = [Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml", {"scenario.duration": 1.0, "controller.law": law,
+                                                                          "perturbation.seed": s, "sensors.seed": s,
+                                                                          "controller.alpha_beta_loop": s == 2})
+                   for s in (1, 2)]
+        for res, sc in zip(run_batched(members), members):
+            assert res.meta["engine"] == "batched"
+            want = run_sampled(sc)
+            for key in ("x", "eta", "u", "applied", "A_hat", "B_hat", "measured", "diagnostics"):
+                np.testing.assert_allclose(getattr(res, key), getattr(want, key), rtol=1e-9, atol=1e-9,
+                                           err_msg=f"{law} {key}")
 
 
 def test_backend_defaults_put_the_f16_actuators_in_unless_the_scenario_sets_them():

@@ -14,6 +14,9 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.controller import AircraftController
+from smrac_ros.aircraft.maneuver import ReferenceSample
+from smrac_ros.aircraft.sensors import BatchedSensors
+from smrac_ros.systems.class_parts import SmracRows
 from smrac_ros.systems.system import RunObjects, RunRecord
 
 FIRST_ETA = 6        # the airplane's state vector: sigma (3), omega (3), then eta = alpha, beta
@@ -67,6 +70,20 @@ class AirframeSensors:
         return seen[0:FIRST_ETA], seen[FIRST_ETA:], applied_seen
 
 
+class AirframeSensorRows:
+    """N airplanes' sensors (``sensors.BatchedSensors``) over the class's (x, eta, applied) rows."""
+
+    def __init__(self, sensors) -> None:
+        self.inner = BatchedSensors([s.inner.spec for s in sensors])
+
+    def measure(self, x, eta, applied):
+        seen, applied_seen = self.inner.measure(np.concatenate([x, eta], 1), applied)
+        return seen[:, 0:FIRST_ETA], seen[:, FIRST_ETA:], applied_seen
+
+
+AirframeSensors.stack_rows = staticmethod(lambda sensors: AirframeSensorRows(sensors))
+
+
 class AirframeLaw:
     """One of the airplane's laws (``smrac_ros.aircraft.build.controller``) over the class's (x, eta)."""
 
@@ -98,6 +115,21 @@ class AirframeLaw:
 
     def reset_estimates(self) -> None:
         self.inner.reset_estimates()
+
+    @staticmethod
+    def stack_rows(laws):
+        """N airplanes' SMRAC laws as one, for the class's batch engine: the alpha/beta loop's rates member by
+        member (``AircraftController._tracked_rates``), the actuators starting on the first command."""
+        laws = list(laws)
+        ctrls = [law.inner for law in laws]
+
+        def reference_rows(x, eta, ref, t):
+            rates = [c._tracked_rates(np.concatenate([xi, ei]), ReferenceSample.from_vector(t, r))
+                     for c, xi, ei, r in zip(ctrls, x, eta, ref)]
+            return tuple(np.stack([np.asarray(v[j], dtype=float) for v in rates]) for j in (0, 1))
+        loop = any(c.alpha_beta_loop for c in ctrls)
+        return SmracRows([c.smrac for c in ctrls], reference_rows=reference_rows if loop else None,
+                         first_input_commanded=True)
 
 
 def run_objects(sc, cache=None, objects=None) -> RunObjects:

@@ -71,12 +71,16 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
         raise ValueError(f"keep: must be 'records' or 'metrics', got {keep!r}")
     out: list = [None] * len(scenarios)
     groups: Dict[tuple, List[int]] = {}
+    alone: Dict[tuple, List[int]] = {}
     for i, sc in enumerate(scenarios):
         if vectorised(sc):
             groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"], inner_law(sc)), []).append(i)
         else:
-            out[i] = sampled_member(sc, keep)
+            alone.setdefault((sc.dt_ns, sc.steps, sc["scenario.departure_deg"], sc["controller.law"]), []).append(i)
     cache = _process_cache()
+    for members in alone.values():
+        for i, res in zip(members, _plants_alone([scenarios[i] for i in members], keep, cache)):
+            out[i] = res
     for members in groups.values():
         for i, res in zip(members, _Batch([scenarios[i] for i in members], cache).run(keep)):
             out[i] = res
@@ -94,6 +98,21 @@ def _process_cache() -> Dict[tuple, object]:
     if len(_CACHE) > _CACHE_LIMIT:
         _CACHE.clear()
     return _CACHE
+
+
+def _plants_alone(scenarios, keep: str, cache) -> list:
+    """Members whose plants this batch cannot step (JSBSim's instances, the extra pitch terms' airframe): their
+    laws stacked in the class's batch engine (``smrac_ros.systems.batch``), each plant stepped on its own."""
+    from smrac_ros.systems import batch, system_of
+    system = system_of(scenarios[0])
+    built = [build(sc, cache) for sc in scenarios]
+    objects = [airframe.run_objects(sc, objects=o) for sc, o in zip(scenarios, built)]
+    if batch.batchable(system, objects) is not None:
+        return [sampled_member(sc, keep) for sc in scenarios]
+    records = batch.run_batch(system, scenarios, objects)
+    if keep == "records":
+        return records
+    return [record_metrics(rec, o.maneuver.roll_out_start, sc) for rec, o, sc in zip(records, built, scenarios)]
 
 
 LAST_S = 2.0             # the "final" error: the largest over the last 2 s of the run

@@ -166,8 +166,10 @@ def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):
             input_model = ActuatedInput(nominal.surface_rate, nominal.surface_min, nominal.surface_max,
                                         sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"],
                                         sc["actuators.delay_steps"])
-        return class_law(sc, outer.smrac, (ac.STATE_LABELS[3:6], ac.SURFACE_LABELS),
+        ctrl = class_law(sc, outer.smrac, (ac.STATE_LABELS[3:6], ac.SURFACE_LABELS),
                          reference_rates=outer.reference_rates, input_model=input_model)
+        ctrl.u_r_columns = True          # the reference's vector carries the trim after omega_r_dot (a batch's u_r)
+        return ctrl
     initial = None
     if sc["controller.initial_estimates_file"]:
         try:

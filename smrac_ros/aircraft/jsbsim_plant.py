@@ -27,6 +27,7 @@ from smrac_ros.aircraft import jsbsim_f16 as J
 from smrac_ros.aircraft.identify import TrimPoint, _set_controls, _set_state, _settle
 from smrac_ros.aircraft.plant import ActuatedPlant, PlantFailure
 
+COMMAND_PROPERTIES = tuple(f"smrac/{name}-cmd-rad" for name in J.SURFACES)     # where the surfaces are written
 AUTOTHROTTLE_KP = 0.1           # throttle per ft/s of airspeed error
 AUTOTHROTTLE_KI = 0.05          # throttle per ft of integrated airspeed error
 # With the feed-forward from the turn trim and these gains, V stays within 1.3 ft/s of 900 through
@@ -129,8 +130,8 @@ class JSBSimPlant(ActuatedPlant):
         for i in range(self.substeps):
             pos = self._stage_u[2 * i + 1] if self._stage_u is not None else u
             # a fault's lost effectiveness scales the absolute deflection the aerodynamics see
-            for name, v in zip(J.SURFACES, self.airframe_surfaces([v + v0 for v, v0 in zip(pos, self.trim_surfaces)])):
-                f[f"smrac/{name}-cmd-rad"] = float(v)
+            for prop, v in zip(COMMAND_PROPERTIES, self.airframe_surfaces([v + v0 for v, v0 in zip(pos, self.trim_surfaces)])):
+                f[prop] = float(v)
             if not f.run():
                 raise PlantFailure("JSBSim stopped the run (FGFDMExec.run returned false)")
         x = self._read()

@@ -44,7 +44,19 @@ SYSTEM = System(name="aircraft", sigma_labels=ac.STATE_LABELS[0:3], omega_labels
                 summary_metrics=campaign.SUMMARY_METRICS,
                 frames={"sigma": "world_euler", "omega": "body_stability", "omega_dot": "body_stability"},
                 applied_prefix="surface_", state_vectors=(("air_data", "air_data"),), state_vector_values=air_data,
-                reference_sample=ReferenceSample.from_vector, hardware="own")
+                reference_sample=ReferenceSample.from_vector, hardware="own",
+                reference_key=lambda sc: _reference_key(sc), errors=lambda X, R: _errors(X, R))
+
+
+def _reference_key(sc):
+    from smrac_ros.aircraft.build import reference_key      # the build's (its module builds the airframe)
+    return reference_key(sc)
+
+
+def _errors(X, R):
+    """``attitude_error_deg`` of every member: the largest Euler-angle error [deg]."""
+    import numpy as np
+    return np.degrees(np.max(np.abs(X[:, 0:3] - R[:, 0:3]), axis=1))
 
 
 def system() -> System:

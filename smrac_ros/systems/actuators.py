@@ -30,6 +30,8 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
+from smrac_ros.systems.actuator_kernel import actuator_stages
+
 
 def lag_position(delta0: float, target: float, bandwidth: float, rate: float, tau: float) -> float:
     """Exact solution at time ``tau`` of delta' = clip(bandwidth (target - delta), -rate, rate).
@@ -174,6 +176,7 @@ class ActuatedInput:
         self._lagged, self._delayed = self.actuator.lagged, self.actuator.delay_steps > 0
         self._stage_times = [j * 0.5 / self.substeps for j in range(2 * self.substeps + 1)]   # x dt
         self._stage_u = None          # lagged actuator: positions at the RK4 stage times of the period
+        self._lag_rows = None         # (dt, bandwidth, rate, stage times) as the compiled lag takes them
         self._first = True
         self.fault = None
         self._period = 0              # control periods actuated so far
@@ -227,8 +230,15 @@ class ActuatedInput:
                 self._first = False
             else:
                 start = self.positions.tolist()
-            self._stage_u = act.trajectory(start, cmd, [s * dt for s in self._stage_times])
-            self.positions = np.array(self._stage_u[-1])
+            # ActuatorModel.trajectory, compiled (the same lag_position, operation for operation): ~50 us in floats
+            if self._lag_rows is None or self._lag_rows[0] != dt:
+                self._lag_rows = (dt, np.array([act.bandwidth]), np.array([act.rate]),
+                                  np.array([s * dt for s in self._stage_times]))
+            _, bandwidth, rate, tau = self._lag_rows
+            target = np.array([act.limited(cmd)])
+            stages = actuator_stages(np.array([start], dtype=float), target, target, bandwidth, rate, tau)
+            self._stage_u = stages[:, 0]
+            self.positions = self._stage_u[-1].copy()
             return self.positions
         # per channel in floats (np.clip costs more than the whole limit logic on 3 values)
         rate, lo, hi = self._limits

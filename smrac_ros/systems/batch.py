@@ -43,7 +43,8 @@ def batchable(system: System, objects) -> Optional[str]:
     c = objects[0].controller
     if not hasattr(c, "stack_rows"):
         return f"its law ({type(c).__name__}) has no batch form"
-    if any(o.sensors is not None and not isinstance(o.sensors, ClassSensors) for o in objects):
+    if any(o.sensors is not None and not isinstance(o.sensors, ClassSensors) for o in objects) and not hasattr(
+            type(objects[0].sensors), "stack_rows"):
         return f"system {system.name}'s own sensors have no batch form"
     if any(type(o.controller) is not type(c) for o in objects):
         return "its members fly different laws"
@@ -181,9 +182,13 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
     if any(actuated(p) for p in plants):
         plant = ActuatedPlants(plants, plant)
     sensors = None
-    if any(o.sensors is not None for o in objects):
+    if hasattr(type(objects[0].sensors), "stack_rows"):            # a system's own sensors, with a batch form
+        sensors = type(objects[0].sensors).stack_rows([o.sensors for o in objects])
+    elif any(o.sensors is not None for o in objects):
         sensors = SensorRows([o.sensors for o in objects], system.n, plant.eta.shape[1], plant.applied.shape[1])
     law = type(objects[0].controller).stack_rows([o.controller for o in objects])
+    if hasattr(law, "sample_of"):
+        law.sample_of = system.sample_of
     X = np.stack([np.asarray(o.x0, dtype=float) for o in objects])
     stepped_alone = plant.inner if isinstance(plant, ActuatedPlants) else plant
     if isinstance(stepped_alone, OneByOne):
@@ -214,7 +219,7 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
         x_seen, eta_seen, applied_seen = X, eta, plant.applied
         if sensors is not None:
             x_seen, eta_seen, applied_seen = sensors.measure(X, eta, applied_seen)
-        U = law.command_rows(x_seen, eta_seen, R)
+        U = law.command_rows(x_seen, eta_seen, R, t)
         rec.put("A_hat", k, law.A_hat)
         rec.put("B_hat", k, law.B_hat)
         law.step_rows(dt, U, applied_seen)

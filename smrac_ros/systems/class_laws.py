@@ -471,14 +471,18 @@ class ClassLawRows:
     member by member.
     """
 
+    # the reference sample of a vector, for the members' hooks (``System.sample_of``; the batch engine sets it)
+    sample_of = None
+
     def __init__(self, controllers) -> None:
         controllers = list(controllers)
         c0 = controllers[0]
-        if c0._reference_rates is not None:
-            raise ValueError(f"controller.law {c0.law}: its reference-rate hook has no batch form")
+        self._reference_rates = [c._reference_rates for c in controllers] if c0._reference_rates is not None else None
         self.law = stack(controllers)
         self.n = c0.n
         self._sigma_of = c0._sigma_of if getattr(c0, "_own_sigma_of", False) else None
+        # the reference vector carries the input after sigma_r, omega_r, omega_r_dot (the aircraft's trim)
+        self.u_r_columns = getattr(c0, "u_r_columns", False)
         self._input_models = [getattr(c, "_input_model", None) for c in controllers]
         if not any(m is not None for m in self._input_models):
             self._input_models = None
@@ -491,16 +495,25 @@ class ClassLawRows:
     def B_hat(self) -> np.ndarray:
         return self.law.B_hat
 
-    def command_rows(self, x, eta, ref) -> np.ndarray:
-        """u (N, n) for the measured states ``x`` (N, 2n), ``eta`` and reference vectors ``ref`` (N, >= 3n)."""
+    def _sample(self, t, r):
+        n = self.n
+        return ClassSample(t, r[0:n], r[n:2 * n], r[2 * n:3 * n]) if self.sample_of is None else self.sample_of(t, r)
+
+    def command_rows(self, x, eta, ref, t: float = 0.0) -> np.ndarray:
+        """u (N, n) for the measured states ``x`` (N, 2n), ``eta`` and reference vectors ``ref`` (N, >= 3n) at ``t``."""
         n = self.n
         sigma_r = ref[:, 0:n]
         sigma = x[:, 0:n]
+        omega_r, omega_r_dot = ref[:, n:2 * n], ref[:, 2 * n:3 * n]
+        if self._reference_rates is not None:            # the system's hook, member by member
+            rates = [hook(xi, ei, self._sample(t, r)) for hook, xi, ei, r in zip(self._reference_rates, x, eta, ref)]
+            omega_r, omega_r_dot = (np.stack([np.asarray(v[j], dtype=float) for v in rates]) for j in (0, 1))
         if self._sigma_of is not None:
             rows = getattr(self._sigma_of, "rows", None)
             sigma = rows(sigma, sigma_r) if rows is not None else np.stack(
-                [self._sigma_of(xi, ClassSample(0.0, r[0:n], r[n:2 * n], r[2 * n:3 * n])) for xi, r in zip(x, ref)])
-        return self.law.command_rows(sigma, x[:, n:2 * n], eta, sigma_r, ref[:, n:2 * n], ref[:, 2 * n:3 * n])
+                [self._sigma_of(xi, self._sample(t, r)) for xi, r in zip(x, ref)])
+        u_r = ref[:, 3 * n:4 * n] if self.u_r_columns else None
+        return self.law.command_rows(sigma, x[:, n:2 * n], eta, sigma_r, omega_r, omega_r_dot, u_r)
 
     def step_rows(self, dt: float, u, applied) -> None:
         """One step of every member's filters, estimator or predictor (the law's own actuator model moved)."""

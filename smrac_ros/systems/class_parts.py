@@ -72,12 +72,22 @@ class SmracRows:
         (the spacecraft's MRP set nearest the reference); default the measured one.
     saturation_freeze : array of bool, optional
         Members whose estimates hold over a period whose command the limits clipped (the spacecraft's).
+    reference_rows : callable, optional
+        ``reference_rows(x, eta, ref, t) -> (omega_r, omega_r_dot)``: the rates every member tracks, when the
+        system modifies the reference's (the aircraft's alpha/beta loop); default the reference's own.
+    first_input_commanded : bool
+        The actuators start on the first command, so the first step's positions are taken as it (the
+        aircraft's trimmed start).
     """
 
-    def __init__(self, smracs, sigma_rows=None, saturation_freeze=None) -> None:
+    def __init__(self, smracs, sigma_rows=None, saturation_freeze=None, reference_rows=None,
+                 first_input_commanded: bool = False) -> None:
         self.law = SmracLaw.stack([c.law for c in smracs])
         self.n = self.law.B_0.shape[1]
         self._sigma_rows = sigma_rows
+        self._reference_rows = reference_rows
+        self._first_commanded = first_input_commanded
+        self._started = False
         self._freeze = None if saturation_freeze is None or not np.any(saturation_freeze) else np.asarray(saturation_freeze)
 
     @property
@@ -88,15 +98,20 @@ class SmracRows:
     def B_hat(self) -> np.ndarray:
         return self.law.B_hat
 
-    def command_rows(self, x, eta, ref) -> np.ndarray:
-        """u (N, n) for the measured states ``x`` (N, 2n), ``eta`` (N, m) and reference vectors ``ref`` (N, >= 3n)."""
+    def command_rows(self, x, eta, ref, t: float = 0.0) -> np.ndarray:
+        """u (N, n) for the measured states ``x`` (N, 2n), ``eta`` (N, m) and reference vectors ``ref`` (N, >= 3n)
+        at ``t``."""
         n = self.n
         sigma_r = ref[:, 0:n]
         sigma = x[:, 0:n] if self._sigma_rows is None else self._sigma_rows(x[:, 0:n], sigma_r)
-        return self.law.command(sigma, x[:, n:2 * n], eta, sigma_r, ref[:, n:2 * n], ref[:, 2 * n:3 * n])
+        omega_r, omega_r_dot = ((ref[:, n:2 * n], ref[:, 2 * n:3 * n]) if self._reference_rows is None
+                                else self._reference_rows(x, eta, ref, t))
+        return self.law.command(sigma, x[:, n:2 * n], eta, sigma_r, omega_r, omega_r_dot)
 
     def step_rows(self, dt: float, u, applied) -> None:
         """One step of every member's estimates (Eqs. 21-25, 32), the frozen ones held."""
+        if self._first_commanded and not self._started:
+            applied, self._started = u, True
         hold = None if self._freeze is None else self._freeze & self.law.saturated.any(axis=1)
         self.law.step_estimates(dt, u, applied, hold=hold)
 
