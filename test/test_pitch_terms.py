@@ -99,9 +99,13 @@ def test_bad_pitch_term_input_names_the_key(tmp_path):
         build(Scenario.from_yaml(IDEAL, {"controller.pitch_terms": "bias", "controller.initial_estimates_file": str(path)}))
 
 
-def test_the_batch_runs_pitch_term_members_one_by_one():
+def test_the_batch_runs_pitch_term_members_each_airframe_on_its_own_under_the_batched_law():
     from smrac_ros.aircraft.batched import run_batched
-    sc = Scenario.from_yaml(IDEAL, {"controller.pitch_terms": "bias", "scenario.duration": 1.0})
-    (res,) = run_batched([sc])
-    assert res.meta["engine"] == "run_sampled"
-    np.testing.assert_array_equal(res.A_hat, run_sampled(sc).A_hat)
+    members = [Scenario.from_yaml(IDEAL, {"controller.pitch_terms": terms, "scenario.duration": 1.0, "perturbation.seed": s})
+               for s, terms in ((1, "bias"), (2, "bias_hinges"))]
+    for res, sc in zip(run_batched(members), members):
+        assert res.meta["engine"] == "batched"
+        want = run_sampled(sc)
+        assert res.A_hat.shape == want.A_hat.shape
+        for key in ("x", "u", "A_hat", "B_hat"):
+            np.testing.assert_allclose(getattr(res, key), getattr(want, key), rtol=1e-9, atol=1e-9, err_msg=key)

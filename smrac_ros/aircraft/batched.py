@@ -76,7 +76,9 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
         if vectorised(sc):
             groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"], inner_law(sc)), []).append(i)
         else:
-            alone.setdefault((sc.dt_ns, sc.steps, sc["scenario.departure_deg"], sc["controller.law"]), []).append(i)
+            # a batch shares the period, the length, the departure, the law and its regressor (the pitch terms)
+            alone.setdefault((sc.dt_ns, sc.steps, sc["scenario.departure_deg"], sc["controller.law"],
+                              sc["controller.pitch_terms"]), []).append(i)
     cache = _process_cache()
     for members in alone.values():
         for i, res in zip(members, _plants_alone([scenarios[i] for i in members], keep, cache)):

@@ -48,6 +48,9 @@ def batchable(system: System, objects) -> Optional[str]:
         return f"system {system.name}'s own sensors have no batch form"
     if any(type(o.controller) is not type(c) for o in objects):
         return "its members fly different laws"
+    shapes = {(np.shape(o.controller.estimates.A_hat), np.shape(o.controller.estimates.B_hat)) for o in objects}
+    if len(shapes) > 1:
+        return "its members' models have different shapes"
     return None
 
 
