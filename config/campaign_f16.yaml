@@ -2,7 +2,7 @@
 # f16_disturbed.yaml, is flown beside INDI and L1 by compare_f16.yaml): the identified model with a 30 % error
 # drawn by the seed, the F-16's actuators, hedge + box, against the F-16's targets (manual: JSBSim's F-16). Run it as is (the
 # paper's regressor) and with -p controller.pitch_terms:=bias_hinges to compare the two on the same
-# members. JSBSim members run one by one (about 1.3 s each), so 200 members take minutes, not seconds.
+# members. JSBSim's instances step one by one under the batched law (about 0.4 s a member once its reference is cached), so 200 members take minutes, not seconds.
 campaign:
   name: f16
   base: f16_smrac.yaml

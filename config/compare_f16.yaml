@@ -1,9 +1,9 @@
 # The comparison on JSBSim's F-16 (f16_disturbed.yaml: its own aerodynamics, engine and actuators; the laws
 # know the identified model with the paper's 30 % error) with the flight-grade sensor preset and the paper's
-# dispersions. JSBSim members run one by one (1.3 s a 20-s member here once its reference is cached), four tasks
-# a worker, and the comparison flies each member about 40 times per law (the campaign, two margin bisections,
-# eight fault cases, the six-point sweep). 24 members are about an hour on this machine's two cores (by the
-# stages of the shipped run, which took 1 h 35 min while other campaigns shared the cores; see the manual).
+# dispersions. JSBSim's instances step one by one under the batched law (about 0.4 s a 20-s member once its
+# reference is cached), and the comparison flies each member about 40 times per law (the campaign, two margin
+# bisections, eight fault cases, the six-point sweep). The shipped 24 members took 1 h 35 min before the law was
+# batched, while other campaigns shared the cores (see the manual).
 #   scripts/campaign --config config/compare_f16.yaml --compare smrac,indi,l1,dynamic_inversion
 campaign:
   name: compare_f16
