@@ -200,6 +200,8 @@ def test_a_jsbsim_scenario_is_refused_by_the_continuous_simulator_and_batched_in
     sc = Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml", {"scenario.duration": 0.5})
     with pytest.raises(ScenarioError, match="plant.backend: jsbsim"):
         run_continuous(sc)
+    from smrac_ros.campaign.runner import how_members_run
+    assert how_members_run(sc) == "batched, the plants one by one (system aircraft's JSBSimPlant has no batch form)"
     for law in ("smrac", "dynamic_inversion", "indi", "l1", "incremental_smrac"):
         members = [Scenario.from_yaml(REPO / "config" / "f16_smrac.yaml", {"scenario.duration": 1.0, "controller.law": law,
                                                                           "perturbation.seed": s, "sensors.seed": s,

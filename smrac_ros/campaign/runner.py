@@ -75,16 +75,15 @@ def how_members_run(scenario: Scenario, engine: str = "batched") -> str:
     if engine == "sampled":
         return "one member at a time (--engine sampled)"
     system = system_of(scenario)
-    if system.run_members is not None:
-        if system.batches is not None and system.batches(scenario):
-            return "batched"
-        return f"one member at a time (system {system.name} has no batch engine for this scenario)"
+    if system.run_members is not None and system.batches is not None and system.batches(scenario):
+        return "batched"                        # the system's own engine (the aircraft's on its structured plant)
     objects = [system.build(scenario)]
     why = batch.batchable(system, objects)
     if why is not None:
         return f"one member at a time ({why})"
     if batch.plants_alone(system, objects):
-        return f"batched, the plants one by one (system {system.name}'s {type(objects[0].plant).__name__} has no batch form)"
+        plant = getattr(objects[0].plant, "inner", objects[0].plant)        # behind the system's adapter, if any
+        return f"batched, the plants one by one (system {system.name}'s {type(plant).__name__} has no batch form)"
     return "batched"
 
 

@@ -205,9 +205,11 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
 
 
 def batched(spec: CampaignSpec, engine_name: str = "batched") -> bool:
-    """The members of ``spec`` step together (``how_members_run``): its system's own batch engine, or the
-    class's, takes its base scenario, and ``--engine sampled`` was not asked for."""
-    return how_members_run(spec, engine_name).startswith("batched")
+    """The members of ``spec`` step together, plants and all (``how_members_run``): its system's own batch
+    engine, or the class's, takes its base scenario, and ``--engine sampled`` was not asked for. Members whose
+    plants step one by one (JSBSim's) batch only their law: like members flown alone, they are better spread
+    over every worker in small tasks."""
+    return how_members_run(spec, engine_name) == "batched"
 
 
 def how_members_run(spec: CampaignSpec, engine_name: str) -> str:
