@@ -604,8 +604,7 @@ class SmracLaw:
         self.model = self.model.keep(rows)
         self.gains = [self.gains[i] for i in rows]
         self.projections = [self.projections[i] for i in rows]
-        if self.last is not None:
-            self.last = None
+        self.last = None
 
     def set_gains(self, row: int, gains: SmracGains) -> None:
         """Member ``row`` flies ``gains`` from now on (its estimates and states kept; ``SmracController.retune``)."""

@@ -42,9 +42,9 @@ def _solve(B, r, out):
 
 @njit(cache=True, nogil=True)
 def _outer_row(m, J_inv, J_r, J_dot, J_r_dot, sigma_dot, sigma_r_dot, s, omega, omega_r, omega_r_dot, Am, lam, y,
-               s_dot, v):
-    """Member m's y = s' + lambda s (Eqs. 5-6) into y[m], and v = A_m y + sigma_r'' - lambda s' - J' omega
-    (nu = J^-1 v, ``law.desired_acceleration``) into the scratch v."""
+               s_dot, v, nu):
+    """Member m's y = s' + lambda s (Eqs. 5-6) into y[m], and nu = J^-1 (A_m y + sigma_r'' - lambda s' - J' omega)
+    (``law.desired_acceleration``) into ``nu`` (s_dot and v: scratch)."""
     n = omega.shape[1]
     for i in range(n):
         s_dot[i] = sigma_dot[m, i] - sigma_r_dot[m, i]                           # Eq. (5)
@@ -63,6 +63,11 @@ def _outer_row(m, J_inv, J_r, J_dot, J_r_dot, sigma_dot, sigma_r_dot, s, omega, 
         for j in range(n):
             d += J_dot[m, i, j] * omega[m, j]
         v[i] = a + b + c - lam[m] * s_dot[i] - d
+    for i in range(n):
+        a = 0.0
+        for j in range(n):
+            a += J_inv[m, i, j] * v[j]
+        nu[i] = a
 
 
 @njit(cache=True, nogil=True)
@@ -76,12 +81,7 @@ def outer_loop(J_inv, J_r, J_dot, J_r_dot, sigma_dot, sigma_r_dot, s, omega, ome
     v = np.empty(n)
     for m in range(N):
         _outer_row(m, J_inv, J_r, J_dot, J_r_dot, sigma_dot, sigma_r_dot, s, omega, omega_r, omega_r_dot, Am, lam,
-                   y, s_dot, v)
-        for i in range(n):
-            a = 0.0
-            for j in range(n):
-                a += J_inv[m, i, j] * v[j]
-            nu[m, i] = a
+                   y, s_dot, v, nu[m])
     return y, nu
 
 
@@ -114,18 +114,16 @@ def command(J_inv, J_r, J_dot, J_r_dot, sigma_dot, sigma_r_dot, s, omega, omega_
     saturated = np.zeros((N, n), dtype=np.bool_)
     s_dot = np.empty(n)
     v = np.empty(n)
+    nu = np.empty(n)
     rhs = np.empty(n)
     rhs0 = np.empty(n)
     x = np.empty(n)
     x0 = np.empty(n)
     for m in range(N):
         _outer_row(m, J_inv, J_r, J_dot, J_r_dot, sigma_dot, sigma_r_dot, s, omega, omega_r, omega_r_dot, Am, lam,
-                   y, s_dot, v)
+                   y, s_dot, v, nu)
         for i in range(n):
-            nu = 0.0
-            for j in range(n):
-                nu += J_inv[m, i, j] * v[j]
-            psi = nu - H[m, i]                                                   # Eqs. (8), (13)
+            psi = nu[i] - H[m, i]                                                # Eqs. (8), (13)
             a = 0.0
             for j in range(p):
                 a += A_hat[m, i, j] * g[m, j]

@@ -11,7 +11,7 @@ import numpy as np
 
 from smrac_ros.spacecraft import batch_kernel, mrp
 from smrac_ros.spacecraft import model as scm
-from smrac_ros.spacecraft.plant import SpacecraftPlant
+from smrac_ros.spacecraft.plant import SpacecraftPlant, rk4_substeps
 
 REFERENCE_KEYS = ("spacecraft.sigma_start", "spacecraft.sigma_target", "spacecraft.slew_start_s",
                   "spacecraft.slew_duration_s", "spacecraft.track_rate_dps", "spacecraft.track_start_s",
@@ -113,19 +113,9 @@ class SpacecraftPlants:
             self.x, self.applied = batch_kernel.rk4_hubs(self.x, u, self.I, self.I_inv, self.d, self.torque_max, h,
                                                          self.substeps)
             return self.x.copy()
-        s, w, W = self.x[:, 0:3].copy(), self.x[:, 3:6].copy(), self.Omega.copy()
-        for j in range(self.substeps):
-            self.Omega = W
-            torque, u_s = self._actuate(u, W)
-            if j == 0:
-                self.applied = torque
-            k1 = self._f(s, w, W, torque, u_s)
-            k2 = self._f(s + 0.5 * h * k1[0], w + 0.5 * h * k1[1], W + 0.5 * h * k1[2], torque, u_s)
-            k3 = self._f(s + 0.5 * h * k2[0], w + 0.5 * h * k2[1], W + 0.5 * h * k2[2], torque, u_s)
-            k4 = self._f(s + h * k3[0], w + h * k3[1], W + h * k3[2], torque, u_s)
-            s = mrp.short_set_rows(s + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]))
-            w = w + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-            W = W + h / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        s, w, W, self.applied = rk4_substeps(self._f, lambda W: self._actuate(u, W), self.x[:, 0:3].copy(),
+                                             self.x[:, 3:6].copy(), self.Omega.copy(), h, self.substeps,
+                                             mrp.short_set_rows)
         self.x = np.concatenate([s, w], 1)
         self.Omega = W
         return self.x.copy()

@@ -21,6 +21,26 @@ from smrac_ros.spacecraft import mrp
 from smrac_ros.spacecraft.model import SpacecraftParams, rate_inertia, regressor
 
 
+def rk4_substeps(f, actuate, s, w, W, h: float, substeps: int, short_set):
+    """``substeps`` RK4 steps of length ``h`` of the hub (sigma ``s``, omega ``w``) and wheels (``W``):
+    ``(s, w, W, the torque of the first step)``. At each step ``actuate(W) -> (torque, motor torques)`` applies
+    the limits at the wheels' speeds then, and ``short_set`` switches sigma after it (one member's vectors, or
+    N members' rows with the rows' functions)."""
+    applied = None
+    for j in range(substeps):
+        torque, u_s = actuate(W)
+        if j == 0:
+            applied = torque
+        k1 = f(s, w, W, torque, u_s)
+        k2 = f(s + 0.5 * h * k1[0], w + 0.5 * h * k1[1], W + 0.5 * h * k1[2], torque, u_s)
+        k3 = f(s + 0.5 * h * k2[0], w + 0.5 * h * k2[1], W + 0.5 * h * k2[2], torque, u_s)
+        k4 = f(s + h * k3[0], w + h * k3[1], W + h * k3[2], torque, u_s)
+        s = short_set(s + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]))
+        w = w + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        W = W + h / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+    return s, w, W, applied
+
+
 class SpacecraftPlant:
     """RK4 of the hub (and wheels) over one control period, ``substeps`` RK4 steps a period.
 
@@ -94,21 +114,11 @@ class SpacecraftPlant:
         then. ``applied`` is the body torque the actuators took at the period's start (Basilisk's
         plant reports the same).
         """
-        h = dt / self.substeps
-        s, w, W = self.x[0:3].copy(), self.x[3:6].copy(), self.Omega.copy()
-        for j in range(self.substeps):
+        def actuate(W):
             self.Omega = W
-            torque = self.actuate(u)
-            u_s = self.motor_torque
-            if j == 0:
-                self.applied = torque
-            k1 = self._f(s, w, W, torque, u_s)
-            k2 = self._f(s + 0.5 * h * k1[0], w + 0.5 * h * k1[1], W + 0.5 * h * k1[2], torque, u_s)
-            k3 = self._f(s + 0.5 * h * k2[0], w + 0.5 * h * k2[1], W + 0.5 * h * k2[2], torque, u_s)
-            k4 = self._f(s + h * k3[0], w + h * k3[1], W + h * k3[2], torque, u_s)
-            s = mrp.short_set(s + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]))
-            w = w + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-            W = W + h / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+            return self.actuate(u), self.motor_torque
+        s, w, W, self.applied = rk4_substeps(self._f, actuate, self.x[0:3].copy(), self.x[3:6].copy(), self.Omega.copy(),
+                                             dt / self.substeps, self.substeps, mrp.short_set)
         self.x = np.concatenate([s, w])
         self.Omega = W
         return self.x.copy()

@@ -66,10 +66,6 @@ class ActuatedPlants:
         self.k = 0                                  # periods actuated so far
 
     @property
-    def x(self):
-        return self.inner.x
-
-    @property
     def eta(self):
         return self.inner.eta
 

@@ -140,6 +140,17 @@ def law_diagnostics(smrac: SmracController) -> np.ndarray:
                     + [float(s) for s in smrac.saturated.tolist()] + [smrac.min_singular_value_B_hat()])
 
 
+def rk4(f, x, u, h: float, substeps: int):
+    """``substeps`` classical RK4 steps of length ``h`` of x' = f(x, u), u held (one member's x, or N members' rows)."""
+    for _ in range(substeps):
+        k1 = f(x, u)
+        k2 = f(x + 0.5 * h * k1, u)
+        k3 = f(x + 0.5 * h * k2, u)
+        k4 = f(x + h * k3, u)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
 class ClassPlant:
     """A plant of the class itself: RK4 of sigma' = J(sigma) omega, omega' = A g + B u + H + d with the
     truth's A, B and d, ``substeps`` steps a period, the input clipped to its limits. A plug-in's
@@ -180,16 +191,8 @@ class ClassPlant:
         if self.u_min is not None:
             u = np.clip(u, self.u_min, self.u_max)
         self.applied = u
-        h = dt / self.substeps
-        x = self.x
-        for _ in range(self.substeps):
-            k1 = self._f(x, u)
-            k2 = self._f(x + 0.5 * h * k1, u)
-            k3 = self._f(x + 0.5 * h * k2, u)
-            k4 = self._f(x + h * k3, u)
-            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        self.x = x
-        return x.copy()
+        self.x = rk4(self._f, self.x, u, dt / self.substeps, self.substeps)
+        return self.x.copy()
 
 
 
@@ -244,13 +247,5 @@ class ClassPlants:
         if self._limited:
             u = np.minimum(np.maximum(u, self.u_min), self.u_max)
         self.applied = u
-        h = dt / self.substeps
-        x = self.x
-        for _ in range(self.substeps):
-            k1 = self._f(x, u)
-            k2 = self._f(x + 0.5 * h * k1, u)
-            k3 = self._f(x + 0.5 * h * k2, u)
-            k4 = self._f(x + h * k3, u)
-            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        self.x = x
-        return x.copy()
+        self.x = rk4(self._f, self.x, u, dt / self.substeps, self.substeps)
+        return self.x.copy()
