@@ -2,9 +2,8 @@
 # know the identified model with the paper's 30 % error) with the flight-grade sensor preset and the paper's
 # dispersions. JSBSim's instances step one by one under the batched law (about 0.4 s a 20-s member once its
 # reference is cached), and the comparison flies each member about 40 times per law (the campaign, two margin
-# bisections, eight fault cases, the six-point sweep). The shipped 24 members took 1 h 35 min before the law was
-# batched, while other campaigns shared the cores (see the manual).
-#   scripts/campaign --config config/compare_f16.yaml --compare smrac,indi,l1,dynamic_inversion
+# bisections, eight fault cases, the six-point sweep). The manual gives how long the shipped 200 members took.
+#   scripts/campaign --config config/compare_f16.yaml --compare smrac,indi,l1,dynamic_inversion,incremental_smrac
 campaign:
   name: compare_f16
   base: [f16_disturbed.yaml, sensors_flight_grade.yaml]
@@ -12,7 +11,7 @@ campaign:
     controller.indi_filter_rad_s: 160.0
     controller.l1_predictor_pole_rad_s: 3.0
     controller.l1_bandwidth_rad_s: 160.0
-  runs: 24
+  runs: 200
   master_seed: 20261218
   sampler: random
   rank_by: all.attitude.peak
