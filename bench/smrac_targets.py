@@ -6,8 +6,8 @@
         --f16 runs/compare_f16/comparison.json
 
 Each file is the ``comparison.json`` that ``scripts/campaign --compare`` writes. For every column
-the best baseline is the baseline law (``--baselines``, default INDI and L1, the laws
-practitioners fly) with the best value of that column; the target holds when the law is at least as good (the
+the best baseline is the baseline law (``--baselines``, default INDI, L1 and both adaptive INDIs, the
+laws practitioners fly, those of them the comparison has) with the best value of that column; the target holds when the law is at least as good (the
 final error: at most 1.5x the best and at most 0.2 deg; the margins: a minimum of 200 ms too).
 A comparison run without a part (``--no-faults`` ...) leaves its targets "not run". Prints one
 table per comparison and the count of targets held; exits 0 (a measurement, not a gate).
@@ -114,7 +114,7 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--law", default="incremental_smrac", help="the law under test (a controller.law value)")
-    ap.add_argument("--baselines", default="indi,l1",
+    ap.add_argument("--baselines", default="indi,l1,adaptive_indi,rls_indi",
                     help="the laws to beat (dynamic inversion on the wrong model is the straw man the issue retired)")
     ap.add_argument("--structured", type=Path, help="comparison.json of config/compare_actuators.yaml")
     ap.add_argument("--mems", type=Path, help="comparison.json of config/compare_actuators_mems.yaml")
@@ -131,7 +131,8 @@ def main(argv=None) -> int:
             result = json.loads(path.read_text())
         except (OSError, ValueError) as exc:
             raise SystemExit(f"{path}: cannot read a comparison.json ({exc})")
-        print(f"\n### {label}: {args.law} against the best of {', '.join(baselines)} ({result['members']} members)\n")
+        present = [b for b in baselines if b in result["laws"]]
+        print(f"\n### {label}: {args.law} against the best of {', '.join(present)} ({result['members']} members)\n")
         print("| target | " + args.law + " | best baseline | |")
         print("|---|---:|---:|---|")
         for row in targets(result, args.law, baselines, activity):

@@ -1,4 +1,5 @@
-"""The written tuning procedure of the laws beside SMRAC (INDI, L1, incremental SMRAC), on seeds that are never evaluated.
+"""The written tuning procedure of the laws beside SMRAC (INDI, L1, the incremental SMRAC, both adaptive INDIs), on seeds
+that are never evaluated.
 
     python bench/tune_laws.py [--seeds 1000-1009] [--config paper_disturbed_actuators.yaml]
 
@@ -14,7 +15,11 @@ Procedure (the same for each law, stated in the manual's comparison page):
    incremental_smrac flies INDI's inner law with INDI's pick of its filters (160 rad/s, passed as
    in each of its settings), so only its estimator is tuned: the fit's filter
    omega_n in {10, 20, 40, 80} rad/s by its forgetting factor in {0.99, 0.995, 0.998, 0.999}
-   (extended by step 4 to 5 rad/s and 0.9995).
+   (extended by step 4 to 5 rad/s and 0.9995). The adaptive INDIs fly INDI's pick of its filters as well and
+   tune their estimator of B alone: adaptive_indi's normalised LMS step mu in {0.003, 0.01, 0.03, 0.1, 0.3,
+   1}, rls_indi's forgetting factor in {0.99, 0.995, 0.998, 0.999, 0.9995} (extended by step 4 to 0.9998 and
+   0.9999). Its prior stays the paper's 30 % (``controller.rls_prior_fraction``: how far the known model is off,
+   a statement of the case, not a gain).
 3. Score of a setting: every seed in control, else it is out; then the worst peak attitude error
    [deg] + the median final attitude error over the last 2 s [deg] + 0.05 x the median surface-rate
    RMS [deg/s] (so that a setting cannot buy tracking with surface activity the sensors' noise
@@ -28,8 +33,8 @@ Procedure (the same for each law, stated in the manual's comparison page):
    for 85 % of the comparison's members.) INDI and L1 learn none: their ties keep the lowest
    score.
 4. A winner on the edge of its grid extends that axis once (so INDI's grid went past 100 rad/s to
-   120 and 160, L1's w_c past 80 to 160, and incremental_smrac's fit filter below 10 to 5 rad/s
-   and its forgetting past 0.999 to 0.9995).
+   120 and 160, L1's w_c past 80 to 160, incremental_smrac's fit filter below 10 to 5 rad/s
+   and its forgetting past 0.999 to 0.9995, and rls_indi's forgetting past 0.9995 to 0.9999).
 
 Prints every setting's numbers and the winner of each law, side by side in one run.
 """
@@ -56,10 +61,14 @@ GRIDS = {
     "incremental_smrac": [{"controller.indi_filter_rad_s": 160.0, "controller.rls_filter_rad_s": w,
                            "controller.rls_forgetting": f}
                           for w, f in itertools.product((5.0, 10.0, 20.0, 40.0, 80.0), (0.99, 0.995, 0.998, 0.999, 0.9995))],
+    "adaptive_indi": [{"controller.indi_filter_rad_s": 160.0, "controller.lms_gain": mu}
+                      for mu in (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)],
+    "rls_indi": [{"controller.indi_filter_rad_s": 160.0, "controller.rls_indi_forgetting": f}
+                 for f in (0.99, 0.995, 0.998, 0.999, 0.9995, 0.9998, 0.9999)],
 }
 RATE_WEIGHT = 0.05
 TIE = 0.01
-LEARNS_B = ("incremental_smrac",)
+LEARNS_B = ("incremental_smrac", "adaptive_indi", "rls_indi")
 TIE_CAMPAIGN, TIE_MEMBERS, TIE_MASTER_SEED = "compare_actuators.yaml", 120, 777
 
 

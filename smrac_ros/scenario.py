@@ -100,12 +100,15 @@ SCHEMA: Tuple[Field, ...] = (
           "(incremental NDI: filtered rate derivative and input positions, B of the known model); l1 (L1 adaptive "
           "augmentation of dynamic inversion); dynamic_inversion (SMRAC with adaptation off, as controller.adapt "
           "false); incremental_smrac (INDI's inner law with B_hat from a least-squares fit of the structured "
-          "model to the filtered measurements: controller.rls_*); a system may add laws of its own (System.laws)"),
+          "model to the filtered measurements: controller.rls_*); adaptive_indi and rls_indi (INDI with B_hat "
+          "learned from the filters' increments, by normalised LMS with its clamp: controller.lms_gain, or by "
+          "least squares with forgetting: controller.rls_indi_forgetting; both boxed by controller.rls_box_fraction); "
+          "a system may add laws of its own (System.laws)"),
     Field("controller.indi_filter_rad_s", "float", 160.0, "INDI: natural frequency of the synchronised "
           "second-order filters on omega and the actuator positions (bench/tune_laws.py's pick) "
           "[rad/s]", 1.0, 1e4),
     Field("controller.indi_filter_damping", "float", 0.7, "INDI: damping ratio of those filters", 0.1, 2.0),
-    Field("controller.indi_inputs", "str", "measured", "INDI and incremental_smrac: the actuator positions from "
+    Field("controller.indi_inputs", "str", "measured", "The laws on INDI's inner law: the actuator positions from "
           "the sensors (measured), or from the law's own copy of the scenario's actuators driven by its commands "
           "(model: a system without position sensors; a system may name it its own way)", choices=("measured", "model")),
     Field("controller.rls_filter_rad_s", "float", 10.0, "incremental_smrac: natural frequency of the "
@@ -113,10 +116,15 @@ SCHEMA: Tuple[Field, ...] = (
           "pick) [rad/s]", 1.0, 1e4),
     Field("controller.rls_forgetting", "float", 0.999, "incremental_smrac: the fit's forgetting factor per "
           "control step (memory about dt / (1 - factor): 10 s at 100 Hz; bench/tune_laws.py's pick)", 0.5, 1.0),
-    Field("controller.rls_prior_fraction", "float", 0.3, "incremental_smrac: the fit's prior, how far (a "
+    Field("controller.rls_prior_fraction", "float", 0.3, "incremental_smrac and rls_indi: the fit's prior, how far (a "
           "fraction of each entry) the known model may be off", 1e-3, 10.0),
-    Field("controller.rls_box_fraction", "float", 0.8, "incremental_smrac: B_hat stays within B_0 +- this "
+    Field("controller.rls_box_fraction", "float", 0.8, "incremental_smrac, adaptive_indi, rls_indi: B_hat stays "
+          "within B_0 +- this "
           "fraction of |B_0| (below 1, no entry changes sign)", 0.0, 0.99),
+    Field("controller.lms_gain", "float", 0.01, "adaptive_indi: the normalised LMS step mu of B_hat on the "
+          "filters' increments (stable in (0, 2); bench/tune_laws.py's pick)", 1e-4, 1.99),
+    Field("controller.rls_indi_forgetting", "float", 0.9999, "rls_indi: the forgetting factor per control step of "
+          "B_hat's least squares on the filters' increments (bench/tune_laws.py's pick)", 0.5, 1.0),
     Field("controller.l1_bandwidth_rad_s", "float", 40.0, "L1: bandwidth w_c of the low-pass filter C(s) on the "
           "adaptive part; 40 is safe with any actuator; bench/tune_laws.py's pick, 160, "
           "loses control with an instantaneous actuator and the measured-input predictor [rad/s]",

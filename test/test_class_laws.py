@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
-from smrac_ros.systems import run_sampled
+from smrac_ros.systems import run_sampled, system_of
 from smrac_ros.systems.class_laws import ClassIndi
 
 PLUGIN = {"system.name": "pointmass", "system.module": "support.pointmass_system:pointmass",
@@ -63,14 +63,14 @@ def test_the_spacecraft_flies_indi_on_its_nearest_mrp_set_and_basilisks_laws_sta
 
 def test_a_law_the_system_does_not_fly_is_refused_naming_its_laws():
     with pytest.raises(ScenarioError, match=r"^controller.law: 'mrp_feedback' is no law of system pointmass; it flies "
-                                            r"smrac, dynamic_inversion, indi, l1, incremental_smrac$"):
+                                            r"smrac, dynamic_inversion, indi, l1, incremental_smrac, adaptive_indi, rls_indi$"):
         Scenario.from_flat(dict(PLUGIN, **{"controller.law": "mrp_feedback"}))
     with pytest.raises(ScenarioError, match=r"^plant.backend: 'jsbsim' is no plant of system pointmass; it flies "
                                             r"structured$"):
         Scenario.from_flat(dict(PLUGIN, **{"plant.backend": "jsbsim"}))
 
 
-@pytest.mark.parametrize("law", ["indi", "incremental_smrac"])
+@pytest.mark.parametrize("law", ["indi", "incremental_smrac", "adaptive_indi", "rls_indi"])
 def test_the_laws_own_model_of_the_actuators_stands_in_for_position_sensors(law):
     """controller.indi_inputs "model": the law drives its own copy of the scenario's actuators (lag, rate and
     position limits, delay). With exact sensors that copy is where the actuators are, so the run is the
@@ -128,3 +128,58 @@ def test_the_incremental_smrac_learns_the_mass_it_was_told_wrong_where_the_fligh
     assert np.all(np.abs(rec.B_hat - rec.B_hat[0]) <= 0.8 * np.abs(rec.B_hat[0]) + 1e-12)     # the box
     frozen = run_sampled(Scenario.from_flat(dict(PLUGIN, **keys, **{"controller.adapt": False})))
     np.testing.assert_array_equal(frozen.B_hat[-1], frozen.B_hat[0])                       # adapt off: B_0 held
+
+
+def _adaptive(law, **keys):
+    sc = Scenario.from_flat(dict(PLUGIN, **{"controller.law": law, "pointmass.error": 0.3}, **keys))
+    return sc, system_of(sc).build(sc).controller
+
+
+@pytest.mark.parametrize("law, key, value", [("adaptive_indi", "controller.lms_gain", 0.5),
+                                             ("rls_indi", "controller.rls_indi_forgetting", 0.99)])
+def test_the_adaptive_indis_recover_the_effectiveness_from_increments_that_obey_it(law, key, value):
+    """Fed increments with omega_ddot_f = B u_dot_f exactly and persistently exciting, either estimator (the
+    normalised LMS, mu in (0, 2); least squares forgetting its prior) comes to the true B, inside the box; an
+    entry the structure leaves out (B_0's zeros) never moves."""
+    sc, ctrl = _adaptive(law, **{key: value})
+    B_0 = ctrl.B_0[0]
+    B_true = B_0 * np.array([[1.5, 1.0, 1.0], [1.0, 0.6, 1.0], [1.0, 1.0, 1.2]])     # inside the 80 % box
+    rng = np.random.default_rng(4)
+    B = ctrl.B_hat.copy()
+    for _ in range(2000):
+        du = rng.standard_normal((1, 3)) * 20.0
+        B = ctrl._learn(B, du, du @ B_true.T, np.ones(1, dtype=bool))
+    np.testing.assert_allclose(B[0], B_true, rtol=1e-6, atol=1e-9)
+    np.testing.assert_array_equal(B[0][B_0 == 0], 0.0)
+
+
+@pytest.mark.parametrize("law", ["adaptive_indi", "rls_indi"])
+def test_an_adaptive_indi_with_adaptation_off_is_indi_step_for_step_and_with_it_stays_in_its_box(law):
+    keys = {"pointmass.wind_n": [3.0, -2.0, 1.0], "sensors.noise_omega": [0.02], "sensors.seed": 2}
+    runs = {name: run_sampled(_adaptive(name, **keys, **over)[0]) for name, over in (
+        ("indi", {}), (law, {"controller.adapt": False}))}
+    for key in ("x", "u", "B_hat"):
+        np.testing.assert_array_equal(getattr(runs[law], key), getattr(runs["indi"], key))
+    rec = run_sampled(_adaptive(law, **keys)[0])
+    assert rec.meta["status"] == "ok"
+    assert not np.array_equal(rec.B_hat[-1], rec.B_hat[0])                              # it learned something
+    assert np.all(np.abs(rec.B_hat - rec.B_hat[0]) <= 0.8 * np.abs(rec.B_hat[0]) + 1e-12)     # the box
+
+
+def test_the_synchronised_increments_obey_the_effectiveness_in_open_loop():
+    """A double integrator omega' = B u driven by white noise through the law's own filters: the least squares
+    on the increments (rls_indi, no forgetting) comes within 10 % of B. With the positions one sample out of
+    step (the command instead of the input that acted) B_hat falls to the floor of its box: the test holds the
+    filters' synchronisation."""
+    sc, law = _adaptive("rls_indi", **{"controller.rls_indi_forgetting": 1.0, "controller.rls_box_fraction": 0.99})
+    B_true = 1.2 * law.B_0[0]                                 # inside the box
+    T = sc.dt_ns * 1e-9
+    rng = np.random.default_rng(5)
+    omega, u_last = np.zeros(3), np.zeros(3)
+    for _ in range(3000):
+        u = rng.standard_normal(3)
+        law.omega_seen = omega[None].copy()
+        law.step_rows(u[None], u_last[None])                  # the positions now: the input that just acted
+        omega = omega + T * B_true @ u_last
+        u_last = u
+    np.testing.assert_allclose(np.diag(law.B_hat[0]), np.diag(B_true), rtol=0.1)

@@ -111,7 +111,7 @@ def test_dynamic_inversion_is_smrac_with_adaptation_off_bit_for_bit():
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
 
 
-@pytest.mark.parametrize("law", ["indi", "l1", "incremental_smrac"])
+@pytest.mark.parametrize("law", ["indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi"])
 def test_every_law_reports_labelled_diagnostics_and_runs_in_every_in_process_simulator(law):
     over = {"controller.law": law, "scenario.duration": 3.0}
     sc = Scenario.from_yaml(ACT, over)
@@ -119,7 +119,7 @@ def test_every_law_reports_labelled_diagnostics_and_runs_in_every_in_process_sim
     o = build(sc)
     assert rec.diagnostics.shape[1] == len(o.controller.diagnostic_labels) == (22 if law == "incremental_smrac" else 19)
     assert o.controller.diagnostic_labels[:10] == build(Scenario.from_yaml(ACT)).controller.diagnostic_labels
-    if law != "incremental_smrac":
+    if law not in ("incremental_smrac", "adaptive_indi", "rls_indi"):
         np.testing.assert_array_equal(rec.A_hat[-1], ac.a_matrix(o.nominal))       # nothing learned
     others = [Scenario.from_yaml(ACT, dict(over, **{"perturbation.seed": 2, "sensors.noise_rates_dps": 0.2,
                                                      "sensors.latency_steps": 2, "sensors.seed": 2})),

@@ -15,7 +15,7 @@ PLUGIN = {"system.name": "pointmass", "system.module": "support.pointmass_system
           "scenario.duration": 8.0, "scenario.control_rate_hz": 50.0, "scenario.plant_substeps": 2,
           "controller.Am_diag": [-1.0] * 3, "controller.lam": 1.0, "controller.Gamma1_diag": [1.0] * 3,
           "controller.Gamma2_diag": [0.01] * 3, "controller.indi_filter_rad_s": 20.0}
-LAWS = ("smrac", "dynamic_inversion", "indi", "l1", "incremental_smrac")
+LAWS = ("smrac", "dynamic_inversion", "indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi")
 
 
 def _equal_to_the_loop(members):
@@ -79,7 +79,7 @@ def test_plug_in_members_with_the_class_s_hardware_step_together_as_in_the_loop(
     members = [Scenario.from_flat(dict(PLUGIN, **over)) for over in HARDWARE]
     assert runner.how_members_run(members[1]) == runner.how_members_run(members[2]) == "batched"
     _equal_to_the_loop(members)
-    for law in ("indi", "l1", "incremental_smrac"):
+    for law in ("indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi"):
         _equal_to_the_loop([Scenario.from_flat(dict(PLUGIN, **over, **{"controller.law": law})) for over in HARDWARE])
 
 

@@ -78,7 +78,7 @@ def test_compare_flies_the_plug_ins_laws_on_the_same_members_and_adaptation_remo
     assert np.all(smrac < fixed)
     assert "| smrac | 4/4 |" in (out / "comparison.md").read_text()
     assert campaign.main(["--config", str(path), "--compare", "smrac,mrp_feedback", "--output", str(tmp_path / "no")]) == 2
-    assert ("unknown law 'mrp_feedback' (known: smrac, dynamic_inversion, indi, l1, incremental_smrac)"
+    assert ("unknown law 'mrp_feedback' (known: smrac, dynamic_inversion, indi, l1, incremental_smrac, adaptive_indi, rls_indi)"
             in capsys.readouterr().err)
 
 

@@ -48,8 +48,8 @@ def vectorised(sc: Scenario) -> bool:
 
 
 def inner_law(sc: Scenario) -> str:
-    """The inner law a batch steps: smrac (also dynamic_inversion: SMRAC with adaptation off), indi, l1 or
-    incremental_smrac."""
+    """The inner law a batch steps: smrac (also dynamic_inversion: SMRAC with adaptation off) or one of the
+    class's (``class_laws.CLASS_LAWS``)."""
     return "smrac" if sc["controller.law"] == "dynamic_inversion" else sc["controller.law"]
 
 
@@ -262,7 +262,6 @@ def _reference_samples(sc: Scenario, o: AircraftObjects, cache: Dict[tuple, obje
     return cache[key]
 
 
-INCREMENTAL = ("indi", "incremental_smrac")      # the laws on INDI's inner law
 
 
 # A metrics batch drops its departed members once they are this share of it (and it has at least
@@ -366,7 +365,7 @@ class _Batch:
             self.control = SmracLaw.stack([c.estimates.law for c in ctrls])
         else:
             self.control = class_laws.stack(ctrls)
-            self.model_inputs = np.array([c.inputs_source == "model" for c in ctrls]) if self.law in INCREMENTAL else None
+            self.model_inputs = np.array([c.inputs_source == "model" for c in ctrls]) if self.law in class_laws.INDI_LAWS else None
             if self.model_inputs is not None and self.model_inputs.any():
                 # controller.indi_surfaces model: the law's own copy of the scenario's actuators, driven by its commands
                 self.m_line, self.m_surfaces, self._k_law = np.zeros_like(self.line), np.zeros((self.n, 3)), 0

@@ -11,8 +11,8 @@ from typing import Any, Dict, Tuple
 
 from smrac_ros.scenario import SCHEMA, Field, ScenarioError
 
-LAWS = ("smrac", "indi", "l1", "dynamic_inversion", "incremental_smrac")     # controller.law: SMRAC (its own controller) and the class's laws
-SAMPLED_DATA_LAWS = ("indi", "l1", "incremental_smrac")     # filters at the control rate (no continuous-time form)
+LAWS = ("smrac", "indi", "l1", "dynamic_inversion", "incremental_smrac", "adaptive_indi", "rls_indi")     # controller.law: SMRAC (its own controller) and the class's laws
+SAMPLED_DATA_LAWS = ("indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi")     # filters at the control rate (no continuous-time form)
 BACKENDS = ("structured", "jsbsim")       # our 8-state model, JSBSim's F-16 (smrac_ros.aircraft.jsbsim_plant)
 UNCERTAINTY = "perturbation.fraction=0.1,0.2,0.3,0.4,0.5,0.6"     # campaign --compare's default sweep
 DERIVATIVES_PERTURBED_DEFAULT = ("lb", "lq", "lr", "lba", "lra", "lp", "lda", "ldr", "mba", "mbq",

@@ -45,9 +45,12 @@ from smrac_ros.systems.system import ClassSample, law_diagnostic_labels
 LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "controller.indi_inputs",
             "controller.l1_bandwidth_rad_s",
             "controller.l1_predictor_pole_rad_s", "controller.l1_predictor_input", "controller.rls_filter_rad_s",
-            "controller.rls_forgetting", "controller.rls_prior_fraction", "controller.rls_box_fraction")
+            "controller.rls_forgetting", "controller.rls_prior_fraction", "controller.rls_box_fraction",
+            "controller.lms_gain", "controller.rls_indi_forgetting")
 # the controller.law values the class gives every system of its hardware
-CLASS_LAWS = ("indi", "l1", "incremental_smrac")
+CLASS_LAWS = ("indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi")
+# the laws on INDI's inner law (the synchronised filters of omega and the actuator positions)
+INDI_LAWS = ("indi", "incremental_smrac", "adaptive_indi", "rls_indi")
 
 
 
@@ -383,6 +386,156 @@ class ClassIncrementalSmrac(ClassIndi):
         self.A_hat, self.B_hat = self.A_0.copy(), self.B_0.copy()
 
 
+class _LearnedEffectiveness(ClassIndi):
+    """INDI with its control effectiveness B_hat learned from its own increments (the adaptive INDIs).
+
+    Between two samples the synchronised filters' increments obey Delta omega_dot_f = B Delta u_f, the
+    model terms' own change over one period neglected (INDI's time-scale separation). As Smeur et al., the
+    estimator takes them per second, omega_ddot_f = Delta omega_dot_f / T and u_dot_f = Delta u_f / T. Each
+    row of B_hat (an axis) regresses omega_ddot_f on u_dot_f over the entries the structure leaves free (the
+    SMRAC law's B mask, or the known B_0's nonzero entries); B_hat is clipped to B_0 +- ``box_fraction``
+    abs(B_0) (no entry changes sign) and serves the next command. No sample is taken over the filters'
+    start-up (about four time constants: they start at rest on the first sample), nor with the SMRAC
+    law's ``adapt`` off, where the law is INDI on the known model, step for step.
+    """
+
+    learns = True
+    ROWS = ClassIndi.ROWS + ("B_lo", "B_hi", "B_mask", "warmup", "k", "u_f_last", "omega_dot_f_last", "T")
+
+    def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
+                 sigma_of=None, reference_rates=None, labels=None, input_model=None, *,
+                 box_fraction: float = 0.8) -> None:
+        super().__init__(smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels,
+                         input_model)
+        B_0 = self.B_0[0]
+        self.B_mask = (B_0 != 0 if smrac.B_mask is None else np.asarray(smrac.B_mask, bool))[None]
+        half = float(box_fraction) * np.abs(self.B_0)
+        self.B_lo, self.B_hi = self.B_0 - half, self.B_0 + half
+        self.warmup = np.array([int(math.ceil(4.0 / (filter_damping * filter_bandwidth * sample_time)))])
+        self.k = np.zeros(1, dtype=int)
+        self.u_f_last, self.omega_dot_f_last = np.zeros((1, self.n)), np.zeros((1, self.n))
+        self.T = np.array([float(sample_time)])
+
+    def step_rows(self, u, positions) -> None:
+        """INDI's filters over the period, then one step of the estimator of every learning member on the
+        filters' increments; B_hat boxed."""
+        super().step_rows(u, positions)
+        u_f, omega_dot_f = self.inputs.z[:, 0], self.rates.z[:, 1]
+        self.k = self.k + self.adapt
+        learn = self.adapt & (self.k > self.warmup)
+        if learn.any():
+            T = self.T[:, None]
+            B = self._learn(self.B_hat.copy(), (u_f - self.u_f_last) / T, (omega_dot_f - self.omega_dot_f_last) / T,
+                            learn)
+            B_new = np.minimum(np.maximum(B, self.B_lo), self.B_hi)
+            self.projection_active = np.where(learn, (B_new != B).any(axis=(1, 2)), self.projection_active)
+            self.B_hat = np.where(learn[:, None, None], B_new, self.B_hat)
+        self.u_f_last, self.omega_dot_f_last = u_f.copy(), omega_dot_f.copy()
+
+    def _learn(self, B, du, dw, learn) -> np.ndarray:
+        """B (N, n, m) after one sample of u_dot_f ``du`` (N, m) and omega_ddot_f ``dw`` (N, n) (rows ``learn``)."""
+        raise NotImplementedError
+
+    def reset_estimates(self) -> None:
+        """Back to the known model; the filters start again from rest."""
+        super().reset_estimates()
+        self.B_hat = self.B_0.copy()
+        self.k = np.zeros_like(self.k)
+        self.projection_active = np.zeros_like(self.projection_active)
+
+
+class ClassAdaptiveIndi(_LearnedEffectiveness):
+    """INDI with B_hat learned by least mean squares on the increments (Smeur, Chu and de Croon, JGCD
+    39(3), 2016), with its clamp (:class:`_LearnedEffectiveness`): for each axis i, ::
+
+        B_hat_i += mu (omega_ddot_f,i - B_hat_i u_dot_f) u_dot_f^T / (eps + |u_dot_f|^2).
+
+    Smeur et al. take a constant gain per input; the step here is normalised by the input rate's size
+    (normalised LMS, stable for 0 < mu < 2), so that one mu serves every system's input units. eps is
+    the square of each free input's half range per second, summed over the row (1 for an unlimited
+    input): an input moving slower than that teaches in proportion to its rate squared, so that a
+    still input's round-off and noise do not steer B_hat.
+
+    Parameters
+    ----------
+    smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels, input_model :
+        As :class:`ClassIndi`.
+    gain : float
+        mu, in (0, 2).
+    box_fraction : float
+    """
+
+    law = "adaptive_indi"
+    ROWS = _LearnedEffectiveness.ROWS + ("mu", "eps")
+
+    def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
+                 sigma_of=None, reference_rates=None, labels=None, input_model=None, *, gain: float = 0.01,
+                 box_fraction: float = 0.8) -> None:
+        super().__init__(smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels,
+                         input_model, box_fraction=box_fraction)
+        if not 0.0 < gain < 2.0:
+            raise ValueError(f"gain: the normalised LMS step must be in (0, 2), got {gain!r}")
+        self.mu = np.array([float(gain)])
+        span = np.where(np.isfinite(self.hi - self.lo), 0.5 * (self.hi - self.lo), 1.0)       # (1, m)
+        self.eps = np.einsum("nij,nj->ni", self.B_mask.astype(float), span ** 2)      # [input unit / s]^2
+
+    def _learn(self, B, du, dw, learn) -> np.ndarray:
+        free = self.B_mask.astype(float)
+        e = dw - _mv(B, du)                                               # (N, n): the increment's residual
+        step = self.mu[:, None] * e / (self.eps + np.einsum("nij,nj->ni", free, du * du))
+        return np.where(learn[:, None, None], B + free * step[:, :, None] * du[:, None, :], B)
+
+
+class ClassRlsIndi(_LearnedEffectiveness):
+    """INDI with B_hat learned by recursive least squares on the increments, with exponential forgetting
+    (the RLS form of the adaptive INDI; Blaha et al., 2024), clamped as :class:`_LearnedEffectiveness`.
+    Each axis's row of B is fitted alone, with a covariance started at ``(prior_fraction abs(B_0))^2`` on
+    its free entries (a free entry with B_0 = 0: the row's largest abs(B_0)) and held to at most 10 times
+    its initial trace, so that forgetting with the actuators still cannot wind it up (the compiled
+    ``law_kernels.rls_rows_step``, the incremental SMRAC's).
+
+    Parameters
+    ----------
+    smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels, input_model :
+        As :class:`ClassIndi`.
+    forgetting : float
+        Forgetting factor per sample, in (0, 1].
+    prior_fraction, box_fraction : float
+    """
+
+    law = "rls_indi"
+    covariance_cap = 10.0
+    ROWS = _LearnedEffectiveness.ROWS + ("theta", "cov", "trace_cap", "forgetting", "prior")
+
+    def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
+                 sigma_of=None, reference_rates=None, labels=None, input_model=None, *, forgetting: float = 0.9999,
+                 prior_fraction: float = 0.3, box_fraction: float = 0.8) -> None:
+        super().__init__(smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels,
+                         input_model, box_fraction=box_fraction)
+        if not 0.0 < forgetting <= 1.0:
+            raise ValueError(f"forgetting: must be in (0, 1], got {forgetting!r}")
+        self.forgetting = np.array([float(forgetting)])
+        self.prior = np.array([float(prior_fraction)])
+        self._restart_fit()
+
+    def _restart_fit(self) -> None:
+        B_0, mask = self.B_0, self.B_mask
+        scale = np.where(B_0 != 0, np.abs(B_0), np.abs(B_0).max(axis=2, keepdims=True))
+        sd = self.prior[:, None, None] * scale * mask
+        self.theta = B_0.copy()
+        self.cov = np.einsum("nij,jk->nijk", sd ** 2, np.eye(B_0.shape[2]))      # (N, n, m, m): a row's covariance
+        self.trace_cap = self.covariance_cap * np.einsum("nijj->ni", self.cov)
+
+    def _learn(self, B, du, dw, learn) -> np.ndarray:
+        law_kernels.rls_rows_step(self.theta, self.cov, self.B_mask.astype(float), du, dw, self.forgetting,
+                                  self.trace_cap, learn)
+        return np.where(learn[:, None, None], self.theta, B)
+
+    def reset_estimates(self) -> None:
+        super().reset_estimates()
+        self._restart_fit()
+
+
 class ClassL1(_ClassOuterLoop):
     """L1 adaptive augmentation of dynamic inversion on SMRAC's outer loop, for any member of the class.
 
@@ -564,6 +717,13 @@ def class_law(sc, smrac, labels, sigma_of=None, reference_rates=None, input_mode
     filters = (smrac, dt, sc["controller.indi_filter_rad_s"], sc["controller.indi_filter_damping"])
     if law == "indi":
         return ClassIndi(*filters, **hooks, input_model=input_model)
+    if law == "adaptive_indi":
+        return ClassAdaptiveIndi(*filters, **hooks, input_model=input_model, gain=sc["controller.lms_gain"],
+                                 box_fraction=sc["controller.rls_box_fraction"])
+    if law == "rls_indi":
+        return ClassRlsIndi(*filters, **hooks, input_model=input_model, forgetting=sc["controller.rls_indi_forgetting"],
+                            prior_fraction=sc["controller.rls_prior_fraction"],
+                            box_fraction=sc["controller.rls_box_fraction"])
     return ClassIncrementalSmrac(*filters, **hooks, input_model=input_model,
                                  rls_filter_bandwidth=sc["controller.rls_filter_rad_s"],
                                  forgetting=sc["controller.rls_forgetting"],

@@ -218,7 +218,7 @@ def test_the_stack_measures_through_the_sensors_and_records_the_truth_apart(tmp_
     np.testing.assert_array_equal(truth, sim.state)
 
 
-@pytest.mark.parametrize("law", ["indi", "l1", "incremental_smrac"])
+@pytest.mark.parametrize("law", ["indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi"])
 def test_the_stack_flies_every_law_as_the_sampled_simulator_does(tmp_path, law):
     code, out = _run_in_process(tmp_path, {"scenario.duration": 2.0, "controller.law": law},
                                 config="paper_disturbed_actuators.yaml")
