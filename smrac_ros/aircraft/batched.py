@@ -90,15 +90,17 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
 
 
 # References, their samples and gains of the distinct settings seen, kept across calls: a
-# campaign worker runs chunk after chunk of members that share them (build.build's cache).
+# campaign worker runs chunk after chunk of members that share them (build.build's cache). A JSBSim
+# member's reference is its own (designed on its own draw of the identified model): a comparison's
+# 200 members and its sweep's members hold about 1,400 of them, each about 0.2 MB.
 _CACHE: Dict[tuple, object] = {}
-_CACHE_LIMIT = 256
+_CACHE_LIMIT = 2048
 
 
 def _process_cache() -> Dict[tuple, object]:
-    """The process's cache, emptied first once it holds more than ``_CACHE_LIMIT`` entries."""
-    if len(_CACHE) > _CACHE_LIMIT:
-        _CACHE.clear()
+    """The process's cache, its oldest entries dropped first once it holds more than ``_CACHE_LIMIT``."""
+    while len(_CACHE) > _CACHE_LIMIT:
+        del _CACHE[next(iter(_CACHE))]
     return _CACHE
 
 

@@ -26,8 +26,10 @@ from smrac_ros.systems.class_parts import ClassPlants
 from smrac_ros.systems.sensors import ClassSensors
 from smrac_ros.systems.system import PlantFailure, RunRecord, System
 
-_REFERENCES: Dict[tuple, np.ndarray] = {}     # a process's reference samples by (system, key, dt_ns, steps)
-_REFERENCES_LIMIT = 64
+_REFERENCES: Dict[tuple, np.ndarray] = {}     # a process's reference samples by (system, key, dt_ns, steps), oldest first
+# at most this much of them, the oldest dropped first: a comparison of JSBSim members (each its own reference)
+# flies each member's about 40 times per law, and every law's on the same members
+_REFERENCES_BYTES = 512 * 2 ** 20
 
 
 def batchable(system: System, objects) -> Optional[str]:
@@ -116,9 +118,9 @@ def _reference_rows(system: System, scenarios, objects, dt_ns: int, steps: int) 
             if key is None:
                 rows.append(samples)
                 continue
-            if len(_REFERENCES) > _REFERENCES_LIMIT:
-                _REFERENCES.clear()
             _REFERENCES[key] = samples
+            while len(_REFERENCES) > 1 and sum(a.nbytes for a in _REFERENCES.values()) > _REFERENCES_BYTES:
+                del _REFERENCES[next(iter(_REFERENCES))]
         rows.append(_REFERENCES[key])
     return np.stack(rows, 1)
 
