@@ -69,6 +69,9 @@ SCHEMA: Tuple[Field, ...] = (
     Field("actuators.max", "floats", [], "Upper position limits, as actuators.min", -1e12, 1e12),
     Field("actuators.rate", "floats", [], "Rate limits of the inputs [input unit/s], as actuators.min; 0 = none",
           0.0, 1e12),
+    Field("actuators.gain", "floats", [1.0, 1.0, 1.0], "The loop's gain at each actuator's input, one per input "
+          "channel: the actuator is commanded this times the law's command (in front of the delay, the lag and the "
+          "limits; what the gain margins scale); 1 = none", 0.01, 100.0),
     Field("sensors.noise_sigma", "floats", [0.0], "White noise on the measured sigma, rms per sample, one for the "
           "group or one per channel, in the system's units (a system may name them its own way)",
           0.0, 1e12),
@@ -178,7 +181,7 @@ STACK_KEYS = ("system.name", "system.module", "scenario.name", "scenario.duratio
               "controller.managed", "controller.max_input_age_s", "controller.save_estimates_file")
 # the gains and faults with one entry per degree of freedom (per input): their length is the system's
 PER_AXIS_KEYS = ("controller.Am_diag", "controller.R_diag", "controller.Gamma1_diag", "controller.Gamma2_diag",
-                  "controller.dead_zone", "faults.effectiveness")
+                  "controller.dead_zone", "faults.effectiveness", "actuators.gain")
 MAX_LAG_PER_SUBSTEP = 0.5        # actuator bandwidth x RK4 substep (the lag's stage sampling)
 
 

@@ -40,6 +40,7 @@ def _random_members(n, seed):
               "controller.alpha_beta_loop": bool(rng.random() < 0.5),
               "controller.Gamma1_diag": [float(rng.choice([200.0, 1000.0]))] * 3,
               "controller.Gamma2_diag": [float(rng.choice([2000.0, 10000.0]))] * 3}
+        ov["actuators.gain"] = [float(v) for v in rng.choice([1.0, 0.8, 1.25], 3)]          # drawn last: the rest as before
         members.append(Scenario.from_yaml("config/paper_disturbed.yaml", ov))
     members.append(Scenario.from_yaml("config/paper_disturbed.yaml", {          # the paper's law diverges here
         "scenario.duration": 4.0, "actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0]}))

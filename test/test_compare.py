@@ -122,6 +122,28 @@ def test_the_sensor_latency_margin_is_the_largest_latency_that_stays_in_control(
             assert res["columns"]["tlm_bounded_censored"][j]
 
 
+def test_a_gain_margin_is_the_largest_gain_step_that_stays_in_control(compared):
+    """Each search (a channel, up or down; all of them) ends on a gain the member flies in control and, below the
+    grid's end, one step further on a gain it departs at; the table names every search."""
+    cfg, _out, _result = compared
+    spec = CampaignSpec.from_yaml(cfg).with_overrides({"controller.law": "indi", "scenario.duration": 4.0})
+    res = runner.gain_margins(spec.payload(), [1], [True], [True], "batched")
+    cols = res["columns"]
+    searches = runner.gain_searches(("aileron", "rudder", "elevator"))
+    assert len(searches) == 8 and all(f"gm_{d}_{c}_bounded_db" in cols for d, c in searches)
+    sc = spec.member_scenarios([1])[0]
+    for search in (("up", "all"), ("down", "elevator")):
+        db = cols[f"gm_{search[0]}_{search[1]}_bounded_db"][0]
+        steps = int(round(db / runner.GAIN_STEP_DB))
+        assert run_sampled(runner._gained(sc, search, steps)).meta["status"] == "ok"
+        if steps < runner.GAIN_TOP:
+            assert run_sampled(runner._gained(sc, search, steps + 1)).meta["status"] == "diverged"
+        else:
+            assert cols[f"gm_{search[0]}_{search[1]}_bounded_censored"][0]
+    gained = runner._gained(sc, ("up", "rudder"), 2)
+    np.testing.assert_allclose(gained["actuators.gain"], [1.0, 10 ** (1.0 / 20), 1.0])
+
+
 def test_bad_law_lists_are_refused_naming_the_law(tmp_path, capsys):
     with pytest.raises(ValueError, match="unknown law 'pid'"):
         parse_laws("smrac,pid", Scenario.from_yaml("config/paper_disturbed.yaml"))

@@ -72,7 +72,9 @@ HARDWARE = ({}, {"actuators.delay_steps": 2, "actuators.rate": [3.0], "actuators
              "sensors.latency_steps": 1, "sensors.seed": 4},
             {"faults.time_s": 3.0, "faults.effectiveness": [0.5, 1.0, 0.8]},
             {"faults.time_s": 2.0, "faults.stuck": "F_y", "actuators.delay_steps": 1},
-            {"faults.time_s": 2.0, "faults.parameters_fraction": 0.4, "faults.seed": 9, "sensors.noise_input": [0.05]})
+            {"faults.time_s": 2.0, "faults.parameters_fraction": 0.4, "faults.seed": 9, "sensors.noise_input": [0.05]},
+            {"actuators.gain": [1.5, 1.0, 0.7]}, {"actuators.gain": [0.8] * 3, "actuators.bandwidth_rad_s": 0.0,
+                                                   "actuators.delay_steps": 1})
 
 
 def test_plug_in_members_with_the_class_s_hardware_step_together_as_in_the_loop():
@@ -116,3 +118,16 @@ def test_plants_that_cannot_be_stacked_step_one_by_one_under_the_batched_law():
 def test_members_that_cannot_step_together_fly_one_at_a_time_and_the_campaign_says_how():
     assert runner.how_members_run(Scenario.from_flat(PLUGIN)) == "batched"
     assert runner.how_members_run(Scenario.from_flat(PLUGIN), "sampled") == "one member at a time (--engine sampled)"
+
+
+def test_the_loops_gain_at_the_actuators_input_scales_the_command_they_take():
+    """actuators.gain: an instantaneous actuator without limits sits at gain x the command it was given, channel
+    by channel; a gain of 1 is no actuator at all (the bare plant's run, bit for bit)."""
+    gain = [2.0, 1.0, 0.5]
+    rec = run_sampled(Scenario.from_flat(dict(PLUGIN, **{"actuators.gain": gain, "pointmass.wind_n": [1.0, 0.0, 0.0]})))
+    assert rec.meta["status"] == "ok"
+    np.testing.assert_allclose(rec.applied, rec.u * np.array(gain), rtol=0, atol=1e-12)   # the rate step's s + (c - s)
+    bare = run_sampled(Scenario.from_flat(PLUGIN))
+    ones = run_sampled(Scenario.from_flat(dict(PLUGIN, **{"actuators.gain": [1.0] * 3})))
+    np.testing.assert_array_equal(ones.x, bare.x)
+    assert not np.array_equal(rec.x, bare.x)

@@ -357,6 +357,8 @@ class _Batch:
         self.rate = np.stack([o.truth.surface_rate for o in objs])
         self.bw = col([o.plant.actuator.bandwidth for o in objs])
         self.delay = np.array([o.plant.actuator.delay_steps for o in objs], dtype=int)
+        self.gain = np.stack([np.ones(3) if o.plant.gain is None else np.asarray(o.plant.gain, float) for o in objs])
+        self.any_gain = bool((self.gain != 1.0).any())
         self.line = np.zeros((self.n, max(1, self.delay.max()) + 1, 3))
         self.surfaces = np.zeros((self.n, 3))
         # the law: each member's own, stacked over the member axis (SMRAC's, dynamic inversion's, or one of the
@@ -499,7 +501,7 @@ class _Batch:
     def actuate_and_step(self, u, k, integrate: bool):
         """``AircraftPlant.actuate`` (+ RK4 when ``integrate``) for every member."""
         h = self.dt / self.substeps
-        stages = self._actuator_stages(u, k, self.line, self.surfaces)
+        stages = self._actuator_stages(u * self.gain if self.any_gain else u, k, self.line, self.surfaces)
         if self.any_fault:
             stages = self._fault_surfaces(np.array(stages), k)
         self.surfaces = stages[-1].copy()

@@ -247,4 +247,6 @@ def build(sc: Scenario, cache=None) -> AircraftObjects:
         plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
                               sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
     plant.fault = faults(sc, truth)
+    gain = [float(g) for g in sc["actuators.gain"]]
+    plant.gain = gain if any(g != 1.0 for g in gain) else None
     return AircraftObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache), Sensors(SensorSpec.from_scenario(sc)))

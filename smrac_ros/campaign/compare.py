@@ -16,6 +16,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from smrac_ros.campaign.runner import GAIN_STEP_DB, GAIN_TOP, gain_searches
 from smrac_ros.campaign.summary import finite_or_none, percentiles
 
 FAULT_TIME_S = 6.0          # the fault cases' faults.time_s (the system's own cases: System.fault_cases)
@@ -62,7 +63,35 @@ def law_row(table, margins: Optional[dict] = None, base=None) -> dict:
     for prefix, name in (("tdm", "input_delay_margin"), ("tlm", "sensor_latency_margin")):
         if f"{prefix}_bounded_s" in table.column_names:
             row[name] = percentiles(_col(table, f"{prefix}_bounded_s"))
+    gains = {f"{d}_{c}": percentiles(_col(table, f"gm_{d}_{c}_bounded_db"))
+             for d, c in gain_searches(system.input_labels) if f"gm_{d}_{c}_bounded_db" in table.column_names}
+    if gains:
+        row["gain_margin_db"] = gains
     return row
+
+
+def gain_margin_lines(result: dict, labels) -> List[str]:
+    """The gain margins' table: each input channel's and all of them at once, up and down, of the least and
+    the median member [dB] (none where no law flew them)."""
+    laws = {law: r["gain_margin_db"] for law, r in result["laws"].items() if r.get("gain_margin_db")}
+    if not laws:
+        return []
+    channels = list(labels) + ["all"]
+    lines = ["", "Gain margins at the actuators' input, bounded (in control over the whole run): the loop's gain "
+             f"scaled up / down on one channel or on all, in {GAIN_STEP_DB:g}-dB steps to {GAIN_STEP_DB * GAIN_TOP:g} "
+             "dB [dB], least / median member (a value at the end of the grid: at least that much).", "",
+             "| law | " + " | ".join(f"{c}, up | {c}, down" for c in channels) + " |",
+             "|---|" + "---:|" * (2 * len(channels))]
+    for law, g in laws.items():
+        cells = [_fmt_db(g.get(f"{d}_{c}")) for c in channels for d in ("up", "down")]
+        lines.append(f"| {law} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _fmt_db(p: Optional[dict]) -> str:
+    if not p or p.get("min") is None:
+        return "-"
+    return f"{p['min']:.1f} / {p['p50']:.1f}"
 
 
 def fault_row(table, metric: str) -> dict:
@@ -87,6 +116,7 @@ def _system_markdown(result: dict) -> List[str]:
                   "| law | " + " | ".join(name for _, name in margins) + " |", "|---|" + "---:|" * len(margins)]
         for law, r in result["laws"].items():
             lines.append(f"| {law} | " + " | ".join(_fmt_ms(r.get(k)) for k, _ in margins) + " |")
+    lines += gain_margin_lines(result, result.get("input_labels", ()))
     if result.get("faults"):
         lines += ["", f"Fault cases at {FAULT_TIME_S:g} s: members in control, and the peak error after the fault "
                   "(median / 99th / worst).", "", "| case | " + " | ".join(result["laws"]) + " |",

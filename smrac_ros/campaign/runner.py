@@ -131,6 +131,45 @@ def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") 
 
 
 MARGIN_KEYS = {"tdm": "actuators.delay_steps", "tlm": "sensors.latency_steps"}
+# the gain margins' grid at the actuators' input: 0 to GAIN_TOP x GAIN_STEP_DB dB, up and down
+GAIN_STEP_DB, GAIN_TOP = 0.5, 40
+SEARCH_KINDS = ("bounded", "pass")
+
+
+def _bisect(spec: CampaignSpec, base: Sequence[Scenario], ok0, pass0, searches, top: int, perturbed, engine: str):
+    """Every member's largest grid index in 0 .. ``top`` with which it stays in control over the whole run
+    ("bounded") and with which it still passes the criteria ("pass"), for each of ``searches``, all members
+    and searches of a round in one batch.
+
+    ``perturbed(scenario, search, i)`` is the member at grid index i of a search (0: as it is). ``ok0`` /
+    ``pass0``: whether it is in control / passes at index 0 (from the campaign run); a member that is not
+    has no margin (-1). Bisection assumes a member that fails at an index fails at every larger one; an
+    index equal to ``top`` is censored (at least that much). A search's two kinds start at the same
+    midpoint and share every run they both ask for. Returns ({(search, kind): indices}, iterations, runs).
+    """
+    n = len(base)
+    lo = {(s, kind): np.where(ok0 if kind == "bounded" else pass0, 0, -1) for s in searches for kind in SEARCH_KINDS}
+    hi = {key: np.full(n, top + 1) for key in lo}
+    iterations = runs = 0
+    seen: Dict[tuple, tuple] = {}        # (member, search, index) -> (in control, passes): one run answers both
+    while True:
+        jobs = [(key, j, (lo[key][j] + hi[key][j]) // 2) for key in lo for j in range(n)
+                if lo[key][j] >= 0 and hi[key][j] - lo[key][j] > 1]
+        if not jobs:
+            break
+        iterations += 1
+        todo = sorted({(j, key[0], int(mid)) for key, j, mid in jobs if (j, key[0], int(mid)) not in seen},
+                      key=lambda t: (t[0], str(t[1]), t[2]))
+        for t, r in zip(todo, member_results([perturbed(base[j], srch, mid) for j, srch, mid in todo], engine)):
+            seen[t] = (r["status"] == "ok", passes(r["row"], spec.criteria))
+        runs += len(todo)
+        for key, j, mid in jobs:
+            ok, passed = seen[(j, key[0], int(mid))]
+            if (ok if key[1] == "bounded" else passed):
+                lo[key][j] = mid
+            else:
+                hi[key][j] = mid
+    return lo, iterations, runs
 
 
 def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool], pass0: Sequence[bool],
@@ -139,50 +178,63 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
 
     ``prefix`` "tdm": the input delay, ``actuators.delay_steps`` (in front of the actuator: a law that
     reads the position sensors sees it there); "tlm": the sensor latency, ``sensors.latency_steps``
-    (no law sees it). The columns are named ``{prefix}_bounded_s`` and so on.
-
-    For every member, the largest extra delay steps (on top of its own) with which
-    it stays in control over the whole run ("bounded"), and the largest with which it still
-    passes the criteria, searched in 0 .. ``tdm_max_extra_steps``. ``ok0`` / ``pass0``: whether
-    it is in control / passes with no extra delay (from the campaign run); a member that is not
-    has no margin (-1 steps, NaN s). Bisection assumes a member that fails at a delay fails at
-    every longer one. A margin equal to the search limit is censored (at least that much). Both
-    searches start at the same midpoint and share every run they both ask for (``runs`` counts them).
+    (no law sees it). The columns are named ``{prefix}_bounded_s`` and so on: for every member the
+    largest extra delay steps (on top of its own), in 0 .. ``tdm_max_extra_steps``, with which it stays
+    in control over the whole run ("bounded") and with which it still passes the criteria
+    (:func:`_bisect`).
     """
     t0 = time.perf_counter()
     spec = CampaignSpec.from_payload(payload)
     indices = [int(i) for i in indices]
     base = spec.member_scenarios(indices)
-    top = spec.tdm_max_extra_steps
-    n = len(indices)
-    lo = {"bounded": np.where(ok0, 0, -1), "pass": np.where(pass0, 0, -1)}
-    hi = {k: np.full(n, top + 1) for k in lo}
-    iterations = runs = 0
-    key = MARGIN_KEYS[prefix]
-    seen: Dict[tuple, tuple] = {}        # (member, extra steps) -> (in control, passes): one run answers both searches
-    while True:
-        jobs = [(kind, j, (lo[kind][j] + hi[kind][j]) // 2) for kind in lo for j in range(n)
-                if lo[kind][j] >= 0 and hi[kind][j] - lo[kind][j] > 1]
-        if not jobs:
-            break
-        iterations += 1
-        todo = sorted({(j, int(mid)) for _, j, mid in jobs if (j, int(mid)) not in seen})
-        scenarios = [Scenario.from_flat(base[j].values, {key: base[j][key] + mid}) for j, mid in todo]
-        for jm, r in zip(todo, member_results(scenarios, engine)):
-            seen[jm] = (r["status"] == "ok", passes(r["row"], spec.criteria))
-        runs += len(todo)
-        for kind, j, mid in jobs:
-            ok, passed = seen[(j, int(mid))]
-            if (ok if kind == "bounded" else passed):
-                lo[kind][j] = mid
-            else:
-                hi[kind][j] = mid
+    top, key = spec.tdm_max_extra_steps, MARGIN_KEYS[prefix]
+    lo, iterations, runs = _bisect(spec, base, ok0, pass0, [key], top,
+                                   lambda sc, k, i: Scenario.from_flat(sc.values, {k: sc[k] + i}), engine)
     dt = base[0].dt_ns * 1e-9
     cols: Dict[str, list] = {"member": indices}
-    for kind in ("bounded", "pass"):
-        steps = lo[kind]
+    for kind in SEARCH_KINDS:
+        steps = lo[(key, kind)]
         cols[f"{prefix}_{kind}_steps"] = [int(s) for s in steps]
         cols[f"{prefix}_{kind}_s"] = [float(s) * dt if s >= 0 else math.nan for s in steps]
         cols[f"{prefix}_{kind}_censored"] = [bool(s == top) for s in steps]
+    return {"columns": cols, "iterations": iterations, "runs": runs, "elapsed_s": time.perf_counter() - t0,
+            "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def gain_searches(labels: Sequence[str]) -> List[tuple]:
+    """The gain margins flown: (direction, channel) for each input label and for all of them at once."""
+    return [(d, c) for c in list(labels) + ["all"] for d in ("up", "down")]
+
+
+def _gained(sc: Scenario, search: tuple, i: int) -> Scenario:
+    """``sc`` with the loop's gain at its actuators' input moved by i grid steps, up or down, on one input
+    channel or on all."""
+    direction, channel = search
+    k = 10.0 ** ((i if direction == "up" else -i) * GAIN_STEP_DB / 20.0)
+    labels = system_of(sc).input_labels
+    gain = [g * k if channel in ("all", label) else g for g, label in zip(sc["actuators.gain"], labels)]
+    return Scenario.from_flat(sc.values, {"actuators.gain": gain})
+
+
+def gain_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool], pass0: Sequence[bool],
+                 engine: str = "batched", prefix: str = "gm") -> dict:
+    """The gain margins at the actuators' input of members ``indices``: the loop's gain (``actuators.gain``)
+    scaled up and down on each input channel alone and on all at once, in ``GAIN_STEP_DB`` steps up to
+    ``GAIN_TOP`` of them, bisected like the delay margins (:func:`_bisect`, every search of the chunk in
+    one batch). Columns ``gm_{up|down}_{channel|all}_{bounded|pass}_db`` (NaN: not in control at 1) and
+    ``..._censored`` (at least the grid's end)."""
+    t0 = time.perf_counter()
+    spec = CampaignSpec.from_payload(payload)
+    indices = [int(i) for i in indices]
+    base = spec.member_scenarios(indices)
+    searches = gain_searches(system_of(base[0]).input_labels)
+    lo, iterations, runs = _bisect(spec, base, ok0, pass0, searches, GAIN_TOP, _gained, engine)
+    cols: Dict[str, list] = {"member": indices}
+    for search in searches:
+        for kind in SEARCH_KINDS:
+            steps = lo[(search, kind)]
+            name = f"{prefix}_{search[0]}_{search[1]}_{kind}"
+            cols[f"{name}_db"] = [float(s) * GAIN_STEP_DB if s >= 0 else math.nan for s in steps]
+            cols[f"{name}_censored"] = [bool(s == GAIN_TOP) for s in steps]
     return {"columns": cols, "iterations": iterations, "runs": runs, "elapsed_s": time.perf_counter() - t0,
             "worker": f"{socket.gethostname()}:{os.getpid()}"}

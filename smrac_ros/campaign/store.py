@@ -26,7 +26,7 @@ import numpy as np
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.scenario import all_fields
 
-KINDS = ("members", "tdm", "tlm")        # tlm: the sensor-latency margins
+KINDS = ("members", "tdm", "tlm", "gm")        # tlm: the sensor-latency margins; gm: the gain margins
 
 
 def campaign_differences(stored: dict, payload: dict) -> List[str]:
@@ -150,7 +150,7 @@ class CampaignStore:
         t = self.table("members")
         if t is None:
             return None
-        for kind in ("tdm", "tlm"):
+        for kind in ("tdm", "tlm", "gm"):
             margins = self.table(kind)
             if margins is not None:
                 t = t.join(margins, "member", join_type="left outer").sort_by("member")

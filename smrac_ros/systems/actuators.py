@@ -165,7 +165,9 @@ class ActuatedInput:
     bandwidth, delay_steps : as :class:`ActuatorModel`.
 
     ``fault`` (an :class:`InputFault` or the system's own with ``step``, ``effectiveness``,
-    ``stuck`` and ``scales``) is set by the builder; None: nothing changes in flight.
+    ``stuck`` and ``scales``) is set by the builder; None: nothing changes in flight. So is ``gain``
+    (``actuators.gain``, one per channel): the actuators are commanded that times the law's command, in
+    front of everything else; None: 1 each.
     """
 
     def __init__(self, rate, lo, hi, substeps: int, bandwidth: float, delay_steps: int) -> None:
@@ -179,6 +181,7 @@ class ActuatedInput:
         self._lag_rows = None         # (dt, bandwidth, rate, stage times) as the compiled lag takes them
         self._first = True
         self.fault = None
+        self.gain = None
         self._period = 0              # control periods actuated so far
         self._stuck_at = None
 
@@ -223,6 +226,8 @@ class ActuatedInput:
 
     def _move(self, command, dt: float) -> np.ndarray:
         act = self.actuator
+        if self.gain is not None:
+            command = [g * float(c) for g, c in zip(self.gain, command)]
         cmd = act.delayed(command) if self._delayed else [float(c) for c in command]
         if self._lagged:
             if self._first:

@@ -50,6 +50,8 @@ class ActuatedPlants:
         self.lo = np.stack([np.asarray(p._limits[1], float) if p else -inf for p in w])
         self.hi = np.stack([np.asarray(p._limits[2], float) if p else inf for p in w])
         self.bandwidth = np.array([p.actuator.bandwidth if p else 0.0 for p in w])
+        self.gain = np.stack([np.asarray(p.gain, float) if p and p.gain is not None else np.ones(n) for p in w])
+        self.any_gain = bool((self.gain != 1.0).any())
         self.delay = np.array([p.actuator.delay_steps if p else 0 for p in w], dtype=int)
         self.lagged = bool((self.bandwidth > 0).any())
         self.substeps = next(p.substeps for p in w if p) if self.wrapped.any() else 1
@@ -80,6 +82,8 @@ class ActuatedPlants:
     def _actuate(self, u, dt: float):
         """``ActuatedInput.actuate`` of every member: (positions at the period's end, the stage positions or None)."""
         k, self.k = self.k, self.k + 1
+        if self.any_gain:
+            u = u * self.gain
         active = k >= self.fault_step
         starting = np.flatnonzero(active & (self.stuck >= 0) & np.isnan(self.stuck_at))
         self.stuck_at[starting] = self.positions[starting, self.stuck[starting]]     # where it was when the fault came

@@ -17,7 +17,8 @@ from smrac_ros.errors import ScenarioError
 from smrac_ros.systems.actuators import ActuatedInput, ActuatedSystemPlant, InputFault
 from smrac_ros.systems.sensors import ClassSensors
 
-ACTUATOR_KEYS = ("actuators.min", "actuators.max", "actuators.rate", "actuators.bandwidth_rad_s", "actuators.delay_steps")
+ACTUATOR_KEYS = ("actuators.min", "actuators.max", "actuators.rate", "actuators.bandwidth_rad_s", "actuators.delay_steps",
+                 "actuators.gain")
 SENSOR_KEYS = ("sensors.noise_sigma", "sensors.noise_omega", "sensors.noise_eta", "sensors.noise_input",
                "sensors.bias_sigma", "sensors.bias_omega", "sensors.bias_eta", "sensors.latency_steps", "sensors.seed")
 FAULT_KEYS = ("faults.time_s", "faults.effectiveness", "faults.stuck", "faults.parameters_fraction", "faults.seed")
@@ -39,7 +40,8 @@ def equip(system, sc, objects):
     rate, lo, hi = actuator_limits(system, sc)
     bandwidth, delay = sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"]
     fault = _fault(system, sc, o)
-    moves = bandwidth > 0 or delay > 0 or any(math.isfinite(v) for v in rate + lo + hi)
+    gain = [float(g) for g in sc["actuators.gain"]]       # the scenario has checked one per input
+    moves = bandwidth > 0 or delay > 0 or any(math.isfinite(v) for v in rate + lo + hi) or any(g != 1.0 for g in gain)
     plant = o.plant
     if moves or fault is not None:
         if bandwidth > 0 and getattr(plant, "whole_periods", False):
@@ -47,6 +49,7 @@ def equip(system, sc, objects):
                                 f"{system.name} steps whole control periods, so a lag cannot move inside one; "
                                 "an instantaneous actuator (0) with limits and delay works")
         plant = ActuatedSystemPlant(plant, rate, lo, hi, sc["scenario.plant_substeps"], bandwidth, delay, fault)
+        plant.gain = gain if any(g != 1.0 for g in gain) else None
         if any(math.isfinite(v) for v in lo + hi):
             law = o.controller if hasattr(o.controller, "limit_inputs") else getattr(o.controller, "estimates", None)
             if hasattr(law, "limit_inputs"):

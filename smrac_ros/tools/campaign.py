@@ -283,18 +283,24 @@ def run_stage(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress
     return {"members_run": len(todo), "elapsed_s": elapsed, "members_per_s": len(todo) / elapsed if todo else None}
 
 
+# a margin's task (``campaign.runner``) and its name on the progress bar
+MARGINS = {"tdm": (runner.time_delay_margins, "time-delay margin"), "tlm": (runner.time_delay_margins,
+           "sensor-latency margin"), "gm": (runner.gain_margins, "gain margins")}
+
+
 def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: bool, engine_name: str,
             prefix: str = "tdm") -> dict:
-    """The time-delay margin of every member (chunks of the members table, bisection inside each).
+    """A margin of every member (chunks of the members table, bisection inside each).
 
-    ``prefix`` "tdm": the input delay (``actuators.delay_steps``); "tlm": the sensor latency.
+    ``prefix`` "tdm": the input delay (``actuators.delay_steps``); "tlm": the sensor latency; "gm": the
+    gain margins at the actuators' input, up and down, each channel and all (``actuators.gain``).
     """
+    task, label = MARGINS[prefix]
     t = store.table("members")
     done = store.done(prefix)
     rows = [(m, s == "ok", p) for m, s, p in zip(t.column("member").to_pylist(), t.column("status").to_pylist(),
                                                  t.column("passed").to_pylist()) if m not in done]
-    bar = Progress(t.num_rows, len(done), 0, {"tdm": "time-delay margin", "tlm": "sensor-latency margin"}[prefix],
-                   progress)
+    bar = Progress(t.num_rows, len(done), 0, label, progress)
     t0 = time.perf_counter()
     try:
         if rows:
@@ -302,7 +308,7 @@ def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: 
             chunks = chunked([r[0] for r in rows], size)
             ok = chunked([r[1] for r in rows], size)
             pas = chunked([r[2] for r in rows], size)
-            for res in engine.map(runner.time_delay_margins, spec.payload(), chunks, ok, pas,
+            for res in engine.map(task, spec.payload(), chunks, ok, pas,
                                   [engine_name] * len(chunks), [prefix] * len(chunks)):
                 store.write_chunk(prefix, res["columns"])
                 bar.update(len(res["columns"]["member"]), 0)
@@ -429,7 +435,7 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
     result = {"campaign": spec.name, "members": spec.runs, "laws": {}, "faults": {}, "resilience": None}
     system = system_of(spec.base())
     if system.compare_markdown is None:          # the class's table names the system and its metrics
-        result.update(system=system.name, metric_keys=list(system.metric_keys))
+        result.update(system=system.name, metric_keys=list(system.metric_keys), input_labels=list(system.input_labels))
     tables, envelopes = {}, {}
     for law in laws:
         sub = spec.with_overrides({"controller.law": law}, name=f"{spec.name}.{law}")
@@ -438,6 +444,8 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
         if margins:
             facts["input_delay_margin"] = run_tdm(sub, store, engine, progress, engine_name, "tdm")
             facts["sensor_latency_margin"] = run_tdm(sub, store, engine, progress, engine_name, "tlm")
+            if "actuators.gain" in keys_read(spec.base().values):
+                facts["gain_margins"] = run_tdm(sub, store, engine, progress, engine_name, "gm")
         _check_stop()
         finish(sub, store, True, facts, worst=False)
         tables[law] = store.consolidate()
@@ -518,7 +526,7 @@ def main(argv=None) -> int:
                     "their campaigns, both time-delay "
                     "margins (input delay, sensor latency), the fault cases and a sweep (--resilience, default "
                     "perturbation.fraction=0.1,...,0.6); one table (comparison.md) and one set of figures")
-    ap.add_argument("--no-margins", action="store_true", help="with --compare: skip the two margins")
+    ap.add_argument("--no-margins", action="store_true", help="with --compare: skip the margins (both delays, the gains)")
     ap.add_argument("--no-faults", action="store_true", help="with --compare: skip the fault cases")
     ap.add_argument("--no-resilience", action="store_true", help="with --compare: skip the sweep")
     args = ap.parse_args(argv)

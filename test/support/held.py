@@ -192,6 +192,8 @@ def compare() -> dict:
                         "--resilience", "perturbation.fraction=0.3,0.6")
         result = json.loads((out / "comparison.json").read_text())
         result = _untimed(result)
+        for row in result["laws"].values():        # the gain margins came after the hold: test_compare holds them
+            row.pop("gain_margin_db", None)
         return {"digest": digest_arrays({}, result), "laws": list(COMPARED),
                 "numbers": _numbers({k: v for k, v in result.items() if k != "faults"}),
                 "fault_numbers": _numbers(result.get("faults", {}))}
