@@ -2,7 +2,7 @@
 # lag, rate limits aileron 80, rudder 120, elevator 60 deg/s) with the flight-grade sensor preset, the
 # paper's dispersions (perturbation seed, initial errors, disturbance direction) and the sensor noise
 # drawn per member. Every law flies the same members:
-#   scripts/campaign --config config/compare_actuators.yaml --compare smrac,indi,l1,dynamic_inversion
+#   scripts/campaign --config config/compare_actuators.yaml --compare smrac,indi,l1,dynamic_inversion,incremental_smrac,adaptive_indi,rls_indi
 # Evaluated members are indices 0..999 of this master seed; the laws were tuned on seeds 1000-1009
 # of the undispersed case (bench/tune_laws.py), which no member here uses as its perturbation draw.
 campaign:
