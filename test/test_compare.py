@@ -151,3 +151,18 @@ def test_bad_law_lists_are_refused_naming_the_law(tmp_path, capsys):
         parse_laws("smrac,smrac", Scenario.from_yaml("config/paper_disturbed.yaml"))
     assert tool.main(["--compare", "smrac,pid", "--output", str(tmp_path / "x")]) == 2
     assert "--compare: unknown law 'pid'" in capsys.readouterr().err
+
+
+def test_order_statistics_say_how_many_members_a_requirement_needs():
+    """Hanson and Beard: none failing in n members shows p of cases at confidence 1 - p^n, so 230 members for
+    99 % at 90 % (229 fall short) and 459 for 99 % at 99 %; a failure costs confidence, and it is the exact
+    binomial tail (brute-force sum)."""
+    from math import comb
+    from smrac_ros.campaign.compare import met_with_confidence
+    assert met_with_confidence(230, 0, 0.99) >= 0.90 > met_with_confidence(229, 0, 0.99)
+    assert met_with_confidence(459, 0, 0.99) >= 0.99 > met_with_confidence(458, 0, 0.99)
+    assert met_with_confidence(230, 0, 0.99) == pytest.approx(1 - 0.99 ** 230, abs=1e-12)
+    n, k, p = 300, 2, 0.99
+    tail = sum(comb(n, i) * (1 - p) ** i * p ** (n - i) for i in range(k + 1))      # P(at most k misses)
+    assert met_with_confidence(n, k, p) == pytest.approx(1 - tail, abs=1e-12)
+    assert met_with_confidence(n, 3, p) < met_with_confidence(n, 2, p)

@@ -63,11 +63,32 @@ def law_row(table, margins: Optional[dict] = None, base=None) -> dict:
     for prefix, name in (("tdm", "input_delay_margin"), ("tlm", "sensor_latency_margin")):
         if f"{prefix}_bounded_s" in table.column_names:
             row[name] = percentiles(_col(table, f"{prefix}_bounded_s"))
+    alone = [f"gm_{d}_{c}_bounded_db" for d, c in gain_searches(system.input_labels) if c != "all"]
     gains = {f"{d}_{c}": percentiles(_col(table, f"gm_{d}_{c}_bounded_db"))
              for d, c in gain_searches(system.input_labels) if f"gm_{d}_{c}_bounded_db" in table.column_names}
     if gains:
         row["gain_margin_db"] = gains
+        # loop at a time, up and down on every channel (NaN: not in control at all, a failure)
+        met = np.all(np.stack([_col(table, name) for name in alone]) >= GAIN_REQUIREMENT_DB, axis=0)
+        failing = int(n - met.sum())
+        row["gain_requirement"] = {"db": GAIN_REQUIREMENT_DB, "members": n, "failing": failing,
+                                   "confidence": met_with_confidence(n, failing, REQUIREMENT_FRACTION)}
     return row
+
+
+GAIN_REQUIREMENT_DB = 6.0          # MIL-F-9490D's gain margin at the actuator input, one loop at a time
+REQUIREMENT_FRACTION = 0.99        # the share of cases a requirement is to hold for
+
+
+def met_with_confidence(members: int, failing: int, fraction: float) -> float:
+    """The confidence that a requirement which ``failing`` of ``members`` independent members miss holds for at
+    least ``fraction`` of all cases (order statistics, Hanson and Beard, NASA/TP-2010-216447): the binomial
+    tail P(more than ``failing`` misses | each case misses with 1 - fraction); 1 - fraction^members when none
+    misses (230 members for 99 % at 90 % confidence)."""
+    from scipy.stats import binom
+    if members <= 0:
+        return 0.0
+    return float(binom.cdf(members - failing - 1, members, fraction))
 
 
 def gain_margin_lines(result: dict, labels) -> List[str]:
@@ -79,11 +100,15 @@ def gain_margin_lines(result: dict, labels) -> List[str]:
     channels = list(labels) + ["all"]
     lines = ["", "Gain margins at the actuators' input, bounded (in control over the whole run): the loop's gain "
              f"scaled up / down on one channel or on all, in {GAIN_STEP_DB:g}-dB steps to {GAIN_STEP_DB * GAIN_TOP:g} "
-             "dB [dB], least / median member (a value at the end of the grid: at least that much).", "",
-             "| law | " + " | ".join(f"{c}, up | {c}, down" for c in channels) + " |",
-             "|---|" + "---:|" * (2 * len(channels))]
+             "dB [dB], least / median member (a value at the end of the grid: at least that much); then "
+             f"{GAIN_REQUIREMENT_DB:g} dB up and down on every channel, one at a time: the members that miss it, and the "
+             f"confidence that it holds in {100 * REQUIREMENT_FRACTION:g} % of cases (order statistics).", "",
+             "| law | " + " | ".join(f"{c}, up | {c}, down" for c in channels) + f" | {GAIN_REQUIREMENT_DB:g} dB: missed, "
+             "confidence |", "|---|" + "---:|" * (2 * len(channels) + 1)]
     for law, g in laws.items():
         cells = [_fmt_db(g.get(f"{d}_{c}")) for c in channels for d in ("up", "down")]
+        req = result["laws"][law].get("gain_requirement")
+        cells.append("-" if not req else f"{req['failing']} of {req['members']}, {100 * req['confidence']:.1f} %")
         lines.append(f"| {law} | " + " | ".join(cells) + " |")
     return lines
 

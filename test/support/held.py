@@ -194,6 +194,7 @@ def compare() -> dict:
         result = _untimed(result)
         for row in result["laws"].values():        # the gain margins came after the hold: test_compare holds them
             row.pop("gain_margin_db", None)
+            row.pop("gain_requirement", None)
         return {"digest": digest_arrays({}, result), "laws": list(COMPARED),
                 "numbers": _numbers({k: v for k, v in result.items() if k != "faults"}),
                 "fault_numbers": _numbers(result.get("faults", {}))}
