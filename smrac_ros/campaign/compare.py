@@ -46,10 +46,11 @@ def _col(table, name) -> np.ndarray:
     return np.array([math.nan if v is None else v for v in table.column(name).to_pylist()], dtype=float)
 
 
-def law_row(table, margins: Optional[dict] = None, base=None) -> dict:
+def law_row(table, margins: Optional[dict] = None, base=None, frozen_at=()) -> dict:
     """The comparison's numbers of one law from its members table (``base``: the campaign's base
     scenario): the percentiles of its system's ``compare_columns`` (each metric by default), the share
-    of members whose B_hat ends nearer the truth, and both margins when they were flown."""
+    of members whose B_hat ends nearer the truth, and the margins that were flown (``frozen_at``: the
+    instants the frozen loop was linearised at, :meth:`CampaignSpec.frozen_at`)."""
     from smrac_ros.systems import system_of
     system = system_of(base)
     n = table.num_rows
@@ -73,7 +74,68 @@ def law_row(table, margins: Optional[dict] = None, base=None) -> dict:
         failing = int(n - met.sum())
         row["gain_requirement"] = {"db": GAIN_REQUIREMENT_DB, "members": n, "failing": failing,
                                    "confidence": met_with_confidence(n, failing, REQUIREMENT_FRACTION)}
+    frozen = frozen_row(table, system.input_labels, frozen_at)
+    if frozen:
+        row["frozen_margins"] = frozen
     return row
+
+
+PHASE_REQUIREMENT_DEG = 45.0       # MIL-F-9490D's phase margin at the actuator input, one loop at a time
+AGREEMENT_DB = 1.0                 # a frozen loop's gain margin agrees with the time-domain one within this
+
+
+def _margin_percentiles(values: np.ndarray) -> dict:
+    """Least, 1st percentile and median of margins (NaN: none; inf, no crossing, is kept), without arithmetic
+    on inf."""
+    v = values[~np.isnan(values)]
+    if not v.size:
+        return {"count": 0}
+    return {"count": int(v.size), "min": float(v.min()), "p1": float(np.percentile(v, 1, method="lower")),
+            "p50": float(np.percentile(v, 50, method="lower"))}
+
+
+def frozen_row(table, labels, instants_s=()) -> Optional[dict]:
+    """The frozen loop's margins of one law (``fm_*`` columns, :func:`campaign.runner.frequency_margins`): each
+    channel's classical margins and disk margin, the multiloop disk margin, the 6 dB / 45 deg requirement
+    judged on the members linearised, and the agreement with the time-domain gain margins on the same
+    members (where both exist and the time-domain one is inside its grid). ``members`` counts every member the
+    frozen loop was flown on: one with no instant linearised (out of control, or its actuators saturated, the
+    loop open) has no margin and misses the requirement. None when none was flown."""
+    if "fm_frozen" not in table.column_names:
+        return None
+    flown = np.array([v is not None for v in table.column("fm_frozen").to_pylist()])
+    n = int(flown.sum())
+    if not n:
+        return None
+    col = {name: _col(table, f"fm_{name}")[flown] for name in
+           [f"{k}_{c}_{u}" for c in labels for k, u in (("gm_up", "db"), ("gm_down", "db"), ("pm", "deg"))]
+           + [f"dm_{c}" for c in labels] + ["dm_all", "dgm_all_db", "dpm_all_deg", "rho", "tail", "fit"]}
+    out = {"members": n, "instants_s": [float(t) for t in instants_s],
+           "linearised": int(np.nansum(_col(table, "fm_instants")[flown])) if "fm_instants" in table.column_names else None,
+           "margins": {name: _margin_percentiles(v) for name, v in col.items()},
+           "unstable": int(np.sum(col["dm_all"] == 0.0))}         # frozen unstable at its worst instant
+    met = np.ones(n, dtype=bool)
+    for c in labels:          # NaN (not in control, or no instant linearised) fails
+        met &= (col[f"gm_up_{c}_db"] >= GAIN_REQUIREMENT_DB) & (col[f"gm_down_{c}_db"] >= GAIN_REQUIREMENT_DB)
+        met &= col[f"pm_{c}_deg"] >= PHASE_REQUIREMENT_DEG
+    failing = int(n - met.sum())
+    out["requirement"] = {"db": GAIN_REQUIREMENT_DB, "deg": PHASE_REQUIREMENT_DEG, "members": n, "failing": failing,
+                          "confidence": met_with_confidence(n, failing, REQUIREMENT_FRACTION)}
+    agreement = {}
+    for c in labels:
+        for d in ("up", "down"):
+            td = f"gm_{d}_{c}_bounded_db"
+            if td not in table.column_names:
+                continue
+            a, b = col[f"gm_{d}_{c}_db"], _col(table, td)[flown]
+            censored = np.array([bool(v) for v in table.column(f"gm_{d}_{c}_bounded_censored").to_pylist()])[flown]
+            both = np.isfinite(a) & np.isfinite(b) & ~censored
+            if both.any():
+                diff = a[both] - b[both]
+                agreement[f"{d}_{c}"] = {"members": int(both.sum()), "median_db": float(np.median(diff)),
+                                         "within": int(np.sum(np.abs(diff) <= AGREEMENT_DB))}
+    out["agreement"] = agreement
+    return out
 
 
 GAIN_REQUIREMENT_DB = 6.0          # MIL-F-9490D's gain margin at the actuator input, one loop at a time
@@ -113,6 +175,53 @@ def gain_margin_lines(result: dict, labels) -> List[str]:
     return lines
 
 
+def frozen_margin_lines(result: dict, labels) -> List[str]:
+    """The frozen loop's tables: its margins at the actuators' input with the 6 dB / 45 deg verdict, and its
+    gain margins against the time-domain ones on the same members (none where no law flew them)."""
+    laws = {law: r["frozen_margins"] for law, r in result["laws"].items() if r.get("frozen_margins")}
+    if not laws:
+        return []
+    first = next(iter(laws.values()))
+    at = ", ".join(f"{t:g}" for t in first["instants_s"])
+    lines = ["", f"Frozen loop at the actuators' input (frequency domain; the first {first['members']} members, learning "
+             f"frozen and the loop linearised at t = {at} s, the worst instant of each member): the loop broken at one "
+             "channel with the others closed, gain margin up / down [dB] and phase margin [deg], and broken at all of "
+             "them, the balanced disk margin alpha with its gain [dB] and phase [deg]; least / median member "
+             "(inf: no crossing). Then "
+             f"{GAIN_REQUIREMENT_DB:g} dB and {PHASE_REQUIREMENT_DEG:g} deg at every channel: the members that miss it, "
+             f"and the confidence that it holds in {100 * REQUIREMENT_FRACTION:g} % of cases.", "",
+             "| law | " + " | ".join(f"{c}: up / down / phase" for c in labels)
+             + " | all: disk alpha / dB / deg | 6 dB, 45 deg: missed, confidence |",
+             "|---|" + "---:|" * (len(labels) + 2)]
+    for law, f in laws.items():
+        m = f["margins"]
+        cells = [f"{_fmt_lo(m[f'gm_up_{c}_db'])} / {_fmt_lo(m[f'gm_down_{c}_db'])} / {_fmt_lo(m[f'pm_{c}_deg'], 0)}"
+                 for c in labels]
+        cells.append(f"{_fmt_lo(m['dm_all'], 2)} / {_fmt_lo(m['dgm_all_db'])} / {_fmt_lo(m['dpm_all_deg'], 0)}")
+        req = f["requirement"]
+        cells.append(f"{req['failing']} of {req['members']}, {100 * req['confidence']:.1f} %")
+        lines.append(f"| {law} | " + " | ".join(cells) + " |")
+    keys = [f"{d}_{c}" for c in labels for d in ("up", "down")]
+    if any(f["agreement"] for f in laws.values()):
+        lines += ["", "The frozen loop's gain margins against the time-domain ones on the same members (where the "
+                  "time-domain margin is inside its grid): median of frozen minus time-domain [dB], and the members "
+                  f"within {AGREEMENT_DB:g} dB.", "",
+                  "| law | " + " | ".join(k.replace("_", ", ", 1) for k in keys) + " |", "|---|" + "---:|" * len(keys)]
+        for law, f in laws.items():
+            a = f["agreement"]
+            lines.append(f"| {law} | " + " | ".join(
+                f"{a[k]['median_db']:+.1f}; {a[k]['within']} of {a[k]['members']}" if k in a else "-" for k in keys) + " |")
+    return lines
+
+
+def _fmt_lo(p: dict, digits: int = 1) -> str:
+    """A margin's least / median member (inf: no crossing)."""
+    if not p or p.get("count", 0) == 0:
+        return "-"
+    fmt = lambda v: "inf" if v == math.inf else f"{v:.{digits}f}"        # noqa: E731
+    return f"{fmt(p['min'])} ({fmt(p['p50'])})"
+
+
 def _fmt_db(p: Optional[dict]) -> str:
     if not p or p.get("min") is None:
         return "-"
@@ -142,6 +251,7 @@ def _system_markdown(result: dict) -> List[str]:
         for law, r in result["laws"].items():
             lines.append(f"| {law} | " + " | ".join(_fmt_ms(r.get(k)) for k, _ in margins) + " |")
     lines += gain_margin_lines(result, result.get("input_labels", ()))
+    lines += frozen_margin_lines(result, result.get("input_labels", ()))
     if result.get("faults"):
         lines += ["", f"Fault cases at {FAULT_TIME_S:g} s: members in control, and the peak error after the fault "
                   "(median / 99th / worst).", "", "| case | " + " | ".join(result["laws"]) + " |",

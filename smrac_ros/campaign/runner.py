@@ -238,3 +238,37 @@ def gain_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool], pas
             cols[f"{name}_censored"] = [bool(s == GAIN_TOP) for s in steps]
     return {"columns": cols, "iterations": iterations, "runs": runs, "elapsed_s": time.perf_counter() - t0,
             "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def frequency_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool], pass0: Sequence[bool],
+                      engine: str = "batched", prefix: str = "fm") -> dict:
+    """The frozen loop's frequency-domain margins at the actuators' input of members ``indices``
+    (``smrac_ros.campaign.frozen_loop``), each member's run frozen at ``campaign.frozen_instants_s`` (default:
+    four instants evenly inside it), one member at a time.
+
+    Columns ``fm_frozen`` (at least one instant linearised), ``fm_instants`` (how many were),
+    ``fm_<margin>`` for every margin of :func:`frozen_loop.margins`, the worst over the instants (the
+    smallest margin; the largest ``tail`` and ``fit``), and ``fm_<margin>_at_s`` (the instant it came
+    from); NaN for a member not in control or with no instant linearised. ``ok0``, ``pass0`` and ``engine``
+    as the other margins take them (a member not in control has none)."""
+    from smrac_ros.campaign import frozen_loop
+    t0 = time.perf_counter()
+    spec = CampaignSpec.from_payload(payload)
+    indices = [int(i) for i in indices]
+    base = spec.member_scenarios(indices)
+    at = spec.frozen_at()
+    names = frozen_loop.margin_names(system_of(spec.base()).input_labels)
+    cols: Dict[str, list] = {"member": indices, f"{prefix}_frozen": [], f"{prefix}_instants": []}
+    for name in names:
+        cols[f"{prefix}_{name}"], cols[f"{prefix}_{name}_at_s"] = [], []
+    for sc, ok in zip(base, ok0):
+        found = [r for r in frozen_loop.frozen_margins(system_of(sc), sc, at) if r is not None] if ok else []
+        cols[f"{prefix}_frozen"].append(bool(found))
+        cols[f"{prefix}_instants"].append(len(found))
+        for name in names:
+            worst = max if name in frozen_loop.LARGER_IS_WORSE else min
+            r = worst(found, key=lambda r: r[name]) if found else None
+            cols[f"{prefix}_{name}"].append(float(r[name]) if r else math.nan)
+            cols[f"{prefix}_{name}_at_s"].append(float(r["t"]) if r else math.nan)
+    return {"columns": cols, "iterations": 1, "runs": len(indices), "elapsed_s": time.perf_counter() - t0,
+            "worker": f"{socket.gethostname()}:{os.getpid()}"}

@@ -13,6 +13,8 @@ File format (``config/campaign_paper.yaml``)::
       rank_by: all.attitude.peak           # what "worst" means (largest first; a departure is worst)
       worst_k: 5
       tdm_max_extra_steps: 40              # --time-delay-margin searches 0 .. this many extra steps
+      frozen_members: 24                   # --compare: the first this many members get the frozen loop's margins
+      frozen_instants_s: [4, 8, 12, 16]    # ... at these instants (default: four evenly inside the run)
     dispersions:
       perturbation.seed: {dist: seed}
       initial_errors.attitude_deg: {dist: uniform, low: [-5, -5, -5], high: [5, 5, 5]}
@@ -60,7 +62,7 @@ SAMPLERS = ("random", "lhs", "sobol")
 DISTRIBUTIONS = ("uniform", "normal", "choice", "seed", "integer", "direction")
 SEED_HIGH = 2**31 - 1
 CAMPAIGN_KEYS = {"name", "base", "overrides", "runs", "master_seed", "sampler", "rank_by", "worst_k",
-                 "tdm_max_extra_steps", "chunk_size"}
+                 "tdm_max_extra_steps", "chunk_size", "frozen_members", "frozen_instants_s"}
 
 
 @dataclass(frozen=True)
@@ -133,6 +135,8 @@ class CampaignSpec:
     worst_k: int = 5
     tdm_max_extra_steps: int = 40
     chunk_size: int = 0
+    frozen_members: int = 24
+    frozen_instants_s: Tuple[float, ...] = ()
     source_text: str = field(default="", repr=False)
 
     # -- members --------------------------------------------------------------------------
@@ -235,7 +239,8 @@ class CampaignSpec:
                 "master_seed": self.master_seed, "sampler": self.sampler,
                 "dimensions": [d.__dict__ for d in self.dimensions],
                 "criteria": [c.__dict__ for c in self.criteria], "rank_by": self.rank_by, "worst_k": self.worst_k,
-                "tdm_max_extra_steps": self.tdm_max_extra_steps, "chunk_size": self.chunk_size}
+                "tdm_max_extra_steps": self.tdm_max_extra_steps, "chunk_size": self.chunk_size,
+                "frozen_members": self.frozen_members, "frozen_instants_s": list(self.frozen_instants_s)}
 
     @classmethod
     def from_payload(cls, p: dict) -> "CampaignSpec":
@@ -243,7 +248,17 @@ class CampaignSpec:
         return cls(name=p["name"], base_source="<payload>", base_values=p["base_values"], overrides=p["overrides"],
                    runs=p["runs"], master_seed=p["master_seed"], sampler=p["sampler"], dimensions=dims,
                    criteria=[Criterion(**c) for c in p["criteria"]], rank_by=p["rank_by"], worst_k=p["worst_k"],
-                   tdm_max_extra_steps=p["tdm_max_extra_steps"], chunk_size=p["chunk_size"])
+                   tdm_max_extra_steps=p["tdm_max_extra_steps"], chunk_size=p["chunk_size"],
+                   frozen_members=p["frozen_members"], frozen_instants_s=tuple(p["frozen_instants_s"]))
+
+    def frozen_at(self) -> Tuple[float, ...]:
+        """The instants [s] at which ``--compare`` freezes and linearises a member's loop:
+        ``frozen_instants_s``, or four evenly inside the run (``frozen_loop.instants``)."""
+        from smrac_ros.campaign.frozen_loop import instants
+        if self.frozen_instants_s:
+            return tuple(self.frozen_instants_s)
+        sc = self.base()
+        return tuple(instants(sc.steps * sc.dt_ns * 1e-9, sc.dt_ns * 1e-9))
 
     # -- reading ---------------------------------------------------------------------------
     @classmethod
@@ -298,7 +313,9 @@ class CampaignSpec:
                    sampler=_choice(c, "sampler", "random", SAMPLERS), dimensions=[], criteria=[],
                    rank_by=_str(c, "rank_by", system_of(base).rank_by or metric_names(base)[2]), worst_k=_int(c, "worst_k", 5, 0, 1000),
                    tdm_max_extra_steps=_int(c, "tdm_max_extra_steps", 40, 1, 10000),
-                   chunk_size=_int(c, "chunk_size", 0, 0, 1_000_000), source_text=text)
+                   chunk_size=_int(c, "chunk_size", 0, 0, 1_000_000),
+                   frozen_members=_int(c, "frozen_members", 24, 0, 10_000_000),
+                   frozen_instants_s=_instants(c, base, overrides), source_text=text)
         spec.dimensions = _dimensions(doc.get("dispersions") or {}, spec.base())
         spec.criteria = _criteria(doc.get("criteria") or [], spec.base())
         if spec.rank_by not in metric_names(spec.base()):
@@ -325,6 +342,22 @@ def _check_int(key, value, low, high):
 
 def _int(c, key, default, low, high):
     return _check_int(f"campaign.{key}", c.get(key, default), low, high)
+
+
+def _instants(c, base, overrides) -> Tuple[float, ...]:
+    """``campaign.frozen_instants_s``: instants inside the run, each a frozen loop's window before its end."""
+    v = c.get("frozen_instants_s", [])
+    if not isinstance(v, list):
+        raise CampaignError(f"campaign.frozen_instants_s: expected a list of instants [s], got {v!r}")
+    from smrac_ros.campaign.frozen_loop import window_steps
+    sc = Scenario.from_flat(base.values, overrides)
+    dt = sc.dt_ns * 1e-9
+    last = sc.steps * dt - window_steps(dt) * dt
+    for t in v:
+        if not 0.0 <= _number("campaign.frozen_instants_s", t) <= last:
+            raise CampaignError(f"campaign.frozen_instants_s: {t!r} is not in [0, {last:g}] s (the run's "
+                                f"{sc.steps * dt:g} s less the frozen loop's window)")
+    return tuple(float(t) for t in v)
 
 
 def _str(c, key, default):

@@ -26,7 +26,10 @@ import numpy as np
 from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.scenario import all_fields
 
-KINDS = ("members", "tdm", "tlm", "gm")        # tlm: the sensor-latency margins; gm: the gain margins
+# tlm: the sensor-latency margins; gm: the gain margins; fm: the frozen loop's frequency-domain margins
+KINDS = ("members", "tdm", "tlm", "gm", "fm")
+# a campaign key a stored campaign may not have (written before it existed), at the value that changes nothing
+CAMPAIGN_DEFAULTS = {"frozen_members": 24, "frozen_instants_s": []}
 
 
 def campaign_differences(stored: dict, payload: dict) -> List[str]:
@@ -38,7 +41,8 @@ def campaign_differences(stored: dict, payload: dict) -> List[str]:
     default: every new key's default reproduces the records of before, bit for bit.
     """
     diff = sorted(k for k in set(stored) | set(payload)
-                  if k not in ("base_values", "overrides") and stored.get(k) != payload.get(k))
+                  if k not in ("base_values", "overrides")
+                  and stored.get(k, CAMPAIGN_DEFAULTS.get(k)) != payload.get(k, CAMPAIGN_DEFAULTS.get(k)))
     defaults = json.loads(json.dumps({f.key: f.default for _, fields in all_fields() for f in fields}))
 
     def members_see(p: dict) -> dict:
@@ -150,7 +154,7 @@ class CampaignStore:
         t = self.table("members")
         if t is None:
             return None
-        for kind in ("tdm", "tlm", "gm"):
+        for kind in KINDS[1:]:
             margins = self.table(kind)
             if margins is not None:
                 t = t.join(margins, "member", join_type="left outer").sort_by("member")

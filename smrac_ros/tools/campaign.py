@@ -285,7 +285,8 @@ def run_stage(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress
 
 # a margin's task (``campaign.runner``) and its name on the progress bar
 MARGINS = {"tdm": (runner.time_delay_margins, "time-delay margin"), "tlm": (runner.time_delay_margins,
-           "sensor-latency margin"), "gm": (runner.gain_margins, "gain margins")}
+           "sensor-latency margin"), "gm": (runner.gain_margins, "gain margins"),
+           "fm": (runner.frequency_margins, "frozen-loop margins")}
 
 
 def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: bool, engine_name: str,
@@ -293,18 +294,22 @@ def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: 
     """A margin of every member (chunks of the members table, bisection inside each).
 
     ``prefix`` "tdm": the input delay (``actuators.delay_steps``); "tlm": the sensor latency; "gm": the
-    gain margins at the actuators' input, up and down, each channel and all (``actuators.gain``).
+    gain margins at the actuators' input, up and down, each channel and all (``actuators.gain``); "fm": the
+    frozen loop's frequency-domain margins, of the first ``campaign.frozen_members`` members only (one member
+    at a time, a few seconds each).
     """
     task, label = MARGINS[prefix]
     t = store.table("members")
     done = store.done(prefix)
+    first = spec.frozen_members if prefix == "fm" else t.num_rows
     rows = [(m, s == "ok", p) for m, s, p in zip(t.column("member").to_pylist(), t.column("status").to_pylist(),
-                                                 t.column("passed").to_pylist()) if m not in done]
-    bar = Progress(t.num_rows, len(done), 0, label, progress)
+                                                 t.column("passed").to_pylist()) if m not in done and m < first]
+    bar = Progress(min(first, t.num_rows), len(done), 0, label, progress)
     t0 = time.perf_counter()
     try:
         if rows:
-            size = chunk_size(spec, len(rows), engine.workers, engine_name)
+            size = chunk_size(spec, len(rows), engine.workers, engine_name) if prefix != "fm" else \
+                max(1, -(-len(rows) // (4 * engine.workers)))           # one member at a time: keep every worker busy
             chunks = chunked([r[0] for r in rows], size)
             ok = chunked([r[1] for r in rows], size)
             pas = chunked([r[2] for r in rows], size)
@@ -446,11 +451,13 @@ def run_compare(spec: CampaignSpec, laws: Sequence[str], root: Path, engine: Eng
             facts["sensor_latency_margin"] = run_tdm(sub, store, engine, progress, engine_name, "tlm")
             if "actuators.gain" in keys_read(spec.base().values):
                 facts["gain_margins"] = run_tdm(sub, store, engine, progress, engine_name, "gm")
+            if spec.frozen_members:
+                facts["frozen_margins"] = run_tdm(sub, store, engine, progress, engine_name, "fm")
         _check_stop()
         finish(sub, store, True, facts, worst=False)
         tables[law] = store.consolidate()
         envelopes[law] = store.envelope()
-        result["laws"][law] = compare.law_row(tables[law], base=spec.base())
+        result["laws"][law] = compare.law_row(tables[law], base=spec.base(), frozen_at=spec.frozen_at())
     if faults:
         cases, fault_metric = system.faults_flown()
         for case, over in cases.items():

@@ -188,7 +188,8 @@ def compare() -> dict:
     """``--compare`` of ``COMPARED`` on the same 8 members, with the fault rows, margins and a sweep:
     comparison.json without its wall times."""
     with tempfile.TemporaryDirectory() as tmp:
-        out = _campaign(Path(tmp), CAMPAIGN_TEXT.replace("runs: 200", "runs: 8"), "--compare", ",".join(COMPARED),
+        # the frozen loop came after the hold (test_frozen_loop holds it): not flown here
+        out = _campaign(Path(tmp), CAMPAIGN_TEXT.replace("runs: 200", "runs: 8\n  frozen_members: 0"), "--compare", ",".join(COMPARED),
                         "--resilience", "perturbation.fraction=0.3,0.6")
         result = json.loads((out / "comparison.json").read_text())
         result = _untimed(result)
