@@ -63,6 +63,9 @@ SCHEMA: Tuple[Field, ...] = (
           "position limits [rad/s]; 0 = instantaneous", 0.0, 1e4),
     Field("actuators.delay_steps", "int", 0, "Pure transport delay of the command, in front of the lag "
           "[control steps]", 0, 10000),
+    Field("actuators.delay_fraction", "float", 0.0, "A fraction of a control step more of transport delay, on top of "
+          "actuators.delay_steps: the command is the linear interpolation of the two it falls between (the "
+          "first-order fractional delay, exact in each period's mean)", 0.0, 0.999999),
     Field("actuators.min", "floats", [], "Position limits of the inputs, one per channel or one for all, in "
           "the system's input units; empty = none (a system may name them its own way)",
           -1e12, 1e12),

@@ -36,6 +36,27 @@ def test_delay_line_shifts_the_command_by_whole_steps_from_a_trimmed_start():
     assert out == pytest.approx([0.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3, 0.4])
 
 
+def test_a_fractional_delay_interpolates_the_two_held_commands_it_falls_between():
+    """(D + f) steps: (1 - f) u_{k-D} + f u_{k-D-1}, the trimmed start held; a ramp comes out D + f steps late."""
+    act = ActuatorModel(0.0, 2.25, [math.inf] * 3, [-1.0] * 3, [1.0] * 3)
+    assert (act.delay_steps, act.delay_fraction) == (2, 0.25)
+    out = [act.delayed([0.1 * k, 0.0, 0.0])[0] for k in range(8)]
+    assert out == pytest.approx([0.0, 0.0, 0.0, 0.075, 0.175, 0.275, 0.375, 0.475], abs=1e-15)
+
+
+@pytest.mark.parametrize("steps", [0.3, 1.5, 2.9])
+def test_a_fractional_delay_lags_a_sinusoid_by_its_delay_to_second_order(steps):
+    """The phase of the delayed command's fundamental is omega (D + f) dt, to O((omega dt)^2) of it."""
+    dt, omega = 0.01, 2 * math.pi * 2.5                       # omega dt = 0.157
+    act = ActuatorModel(0.0, steps, [math.inf], [-10.0], [10.0])
+    k = np.arange(4000)
+    u = np.sin(omega * k * dt)
+    y = np.array([act.delayed([v])[0] for v in u])
+    basis = np.exp(-1j * omega * k * dt)[400:]
+    lag = np.angle(np.sum(u[400:] * basis) / np.sum(y[400:] * basis))
+    assert lag == pytest.approx(omega * steps * dt, rel=(omega * dt) ** 2)
+
+
 def _plant(bandwidth=0.0, delay=0, rate=np.inf):
     P = ac.parameter_set("A")
     P.surface_rate = np.full(3, rate)

@@ -41,6 +41,7 @@ def _random_members(n, seed):
               "controller.Gamma1_diag": [float(rng.choice([200.0, 1000.0]))] * 3,
               "controller.Gamma2_diag": [float(rng.choice([2000.0, 10000.0]))] * 3}
         ov["actuators.gain"] = [float(v) for v in rng.choice([1.0, 0.8, 1.25], 3)]          # drawn last: the rest as before
+        ov["actuators.delay_fraction"] = float(rng.choice([0.0, 0.3, 0.75]))                  # and this after it
         members.append(Scenario.from_yaml("config/paper_disturbed.yaml", ov))
     members.append(Scenario.from_yaml("config/paper_disturbed.yaml", {          # the paper's law diverges here
         "scenario.duration": 4.0, "actuators.bandwidth_rad_s": 20.2, "actuators.rate_dps": [80.0, 120.0, 60.0]}))

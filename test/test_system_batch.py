@@ -74,7 +74,9 @@ HARDWARE = ({}, {"actuators.delay_steps": 2, "actuators.rate": [3.0], "actuators
             {"faults.time_s": 2.0, "faults.stuck": "F_y", "actuators.delay_steps": 1},
             {"faults.time_s": 2.0, "faults.parameters_fraction": 0.4, "faults.seed": 9, "sensors.noise_input": [0.05]},
             {"actuators.gain": [1.5, 1.0, 0.7]}, {"actuators.gain": [0.8] * 3, "actuators.bandwidth_rad_s": 0.0,
-                                                   "actuators.delay_steps": 1})
+                                                   "actuators.delay_steps": 1},
+            {"actuators.delay_steps": 1, "actuators.delay_fraction": 0.3, "actuators.rate": [3.0]},
+            {"actuators.delay_fraction": 0.75})
 
 
 def test_plug_in_members_with_the_class_s_hardware_step_together_as_in_the_loop():
@@ -101,7 +103,8 @@ def test_spacecraft_members_with_the_class_s_hardware_step_together_as_in_the_lo
               "sensors.noise_sigma": [1e-4], "sensors.latency_steps": 1, "sensors.seed": 3},
               {"faults.time_s": 20.0, "faults.effectiveness": [0.5, 1.0, 1.0]},
               {"faults.time_s": 20.0, "faults.stuck": "torque_2"},
-              {"faults.time_s": 20.0, "faults.parameters_fraction": 0.3, "faults.seed": 2})
+              {"faults.time_s": 20.0, "faults.parameters_fraction": 0.3, "faults.seed": 2},
+              {"actuators.delay_steps": 1, "actuators.delay_fraction": 0.4})
     _equal_to_the_loop([_spacecraft(over, seeds=(s,))[0] for s, over in enumerate(torque, 1)])
 
 

@@ -104,6 +104,32 @@ def test_a_plug_ins_time_delay_margin_is_the_longest_delay_that_still_passes(tmp
         assert at <= 3.0 < past
 
 
+def test_on_a_finer_grid_the_delay_margin_lies_inside_the_whole_step_one_and_is_the_last_delay_that_passes(tmp_path):
+    """``tdm_resolution_s`` below a control step bisects the fractional delay (``actuators.delay_fraction``): the
+    margin found is a multiple of the grid inside the whole-step margin's step, passes, and one grid step more
+    does not."""
+    from smrac_ros.campaign import runner
+    path = _campaign(tmp_path, runs=2)
+    path.write_text(path.read_text().replace("{metric: final_error, max: 0.2}", "{metric: peak_error, max: 3.0}")
+                    .replace("worst_k: 1}", "worst_k: 0, tdm_max_extra_steps: 64}"))
+    spec = CampaignSpec.from_yaml(path)
+    dt = spec.base().dt_ns * 1e-9
+    whole = runner.time_delay_margins(spec.payload(), [0, 1], [True, True], [True, True])["columns"]
+    fine_spec = CampaignSpec.from_text(path.read_text().replace("tdm_max_extra_steps: 64", "tdm_max_extra_steps: 64, "
+                                                                f"tdm_resolution_s: {dt / 5}"), base_dir=tmp_path)
+    fine = runner.time_delay_margins(fine_spec.payload(), [0, 1], [True, True], [True, True])["columns"]
+    for j in (0, 1):
+        w, f = whole["tdm_pass_s"][j], fine["tdm_pass_s"][j]
+        assert w - 1e-12 <= f < w + dt - 1e-12, (w, f)
+        grid = round(f / (dt / 5))
+        assert abs(f - grid * dt / 5) < 1e-12 and fine["tdm_pass_steps"][j] == int(grid // 5)
+        sc = spec.member_scenarios([j])[0]
+        at, past = (metrics(run_system(system_of(s), s))["peak_error"]
+                    for s in (runner._delayed(sc, grid / 5), runner._delayed(sc, (grid + 1) / 5)))
+        assert at <= 3.0 < past
+    assert any(f % dt > 1e-9 for f in fine["tdm_pass_s"])        # a fraction of a step was found
+
+
 def test_margins_are_refused_for_a_system_that_delays_neither_its_input_nor_its_sensors(tmp_path, capsys):
     path = _campaign(tmp_path, runs=2)
     base = tmp_path / "pointmass.yaml"

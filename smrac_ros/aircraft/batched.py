@@ -357,9 +357,11 @@ class _Batch:
         self.rate = np.stack([o.truth.surface_rate for o in objs])
         self.bw = col([o.plant.actuator.bandwidth for o in objs])
         self.delay = np.array([o.plant.actuator.delay_steps for o in objs], dtype=int)
+        self.fraction = np.array([o.plant.actuator.delay_fraction for o in objs])      # the fractional delay
+        self.fractional = bool((self.fraction > 0).any())
         self.gain = np.stack([np.ones(3) if o.plant.gain is None else np.asarray(o.plant.gain, float) for o in objs])
         self.any_gain = bool((self.gain != 1.0).any())
-        self.line = np.zeros((self.n, max(1, self.delay.max()) + 1, 3))
+        self.line = np.zeros((self.n, max(1, self.delay.max()) + 1 + self.fractional, 3))
         self.surfaces = np.zeros((self.n, 3))
         # the law: each member's own, stacked over the member axis (SMRAC's, dynamic inversion's, or one of the
         # class's laws), so the batch steps the very law run_sampled flies
@@ -484,6 +486,10 @@ class _Batch:
         line[:, slot] = u
         back = np.maximum(k - self.delay, 0) % line.shape[1]
         cmd = line[np.arange(self.n), back]
+        if self.fractional:         # ActuatorModel.delayed: (1 - f) u_{k-D} + f u_{k-D-1}
+            older = line[np.arange(self.n), np.maximum(k - self.delay - 1, 0) % line.shape[1]]
+            f = self.fraction[:, None]
+            cmd = np.where(f > 0, (1.0 - f) * cmd + f * older, cmd)
         first = k == 0
         # instantaneous actuators: per-step rate limit, then position limits
         if first:

@@ -18,6 +18,7 @@ from smrac_ros.scenario import Scenario, ScenarioError
 from smrac_ros.systems.actuators import ActuatedInput
 from smrac_ros.systems.class_laws import class_law
 from smrac_ros.systems.gains import gains, scenario_key
+from smrac_ros.systems.hardware import delay_steps
 
 
 def identified_f16(sc: Scenario):
@@ -165,7 +166,7 @@ def controller(sc: Scenario, nominal: ac.AircraftParams, cache=None):
         if sc["controller.indi_surfaces"] == "model" and law != "l1":
             input_model = ActuatedInput(nominal.surface_rate, nominal.surface_min, nominal.surface_max,
                                         sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"],
-                                        sc["actuators.delay_steps"])
+                                        delay_steps(sc))
         ctrl = class_law(sc, outer.smrac, (ac.STATE_LABELS[3:6], ac.SURFACE_LABELS),
                          reference_rates=outer.reference_rates, input_model=input_model)
         ctrl.u_r_columns = True          # the reference's vector carries the trim after omega_r_dot (a batch's u_r)
@@ -241,11 +242,11 @@ def build(sc: Scenario, cache=None) -> AircraftObjects:
         from smrac_ros.aircraft.jsbsim_plant import JSBSimPlant
         ident, throttle_per_n2 = identified_f16(sc)
         plant = JSBSimPlant(ident.trim, initial_state(sc, man), disturbance(sc), sc.dt_ns * 1e-9,
-                            sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"],
+                            sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"], delay_steps(sc),
                             truth.surface_rate, truth.surface_min, truth.surface_max, throttle_per_n2)
     else:
         plant = AircraftPlant(truth, initial_state(sc, man), disturbance(sc), sc["scenario.plant_substeps"],
-                              sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"])
+                              sc["actuators.bandwidth_rad_s"], delay_steps(sc))
     plant.fault = faults(sc, truth)
     gain = [float(g) for g in sc["actuators.gain"]]
     plant.gain = gain if any(g != 1.0 for g in gain) else None

@@ -24,6 +24,7 @@ from smrac_ros.aircraft import keys
 from smrac_ros.aircraft.keys import SAMPLED_DATA_LAWS
 from smrac_ros.scenario import SCHEMA, Scenario, ScenarioError
 from smrac_ros.aircraft.build import build
+from smrac_ros.systems.hardware import delay_steps
 
 
 def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 1e-11):
@@ -53,7 +54,7 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
     truth, d = o.truth, o.plant.d
     act = o.plant.actuator
     lagged = act.lagged
-    tau = sc["actuators.delay_steps"] * sc.dt_ns * 1e-9
+    tau = delay_steps(sc) * sc.dt_ns * 1e-9
     hedge = smrac.gains.hedge
     if hedge and not (lagged or tau):
         raise ScenarioError("controller.hedge: in continuous time an instantaneous, undelayed actuator puts the "

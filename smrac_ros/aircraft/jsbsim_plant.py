@@ -56,7 +56,7 @@ class JSBSimPlant(ActuatedPlant):
     """
 
     def __init__(self, trim: TrimPoint, x0, d, dt: float, substeps: int = 4, bandwidth: float = 0.0,
-                 delay_steps: int = 0, surface_rate=(math.inf,) * 3, surface_min=None, surface_max=None,
+                 delay_steps: float = 0, surface_rate=(math.inf,) * 3, surface_min=None, surface_max=None,
                  throttle_per_n2: float = 0.0) -> None:
         lim = np.array([J.STOCK_RANGE[s] for s in J.SURFACES])
         self.trim_surfaces = trim.surfaces

@@ -64,7 +64,7 @@ class ActuatedPlant(ActuatedInput):
     """
 
     def __init__(self, surface_rate, surface_min, surface_max, substeps: int, bandwidth: float,
-                 delay_steps: int) -> None:
+                 delay_steps: float) -> None:
         super().__init__(surface_rate, surface_min, surface_max, substeps, bandwidth, delay_steps)
         self.fault: Optional[FaultSpec] = None      # set by the builder; None: nothing changes in flight
 
@@ -96,12 +96,12 @@ class AircraftPlant(ActuatedPlant):
         RK4 substeps per control period.
     bandwidth : float
         First-order actuator lag [rad/s] in front of the rate and position limits; 0 = none.
-    delay_steps : int
+    delay_steps : float
         Transport delay of the command [control steps] in front of the lag; 0 = none.
     """
 
     def __init__(self, params: ac.AircraftParams, x0, d, substeps: int = 4, bandwidth: float = 0.0,
-                 delay_steps: int = 0) -> None:
+                 delay_steps: float = 0) -> None:
         super().__init__(params.surface_rate, params.surface_min, params.surface_max, substeps, bandwidth, delay_steps)
         self.x = np.array(x0, dtype=float)
         self.d = np.array(d, dtype=float)

@@ -181,24 +181,42 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
     (no law sees it). The columns are named ``{prefix}_bounded_s`` and so on: for every member the
     largest extra delay steps (on top of its own), in 0 .. ``tdm_max_extra_steps``, with which it stays
     in control over the whole run ("bounded") and with which it still passes the criteria
-    (:func:`_bisect`).
+    (:func:`_bisect`). With ``campaign.tdm_resolution_s`` (the input delay only) the grid is that fine to the
+    same limit: the delay's whole steps and its fraction ``actuators.delay_fraction``; ``_steps`` is then the
+    margin's whole steps and ``_s`` the margin.
     """
     t0 = time.perf_counter()
     spec = CampaignSpec.from_payload(payload)
     indices = [int(i) for i in indices]
     base = spec.member_scenarios(indices)
     top, key = spec.tdm_max_extra_steps, MARGIN_KEYS[prefix]
-    lo, iterations, runs = _bisect(spec, base, ok0, pass0, [key], top,
-                                   lambda sc, k, i: Scenario.from_flat(sc.values, {k: sc[k] + i}), engine)
     dt = base[0].dt_ns * 1e-9
+    resolution = spec.tdm_resolution_s if prefix == "tdm" and spec.tdm_resolution_s > 0 else dt
+    if resolution == dt:           # whole control steps
+        lo, iterations, runs = _bisect(spec, base, ok0, pass0, [key], top,
+                                       lambda sc, k, i: Scenario.from_flat(sc.values, {k: sc[k] + i}), engine)
+    else:                          # a grid of ``resolution``: whole steps and their fraction
+        top = int(round(top * dt / resolution))
+        lo, iterations, runs = _bisect(spec, base, ok0, pass0, [key], top,
+                                       lambda sc, k, i: _delayed(sc, i * resolution / dt), engine)
     cols: Dict[str, list] = {"member": indices}
     for kind in SEARCH_KINDS:
         steps = lo[(key, kind)]
-        cols[f"{prefix}_{kind}_steps"] = [int(s) for s in steps]
-        cols[f"{prefix}_{kind}_s"] = [float(s) * dt if s >= 0 else math.nan for s in steps]
+        # the extra delay in whole control steps (rounded down on a finer grid) and in seconds
+        cols[f"{prefix}_{kind}_steps"] = [int(s * resolution / dt + 1e-9) if s >= 0 else int(s) for s in steps]
+        cols[f"{prefix}_{kind}_s"] = [float(s) * resolution if s >= 0 else math.nan for s in steps]
         cols[f"{prefix}_{kind}_censored"] = [bool(s == top) for s in steps]
     return {"columns": cols, "iterations": iterations, "runs": runs, "elapsed_s": time.perf_counter() - t0,
             "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def _delayed(sc: Scenario, extra_steps: float) -> Scenario:
+    """``sc`` with ``extra_steps`` (a fraction allowed) more transport delay at the actuators' input."""
+    total = sc["actuators.delay_steps"] + sc["actuators.delay_fraction"] + extra_steps
+    whole = int(math.floor(total + 1e-9))
+    fraction = total - whole
+    return Scenario.from_flat(sc.values, {"actuators.delay_steps": whole,
+                                          "actuators.delay_fraction": fraction if fraction > 1e-9 else 0.0})
 
 
 def gain_searches(labels: Sequence[str]) -> List[tuple]:

@@ -13,6 +13,8 @@ File format (``config/campaign_paper.yaml``)::
       rank_by: all.attitude.peak           # what "worst" means (largest first; a departure is worst)
       worst_k: 5
       tdm_max_extra_steps: 40              # --time-delay-margin searches 0 .. this many extra steps
+      tdm_resolution_s: 0.001              # ... on this grid (default 0: whole control steps; below a step the
+                                           # fraction is actuators.delay_fraction; the sensor latency stays whole)
       frozen_members: 24                   # --compare: the first this many members get the frozen loop's margins
       frozen_instants_s: [4, 8, 12, 16]    # ... at these instants (default: four evenly inside the run)
     dispersions:
@@ -62,7 +64,7 @@ SAMPLERS = ("random", "lhs", "sobol")
 DISTRIBUTIONS = ("uniform", "normal", "choice", "seed", "integer", "direction")
 SEED_HIGH = 2**31 - 1
 CAMPAIGN_KEYS = {"name", "base", "overrides", "runs", "master_seed", "sampler", "rank_by", "worst_k",
-                 "tdm_max_extra_steps", "chunk_size", "frozen_members", "frozen_instants_s"}
+                 "tdm_max_extra_steps", "tdm_resolution_s", "chunk_size", "frozen_members", "frozen_instants_s"}
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,7 @@ class CampaignSpec:
     rank_by: str = "all.attitude.peak"
     worst_k: int = 5
     tdm_max_extra_steps: int = 40
+    tdm_resolution_s: float = 0.0
     chunk_size: int = 0
     frozen_members: int = 24
     frozen_instants_s: Tuple[float, ...] = ()
@@ -239,8 +242,8 @@ class CampaignSpec:
                 "master_seed": self.master_seed, "sampler": self.sampler,
                 "dimensions": [d.__dict__ for d in self.dimensions],
                 "criteria": [c.__dict__ for c in self.criteria], "rank_by": self.rank_by, "worst_k": self.worst_k,
-                "tdm_max_extra_steps": self.tdm_max_extra_steps, "chunk_size": self.chunk_size,
-                "frozen_members": self.frozen_members, "frozen_instants_s": list(self.frozen_instants_s)}
+                "tdm_max_extra_steps": self.tdm_max_extra_steps, "tdm_resolution_s": self.tdm_resolution_s,
+                "chunk_size": self.chunk_size, "frozen_members": self.frozen_members, "frozen_instants_s": list(self.frozen_instants_s)}
 
     @classmethod
     def from_payload(cls, p: dict) -> "CampaignSpec":
@@ -248,8 +251,8 @@ class CampaignSpec:
         return cls(name=p["name"], base_source="<payload>", base_values=p["base_values"], overrides=p["overrides"],
                    runs=p["runs"], master_seed=p["master_seed"], sampler=p["sampler"], dimensions=dims,
                    criteria=[Criterion(**c) for c in p["criteria"]], rank_by=p["rank_by"], worst_k=p["worst_k"],
-                   tdm_max_extra_steps=p["tdm_max_extra_steps"], chunk_size=p["chunk_size"],
-                   frozen_members=p["frozen_members"], frozen_instants_s=tuple(p["frozen_instants_s"]))
+                   tdm_max_extra_steps=p["tdm_max_extra_steps"], tdm_resolution_s=p.get("tdm_resolution_s", 0.0),
+                   chunk_size=p["chunk_size"], frozen_members=p["frozen_members"], frozen_instants_s=tuple(p["frozen_instants_s"]))
 
     def frozen_at(self) -> Tuple[float, ...]:
         """The instants [s] at which ``--compare`` freezes and linearises a member's loop:
@@ -313,6 +316,7 @@ class CampaignSpec:
                    sampler=_choice(c, "sampler", "random", SAMPLERS), dimensions=[], criteria=[],
                    rank_by=_str(c, "rank_by", system_of(base).rank_by or metric_names(base)[2]), worst_k=_int(c, "worst_k", 5, 0, 1000),
                    tdm_max_extra_steps=_int(c, "tdm_max_extra_steps", 40, 1, 10000),
+                   tdm_resolution_s=_resolution(c),
                    chunk_size=_int(c, "chunk_size", 0, 0, 1_000_000),
                    frozen_members=_int(c, "frozen_members", 24, 0, 10_000_000),
                    frozen_instants_s=_instants(c, base, overrides), source_text=text)
@@ -342,6 +346,14 @@ def _check_int(key, value, low, high):
 
 def _int(c, key, default, low, high):
     return _check_int(f"campaign.{key}", c.get(key, default), low, high)
+
+
+def _resolution(c) -> float:
+    """``campaign.tdm_resolution_s``: the input-delay margin's grid [s], 0 (whole control steps) to 1 s."""
+    v = _number("campaign.tdm_resolution_s", c.get("tdm_resolution_s", 0.0))
+    if not 0.0 <= v <= 1.0:
+        raise CampaignError(f"campaign.tdm_resolution_s: expected 0 (whole control steps) to 1 s, got {v!r}")
+    return v
 
 
 def _instants(c, base, overrides) -> Tuple[float, ...]:

@@ -29,7 +29,7 @@ from smrac_ros.scenario import all_fields
 # tlm: the sensor-latency margins; gm: the gain margins; fm: the frozen loop's frequency-domain margins
 KINDS = ("members", "tdm", "tlm", "gm", "fm")
 # a campaign key a stored campaign may not have (written before it existed), at the value that changes nothing
-CAMPAIGN_DEFAULTS = {"frozen_members": 24, "frozen_instants_s": []}
+CAMPAIGN_DEFAULTS = {"frozen_members": 24, "frozen_instants_s": [], "tdm_resolution_s": 0.0}
 
 
 def campaign_differences(stored: dict, payload: dict) -> List[str]:

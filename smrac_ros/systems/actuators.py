@@ -3,8 +3,13 @@ limits, and the in-flight faults of an input (lost effectiveness, a stuck channe
 
 The command path of one channel, in order::
 
-    u_k --[delay: D control steps]--> c --[position limits]--> c_lim
+    u_k --[delay: D + f control steps]--> c --[position limits]--> c_lim
         --[first-order lag, bandwidth w, with rate limit]--> delta(t)
+
+A fraction f of a step (``actuators.delay_fraction``) is the first-order (linear-interpolation) fractional
+delay, c_k = (1 - f) u_{k-D} + f u_{k-D-1}: the mean over the period of the held commands delayed by
+(D + f) dt, so the plant receives each period the impulse the exact delay gives it, and the phase lag at
+frequency w is w (D + f) dt to O((w dt)^2) (Laakso et al., IEEE Signal Processing Magazine 13(1), 1996).
 
 The lag is integrated exactly in continuous time while its (delayed) command is held over a
 control period::
@@ -76,8 +81,9 @@ class ActuatorModel:
     ----------
     bandwidth : float
         First-order lag bandwidth w [rad/s] of every channel; 0 = instantaneous.
-    delay_steps : int
-        Pure transport delay of the command, in control steps; 0 = none.
+    delay_steps : float
+        Pure transport delay of the command, in control steps; 0 = none. Its whole part D is a delay line,
+        its fraction f the linear interpolation between the line's two last commands (module docstring).
     rate : sequence of floats
         Rate limits per channel [input unit/s]; ``inf`` = none.
     lo, hi : sequence of floats
@@ -89,10 +95,13 @@ class ActuatorModel:
     delay line is filled with it, and the lag starts at rest on it.
     """
 
-    def __init__(self, bandwidth: float, delay_steps: int, rate: Sequence[float], lo: Sequence[float],
+    def __init__(self, bandwidth: float, delay_steps: float, rate: Sequence[float], lo: Sequence[float],
                  hi: Sequence[float]) -> None:
         self.bandwidth = float(bandwidth)
-        self.delay_steps = int(delay_steps)
+        self.delay_steps = int(math.floor(delay_steps + 1e-9))          # D (a whole step within rounding)
+        self.delay_fraction = max(0.0, float(delay_steps) - self.delay_steps)      # f
+        if self.delay_fraction < 1e-9:
+            self.delay_fraction = 0.0
         self.rate = [float(v) for v in rate]
         self.lo = [float(v) for v in lo]
         self.hi = [float(v) for v in hi]
@@ -106,12 +115,17 @@ class ActuatorModel:
     def delayed(self, command: Sequence[float]) -> List[float]:
         """Push ``command`` into the delay line; returns the command that acts now."""
         cmd = [float(c) for c in command]
-        if self.delay_steps == 0:
+        f = self.delay_fraction
+        if self.delay_steps == 0 and f == 0.0:
             return cmd
         if not self._line:
-            self._line.extend([cmd] * self.delay_steps)
+            self._line.extend([cmd] * (self.delay_steps + (1 if f else 0)))
         self._line.append(cmd)
-        return self._line.popleft()
+        older = self._line.popleft()              # u_{k-D-1} with a fraction, else u_{k-D}
+        if f == 0.0:
+            return older
+        newer = self._line[0]                     # u_{k-D}
+        return [(1.0 - f) * b + f * a for a, b in zip(older, newer)]
 
     def limited(self, command: Sequence[float]) -> List[float]:
         """The command clamped to the position limits."""
@@ -175,7 +189,8 @@ class ActuatedInput:
         self._limits = [list(map(float, v)) for v in (rate, lo, hi)]
         self.positions = np.zeros(len(self._limits[0]))          # the actuators' positions
         self.actuator = ActuatorModel(bandwidth, delay_steps, *self._limits)
-        self._lagged, self._delayed = self.actuator.lagged, self.actuator.delay_steps > 0
+        self._lagged = self.actuator.lagged
+        self._delayed = self.actuator.delay_steps > 0 or self.actuator.delay_fraction > 0.0
         self._stage_times = [j * 0.5 / self.substeps for j in range(2 * self.substeps + 1)]   # x dt
         self._stage_u = None          # lagged actuator: positions at the RK4 stage times of the period
         self._lag_rows = None         # (dt, bandwidth, rate, stage times) as the compiled lag takes them

@@ -53,9 +53,11 @@ class ActuatedPlants:
         self.gain = np.stack([np.asarray(p.gain, float) if p and p.gain is not None else np.ones(n) for p in w])
         self.any_gain = bool((self.gain != 1.0).any())
         self.delay = np.array([p.actuator.delay_steps if p else 0 for p in w], dtype=int)
+        self.fraction = np.array([p.actuator.delay_fraction if p else 0.0 for p in w])     # the fractional delay
+        self.fractional = bool((self.fraction > 0).any())
         self.lagged = bool((self.bandwidth > 0).any())
         self.substeps = next(p.substeps for p in w if p) if self.wrapped.any() else 1
-        self.line = np.zeros((N, int(self.delay.max()) + 1, n))
+        self.line = np.zeros((N, int(self.delay.max()) + 1 + self.fractional, n))
         faults = [p.fault if p else None for p in w]
         never = np.iinfo(np.int64).max
         self.fault_step = np.array([f.step if f is not None else never for f in faults])
@@ -91,7 +93,12 @@ class ActuatedPlants:
             self.line[:] = u[:, None, :]
         L = self.line.shape[1]
         self.line[:, k % L] = u
-        cmd = self.line[np.arange(len(u)), np.maximum(k - self.delay, 0) % L]
+        members = np.arange(len(u))
+        cmd = self.line[members, np.maximum(k - self.delay, 0) % L]
+        if self.fractional:         # ActuatorModel.delayed: (1 - f) u_{k-D} + f u_{k-D-1}
+            older = self.line[members, np.maximum(k - self.delay - 1, 0) % L]
+            f = self.fraction[:, None]
+            cmd = np.where(f > 0, (1.0 - f) * cmd + f * older, cmd)
         stages = None
         if self.lagged:
             target = np.minimum(np.maximum(cmd, self.lo), self.hi)

@@ -18,7 +18,7 @@ from smrac_ros.systems.actuators import ActuatedInput, ActuatedSystemPlant, Inpu
 from smrac_ros.systems.sensors import ClassSensors
 
 ACTUATOR_KEYS = ("actuators.min", "actuators.max", "actuators.rate", "actuators.bandwidth_rad_s", "actuators.delay_steps",
-                 "actuators.gain")
+                 "actuators.delay_fraction", "actuators.gain")
 SENSOR_KEYS = ("sensors.noise_sigma", "sensors.noise_omega", "sensors.noise_eta", "sensors.noise_input",
                "sensors.bias_sigma", "sensors.bias_omega", "sensors.bias_eta", "sensors.latency_steps", "sensors.seed")
 FAULT_KEYS = ("faults.time_s", "faults.effectiveness", "faults.stuck", "faults.parameters_fraction", "faults.seed")
@@ -38,7 +38,7 @@ def equip(system, sc, objects):
     if sc["controller.initial_estimates_file"]:
         _start_from_saved_estimates(sc, o.controller)
     rate, lo, hi = actuator_limits(system, sc)
-    bandwidth, delay = sc["actuators.bandwidth_rad_s"], sc["actuators.delay_steps"]
+    bandwidth, delay = sc["actuators.bandwidth_rad_s"], delay_steps(sc)
     fault = _fault(system, sc, o)
     gain = [float(g) for g in sc["actuators.gain"]]       # the scenario has checked one per input
     moves = bandwidth > 0 or delay > 0 or any(math.isfinite(v) for v in rate + lo + hi) or any(g != 1.0 for g in gain)
@@ -63,6 +63,12 @@ def equip(system, sc, objects):
     return replace(o, plant=plant, sensors=sensors if sensors is not None else o.sensors, meta=meta)
 
 
+def delay_steps(sc) -> float:
+    """The actuators' transport delay [control steps]: ``actuators.delay_steps`` and its fraction
+    ``actuators.delay_fraction`` (``ActuatorModel``)."""
+    return sc["actuators.delay_steps"] + sc["actuators.delay_fraction"]
+
+
 def actuator_limits(system, sc):
     """(rate, lo, hi), one per input channel, of the scenario's ``actuators.rate``, ``min`` and ``max``
     (inf where none)."""
@@ -80,7 +86,7 @@ def actuated_input(system, sc) -> ActuatedInput:
     """A copy of the scenario's actuators (delay, lag, rate and position limits; no fault) for a law that
     models its input positions (``controller.indi_inputs: model``)."""
     return ActuatedInput(*actuator_limits(system, sc), sc["scenario.plant_substeps"], sc["actuators.bandwidth_rad_s"],
-                         sc["actuators.delay_steps"])
+                         delay_steps(sc))
 
 
 def _fault(system, sc, o):
