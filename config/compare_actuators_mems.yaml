@@ -15,6 +15,7 @@ campaign:
   rank_by: all.attitude.peak
   worst_k: 0
   tdm_max_extra_steps: 40          # both margins search 0 .. 400 ms
+  tdm_resolution_s: 0.001          # the input delay on a 1-ms grid (the sensor latency in whole steps)
 dispersions:
   perturbation.seed: {dist: seed}
   sensors.seed: {dist: seed}

@@ -130,6 +130,24 @@ def test_on_a_finer_grid_the_delay_margin_lies_inside_the_whole_step_one_and_is_
     assert any(f % dt > 1e-9 for f in fine["tdm_pass_s"])        # a fraction of a step was found
 
 
+def test_resume_with_a_finer_delay_grid_flies_that_margin_again_and_keeps_the_members(tmp_path, capsys):
+    path = _campaign(tmp_path, runs=2)
+    path.write_text(path.read_text().replace("{metric: final_error, max: 0.2}", "{metric: peak_error, max: 3.0}")
+                    .replace("worst_k: 1}", "worst_k: 0, tdm_max_extra_steps: 64}"))
+    out = tmp_path / "out"
+    args = ["--config", str(path), "--workers", "0", "--output", str(out), "--no-progress", "--time-delay-margin"]
+    assert campaign.main(args) == 0
+    members = {f.name: f.stat().st_mtime_ns for f in (out / "chunks" / "members").glob("*.parquet")}
+    dt = CampaignSpec.from_yaml(path).base().dt_ns * 1e-9
+    path.write_text(path.read_text().replace("tdm_max_extra_steps: 64", f"tdm_max_extra_steps: 64, tdm_resolution_s: {dt / 5}"))
+    assert campaign.main(args + ["--resume"]) == 0
+    assert "the tdm margin is flown again" in capsys.readouterr().err
+    assert {f.name: f.stat().st_mtime_ns for f in (out / "chunks" / "members").glob("*.parquet")} == members
+    from smrac_ros.campaign import runner
+    want = runner.time_delay_margins(CampaignSpec.from_yaml(path).payload(), [0, 1], [True, True], [True, True])["columns"]
+    assert pq.read_table(out / "members.parquet").to_pydict()["tdm_pass_s"] == want["tdm_pass_s"]
+
+
 def test_margins_are_refused_for_a_system_that_delays_neither_its_input_nor_its_sensors(tmp_path, capsys):
     path = _campaign(tmp_path, runs=2)
     base = tmp_path / "pointmass.yaml"

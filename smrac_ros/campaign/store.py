@@ -17,6 +17,7 @@ client writes them as results arrive; workers need no shared file system.
 from __future__ import annotations
 
 import json
+import sys
 import os
 from pathlib import Path
 from typing import Dict, Iterable, List, Optional, Set
@@ -30,6 +31,9 @@ from smrac_ros.scenario import all_fields
 KINDS = ("members", "tdm", "tlm", "gm", "fm")
 # a campaign key a stored campaign may not have (written before it existed), at the value that changes nothing
 CAMPAIGN_DEFAULTS = {"frozen_members": 24, "frozen_instants_s": [], "tdm_resolution_s": 0.0}
+# a campaign key that changes only one margin's grid: --resume with another value flies that margin again
+# (its chunks dropped) and keeps the members and every other margin
+MARGIN_GRID_KEYS = {"tdm_resolution_s": "tdm"}
 
 
 def campaign_differences(stored: dict, payload: dict) -> List[str]:
@@ -82,6 +86,15 @@ class CampaignStore:
                 raise CampaignError(f"--resume: {self.root} holds no campaign (no campaign.json)")
             stored = json.loads(marker.read_text())
             diff = campaign_differences(stored, payload)
+            if diff and set(diff) <= set(MARGIN_GRID_KEYS):
+                for key in diff:
+                    for f in (self.root / "chunks" / MARGIN_GRID_KEYS[key]).glob("*.parquet"):
+                        f.unlink()
+                    print(f"campaign: --resume with {key} {payload.get(key)} (was {stored.get(key, CAMPAIGN_DEFAULTS[key])}): "
+                          f"the {MARGIN_GRID_KEYS[key]} margin is flown again, the rest kept", file=sys.stderr)
+                marker.write_text(json.dumps(payload, indent=1))
+                (self.root / "campaign.yaml").write_text(spec.source_text)
+                diff = []
             if diff:
                 raise CampaignError(f"--resume: {self.root} holds a different campaign (differs in: "
                                     f"{', '.join(diff)}); resume with the same file and --runs")
