@@ -4,22 +4,22 @@
                                 [--laws indi,l1,incremental_smrac] [--examples 3]
                                 [--unlimited actuators.rate_dps=[0,0,0]]
 
-Reads each law's ``members.parquet`` of a ``scripts/campaign --compare`` run (its ``tdm_bounded_steps``: the
-largest extra ``actuators.delay_steps`` with which a member stays in control over the whole run). For every law
-it prints the least margin, how many members share it and the margins' lowest values, and for up to
-``--examples`` of the members at the least margin (lowest index first) flies, one member at a time
-(``run_sampled``):
+Reads each law's ``members.parquet`` of a ``scripts/campaign --compare`` run (its ``tdm_bounded_s``: the largest
+extra input delay with which a member stays in control over the whole run, on the campaign's grid,
+``campaign.tdm_resolution_s`` or whole control steps). For every law it prints the least margin, how many members
+share it and the margins' lowest values, and for up to ``--examples`` of the members at the least margin (lowest
+index first) flies, one member at a time (``run_sampled``):
 
-- **at the margin** and **one step beyond**: the peak error of each, when the second departs, and when the two
-  runs part (their errors more than 1 % of the departure limit apart: where the oscillation that ends the run
-  starts);
+- **at the margin** and **one grid step beyond**: the peak error of each, when the second departs, and when the
+  two runs part (their errors more than 1 % of the departure limit apart: where the oscillation that ends the
+  run starts);
 - **what the inputs do** in the second before departure: the share of steps each input's actuator spends on
   its rate limit (its position moving at 98 % of the limit or more over the period) and on a position limit;
-- **three counterfactuals one step beyond the margin:** the actuators' rate limits removed (``--unlimited``,
-  the system's own key), the departure limit doubled (``scenario.departure_deg``: does the loop diverge, or
-  was it a bounded excursion past the criterion?), and the member without its dispersion (no initial errors
-  and no disturbance: the reference and the perturbed plant alone); for each, in control or when it departs,
-  and with the rate limits removed, the margin found by stepping the delay on until it departs.
+- **three counterfactuals one grid step beyond the margin:** the actuators' rate limits removed
+  (``--unlimited``, the system's own key), the departure limit doubled (``scenario.departure_deg``: does the loop
+  diverge, or was it a bounded excursion past the criterion?), and the member without its dispersion (no
+  initial errors and no disturbance: the reference and the perturbed plant alone); for each, in control or when
+  it departs, and without rate limits, how much further the delay goes (whole control steps on).
 
 Exits 0 (a measurement).
 """
@@ -36,6 +36,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from smrac_ros.campaign import runner  # noqa: E402
 from smrac_ros.campaign.spec import CampaignSpec  # noqa: E402
 from smrac_ros.scenario import Scenario  # noqa: E402
 from smrac_ros.systems import run_system, system_of  # noqa: E402
@@ -50,7 +51,7 @@ SCAN_STEPS = 15               # how far past the margin the rate-limit-free dela
 def fly(sc: Scenario, over: dict):
     """(record, the built objects, the system) of ``sc`` with the scenario keys ``over``, flown by ``run_sampled``'s
     loop."""
-    sc = Scenario.from_flat(sc.values, over)
+    sc = Scenario.from_flat(sc.values, over) if over else sc
     system = system_of(sc)
     objects = system.build(sc)
     return run_system(system, sc, objects), objects, system
@@ -106,29 +107,40 @@ def main(argv=None) -> int:
     key, value = args.unlimited.split("=", 1)
     unlimited = {key: ast.literal_eval(value)}
     spec = CampaignSpec.from_yaml(args.config)
+    base = spec.member_scenarios([0])[0]
+    dt = base.dt_ns * 1e-9
+    grid = spec.tdm_resolution_s or dt              # the margin's grid: the campaign's
+    own = base[DELAY] + base["actuators.delay_fraction"]
+
+    def delayed(sc, extra_s, over=None):
+        """``sc`` with ``extra_s`` more input delay (whole steps and a fraction) and ``over``."""
+        d = runner._delayed(sc, extra_s / dt)
+        return Scenario.from_flat(d.values, over) if over else d
+
+    def ms(extra_s):
+        return f"{(own * dt + extra_s) * 1e3:.0f} ms"
+
     for law in laws:
         t = pq.read_table(root / law / "members.parquet").to_pydict()
-        if "tdm_bounded_steps" not in t:
+        if "tdm_bounded_s" not in t:
             print(f"\n## {law}: no input-delay margin in {root / law}")
             continue
-        members = [(s, m) for s, m, st in zip(t["tdm_bounded_steps"], t["member"], t["status"]) if st == "ok" and s >= 0]
-        base = spec.member_scenarios([0])[0]
-        dt_ms = base.dt_ns * 1e-6
-        own = base[DELAY]
-        least = min(s for s, _ in members)
-        at = sorted(m for s, m in members if s == least)
-        values, counts = np.unique([s for s, _ in members], return_counts=True)
-        low = ", ".join(f"{(v + own) * dt_ms:g} ms: {c}" for v, c in list(zip(values, counts))[:5])
-        print(f"\n## {law}: least input-delay margin {(least + own) * dt_ms:g} ms (total delay in control), "
-              f"{len(at)} of {len(members)} members at it; the lowest values: {low}")
+        members = [(round(s / grid), m) for s, m, st in zip(t["tdm_bounded_s"], t["member"], t["status"])
+                   if st == "ok" and s == s]
+        least = min(g for g, _ in members)
+        at = sorted(m for g, m in members if g == least)
+        values, counts = np.unique([g for g, _ in members], return_counts=True)
+        low = ", ".join(f"{ms(v * grid)}: {c}" for v, c in list(zip(values, counts))[:6])
+        print(f"\n## {law}: least input-delay margin {ms(least * grid)} (the total delay in control), {len(at)} of "
+              f"{len(members)} members at it; the lowest values: {low}")
         for m in at[:args.examples]:
             sc = Scenario.from_flat(spec.member_scenarios([m])[0].values, {"controller.law": law})
-            system = system_of(sc)
-            departure = system.departure
-            inside, _, _ = fly(sc, {DELAY: own + least})
-            beyond, objects, _ = fly(sc, {DELAY: own + least + 1})
-            print(f"- member {m}: at {(own + least) * dt_ms:g} ms {_status(inside)} (peak error {inside.error.max():.2f}); "
-                  f"at {(own + least + 1) * dt_ms:g} ms {_status(beyond)}, the runs part at "
+            departure = system_of(sc).departure
+            margin, beyond_s = least * grid, (least + 1) * grid
+            inside, _, _ = fly(delayed(sc, margin), {})
+            beyond, objects, system = fly(delayed(sc, beyond_s), {})
+            print(f"- member {m}: at {ms(margin)} {_status(inside)} (peak error {inside.error.max():.2f}); "
+                  f"at {ms(beyond_s)} {_status(beyond)}, the runs part at "
                   f"{parted_at(inside, beyond, departure) or float('nan'):.2f} s")
             lim = limits_before(beyond, objects)
             if lim is not None:
@@ -136,20 +148,20 @@ def main(argv=None) -> int:
                 print("  - the last second before: on the rate limit " +
                       ", ".join(f"{c} {100 * v:.0f} %" for c, v in zip(labels, lim[0])) +
                       "; on a position limit " + ", ".join(f"{c} {100 * v:.0f} %" for c, v in zip(labels, lim[1])))
-            step = own + least + 1
-            free, _, _ = fly(sc, {DELAY: step, **unlimited})
-            wide, _, _ = fly(sc, {DELAY: step, "scenario.departure_deg": 2 * sc["scenario.departure_deg"]})
-            calm, _, _ = fly(sc, {DELAY: step, **{k: v for k, v in UNDISPERSED.items() if k in sc.values}})
-            print(f"  - one step beyond: without rate limits {_status(free)}; with twice the departure limit "
+            free, _, _ = fly(delayed(sc, beyond_s, unlimited), {})
+            wide, _, _ = fly(delayed(sc, beyond_s, {"scenario.departure_deg": 2 * sc["scenario.departure_deg"]}), {})
+            calm, _, _ = fly(delayed(sc, beyond_s, {k: v for k, v in UNDISPERSED.items() if k in sc.values}), {})
+            print(f"  - one grid step beyond: without rate limits {_status(free)}; with twice the departure limit "
                   f"{_status(wide)} (peak error {wide.error.max():.1f}); undispersed {_status(calm)}")
-            if free.meta["status"] == "ok":
-                for extra in range(2, SCAN_STEPS + 1):
-                    r, _, _ = fly(sc, {DELAY: own + least + extra, **unlimited})
+            if free.meta["status"] == "ok":           # how far the rate limits moved it: on the whole-step grid
+                for extra in range(1, SCAN_STEPS + 1):
+                    r, _, _ = fly(delayed(sc, beyond_s + extra * dt, unlimited), {})
                     if r.meta["status"] != "ok":
-                        print(f"  - without rate limits the margin is {(own + least + extra - 1) * dt_ms:g} ms")
+                        print(f"  - without rate limits in control at {ms(beyond_s + (extra - 1) * dt)}, not at "
+                              f"{ms(beyond_s + extra * dt)}")
                         break
                 else:
-                    print(f"  - without rate limits in control to at least {(own + least + SCAN_STEPS) * dt_ms:g} ms")
+                    print(f"  - without rate limits in control to at least {ms(beyond_s + SCAN_STEPS * dt)}")
     return 0
 
 

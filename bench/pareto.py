@@ -2,14 +2,15 @@
 
     python bench/pareto.py [--config config/compare_actuators.yaml] [--runs 300]
                            [--laws smrac,indi,l1,incremental_smrac,adaptive_indi,rls_indi]
-                           [--scales 0.5,0.666667,1,1.33333,2,3,4] [--output doc/results/pareto]
+                           [--scales 0.5,0.666667,1,1.33333,...] [--output doc/results/pareto]
 
 **The bandwidth.** Every law here flies SMRAC's outer loop (y = s' + lam s, and the inner law is asked for
 y' = A_m y), so two poles set how hard each of them works: A_m and lam, the rates at which the rate error
 and the attitude error are to decay. They are scaled together by k: A_m = k A_m0, lam = k lam0 (the
 campaign's own, A_m0 = -3 I, lam0 = 1.5 rad/s in the comparison: its outer-loop bandwidth a = -A_m = 3 k
-rad/s). The written range is k in {1/2, 2/3, 1, 4/3, 2, 3, 4} (a from 1.5 to 12 rad/s); each law's own tuning (INDI's filters, L1's filter and predictor, the fits' filters and forgetting) stays at
-``bench/tune_laws.py``'s pick. Dynamic inversion is left out: a third of its members depart at the shipped
+rad/s). The written range is k in {1/2, 2/3, 1, 4/3, 5/3, 2, 7/3, 8/3, 3, 4} (a = 1.5, 2, 3, 4, ..., 9, 12
+rad/s: 1-rad/s steps where the laws reach their limit); each law's own tuning (INDI's filters, L1's filter and
+predictor, the fits' filters and forgetting) stays at ``bench/tune_laws.py``'s pick. Dynamic inversion is left out: a third of its members depart at the shipped
 gain.
 
 **The members.** The first ``--runs`` members of the comparison's campaign (``config/compare_actuators.yaml``:
@@ -18,16 +19,18 @@ law and bandwidth, flown by the campaign's batch engine.
 
 **What it prints.** For every law and bandwidth: members in control, the median surface-rate RMS [deg/s], the
 median and 99th-percentile peak attitude error, the median final error (last 2 s) and the median attitude RMS
-in the turn [deg]. Then the laws at
-equal activity: each law's curve, piecewise linear in the median surface-rate RMS between its scales,
-read at common activity levels inside every law's range (a law whose curve does not reach a level shows "-").
-The figure ``<output>.png`` draws both curves; ``<output>.json`` holds the numbers.
+in the turn [deg]. Then the laws at equal activity: each law's curve, piecewise linear in the median
+surface-rate RMS between its scales (the best reading where it passes a level twice), read at every whole deg/s
+that at least half of the laws reach with all members in control ("-": this law does not). The figure
+``<output>.png`` draws the three curves; ``<output>.json`` holds the numbers (``--from-json`` prints and draws
+them again without flying).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -42,7 +45,7 @@ from smrac_ros.campaign.spec import CampaignSpec  # noqa: E402
 from smrac_ros.scenario import Scenario  # noqa: E402
 
 LAWS = ("smrac", "indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi")
-SCALES = (0.5, 2 / 3, 1.0, 4 / 3, 2.0, 3.0, 4.0)
+SCALES = (0.5, 2 / 3, 1.0, 4 / 3, 5 / 3, 2.0, 7 / 3, 8 / 3, 3.0, 4.0)
 ACTIVITY, PEAK, FINAL, TURN = "surface_rate_rms_dps", "all.attitude.peak", "last_2s.attitude.peak", "turn.attitude.rms"
 CHUNK = 500                  # members in one batch
 
@@ -69,15 +72,40 @@ def point(scenarios, law: str, k: float) -> dict:
 
 
 def at_activity(curve, level: float, key: str):
-    """``key`` of a law's curve (points in order of bandwidth) read at median activity ``level``, linear between the
-    neighbouring bandwidths whose activities bracket it; None when none does (or a member departs there)."""
+    """``key`` of a law's curve (points in order of bandwidth) read at median activity ``level``: linear between
+    neighbouring bandwidths whose activities bracket it, the best of them where the curve passes the level more than
+    once (the law's front); None where it does not reach the level with every member in control."""
     pts = [p for p in curve if p["in_control"] == p["members"]]
+    found = []
     for lo, hi in zip(pts, pts[1:]):
         x0, x1 = lo["activity_p50"], hi["activity_p50"]
         if min(x0, x1) <= level <= max(x0, x1) and x0 != x1:
             w = (level - x0) / (x1 - x0)
-            return lo[key] + w * (hi[key] - lo[key])
-    return None
+            found.append(lo[key] + w * (hi[key] - lo[key]))
+    return min(found) if found else None
+
+
+def levels_of(curves: dict, step: float = 1.0) -> list:
+    """The activity levels the laws are read at: the whole multiples of ``step`` deg/s at which at least half of the
+    laws' curves can be read (:func:`at_activity`)."""
+    xs = [p["activity_p50"] for c in curves.values() for p in c if p["in_control"] == p["members"]]
+    grid = np.arange(math.ceil(min(xs) / step) * step, max(xs) + step / 2, step)
+    return [float(v) for v in grid
+            if 2 * sum(at_activity(c, v, "final_p50") is not None for c in curves.values()) >= len(curves)]
+
+
+def equal_activity_table(curves: dict) -> list:
+    """The laws at equal activity, as Markdown lines: at each level, each law's 99th-percentile peak, median final
+    error and median turn RMS [deg] ("-": its curve does not reach that activity)."""
+    levels = levels_of(curves)
+    lines = ["| law | " + " | ".join(f"{v:g} deg/s" for v in levels) + " |", "|---|" + "---:|" * len(levels)]
+    for law, c in curves.items():
+        cells = []
+        for v in levels:
+            got = [at_activity(c, v, key) for key in ("peak_p99", "final_p50", "turn_rms_p50")]
+            cells.append("-" if got[0] is None else f"{got[0]:.2f} / {got[1]:.3f} / {got[2]:.2f}")
+        lines.append(f"| {law} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def main(argv=None) -> int:
@@ -87,58 +115,44 @@ def main(argv=None) -> int:
     ap.add_argument("--laws", default=",".join(LAWS))
     ap.add_argument("--scales", default=",".join(f"{k:.6g}" for k in SCALES))
     ap.add_argument("--output", default=str(REPO / "doc" / "results" / "pareto"))
+    ap.add_argument("--from-json", default="", help="read the curves of an earlier run's <output>.json instead of flying")
     args = ap.parse_args(argv)
-    laws = [w for w in args.laws.split(",") if w]
-    scales = sorted(float(v) for v in args.scales.split(","))
-    spec = CampaignSpec.from_yaml(args.config, runs=args.runs)
-    scenarios = spec.member_scenarios(list(range(args.runs)))
-
+    out = Path(args.output)
     t0 = time.perf_counter()
-    curves = {}
-    sc0 = scenarios[0]
-    print(f"{args.runs} members of {Path(args.config).name}; A_m = k {sc0['controller.Am_diag']}, lam = k "
-          f"{sc0['controller.lam']:g}, k in {scales}\n")
+    if args.from_json:
+        stored = json.loads(Path(args.from_json).read_text())
+        curves, runs, config, scales = stored["curves"], stored["runs"], stored["config"], stored["scales"]
+        base = stored.get("base", {})
+    else:
+        laws = [w for w in args.laws.split(",") if w]
+        scales = sorted(float(v) for v in args.scales.split(","))
+        runs, config = args.runs, Path(args.config).name
+        spec = CampaignSpec.from_yaml(args.config, runs=runs)
+        scenarios = spec.member_scenarios(list(range(runs)))
+        base = {"Am_diag": scenarios[0]["controller.Am_diag"], "lam": scenarios[0]["controller.lam"]}
+        curves = {law: [point(scenarios, law, k) for k in scales] for law in laws}
+    print(f"{runs} members of {config}; A_m = k {base.get('Am_diag')}, lam = k {base.get('lam')}, "
+          f"k in {[round(k, 4) for k in scales]}\n")
     print("| law | a [rad/s] | in control | surface-rate RMS p50 [deg/s] | peak p50 / p99 [deg] | final p50 [deg] "
           "| turn RMS p50 [deg] |")
     print("|---|---:|---:|---:|---:|---:|---:|")
-    for law in laws:
-        curves[law] = []
-        for k in scales:
-            p = point(scenarios, law, k)
+    for law, c in curves.items():
+        for p in c:
             a = p["bandwidth_rad_s"]
-            curves[law].append(p)
             if p["in_control"]:
                 print(f"| {law} | {a:.3g} | {p['in_control']}/{p['members']} | {p['activity_p50']:.2f} | "
-                      f"{p['peak_p50']:.2f} / {p['peak_p99']:.2f} | {p['final_p50']:.3f} | {p['turn_rms_p50']:.2f} |", flush=True)
+                      f"{p['peak_p50']:.2f} / {p['peak_p99']:.2f} | {p['final_p50']:.3f} | {p['turn_rms_p50']:.2f} |")
             else:
-                print(f"| {law} | {a:.3g} | 0/{p['members']} | - | - | - | - |", flush=True)
-
-    # the levels every law's curve spans (members all in control), five evenly
-    spans = [(min(p["activity_p50"] for p in c if p["in_control"] == p["members"]),
-              max(p["activity_p50"] for p in c if p["in_control"] == p["members"]))
-             for c in curves.values() if any(p["in_control"] == p["members"] for p in c)]
-    lo, hi = max(s[0] for s in spans), min(s[1] for s in spans)
-    levels = list(np.linspace(lo, hi, 5)) if hi > lo else []
-    print(f"\nAt equal activity (median surface-rate RMS, the range every law spans: {lo:.2f} .. {hi:.2f} deg/s): "
-          "99th-percentile peak / median final [deg]\n")
-    if levels:
-        print("| law | " + " | ".join(f"{v:.2f} deg/s" for v in levels) + " |")
-        print("|---|" + "---:|" * len(levels))
-        for law, c in curves.items():
-            cells = []
-            for v in levels:
-                pk, fi = at_activity(c, v, "peak_p99"), at_activity(c, v, "final_p50")
-                cells.append("-" if pk is None else f"{pk:.2f} / {fi:.3f}")
-            print(f"| {law} | " + " | ".join(cells) + " |")
-    else:
-        print("(no level that every law's curve reaches)")
+                print(f"| {law} | {a:.3g} | 0/{p['members']} | - | - | - | - |")
+    print("\nAt equal activity (median surface-rate RMS; each law's curve with every member in control, read between "
+          "its bandwidths): 99th-percentile peak / median final / median turn RMS [deg]\n")
+    print("\n".join(equal_activity_table(curves)))
     print(f"\n{time.perf_counter() - t0:.0f} s")
 
-    out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps({"runs": args.runs, "config": Path(args.config).name,
-                                                    "scales": scales, "curves": curves,
-                                                    "levels_dps": levels}, indent=1))
+    if not args.from_json:
+        out.with_suffix(".json").write_text(json.dumps({"runs": runs, "config": config, "scales": scales, "base": base,
+                                                        "curves": curves}, indent=1))
     _figure(curves, out.with_suffix(".png"))
     print(f"{out.with_suffix('.png')}, {out.with_suffix('.json')}")
     return 0
@@ -148,18 +162,20 @@ def _figure(curves: dict, path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
     for law, c in curves.items():
         pts = [p for p in c if p["in_control"] == p["members"]]
         x = [p["activity_p50"] for p in pts]
-        for ax, key in zip(axes, ("peak_p99", "final_p50")):
+        for ax, key in zip(axes, ("peak_p99", "final_p50", "turn_rms_p50")):
             line, = ax.plot(x, [p[key] for p in pts], "o-", label=law, ms=4)
             for p in pts:
                 ax.annotate(f"{p['bandwidth_rad_s']:.3g}", (p["activity_p50"], p[key]), fontsize=6,
                             xytext=(2, 2), textcoords="offset points", color=line.get_color())
     axes[0].set_ylabel("peak attitude error, 99th percentile [deg]")
     axes[1].set_ylabel("final attitude error (last 2 s), median [deg]")
-    axes[1].set_yscale("log")
+    axes[2].set_ylabel("attitude RMS in the turn, median [deg]")
+    for ax in axes:
+        ax.set_yscale("log")
     for ax in axes:
         ax.set_xlabel("surface-rate RMS, median [deg/s]")
         ax.grid(True, alpha=0.3)

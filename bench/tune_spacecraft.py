@@ -1,7 +1,8 @@
-"""The written tuning procedure of the spacecraft's laws: SMRAC and Basilisk's own, for one bandwidth.
+"""The written tuning procedure of the spacecraft's laws: SMRAC, Basilisk's own and the class's, for one bandwidth.
 
     python bench/tune_spacecraft.py [--seeds 1000-1009] [--config spacecraft_disturbed.yaml] [--workers 2]
-                                    [--laws smrac,mrp_feedback,mrp_steering] [--output MD [--resume]]
+                                    [--laws smrac,mrp_feedback,mrp_steering,indi,l1,incremental_smrac,
+                                            adaptive_indi,rls_indi] [--output MD [--resume]]
 
 1. Case: ``config/spacecraft_disturbed.yaml`` (30 % inertia error with products of inertia, Basilisk's
    example torque 0.25 / -0.25 / 0.1 N m, 8.7 deg initial error, the slew and the rotating frame, the
@@ -28,6 +29,16 @@
      limit 1000 (Basilisk's 2 / Ki x 0.1 caps the integral torque at 0.2 N m, below the disturbance).
      With the wheels (``--config spacecraft_disturbed_wheels.yaml``; the laws wheel-aware) the pick sat
      on m = 16, and the grid goes on to m = 32 (``--resume`` flew only the new column).
+   - The class's laws fly SMRAC's outer loop (its A_m and lambda: the same bandwidth by construction) and
+     tune their inner law alone, as on the aircraft (``bench/tune_laws.py``), on grids scaled to the
+     10-Hz control period (the aircraft's values, made for 100 Hz, are past this one's Nyquist frequency):
+     INDI's synchronised filters' natural frequency {0.5, 1, 2, 4, 8, 16} rad/s (damping 0.7; 16 rad/s is
+     omega_n T = 1.6, the aircraft's pick); L1's predictor pole {0.03, 0.1, 0.3, 1} by its filter's
+     bandwidth {0.3, 1, 3, 10} rad/s; the three that learn B fly INDI's pick of the filters (``--indi-filter``,
+     else this run's INDI pick) and tune their estimator: the incremental SMRAC's fit filter
+     {0.1, 0.3, 1, 3} rad/s by its forgetting {0.99, 0.995, 0.998, 0.999}, the LMS step of
+     ``adaptive_indi`` {0.001, 0.003, 0.01, 0.03, 0.1}, the forgetting of ``rls_indi``
+     {0.999, 0.9995, 0.9999, 0.99995}. A pick on a grid's edge extends that axis once.
 5. Score: the median over the seeds of the RMS attitude error over the tracking phase, infinite if a seed
    loses control or ends above 0.05 deg (the last 10 s). The lowest score wins; within 1 % the smaller
    gains do (less adaptation, less integral action).
@@ -86,8 +97,14 @@ def _previous_rows(path) -> dict:
     return rows
 
 
-def grids(sc: Scenario) -> dict:
+CLASS_LAWS = ("indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi")
+INDI_FILTERS = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+
+
+def grids(sc: Scenario, indi_filter: float = 0.0) -> dict:
+    """Every law's settings (step 4); ``indi_filter``: INDI's pick, which the laws that learn B fly."""
     m = matched_gains(sc)
+    indi = {"controller.indi_filter_rad_s": indi_filter or sc["controller.indi_filter_rad_s"]}
     return {
         "smrac": [{"controller.Gamma1_diag": [g1] * 3, "controller.Gamma2_diag": [g2] * 3}
                   for g1 in (0.03, 0.1, 0.3, 1.0, 3.0) for g2 in (1e-4, 1e-3, 1e-2, 0.1, 0.3)],
@@ -96,6 +113,16 @@ def grids(sc: Scenario) -> dict:
         "mrp_steering": [dict(m["mrp_steering"], **{"controller.law": "mrp_steering", "controller.servo_Ki": ki,
                                                     "controller.servo_P": mult * m["mrp_steering"]["controller.servo_P"]})
                          for mult in _servo_multiples(sc) for ki in (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)],
+        "indi": [{"controller.law": "indi", "controller.indi_filter_rad_s": w} for w in INDI_FILTERS],
+        "l1": [{"controller.law": "l1", "controller.l1_predictor_pole_rad_s": a, "controller.l1_bandwidth_rad_s": wc}
+               for a in (0.003, 0.01, 0.03, 0.1, 0.3, 1.0) for wc in (0.3, 1.0, 3.0, 10.0)],
+        "incremental_smrac": [dict(indi, **{"controller.law": "incremental_smrac", "controller.rls_filter_rad_s": w,
+                                            "controller.rls_forgetting": f})
+                              for w in (0.1, 0.3, 1.0, 3.0) for f in (0.99, 0.995, 0.998, 0.999)],
+        "adaptive_indi": [dict(indi, **{"controller.law": "adaptive_indi", "controller.lms_gain": mu})
+                          for mu in (0.001, 0.003, 0.01, 0.03, 0.1)],
+        "rls_indi": [dict(indi, **{"controller.law": "rls_indi", "controller.rls_indi_forgetting": f})
+                     for f in (0.999, 0.9995, 0.9999, 0.99995)],
     }
 
 
@@ -119,7 +146,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1000-1009")
     ap.add_argument("--config", default="spacecraft_disturbed.yaml")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--laws", default="smrac,mrp_feedback,mrp_steering")
+    ap.add_argument("--laws", default="smrac,mrp_feedback,mrp_steering," + ",".join(CLASS_LAWS))
+    ap.add_argument("--indi-filter", type=float, default=0.0, help="INDI's pick [rad/s] for the laws that learn B "
+                    "(default: this run's INDI pick, else the config's)")
     ap.add_argument("--output", help="also write every setting's score and the picks here (Markdown)")
     ap.add_argument("--resume", action="store_true", help="with --output: fly only the settings it has no row "
                     "for (a grid extended at an edge), keep its rows for the others, pick over all")
@@ -133,8 +162,9 @@ def main(argv=None) -> int:
     md = [f"`python bench/tune_spacecraft.py` on {args.config}, seeds {args.seeds}: the median tracking RMS "
           f"[deg] of each setting (inf: a seed lost control or ended above {FINAL_MAX_DEG} deg), the pick in bold.", "",
           "| law | setting | median tracking RMS | worst | final, worst | peak torque [N m] |", "|---|---|---:|---:|---:|---:|"]
+    indi_filter = args.indi_filter
     for law in args.laws.split(","):
-        settings = grids(base)[law]
+        settings = grids(base, indi_filter)[law]
         todo = [s for s in settings if (law, _shown(s)) not in previous]
         jobs = [(config, dict(s, **{"perturbation.seed": seed, "plant.backend": "structured"}))
                 for s in todo for seed in seeds]
@@ -161,6 +191,8 @@ def main(argv=None) -> int:
         first = len(md) - len(settings)
         md[first + pick] = md[first + pick].replace(f"| {law} |", f"| **{law}** |", 1)
         print(f"PICK {law}: {settings[pick]}  score {scores[pick]:.5f} deg ({len(tied)} within {TIE:.0%})", flush=True)
+        if law == "indi" and not args.indi_filter:
+            indi_filter = settings[pick]["controller.indi_filter_rad_s"]
     print(f"wall {time.time() - t0:.0f} s")
     if args.output:
         out = Path(args.output)

@@ -112,14 +112,14 @@ SCHEMA: Tuple[Field, ...] = (
           "a system may add laws of its own (System.laws)"),
     Field("controller.indi_filter_rad_s", "float", 160.0, "INDI: natural frequency of the synchronised "
           "second-order filters on omega and the actuator positions (bench/tune_laws.py's pick) "
-          "[rad/s]", 1.0, 1e4),
+          "[rad/s]", 0.01, 1e4),
     Field("controller.indi_filter_damping", "float", 0.7, "INDI: damping ratio of those filters", 0.1, 2.0),
     Field("controller.indi_inputs", "str", "measured", "The laws on INDI's inner law: the actuator positions from "
           "the sensors (measured), or from the law's own copy of the scenario's actuators driven by its commands "
           "(model: a system without position sensors; a system may name it its own way)", choices=("measured", "model")),
     Field("controller.rls_filter_rad_s", "float", 10.0, "incremental_smrac: natural frequency of the "
           "second-order filter on every signal of the model fit (rates, g, H, inputs; bench/tune_laws.py's "
-          "pick) [rad/s]", 1.0, 1e4),
+          "pick) [rad/s]", 0.01, 1e4),
     Field("controller.rls_forgetting", "float", 0.999, "incremental_smrac: the fit's forgetting factor per "
           "control step (memory about dt / (1 - factor): 10 s at 100 Hz; bench/tune_laws.py's pick)", 0.5, 1.0),
     Field("controller.rls_prior_fraction", "float", 0.3, "incremental_smrac and rls_indi: the fit's prior, how far (a "
@@ -134,10 +134,10 @@ SCHEMA: Tuple[Field, ...] = (
     Field("controller.l1_bandwidth_rad_s", "float", 40.0, "L1: bandwidth w_c of the low-pass filter C(s) on the "
           "adaptive part; 40 is safe with any actuator; bench/tune_laws.py's pick, 160, "
           "loses control with an instantaneous actuator and the measured-input predictor [rad/s]",
-          0.1, 1e4),
+          0.01, 1e4),
     Field("controller.l1_predictor_pole_rad_s", "float", 3.0, "L1: pole a of the state predictor "
           "omega_hat' = -a (omega_hat - omega) + ...; with piecewise-constant adaptation sigma_hat settles at "
-          "e^(-a T) of a constant uncertainty, so a T << 1 (bench/tune_laws.py's pick) [rad/s]", 0.1, 1e5),
+          "e^(-a T) of a constant uncertainty, so a T << 1 (bench/tune_laws.py's pick) [rad/s]", 0.001, 1e5),
     Field("controller.l1_predictor_input", "str", "measured", "L1: what drives the predictor's B0 delta: the "
           "measured input positions, or the command (the classic form)", choices=("measured", "command")),
     Field("controller.Am_diag", "floats", [-6.0, -6.0, -6.0], "Diagonal of the Hurwitz A_m", -1e4, 0.0, None),

@@ -238,3 +238,25 @@ def test_compare_reports_each_laws_frozen_margins_with_the_requirement_and_the_t
         assert set(frozen["agreement"]) == inside
     assert all(pq.read_table(out / "indi" / "members.parquet").column("fm_frozen").to_pylist()[:2])   # INDI: linear range
     assert "Frozen loop at the actuators' input" in (out / "comparison.md").read_text()
+
+
+def test_the_realisations_noise_modes_outside_the_unit_circle_are_dropped_and_a_real_unstable_mode_kept():
+    """A stable loop (a real pole and a pair) with a pair outside the unit circle whose residue adds 1e-5 of the
+    response over the window: the pair is dropped, the rest is the stable loop's (the same frequency response);
+    with the pair's residue as large as the loop's own it is the loop's and stays."""
+    dt, steps = 0.01, 300
+    stable = control.ss(np.diag([0.99]), [[1.0]], [[0.5]], [[0.0]], dt) + \
+        control.ss([[0.95, -0.1], [0.1, 0.95]], [[1.0], [0.0]], [[0.3, 0.2]], [[0.0]], dt)
+    r, w = 1.001, 0.2
+    pair = [[r * math.cos(w), -r * math.sin(w)], [r * math.sin(w), r * math.cos(w)]]
+    peak = np.abs(frozen_loop._markov(stable, steps + 1)).max()
+    for size, kept in ((1e-5 * peak / r ** steps, False), (peak, True)):
+        noisy = stable + control.ss(pair, [[size], [0.0]], [[1.0, 0.0]], [[0.0]], dt)
+        got = frozen_loop._without_spurious_modes(noisy, steps, peak)
+        assert got.nstates == (5 if kept else 3)
+        rho = np.abs(np.linalg.eigvals(np.asarray(got.A))).max()
+        assert (rho > 1.0) == kept
+        if not kept:
+            omega = np.geomspace(0.1, 300.0, 50)
+            np.testing.assert_allclose(got.frequency_response(omega).fresp, stable.frequency_response(omega).fresp,
+                                       rtol=1e-3)

@@ -21,8 +21,9 @@ loop frozen at an instant. At an instant t* of a member's run:
    the loop broken at channel i with the others closed (MIL-F-9490D's loop at a time) is
    l_i = -G_ii / (1 + G_ii), and broken at every channel at once L = -G (I + G)^-1.
 4. **Margins by python-control** on a state-space realisation of G (``eigensys_realization``, the
-   eigensystem realization algorithm on the whole window, order from the Hankel singular values; it
-   carries a slow mode on past the window): ``stability_margins`` on l_i's frequency response gives the
+   eigensystem realization algorithm on the whole window, order from the Hankel singular values, less the
+   noise modes on or outside the unit circle that add next to nothing to the response; it carries a slow mode
+   on past the window): ``stability_margins`` on l_i's frequency response gives the
    classical gain margins up and down and the phase margin, ``disk_margins`` (balanced, skew 0) the disk
    margin of each l_i and of L, the multiloop one.
 
@@ -49,6 +50,9 @@ from smrac_ros.systems.loop import SampledLoop
 PULSE_FRACTION, PULSE_FLOOR = 1e-4, 1e-9
 WINDOW_S, WINDOW_MIN_STEPS = 3.0, 200        # the window: at least this long and this many control steps
 ERA_MAX_ORDER, ERA_TOLERANCE = 60, 1e-5      # the realisation: Hankel singular values down to this fraction
+# a mode on or outside the unit circle that adds less than this fraction of the response's peak over the window
+# is the realisation's, not the loop's (noise and the trajectory's drift fitted at a high order): dropped
+SPURIOUS_FRACTION = 1e-3
 FREQUENCIES = 400                            # log-spaced from 0.1 / window to the Nyquist frequency
 
 
@@ -80,7 +84,8 @@ class FrozenLoop:
         """(G as a discrete-time state-space model, its order, its largest error on the measured response over
         the response's largest entry): the eigensystem realization algorithm on a Hankel matrix of the whole
         window, of the order of the Hankel singular values above ``ERA_TOLERANCE`` of the first (at most
-        ``ERA_MAX_ORDER``). The model carries the slow modes on past the window."""
+        ``ERA_MAX_ORDER``), less its noise modes (:func:`_without_spurious_modes`). The model carries the slow
+        modes on past the window."""
         import control
         M = self.G.shape[2] - 1
         h = (M - 1) // 2                                          # the Hankel matrix's block rows and columns
@@ -88,8 +93,40 @@ class FrozenLoop:
         order = int(max(1, min(ERA_MAX_ORDER, np.sum(s > ERA_TOLERANCE * s[0]))))
         sys, _ = control.eigensys_realization(self.G, order, m=h, n=h)
         sys = control.ss(sys.A, sys.B, sys.C, sys.D, self.dt)      # the Markov parameters are per unit pulse
+        sys = _without_spurious_modes(sys, M, np.abs(self.G).max())
         fit = float(np.abs(_markov(sys, M + 1) - self.G).max() / max(np.abs(self.G).max(), 1e-300))
-        return sys, order, fit
+        return sys, int(sys.nstates), fit
+
+
+def _without_spurious_modes(sys, steps: int, peak: float):
+    """``sys`` without the modes on or outside the unit circle whose share of the response over ``steps`` (their
+    modal residue times |lambda|^steps) is below ``SPURIOUS_FRACTION`` of ``peak``: the eigensystem realization's
+    noise modes (Juang and Pappa, JGCD 8(5), 1985, tell true modes from noise ones by what they contribute). The
+    rest as a real modal realisation (a conjugate pair as its real 2 x 2 block)."""
+    import control
+    A, B, C, D = (np.asarray(v, dtype=float) for v in (sys.A, sys.B, sys.C, sys.D))
+    lam, V = np.linalg.eig(A)
+    Bm, Cm = np.linalg.solve(V, B), C @ V
+    share = np.array([np.abs(np.outer(Cm[:, j], Bm[j, :])).max() * max(1.0, abs(lam[j])) ** steps
+                      for j in range(len(lam))])
+    drop = (np.abs(lam) >= 1.0) & (share < SPURIOUS_FRACTION * peak)
+    if not drop.any():
+        return sys
+    blocks_A, blocks_B, blocks_C = [], [], []
+    for j in np.flatnonzero(~drop):
+        l, b, c = lam[j], Bm[j], Cm[:, j]
+        if abs(l.imag) < 1e-12 * max(1.0, abs(l)):                # a real mode
+            blocks_A.append(np.array([[l.real]]))
+            blocks_B.append(b.real[None, :])
+            blocks_C.append(c.real[:, None])
+        elif l.imag > 0:                                           # a pair, once: x = (Re xi, Im xi)
+            blocks_A.append(np.array([[l.real, -l.imag], [l.imag, l.real]]))
+            blocks_B.append(np.vstack([b.real, b.imag]))
+            blocks_C.append(np.hstack([2 * c.real[:, None], -2 * c.imag[:, None]]))
+    if not blocks_A:
+        return control.ss(np.zeros((0, 0)), np.zeros((0, B.shape[1])), np.zeros((C.shape[0], 0)), D, sys.dt)
+    import scipy.linalg
+    return control.ss(scipy.linalg.block_diag(*blocks_A), np.vstack(blocks_B), np.hstack(blocks_C), D, sys.dt)
 
 
 def _markov(sys, n: int) -> np.ndarray:
