@@ -38,7 +38,9 @@
      else this run's INDI pick) and tune their estimator: the incremental SMRAC's fit filter
      {0.1, 0.3, 1, 3} rad/s by its forgetting {0.99, 0.995, 0.998, 0.999}, the LMS step of
      ``adaptive_indi`` {0.001, 0.003, 0.01, 0.03, 0.1}, the forgetting of ``rls_indi``
-     {0.999, 0.9995, 0.9999, 0.99995}. A pick on a grid's edge extends that axis once.
+     {0.999, 0.9995, 0.9999, 0.99995}. A pick on a grid's edge extends that axis once (``--resume`` flies only
+     the new settings): L1's pole to 0.003 and 0.01, the incremental SMRAC's filter to 10 rad/s and its
+     forgetting to 0.98, the LMS step to 0.3 and 1.
 5. Score: the median over the seeds of the RMS attitude error over the tracking phase, infinite if a seed
    loses control or ends above 0.05 deg (the last 10 s). The lowest score wins; within 1 % the smaller
    gains do (less adaptation, less integral action).
@@ -118,9 +120,9 @@ def grids(sc: Scenario, indi_filter: float = 0.0) -> dict:
                for a in (0.003, 0.01, 0.03, 0.1, 0.3, 1.0) for wc in (0.3, 1.0, 3.0, 10.0)],
         "incremental_smrac": [dict(indi, **{"controller.law": "incremental_smrac", "controller.rls_filter_rad_s": w,
                                             "controller.rls_forgetting": f})
-                              for w in (0.1, 0.3, 1.0, 3.0) for f in (0.99, 0.995, 0.998, 0.999)],
+                              for w in (0.1, 0.3, 1.0, 3.0, 10.0) for f in (0.98, 0.99, 0.995, 0.998, 0.999)],
         "adaptive_indi": [dict(indi, **{"controller.law": "adaptive_indi", "controller.lms_gain": mu})
-                          for mu in (0.001, 0.003, 0.01, 0.03, 0.1)],
+                          for mu in (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)],
         "rls_indi": [dict(indi, **{"controller.law": "rls_indi", "controller.rls_indi_forgetting": f})
                      for f in (0.999, 0.9995, 0.9999, 0.99995)],
     }
