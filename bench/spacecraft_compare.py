@@ -13,6 +13,9 @@ wheels for the ``_wheels`` configs), with the same reference, torque limit and d
   SMRAC's bandwidth, Ki tuned on seeds 1000-1009);
 - mrpSteering + rateServoFullNonlinear, the example's gains and as ``spacecraft_mrp_steering.yaml``
   ships it.
+- the class's laws on SMRAC's outer loop (INDI, L1, the incremental SMRAC and both adaptive INDIs), as
+  ``spacecraft_disturbed.yaml`` ships their gains (``bench/tune_spacecraft.py``'s picks; without wheels only:
+  they are not tuned for the wheels).
 
 The baselines' ``controller.*`` keys are taken from their configs and laid over ``--config``: for the
 ``_wheels`` cases from ``spacecraft_mrp_feedback_wheels.yaml`` and ``spacecraft_mrp_steering_wheels.yaml``
@@ -59,7 +62,13 @@ def laws(wheels: bool = False) -> dict:
         "mrpFeedback + integral, tuned": _controller_keys(f"spacecraft_mrp_feedback{tail}.yaml"),
         "mrpSteering + servo, example gains": {"controller.law": "mrp_steering"},
         "mrpSteering + servo, tuned": _controller_keys(f"spacecraft_mrp_steering{tail}.yaml"),
+        # the class's laws, tuned for the case without wheels (their picks are spacecraft_disturbed.yaml's)
+        **({} if wheels else {name: {"controller.law": law} for name, law in CLASS_LAWS.items()}),
     }
+
+
+CLASS_LAWS = {"INDI, tuned": "indi", "L1, tuned": "l1", "incremental SMRAC, tuned": "incremental_smrac",
+              "adaptive INDI (LMS), tuned": "adaptive_indi", "adaptive INDI (least squares), tuned": "rls_indi"}
 
 
 def _one(job):
