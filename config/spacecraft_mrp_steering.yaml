@@ -41,3 +41,12 @@
       dead_zone: [0.0, 0.0, 0.0]
       saturation_freeze: true
       box_fraction: 0.5         # B_hat within B_0 +- 50 % of the inverse inertia (the spacecraft boxes B only)
+      # the class's laws on this outer loop (controller.law: indi, l1, incremental_smrac, adaptive_indi,
+      # rls_indi), as bench/tune_spacecraft.py picked them on seeds 1000-1009 for this 10-Hz loop
+      indi_filter_rad_s: 2.0
+      l1_predictor_pole_rad_s: 0.003
+      l1_bandwidth_rad_s: 3.0
+      rls_filter_rad_s: 10.0
+      rls_forgetting: 0.98
+      lms_gain: 1.0
+      rls_indi_forgetting: 0.999
