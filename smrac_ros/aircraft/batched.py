@@ -30,7 +30,7 @@ from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.report import PHASES
 from smrac_ros.aircraft.build import AircraftObjects, build, reference_key
 from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces
-from smrac_ros.systems.actuator_kernel import actuator_stages
+from smrac_ros.systems.actuator_kernel import actuator_stages, push_delay_line
 from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period
 from smrac_ros.aircraft import adapters as airframe
 from smrac_ros.core.law import SmracLaw, sigma_min_rows
@@ -480,16 +480,7 @@ class _Batch:
         the delay line, updated in place."""
         dt = self.dt
         # delay line: the command that acts now is the one of step k - D (the first one before that)
-        if k == 0:
-            line[:] = u[:, None, :]
-        slot = k % line.shape[1]
-        line[:, slot] = u
-        back = np.maximum(k - self.delay, 0) % line.shape[1]
-        cmd = line[np.arange(self.n), back]
-        if self.fractional:         # ActuatorModel.delayed: (1 - f) u_{k-D} + f u_{k-D-1}
-            older = line[np.arange(self.n), np.maximum(k - self.delay - 1, 0) % line.shape[1]]
-            f = self.fraction[:, None]
-            cmd = np.where(f > 0, (1.0 - f) * cmd + f * older, cmd)
+        cmd = push_delay_line(line, u, k, self.delay, self.fraction if self.fractional else None)
         first = k == 0
         # instantaneous actuators: per-step rate limit, then position limits
         if first:

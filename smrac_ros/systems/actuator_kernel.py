@@ -49,3 +49,20 @@ def actuator_stages(start, target, held, bandwidth, rate, tau):
                 out[s, m, j] = (_lag_position(start[m, j], target[m, j], w, rate[m, j], tau[s], decay[s]) if w > 0
                                 else held[m, j])
     return out
+
+
+def push_delay_line(line, u, k: int, delay, fraction=None):
+    """``ActuatorModel.delayed`` of N members over the ring buffer ``line`` (N, L, n), updated in place: the
+    command u (N, n) of period k goes in (the first fills the line: a trimmed start) and the command that acts
+    now comes out, u_{k-D} of each member's D = ``delay``, or with ``fraction`` f (None: none has one)
+    (1 - f) u_{k-D} + f u_{k-D-1}. L must exceed the longest delay (by two with a fraction)."""
+    if k == 0:
+        line[:] = u[:, None, :]
+    members, L = np.arange(line.shape[0]), line.shape[1]
+    line[:, k % L] = u
+    cmd = line[members, np.maximum(k - delay, 0) % L]
+    if fraction is not None:
+        older = line[members, np.maximum(k - delay - 1, 0) % L]
+        f = fraction[:, None]
+        cmd = np.where(f > 0, (1.0 - f) * cmd + f * older, cmd)
+    return cmd

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smrac_ros.systems.actuator_kernel import actuator_stages
+from smrac_ros.systems.actuator_kernel import actuator_stages, push_delay_line
 from smrac_ros.systems.actuators import ActuatedSystemPlant
 from smrac_ros.systems.sensors import NOISE_BLOCK
 
@@ -89,16 +89,7 @@ class ActuatedPlants:
         active = k >= self.fault_step
         starting = np.flatnonzero(active & (self.stuck >= 0) & np.isnan(self.stuck_at))
         self.stuck_at[starting] = self.positions[starting, self.stuck[starting]]     # where it was when the fault came
-        if k == 0:
-            self.line[:] = u[:, None, :]
-        L = self.line.shape[1]
-        self.line[:, k % L] = u
-        members = np.arange(len(u))
-        cmd = self.line[members, np.maximum(k - self.delay, 0) % L]
-        if self.fractional:         # ActuatorModel.delayed: (1 - f) u_{k-D} + f u_{k-D-1}
-            older = self.line[members, np.maximum(k - self.delay - 1, 0) % L]
-            f = self.fraction[:, None]
-            cmd = np.where(f > 0, (1.0 - f) * cmd + f * older, cmd)
+        cmd = push_delay_line(self.line, u, k, self.delay, self.fraction if self.fractional else None)
         stages = None
         if self.lagged:
             target = np.minimum(np.maximum(cmd, self.lo), self.hi)
