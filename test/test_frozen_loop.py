@@ -17,19 +17,11 @@ from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
 from smrac_ros.systems import RunObjects, run_system, system_of
 from smrac_ros.systems.loop import SampledLoop
+from support.pointmass_system import write_base
 
 
 def _pointmass(tmp_path) -> Scenario:
-    path = tmp_path / "pointmass.yaml"
-    path.write_text(textwrap.dedent("""\
-        /**:
-          ros__parameters:
-            system: {name: pointmass, module: "support.pointmass_system:pointmass"}
-            scenario: {name: pointmass, duration: 12.0, control_rate_hz: 50.0, plant_substeps: 2}
-            controller: {Am_diag: [-1.0, -1.0, -1.0], lam: 1.0, Gamma1_diag: [1.0, 1.0, 1.0],
-                         Gamma2_diag: [0.01, 0.01, 0.01]}
-        """))
-    return Scenario.from_yaml(path)
+    return Scenario.from_yaml(write_base(tmp_path))
 
 
 def test_a_loop_copied_mid_run_flies_on_as_the_run_bit_for_bit(tmp_path):

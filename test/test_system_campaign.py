@@ -14,18 +14,11 @@ from smrac_ros.campaign.summary import clopper_pearson
 from smrac_ros.scenario import Scenario
 from smrac_ros.systems import metrics, run_system, system_of
 from smrac_ros.tools import campaign
+from support.pointmass_system import write_base
 
 
 def _campaign(tmp_path, runs=6):
-    base = tmp_path / "pointmass.yaml"
-    base.write_text(textwrap.dedent("""\
-        /**:
-          ros__parameters:
-            system: {name: pointmass, module: "support.pointmass_system:pointmass"}
-            scenario: {name: pointmass, duration: 12.0, control_rate_hz: 50.0, plant_substeps: 2}
-            controller: {Am_diag: [-1.0, -1.0, -1.0], lam: 1.0, Gamma1_diag: [1.0, 1.0, 1.0],
-                         Gamma2_diag: [0.01, 0.01, 0.01]}
-        """))
+    base = write_base(tmp_path)
     path = tmp_path / "campaign.yaml"
     path.write_text(textwrap.dedent(f"""\
         campaign: {{name: pm, base: {base}, runs: {runs}, master_seed: 7, worst_k: 1}}

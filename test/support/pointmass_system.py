@@ -141,3 +141,21 @@ def takes_a_class_key() -> System:
     from dataclasses import replace
     return replace(pointmass(), name="controller",
                    fields=(Field("controller.nu", "float", 0.0, "a second meaning of the class's key"),))
+
+
+# the point mass's base scenario as the campaign and frozen-loop tests fly it (12 s at 50 Hz, gains of its own)
+BASE_YAML = """\
+/**:
+  ros__parameters:
+    system: {name: pointmass, module: "support.pointmass_system:pointmass"}
+    scenario: {name: pointmass, duration: 12.0, control_rate_hz: 50.0, plant_substeps: 2}
+    controller: {Am_diag: [-1.0, -1.0, -1.0], lam: 1.0, Gamma1_diag: [1.0, 1.0, 1.0],
+                 Gamma2_diag: [0.01, 0.01, 0.01]}
+"""
+
+
+def write_base(folder):
+    """``folder``/pointmass.yaml holding ``BASE_YAML``; returns its path."""
+    path = folder / "pointmass.yaml"
+    path.write_text(BASE_YAML)
+    return path
