@@ -25,7 +25,7 @@ def exits_on_setup_error(prog: str):
     Parameters
     ----------
     prog : str
-        The tool's name, which starts the line (``run_all: plant.backend jsbsim: ...``).
+        The tool's name, which starts the line (``run_all: <field> <value>: ...``).
     """
     def wrap(main):
         @functools.wraps(main)

@@ -40,11 +40,10 @@ class Field:
 
 # The class's keys, every system's: the stack's own (STACK_KEYS), the gains of SMRAC, the class's
 # actuators, sensors, faults and laws. A system's own keys are its ``System.fields``: they exist only where
-# it flies (the shipped systems' in ``smrac_ros.aircraft.keys`` and ``smrac_ros.spacecraft.keys``).
+# it flies (a shipped system's in its own package).
 SCHEMA: Tuple[Field, ...] = (
     Field("system.name", "str", "aircraft", "The member of the class flown: a shipped system "
-          "(smrac_ros.systems.SHIPPED; the default is the paper's airplane) or the name of the plug-in "
-          "system.module loads"),
+          "(smrac_ros.systems.registry.SHIPPED) or the name of the plug-in system.module loads"),
     Field("system.module", "str", "", "A user's own system: package.module:factory, a callable returning a "
           "smrac_ros.systems.System (its own keys under <name>.); empty: the shipped system.name"),
     Field("scenario.name", "str", "custom", "Label carried into recordings and reports"),

@@ -1,7 +1,7 @@
 """The comparison of laws on one campaign (``campaign --compare``): its cases, its table, its figures.
 
 Every law flies the same members: the same draws (the member's scenario depends on the master
-seed and its index alone, never on ``controller.law``), so the same airplanes, initial errors,
+seed and its index alone, never on ``controller.law``), so the same plants, initial errors,
 disturbances and, with ``sensors.seed`` dispersed, the same noise (common random numbers). The
 driver (``smrac_ros.tools.campaign``) runs one sub-campaign per law and case into ``DIR/<law>/``;
 this module turns their tables into ``comparison.json``, ``comparison.md`` and ``plots/``. No Dask.

@@ -254,7 +254,7 @@ def frozen_margins(system, sc, at_s: Sequence[float], objects=None) -> List[Opti
     branch leaves control, or where the loop is open (no command answers a pulse: saturated actuators).
 
     The run is flown once, adapting as it does; at each instant its loop is copied, frozen and
-    linearised (:func:`linearise`). A plant that cannot be copied (JSBSim's, Basilisk's) is flown again
+    linearised (:func:`linearise`). A plant that cannot be copied (an external simulator's instance) is flown again
     from the start for each branch instead. The pulse on input j is ``PULSE_FRACTION`` of the largest
     |u_j| so far.
     """

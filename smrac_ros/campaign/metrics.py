@@ -1,9 +1,9 @@
 """A member's metrics as one flat row: the columns of a campaign's Parquet file and its criteria.
 
 The columns are its system's (``System.metric_names``): ``departed`` (0/1), ``departure_time_s``
-(NaN when in control) and the system's ``metric_keys`` (the aircraft's per maneuver phase,
-``smrac_ros.aircraft.campaign``; the spacecraft's on its tracking phase; a plug-in's from its
-``System.metrics``). A metric a departed member never reached is NaN (a criterion on NaN fails).
+(NaN when in control) and the system's ``metric_keys`` (its own, e.g. per phase of its reference:
+a shipped system's from its package, a plug-in's from its ``System.metrics``). A metric a departed
+member never reached is NaN (a criterion on NaN fails).
 """
 
 from __future__ import annotations

@@ -76,7 +76,7 @@ def how_members_run(scenario: Scenario, engine: str = "batched") -> str:
         return "one member at a time (--engine sampled)"
     system = system_of(scenario)
     if system.run_members is not None and system.batches is not None and system.batches(scenario):
-        return "batched"                        # the system's own engine (the aircraft's on its structured plant)
+        return "batched"                        # the system's own batch engine (System.run_members)
     objects = [system.build(scenario)]
     why = batch.batchable(system, objects)
     if why is not None:
@@ -89,7 +89,8 @@ def how_members_run(scenario: Scenario, engine: str = "batched") -> str:
 
 def envelope_counts(traces: np.ndarray) -> np.ndarray:
     """(T, axes, bins) counts of the traces (members, T, axes); NaN samples (after a departure) are not
-    counted. The aircraft's axes are phi, theta, psi; another system's trace is its one error."""
+    counted. A system's own engine (``System.run_members``) may trace several axes (e.g. one per attitude
+    angle); else the trace is its one error."""
     n_bins = len(ENVELOPE_EDGES) - 1
     m, T, axes = traces.shape
     idx = np.clip(np.searchsorted(ENVELOPE_EDGES, traces, side="right") - 1, 0, n_bins - 1)

@@ -218,7 +218,7 @@ class CampaignSpec:
                 elif d.index is not None:
                     cols.setdefault(d.name, []).append(float(value[d.index]))
                 else:
-                    # numbers stay numbers (int or float), a choice of strings stays strings (e.g. controller.pitch_terms)
+                    # numbers stay numbers (int or float), a choice of strings stays strings (a system's choice of options)
                     cols.setdefault(d.name, []).append(value if isinstance(value, (int, float, str)) else float(value))
         return cols
 

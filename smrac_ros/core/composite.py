@@ -133,7 +133,7 @@ class FilteredRls:
     Each row's covariance is held to at most ``covariance_cap`` times its initial trace, so that
     forgetting on signals that excite nothing (a steady turn) cannot wind it up; and no update is
     made over the filter's start-up transient (the filters start at rest on the first sample, so
-    omega_dot_f is 0 there while the airplane's is not). The arithmetic is the compiled
+    omega_dot_f is 0 there while the plant's is not). The arithmetic is the compiled
     ``law_kernels.rls_rows_step``.
     """
 

@@ -644,7 +644,7 @@ class SmracLaw:
 
     def step_estimates(self, dt: float, u, applied=None, hold=None) -> None:
         """One forward-Euler step of every member's estimates, hedge and filter states (``SmracController``);
-        the members in ``hold`` (N bools) keep every one of them as it is (the spacecraft's saturation freeze)."""
+        the members in ``hold`` (N bools) keep every one of them as it is (a saturation freeze)."""
         if hold is not None and hold.any():
             kept = {k: getattr(self, k)[hold].copy() for k in self.HELD}
             self.step_estimates(dt, u, applied)

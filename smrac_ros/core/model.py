@@ -3,8 +3,8 @@
     sigma_dot = J(sigma) omega                                   (1)
     omega_dot = A g(sigma, omega, eta) + B u + H(sigma, omega, eta) + d   (2)
 
-``eta`` carries measured states that are neither sigma nor omega (alpha and beta for the
-aircraft). The paper writes g(sigma, omega) and H(sigma, omega); we pass eta explicitly
+``eta`` carries measured states that are neither sigma nor omega (a system's own, such as
+air-data angles). The paper writes g(sigma, omega) and H(sigma, omega); we pass eta explicitly
 so that the functions stay pure.
 """
 

@@ -1,7 +1,7 @@
 """controller_node: the scenario's law on its system's state (/<system>/state) and /reference/state.
 
 The law is the system's (``System.build``: SMRAC on the class, the class's INDI, L1 and
-incremental SMRAC built on it, or a law of the system's own such as Basilisk's); its topics are the system's
+incremental SMRAC built on it, or a law of the system's own, e.g. its simulator's); its topics are the system's
 (``smrac_ros.ros.system_topics``). The command goes out on /controller/<input>, with the estimates
 it was computed with and, after they step, the law's own diagnostics.
 
@@ -87,7 +87,7 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
             self.get_logger().error(f"configure: invalid parameter: {exc}")
             return TransitionCallbackReturn.FAILURE
         self.controller = objects.controller
-        # the estimates' layout follows the regressor (the aircraft's extra pitch terms add columns to A_hat), the
+        # the estimates' layout follows the regressor (a system's own extra terms add columns to A_hat), the
         # diagnostics' the law (INDI and L1 report their own signals after the common ones)
         self.topics = t = SystemTopics.of_run(system, objects)
         self.single_publisher_topics = t.single_publisher_topics()

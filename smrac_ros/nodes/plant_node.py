@@ -1,11 +1,11 @@
 """plant_node: the simulated plant of the scenario's system and the only clock master.
 
-For a system named N (``smrac_ros.systems``: the aircraft, the spacecraft, a plug-in), with the
+For a system named N (``smrac_ros.systems``: a shipped system or a plug-in), with the
 topics of ``smrac_ros.ros.system_topics``: publishes /clock and /N/{state, truth, attitude,
 body_rates, ...} for step k, then waits for the command (/controller/<input>) stamped t_k; on it,
 publishes /clock(t_k+1), integrates to t_k+1 and publishes the plant's topics of step k+1. /N/state
-and the Vector3Stamped topics carry what the system's sensors measure (the aircraft's
-``sensors.*``: noise, bias, latency; the truth itself without), /N/truth the true state, which
+and the Vector3Stamped topics carry what the system's sensors measure (the ``sensors.*`` keys:
+noise, bias, latency; the truth itself without), /N/truth the true state, which
 records and metrics are taken on.
 
 With ``plant.real_time_factor`` > 0 (``run_all --real-time``) it runs free instead: a wall-clock

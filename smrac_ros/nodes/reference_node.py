@@ -37,7 +37,7 @@ class ReferenceNode(LockstepNode):
         self._setup_system()
         if self.timer_mode:
             self._sim_time = self.get_parameter("use_sim_time").value
-            self._t0_ns = None               # wall time: the maneuver starts at the first tick
+            self._t0_ns = None               # wall time: the reference starts at the first tick
             self.create_timer(self.dt_ns * 1e-9, self._tick)              # the node's ROS clock
             return
         # serialized bytes both ways (smrac_ros.ros.cdr): the message objects cost more than DDS
@@ -46,15 +46,15 @@ class ReferenceNode(LockstepNode):
         # Plan the first PLAN_STEPS samples now (during discovery), stream the rest: the same
         # sequential generator either way, so the values are identical and memory stays bounded.
         n_plan = min(self.steps, PLAN_STEPS) + 1
-        self._plan = np.array([self.maneuver.sample(k * self.dt_ns * 1e-9).as_vector() for k in range(n_plan)])
+        self._plan = np.array([self.generator.sample(k * self.dt_ns * 1e-9).as_vector() for k in range(n_plan)])
         self._next = None
         self.progress("plant_node on /clock", startup=True)
 
     def _setup_system(self) -> None:
-        """The system's reference (``self.maneuver``: ``sample(t).as_vector()``) and its topics."""
+        """The system's reference (``self.generator``: ``sample(t).as_vector()``) and its topics."""
         system = system_of(self.scenario)
         objects = system.build(self.scenario)
-        self.maneuver = objects.reference
+        self.generator = objects.reference
         t = SystemTopics.of_run(system, objects)
         self.single_publisher_topics = t.single_publisher_topics()
         codecs = t.codecs()
@@ -80,7 +80,7 @@ class ReferenceNode(LockstepNode):
         elif self._next is not None and self._next[0] == k:
             v = self._next[1]
         else:
-            v = self.maneuver.sample(t_ns * 1e-9).as_vector()
+            v = self.generator.sample(t_ns * 1e-9).as_vector()
         self._publish(t_ns, v.tolist())
         self.next_k += 1
         self.steps_done = self.next_k
@@ -88,7 +88,7 @@ class ReferenceNode(LockstepNode):
             self.finished = True
         elif self.next_k >= len(self._plan):
             # past the plan: sample the next step now, while the controller and the plant work
-            self._next = (self.next_k, self.maneuver.sample(self.next_k * self.dt_ns * 1e-9).as_vector())
+            self._next = (self.next_k, self.generator.sample(self.next_k * self.dt_ns * 1e-9).as_vector())
         self.progress("plant_node on /clock")
 
     def _tick(self) -> None:
@@ -100,7 +100,7 @@ class ReferenceNode(LockstepNode):
         if self._t0_ns is None:
             self._t0_ns = 0 if self._sim_time else t_ns
         t_run = t_ns - self._t0_ns
-        self._publish(t_ns, self.maneuver.sample(t_run * 1e-9).as_vector().tolist())
+        self._publish(t_ns, self.generator.sample(t_run * 1e-9).as_vector().tolist())
         self.steps_done += 1
         self.progress("the clock")
         if self._sim_time and t_run >= self.steps * self.dt_ns:

@@ -1,7 +1,7 @@
 """Shared machinery of the three nodes: QoS, parameters, wall-clock watchdog, the Jazzy main idiom.
 
-Lockstep protocol (one step k, sim time t_k = k * dt_ns; a system named N with input I, the aircraft's
-/aircraft/* and /controller/surfaces, ``smrac_ros.ros.system_topics``)::
+Lockstep protocol (one step k, sim time t_k = k * dt_ns; a system named N whose input is I, the system's
+input name ``System.input_name``: /N/* and /controller/I, ``smrac_ros.ros.system_topics``)::
 
   plant      publishes /clock(t_k) and /N/* stamped t_k
   reference  on /clock(t_k): publishes /reference/* stamped t_k
@@ -334,7 +334,7 @@ def spin_until_finished(executor, nodes, flush_s: float = 0.3, stop: Optional["S
 class StopSignals:
     """SIGINT/SIGTERM as a flag checked between spins, never an exception inside a C++ callback.
 
-    rclpy's own handler turns Ctrl-C into a KeyboardInterrupt that can surface inside the
+    rclpy's own handler turns Ctrl-C into a KeyboardInterrupt that can be raised inside the
     executor's C++ code and abort the process; here the signal only sets ``received`` and the
     spin loop ends at its next check (within ``spin_until``'s period).
     """
@@ -398,7 +398,7 @@ def run_node(factory: Callable[[], LockstepNode], name: str, args=None) -> int:
     try:
         try:
             node = factory()
-        except SetupError as exc:  # the machine's (JSBSim missing, its cache unwritable), not a parameter's
+        except SetupError as exc:  # the machine's (a simulator missing, its cache unwritable), not a parameter's
             print(f"{name}: {exc}", file=sys.stderr)
             return 3
         except Exception as exc:  # ScenarioError, rclpy parameter type/range errors: all named

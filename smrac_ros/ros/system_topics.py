@@ -8,7 +8,7 @@ For a system named N whose input is called I (``System.input_name``)::
   /N/truth                 Float64MultiArray  the same layout: the true state, for records and metrics
   /N/attitude              Vector3Stamped     sigma, as measured  (frame_id System.frame("sigma"))
   /N/body_rates            Vector3Stamped     omega, as measured  (frame_id System.frame("omega"))
-  /N/<topic>               Vector3Stamped     the system's own (System.state_vectors: the aircraft's air_data)
+  /N/<topic>               Vector3Stamped     the system's own (System.state_vectors)
   /reference/state         Float64MultiArray  t_ns, <sigma>_r, <omega>_r, <omega>_r_dot (and the system's
                                               ``reference_extra``)
   /reference/attitude, /reference/body_rates, /reference/body_accel   Vector3Stamped
@@ -16,7 +16,7 @@ For a system named N whose input is called I (``System.input_name``)::
   /controller/estimates    Float64MultiArray  t_ns, A_hat row by row, B_hat row by row
   /controller/diagnostics  Float64MultiArray  t_ns, the law's own signals (its ``diagnostic_labels``)
 
-``<prefix><input>`` (``System.applied_prefix``: ``applied_``, the aircraft's ``surface_``) in the state
+``<prefix><input>`` (``System.applied_prefix``: ``applied_`` unless the system names its own) in the state
 stamped t_k is where the actuators are at t_k: what they gave over [t_k-1, t_k) (zeros at t_0). The
 law's estimates step with it and u_k, as in the in-process loop. The ``Vector3Stamped`` topics of
 sigma, omega and the input exist when they have three elements (the Float64MultiArray topics always

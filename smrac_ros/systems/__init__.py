@@ -7,11 +7,10 @@ the law, with the sensors the law sees the plant through. :func:`run_system` fli
 one sampled-data loop (:func:`run_sampled`: a scenario's own system), giving one
 :class:`RunRecord`; ``metrics`` are the system's error definitions.
 
-``system.name`` chooses a shipped system, ``aircraft`` (:mod:`smrac_ros.aircraft.system`) or
-``spacecraft`` (:mod:`smrac_ros.spacecraft.simulate`); a user's own system is a Python entry point
-named in the scenario, ``system.module: package.module:factory``, whose factory returns a
-``System``. Both are loaded the same way (:mod:`smrac_ros.systems.registry`), and nothing here
-imports a system.
+``system.name`` chooses a shipped system (``smrac_ros.systems.registry.SHIPPED``); a user's own
+system is a Python entry point named in the scenario, ``system.module: package.module:factory``, whose
+factory returns a ``System``. Both are loaded the same way (:mod:`smrac_ros.systems.registry`), and
+nothing here imports a system.
 """
 
 from smrac_ros.systems.class_parts import ClassController, ClassPlant

@@ -1,7 +1,7 @@
 """The class's actuators over a leading member axis, compiled: the positions of N members' channels at the
 RK4 stage times of a period (``actuators.lag_position``, operation for operation), what a batch of members
-(the aircraft's, ``smrac_ros.aircraft.batched``, and the class's, ``smrac_ros.systems.batch_hardware``)
-moves its actuators with.
+(a system's own batched engine, and the class's, ``smrac_ros.systems.batch_hardware``) moves its
+actuators with.
 """
 
 from __future__ import annotations

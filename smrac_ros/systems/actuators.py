@@ -19,8 +19,8 @@ control period::
 Clamping the lag's input to the position limits keeps delta inside them (a first-order lag never
 leaves the hull of its initial value and its input), which is the same as a hard stop at the
 output. The plant never acts back on the actuator (no hinge moments), so delta(t) is known in
-closed form: a plant that integrates inside the period evaluates it at its RK4 stage times (the
-aircraft's), and a plant that takes a held input (:class:`ActuatedSystemPlant`) gets it piece by
+closed form: a plant that integrates inside the period evaluates it at its RK4 stage times (a
+system's own), and a plant that takes a held input (:class:`ActuatedSystemPlant`) gets it piece by
 piece.
 
 With ``w = 0`` (an instantaneous actuator, the default) the positions are held over the period

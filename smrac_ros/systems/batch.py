@@ -27,7 +27,7 @@ from smrac_ros.systems.sensors import ClassSensors
 from smrac_ros.systems.system import PlantFailure, RunRecord, System
 
 _REFERENCES: Dict[tuple, np.ndarray] = {}     # a process's reference samples by (system, key, dt_ns, steps), oldest first
-# at most this much of them, the oldest dropped first: a comparison of JSBSim members (each its own reference)
+# at most this much of them, the oldest dropped first: a comparison of members that each design their own reference
 # flies each member's about 40 times per law, and every law's on the same members
 _REFERENCES_BYTES = 512 * 2 ** 20
 
@@ -64,7 +64,7 @@ def stack_plants(system: System, plants):
 
 
 class OneByOne:
-    """Plants that cannot be stacked (Basilisk's, a plug-in's own) as one: each steps on its own, while the
+    """Plants that cannot be stacked (an external simulator's instances, a plug-in's own) as one: each steps on its own, while the
     law steps once for all of them. A plant that cannot go on (``PlantFailure``) ends its member there
     (``failures``), as in the loop."""
 

@@ -19,11 +19,11 @@ Each law is written once, over a leading member axis (its ``*_rows`` methods, ar
 campaign's batch steps N members through them at once (:func:`stack`), and one member, as the loop and
 the nodes fly it (``command``, ``step_estimates``), is the batch of one.
 
-A system's own needs come in through hooks, not through laws of its own: the MRP set the law takes of
-the measured attitude (``sigma_of``: the spacecraft's), a reference modified by the measured state
-(``reference_rates``: the aircraft's alpha/beta loop), the reference's own input to start the first
-increment from (``ref.u_r``: the aircraft's trim), and a model of the actuators for a system without
-position sensors (``input_model``).
+A system's own needs come in through hooks, not through laws of its own: the attitude set the law takes
+of the measured attitude (``sigma_of``, for a system whose set must be chosen nearest the reference), a
+reference modified by the measured state (``reference_rates``), the reference's own input to start the
+first increment from (``ref.u_r``: a system's trimmed start), and a model of the actuators for a system
+without position sensors (``input_model``).
 """
 
 from __future__ import annotations
@@ -145,11 +145,11 @@ class _ClassOuterLoop:
     smrac : SmracController
         The system's own SMRAC law: its model, A_m, lambda and P, its known A_0, B_0 and input limits.
     sigma_of : callable, optional
-        ``sigma_of(x, ref) -> sigma`` the law takes of the measured state (the spacecraft's MRP set
-        nearest the reference); default ``x[:n]``.
+        ``sigma_of(x, ref) -> sigma`` the law takes of the measured state (for a system whose attitude
+        set must be chosen nearest the reference); default ``x[:n]``.
     reference_rates : callable, optional
         ``reference_rates(x, eta, ref) -> (omega_r, omega_r_dot)``: the rates the outer loop tracks, when
-        the system modifies the reference's (the aircraft's alpha/beta loop); default the reference's own.
+        the system modifies the reference's by the measured state; default the reference's own.
     labels : (omega labels, input labels), optional
         The names of the diagnostics' columns (``diagnostic_labels``).
 
@@ -248,8 +248,8 @@ class ClassIndi(_ClassOuterLoop):
         The synchronised second-order filters on omega and the actuator positions.
     input_model : ActuatedInput, optional
         The law's own copy of the actuators (``smrac_ros.systems.actuators.ActuatedInput``), driven by its
-        commands: the positions u_f filters come from it instead of the sensors (an airplane without
-        surface sensors). A batch of members computes these positions itself.
+        commands: the positions u_f filters come from it instead of the sensors (a system without
+        actuator position sensors). A batch of members computes these positions itself.
     """
 
     law = "indi"
@@ -271,7 +271,7 @@ class ClassIndi(_ClassOuterLoop):
         """u (N, n) of every member (each argument (N, ...); ``eta``, ``u_r`` may be None).
 
         The increment builds on the filtered positions u_f; before there are any, on the reference's own
-        input when it carries one (``u_r``: the aircraft's trim), else on the model's inversion."""
+        input when it carries one (``u_r``: a system's trimmed start), else on the model's inversion."""
         T, nu = self._outer_rows(sigma, omega, eta, sigma_r, omega_r, omega_r_dot)
         self._terms, self.omega_seen, self.nu_k = T, omega, nu
         self.omega_dot_f = np.where(self.rates.started[:, None], self.rates.z[:, 1], 0.0)
@@ -634,7 +634,7 @@ class ClassLawRows:
         self.law = stack(controllers)
         self.n = c0.n
         self._sigma_of = c0._sigma_of if getattr(c0, "_own_sigma_of", False) else None
-        # the reference vector carries the input after sigma_r, omega_r, omega_r_dot (the aircraft's trim)
+        # the reference vector carries the input after sigma_r, omega_r, omega_r_dot (a system's trim input)
         self.u_r_columns = getattr(c0, "u_r_columns", False)
         self._input_models = [getattr(c, "_input_model", None) for c in controllers]
         if not any(m is not None for m in self._input_models):

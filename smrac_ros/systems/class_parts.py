@@ -69,15 +69,15 @@ class SmracRows:
         Each member's law (joined as they are: ``SmracLaw.stack``).
     sigma_rows : callable, optional
         ``sigma_rows(sigma, sigma_r) -> sigma`` the law takes of the measured sigma of every member
-        (the spacecraft's MRP set nearest the reference); default the measured one.
+        (a system whose attitude set must be chosen nearest the reference); default the measured one.
     saturation_freeze : array of bool, optional
-        Members whose estimates hold over a period whose command the limits clipped (the spacecraft's).
+        Members whose estimates hold over a period whose command the limits clipped (where a system asks for it).
     reference_rows : callable, optional
         ``reference_rows(x, eta, ref, t) -> (omega_r, omega_r_dot)``: the rates every member tracks, when the
-        system modifies the reference's (the aircraft's alpha/beta loop); default the reference's own.
+        system modifies the reference's by the measured state; default the reference's own.
     first_input_commanded : bool
-        The actuators start on the first command, so the first step's positions are taken as it (the
-        aircraft's trimmed start).
+        The actuators start on the first command, so the first step's positions are taken as it (a
+        system's trimmed start).
     """
 
     def __init__(self, smracs, sigma_rows=None, saturation_freeze=None, reference_rows=None,

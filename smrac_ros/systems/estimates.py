@@ -1,6 +1,6 @@
 """Learned estimates on disk: what one flight learned, to start the next one from.
 
-The file is YAML (the aircraft's: n = 3 rows, p = 10 regressor columns, more with extra pitch terms)::
+The file is YAML (n rows, one per degree of freedom; p regressor columns, the system's regressor's)::
 
     A_hat: [[...p numbers...], ...]                # n x p, per regressor entry
     B_hat: [[...], ...]                            # n x (inputs)
@@ -33,8 +33,8 @@ def save_estimates(path, A_hat, B_hat, **info) -> Path:
 def load_estimates(path, columns: int = 10, rows: int = 3, inputs: int = 3):
     """``(A_hat, B_hat)`` from a file written by :func:`save_estimates`.
 
-    ``columns``: the regressor's length the controller uses (the aircraft's 10, or more with extra
-    pitch terms); ``rows``: the degrees of freedom; ``inputs``: the input's length.
+    ``columns``: the regressor's length the controller uses (its system's, with any extra terms);
+    ``rows``: the degrees of freedom; ``inputs``: the input's length.
 
     Raises
     ------

@@ -1,6 +1,6 @@
 """SMRAC's gains from a scenario's ``controller.*`` keys, for any system.
 
-``smrac_ros.aircraft.build`` (the aircraft) and ``smrac_ros.spacecraft.simulate`` both take them from here.
+Every shipped system's ``build`` takes them from here.
 """
 
 from __future__ import annotations

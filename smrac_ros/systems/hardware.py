@@ -2,8 +2,8 @@
 ``actuators.*``, ``sensors.*`` and ``faults.*`` keys over the system's labels and input vector, in
 its own units, put around the objects its ``build`` returns (:func:`equip`).
 
-The aircraft has its own, with its degree-named keys (``actuators.min_deg`` ...), inside its plant's
-RK4 and its batched engine; every other system gets these, and reads their keys.
+A system with ``hardware == "own"`` has its own, with its own keys, inside its plant (and its batched
+engine, if any); every other system gets these, and reads their keys.
 """
 
 from __future__ import annotations

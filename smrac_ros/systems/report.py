@@ -1,9 +1,8 @@
 """The report of any system's runs: the system's own (``System.write_report``, ``System.print_summary``),
 else the class's, its metrics per run and its error plot (``write``, ``show``).
 
-The aircraft's report (``smrac_ros.aircraft.report``) knows the maneuver's phases and the spacecraft's
-(``smrac_ros.spacecraft.report``) its tracking phase; the class's knows only what every system has,
-its own error definition (``System.error``) in its own units.
+A system's own report knows what is its own (e.g. the phases of its reference); the class's knows
+only what every system has, its own error definition (``System.error``) in its own units.
 """
 
 from __future__ import annotations

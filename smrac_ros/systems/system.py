@@ -18,7 +18,7 @@ class SystemPluginError(ScenarioError):
 
 
 class PlantFailure(RuntimeError):
-    """The plant cannot go on (JSBSim stopped the run, a non-finite state, the airframe on the ground).
+    """The plant cannot go on (a simulator stopped the run, a non-finite state, a limit of the system's own passed).
 
     The message says why; the loop and plant_node add when (``during_step``), end the run there and
     keep what was recorded.
@@ -43,9 +43,9 @@ class RunObjects:
     the class's own, :class:`ClassController`, or a baseline. x0: the plant's state at t = 0.
     A_true, B_true: the truth's parameters in the structure (for the learned model's error).
     sensors: ``measure(x, eta, applied) -> (x, eta, applied)`` as the law is given them (None: the
-    truth). own: the system's own objects of the run, for its own tools (the aircraft's airframe).
+    truth). own: the system's own objects of the run, for its own tools (e.g. its model).
     meta: what a record's ``meta`` says of this run besides the loop's and ``System.describe``'s (what
-    the system's report needs of the objects, e.g. the aircraft's roll-out time). regressor_labels: the
+    the system's report needs of the objects, e.g. when a phase of its reference starts). regressor_labels: the
     names of g's entries, A_hat's columns (numbered when not given).
     """
 
@@ -74,7 +74,7 @@ class System:
     units : dict
         ``{"sigma": ..., "omega": ..., "eta": ..., "input": ...}``.
     input_name : str
-        What its input is called (``torque``, ``surfaces``): ``/controller/<input_name>``.
+        What its input is called: its command's topic is ``/controller/<input_name>``.
     input_labels : tuple of str
     build : callable
         ``build(scenario) -> RunObjects``.
@@ -83,8 +83,7 @@ class System:
         measure (degrees of attitude for both shipped systems), the metrics' error definition.
     fields : tuple of smrac_ros.scenario.Field
         Its own scenario keys: they exist only where it flies. A plug-in's each start with ``<name>.``;
-        a shipped system's may take any name the class's ``SCHEMA`` does not (the aircraft's
-        ``maneuver.*``).
+        a shipped system's may take any name the class's ``SCHEMA`` does not.
     reads : tuple of str
         The class's scenario keys its ``build`` applies, beyond the stack's own
         (``smrac_ros.scenario.STACK_KEYS``) and its ``fields``: ``smrac_ros.systems.gains.GAIN_KEYS`` for
@@ -104,7 +103,7 @@ class System:
     metric_keys : tuple of str
     reference_extra : tuple of str
         The labels of what its reference sample's vector carries after sigma_r, omega_r and
-        omega_r_dot (``as_vector()``; the aircraft's trim surfaces and alpha_r, beta_r).
+        omega_r_dot (``as_vector()``; e.g. its trim input and reference states of its own).
     laws : tuple of str
         The ``controller.law`` values it flies (``campaign --compare`` knows these).
     rank_by : str
@@ -136,11 +135,11 @@ class System:
         (default ``<name>_sigma``, ``<name>_omega``, ``<name>_omega_dot`` and ``input_name``).
     applied_prefix : str
         What the state topic's layout calls the actuators' positions: ``<prefix><input label>``
-        (default ``applied_``; the aircraft's ``surface_``).
+        (default ``applied_``; a system may name its own).
     state_vectors : tuple of (str, str)
         Its own Vector3Stamped topics of the plant, beyond attitude and body rates: (name, frame_id),
         published as ``/<name>/<topic>``; ``state_vector_values(objects, x, eta)`` gives their three
-        numbers each step, from what the sensors measured (the aircraft's air data).
+        numbers each step, from what the sensors measured.
     reference_sample : callable, optional
         ``reference_sample(t, vector)``: a reference sample rebuilt from its vector, what its law
         takes (default: :class:`ClassSample`).
@@ -150,13 +149,13 @@ class System:
     backends : tuple of str
         The ``plant.backend`` values it flies: ``structured`` (its own model) and any simulator of its own.
     backend_defaults : dict
-        backend -> {key: default}: defaults of its keys that depend on the plant (JSBSim's actuators).
+        backend -> {key: default}: defaults of its keys that depend on the plant (e.g. a simulator's own actuators).
     check_scenario : callable, optional
         ``check_scenario(values)``: raises ``ScenarioError`` naming a key when its keys do not fit together.
     hardware : str
         ``class``: the stack puts the class's actuators, sensors and faults around what ``build``
         returns, and the system reads their keys (``smrac_ros.systems.hardware``); ``own``: its
-        ``build`` applies its own (the aircraft's, with its degree-named keys).
+        ``build`` applies its own, with its own keys.
     write_report, print_summary : callable, optional
         ``write_report(records, names, out) -> summary`` and ``print_summary(summary, tool, out)``:
         the system's own report of runs (``report``, ``run_all``; default: the class's,
@@ -264,8 +263,8 @@ class System:
         return len(self.sigma_labels)
 
     def for_scenario(self, sc) -> "System":
-        """The system as ``sc`` flies it: ``configure(system, sc)`` when it has one (the spacecraft's
-        wheel speeds are its eta only with wheels, its departure is ``scenario.departure_deg``)."""
+        """The system as ``sc`` flies it: ``configure(system, sc)`` when it has one (e.g. its eta or its
+        departure as the scenario's keys set them)."""
         return self.configure(self, sc) if self.configure is not None else self
 
 

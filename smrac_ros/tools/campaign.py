@@ -207,7 +207,7 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
 def batched(spec: CampaignSpec, engine_name: str = "batched") -> bool:
     """The members of ``spec`` step together, plants and all (``how_members_run``): its system's own batch
     engine, or the class's, takes its base scenario, and ``--engine sampled`` was not asked for. Members whose
-    plants step one by one (JSBSim's) batch only their law: like members flown alone, they are better spread
+    plants step one by one (a simulator's own) batch only their law: like members flown alone, they are better spread
     over every worker in small tasks."""
     return how_members_run(spec, engine_name) == "batched"
 
@@ -226,9 +226,9 @@ def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "
     equal chunks that give every worker the same number of tasks (no worker idles at the end);
     the 2000 cap keeps the progress bar moving and bounds what a killed worker's task redoes.
 
-    Members that run one by one (JSBSim's, or ``--engine sampled``) gain nothing from a large
+    Members that run one by one (a simulator's own, or ``--engine sampled``) gain nothing from a large
     chunk: they get ``PER_MEMBER_TASKS`` tasks a worker, so that every worker is busy and the
-    members that cost more (a law that flies longer) even out. (One chunk of 32 JSBSim members
+    members that cost more (a law that flies longer) even out. (One chunk of 32 such members
     kept the second core of this machine idle for a whole comparison.)
     """
     if spec.chunk_size:
@@ -505,9 +505,11 @@ def _check_stop() -> None:
 
 
 def _laws_of_the_shipped_systems() -> str:
-    """``the aircraft's: smrac, ...; the spacecraft's: ...`` (each shipped System's ``laws``)."""
+    """``the <name>'s: <law>, ...; ...`` for each shipped system: the laws it flies
+    (``class_laws.law_choices``: its own and, on the class's hardware, the class's)."""
+    from smrac_ros.systems.class_laws import law_choices
     from smrac_ros.systems.registry import SHIPPED, shipped
-    return "; ".join(f"the {name}'s: {', '.join(shipped(name).laws)}" for name in SHIPPED)
+    return "; ".join(f"the {name}'s: {', '.join(law_choices(shipped(name)))}" for name in SHIPPED)
 
 
 @exits_on_setup_error("campaign")
@@ -529,7 +531,8 @@ def main(argv=None) -> int:
                     help="key:=value override of the base scenario (as run_all -p)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--compare", metavar="LAW,LAW,...", help="fly the same members (same draws, same noise) under "
-                    f"each of these laws ({_laws_of_the_shipped_systems()}; a plug-in's: its System.laws): "
+                    f"each of these laws ({_laws_of_the_shipped_systems()}; a plug-in's: its System.laws and, on the "
+                    "class's hardware, the class's): "
                     "their campaigns, both time-delay "
                     "margins (input delay, sensor latency), the fault cases and a sweep (--resilience, default "
                     "perturbation.fraction=0.1,...,0.6); one table (comparison.md) and one set of figures")

@@ -11,7 +11,7 @@ once a live node has answered the current one on TOPIC (and the first only once 
 takes part in the start handshake, has said on /smrac/ready that its inputs are matched), e.g.
 
     controller_node --ros-args --params-file runs/latest/scenario.yaml &
-    replay runs/latest/run.mcap --topics '/aircraft/*' '/reference/*' --rate 0 --step-on /controller/surfaces
+    replay runs/latest/run.mcap --topics '/<system>/*' '/reference/*' --rate 0 --step-on /controller/<input>
 
 Patterns are shell-style (fnmatch). Exit status: 0 done, 2 bad input (one line), 3 a peer went
 silent, 130 SIGINT.

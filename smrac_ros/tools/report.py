@@ -5,8 +5,8 @@
 Several runs of one system are overlaid (e.g. with and without adaptation, the paper's Figs. 8-10).
 The scenario of each run is read from the recording itself, so the estimates' distance from the
 true parameters and the system's own phases are exact. The report is the system's
-(``smrac_ros.systems.report``: the aircraft's maneuver phases and figures, the spacecraft's tracking
-phase, the class's error plot for a plug-in); ``run_all`` writes the same one after a run.
+(``smrac_ros.systems.report``: a system's own, e.g. per phase of its reference with its own figures,
+else the class's error plot); ``run_all`` writes the same one after a run.
 """
 
 from __future__ import annotations

@@ -2,8 +2,7 @@
 
     simulate [--config FILE ...] [--output DIR] [-p key:=value ...]
 
-Any system of the class: the aircraft's runs get the aircraft's report (per maneuver phase), the
-spacecraft's (``system.name: spacecraft``, e.g. ``config/spacecraft_disturbed.yaml``) theirs, and a
+Any system of the class: a shipped system's runs (``system.name``) get the system's own report, and a
 user's own system (``system.module: package.module:factory``, ``smrac_ros.systems``) the generic
 one. The runs of one call are of one system.
 """
