@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smrac_ros.aircraft.sensors import BatchedSensors, Sensors, SensorSpec
+from smrac_ros.aircraft.sensors import sensors_of
+from smrac_ros.systems.batch_hardware import SensorRows
+from smrac_ros.systems.sensors import ClassSensors
 from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
 from smrac_ros.aircraft.batched import run_batched, sampled_member
 from smrac_ros.aircraft.continuous import run_continuous
@@ -26,9 +28,8 @@ def test_with_every_sensor_key_at_zero_the_controller_sees_the_truth_itself():
     np.testing.assert_array_equal(rec.measured[:, :8], rec.state)
     # the measured surfaces at t_k are the actuator positions over the period before it
     np.testing.assert_array_equal(rec.measured[1:, 8:], rec.applied[:-1])
-    spec = SensorSpec.from_scenario(_sc({}))
-    x, s = np.arange(8.0), np.arange(3.0)
-    assert Sensors(spec).measure(x, s)[0] is x      # the same arrays: nothing added, not even 0.0
+    x, eta, s = np.arange(6.0), np.arange(2.0), np.arange(3.0)
+    assert sensors_of(_sc({})).measure(x, eta, s)[0] is x      # the same arrays: nothing added, not even 0.0
 
 
 def test_noise_has_the_rms_asked_for_per_group_and_the_biases_are_constant():
@@ -61,10 +62,9 @@ def test_a_latency_of_L_steps_is_the_record_shifted_by_L():
     np.testing.assert_array_equal(rec.measured[:L, :8], np.repeat(rec.state[:1], L, 0))   # m_0 until one is L old
     # with noise too: what step k sees is what the sensors measured at step k - L
     noisy = run_sampled(_sc({"sensors.latency_steps": L, "sensors.noise_rates_dps": 0.5, "sensors.seed": 3}))
-    spec = SensorSpec.from_scenario(_sc({"sensors.noise_rates_dps": 0.5, "sensors.seed": 3}))
-    instant = Sensors(spec)
+    instant = sensors_of(_sc({"sensors.noise_rates_dps": 0.5, "sensors.seed": 3}))
     truth_surfaces = np.vstack([np.zeros((1, 3)), noisy.applied[:-1]])
-    m = np.array([np.concatenate(instant.measure(x, s)) for x, s in zip(noisy.state, truth_surfaces)])
+    m = np.array([np.concatenate(instant.measure(x[:6], x[6:], s)) for x, s in zip(noisy.state, truth_surfaces)])
     np.testing.assert_array_equal(noisy.measured[L:], m[:-L])
 
 
@@ -98,18 +98,25 @@ def test_the_batch_equals_run_sampled_with_sensors_draw_for_draw():
             np.testing.assert_allclose(getattr(bat, key), getattr(sim, key), rtol=0, atol=1e-9, err_msg=key)
 
 
-def test_batched_sensors_draw_what_each_members_sensors_draw():
-    specs = [SensorSpec(noise_rates=0.01, seed=4, latency_steps=2), SensorSpec(),
-             SensorSpec(noise_attitude=0.02, bias_rates=(0.01, 0.0, 0.0), seed=9)]
-    single, batch = [Sensors(s) for s in specs], BatchedSensors(specs)
+def test_batched_sensors_draw_what_each_members_sensors_draw_also_once_members_are_dropped():
+    def members():
+        return [ClassSensors(3, 2, 3, {"omega": 0.01}, {}, 2, 4), ClassSensors(3, 2, 3, {}, {}, 0, 0),
+                ClassSensors(3, 2, 3, {"sigma": 0.02, "input": 0.01}, {"omega": [0.01, 0.0, 0.0]}, 0, 9),
+                ClassSensors(3, 2, 3, {"eta": 0.03}, {"eta": [0.02, 0.0]}, 5, 11)]
+    single, batch = members(), SensorRows(members(), 3, 2, 3)
+    rows = np.arange(4)
     rng = np.random.default_rng(0)
-    for _ in range(600):                               # past one noise block
-        x, s = rng.standard_normal((3, 8)), rng.standard_normal((3, 3))
-        bx, bs = batch.measure(x, s)
-        for i, sens in enumerate(single):
-            mx, ms = sens.measure(x[i], s[i])
-            np.testing.assert_array_equal(bx[i], mx)
-            np.testing.assert_array_equal(bs[i], ms)
+    for k in range(600):                               # past two noise blocks
+        if k == 300:                                   # the batch drops members 1 and 2 (departed)
+            batch.keep_rows(np.array([0, 3]))
+            rows = np.array([0, 3])
+        x, eta, s = rng.standard_normal((4, 6)), rng.standard_normal((4, 2)), rng.standard_normal((4, 3))
+        seen = batch.measure(x[rows], eta[rows], s[rows])
+        for row, i in enumerate(rows):
+            for b, m in zip(seen, single[i].measure(x[i], eta[i], s[i])):
+                np.testing.assert_array_equal(b[row], m)
+        for i in set(range(4)) - set(rows):            # a dropped member's own sensors go on alone
+            single[i].measure(x[i], eta[i], s[i])
 
 
 def test_the_continuous_simulator_refuses_sensors_naming_the_key():

@@ -2,7 +2,7 @@
 r), eta = (alpha, beta), the input the three surfaces [rad].
 
 The airplane's own objects (``smrac_ros.aircraft.build``: the 8-state plant with its actuators, the
-sensors, the laws, the held-input reference) keep their 8-state vector; these small adapters give
+laws, the held-input reference) keep their 8-state vector (its sensors are the class's already); these small adapters give
 the loop its view of them, number for number, and ``record`` the class's record of 8-state rows.
 """
 
@@ -15,7 +15,6 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.controller import AircraftController
 from smrac_ros.aircraft.maneuver import ReferenceSample
-from smrac_ros.aircraft.sensors import BatchedSensors
 from smrac_ros.systems.class_parts import SmracRows
 from smrac_ros.systems.system import RunObjects, RunRecord
 
@@ -57,31 +56,6 @@ class AirframePlant:
     @property
     def u_max(self) -> list:
         return self.inner.surface_max
-
-
-class AirframeSensors:
-    """The airplane's sensors (``smrac_ros.aircraft.sensors.Sensors``) over the class's (x, eta, applied)."""
-
-    def __init__(self, sensors) -> None:
-        self.inner = sensors
-
-    def measure(self, x, eta, applied):
-        seen, applied_seen = self.inner.measure(np.concatenate([x, eta]), applied)
-        return seen[0:FIRST_ETA], seen[FIRST_ETA:], applied_seen
-
-
-class AirframeSensorRows:
-    """N airplanes' sensors (``sensors.BatchedSensors``) over the class's (x, eta, applied) rows."""
-
-    def __init__(self, sensors) -> None:
-        self.inner = BatchedSensors([s.inner.spec for s in sensors])
-
-    def measure(self, x, eta, applied):
-        seen, applied_seen = self.inner.measure(np.concatenate([x, eta], 1), applied)
-        return seen[:, 0:FIRST_ETA], seen[:, FIRST_ETA:], applied_seen
-
-
-AirframeSensors.stack_rows = staticmethod(lambda sensors: AirframeSensorRows(sensors))
 
 
 class AirframeLaw:
@@ -142,7 +116,7 @@ def run_objects(sc, cache=None, objects=None) -> RunObjects:
     # SMRAC on its 8-state vector behind the adapter; the class's laws take (x, eta) as they are
     law = AirframeLaw(o.controller) if isinstance(o.controller, AircraftController) else o.controller
     return RunObjects(AirframePlant(o.plant), o.maneuver, law, o.plant.x[0:FIRST_ETA].copy(),
-                      ac.a_matrix(o.truth), ac.b_matrix(o.truth), sensors=AirframeSensors(o.sensors), own=o,
+                      ac.a_matrix(o.truth), ac.b_matrix(o.truth), sensors=o.sensors, own=o,
                       meta={"roll_out_start": o.maneuver.roll_out_start},
                       regressor_labels=ac.regressor_labels(o.nominal))
 

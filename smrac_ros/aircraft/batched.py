@@ -25,12 +25,12 @@ from typing import Dict, List, Sequence
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.sensors import BatchedSensors, SensorSpec
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.report import PHASES
 from smrac_ros.aircraft.build import AircraftObjects, build, reference_key
 from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces
 from smrac_ros.systems.actuator_kernel import actuator_stages, push_delay_line
+from smrac_ros.systems.batch_hardware import SensorRows
 from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period
 from smrac_ros.aircraft import adapters as airframe
 from smrac_ros.core.law import SmracLaw, sigma_min_rows
@@ -537,7 +537,8 @@ class _Batch:
         departure = np.full(n, np.nan)
         keys = STEP_FIELDS
         rec = _StepRecorder(n, steps) if acc is None else None
-        sensors = BatchedSensors([SensorSpec.from_scenario(sc) for sc in self.scenarios])
+        models = [o.sensors for o in self.objects]          # the class's sensors of each member, batched
+        sensors = None if all(m.ideal for m in models) else SensorRows(models, 3, 2, 3)
         index = np.arange(n)                  # the member of each row (rows drop out when compacted)
         done: Dict[int, dict] = {}             # metrics results of the members dropped so far
         for k in range(steps + 1):
@@ -564,12 +565,16 @@ class _Batch:
                         self.control.keep(rows)
                     else:
                         class_laws.keep(self.control, rows)
-                    sensors.keep_rows(rows)
+                    if sensors is not None:
+                        sensors.keep_rows(rows)
                     index, x = index[rows], self.x.copy()
                     ref = self.refs[k]
             if not self.alive.any():
                 break
-            x_seen, surfaces_seen = sensors.measure(x, self.surfaces)
+            x_seen, surfaces_seen = x, self.surfaces
+            if sensors is not None:
+                sigma_omega, eta, surfaces_seen = sensors.measure(x[:, :6], x[:, 6:], self.surfaces)
+                x_seen = np.concatenate([sigma_omega, eta], 1)
             u = self.command(x_seen, ref)
             law = self.control
             if acc is not None:

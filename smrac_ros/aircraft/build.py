@@ -12,7 +12,8 @@ from smrac_ros.aircraft.controller import AircraftController
 from smrac_ros.systems.estimates import EstimatesFileError, load_estimates
 from smrac_ros.aircraft.maneuver import HeldInputReference, Maneuver, ManeuverSpec
 from smrac_ros.aircraft.plant import AircraftPlant, FaultSpec
-from smrac_ros.aircraft.sensors import Sensors, SensorSpec
+from smrac_ros.aircraft.sensors import sensors_of
+from smrac_ros.systems.sensors import ClassSensors
 from smrac_ros.aircraft.keys import DERIVATIVES_PERTURBED_DEFAULT, SAMPLED_DATA_LAWS
 from smrac_ros.scenario import Scenario, ScenarioError
 from smrac_ros.systems.actuators import ActuatedInput
@@ -217,7 +218,7 @@ class AircraftObjects:
     maneuver: HeldInputReference    # the sampled-data reference; maneuver.design is the continuous one
     plant: AircraftPlant
     controller: AircraftController
-    sensors: Sensors                # what the controller is given of the plant's state (``measure``)
+    sensors: ClassSensors           # what the controller is given of the plant's state (``measure``)
 
 
 def build(sc: Scenario, cache=None) -> AircraftObjects:
@@ -250,4 +251,4 @@ def build(sc: Scenario, cache=None) -> AircraftObjects:
     plant.fault = faults(sc, truth)
     gain = [float(g) for g in sc["actuators.gain"]]
     plant.gain = gain if any(g != 1.0 for g in gain) else None
-    return AircraftObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache), Sensors(SensorSpec.from_scenario(sc)))
+    return AircraftObjects(sc, nominal, truth, man, plant, controller(sc, nominal, cache), sensors_of(sc))

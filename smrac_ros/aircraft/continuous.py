@@ -44,7 +44,7 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
             raise ScenarioError(f"{key}: {sc[key]} is a sampled-data construct (applied per control step) the "
                                 f"continuous simulator does not model; use run_sampled (simulate) or set it to 0")
     o = build(sc)
-    if not o.sensors.spec.ideal:
+    if not o.sensors.ideal:
         key = next(f.key for f in SCHEMA + keys.FIELDS if f.key.startswith("sensors.") and f.key != "sensors.seed"
                    and sc[f.key] != f.default)
         raise ScenarioError(f"{key}: {sc[key]}: sensors are sampled per control step; the continuous simulator "

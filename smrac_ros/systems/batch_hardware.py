@@ -168,3 +168,10 @@ class SensorRows:
         seen = np.where(self.ideal[:, None], m, seen)
         a, b = self.cut
         return seen[:, :a], seen[:, a:b], seen[:, b:]
+
+    def keep_rows(self, rows) -> None:
+        """Keep only members ``rows`` (a batch dropping its departed members); their draws go on unchanged."""
+        self.models = [self.models[i] for i in rows]
+        for name in ("sigma", "bias", "latency", "noisy", "ideal"):
+            setattr(self, name, getattr(self, name)[rows])
+        self.history, self.block = self.history[:, rows], self.block[:, rows]
