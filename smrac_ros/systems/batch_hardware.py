@@ -148,25 +148,36 @@ class SensorRows:
         self.noisy = np.array([s is not None and s.noisy for s in sensors])
         self.ideal = np.array([s is None or s.ideal for s in sensors])
         self.history = np.zeros((int(self.latency.max()) + 1, len(sensors), C))
-        self.block = np.zeros((NOISE_BLOCK, len(sensors), C))
+        self.block = np.zeros((len(sensors), NOISE_BLOCK, C))     # each member's next steps of draws
         self.cut = (2 * n, 2 * n + n_eta)
         self.k = 0
 
     def measure(self, x, eta, applied):
-        """(x, eta, applied) as the laws are given them at this step (``ClassSensors.measure`` of every member)."""
-        m = np.concatenate([x, eta, applied], 1)
+        """(x, eta, applied) as the laws are given them at this step (``ClassSensors.measure`` of every member).
+
+        Written in place into the latency ring (a 1,000-member batch measures every step)."""
         k, self.k = self.k, self.k + 1
-        seen = m + self.bias
-        if self.noisy.any():
-            if k % NOISE_BLOCK == 0:                  # each member's own stream, a block at a time
-                for i in np.flatnonzero(self.noisy):
-                    self.block[:, i] = self.models[i]._rng.standard_normal((NOISE_BLOCK, m.shape[1]))
-            seen = np.where(self.noisy[:, None], seen + self.sigma * self.block[k % NOISE_BLOCK], seen)
         L = len(self.history)
-        self.history[k % L] = seen
-        seen = self.history[np.maximum(k - self.latency, 0) % L, np.arange(len(m))]
-        seen = np.where(self.ideal[:, None], m, seen)
+        m = self.history[k % L]
         a, b = self.cut
+        m[:, :a], m[:, a:b], m[:, b:] = x, eta, applied
+        ideal = np.flatnonzero(self.ideal) if not self.ideal.all() else None
+        truth = m[ideal] if ideal is not None and len(ideal) else None
+        m += self.bias
+        noisy = np.flatnonzero(self.noisy)
+        if len(noisy):
+            if k % NOISE_BLOCK == 0:                  # each member's own stream, a block at a time
+                for i in noisy:
+                    self.models[i]._rng.standard_normal(out=self.block[i])
+            if len(noisy) == len(m):
+                m += self.sigma * self.block[:, k % NOISE_BLOCK]
+            else:
+                m[noisy] += self.sigma[noisy] * self.block[noisy, k % NOISE_BLOCK]
+        seen = self.history[np.maximum(k - self.latency, 0) % L, np.arange(len(m))]
+        if truth is not None:
+            seen[ideal] = truth                       # a member without sensors is given the truth itself
+        elif ideal is None:
+            seen = np.concatenate([x, eta, applied], 1)
         return seen[:, :a], seen[:, a:b], seen[:, b:]
 
     def keep_rows(self, rows) -> None:
@@ -174,4 +185,4 @@ class SensorRows:
         self.models = [self.models[i] for i in rows]
         for name in ("sigma", "bias", "latency", "noisy", "ideal"):
             setattr(self, name, getattr(self, name)[rows])
-        self.history, self.block = self.history[:, rows], self.block[:, rows]
+        self.history, self.block = self.history[:, rows], self.block[rows]
