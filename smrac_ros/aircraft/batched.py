@@ -30,6 +30,7 @@ from smrac_ros.aircraft.report import PHASES
 from smrac_ros.aircraft.build import AircraftObjects, build, reference_key
 from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces
 from smrac_ros.systems.actuator_kernel import actuator_stages, push_delay_line
+from smrac_ros.systems.batch import StepRecorder
 from smrac_ros.systems.batch_hardware import SensorRows
 from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period
 from smrac_ros.aircraft import adapters as airframe
@@ -296,32 +297,6 @@ def _keep_rows(obj, rows: np.ndarray, n: int) -> None:
         obj.n = len(rows)
 
 
-class _StepRecorder:
-    """A records batch's fields, each one (steps + 1, N, ...) array written a step at a time.
-
-    Writing a step is one contiguous copy; member i's record is the view ``arrays[key][:end, i]``.
-    (Per-step lists stacked on the member axis at the end held every field twice and transposed
-    1.6 GB at 1,000 members: a quarter of the run. A member-major buffer written step by step
-    cost more still: every write a stride apart.)
-    """
-
-    def __init__(self, n: int, steps: int) -> None:
-        self.n, self.steps = n, steps
-        self.arrays: Dict[str, np.ndarray] = {}
-
-    def put(self, key: str, k: int, value: np.ndarray) -> None:
-        """Step k of field ``key`` for every member (copied)."""
-        a = self.arrays.get(key)
-        if a is None:
-            a = self.arrays[key] = np.empty((self.steps + 1, self.n) + value.shape[1:], dtype=value.dtype)
-        a[k] = value
-
-    def member(self, key: str, i: int, end: int) -> np.ndarray:
-        """Member i's first ``end`` steps of ``key`` (a view)."""
-        a = self.arrays.get(key)
-        return np.zeros(0) if a is None else a[:end, i]
-
-
 class _Batch:
     """N members with a common period, length and substeps."""
 
@@ -536,7 +511,7 @@ class _Batch:
         ends = np.full(n, steps + 1)
         departure = np.full(n, np.nan)
         keys = STEP_FIELDS
-        rec = _StepRecorder(n, steps) if acc is None else None
+        rec = StepRecorder(steps) if acc is None else None
         models = [o.sensors for o in self.objects]          # the class's sensors of each member, batched
         sensors = None if all(m.ideal for m in models) else SensorRows(models, 3, 2, 3)
         index = np.arange(n)                  # the member of each row (rows drop out when compacted)

@@ -138,20 +138,29 @@ def errors(system: System, X, R) -> np.ndarray:
     return np.array([system.error(x, r) for x, r in zip(X, R)])
 
 
-class _Steps:
-    """The records of a batch, one (steps + 1, N, ...) array a field written a step at a time."""
+class StepRecorder:
+    """The records of a batch, one (steps + 1, N, ...) array a field written a step at a time.
+
+    Writing a step is one contiguous copy; member i's record is the view ``arrays[key][:end, i]``.
+    (Per-step lists stacked on the member axis at the end held every field twice and transposed
+    1.6 GB at 1,000 members: a quarter of the run. A member-major buffer written step by step
+    cost more still: every write a stride apart.)
+    """
 
     def __init__(self, steps: int) -> None:
         self.steps, self.arrays = steps, {}
 
     def put(self, key: str, k: int, value: np.ndarray) -> None:
+        """Step k of field ``key`` for every member (copied)."""
         a = self.arrays.get(key)
         if a is None:
             a = self.arrays[key] = np.zeros((self.steps + 1,) + value.shape, dtype=float)
         a[k] = value
 
     def member(self, key: str, i: int, end: int) -> np.ndarray:
-        return self.arrays[key][:end, i]
+        """Member i's first ``end`` steps of ``key`` (a view; empty for a field never written)."""
+        a = self.arrays.get(key)
+        return np.zeros(0) if a is None else a[:end, i]
 
 
 def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunRecord]:
@@ -202,7 +211,7 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
     alive = np.ones(n, dtype=bool)
     ends = np.full(n, steps + 1)
     departure = np.full(n, math.nan)
-    rec = _Steps(steps)
+    rec = StepRecorder(steps)
     for k in range(steps + 1):
         t = k * dt_ns * 1e-9
         R = refs[k]
