@@ -246,7 +246,8 @@ def _system_markdown(result: dict) -> List[str]:
     margins = [(k, name) for k, name in (("input_delay_margin", "input delay"), ("sensor_latency_margin", "sensor latency"))
                if any(k in r for r in result["laws"].values())]
     if margins:
-        lines += ["", "Time-delay margins, bounded (in control over the whole run) [ms]: least / median member.", "",
+        lines += ["", "Time-delay margins, bounded (in control over the whole run) [ms]: least / median member (a margin at "
+                  "the end of its grid, campaign.tdm_max_extra_steps control periods, is at least that much).", "",
                   "| law | " + " | ".join(name for _, name in margins) + " |", "|---|" + "---:|" * len(margins)]
         for law, r in result["laws"].items():
             lines.append(f"| {law} | " + " | ".join(_fmt_ms(r.get(k)) for k, _ in margins) + " |")
