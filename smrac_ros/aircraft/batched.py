@@ -27,16 +27,16 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.report import PHASES
-from smrac_ros.aircraft.build import AircraftObjects, build, reference_key
+from smrac_ros.aircraft.build import build
 from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces
 from smrac_ros.systems.actuator_kernel import actuator_stages, push_delay_line
-from smrac_ros.systems.batch import StepRecorder
+from smrac_ros.systems.batch import StepRecorder, reference_rows
 from smrac_ros.systems.batch_hardware import SensorRows
 from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period
 from smrac_ros.aircraft import adapters as airframe
 from smrac_ros.core.law import SmracLaw, sigma_min_rows
 from smrac_ros.systems import class_laws
-from smrac_ros.systems import RunRecord, run_sampled
+from smrac_ros.systems import RunRecord, run_sampled, system_of
 from smrac_ros.systems.loop import TRACE_PERIOD_S, trace_stride  # noqa: F401  (the traces' period)
 
 # the per-step arrays of the batch's own recorder (8-state rows; ``airframe.record`` makes the class's record)
@@ -257,16 +257,6 @@ class _Metrics:
         return out
 
 
-def _reference_samples(sc: Scenario, o: AircraftObjects, cache: Dict[tuple, object]) -> np.ndarray:
-    """(steps + 1, 14) reference vectors, generated once per distinct reference and run length."""
-    key = ("samples",) + reference_key(sc) + (sc.steps,)
-    if key not in cache:
-        cache[key] = np.array([o.maneuver.sample(k * sc.dt_ns * 1e-9).as_vector() for k in range(sc.steps + 1)])
-    return cache[key]
-
-
-
-
 # A metrics batch drops its departed members once they are this share of it (and it has at least
 # COMPACT_MIN_MEMBERS): a law whose members depart early (dynamic inversion on a wrong model)
 # would otherwise step their frozen rows to the end, where the per-run loop stops at once.
@@ -308,7 +298,7 @@ class _Batch:
         objs = [build(sc, cache) for sc in self.scenarios]
         self.objects = objs
         self._roll_out = tuple(o.maneuver.roll_out_start for o in objs)       # by member (compaction leaves it whole)
-        self.refs = np.stack([_reference_samples(sc, o, cache) for sc, o in zip(self.scenarios, objs)], 1)
+        self.refs = reference_rows(system_of(sc0), self.scenarios, [o.maneuver for o in objs], self.dt_ns, self.steps)
 
         def col(values):
             return np.array(values, dtype=float)

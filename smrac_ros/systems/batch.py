@@ -108,13 +108,14 @@ class OneByOne:
                 p.last_command(u[i], dt)
 
 
-def _reference_rows(system: System, scenarios, objects, dt_ns: int, steps: int) -> np.ndarray:
-    """(steps + 1, N, r): every member's reference vector at every step, sampled once per distinct reference."""
+def reference_rows(system: System, scenarios, references, dt_ns: int, steps: int) -> np.ndarray:
+    """(steps + 1, N, r): every member's reference vector at every step (``references``: each member's
+    ``sample(t)``), sampled once per distinct reference (``System.reference_key``) in the process."""
     rows = []
-    for sc, o in zip(scenarios, objects):
+    for sc, reference in zip(scenarios, references):
         key = None if system.reference_key is None else (system.name, system.reference_key(sc), dt_ns, steps)
         if key is None or key not in _REFERENCES:
-            samples = np.array([o.reference.sample(k * dt_ns * 1e-9).as_vector() for k in range(steps + 1)])
+            samples = np.array([reference.sample(k * dt_ns * 1e-9).as_vector() for k in range(steps + 1)])
             if key is None:
                 rows.append(samples)
                 continue
@@ -190,7 +191,7 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
         raise ValueError(f"scenarios: these members cannot step together: {why}")
     n = len(scenarios)
     dt = dt_ns * 1e-9
-    refs = _reference_rows(system, scenarios, objects, dt_ns, steps)
+    refs = reference_rows(system, scenarios, [o.reference for o in objects], dt_ns, steps)
     plants = [o.plant for o in objects]
     plant = stack_plants(system, [p.plant if actuated(p) else p for p in plants])
     if any(actuated(p) for p in plants):
