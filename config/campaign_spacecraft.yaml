@@ -5,6 +5,8 @@
 # (10-130 s), then 100 s of tracking the rotating frame (from 200 s), the last 10 s the final error.
 #   scripts/campaign --config config/campaign_spacecraft.yaml                       # SMRAC alone
 #   scripts/campaign --config config/campaign_spacecraft.yaml --compare smrac,mrp_feedback
+#   scripts/campaign --config config/campaign_spacecraft.yaml -p plant.backend:=structured --runs 200 \
+#       --compare smrac,indi,l1,dynamic_inversion,incremental_smrac,adaptive_indi,rls_indi   # with margins, on our hub
 # The baselines fly with the gains bench/tune_spacecraft.py picked on seeds 1000-1009 (never a member's
 # draw here: perturbation.seed takes 31-bit draws of this master seed, member 0 the base's seed 1).
 campaign:
