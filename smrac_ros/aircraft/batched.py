@@ -90,10 +90,10 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
     return out
 
 
-# References, their samples and gains of the distinct settings seen, kept across calls: a
-# campaign worker runs chunk after chunk of members that share them (build.build's cache). A JSBSim
-# member's reference is its own (designed on its own draw of the identified model): a comparison's
-# 200 members and its sweep's members hold about 1,400 of them, each about 0.2 MB.
+# References and gains of the distinct settings seen, kept across calls: a campaign worker runs chunk
+# after chunk of members that share them (build.build's cache; their samples are the class's,
+# ``systems.batch.reference_rows``). A JSBSim member's reference is its own (designed on its own draw of
+# the identified model): a comparison's 200 members and its sweep's members hold about 1,400 of them.
 _CACHE: Dict[tuple, object] = {}
 _CACHE_LIMIT = 2048
 
@@ -538,8 +538,8 @@ class _Batch:
                 break
             x_seen, surfaces_seen = x, self.surfaces
             if sensors is not None:
-                sigma_omega, eta, surfaces_seen = sensors.measure(x[:, :6], x[:, 6:], self.surfaces)
-                x_seen = np.concatenate([sigma_omega, eta], 1)
+                seen = sensors.measure_rows(x[:, :airframe.FIRST_ETA], x[:, airframe.FIRST_ETA:], self.surfaces)
+                x_seen, surfaces_seen = seen[:, :x.shape[1]], seen[:, x.shape[1]:]     # the 8-state rows, the surfaces
             u = self.command(x_seen, ref)
             law = self.control
             if acc is not None:

@@ -153,7 +153,13 @@ class SensorRows:
         self.k = 0
 
     def measure(self, x, eta, applied):
-        """(x, eta, applied) as the laws are given them at this step (``ClassSensors.measure`` of every member).
+        """(x, eta, applied) as the laws are given them at this step (``ClassSensors.measure`` of every member)."""
+        a, b = self.cut
+        seen = self.measure_rows(x, eta, applied)
+        return seen[:, :a], seen[:, a:b], seen[:, b:]
+
+    def measure_rows(self, x, eta, applied) -> np.ndarray:
+        """What :meth:`measure` gives, as one (N, channels) array: [x, eta, applied] as measured.
 
         Written in place into the latency ring (a 1,000-member batch measures every step)."""
         k, self.k = self.k, self.k + 1
@@ -161,8 +167,8 @@ class SensorRows:
         m = self.history[k % L]
         a, b = self.cut
         m[:, :a], m[:, a:b], m[:, b:] = x, eta, applied
-        ideal = np.flatnonzero(self.ideal) if not self.ideal.all() else None
-        truth = m[ideal] if ideal is not None and len(ideal) else None
+        ideal = np.flatnonzero(self.ideal)
+        truth = m[ideal]                              # a member without sensors is given the truth itself
         m += self.bias
         noisy = np.flatnonzero(self.noisy)
         if len(noisy):
@@ -174,11 +180,8 @@ class SensorRows:
             else:
                 m[noisy] += self.sigma[noisy] * self.block[noisy, k % NOISE_BLOCK]
         seen = self.history[np.maximum(k - self.latency, 0) % L, np.arange(len(m))]
-        if truth is not None:
-            seen[ideal] = truth                       # a member without sensors is given the truth itself
-        elif ideal is None:
-            seen = np.concatenate([x, eta, applied], 1)
-        return seen[:, :a], seen[:, a:b], seen[:, b:]
+        seen[ideal] = truth
+        return seen
 
     def keep_rows(self, rows) -> None:
         """Keep only members ``rows`` (a batch dropping its departed members); their draws go on unchanged."""
