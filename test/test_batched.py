@@ -178,21 +178,28 @@ def test_a_member_run_through_the_process_cache_equals_a_fresh_run_sampled():
             assert np.array_equal(np.asarray(getattr(rec, field)), np.asarray(getattr(expected, field))), field
 
 
-def test_a_metrics_batch_that_drops_its_departed_members_still_equals_run_sampled(monkeypatch):
-    """Compaction (departed rows dropped mid-run) changes no member's metrics."""
-    from smrac_ros.aircraft import batched
+# dynamic inversion on a 60 %-wrong model: some depart, at various times; INDI on it, with a tighter departure
+@pytest.mark.parametrize("law", [{"controller.law": "dynamic_inversion"},
+                                 {"controller.law": "indi", "scenario.departure_deg": 8.0}], ids=["smrac", "indi"])
+def test_a_metrics_batch_that_drops_its_departed_members_still_equals_run_sampled(monkeypatch, law):
+    """Compaction (departed rows dropped mid-run: the plants, the law, the sensors and the metrics) changes no
+    member's metrics, for SMRAC's law and for one of the class's."""
     from smrac_ros.aircraft.batched import sampled_member
-    monkeypatch.setattr(batched, "COMPACT_MIN_MEMBERS", 4)
+    from smrac_ros.systems import batch
+    monkeypatch.setattr(batch, "COMPACT_MIN_MEMBERS", 4)
+    kept = []
+    keep_rows = batch.SensorRows.keep_rows
+    monkeypatch.setattr(batch.SensorRows, "keep_rows", lambda self, rows: (kept.append(len(rows)), keep_rows(self, rows)))
     members = []
-    for seed in range(12):        # dynamic inversion on a 60 %-wrong model: some depart, at various times
+    for seed in range(12):
         members.append(Scenario.from_files(["config/smrac_actuators.yaml",
                                             "config/sensors_flight_grade.yaml"],
                                            {"scenario.duration": 8.0, "perturbation.seed": seed, "sensors.seed": seed,
-                                            "perturbation.fraction": 0.6,
-                                            "controller.law": "dynamic_inversion"}))
+                                            "perturbation.fraction": 0.6, **law}))
     got = run_batched(members, keep="metrics")
     statuses = [r["status"] for r in got]
-    assert 3 <= statuses.count("diverged") <= 10, statuses          # the batch did drop rows, and kept some
+    assert 3 <= statuses.count("diverged") <= 10, statuses          # members departed, and some stayed
+    assert kept and kept[0] < len(members), kept                    # the batch did drop their rows
     for sc, r in zip(members, got):
         want = sampled_member(sc, "metrics")
         assert r["status"] == want["status"]

@@ -3,7 +3,7 @@ r), eta = (alpha, beta), the input the three surfaces [rad].
 
 The airplane's own objects (``smrac_ros.aircraft.build``: the 8-state plant with its actuators, the
 laws, the held-input reference) keep their 8-state vector (its sensors are the class's already); these small adapters give
-the loop its view of them, number for number, and ``record`` the class's record of 8-state rows.
+the loop its view of them, number for number.
 """
 
 from __future__ import annotations
@@ -13,10 +13,9 @@ import math
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.controller import AircraftController
-from smrac_ros.aircraft.maneuver import ReferenceSample
+from smrac_ros.aircraft.controller import AircraftController, AlphaBetaRows
 from smrac_ros.systems.class_parts import SmracRows
-from smrac_ros.systems.system import RunObjects, RunRecord
+from smrac_ros.systems.system import RunObjects
 
 FIRST_ETA = 6        # the airplane's state vector: sigma (3), omega (3), then eta = alpha, beta
 
@@ -92,17 +91,11 @@ class AirframeLaw:
 
     @staticmethod
     def stack_rows(laws):
-        """N airplanes' SMRAC laws as one, for the class's batch engine: the alpha/beta loop's rates member by
-        member (``AircraftController._tracked_rates``), the actuators starting on the first command."""
-        laws = list(laws)
+        """N airplanes' SMRAC laws as one, for the class's batch engine: the alpha/beta loop's rates of every
+        member (``controller.AlphaBetaRows``), the actuators starting on the first command."""
         ctrls = [law.inner for law in laws]
-
-        def reference_rows(x, eta, ref, t):
-            rates = [c._tracked_rates(np.concatenate([xi, ei]), ReferenceSample.from_vector(t, r))
-                     for c, xi, ei, r in zip(ctrls, x, eta, ref)]
-            return tuple(np.stack([np.asarray(v[j], dtype=float) for v in rates]) for j in (0, 1))
-        loop = any(c.alpha_beta_loop for c in ctrls)
-        return SmracRows([c.smrac for c in ctrls], reference_rows=reference_rows if loop else None,
+        rates = AlphaBetaRows(ctrls)
+        return SmracRows([c.smrac for c in ctrls], reference_rows=rates if rates.any else None,
                          first_input_commanded=True)
 
 
@@ -131,13 +124,3 @@ def describe(sc) -> dict:
     and the maneuver's roll-in (with the objects' roll-out time, the report's phases)."""
     return {"departure_deg": sc["scenario.departure_deg"], "roll_in_start": sc["maneuver.roll_in_start"],
             "roll_duration": sc["maneuver.roll_duration"]}
-
-
-def record(t, x, ref, u, applied, A_hat, B_hat, A_true, B_true, measured, diagnostics, meta) -> RunRecord:
-    """The class's record of an airplane's run from its arrays of 8-state rows (``x``: sigma, omega, eta)."""
-    x = np.asarray(x, dtype=float).reshape(len(t), -1)
-    error = np.array([attitude_error_deg(xk, rk) if np.all(np.isfinite(xk[0:FIRST_ETA])) else math.inf
-                      for xk, rk in zip(x, np.asarray(ref).reshape(len(t), -1))])
-    return RunRecord(t=t, x=x[:, 0:FIRST_ETA], eta=x[:, FIRST_ETA:], ref=ref, u=u, applied=applied, A_hat=A_hat,
-                     B_hat=B_hat, A_true=A_true, B_true=B_true, error=error, measured=measured,
-                     diagnostics=diagnostics, meta=meta)

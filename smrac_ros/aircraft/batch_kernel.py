@@ -5,7 +5,7 @@ In numpy each of these is tens of passes over (N, ...) temporaries a control ste
 fixed cost. At N = 1,000 that cost, not the arithmetic, was most of a batch (a metrics batch of
 dynamic inversion: 3.3 s for its accumulators, 3.0 s for the actuators, 2.5 s for the command of a
 19.6-s run of 2,001 steps). Member by member in registers it is a few percent. The arithmetic is
-the numpy version's, element for element: ``_Metrics.add`` keeps the fields of ``record_metrics``,
+the numpy version's, element for element: ``batched.AircraftMetrics.add`` keeps the fields of ``record_metrics``,
 ``law_terms`` is ``model.structured_model``'s callables
 (tests hold the batch to ``run_sampled`` to 1e-9 for every law). The law itself is the core's,
 ``smrac_ros.core.law_kernels``.

@@ -1,25 +1,19 @@
-"""Batched sampled-data simulator: many perturbed airplanes stepped together as arrays.
+"""The airplane's members batched: many perturbed airplanes stepped together in the class's batch engine.
 
-The definition of a run stays ``run_sampled``; this is its twin for the Monte Carlo campaigns: member
-i of ``run_batched(scenarios)`` equals ``run_sampled(scenarios[i])`` in every recorded quantity
-(a test holds random members with every option to 1e-9; a member flying a saturated limit cycle
-amplifies round-off exponentially and parts from run_sampled at that level). Per step, for all
-members at once:
-the reference sample (one sequence per distinct reference, shared), the alpha/beta loop's reference
-rates, the members' own law stacked over the member axis (the core's SMRAC, ``core.law.SmracLaw``, or
-one of the class's laws, ``systems.class_laws``: the very implementation ``run_sampled`` flies as a
-batch of one), and the plant's RK4 through its actuators (delay, lag, rate and position limits; the
-RK4 itself is a compiled loop over the members, ``plant_kernel``). A member that loses control
-(``sampled.departed``) is frozen there with status "diverged" and never touches the others.
-
-Members run batched when they share the control period, the run length and the RK4 substeps; a
-member with the extra pitch terms or a JSBSim plant runs through ``run_sampled`` itself
-(``run_batched`` says which in ``meta["engine"]``).
+The definition of a run stays ``run_sampled``; the class's engine (``smrac_ros.systems.batch.run_batch``)
+is its twin over a leading member axis, and member i of ``run_batched(scenarios)`` equals
+``run_sampled(scenarios[i])`` in every recorded quantity (a test holds random members with every
+option to 1e-9; a member flying a saturated limit cycle amplifies round-off exponentially and parts
+from run_sampled at that level). What this module gives that engine for the airplane:
+:class:`AircraftPlants`, the structured airframes' RK4 through their actuators (delay, lag, rate and
+position limits, faults; the RK4 a compiled loop over the members, ``plant_kernel``), and
+:class:`AircraftMetrics`, what a campaign keeps of a member (``keep="metrics"``), accumulated step by
+step. A JSBSim plant or the extra pitch terms' airframe cannot be stacked: those members' plants step
+one by one while their laws step together (``run_batched`` says which in ``meta["engine"]``).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Dict, List, Sequence
 
 import numpy as np
@@ -29,18 +23,13 @@ from smrac_ros.scenario import Scenario
 from smrac_ros.aircraft.report import PHASES
 from smrac_ros.aircraft.build import build
 from smrac_ros.aircraft.batch_kernel import accumulate_step, accumulate_surfaces
+from smrac_ros.aircraft.plant import AircraftPlant
 from smrac_ros.systems.actuator_kernel import actuator_stages, push_delay_line
-from smrac_ros.systems.batch import StepRecorder, reference_rows
-from smrac_ros.systems.batch_hardware import SensorRows
+from smrac_ros.systems import batch
 from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period
 from smrac_ros.aircraft import adapters as airframe
-from smrac_ros.core.law import SmracLaw, sigma_min_rows
-from smrac_ros.systems import class_laws
 from smrac_ros.systems import RunRecord, run_sampled, system_of
 from smrac_ros.systems.loop import TRACE_PERIOD_S, trace_stride  # noqa: F401  (the traces' period)
-
-# the per-step arrays of the batch's own recorder (8-state rows; ``airframe.record`` makes the class's record)
-STEP_FIELDS = ("t", "x", "ref", "u", "surfaces", "A_hat", "B_hat", "diagnostics", "measured")
 
 def vectorised(sc: Scenario) -> bool:
     """True when every option of ``sc`` has a batched form here (JSBSim's plant and the extra pitch terms
@@ -55,7 +44,7 @@ def inner_law(sc: Scenario) -> str:
 
 
 def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
-    """One result per scenario, batched where possible.
+    """One result per scenario, its members batched in the class's engine (``systems.batch.run_batch``).
 
     Parameters
     ----------
@@ -64,30 +53,34 @@ def run_batched(scenarios: Sequence[Scenario], keep: str = "records") -> list:
         "records": a ``RunRecord`` per member, as ``run_sampled`` gives it. "metrics": only what
         ``report.metrics`` takes from a record (per-phase peak, RMS and final of every error,
         saturation and dead-zone time, min sigma_min(B_hat)) plus the largest ``|A_hat|``, ``|B_hat|``
-        (Frobenius), accumulated step by step, and ``attitude_trace_deg``: ``|phi, theta, psi
-        error|`` every ``TRACE_PERIOD_S`` (NaN after a departure), for a campaign's envelope. Memory
-        per member is that trace, whatever else the run holds (campaigns).
+        (Frobenius), accumulated step by step (:class:`AircraftMetrics`), and ``attitude_trace_deg``:
+        ``|phi, theta, psi error|`` every ``TRACE_PERIOD_S`` (NaN after a departure), for a campaign's
+        envelope. Memory per member is that trace, whatever else the run holds (campaigns).
     """
     if keep not in ("records", "metrics"):
         raise ValueError(f"keep: must be 'records' or 'metrics', got {keep!r}")
     out: list = [None] * len(scenarios)
     groups: Dict[tuple, List[int]] = {}
-    alone: Dict[tuple, List[int]] = {}
     for i, sc in enumerate(scenarios):
-        if vectorised(sc):
-            groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.plant_substeps"], inner_law(sc)), []).append(i)
-        else:
-            # a batch shares the period, the length, the departure, the law and its regressor (the pitch terms)
-            alone.setdefault((sc.dt_ns, sc.steps, sc["scenario.departure_deg"], sc["controller.law"],
-                              sc["controller.pitch_terms"]), []).append(i)
+        # a batch shares the period, the length, the departure, the law and its regressor (the pitch terms),
+        # and the plant's kind and substeps
+        groups.setdefault((sc.dt_ns, sc.steps, sc["scenario.departure_deg"], inner_law(sc), sc["controller.pitch_terms"],
+                           sc["plant.backend"], sc["scenario.plant_substeps"]), []).append(i)
     cache = _process_cache()
-    for members in alone.values():
-        for i, res in zip(members, _plants_alone([scenarios[i] for i in members], keep, cache)):
-            out[i] = res
     for members in groups.values():
-        for i, res in zip(members, _Batch([scenarios[i] for i in members], cache).run(keep)):
+        for i, res in zip(members, _batch([scenarios[i] for i in members], keep, cache)):
             out[i] = res
     return out
+
+
+def _batch(scenarios, keep: str, cache) -> list:
+    """Members that share a batch (``run_batched``'s groups) through the class's engine; one by one through
+    ``run_sampled`` when their laws cannot be stacked (``batch.batchable``)."""
+    system = system_of(scenarios[0])
+    objects = [airframe.run_objects(sc, objects=build(sc, cache)) for sc in scenarios]
+    if batch.batchable(system, objects) is not None:
+        return [sampled_member(sc, keep) for sc in scenarios]
+    return batch.run_batch(system, scenarios, objects, metrics=AircraftMetrics if keep == "metrics" else None)
 
 
 # References and gains of the distinct settings seen, kept across calls: a campaign worker runs chunk
@@ -103,21 +96,6 @@ def _process_cache() -> Dict[tuple, object]:
     while len(_CACHE) > _CACHE_LIMIT:
         del _CACHE[next(iter(_CACHE))]
     return _CACHE
-
-
-def _plants_alone(scenarios, keep: str, cache) -> list:
-    """Members whose plants this batch cannot step (JSBSim's instances, the extra pitch terms' airframe): their
-    laws stacked in the class's batch engine (``smrac_ros.systems.batch``), each plant stepped on its own."""
-    from smrac_ros.systems import batch, system_of
-    system = system_of(scenarios[0])
-    built = [build(sc, cache) for sc in scenarios]
-    objects = [airframe.run_objects(sc, objects=o) for sc, o in zip(scenarios, built)]
-    if batch.batchable(system, objects) is not None:
-        return [sampled_member(sc, keep) for sc in scenarios]
-    records = batch.run_batch(system, scenarios, objects)
-    if keep == "records":
-        return records
-    return [record_metrics(rec, o.maneuver.roll_out_start, sc) for rec, o, sc in zip(records, built, scenarios)]
 
 
 LAST_S = 2.0             # the "final" error: the largest over the last 2 s of the run
@@ -183,14 +161,26 @@ def effort_and_learning(rec: RunRecord, sc: Scenario) -> dict:
                                 float(np.linalg.norm(rec.B_hat[-1] - rec.B_true)))}
 
 
-class _Metrics:
-    """Per-member metrics accumulated step by step (the fields of ``record_metrics``)."""
+class AircraftMetrics:
+    """Per-member metrics accumulated step by step (the fields of ``record_metrics``): the class's batch
+    engine's ``metrics`` for the airplane (``systems.batch.run_batch``).
 
-    def __init__(self, batch: "_Batch") -> None:
-        n = batch.n
-        sc = batch.scenarios
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+    objects : sequence of RunObjects
+        The members' objects (``adapters.run_objects``: the airplane's own behind them).
+    dt : float
+        The control period [s].
+    steps : int
+    """
+
+    def __init__(self, scenarios, objects, dt: float, steps: int) -> None:
+        n = len(scenarios)
+        sc = list(scenarios)
+        own = [o.own for o in objects]
         roll_in = np.array([s["maneuver.roll_in_start"] for s in sc])
-        roll_out = np.array([o.maneuver.roll_out_start for o in batch.objects])
+        roll_out = np.array([o.maneuver.roll_out_start for o in own])
         duration = np.array([s["maneuver.roll_duration"] for s in sc])
         # when level_in, roll_in, turn and roll_out end (level_out runs to the end)
         self.phase_ends = np.stack([roll_in, roll_in + duration, roll_out, roll_out + duration], 1)
@@ -202,10 +192,11 @@ class _Metrics:
         self.sigma_min = np.full(n, np.inf)
         self.A_norm = np.zeros(n)
         self.B_norm = np.zeros(n)
-        self.stride = trace_stride(batch.dt)
-        self.trace = np.full((n, batch.steps // self.stride + 1, 3), np.nan)
-        self.dt = batch.dt
-        self.rate_limit = np.where(batch.rate > 0, 0.99 * batch.rate, np.inf)
+        self.stride = trace_stride(dt)
+        self.trace = np.full((n, steps // self.stride + 1, 3), np.nan)
+        self.dt = dt
+        rate = np.stack([o.truth.surface_rate for o in own])
+        self.rate_limit = np.where(rate > 0, 0.99 * rate, np.inf)
         self.rate_sumsq = np.zeros((n, 3))
         self.rate_count = np.zeros(n, dtype=int)
         self.on_limit = np.zeros((n, 3), dtype=int)
@@ -213,24 +204,32 @@ class _Metrics:
         self.after_peak = np.full(n, np.nan)
         self.last_time = np.array([s["scenario.duration"] for s in sc]) - LAST_S - 1e-12
         self.last_peak = np.full(n, np.nan)
-        self.B_true = np.stack([ac.b_matrix(o.truth) for o in batch.objects])
+        self.B_true = np.stack([ac.b_matrix(o.truth) for o in own])
         self.B_err = np.zeros((n, 2))
+        self.n = n
 
-    def add_surfaces(self, alive, k, before, after) -> None:
+    def add_applied(self, alive, k, before, after) -> None:
         """The surfaces' motion over step k (k >= 1; the record's np.diff of its surface positions)."""
         if k == 0:
             return
         accumulate_surfaces(alive, before, after, self.dt, self.rate_limit, self.rate_sumsq, self.rate_count,
                             self.on_limit)
 
-    def add(self, alive, k, t, x, ref, A_hat, B_hat, diag) -> None:
-        """Step k of every alive member (``batch_kernel.accumulate_step``)."""
-        accumulate_step(alive, k, t, x, ref, A_hat, B_hat, diag, self.phase_ends, self.stride, self.trace,
+    def add(self, alive, k, t, x, eta, ref, A_hat, B_hat, diag) -> None:
+        """Step k of every alive member (``batch_kernel.accumulate_step``): the class's states ``x`` (N, 6) and
+        air data ``eta`` (N, 2), the estimates before this step's update."""
+        accumulate_step(alive, k, t, np.concatenate([x, eta], 1), ref, A_hat, B_hat, diag, self.phase_ends, self.stride, self.trace,
                         self.peak, self.sumsq, self.final, self.count, self.sat, self.dead_zone, self.sigma_min,
                         self.A_norm, self.fault_time, self.after_peak, self.last_time, self.last_peak,
                         self.B_true, self.B_err, self.B_norm)
 
-    def result(self, i: int, dt: float, meta: dict) -> dict:
+    def keep_rows(self, rows) -> None:
+        """Keep members ``rows`` only (a batch dropping its departed members)."""
+        _keep_rows(self, rows, self.n)
+
+    def result(self, i: int, meta: dict) -> dict:
+        """Member (row) ``i``'s result, its record's ``meta`` given (the status, a departure's time)."""
+        dt = self.dt
         from smrac_ros.aircraft.report import ERROR_LABELS, ERROR_UNITS
         errors = {}
         for j, name in enumerate(PHASES):
@@ -257,12 +256,7 @@ class _Metrics:
         return out
 
 
-# A metrics batch drops its departed members once they are this share of it (and it has at least
-# COMPACT_MIN_MEMBERS): a law whose members depart early (dynamic inversion on a wrong model)
-# would otherwise step their frozen rows to the end, where the per-run loop stops at once.
-COMPACT_DEAD_FRACTION = 0.25
-COMPACT_MIN_MEMBERS = 64
-_MEMBER_AXIS_1 = ("refs", "coef", "coef_damaged")        # (K, N, ...) arrays: members on the second axis
+_MEMBER_AXIS_1 = ("coef", "coef_damaged")        # (K, N, ...) arrays: members on the second axis
 
 
 def _keep_rows(obj, rows: np.ndarray, n: int) -> None:
@@ -270,8 +264,8 @@ def _keep_rows(obj, rows: np.ndarray, n: int) -> None:
 
     Per-member attributes are arrays whose first axis has the members (or, for
     ``_MEMBER_AXIS_1``, the second), lists of one entry a member, and dicts of such arrays;
-    ``obj.n`` follows. Only for batches of at least ``COMPACT_MIN_MEMBERS``, where no
-    constant array (3 x 10 masks and the like) has a first axis of ``n``.
+    ``obj.n`` follows. Only for batches that are never as few members as a constant array's first axis
+    (the engine compacts batches of at least ``systems.batch.COMPACT_MIN_MEMBERS``).
     """
     for name, v in list(vars(obj).items()):
         if name in _MEMBER_AXIS_1 and isinstance(v, np.ndarray):
@@ -287,140 +281,97 @@ def _keep_rows(obj, rows: np.ndarray, n: int) -> None:
         obj.n = len(rows)
 
 
-class _Batch:
-    """N members with a common period, length and substeps."""
+class AircraftPlants:
+    """N structured airframes (``AircraftPlant``) stepped together: each member's actuators (delay, lag, rate
+    and position limits, ``actuators.gain``) and in-flight faults, then RK4 of the 8-state model through the
+    actuators' positions at the RK4 stages (``plant_kernel.rk4_period``, a compiled loop over the members).
+    The class's batch engine's plant for the airplane (``System.stack_plants``: :meth:`of`).
 
-    def __init__(self, scenarios: Sequence[Scenario], cache: Dict[tuple, object]) -> None:
-        self.scenarios = list(scenarios)
-        sc0 = self.scenarios[0]
-        self.n, self.dt_ns, self.steps, self.substeps = len(self.scenarios), sc0.dt_ns, sc0.steps, sc0["scenario.plant_substeps"]
-        self.dt = self.dt_ns * 1e-9
-        objs = [build(sc, cache) for sc in self.scenarios]
-        self.objects = objs
-        self._roll_out = tuple(o.maneuver.roll_out_start for o in objs)       # by member (compaction leaves it whole)
-        self.refs = reference_rows(system_of(sc0), self.scenarios, [o.maneuver for o in objs], self.dt_ns, self.steps)
+    Parameters
+    ----------
+    plants : sequence of AircraftPlant
+    """
+
+    def __init__(self, plants) -> None:
+        plants = list(plants)
+        self.n, self.substeps = len(plants), plants[0].substeps
+        truth = [p.params for p in plants]
 
         def col(values):
             return np.array(values, dtype=float)
-        # truth (plant) and nominal (controller) parameters, one entry per member
-        self.truth = {k: col([o.truth[k] for o in objs]) for k in ac.DERIVATIVES}
-        self.t_alpha0 = col([o.truth.alpha0 for o in objs])
-        self.t_gV = col([o.truth.g_over_V for o in objs])
-        self.t_c0 = np.cos(col([o.truth.theta0 for o in objs]))
+        self.truth = {k: col([P[k] for P in truth]) for k in ac.DERIVATIVES}
+        self.t_alpha0 = col([P.alpha0 for P in truth])
+        self.t_gV = col([P.g_over_V for P in truth])
+        self.t_c0 = np.cos(col([P.theta0 for P in truth]))
         self.t_sa0, self.t_ca0 = np.sin(self.t_alpha0), np.cos(self.t_alpha0)
         self.coef = coefficient_rows(self.truth)
-        self.nom = {k: col([o.nominal[k] for o in objs]) for k in ("za", "yb")}     # the alpha/beta loop's
-        self.n_alpha0 = col([o.nominal.alpha0 for o in objs])
-        self.n_gV = col([o.nominal.g_over_V for o in objs])
-        self.n_c0 = np.cos(col([o.nominal.theta0 for o in objs]))
-        self.x = np.stack([o.plant.x for o in objs])
+        self.x = np.stack([p.x for p in plants])
         self.x0 = self.x.copy()
-        self.d = np.stack([o.plant.d for o in objs])
-        # actuators
-        self.lo = np.stack([o.truth.surface_min for o in objs])
-        self.hi = np.stack([o.truth.surface_max for o in objs])
-        self.rate = np.stack([o.truth.surface_rate for o in objs])
-        self.bw = col([o.plant.actuator.bandwidth for o in objs])
-        self.delay = np.array([o.plant.actuator.delay_steps for o in objs], dtype=int)
-        self.fraction = np.array([o.plant.actuator.delay_fraction for o in objs])      # the fractional delay
+        self.d = np.stack([p.d for p in plants])
+        self.lo = np.stack([P.surface_min for P in truth])
+        self.hi = np.stack([P.surface_max for P in truth])
+        self.rate = np.stack([P.surface_rate for P in truth])
+        self.bw = col([p.actuator.bandwidth for p in plants])
+        self.delay = np.array([p.actuator.delay_steps for p in plants], dtype=int)
+        self.fraction = np.array([p.actuator.delay_fraction for p in plants])      # the fractional delay
         self.fractional = bool((self.fraction > 0).any())
-        self.gain = np.stack([np.ones(3) if o.plant.gain is None else np.asarray(o.plant.gain, float) for o in objs])
+        self.gain = np.stack([np.ones(3) if p.gain is None else np.asarray(p.gain, float) for p in plants])
         self.any_gain = bool((self.gain != 1.0).any())
+        self.any_lag = bool((self.bw > 0).any())
         self.line = np.zeros((self.n, max(1, self.delay.max()) + 1 + self.fractional, 3))
         self.surfaces = np.zeros((self.n, 3))
-        # the law: each member's own, stacked over the member axis (SMRAC's, dynamic inversion's, or one of the
-        # class's laws), so the batch steps the very law run_sampled flies
-        self.law = inner_law(sc0)
-        ctrls = [o.controller for o in objs]
-        if self.law == "smrac":
-            self.control = SmracLaw.stack([c.estimates.law for c in ctrls])
-        else:
-            self.control = class_laws.stack(ctrls)
-            self.model_inputs = np.array([c.inputs_source == "model" for c in ctrls]) if self.law in class_laws.INDI_LAWS else None
-            if self.model_inputs is not None and self.model_inputs.any():
-                # controller.indi_surfaces model: the law's own copy of the scenario's actuators, driven by its commands
-                self.m_line, self.m_surfaces, self._k_law = np.zeros_like(self.line), np.zeros((self.n, 3)), 0
-        self._init_faults(objs)
-        self.A_0 = np.stack([c.estimates.A_hat for c in ctrls])
-        self.B_0 = np.stack([c.estimates.B_hat for c in ctrls])
-        self.ab_loop = np.array([sc["controller.alpha_beta_loop"] for sc in self.scenarios])
-        self.k_alpha = col([sc["controller.k_alpha"] for sc in self.scenarios])
-        self.k_beta = col([sc["controller.k_beta"] for sc in self.scenarios])
-        self.limit = np.radians(col([sc["scenario.departure_deg"] for sc in self.scenarios]))
-        # which options any member uses (the others' terms are skipped for the whole batch)
-        self.any_ab_loop = bool(self.ab_loop.any())
-        self.any_lag = bool((self.bw > 0).any())
+        self.alive = np.ones(self.n, dtype=bool)
+        self.k = 0                                   # periods actuated so far
+        self._init_faults(plants)
 
-    def _init_faults(self, objs) -> None:
+    @classmethod
+    def of(cls, plants):
+        """The airplanes' plants (the loop's ``adapters.AirframePlant``) as one, or None unless every one is
+        the structured airframe without the extra pitch terms, with the same substeps."""
+        inner = [getattr(p, "inner", None) for p in plants]
+        if (not all(type(p) is AircraftPlant and not p.params.pitch_terms for p in inner)
+                or len({p.substeps for p in inner}) > 1):
+            return None
+        return cls(inner)
+
+    def _init_faults(self, plants) -> None:
         """In-flight faults (``FaultSpec``) as arrays: the step, effectiveness, a stuck surface, the damaged coefficients."""
-        faults = [o.plant.fault for o in objs]
+        faults = [p.fault for p in plants]
         self.any_fault = any(f is not None for f in faults)
         if not self.any_fault:
             return
-        never = self.steps + 10
+        never = np.iinfo(np.int64).max
         self.fault_step = np.array([f.step if f is not None else never for f in faults])
         self.fault_eff = np.stack([np.array(f.effectiveness if f is not None else (1.0, 1.0, 1.0)) for f in faults])
         self.fault_stuck = np.array([f.stuck if f is not None and f.stuck is not None else -1 for f in faults])
         self.stuck_at = np.zeros(self.n)
-        damaged = [f.damaged if f is not None and f.damaged is not None else o.truth for f, o in zip(faults, objs)]
+        damaged = [f.damaged if f is not None and f.damaged is not None else p.params for f, p in zip(faults, plants)]
         self.any_damage = any(f is not None and f.damaged is not None for f in faults)
         if self.any_damage:
             self.truth_damaged = {k: np.array([P[k] for P in damaged], dtype=float) for k in ac.DERIVATIVES}
             self.coef_damaged = coefficient_rows(self.truth_damaged)
             self.has_damage = np.array([f is not None and f.damaged is not None for f in faults])
 
-    # -- the law ----------------------------------------------------------------------------
-    def _alpha_beta_rates(self, x):
-        da = x[:, 6] - self.n_alpha0
-        G = self.n_gV * (np.cos(x[:, 1]) * np.cos(x[:, 0]) - self.n_c0)
-        a_dot = x[:, 4] - x[:, 3] * x[:, 7] + self.nom["za"] * da + G
-        b_dot = (self.nom["yb"] * x[:, 7] + x[:, 3] * (np.sin(self.n_alpha0) + da) - x[:, 5] * np.cos(self.n_alpha0)
-                 + self.n_gV * np.cos(x[:, 1]) * np.sin(x[:, 0]))
-        return np.stack([a_dot, b_dot], -1)
+    # -- what the engine reads --------------------------------------------------------------
+    @property
+    def eta(self) -> np.ndarray:
+        return self.x[:, airframe.FIRST_ETA:].copy()
 
-    def command(self, x, ref):
-        """u (N, 3) of every member's law, with the alpha/beta loop's reference rates
-        (``AircraftController.reference_rates``)."""
-        sigma = x[:, 0:3]
-        sigma_r, omega_r, omega_r_dot = ref[:, 0:3], ref[:, 3:6].copy(), ref[:, 6:9].copy()
-        if self.any_ab_loop:
-            ref_state = np.concatenate([ref[:, 0:6], ref[:, 12:14]], 1)
-            e_ab = x[:, 6:8] - ref[:, 12:14]
-            e_ab_dot = self._alpha_beta_rates(x) - self._alpha_beta_rates(ref_state)
-            on = self.ab_loop.astype(float)
-            omega_r[:, 1] -= on * self.k_alpha * e_ab[:, 0]
-            omega_r[:, 2] += on * self.k_beta * e_ab[:, 1]
-            omega_r_dot[:, 1] -= on * self.k_alpha * e_ab_dot[:, 0]
-            omega_r_dot[:, 2] += on * self.k_beta * e_ab_dot[:, 1]
-        if self.law == "smrac":
-            return self.control.command(sigma, x[:, 3:6], x[:, 6:8], sigma_r, omega_r, omega_r_dot)
-        # the trim surfaces: where INDI's first increment starts (the reference's u_r)
-        return self.control.command_rows(sigma, x[:, 3:6], x[:, 6:8], sigma_r, omega_r, omega_r_dot, ref[:, 9:12])
+    @property
+    def applied(self) -> np.ndarray:
+        """The surface positions [rad] (aileron, rudder, elevator) of every member."""
+        return self.surfaces
 
-    def step_estimates(self, u, applied):
-        """One step of every member's law (``step_estimates`` of its per-run form): SMRAC's estimates, INDI's
-        filters, the incremental SMRAC's estimator, L1's predictor."""
-        if self.law == "smrac":
-            self.control.step_estimates(self.dt, u, applied)
-            return
-        if self.model_inputs is not None and self.model_inputs.any():
-            modelled = u if self._k_law == 0 else self.m_surfaces
-            self.m_surfaces = self._actuator_stages(u, self._k_law, self.m_line, self.m_surfaces)[-1].copy()
-            applied = np.where(self.model_inputs[:, None], modelled, applied)
-            self._k_law += 1
-        self.control.step_rows(u, applied)
+    def reset_rows(self, rows) -> None:
+        """Departed members: back at their start, not integrated again (harmless finite rows)."""
+        self.x[rows] = self.x0[rows]
+        self.alive[rows] = False
 
-    def diagnostics(self, V):
-        """The class's diagnostics of every member (y, V, the dead-zone and projection flags, saturation,
-        sigma_min(B_hat)), then the law's own."""
-        c = self.control
-        own = [] if self.law == "smrac" else c.own_signal_rows()
-        dz = c.dead_zone_active if self.law == "smrac" else np.zeros(self.n, dtype=bool)
-        y = c.last[1] if self.law == "smrac" else c.y
-        return np.concatenate([y, V[:, None], dz[:, None].astype(float), c.projection_active[:, None].astype(float),
-                               c.saturated.astype(float), sigma_min_rows(c.B_hat)[:, None]] + own, 1)
+    def keep_rows(self, rows) -> None:
+        """Keep members ``rows`` only (a batch dropping its departed members)."""
+        _keep_rows(self, rows, self.n)
 
-    # -- the plant --------------------------------------------------------------------------
+    # -- one period -------------------------------------------------------------------------
     def _forcing(self, u):
         """Surface and disturbance terms (..., 3, N) of surface positions u (..., N, 3)."""
         T = self.truth
@@ -439,13 +390,12 @@ class _Batch:
         stages[:, rows, self.fault_stuck[rows]] = self.stuck_at[rows]
         return stages
 
-    def _actuator_stages(self, u, k, line, surfaces):
-        """``ActuatedPlant.actuate`` for every member: the positions (stages, N, 3) at the RK4 stage
-        times of period k for commands ``u``, from ``surfaces`` (the positions at t_k); ``line`` is
-        the delay line, updated in place."""
-        dt = self.dt
+    def _actuator_stages(self, u, k):
+        """``ActuatedPlant.actuate`` for every member: the positions (stages, N, 3) at the RK4 stage times of
+        period k for commands ``u``, from the positions at t_k; the delay line is updated in place."""
+        dt, surfaces = self.dt, self.surfaces
         # delay line: the command that acts now is the one of step k - D (the first one before that)
-        cmd = push_delay_line(line, u, k, self.delay, self.fraction if self.fractional else None)
+        cmd = push_delay_line(self.line, u, k, self.delay, self.fraction if self.fractional else None)
         first = k == 0
         # instantaneous actuators: per-step rate limit, then position limits
         if first:
@@ -460,10 +410,11 @@ class _Batch:
             return actuator_stages(start, target, held, self.bw, self.rate, tau)
         return np.broadcast_to(held, (2 * self.substeps + 1,) + held.shape)
 
-    def actuate_and_step(self, u, k, integrate: bool):
-        """``AircraftPlant.actuate`` (+ RK4 when ``integrate``) for every member."""
-        h = self.dt / self.substeps
-        stages = self._actuator_stages(u * self.gain if self.any_gain else u, k, self.line, self.surfaces)
+    def _actuate_and_step(self, u, dt: float, integrate: bool):
+        """``AircraftPlant.step`` (``actuate`` alone unless ``integrate``) for every member."""
+        k, self.k, self.dt = self.k, self.k + 1, dt
+        h = dt / self.substeps
+        stages = self._actuator_stages(u * self.gain if self.any_gain else u, k)
         if self.any_fault:
             stages = self._fault_surfaces(np.array(stages), k)
         self.surfaces = stages[-1].copy()
@@ -483,98 +434,11 @@ class _Batch:
         self.x = rk4_period(self.x, F, self.coef, self.t_alpha0, self.t_sa0, self.t_ca0, self.t_gV, self.t_c0,
                             h, self.substeps, self.alive)
 
-    # -- the run ----------------------------------------------------------------------------
-    def _meta(self, i: int, departure_time: float) -> dict:
-        """The record meta of member ``i`` (diverged at ``departure_time`` unless that is NaN)."""
-        sc = self._members[i]
-        meta = {"scenario": sc["scenario.name"], "system": "aircraft", "dt": self.dt, "status": "ok", **airframe.describe(sc),
-                "roll_out_start": self._roll_out[i], "engine": "batched"}
-        if not math.isnan(departure_time):
-            meta.update(status="diverged", departure_time=departure_time)
-        return meta
+    def step(self, u, dt: float) -> np.ndarray:
+        """One control period of every member with command ``u`` (N, 3); the class's states (N, 6)."""
+        self._actuate_and_step(u, dt, integrate=True)
+        return self.x[:, :airframe.FIRST_ETA].copy()
 
-    def run(self, keep: str = "records") -> list:
-        n, steps = self.n, self.steps
-        self._members = tuple(self.scenarios)    # a tuple: compaction leaves it whole
-        acc = _Metrics(self) if keep == "metrics" else None
-        self.alive = np.ones(n, dtype=bool)
-        ends = np.full(n, steps + 1)
-        departure = np.full(n, np.nan)
-        keys = STEP_FIELDS
-        rec = StepRecorder(steps) if acc is None else None
-        models = [o.sensors for o in self.objects]          # the class's sensors of each member, batched
-        sensors = None if all(m.ideal for m in models) else SensorRows(models, 3, 2, 3)
-        index = np.arange(n)                  # the member of each row (rows drop out when compacted)
-        done: Dict[int, dict] = {}             # metrics results of the members dropped so far
-        for k in range(steps + 1):
-            t = k * self.dt_ns * 1e-9
-            x, ref = self.x.copy(), self.refs[k]
-            out = ac.departed(x, ref[:, 0:3], self.limit) & self.alive
-            if out.any():
-                # frozen: its record ends here; the arrays go on with harmless finite values
-                ends[index[out]], departure[index[out]] = k, t
-                self.alive &= ~out
-                self.x[out] = self.x0[out]
-                if self.law == "smrac":
-                    self.control.restart(np.flatnonzero(out), self.A_0[out], self.B_0[out])
-                x = self.x.copy()
-                if (acc is not None and self.n >= COMPACT_MIN_MEMBERS
-                        and (~self.alive).sum() >= COMPACT_DEAD_FRACTION * self.n and self.alive.any()):
-                    for row in np.flatnonzero(~self.alive):      # a departed member's metrics are final
-                        i = int(index[row])
-                        done[i] = acc.result(row, self.dt, self._meta(i, float(departure[i])))
-                    rows, m = np.flatnonzero(self.alive), self.n
-                    for obj in (self, acc):
-                        _keep_rows(obj, rows, m)
-                    if self.law == "smrac":
-                        self.control.keep(rows)
-                    else:
-                        class_laws.keep(self.control, rows)
-                    if sensors is not None:
-                        sensors.keep_rows(rows)
-                    index, x = index[rows], self.x.copy()
-                    ref = self.refs[k]
-            if not self.alive.any():
-                break
-            x_seen, surfaces_seen = x, self.surfaces
-            if sensors is not None:
-                seen = sensors.measure_rows(x[:, :airframe.FIRST_ETA], x[:, airframe.FIRST_ETA:], self.surfaces)
-                x_seen, surfaces_seen = seen[:, :x.shape[1]], seen[:, x.shape[1]:]     # the 8-state rows, the surfaces
-            u = self.command(x_seen, ref)
-            law = self.control
-            if acc is not None:
-                A_before, B_before = law.A_hat.copy(), law.B_hat.copy()
-            else:
-                rec.put("A_hat", k, law.A_hat)
-                rec.put("B_hat", k, law.B_hat)
-            applied = u if k == 0 else surfaces_seen
-            self.step_estimates(u, applied)
-            y = law.last[1] if self.law == "smrac" else law.y
-            diag = self.diagnostics(np.einsum("ni,nij,nj->n", y, law.P, y))
-            if acc is not None:
-                acc.add(self.alive, k, t, x, ref, A_before, B_before, diag)
-            else:
-                rec.put("diagnostics", k, diag)
-                rec.put("t", k, np.full(n, t))
-                rec.put("x", k, x)
-                rec.put("ref", k, ref)
-                rec.put("u", k, u)
-                rec.put("measured", k, np.concatenate([x_seen, surfaces_seen], 1))
-            before = self.surfaces.copy() if acc is not None else None
-            self.actuate_and_step(u, k, integrate=k < steps)
-            if acc is not None:
-                acc.add_surfaces(self.alive, k, before, self.surfaces)
-            if acc is None:
-                rec.put("surfaces", k, self.surfaces)
-        if acc is not None:
-            done.update({int(i): acc.result(row, self.dt, self._meta(int(i), float(departure[i])))
-                         for row, i in enumerate(index)})
-            return [done[i] for i in range(n)]
-        records = []
-        for i, (sc, o) in enumerate(zip(self.scenarios, self.objects)):
-            m = int(ends[i])
-            meta = self._meta(i, float(departure[i]))
-            arrays = {key: rec.member(key, i, m) for key in keys}
-            arrays["applied"] = arrays.pop("surfaces")
-            records.append(airframe.record(**arrays, A_true=ac.a_matrix(o.truth), B_true=ac.b_matrix(o.truth), meta=meta))
-        return records
+    def last_command(self, u, dt: float) -> None:
+        """The command stamped at the end of the run: the actuators take it (no step follows)."""
+        self._actuate_and_step(u, dt, integrate=False)

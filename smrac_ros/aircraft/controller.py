@@ -63,6 +63,7 @@ class AircraftController:
         self.k_alpha = float(k_alpha)
         self.k_beta = float(k_beta)
         self._started = False
+        self.reference_rates = TrackedRates(self)       # the class's laws on this outer loop take them from here
 
     @property
     def estimates(self) -> SmracController:
@@ -85,10 +86,6 @@ class AircraftController:
             return ref.omega_r, ref.omega_r_dot
         d_omega, d_omega_dot = self._rate_modification(x, ref)
         return ref.omega_r + d_omega, ref.omega_r_dot + d_omega_dot
-
-    def reference_rates(self, x, eta, ref: ReferenceSample):
-        """``_tracked_rates`` over the class's (x, eta): the class's laws take them from here."""
-        return self._tracked_rates(np.concatenate([x, eta]), ref)
 
     def command(self, x, ref: ReferenceSample) -> np.ndarray:
         """Surface command [rad] for measured state ``x`` (8,) and reference sample ``ref``."""
@@ -115,3 +112,66 @@ class AircraftController:
         """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]: the
         class's (``smrac_ros.systems.class_parts.law_diagnostics``)."""
         return law_diagnostics(self.smrac)
+
+
+class TrackedRates:
+    """``AircraftController._tracked_rates`` over the class's (x, eta), the hook the class's laws take
+    (``class_laws.class_law``'s ``reference_rates``); :meth:`stack_rows` is its batch form."""
+
+    def __init__(self, controller: AircraftController) -> None:
+        self.controller = controller
+
+    def __call__(self, x, eta, ref: ReferenceSample):
+        return self.controller._tracked_rates(np.concatenate([x, eta]), ref)
+
+    @staticmethod
+    def stack_rows(hooks) -> "AlphaBetaRows":
+        return AlphaBetaRows([h.controller for h in hooks])
+
+
+class AlphaBetaRows:
+    """The rates N members' outer loops track (``AircraftController._tracked_rates`` over a leading member
+    axis): the reference's, modified by the alpha/beta loop of the members that fly it.
+
+    Called as ``rows(x, eta, ref, t)`` with the class's (N, 6) states, (N, 2) air data and the reference
+    vectors (N, 14: sigma_r, omega_r, omega_r_dot, u_r, alpha_r, beta_r).
+    """
+
+    def __init__(self, controllers) -> None:
+        def col(f):
+            return np.array([f(c) for c in controllers], dtype=float)
+        self.za, self.yb = col(lambda c: c.nominal["za"]), col(lambda c: c.nominal["yb"])
+        self.alpha0, self.g_over_V = col(lambda c: c.nominal.alpha0), col(lambda c: c.nominal.g_over_V)
+        self.cos_theta0 = np.cos(col(lambda c: c.nominal.theta0))
+        self.on = col(lambda c: c.alpha_beta_loop)
+        self.k_alpha, self.k_beta = col(lambda c: c.k_alpha), col(lambda c: c.k_beta)
+        self.any = bool(self.on.any())
+
+    def _alpha_beta_rates(self, x):
+        """``model.alpha_beta_rates`` of the nominal model of every member at its 8-state row."""
+        da = x[:, 6] - self.alpha0
+        G = self.g_over_V * (np.cos(x[:, 1]) * np.cos(x[:, 0]) - self.cos_theta0)
+        a_dot = x[:, 4] - x[:, 3] * x[:, 7] + self.za * da + G
+        b_dot = (self.yb * x[:, 7] + x[:, 3] * (np.sin(self.alpha0) + da) - x[:, 5] * np.cos(self.alpha0)
+                 + self.g_over_V * np.cos(x[:, 1]) * np.sin(x[:, 0]))
+        return np.stack([a_dot, b_dot], -1)
+
+    def __call__(self, x, eta, ref, t: float = 0.0):
+        """(omega_r, omega_r_dot), each (N, 3)."""
+        omega_r, omega_r_dot = ref[:, 3:6].copy(), ref[:, 6:9].copy()
+        if not self.any:
+            return omega_r, omega_r_dot
+        state = np.concatenate([x, eta], 1)
+        e_ab = eta - ref[:, 12:14]
+        e_ab_dot = self._alpha_beta_rates(state) - self._alpha_beta_rates(np.concatenate([ref[:, 0:6], ref[:, 12:14]], 1))
+        omega_r[:, 1] -= self.on * self.k_alpha * e_ab[:, 0]
+        omega_r[:, 2] += self.on * self.k_beta * e_ab[:, 1]
+        omega_r_dot[:, 1] -= self.on * self.k_alpha * e_ab_dot[:, 0]
+        omega_r_dot[:, 2] += self.on * self.k_beta * e_ab_dot[:, 1]
+        return omega_r, omega_r_dot
+
+    def keep_rows(self, rows) -> None:
+        """Keep members ``rows`` only (a batch dropping its departed members)."""
+        for name, v in list(vars(self).items()):
+            if isinstance(v, np.ndarray):
+                setattr(self, name, v[rows])

@@ -11,7 +11,7 @@ from __future__ import annotations
 from smrac_ros.aircraft import campaign, keys
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.adapters import (FIRST_ETA, AirframeLaw, AirframePlant,  # noqa: F401
-                                         air_data, attitude_error_deg, describe, record, run_objects)
+                                         air_data, attitude_error_deg, describe, run_objects)
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.systems.system import System
 
@@ -45,12 +45,19 @@ SYSTEM = System(name="aircraft", sigma_labels=ac.STATE_LABELS[0:3], omega_labels
                 frames={"sigma": "world_euler", "omega": "body_stability", "omega_dot": "body_stability"},
                 applied_prefix="surface_", state_vectors=(("air_data", "air_data"),), state_vector_values=air_data,
                 reference_sample=ReferenceSample.from_vector, hardware="own",
-                reference_key=lambda sc: _reference_key(sc), errors=lambda X, R: _errors(X, R))
+                reference_key=lambda sc: _reference_key(sc), errors=lambda X, R: _errors(X, R),
+                stack_plants=lambda plants: _stack_plants(plants))
 
 
 def _reference_key(sc):
     from smrac_ros.aircraft.build import reference_key      # the build's (its module builds the airframe)
     return reference_key(sc)
+
+
+def _stack_plants(plants):
+    """The structured airframes as one (``batched.AircraftPlants``; its module steps them)."""
+    from smrac_ros.aircraft.batched import AircraftPlants
+    return AircraftPlants.of(plants)
 
 
 def _errors(X, R):

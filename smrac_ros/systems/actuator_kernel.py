@@ -1,6 +1,6 @@
 """The class's actuators over a leading member axis, compiled: the positions of N members' channels at the
 RK4 stage times of a period (``actuators.lag_position``, operation for operation), what a batch of members
-(a system's own batched engine, and the class's, ``smrac_ros.systems.batch_hardware``) moves its
+(a system's own stacked plants, and the class's actuators around any, ``smrac_ros.systems.batch_hardware``) moves its
 actuators with.
 """
 

@@ -17,7 +17,7 @@ not otherwise); the campaign's first line says how its members run.
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, Optional, Sequence
 
 import numpy as np
 
@@ -164,8 +164,17 @@ class StepRecorder:
         return np.zeros(0) if a is None else a[:end, i]
 
 
-def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunRecord]:
-    """One ``RunRecord`` per scenario, each as ``run_system(system, scenario)`` gives it.
+# A metrics batch drops its departed members once they are this share of it (and it has at least
+# COMPACT_MIN_MEMBERS), when its plant, law and sensors can (``keep_rows``): a law whose members depart
+# early (dynamic inversion on a wrong model) would otherwise step their frozen rows to the end, where the
+# per-run loop stops at once.
+COMPACT_DEAD_FRACTION = 0.25
+COMPACT_MIN_MEMBERS = 64
+
+
+def run_batch(system: System, scenarios: Sequence, objects=None, metrics=None) -> list:
+    """One ``RunRecord`` per scenario, each as ``run_system(system, scenario)`` gives it (or, with ``metrics``,
+    what a campaign keeps of it).
 
     Parameters
     ----------
@@ -175,6 +184,11 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
         Members with the same control period and run length.
     objects : sequence of RunObjects, optional
         Their built objects (``system.build`` of each, by default).
+    metrics : callable, optional
+        ``metrics(scenarios, objects, dt, steps) -> accumulator``: keep only what it accumulates step by
+        step, and return its ``result(row, meta)`` of every member instead of a record. Each step it is given
+        ``add(alive, k, t, x, eta, ref, A_hat, B_hat, diagnostics)`` (the estimates before the step's update)
+        and ``add_applied(alive, k, before, after)`` (the inputs' positions over the period).
 
     Raises
     ------
@@ -204,30 +218,60 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
     law = type(objects[0].controller).stack_rows([o.controller for o in objects])
     if hasattr(law, "sample_of"):
         law.sample_of = system.sample_of
-    X = np.stack([np.asarray(o.x0, dtype=float) for o in objects])
+    X0 = np.stack([np.asarray(o.x0, dtype=float) for o in objects])
+    X = X0.copy()
     stepped_alone = plant.inner if isinstance(plant, ActuatedPlants) else plant
     if isinstance(stepped_alone, OneByOne):
         stepped_alone.start(X)
+    acc = None if metrics is None else metrics(scenarios, objects, dt, steps)
+    compacts = acc is not None and n >= COMPACT_MIN_MEMBERS and all(
+        part is None or hasattr(part, "keep_rows") for part in (plant, law, sensors))
     failure = np.full(n, None, dtype=object)
-    alive = np.ones(n, dtype=bool)
     ends = np.full(n, steps + 1)
     departure = np.full(n, math.nan)
-    rec = StepRecorder(steps)
+    index = np.arange(n)                   # the member of each row (rows drop out when compacted)
+    alive = np.ones(n, dtype=bool)
+    done: Dict[int, dict] = {}             # the results of the members dropped so far
+    rec = StepRecorder(steps) if acc is None else None
+
+    def meta_of(i: int) -> dict:
+        meta = {"scenario": scenarios[i]["scenario.name"], "system": system.name, "dt": dt, "status": "ok",
+                "engine": "batched"}
+        if not math.isnan(departure[i]):
+            meta.update(status="diverged", departure_time=float(departure[i]))
+        if failure[i] is not None:
+            meta.update(status="failed", failure=failure[i][0], failure_time=failure[i][1])
+        meta.update(system.describe(scenarios[i]) if system.describe is not None else {})
+        meta.update(objects[i].meta)
+        return meta
+
     for k in range(steps + 1):
         t = k * dt_ns * 1e-9
         R = refs[k]
-        with np.errstate(invalid="ignore"):
-            finite = np.all(np.isfinite(X), axis=1)
+        finite = np.isfinite(X).all(axis=1)
+        if finite.all():
+            err = errors(system, X, R)
+        else:
             err = np.where(finite, errors(system, np.where(finite[:, None], X, 0.0), R), math.inf)
+        with np.errstate(invalid="ignore"):
             out = alive & ~(err <= system.departure)
         if out.any():
-            ends[out], departure[out] = k, t
+            ends[index[out]], departure[index[out]] = k, t
             alive &= ~out
-            X = np.where(out[:, None], np.stack([np.asarray(o.x0, dtype=float) for o in objects]), X)
+            X = np.where(out[:, None], X0, X)
             plant.reset_rows(np.flatnonzero(out))          # frozen: harmless finite values from here on
             if hasattr(law, "reset_rows"):
                 law.reset_rows(np.flatnonzero(out))
             err = np.where(out, 0.0, err)
+            if compacts and (~alive).sum() >= COMPACT_DEAD_FRACTION * len(alive) and alive.any():
+                for row in np.flatnonzero(~alive):           # a departed member's metrics are final
+                    done[int(index[row])] = acc.result(row, meta_of(int(index[row])))
+                rows = np.flatnonzero(alive)
+                for part in (plant, law, sensors, acc):
+                    if part is not None:
+                        part.keep_rows(rows)
+                refs = np.ascontiguousarray(refs[:, rows])
+                X, X0, err, index, alive, R = X[rows], X0[rows], err[rows], index[rows], alive[rows], refs[k]
         if not alive.any():
             break
         eta = plant.eta
@@ -235,35 +279,42 @@ def run_batch(system: System, scenarios: Sequence, objects=None) -> List[RunReco
         if sensors is not None:
             x_seen, eta_seen, applied_seen = sensors.measure(X, eta, applied_seen)
         U = law.command_rows(x_seen, eta_seen, R, t)
-        rec.put("A_hat", k, law.A_hat)
-        rec.put("B_hat", k, law.B_hat)
+        if acc is not None:
+            A_before, B_before = law.A_hat.copy(), law.B_hat.copy()
+        else:
+            rec.put("A_hat", k, law.A_hat)
+            rec.put("B_hat", k, law.B_hat)
         law.step_rows(dt, U, applied_seen)
-        for key, value in (("x", X), ("eta", eta), ("ref", R), ("u", U), ("error", err),
-                           ("measured", np.concatenate([x_seen, eta_seen, applied_seen], 1)),
-                           ("diagnostics", law.diagnostic_rows())):
-            rec.put(key, k, value)
+        if acc is not None:
+            acc.add(alive, k, t, X, eta, R, A_before, B_before, law.diagnostic_rows())
+        else:
+            for key, value in (("x", X), ("eta", eta), ("ref", R), ("u", U), ("error", err),
+                               ("measured", np.concatenate([x_seen, eta_seen, applied_seen], 1)),
+                               ("diagnostics", law.diagnostic_rows())):
+                rec.put(key, k, value)
+        before, stepping = (plant.applied.copy(), alive.copy()) if acc is not None else (None, None)
         if k < steps:
             X = plant.step(U, dt)
             if isinstance(stepped_alone, OneByOne):
                 for i, why in stepped_alone.failures.items():
                     if alive[i]:           # the loop's: the record keeps this step, then the run ends
-                        alive[i], ends[i] = False, k + 1
-                        failure[i] = (PlantFailure(why).during_step(t), t)
+                        alive[i], ends[index[i]] = False, k + 1
+                        failure[index[i]] = (PlantFailure(why).during_step(t), t)
         elif hasattr(plant, "last_command"):
             plant.last_command(U, dt)
-        rec.put("applied", k, plant.applied)
+        if acc is not None:
+            if k > 0:
+                acc.add_applied(stepping, k, before, plant.applied)
+        else:
+            rec.put("applied", k, plant.applied)
+    if acc is not None:
+        done.update({int(i): acc.result(row, meta_of(int(i))) for row, i in enumerate(index)})
+        return [done[i] for i in range(n)]
     times = np.arange(steps + 1) * dt_ns * 1e-9
     records = []
-    for i, (sc, o) in enumerate(zip(scenarios, objects)):
+    for i, o in enumerate(objects):
         end = int(ends[i])
         arrays = {key: rec.member(key, i, end) for key in rec.arrays}
         arrays["t"] = times[:end]
-        meta = {"scenario": sc["scenario.name"], "system": system.name, "dt": dt, "status": "ok", "engine": "batched"}
-        if not math.isnan(departure[i]):
-            meta.update(status="diverged", departure_time=float(departure[i]))
-        if failure[i] is not None:
-            meta.update(status="failed", failure=failure[i][0], failure_time=failure[i][1])
-        meta.update(system.describe(sc) if system.describe is not None else {})
-        meta.update(o.meta)
-        records.append(RunRecord(A_true=o.A_true, B_true=o.B_true, meta=meta, **arrays))
+        records.append(RunRecord(A_true=o.A_true, B_true=o.B_true, meta=meta_of(i), **arrays))
     return records

@@ -631,6 +631,9 @@ class ClassLawRows:
         controllers = list(controllers)
         c0 = controllers[0]
         self._reference_rates = [c._reference_rates for c in controllers] if c0._reference_rates is not None else None
+        # the hook's batch form, when the system gives one (the rates of every member at once)
+        stack_hooks = getattr(c0._reference_rates, "stack_rows", None)
+        self._rate_rows = stack_hooks(self._reference_rates) if stack_hooks is not None else None
         self.law = stack(controllers)
         self.n = c0.n
         self._sigma_of = c0._sigma_of if getattr(c0, "_own_sigma_of", False) else None
@@ -658,7 +661,9 @@ class ClassLawRows:
         sigma_r = ref[:, 0:n]
         sigma = x[:, 0:n]
         omega_r, omega_r_dot = ref[:, n:2 * n], ref[:, 2 * n:3 * n]
-        if self._reference_rates is not None:            # the system's hook, member by member
+        if self._rate_rows is not None:
+            omega_r, omega_r_dot = self._rate_rows(x, eta, ref, t)
+        elif self._reference_rates is not None:            # the system's hook, member by member
             rates = [hook(xi, ei, self._sample(t, r)) for hook, xi, ei, r in zip(self._reference_rates, x, eta, ref)]
             omega_r, omega_r_dot = (np.stack([np.asarray(v[j], dtype=float) for v in rates]) for j in (0, 1))
         if self._sigma_of is not None:
@@ -678,6 +683,15 @@ class ClassLawRows:
                         applied[i] = m.positions
                     m.actuate(u[i], dt)
         self.law.step_rows(u, applied)
+
+    def keep_rows(self, rows) -> None:
+        """Keep members ``rows`` only (a batch dropping its departed members)."""
+        keep(self.law, rows)
+        for name in ("_reference_rates", "_input_models"):
+            if getattr(self, name) is not None:
+                setattr(self, name, [getattr(self, name)[i] for i in rows])
+        if hasattr(self._rate_rows, "keep_rows"):
+            self._rate_rows.keep_rows(rows)
 
     def diagnostic_rows(self) -> np.ndarray:
         """The class's diagnostics of every member, then the law's own (``diagnostic_labels``)."""

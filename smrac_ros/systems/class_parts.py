@@ -120,6 +120,15 @@ class SmracRows:
         L = self.law
         L.restart(rows, L.A_0[rows], L.B_0[rows])
 
+    def keep_rows(self, rows) -> None:
+        """Keep members ``rows`` only (a batch dropping its departed members)."""
+        self.law.keep(rows)
+        for part in (self._reference_rows, self._sigma_rows):
+            if hasattr(part, "keep_rows"):
+                part.keep_rows(rows)
+        if self._freeze is not None:
+            self._freeze = self._freeze[rows]
+
     def diagnostic_rows(self) -> np.ndarray:
         """:func:`law_diagnostics` of every member (N, 3n + 4)."""
         L = self.law
