@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     objects = [airframe.run_objects(sc, objects=build(sc, cache)) for sc in scs]
     t_build = (time.perf_counter() - t0) / len(scs)
     t0 = time.perf_counter()
-    batch._reference_rows(system, scs, objects, scs[0].dt_ns, scs[0].steps)     # the maneuvers keep their samples
+    batch.reference_rows(system, scs, [o.reference for o in objects], scs[0].dt_ns, scs[0].steps)     # kept by the process
     t_ref = (time.perf_counter() - t0) / len(scs)
     t0 = time.perf_counter()
     records = batch.run_batch(system, scs, objects)
