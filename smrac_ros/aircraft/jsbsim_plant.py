@@ -28,6 +28,7 @@ from smrac_ros.aircraft.identify import TrimPoint, _set_controls, _set_state, _s
 from smrac_ros.aircraft.plant import ActuatedPlant, PlantFailure
 
 COMMAND_PROPERTIES = tuple(f"smrac/{name}-cmd-rad" for name in J.SURFACES)     # where the surfaces are written
+GEAR_FORCES = tuple(f"forces/fb{c}-gear-lbs" for c in "xyz")                   # nonzero: the airframe touched the ground
 AUTOTHROTTLE_KP = 0.1           # throttle per ft/s of airspeed error
 AUTOTHROTTLE_KI = 0.05          # throttle per ft of integrated airspeed error
 # With the feed-forward from the turn trim and these gains, V stays within 1.3 ft/s of 900 through
@@ -127,17 +128,20 @@ class JSBSimPlant(ActuatedPlant):
         if self.fault_active and self.fault.damaged is not None:
             # damage: the identified model's derivative changes as body moments, held over the period
             self._set_moments(self.d + self.fault.damage_accel(self.x, u))
-        for i in range(self.substeps):
-            pos = self._stage_u[2 * i + 1] if self._stage_u is not None else u
-            # a fault's lost effectiveness scales the absolute deflection the aerodynamics see
-            for prop, v in zip(COMMAND_PROPERTIES, self.airframe_surfaces([v + v0 for v, v0 in zip(pos, self.trim_surfaces)])):
-                f[prop] = float(v)
+        # the absolute deflections at each JSBSim step's midpoint (all of the period's at once)
+        mid = np.asarray(self._stage_u)[1::2] if self._stage_u is not None else np.broadcast_to(u, (self.substeps, 3))
+        scaled = self.fault_active and self.fault.scales
+        aileron, rudder, elevator = COMMAND_PROPERTIES
+        for pos in (mid + self.trim_surfaces).tolist():
+            if scaled:       # a fault's lost effectiveness scales the absolute deflection the aerodynamics see
+                pos = self.airframe_surfaces(pos)
+            f[aileron], f[rudder], f[elevator] = pos
             if not f.run():
                 raise PlantFailure("JSBSim stopped the run (FGFDMExec.run returned false)")
         x = self._read()
-        if not np.all(np.isfinite(x)):
+        if not math.isfinite(sum(x.tolist())):
             raise PlantFailure(f"JSBSim returned a non-finite state {x.tolist()}")
-        contact = [f[f"forces/fb{c}-gear-lbs"] for c in "xyz"]
+        contact = [f[name] for name in GEAR_FORCES]
         if any(contact):
             # nothing of the paper's turn touches the ground: the run is over, not a departure to fly through
             raise PlantFailure(f"the airframe touched the ground (ground reactions {max(map(abs, contact)):.0f} lbf; "
