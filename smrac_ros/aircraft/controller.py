@@ -63,6 +63,7 @@ class AircraftController:
         self.k_alpha = float(k_alpha)
         self.k_beta = float(k_beta)
         self._started = False
+        self._rates = None                              # the alpha/beta loop's rates, when it is on
         self.reference_rates = TrackedRates(self)       # the class's laws on this outer loop take them from here
 
     @property
@@ -70,27 +71,19 @@ class AircraftController:
         """What the records, the node and /diagnostics read of the law's model: A_hat, B_hat, flags."""
         return self.smrac
 
-    def _rate_modification(self, x, ref: ReferenceSample):
-        P = self.nominal
-        e_ab = x[6:8] - np.array([ref.alpha_r, ref.beta_r])
-        # alpha_r', beta_r' from the nominal equations on the reference state (exact on both references)
-        e_ab_dot = ac.alpha_beta_rates(P, x) - ac.alpha_beta_rates(P, ref.state())
-        d_omega = np.array([0.0, -self.k_alpha * e_ab[0], self.k_beta * e_ab[1]])
-        d_omega_dot = np.array([0.0, -self.k_alpha * e_ab_dot[0], self.k_beta * e_ab_dot[1]])
-        return d_omega, d_omega_dot
-
     def _tracked_rates(self, x, ref: ReferenceSample):
         """(omega_r, omega_r_dot) the outer loop tracks for the measured ``x`` (8,): the reference's, modified
-        by the alpha/beta loop when it is on."""
+        by the alpha/beta loop when it is on (:class:`AlphaBetaRows`, this member as a batch of one)."""
         if not self.alpha_beta_loop:
             return ref.omega_r, ref.omega_r_dot
-        d_omega, d_omega_dot = self._rate_modification(x, ref)
-        return ref.omega_r + d_omega, ref.omega_r_dot + d_omega_dot
+        if self._rates is None:
+            self._rates = AlphaBetaRows([self])
+        omega_r, omega_r_dot = self._rates(x[None, 0:6], x[None, 6:8], ref.as_vector()[None])
+        return omega_r[0], omega_r_dot[0]
 
     def command(self, x, ref: ReferenceSample) -> np.ndarray:
         """Surface command [rad] for measured state ``x`` (8,) and reference sample ``ref``."""
         omega_r, omega_r_dot = self._tracked_rates(x, ref)
-        self._omega_r_used = omega_r
         return self.smrac.command(x[0:3], x[3:6], x[6:8], ref.sigma_r, omega_r, omega_r_dot)
 
     def step_estimates(self, dt: float, u, surfaces=None) -> None:
@@ -148,7 +141,8 @@ class AlphaBetaRows:
         self.any = bool(self.on.any())
 
     def _alpha_beta_rates(self, x):
-        """``model.alpha_beta_rates`` of the nominal model of every member at its 8-state row."""
+        """``model.alpha_beta_rates`` of the nominal model of every member at its 8-state row (on the reference's
+        state: alpha_r', beta_r', exact on both references)."""
         da = x[:, 6] - self.alpha0
         G = self.g_over_V * (np.cos(x[:, 1]) * np.cos(x[:, 0]) - self.cos_theta0)
         a_dot = x[:, 4] - x[:, 3] * x[:, 7] + self.za * da + G
