@@ -9,7 +9,7 @@ from run_sampled at that level). What this module gives that engine for the airp
 position limits, faults; the RK4 a compiled loop over the members, ``plant_kernel``), and
 :class:`AircraftMetrics`, what a campaign keeps of a member (``keep="metrics"``), accumulated step by
 step. A JSBSim plant or the extra pitch terms' airframe cannot be stacked: those members' plants step
-one by one while their laws step together (``run_batched`` says which in ``meta["engine"]``).
+one by one while their laws step together (a campaign's first line says so).
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from smrac_ros.aircraft.plant_kernel import coefficient_rows, rk4_period
 from smrac_ros.aircraft import adapters as airframe
 from smrac_ros.systems import RunRecord, run_sampled, system_of
 from smrac_ros.systems.loop import TRACE_PERIOD_S, trace_stride  # noqa: F401  (the traces' period)
+
 
 def vectorised(sc: Scenario) -> bool:
     """True when every option of ``sc`` has a batched form here (JSBSim's plant and the extra pitch terms
