@@ -32,12 +32,6 @@ from smrac_ros.systems import RunRecord, run_sampled, system_of
 from smrac_ros.systems.loop import TRACE_PERIOD_S, trace_stride  # noqa: F401  (the traces' period)
 
 
-def vectorised(sc: Scenario) -> bool:
-    """True when every option of ``sc`` has a batched form here (JSBSim's plant and the extra pitch terms
-    run member by member)."""
-    return sc["plant.backend"] == "structured" and sc["controller.pitch_terms"] == "none"
-
-
 def inner_law(sc: Scenario) -> str:
     """The inner law a batch steps: smrac (also dynamic_inversion: SMRAC with adaptation off) or one of the
     class's (``class_laws.CLASS_LAWS``)."""

@@ -88,12 +88,6 @@ def flat_metrics(m: dict) -> Dict[str, float]:
     return row
 
 
-def batches(sc) -> bool:
-    """True when the batch steps ``sc``'s members together (``smrac_ros.aircraft.batched.vectorised``)."""
-    from smrac_ros.aircraft.batched import vectorised
-    return vectorised(sc)
-
-
 def run_members(scenarios: Sequence, engine: str = "batched") -> List[dict]:
     """The members' rows, statuses and attitude-error traces (phi, theta, psi), batched
     (``run_batched``) or with ``engine`` "sampled" one by one through ``run_sampled``."""

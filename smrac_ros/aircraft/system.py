@@ -37,7 +37,7 @@ SYSTEM = System(name="aircraft", sigma_labels=ac.STATE_LABELS[0:3], omega_labels
                 metric_keys=campaign.METRIC_KEYS, laws=keys.LAWS, backends=keys.BACKENDS,
                 backend_defaults=keys.BACKEND_DEFAULTS, check_scenario=keys.check, uncertainty=keys.UNCERTAINTY,
                 rank_by="all.attitude.peak",
-                run_members=campaign.run_members, batches=campaign.batches,
+                run_members=campaign.run_members,
                 compare_columns=campaign.COMPARE_COLUMNS, compare_markdown=campaign.compare_markdown,
                 fault_cases=campaign.FAULT_CASES, fault_metric="after_fault.attitude.peak",
                 compare_plots=campaign.COMPARE_PLOTS, trace_label="|attitude error| per axis [deg]",

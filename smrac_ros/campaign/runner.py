@@ -75,8 +75,6 @@ def how_members_run(scenario: Scenario, engine: str = "batched") -> str:
     if engine == "sampled":
         return "one member at a time (--engine sampled)"
     system = system_of(scenario)
-    if system.run_members is not None and system.batches is not None and system.batches(scenario):
-        return "batched"                        # the system's own batch engine (System.run_members)
     objects = [system.build(scenario)]
     why = batch.batchable(system, objects)
     if why is not None:

@@ -90,10 +90,6 @@ class SecondOrderFilter:
         self.z = z if active is None else np.where(active[:, None, None], z, self.z)
         return out, rate
 
-    def peek(self) -> Tuple[np.ndarray, np.ndarray]:
-        """One member's (output, derivative) now."""
-        return self.z[0, 0].copy(), self.z[0, 1].copy()
-
 
 def rls_prior(theta_0: np.ndarray, mask: np.ndarray, fraction: float, floor: float, bias_sd: float) -> np.ndarray:
     """Initial covariances (n, q, q): diagonal, standard deviation ``fraction |theta_0|`` (at least

@@ -70,12 +70,6 @@ class SpacecraftParams:
         return np.abs(self.wheels.G_s).sum(axis=1) * self.wheels.torque_max
 
 
-def products(omega) -> np.ndarray:
-    """The six products of omega (the order of ``PRODUCT_LABELS``)."""
-    w1, w2, w3 = omega
-    return np.array([w1 * w1, w2 * w2, w3 * w3, w1 * w2, w1 * w3, w2 * w3])
-
-
 def regressor(omega) -> np.ndarray:
     """g(omega): the six products and the constant column (``REGRESSOR_LABELS``)."""
     w1, w2, w3 = omega

@@ -131,15 +131,6 @@ class ActuatorModel:
         """The command clamped to the position limits."""
         return [min(max(c, a), b) for c, a, b in zip(command, self.lo, self.hi)]
 
-    def trajectory(self, delta0: Sequence[float], command: Sequence[float], times: Sequence[float]) -> List[List[float]]:
-        """Positions of the lagged channels at ``times`` after the start of the period.
-
-        ``command`` is the delayed command; it is position-limited here.
-        """
-        target = self.limited(command)
-        w = self.bandwidth
-        return [[lag_position(d, c, w, rt, tau) for d, c, rt in zip(delta0, target, self.rate)] for tau in times]
-
 
 class InputFault:
     """What changes in flight from the period that starts at step ``step`` on (``faults.*``).
@@ -250,7 +241,7 @@ class ActuatedInput:
                 self._first = False
             else:
                 start = self.positions.tolist()
-            # ActuatorModel.trajectory, compiled (the same lag_position, operation for operation): ~50 us in floats
+            # lag_position at the stage times, compiled (the same, operation for operation): ~50 us in floats
             if self._lag_rows is None or self._lag_rows[0] != dt:
                 self._lag_rows = (dt, np.array([act.bandwidth]), np.array([act.rate]),
                                   np.array([s * dt for s in self._stage_times]))

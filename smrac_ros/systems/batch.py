@@ -9,7 +9,7 @@ implementation the loop flies as a batch of one) and the plant's step (``System.
 system's vectorised plant; a plant that cannot be stacked steps member by member while the law steps
 once for all of them). A member that leaves control (``System.departure``, or a non-finite state) is
 frozen there: its record ends, the others go on. A campaign keeps only what a system's metrics accumulate
-step by step (``run_batch(..., metrics=...)``: the aircraft's), and drops its departed members' rows
+step by step (``run_batch(..., metrics=...)``), and drops its departed members' rows
 as they add up.
 
 Members run together when they share the control period and the run length (:func:`batchable` says why

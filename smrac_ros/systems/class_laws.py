@@ -49,9 +49,6 @@ LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "c
             "controller.lms_gain", "controller.rls_indi_forgetting")
 # the controller.law values the class gives every system of its hardware
 CLASS_LAWS = ("indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi")
-# the laws on INDI's inner law (the synchronised filters of omega and the actuator positions)
-INDI_LAWS = ("indi", "incremental_smrac", "adaptive_indi", "rls_indi")
-
 
 
 def _mv(M, v):
@@ -263,7 +260,6 @@ class ClassIndi(_ClassOuterLoop):
         self.rates = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, n)
         self.inputs = SecondOrderFilter(filter_bandwidth, filter_damping, sample_time, n)
         self._input_model = input_model
-        self.inputs_source = "measured" if input_model is None else "model"
         self.u_f, self.has_u_f, self.first = np.zeros((1, n)), np.zeros(1, dtype=bool), np.ones(1, dtype=bool)
         self.nu_k, self.omega_dot_f, self.omega_seen = np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n))
 

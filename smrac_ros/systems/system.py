@@ -113,9 +113,8 @@ class System:
         ``run_members(scenarios, engine) -> [{"row", "status", "trace"}]``: a campaign's members, each
         with its metrics row (``departed``, ``departure_time_s`` and ``metric_keys``), its status and
         its error trace (T, axes) sampled every ``smrac_ros.systems.loop.trace_stride`` steps;
-        the system's batched engine (default: one member at a time in the loop, ``System.record_metrics``).
-    batches : callable, optional
-        ``batches(scenario) -> bool``: its ``run_members`` steps this scenario's members together.
+        what a system keeps of a member its own way (default: the class's batch engine's records,
+        ``System.record_metrics``).
     compare_columns : tuple of (str, str)
         The (row key, metric) pairs of its row in a comparison of laws (default: each metric as itself).
     compare_markdown : callable, optional
@@ -197,7 +196,6 @@ class System:
     laws: Tuple[str, ...] = ("smrac", "dynamic_inversion")
     rank_by: str = ""
     run_members: Optional[Callable[..., list]] = None
-    batches: Optional[Callable[[Any], bool]] = None
     compare_columns: Tuple[Tuple[str, str], ...] = ()
     compare_markdown: Optional[Callable[..., list]] = None
     fault_cases: Dict[str, dict] = field(default_factory=dict)
