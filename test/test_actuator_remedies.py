@@ -110,7 +110,7 @@ def test_hedge_keeps_lyapunov_nonincreasing_through_the_actuator(actuator):
         for i, ti in enumerate(t):
             z = sol.y[:, i]
             smrac.A_hat, smrac.B_hat = z[8:38].reshape(3, 10), z[38:47].reshape(3, 3)
-            o.controller.command(z[:8], o.maneuver.design.sample(ti))
+            o.controller.command(z[:6], z[6:8], o.maneuver.design.sample(ti))
             y = smrac.last.y - (z[-3:] if hedge else 0.0)
             values.append(smrac.lyapunov(y, A, B))
         V[hedge] = np.array(values)

@@ -311,7 +311,7 @@ def test_the_autothrottle_holds_the_speed_through_the_turn_and_altitude_is_left_
     dt = sc.dt_ns * 1e-9
     V, thr = [], []
     for k in range(sc.steps):
-        u = o.controller.command(o.plant.x, o.maneuver.sample(k * dt))
+        u = o.controller.command(o.plant.x[:6], o.plant.x[6:8], o.maneuver.sample(k * dt))
         o.controller.step_estimates(dt, u, o.plant.surfaces)
         o.plant.step(u, dt)
         V.append(o.plant.airspeed)

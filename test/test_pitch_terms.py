@@ -36,7 +36,7 @@ def test_a_constant_pitch_disturbance_is_in_the_class_with_the_bias_term():
         for i, ti in enumerate(sol.t):
             z = sol.y[:, i]
             smrac.A_hat, smrac.B_hat = z[8:8 + nA].reshape(A.shape), z[8 + nA:17 + nA].reshape(3, 3)
-            o.controller.command(z[:8], o.maneuver.design.sample(ti))
+            o.controller.command(z[:6], z[6:8], o.maneuver.design.sample(ti))
             values.append(smrac.lyapunov(smrac.last.y, A, B))
         V[terms] = np.array(values)
     assert np.diff(V["bias"]).max() <= 1e-9 * V["bias"][0]

@@ -2,8 +2,8 @@
 r), eta = (alpha, beta), the input the three surfaces [rad].
 
 The airplane's own objects (``smrac_ros.aircraft.build``: the 8-state plant with its actuators, the
-laws, the held-input reference) keep their 8-state vector (its sensors are the class's already); these small adapters give
-the loop its view of them, number for number.
+laws, the held-input reference) keep their 8-state vector (its sensors and laws take the class's view already);
+this small adapter gives the loop its view of the plant, number for number.
 """
 
 from __future__ import annotations
@@ -13,8 +13,6 @@ import math
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.controller import AircraftController, AlphaBetaRows
-from smrac_ros.systems.class_parts import SmracRows
 from smrac_ros.systems.system import RunObjects
 
 FIRST_ETA = 6        # the airplane's state vector: sigma (3), omega (3), then eta = alpha, beta
@@ -57,48 +55,6 @@ class AirframePlant:
         return self.inner.surface_max
 
 
-class AirframeLaw:
-    """One of the airplane's laws (``smrac_ros.aircraft.build.controller``) over the class's (x, eta)."""
-
-    def __init__(self, controller) -> None:
-        self.inner = controller
-
-    def __getattr__(self, name):
-        """Everything else is the law's own (its ``smrac``, ``A_0``, ``nominal``, ...)."""
-        if name == "inner":                      # not set yet (a copy being made)
-            raise AttributeError(name)
-        return getattr(self.inner, name)
-
-    @property
-    def estimates(self):
-        return self.inner.estimates
-
-    def command(self, x, eta, ref) -> np.ndarray:
-        return self.inner.command(np.concatenate([x, eta]), ref)
-
-    def step_estimates(self, dt: float, u, applied=None) -> None:
-        self.inner.step_estimates(dt, u, applied)
-
-    def diagnostics(self) -> np.ndarray:
-        return self.inner.diagnostics()
-
-    @property
-    def diagnostic_labels(self):
-        return self.inner.diagnostic_labels
-
-    def reset_estimates(self) -> None:
-        self.inner.reset_estimates()
-
-    @staticmethod
-    def stack_rows(laws):
-        """N airplanes' SMRAC laws as one, for the class's batch engine: the alpha/beta loop's rates of every
-        member (``controller.AlphaBetaRows``), the actuators starting on the first command."""
-        ctrls = [law.inner for law in laws]
-        rates = AlphaBetaRows(ctrls)
-        return SmracRows([c.smrac for c in ctrls], reference_rows=rates if rates.any else None,
-                         first_input_commanded=True)
-
-
 def run_objects(sc, cache=None, objects=None) -> RunObjects:
     """The run as the class's loop takes it: ``smrac_ros.aircraft.build.build(sc, cache)``'s objects
     (or ``objects``, already built) behind the adapters; ``own`` keeps them."""
@@ -106,9 +62,7 @@ def run_objects(sc, cache=None, objects=None) -> RunObjects:
         from smrac_ros.aircraft.build import build
         objects = build(sc, cache)
     o = objects
-    # SMRAC on its 8-state vector behind the adapter; the class's laws take (x, eta) as they are
-    law = AirframeLaw(o.controller) if isinstance(o.controller, AircraftController) else o.controller
-    return RunObjects(AirframePlant(o.plant), o.maneuver, law, o.plant.x[0:FIRST_ETA].copy(),
+    return RunObjects(AirframePlant(o.plant), o.maneuver, o.controller, o.plant.x[0:FIRST_ETA].copy(),
                       ac.a_matrix(o.truth), ac.b_matrix(o.truth), sensors=o.sensors, own=o,
                       meta={"roll_out_start": o.maneuver.roll_out_start},
                       regressor_labels=ac.regressor_labels(o.nominal))

@@ -70,7 +70,7 @@ def run_continuous(sc: Scenario, t_eval=None, rtol: float = 1e-9, atol: float = 
     def command(t, z):
         smrac.A_hat = z[8:iB].reshape(smrac.A_hat.shape)
         smrac.B_hat = z[iB:iB + 9].reshape(3, 3)
-        return ctrl.command(z[:8], design.sample(t))
+        return ctrl.command(z[:6], z[6:8], design.sample(t))
 
     z0 = [o.plant.x, smrac.A_hat.ravel(), smrac.B_hat.ravel()]
     u0 = command(0.0, np.concatenate(z0))         # trimmed start: the actuators rest on the first command

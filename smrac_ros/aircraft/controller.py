@@ -7,7 +7,7 @@ import numpy as np
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.core import SmracController, SmracGains
-from smrac_ros.systems.class_parts import law_diagnostics
+from smrac_ros.systems.class_parts import SmracRows, law_diagnostics
 from smrac_ros.systems.system import law_diagnostic_labels
 
 DIAGNOSTIC_LABELS = law_diagnostic_labels(ac.STATE_LABELS[3:6], ac.SURFACE_LABELS)     # the class's, on its labels
@@ -16,7 +16,7 @@ HINGE_SPAN = np.radians(10.0)     # a hinge's pitch_terms_max is what it adds 10
 
 
 class AircraftController:
-    """SMRAC on sigma = [phi, theta, psi], omega = [p, q, r], eta = [alpha, beta].
+    """SMRAC on sigma = [phi, theta, psi], omega = [p, q, r], eta = [alpha, beta], as the class's loop takes a law.
 
     ``controller.law`` smrac and dynamic_inversion (adaptation off); the other laws on the same
     outer loop are the class's (:mod:`smrac_ros.systems.class_laws`), built on this one.
@@ -71,20 +71,23 @@ class AircraftController:
         """What the records, the node and /diagnostics read of the law's model: A_hat, B_hat, flags."""
         return self.smrac
 
-    def _tracked_rates(self, x, ref: ReferenceSample):
-        """(omega_r, omega_r_dot) the outer loop tracks for the measured ``x`` (8,): the reference's, modified
-        by the alpha/beta loop when it is on (:class:`AlphaBetaRows`, this member as a batch of one)."""
+    def _tracked_rates(self, x, eta, ref: ReferenceSample):
+        """(omega_r, omega_r_dot) the outer loop tracks for the measured ``x`` (sigma, omega) and ``eta`` (alpha,
+        beta): the reference's, modified by the alpha/beta loop when it is on (:class:`AlphaBetaRows`, this
+        member as a batch of one)."""
         if not self.alpha_beta_loop:
             return ref.omega_r, ref.omega_r_dot
         if self._rates is None:
             self._rates = AlphaBetaRows([self])
-        omega_r, omega_r_dot = self._rates(x[None, 0:6], x[None, 6:8], ref.as_vector()[None])
+        omega_r, omega_r_dot = self._rates(np.asarray(x, dtype=float)[None], np.asarray(eta, dtype=float)[None],
+                                           ref.as_vector()[None])
         return omega_r[0], omega_r_dot[0]
 
-    def command(self, x, ref: ReferenceSample) -> np.ndarray:
-        """Surface command [rad] for measured state ``x`` (8,) and reference sample ``ref``."""
-        omega_r, omega_r_dot = self._tracked_rates(x, ref)
-        return self.smrac.command(x[0:3], x[3:6], x[6:8], ref.sigma_r, omega_r, omega_r_dot)
+    def command(self, x, eta, ref: ReferenceSample) -> np.ndarray:
+        """Surface command [rad] for the measured ``x`` = (phi, theta, psi, p, q, r), ``eta`` = (alpha, beta) and
+        the reference sample ``ref``."""
+        omega_r, omega_r_dot = self._tracked_rates(x, eta, ref)
+        return self.smrac.command(x[0:3], x[3:6], eta, ref.sigma_r, omega_r, omega_r_dot)
 
     def step_estimates(self, dt: float, u, surfaces=None) -> None:
         """Advance A_hat, B_hat by the discrete rule of ``SmracController.step_estimates``.
@@ -106,6 +109,15 @@ class AircraftController:
         class's (``smrac_ros.systems.class_parts.law_diagnostics``)."""
         return law_diagnostics(self.smrac)
 
+    @staticmethod
+    def stack_rows(controllers) -> SmracRows:
+        """N airplanes' SMRAC laws as one, for the class's batch engine: the alpha/beta loop's rates of every
+        member (:class:`AlphaBetaRows`), the actuators starting on the first command."""
+        controllers = list(controllers)
+        rates = AlphaBetaRows(controllers)
+        return SmracRows([c.smrac for c in controllers], reference_rows=rates if rates.any else None,
+                         first_input_commanded=True)
+
 
 class TrackedRates:
     """``AircraftController._tracked_rates`` over the class's (x, eta), the hook the class's laws take
@@ -115,7 +127,7 @@ class TrackedRates:
         self.controller = controller
 
     def __call__(self, x, eta, ref: ReferenceSample):
-        return self.controller._tracked_rates(np.concatenate([x, eta]), ref)
+        return self.controller._tracked_rates(x, eta, ref)
 
     @staticmethod
     def stack_rows(hooks) -> "AlphaBetaRows":
