@@ -616,7 +616,7 @@ def main(argv=None) -> int:
         except EngineError as exc:
             print(f"campaign: {exc}", file=sys.stderr)
             return 2
-        print(f"campaign {spec.name}: {spec.runs} members on {engine.describe()}, {how_members_run(spec, args.engine)} "
+        print(f"campaign {spec.name}: {spec.runs} members {'' if engine.client is None else 'on '}{engine.describe()}, {how_members_run(spec, args.engine)} "
               f"-> {root}", file=sys.stderr)
         progress = not args.no_progress
         if compare_laws:
