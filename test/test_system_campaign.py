@@ -38,7 +38,7 @@ def test_a_plug_in_campaign_rows_are_its_members_flown_alone_with_the_pass_rate_
     assert campaign.main(["--config", str(path), "--workers", "0", "--output", str(out), "--no-progress"]) == 0
     # the first line says how the members run: the class's batch engine steps them together
     first = capsys.readouterr().err.splitlines()[0]
-    assert "members on" in first and ", batched" in first, first
+    assert "6 members in this process (--workers 0), batched" in first, first
     table = pq.read_table(out / "members.parquet").to_pydict()
     spec = CampaignSpec.from_yaml(path)
     assert sorted(table["member"]) == list(range(6))
