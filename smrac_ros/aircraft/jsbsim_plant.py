@@ -139,7 +139,7 @@ class JSBSimPlant(ActuatedPlant):
             if not f.run():
                 raise PlantFailure("JSBSim stopped the run (FGFDMExec.run returned false)")
         x = self._read()
-        if not math.isfinite(sum(x.tolist())):
+        if not all(map(math.isfinite, x.tolist())):
             raise PlantFailure(f"JSBSim returned a non-finite state {x.tolist()}")
         contact = [f[name] for name in GEAR_FORCES]
         if any(contact):
