@@ -190,7 +190,7 @@ def run_batch(system: System, scenarios: Sequence, objects=None, metrics=None) -
         ``metrics(scenarios, objects, dt, steps) -> accumulator``: keep only what it accumulates step by
         step, and return its ``result(row, meta)`` of every member instead of a record. Each step it is given
         ``add(alive, k, t, x, eta, ref, A_hat, B_hat, diagnostics)`` (the estimates before the step's update)
-        and ``add_applied(alive, k, before, after)`` (the inputs' positions over the period).
+        and ``add_applied(alive, k, before, after)`` (the inputs' positions before and after step k, from k = 0).
 
     Raises
     ------
@@ -305,8 +305,7 @@ def run_batch(system: System, scenarios: Sequence, objects=None, metrics=None) -
         elif hasattr(plant, "last_command"):
             plant.last_command(U, dt)
         if acc is not None:
-            if k > 0:
-                acc.add_applied(stepping, k, before, plant.applied)
+            acc.add_applied(stepping, k, before, plant.applied)
         else:
             rec.put("applied", k, plant.applied)
     if acc is not None:
