@@ -148,6 +148,7 @@ class AlphaBetaRows:
         self.za, self.yb = col(lambda c: c.nominal["za"]), col(lambda c: c.nominal["yb"])
         self.alpha0, self.g_over_V = col(lambda c: c.nominal.alpha0), col(lambda c: c.nominal.g_over_V)
         self.cos_theta0 = np.cos(col(lambda c: c.nominal.theta0))
+        self.sin_alpha0, self.cos_alpha0 = np.sin(self.alpha0), np.cos(self.alpha0)
         self.on = col(lambda c: c.alpha_beta_loop)
         self.k_alpha, self.k_beta = col(lambda c: c.k_alpha), col(lambda c: c.k_beta)
         self.any = bool(self.on.any())
@@ -158,7 +159,7 @@ class AlphaBetaRows:
         da = x[:, 6] - self.alpha0
         G = self.g_over_V * (np.cos(x[:, 1]) * np.cos(x[:, 0]) - self.cos_theta0)
         a_dot = x[:, 4] - x[:, 3] * x[:, 7] + self.za * da + G
-        b_dot = (self.yb * x[:, 7] + x[:, 3] * (np.sin(self.alpha0) + da) - x[:, 5] * np.cos(self.alpha0)
+        b_dot = (self.yb * x[:, 7] + x[:, 3] * (self.sin_alpha0 + da) - x[:, 5] * self.cos_alpha0
                  + self.g_over_V * np.cos(x[:, 1]) * np.sin(x[:, 0]))
         return np.stack([a_dot, b_dot], -1)
 
