@@ -235,3 +235,17 @@ def test_members_that_run_one_by_one_are_spread_over_every_worker():
     structured = CampaignSpec.from_yaml("config/compare_actuators.yaml", runs=1000)
     assert chunk_size(structured, 1000, 2) == 500               # one batch a worker
     assert chunk_size(structured, 1000, 2, "sampled") == 125    # run_sampled member by member
+
+
+def test_a_margins_bar_shows_no_pass_rate_while_a_campaigns_bar_shows_its_own(capsys):
+    # a margin's members passed or not in the campaign's run: its bar must not read "pass 0.0%"
+    members = tool.Progress(4, 0, 0, "members", True)
+    members.update(2, 1)
+    members.update(2, 2)
+    members.close()
+    margins = tool.Progress(4, 0, None, "gain margins", True)
+    margins.update(4)
+    margins.close()
+    lines = [ln for ln in capsys.readouterr().err.replace("\r", "\n").splitlines() if ln.strip()]
+    assert "pass 75.0%" in [ln for ln in lines if ln.startswith("members")][-1]
+    assert not any("pass" in ln for ln in lines if ln.startswith("gain margins"))

@@ -240,18 +240,20 @@ def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "
 
 
 class Progress:
-    """A tqdm bar on stderr: members/s and the running pass rate."""
+    """A tqdm bar on stderr: members/s and, with ``passed`` (a campaign's members), the running pass rate; a
+    margin's bar has none (its members passed or not in the campaign's run)."""
 
-    def __init__(self, total: int, done: int, passed: int, desc: str, enabled: bool) -> None:
+    def __init__(self, total: int, done: int, passed: Optional[int], desc: str, enabled: bool) -> None:
         from tqdm import tqdm
         self.passed, self.seen = passed, done
         self.bar = tqdm(total=total, initial=done, unit="member", desc=desc, disable=not enabled, file=sys.stderr,
                         dynamic_ncols=True, mininterval=0.5, smoothing=0.1)
 
-    def update(self, n: int, passed: int) -> None:
-        self.passed += passed
+    def update(self, n: int, passed: int = 0) -> None:
         self.seen += n
-        self.bar.set_postfix_str(f"pass {self.passed / max(1, self.seen):.1%}", refresh=False)
+        if self.passed is not None:
+            self.passed += passed
+            self.bar.set_postfix_str(f"pass {self.passed / max(1, self.seen):.1%}", refresh=False)
         self.bar.update(n)
 
     def close(self) -> None:
@@ -304,7 +306,7 @@ def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: 
     first = spec.frozen_members if prefix == "fm" else t.num_rows
     rows = [(m, s == "ok", p) for m, s, p in zip(t.column("member").to_pylist(), t.column("status").to_pylist(),
                                                  t.column("passed").to_pylist()) if m not in done and m < first]
-    bar = Progress(min(first, t.num_rows), len(done), 0, label, progress)
+    bar = Progress(min(first, t.num_rows), len(done), None, label, progress)
     t0 = time.perf_counter()
     try:
         if rows:
@@ -316,7 +318,7 @@ def run_tdm(spec: CampaignSpec, store: CampaignStore, engine: Engine, progress: 
             for res in engine.map(task, spec.payload(), chunks, ok, pas,
                                   [engine_name] * len(chunks), [prefix] * len(chunks)):
                 store.write_chunk(prefix, res["columns"])
-                bar.update(len(res["columns"]["member"]), 0)
+                bar.update(len(res["columns"]["member"]))
                 _check_stop()
     finally:
         bar.close()
