@@ -6,8 +6,8 @@ import numpy as np
 
 from smrac_ros.aircraft import model as ac
 from smrac_ros.aircraft.maneuver import ReferenceSample
-from smrac_ros.core import SmracController, SmracGains
-from smrac_ros.systems.class_parts import SmracRows, law_diagnostics
+from smrac_ros.core import SmracGains
+from smrac_ros.systems.class_parts import ClassController, SmracRows
 from smrac_ros.systems.system import law_diagnostic_labels
 
 DIAGNOSTIC_LABELS = law_diagnostic_labels(ac.STATE_LABELS[3:6], ac.SURFACE_LABELS)     # the class's, on its labels
@@ -15,7 +15,7 @@ DIAGNOSTIC_LABELS = law_diagnostic_labels(ac.STATE_LABELS[3:6], ac.SURFACE_LABEL
 HINGE_SPAN = np.radians(10.0)     # a hinge's pitch_terms_max is what it adds 10 deg past its breakpoint
 
 
-class AircraftController:
+class AircraftController(ClassController):
     """SMRAC on sigma = [phi, theta, psi], omega = [p, q, r], eta = [alpha, beta], as the class's loop takes a law.
 
     ``controller.law`` smrac and dynamic_inversion (adaptation off); the other laws on the same
@@ -55,9 +55,9 @@ class AircraftController:
         half = np.zeros(A_mask.shape)
         for j, term in enumerate(nominal.pitch_terms):
             half[1, 10 + j] = pitch_terms_max if term.breakpoint is None else pitch_terms_max / HINGE_SPAN
-        self.smrac = SmracController(ac.structured_model(nominal), gains, A_0, B_0, A_mask=A_mask, B_mask=B_mask,
-                                     u_min=nominal.surface_min, u_max=nominal.surface_max, sample_time=sample_time,
-                                     A_box_halfwidth=half)
+        super().__init__(ac.structured_model(nominal), gains, A_0, B_0, u_min=nominal.surface_min,
+                         u_max=nominal.surface_max, sample_time=sample_time, A_mask=A_mask, B_mask=B_mask,
+                         A_box_halfwidth=half)
         self.diagnostic_labels = DIAGNOSTIC_LABELS
         self.alpha_beta_loop = bool(alpha_beta_loop)
         self.k_alpha = float(k_alpha)
@@ -65,11 +65,6 @@ class AircraftController:
         self._started = False
         self._rates = None                              # the alpha/beta loop's rates, when it is on
         self.reference_rates = TrackedRates(self)       # the class's laws on this outer loop take them from here
-
-    @property
-    def estimates(self) -> SmracController:
-        """What the records, the node and /diagnostics read of the law's model: A_hat, B_hat, flags."""
-        return self.smrac
 
     def _tracked_rates(self, x, eta, ref: ReferenceSample):
         """(omega_r, omega_r_dot) the outer loop tracks for the measured ``x`` (sigma, omega) and ``eta`` (alpha,
@@ -98,16 +93,11 @@ class AircraftController:
         """
         if not self._started:
             surfaces, self._started = u, True
-        self.smrac.step_estimates(dt, u, surfaces)
+        super().step_estimates(dt, u, surfaces)
 
     def reset_estimates(self) -> None:
-        """Back to the nominal model's A and B (the adaptation restarts from them)."""
+        """Back to the nominal model's A and B (not ``initial_estimates``: the adaptation restarts from the model)."""
         self.smrac.reset_estimates(ac.a_matrix(self.nominal), ac.b_matrix(self.nominal))
-
-    def diagnostics(self) -> np.ndarray:
-        """[y (3), y^T P y, dead-zone flag, projection flag, saturation flags (3), sigma_min(B_hat)]: the
-        class's (``smrac_ros.systems.class_parts.law_diagnostics``)."""
-        return law_diagnostics(self.smrac)
 
     @staticmethod
     def stack_rows(controllers) -> SmracRows:

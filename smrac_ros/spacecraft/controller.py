@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from smrac_ros.core import SmracController, SmracGains
+from smrac_ros.core import SmracGains
 from smrac_ros.spacecraft import model as scm
 from smrac_ros.spacecraft import batch_kernel, mrp
 from smrac_ros.spacecraft.reference import AttitudeSample
-from smrac_ros.systems.class_parts import SmracRows, law_diagnostics
+from smrac_ros.systems.class_parts import ClassController, SmracRows
 
-class SpacecraftController:
+
+class SpacecraftController(ClassController):
     """SMRAC (Eq. 17, adaptive laws 21-25, 32) with the torque limits and the MRP set handled.
 
     Parameters
@@ -38,24 +39,19 @@ class SpacecraftController:
     def __init__(self, known: scm.SpacecraftParams, gains: SmracGains, sample_time: float,
                  saturation_freeze: bool = False) -> None:
         self.known = known
-        self.A_0 = scm.a_matrix(known.inertia, wheels=known.wheels)
-        self.B_0 = scm.b_matrix(known.inertia, wheels=known.wheels)
+        A_0 = scm.a_matrix(known.inertia, wheels=known.wheels)
+        B_0 = scm.b_matrix(known.inertia, wheels=known.wheels)
         limit = known.body_torque_limit
         # controller.box_fraction bounds B_hat only: entry (i, j) within B_0 +- fraction sqrt(|B_0ii B_0jj|),
         # the scale of the inverse inertia (products of inertia adapt too); A_hat (the gyroscopic
         # coefficients and the disturbance, which starts at 0) is not boxed
-        scale = np.sqrt(np.outer(np.abs(np.diag(self.B_0)), np.abs(np.diag(self.B_0))))
+        scale = np.sqrt(np.outer(np.abs(np.diag(B_0)), np.abs(np.diag(B_0))))
         box = gains.box_fraction
-        self.smrac = SmracController(scm.structured_model(known), gains, self.A_0, self.B_0,
-                                     u_min=-limit, u_max=limit, sample_time=sample_time,
-                                     A_box_halfwidth=np.full(self.A_0.shape, np.inf) if box else None,
-                                     B_box_halfwidth=box * scale if box else None)
+        super().__init__(scm.structured_model(known), gains, A_0, B_0, u_min=-limit, u_max=limit,
+                         sample_time=sample_time, A_box_halfwidth=np.full(A_0.shape, np.inf) if box else None,
+                         B_box_halfwidth=box * scale if box else None)
         self.law = "smrac" if gains.adapt else "dynamic_inversion"
         self.saturation_freeze = bool(saturation_freeze)
-
-    @property
-    def estimates(self) -> SmracController:
-        return self.smrac
 
     @staticmethod
     def measured_sigma(x, ref: AttitudeSample) -> np.ndarray:
@@ -71,15 +67,7 @@ class SpacecraftController:
         """One step of the adaptive laws with the command ``u`` (Eqs. 21-22, discrete), unless frozen."""
         if self.saturation_freeze and self.smrac.saturated.any():
             return
-        self.smrac.step_estimates(dt, u, applied)
-
-    def diagnostics(self) -> np.ndarray:
-        """The law's own state of the last step (``smrac_ros.systems.class_parts.law_diagnostics``)."""
-        return law_diagnostics(self.smrac)
-
-    def reset_estimates(self) -> None:
-        """Back to the known craft's A and B (the adaptation restarts from them)."""
-        self.smrac.reset_estimates(self.A_0, self.B_0)
+        super().step_estimates(dt, u, applied)
 
     @staticmethod
     def stack_rows(controllers) -> SmracRows:

@@ -14,7 +14,8 @@ from smrac_ros.core.model import stack_models
 
 
 class ClassController:
-    """SMRAC on any structured model: the core law with the input limits, for a plug-in's ``build``.
+    """SMRAC on any structured model: the core law with the input limits, for a plug-in's ``build``. The shipped
+    systems' SMRAC laws subclass it on their own models.
 
     Parameters
     ----------
@@ -25,16 +26,20 @@ class ClassController:
     u_min, u_max : array_like, optional
         Input limits.
     sample_time : float
+    **options
+        ``SmracController``'s structure and boxes (``A_mask``, ``B_mask``, ``A_box_halfwidth``, ``B_box_halfwidth``).
     """
 
     def __init__(self, model: StructuredModel, gains: SmracGains, A_0, B_0, u_min=None, u_max=None,
-                 sample_time: Optional[float] = None) -> None:
-        self.smrac = SmracController(model, gains, A_0, B_0, u_min=u_min, u_max=u_max, sample_time=sample_time)
+                 sample_time: Optional[float] = None, **options) -> None:
+        self.smrac = SmracController(model, gains, A_0, B_0, u_min=u_min, u_max=u_max, sample_time=sample_time,
+                                     **options)
         self.A_0, self.B_0 = np.array(A_0, dtype=float), np.array(B_0, dtype=float)
         self.n = len(B_0)
 
     @property
     def estimates(self) -> SmracController:
+        """What the records, the node and /diagnostics read of the law's model: A_hat, B_hat, flags."""
         return self.smrac
 
     def command(self, x, eta, ref) -> np.ndarray:
