@@ -252,3 +252,45 @@ def test_the_realisations_noise_modes_outside_the_unit_circle_are_dropped_and_a_
             omega = np.geomspace(0.1, 300.0, 50)
             np.testing.assert_allclose(got.frequency_response(omega).fresp, stable.frequency_response(omega).fresp,
                                        rtol=1e-3)
+
+
+def test_a_crossing_at_the_nyquist_frequency_is_a_gain_margin():
+    """l(z) = 0.5 / (z - 0.5): the closed loop's pole 0.5 - 0.5 k leaves the unit circle at z = -1 when k = 3, where
+    l is real (-1/3) and the frequency grid (below Nyquist) never reaches: the gain margin up is 20 log10 3."""
+    dt = 0.01
+    l = control.ss([[0.5]], [[1.0]], [[0.5]], [[0.0]], dt)
+    omega = np.geomspace(0.01, 0.999 * math.pi / dt, 400)
+    up, down, _ = frozen_loop._classical(l, omega)
+    assert up == pytest.approx(20 * math.log10(3.0), abs=1e-9)
+    assert down == math.inf
+
+
+class _ReflownBranch:
+    """A loop flown again from the start to the instant: its record already holds ``history`` rows; it departs
+    ``depart_after`` steps on (a departure adds no row)."""
+
+    def __init__(self, history: int, depart_after: int) -> None:
+        self.k, self.dt_ns, self.input_offset = history, 10_000_000, None
+        self.rows = {"u": [np.zeros(2)] * history}
+        self._left = depart_after
+
+    def step(self) -> bool:
+        if self._left == 0:
+            return False
+        self._left -= 1
+        self.rows["u"].append(np.ones(2) * (self.input_offset.sum() if self.input_offset is not None else 0.0))
+        self.input_offset = None
+        return True
+
+
+def test_a_branch_flown_again_from_the_start_that_departs_in_the_window_gives_no_frozen_loop():
+    # its record's rows before the instant must not fill the window's commands (a JSBSim member's branches)
+    window = 200
+    frozen = frozen_loop.linearise(lambda: _ReflownBranch(history=1500, depart_after=50), window,
+                                   np.array([1e-3, 1e-3]), ("u1", "u2"))
+    assert frozen is None
+    whole = frozen_loop.linearise(lambda: _ReflownBranch(history=1500, depart_after=window + 1), window,
+                                  np.array([1e-3, 1e-3]), ("u1", "u2"))
+    assert whole is not None and whole.G.shape == (2, 2, window + 1)
+    assert whole.G[:, :, 0] == pytest.approx(np.ones((2, 2)))          # the pulse's own step, from the branch's rows
+    assert np.all(whole.G[:, :, 1:] == 0.0)

@@ -175,10 +175,12 @@ def linearise(branch: Callable[[], SampledLoop], steps: int, pulse: np.ndarray, 
             offset = np.zeros(n_inputs)
             offset[j] = sign * pulse[j]
             loop.input_offset = offset
+            # a branch flown again from the start holds the run's rows before the instant: count from here
+            start = len(loop.rows["u"])
             for _ in range(steps + 1):
-                if not loop.step() and len(loop.rows["u"]) < steps + 1:
+                if not loop.step() and len(loop.rows["u"]) - start < steps + 1:
                     return None
-            commands.append(np.array(loop.rows["u"][-(steps + 1):]))
+            commands.append(np.array(loop.rows["u"][start:start + steps + 1]))
         G[:, j, :] = ((commands[0] - commands[1]) / (2.0 * pulse[j])).T
     return FrozenLoop(t=t, dt=dt, G=G, labels=labels)
 
@@ -189,8 +191,8 @@ def _classical(l_i, omega: np.ndarray) -> tuple:
     no crossing.
 
     The gain margins are the nearest crossings of the negative real axis above and below 1; python-control
-    finds them between grid points, so the one at DC (z = 1, where a discrete loop is real) is added from
-    l_i(1) itself. The phase margin is the smallest |phase - (-180 deg)| at a gain crossover (a loop that is
+    finds them between grid points, so the ends of the discrete loop's axis, DC (z = 1) and the Nyquist
+    frequency (z = -1), where it is real, are added from l_i(1) and l_i(-1) themselves. The phase margin is the smallest |phase - (-180 deg)| at a gain crossover (a loop that is
     stable only conditionally may cross below -180 deg)."""
     import control
     mag, phase, _ = l_i.frequency_response(omega)
@@ -199,9 +201,10 @@ def _classical(l_i, omega: np.ndarray) -> tuple:
         gm, pm, _sm, _w180, _wc, _ws = control.stability_margins(
             (mag, np.degrees(np.unwrap(phase)), omega), returnall=True)
     gm, pm = list(np.asarray(gm, dtype=float)), np.abs(np.asarray(pm, dtype=float))
-    dc = complex(control.evalfr(l_i, 1.0)).real
-    if dc < 0.0:
-        gm.append(1.0 / -dc)
+    for z in (1.0, -1.0):
+        real = complex(control.evalfr(l_i, z)).real
+        if real < 0.0:
+            gm.append(1.0 / -real)
     gm = np.array(gm)
     up = gm[gm > 1.0]
     down = gm[(gm < 1.0) & (gm > 0.0)]
