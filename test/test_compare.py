@@ -166,3 +166,21 @@ def test_order_statistics_say_how_many_members_a_requirement_needs():
     tail = sum(comb(n, i) * (1 - p) ** i * p ** (n - i) for i in range(k + 1))      # P(at most k misses)
     assert met_with_confidence(n, k, p) == pytest.approx(1 - tail, abs=1e-12)
     assert met_with_confidence(n, 3, p) < met_with_confidence(n, 2, p)
+
+
+def test_the_margins_tables_say_whose_members_out_of_control_they_leave_out():
+    from smrac_ros.aircraft.campaign import compare_markdown
+    from smrac_ros.campaign.compare import margins_note
+    margin = {"count": 3, "nan": 1, "min": 0.1, "p50": 0.2}
+    laws = {"smrac": {"members": 4, "in_control": 4, "input_delay_margin": margin},
+            "dynamic_inversion": {"members": 4, "in_control": 3, "input_delay_margin": margin}}
+    note = margins_note({"laws": laws})
+    assert len(note) == 2 and "dynamic_inversion 3 of 4" in note[1] and "smrac" not in note[1]
+    assert margins_note({"laws": {"smrac": laws["smrac"]}}) == []
+    # no margins flown: nothing to say of them
+    assert margins_note({"laws": {"dynamic_inversion": {"members": 4, "in_control": 3}}}) == []
+    row = {"peak": {}, "turn_rms": {}, "final": {}, "surface_rate_rms": {}, "rate_limit_time": {},
+           "B_hat_error_smaller_at_end": 0.5}
+    text = "\n".join(compare_markdown({"campaign": "c", "members": 4,
+                                       "laws": {k: dict(v, **row) for k, v in laws.items()}}, [], 6.0))
+    assert note[1] in text

@@ -133,7 +133,8 @@ def compare_markdown(result: dict, resilience_lines, fault_time_s: float) -> lis
             f"{_fmt(r.get('input_delay_margin'), ('min', 'p50'), 1e3, 0)} | "
             f"{_fmt(r.get('sensor_latency_margin'), ('min', 'p50'), 1e3, 0)} | "
             f"{100 * r['B_hat_error_smaller_at_end']:.0f} % |")
-    from smrac_ros.campaign.compare import frozen_margin_lines, gain_margin_lines
+    from smrac_ros.campaign.compare import frozen_margin_lines, gain_margin_lines, margins_note
+    lines += margins_note(result)
     lines += gain_margin_lines(result, SURFACE_LABELS)
     lines += frozen_margin_lines(result, SURFACE_LABELS)
     lines += resilience_lines

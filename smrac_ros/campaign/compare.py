@@ -153,6 +153,18 @@ def met_with_confidence(members: int, failing: int, fraction: float) -> float:
     return float(binom.cdf(members - failing - 1, members, fraction))
 
 
+def margins_note(result: dict) -> List[str]:
+    """A line under the margins' tables where a law has members out of control as they are: their margins' least
+    and median are of the members in control (one out of control has none, and misses every requirement)."""
+    flown = ("input_delay_margin", "sensor_latency_margin", "gain_margin_db")
+    short = [f"{law} {r['in_control']} of {r['members']}" for law, r in result["laws"].items()
+             if r["in_control"] < r["members"] and any(k in r for k in flown)]
+    if not short:
+        return []
+    return ["", "The margins' least and median members are those in control as they fly (one out of control has no "
+            "margin, and misses every requirement): " + ", ".join(short) + "."]
+
+
 def gain_margin_lines(result: dict, labels) -> List[str]:
     """The gain margins' table: each input channel's and all of them at once, up and down, of the least and
     the median member [dB] (none where no law flew them)."""
@@ -251,6 +263,7 @@ def _system_markdown(result: dict) -> List[str]:
                   "| law | " + " | ".join(name for _, name in margins) + " |", "|---|" + "---:|" * len(margins)]
         for law, r in result["laws"].items():
             lines.append(f"| {law} | " + " | ".join(_fmt_ms(r.get(k)) for k, _ in margins) + " |")
+    lines += margins_note(result)
     lines += gain_margin_lines(result, result.get("input_labels", ()))
     lines += frozen_margin_lines(result, result.get("input_labels", ()))
     if result.get("faults"):
