@@ -183,3 +183,16 @@ def test_the_synchronised_increments_obey_the_effectiveness_in_open_loop():
         omega = omega + T * B_true @ u_last
         u_last = u
     np.testing.assert_allclose(np.diag(law.B_hat[0]), np.diag(B_true), rtol=0.1)
+
+
+def test_the_lms_normalisation_follows_the_scenarios_narrower_input_limits():
+    """eps is the free inputs' half ranges squared: built on the point mass's 50 N, it must follow the
+    scenario's actuators.max / min of 5 N, which the law is told of, or the step is 100x too small."""
+    from smrac_ros.systems.registry import system_of
+    keys = dict(PLUGIN, **{"controller.law": "adaptive_indi"})
+    wide = system_of(Scenario.from_flat(keys)).build(Scenario.from_flat(keys)).controller
+    narrow_sc = Scenario.from_flat(dict(keys, **{"actuators.max": [5.0], "actuators.min": [-5.0]}))
+    narrow = system_of(narrow_sc).build(narrow_sc).controller
+    free = narrow.B_mask[0].sum(axis=1)
+    np.testing.assert_allclose(wide.eps[0], free * 50.0 ** 2)
+    np.testing.assert_allclose(narrow.eps[0], free * 5.0 ** 2)

@@ -472,8 +472,17 @@ class ClassAdaptiveIndi(_LearnedEffectiveness):
         if not 0.0 < gain < 2.0:
             raise ValueError(f"gain: the normalised LMS step must be in (0, 2), got {gain!r}")
         self.mu = np.array([float(gain)])
-        span = np.where(np.isfinite(self.hi - self.lo), 0.5 * (self.hi - self.lo), 1.0)       # (1, m)
-        self.eps = np.einsum("nij,nj->ni", self.B_mask.astype(float), span ** 2)      # [input unit / s]^2
+        self.eps = self._eps()
+
+    def _eps(self) -> np.ndarray:
+        """eps of every row: the free inputs' half ranges squared, summed [input unit / s]^2 (1 for an unlimited one)."""
+        span = np.where(np.isfinite(self.hi - self.lo), 0.5 * (self.hi - self.lo), 1.0)       # (N, m)
+        return np.einsum("nij,nj->ni", self.B_mask.astype(float), span ** 2)
+
+    def limit_inputs(self, u_min, u_max) -> None:
+        """Narrow the input limits (the scenario's actuators); eps follows the ranges that are left."""
+        super().limit_inputs(u_min, u_max)
+        self.eps = self._eps()
 
     def _learn(self, B, du, dw, learn) -> np.ndarray:
         free = self.B_mask.astype(float)
