@@ -16,9 +16,10 @@ Procedure (the same for each law, stated in the manual's comparison page):
    in each of its settings), so only its estimator is tuned: the fit's filter
    omega_n in {10, 20, 40, 80} rad/s by its forgetting factor in {0.99, 0.995, 0.998, 0.999}
    (extended by step 4 to 5 rad/s and 0.9995). The adaptive INDIs fly INDI's pick of its filters as well and
-   tune their estimator of B alone: adaptive_indi's normalised LMS step mu in {0.003, 0.01, 0.03, 0.1, 0.3,
-   1}, rls_indi's forgetting factor in {0.99, 0.995, 0.998, 0.999, 0.9995} (extended by step 4 to 0.9998 and
-   0.9999). Its prior stays the paper's 30 % (``controller.rls_prior_fraction``: how far the known model is off,
+   tune their estimator of B alone, as the incremental SMRAC does: its own filter pair on the increments
+   (``controller.lms_filter_rad_s``, ``controller.rls_indi_filter_rad_s``) omega_n in {INDI's pair, 5, 10, 20, 40, 80} rad/s, by
+   adaptive_indi's normalised LMS step mu in {0.003, 0.01, 0.03, 0.1, 0.3, 1}, or by rls_indi's forgetting
+   factor in {0.99, 0.995, 0.998, 0.999, 0.9995} (extended by step 4 to 0.9998 and 0.9999). Its prior stays the paper's 30 % (``controller.rls_prior_fraction``: how far the known model is off,
    a statement of the case, not a gain).
 3. Score of a setting: every seed in control, else it is out; then the worst peak attitude error
    [deg] + the median final attitude error over the last 2 s [deg] + 0.05 x the median surface-rate
@@ -54,6 +55,7 @@ from smrac_ros.scenario import Scenario, shipped_config
 from smrac_ros.aircraft.batched import run_batched
 from smrac_ros.systems import run_sampled
 
+ESTIMATOR_FILTERS = (0.0, 5.0, 10.0, 20.0, 40.0, 80.0)
 GRIDS = {
     "indi": [{"controller.indi_filter_rad_s": w} for w in (20.0, 30.0, 40.0, 60.0, 80.0, 100.0, 120.0, 160.0)],
     "l1": [{"controller.l1_predictor_pole_rad_s": a, "controller.l1_bandwidth_rad_s": wc}
@@ -61,10 +63,13 @@ GRIDS = {
     "incremental_smrac": [{"controller.indi_filter_rad_s": 160.0, "controller.rls_filter_rad_s": w,
                            "controller.rls_forgetting": f}
                           for w, f in itertools.product((5.0, 10.0, 20.0, 40.0, 80.0), (0.99, 0.995, 0.998, 0.999, 0.9995))],
-    "adaptive_indi": [{"controller.indi_filter_rad_s": 160.0, "controller.lms_gain": mu}
-                      for mu in (0.003, 0.01, 0.03, 0.1, 0.3, 1.0)],
-    "rls_indi": [{"controller.indi_filter_rad_s": 160.0, "controller.rls_indi_forgetting": f}
-                 for f in (0.99, 0.995, 0.998, 0.999, 0.9995, 0.9998, 0.9999)],
+    # the estimator's own filter pair as the incremental SMRAC's fit filter (0: INDI's own pair, Smeur's form)
+    "adaptive_indi": [{"controller.indi_filter_rad_s": 160.0, "controller.lms_filter_rad_s": w,
+                       "controller.lms_gain": mu}
+                      for w, mu in itertools.product(ESTIMATOR_FILTERS, (0.003, 0.01, 0.03, 0.1, 0.3, 1.0))],
+    "rls_indi": [{"controller.indi_filter_rad_s": 160.0, "controller.rls_indi_filter_rad_s": w,
+                  "controller.rls_indi_forgetting": f}
+                 for w, f in itertools.product(ESTIMATOR_FILTERS, (0.99, 0.995, 0.998, 0.999, 0.9995, 0.9998, 0.9999))],
 }
 RATE_WEIGHT = 0.05
 TIE = 0.01

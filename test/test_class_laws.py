@@ -3,6 +3,8 @@ own SMRAC law's model, rejects a constant disturbance that dynamic inversion kee
 the campaign's comparison like any law."""
 
 
+import math
+
 import numpy as np
 import pytest
 
@@ -196,3 +198,29 @@ def test_the_lms_normalisation_follows_the_scenarios_narrower_input_limits():
     free = narrow.B_mask[0].sum(axis=1)
     np.testing.assert_allclose(wide.eps[0], free * 50.0 ** 2)
     np.testing.assert_allclose(narrow.eps[0], free * 5.0 ** 2)
+
+
+def test_the_estimators_own_slower_filter_pair_removes_the_increments_bias_at_indis_fast_pair():
+    """Behind a 20-rad/s actuator sampled at 100 Hz, INDI's 160-rad/s pair biases the increments' least squares
+    low (its rate differentiates a held omega about half a sample behind the positions: about 0.75 of B); the
+    estimator's own pair at 40 rad/s, fed the same samples, comes within 3 % of B."""
+    T, lag, substeps = 0.01, 20.2, 20
+    got = {}
+    for bandwidth in (0.0, 40.0):
+        sc, law = _adaptive("rls_indi", **{"scenario.control_rate_hz": 100.0, "controller.indi_filter_rad_s": 160.0,
+                                           "controller.rls_indi_filter_rad_s": bandwidth,
+                                           "controller.rls_indi_forgetting": 1.0, "controller.rls_box_fraction": 0.99})
+        B_true = 1.2 * law.B_0[0]                              # inside the box
+        rng = np.random.default_rng(7)
+        omega, delta = np.zeros(3), np.zeros(3)
+        for _ in range(3000):
+            command = rng.standard_normal(3)
+            law.omega_seen = omega[None].copy()
+            law.step_rows(command[None], delta[None])          # the positions at t_k, as the loop samples them
+            for _ in range(substeps):                          # the lagged actuator over the period, omega' = B delta
+                nxt = command + (delta - command) * math.exp(-lag * T / substeps)
+                omega = omega + T / substeps * B_true @ (0.5 * (delta + nxt))
+                delta = nxt
+        got[bandwidth] = np.diag(law.B_hat[0]) / np.diag(B_true)
+    assert np.all(got[0.0] < 0.85), got
+    np.testing.assert_allclose(got[40.0], 1.0, atol=0.03)

@@ -134,3 +134,11 @@ def test_the_loops_gain_at_the_actuators_input_scales_the_command_they_take():
     ones = run_sampled(Scenario.from_flat(dict(PLUGIN, **{"actuators.gain": [1.0] * 3})))
     np.testing.assert_array_equal(ones.x, bare.x)
     assert not np.array_equal(rec.x, bare.x)
+
+
+@pytest.mark.parametrize("law", ["adaptive_indi", "rls_indi"])
+def test_adaptive_indis_with_their_own_estimator_pairs_step_together_as_in_the_loop(law):
+    # a pair of its own a member (one at INDI's, the default), stacked with the law
+    key = "controller.lms_filter_rad_s" if law == "adaptive_indi" else "controller.rls_indi_filter_rad_s"
+    _equal_to_the_loop([Scenario.from_flat(dict(PLUGIN, **{"controller.law": law, "pointmass.error": 0.3, key: w}))
+                        for w in (0.0, 5.0, 12.0)])

@@ -46,7 +46,8 @@ LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "c
             "controller.l1_bandwidth_rad_s",
             "controller.l1_predictor_pole_rad_s", "controller.l1_predictor_input", "controller.rls_filter_rad_s",
             "controller.rls_forgetting", "controller.rls_prior_fraction", "controller.rls_box_fraction",
-            "controller.lms_gain", "controller.rls_indi_forgetting")
+            "controller.lms_gain", "controller.rls_indi_forgetting", "controller.lms_filter_rad_s",
+            "controller.rls_indi_filter_rad_s")
 # the controller.law values the class gives every system of its hardware
 CLASS_LAWS = ("indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi")
 
@@ -393,21 +394,30 @@ class _LearnedEffectiveness(ClassIndi):
     abs(B_0) (no entry changes sign) and serves the next command. No sample is taken over the filters'
     start-up (about four time constants: they start at rest on the first sample), nor with the SMRAC
     law's ``adapt`` off, where the law is INDI on the known model, step for step.
+
+    The increments come from a synchronised pair of the estimator's own (``estimator_bandwidth``), fed as
+    INDI's: by default at INDI's bandwidth, Smeur's single pair. A pair near the sample rate biases the
+    regression low even in open loop (its rate differentiates a held omega about half a sample behind the
+    positions: b_hat / b about 0.75 at 160 rad/s and 100 Hz behind a 20-rad/s actuator, 0.99 at 40 rad/s).
     """
 
     learns = True
     ROWS = ClassIndi.ROWS + ("B_lo", "B_hi", "B_mask", "warmup", "k", "u_f_last", "omega_dot_f_last", "T")
+    NESTED = ClassIndi.NESTED + ("increment_rates", "increment_inputs")
 
     def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
                  sigma_of=None, reference_rates=None, labels=None, input_model=None, *,
-                 box_fraction: float = 0.8) -> None:
+                 box_fraction: float = 0.8, estimator_bandwidth: float = 0.0) -> None:
         super().__init__(smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels,
                          input_model)
         B_0 = self.B_0[0]
         self.B_mask = (B_0 != 0 if smrac.B_mask is None else np.asarray(smrac.B_mask, bool))[None]
         half = float(box_fraction) * np.abs(self.B_0)
         self.B_lo, self.B_hi = self.B_0 - half, self.B_0 + half
-        self.warmup = np.array([int(math.ceil(4.0 / (filter_damping * filter_bandwidth * sample_time)))])
+        bandwidth = float(estimator_bandwidth) or filter_bandwidth      # 0: INDI's (the same states as its pair)
+        self.increment_rates = SecondOrderFilter(bandwidth, filter_damping, sample_time, self.n)
+        self.increment_inputs = SecondOrderFilter(bandwidth, filter_damping, sample_time, self.n)
+        self.warmup = np.array([int(math.ceil(4.0 / (filter_damping * bandwidth * sample_time)))])
         self.k = np.zeros(1, dtype=int)
         self.u_f_last, self.omega_dot_f_last = np.zeros((1, self.n)), np.zeros((1, self.n))
         self.T = np.array([float(sample_time)])
@@ -415,8 +425,11 @@ class _LearnedEffectiveness(ClassIndi):
     def step_rows(self, u, positions) -> None:
         """INDI's filters over the period, then one step of the estimator of every learning member on the
         filters' increments; B_hat boxed."""
+        positions = np.where(self.first[:, None], u, positions)      # as INDI's pair takes them
         super().step_rows(u, positions)
-        u_f, omega_dot_f = self.inputs.z[:, 0], self.rates.z[:, 1]
+        self.increment_rates.update_rows(self.omega_seen)
+        self.increment_inputs.update_rows(positions)
+        u_f, omega_dot_f = self.increment_inputs.z[:, 0], self.increment_rates.z[:, 1]
         self.k = self.k + self.adapt
         learn = self.adapt & (self.k > self.warmup)
         if learn.any():
@@ -435,6 +448,7 @@ class _LearnedEffectiveness(ClassIndi):
     def reset_estimates(self) -> None:
         """Back to the known model; the filters start again from rest."""
         super().reset_estimates()
+        self.increment_rates.started[:] = self.increment_inputs.started[:] = False
         self.B_hat = self.B_0.copy()
         self.k = np.zeros_like(self.k)
         self.projection_active = np.zeros_like(self.projection_active)
@@ -459,6 +473,8 @@ class ClassAdaptiveIndi(_LearnedEffectiveness):
     gain : float
         mu, in (0, 2).
     box_fraction : float
+    estimator_bandwidth : float
+        The increments' own filter pair [rad/s] (0: INDI's, :class:`_LearnedEffectiveness`).
     """
 
     law = "adaptive_indi"
@@ -466,9 +482,9 @@ class ClassAdaptiveIndi(_LearnedEffectiveness):
 
     def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
                  sigma_of=None, reference_rates=None, labels=None, input_model=None, *, gain: float = 0.01,
-                 box_fraction: float = 0.8) -> None:
+                 box_fraction: float = 0.8, estimator_bandwidth: float = 0.0) -> None:
         super().__init__(smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels,
-                         input_model, box_fraction=box_fraction)
+                         input_model, box_fraction=box_fraction, estimator_bandwidth=estimator_bandwidth)
         if not 0.0 < gain < 2.0:
             raise ValueError(f"gain: the normalised LMS step must be in (0, 2), got {gain!r}")
         self.mu = np.array([float(gain)])
@@ -505,7 +521,8 @@ class ClassRlsIndi(_LearnedEffectiveness):
         As :class:`ClassIndi`.
     forgetting : float
         Forgetting factor per sample, in (0, 1].
-    prior_fraction, box_fraction : float
+    prior_fraction, box_fraction, estimator_bandwidth : float
+        As :class:`ClassIncrementalSmrac` and :class:`ClassAdaptiveIndi`.
     """
 
     law = "rls_indi"
@@ -514,9 +531,9 @@ class ClassRlsIndi(_LearnedEffectiveness):
 
     def __init__(self, smrac, sample_time: float, filter_bandwidth: float = 160.0, filter_damping: float = 0.7,
                  sigma_of=None, reference_rates=None, labels=None, input_model=None, *, forgetting: float = 0.9999,
-                 prior_fraction: float = 0.3, box_fraction: float = 0.8) -> None:
+                 prior_fraction: float = 0.3, box_fraction: float = 0.8, estimator_bandwidth: float = 0.0) -> None:
         super().__init__(smrac, sample_time, filter_bandwidth, filter_damping, sigma_of, reference_rates, labels,
-                         input_model, box_fraction=box_fraction)
+                         input_model, box_fraction=box_fraction, estimator_bandwidth=estimator_bandwidth)
         if not 0.0 < forgetting <= 1.0:
             raise ValueError(f"forgetting: must be in (0, 1], got {forgetting!r}")
         self.forgetting = np.array([float(forgetting)])
@@ -738,11 +755,13 @@ def class_law(sc, smrac, labels, sigma_of=None, reference_rates=None, input_mode
         return ClassIndi(*filters, **hooks, input_model=input_model)
     if law == "adaptive_indi":
         return ClassAdaptiveIndi(*filters, **hooks, input_model=input_model, gain=sc["controller.lms_gain"],
-                                 box_fraction=sc["controller.rls_box_fraction"])
+                                 box_fraction=sc["controller.rls_box_fraction"],
+                                 estimator_bandwidth=sc["controller.lms_filter_rad_s"])
     if law == "rls_indi":
         return ClassRlsIndi(*filters, **hooks, input_model=input_model, forgetting=sc["controller.rls_indi_forgetting"],
                             prior_fraction=sc["controller.rls_prior_fraction"],
-                            box_fraction=sc["controller.rls_box_fraction"])
+                            box_fraction=sc["controller.rls_box_fraction"],
+                            estimator_bandwidth=sc["controller.rls_indi_filter_rad_s"])
     return ClassIncrementalSmrac(*filters, **hooks, input_model=input_model,
                                  rls_filter_bandwidth=sc["controller.rls_filter_rad_s"],
                                  forgetting=sc["controller.rls_forgetting"],
