@@ -174,6 +174,13 @@ def test_resume_takes_a_campaign_that_flies_the_same_members_and_refuses_one_tha
     changed = dict(old, base_values=dict(old["base_values"], **{"sensors.noise_rates_dps": 0.5}))
     assert campaign_differences(changed, new) == ["the base scenario: sensors.noise_rates_dps"]
     assert campaign_differences(dict(old, runs=5), new) == ["runs"]
+    # a tuning of a law this campaign does not fly changes none of its members; of its own law, every one
+    retuned = dict(old, base_values=dict(old["base_values"], **{"controller.rls_indi_forgetting": 0.9,
+                                                                "controller.lms_filter_rad_s": 20.0}))
+    assert campaign_differences(retuned, new) == []
+    law = {"controller.law": "rls_indi"}
+    assert campaign_differences(dict(retuned, overrides=law), dict(new, overrides=dict(new["overrides"], **law))) == [
+        "the base scenario: controller.rls_indi_forgetting"]
     # a sub-campaign of --compare that refuses its --resume: exit 2 and one line, no traceback
     out = tmp_path / "cmp"
     (out / "smrac").mkdir(parents=True)

@@ -42,8 +42,11 @@ def campaign_differences(stored: dict, payload: dict) -> List[str]:
     The base scenario is compared as its members see it, base values with the overrides applied,
     so a key moved between a campaign file's base and its overrides changes nothing. A key the
     stored campaign does not have (it was written before the key existed) counts at its schema
-    default: every new key's default reproduces the records of before, bit for bit.
+    default: every new key's default reproduces the records of before, bit for bit. A key that only
+    another law reads (``class_laws.LAW_OWN_KEYS``: a tuning of the adaptive INDIs, say) changes nothing
+    for a campaign of one law, the same in both.
     """
+    from smrac_ros.systems.class_laws import LAW_OWN_KEYS
     diff = sorted(k for k in set(stored) | set(payload)
                   if k not in ("base_values", "overrides")
                   and stored.get(k, CAMPAIGN_DEFAULTS.get(k)) != payload.get(k, CAMPAIGN_DEFAULTS.get(k)))
@@ -54,6 +57,11 @@ def campaign_differences(stored: dict, payload: dict) -> List[str]:
 
     a, b = members_see(stored), members_see(payload)
     keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    law = b.get("controller.law")
+    if a.get("controller.law") == law and not any(d["key"] == "controller.law" for p in (stored, payload)
+                                                   for d in p.get("dimensions", ())):
+        unread = {k for other, own in LAW_OWN_KEYS.items() if other != law for k in own}
+        keys = [k for k in keys if k not in unread]
     if keys:
         diff.append(f"the base scenario: {', '.join(keys)}")
     return diff

@@ -50,6 +50,12 @@ LAW_KEYS = ("controller.indi_filter_rad_s", "controller.indi_filter_damping", "c
             "controller.rls_indi_filter_rad_s")
 # the controller.law values the class gives every system of its hardware
 CLASS_LAWS = ("indi", "l1", "incremental_smrac", "adaptive_indi", "rls_indi")
+# the keys that one law alone reads (``class_law``): a member of any other law flies the same whatever they hold
+LAW_OWN_KEYS = {"l1": ("controller.l1_bandwidth_rad_s", "controller.l1_predictor_pole_rad_s",
+                       "controller.l1_predictor_input"),
+                "incremental_smrac": ("controller.rls_filter_rad_s", "controller.rls_forgetting"),
+                "adaptive_indi": ("controller.lms_gain", "controller.lms_filter_rad_s"),
+                "rls_indi": ("controller.rls_indi_forgetting", "controller.rls_indi_filter_rad_s")}
 
 
 def _mv(M, v):
