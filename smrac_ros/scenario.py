@@ -36,6 +36,9 @@ class Field:
     high: Optional[float] = None
     length: Optional[int] = None  # for "floats"; None: any length
     choices: Optional[Tuple[str, ...]] = None
+    # the value that flew before the key existed, where that is not its default: a stored campaign that
+    # predates the key counts at it (``campaign.store.campaign_differences``)
+    before: Any = None
 
 
 # The class's keys, every system's: the stack's own (STACK_KEYS), the gains of SMRAC, the class's

@@ -41,8 +41,9 @@ def campaign_differences(stored: dict, payload: dict) -> List[str]:
 
     The base scenario is compared as its members see it, base values with the overrides applied,
     so a key moved between a campaign file's base and its overrides changes nothing. A key the
-    stored campaign does not have (it was written before the key existed) counts at its schema
-    default: every new key's default reproduces the records of before, bit for bit. A key that only
+    stored campaign does not have (it was written before the key existed) counts at what flew before
+    it (``Field.before``, else its schema default: a new key's default reproduces the records of before,
+    bit for bit, unless it says otherwise). A key that only
     another law reads (``class_laws.LAW_OWN_KEYS``: a tuning of the adaptive INDIs, say) changes nothing
     for a campaign of one law, the same in both.
     """
@@ -50,7 +51,8 @@ def campaign_differences(stored: dict, payload: dict) -> List[str]:
     diff = sorted(k for k in set(stored) | set(payload)
                   if k not in ("base_values", "overrides")
                   and stored.get(k, CAMPAIGN_DEFAULTS.get(k)) != payload.get(k, CAMPAIGN_DEFAULTS.get(k)))
-    defaults = json.loads(json.dumps({f.key: f.default for _, fields in all_fields() for f in fields}))
+    defaults = json.loads(json.dumps({f.key: f.default if f.before is None else f.before
+                                      for _, fields in all_fields() for f in fields}))
 
     def members_see(p: dict) -> dict:
         return {**defaults, **p.get("base_values", {}), **p.get("overrides", {})}
