@@ -39,3 +39,7 @@
       rls_forgetting: 0.98
       lms_gain: 1.0
       rls_indi_forgetting: 0.999
+      # the adaptive INDIs learn from INDI's own pair: at 2 rad/s and 10 Hz it is well inside the sample rate
+      # (the aircraft's 160 rad/s at 100 Hz is not, and they fly pairs of their own there)
+      lms_filter_rad_s: 0.0
+      rls_indi_filter_rad_s: 0.0

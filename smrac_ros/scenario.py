@@ -131,12 +131,12 @@ SCHEMA: Tuple[Field, ...] = (
           "fraction of |B_0| (below 1, no entry changes sign)", 0.0, 0.99),
     Field("controller.lms_gain", "float", 0.01, "adaptive_indi: the normalised LMS step mu of B_hat on the "
           "filters' increments (stable in (0, 2); bench/tune_laws.py's pick)", 1e-4, 1.99),
-    Field("controller.lms_filter_rad_s", "float", 0.0, "adaptive_indi: natural frequency of the estimator's own "
+    Field("controller.lms_filter_rad_s", "float", 20.0, "adaptive_indi: natural frequency of the estimator's own "
           "synchronised second-order filters on omega and the actuator positions, whose increments B_hat is "
-          "learned from (0: INDI's own pair, Smeur's form; bench/tune_laws.py's pick) [rad/s]", 0.0, 1e4),
-    Field("controller.rls_indi_filter_rad_s", "float", 0.0, "rls_indi: the same filters of its least squares (0: "
-          "INDI's own pair; bench/tune_laws.py's pick) [rad/s]", 0.0, 1e4),
-    Field("controller.rls_indi_forgetting", "float", 0.9999, "rls_indi: the forgetting factor per control step of "
+          "learned from (0: INDI's own pair, Smeur's form; bench/tune_laws.py's pick) [rad/s]", 0.0, 1e4, before=0.0),
+    Field("controller.rls_indi_filter_rad_s", "float", 40.0, "rls_indi: the same filters of its least squares (0: "
+          "INDI's own pair; bench/tune_laws.py's pick) [rad/s]", 0.0, 1e4, before=0.0),
+    Field("controller.rls_indi_forgetting", "float", 0.998, "rls_indi: the forgetting factor per control step of "
           "B_hat's least squares on the filters' increments (bench/tune_laws.py's pick)", 0.5, 1.0),
     Field("controller.l1_bandwidth_rad_s", "float", 40.0, "L1: bandwidth w_c of the low-pass filter C(s) on the "
           "adaptive part; 40 is safe with any actuator; bench/tune_laws.py's pick, 160, "

@@ -190,3 +190,17 @@ def test_resume_takes_a_campaign_that_flies_the_same_members_and_refuses_one_tha
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and err[-1].startswith("campaign: --resume:") and "sensors.noise_rates_dps" in err[-1]
     assert not any("Traceback" in line for line in err)
+
+
+def test_a_campaign_that_predates_a_key_counts_at_what_flew_before_it_not_at_its_new_default():
+    # the LMS adaptive INDI learned from INDI's own pair (0) before it had a pair of its own (now 20 rad/s)
+    import json
+    from smrac_ros.campaign.store import campaign_differences
+    spec = CampaignSpec.from_yaml("config/compare_actuators.yaml", runs=4).with_overrides(
+        {"controller.law": "adaptive_indi"}, name="x")
+    new = json.loads(json.dumps(spec.payload()))
+    old = json.loads(json.dumps(spec.payload()))
+    del old["base_values"]["controller.lms_filter_rad_s"]
+    assert campaign_differences(old, new) == ["the base scenario: controller.lms_filter_rad_s"]
+    assert campaign_differences(dict(old, base_values=dict(old["base_values"], **{"controller.lms_filter_rad_s": 20.0})),
+                                new) == []
