@@ -173,7 +173,8 @@ def test_the_synchronised_increments_obey_the_effectiveness_in_open_loop():
     on the increments (rls_indi, no forgetting) comes within 10 % of B. With the positions one sample out of
     step (the command instead of the input that acted) B_hat falls to the floor of its box: the test holds the
     filters' synchronisation."""
-    sc, law = _adaptive("rls_indi", **{"controller.rls_indi_forgetting": 1.0, "controller.rls_box_fraction": 0.99})
+    sc, law = _adaptive("rls_indi", **{"controller.rls_indi_forgetting": 1.0, "controller.rls_box_fraction": 0.99,
+                                       "controller.rls_indi_filter_rad_s": 0.0})       # INDI's own pair
     B_true = 1.2 * law.B_0[0]                                 # inside the box
     T = sc.dt_ns * 1e-9
     rng = np.random.default_rng(5)
