@@ -192,7 +192,8 @@ def _classical(l_i, omega: np.ndarray) -> tuple:
 
     The gain margins are the nearest crossings of the negative real axis above and below 1; python-control
     finds them between grid points, so the ends of the discrete loop's axis, DC (z = 1) and the Nyquist
-    frequency (z = -1), where it is real, are added from l_i(1) and l_i(-1) themselves. The phase margin is the smallest |phase - (-180 deg)| at a gain crossover (a loop that is
+    frequency (z = -1), where it is real, are added from l_i(1) and l_i(-1) themselves. The phase margin
+    is the smallest |phase - (-180 deg)| at a gain crossover (a loop that is
     stable only conditionally may cross below -180 deg)."""
     import control
     mag, phase, _ = l_i.frequency_response(omega)
