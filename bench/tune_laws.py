@@ -17,10 +17,11 @@ Procedure (the same for each law, stated in the manual's comparison page):
    omega_n in {10, 20, 40, 80} rad/s by its forgetting factor in {0.99, 0.995, 0.998, 0.999}
    (extended by step 4 to 5 rad/s and 0.9995). The adaptive INDIs fly INDI's pick of its filters as well and
    tune their estimator of B alone, as the incremental SMRAC does: its own filter pair on the increments
-   (``controller.lms_filter_rad_s``, ``controller.rls_indi_filter_rad_s``) omega_n in {INDI's pair, 5, 10, 20, 40, 80} rad/s, by
-   adaptive_indi's normalised LMS step mu in {0.003, 0.01, 0.03, 0.1, 0.3, 1}, or by rls_indi's forgetting
-   factor in {0.99, 0.995, 0.998, 0.999, 0.9995} (extended by step 4 to 0.9998 and 0.9999). Its prior stays the paper's 30 % (``controller.rls_prior_fraction``: how far the known model is off,
-   a statement of the case, not a gain).
+   (``controller.lms_filter_rad_s``, ``controller.rls_indi_filter_rad_s``) omega_n in {INDI's pair, 5, 10,
+   20, 40, 80} rad/s, by adaptive_indi's normalised LMS step mu in {0.003, 0.01, 0.03, 0.1, 0.3, 1}, or by
+   rls_indi's forgetting factor in {0.99, 0.995, 0.998, 0.999, 0.9995} (extended by step 4 to 0.9998 and
+   0.9999). Its prior stays the paper's 30 % (``controller.rls_prior_fraction``: how far the known model is
+   off, a statement of the case, not a gain).
 3. Score of a setting: every seed in control, else it is out; then the worst peak attitude error
    [deg] + the median final attitude error over the last 2 s [deg] + 0.05 x the median surface-rate
    RMS [deg/s] (so that a setting cannot buy tracking with surface activity the sensors' noise

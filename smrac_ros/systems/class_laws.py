@@ -302,15 +302,21 @@ class ClassIndi(_ClassOuterLoop):
             self._input_model.actuate(u, dt)       # what the actuators do over the coming period
         self.step_rows(np.asarray(u, dtype=float)[None], np.asarray(positions, dtype=float)[None])
 
-    def step_rows(self, u, positions) -> None:
-        """Every member's filters over one period: this step's omega and actuator positions (N, n) (the
-        command on a member's first step: its actuators start on it)."""
-        positions = np.where(self.first[:, None], u, positions)
+    def _positions_now(self, u, positions) -> np.ndarray:
+        """The actuator positions (N, n) the filters take this step: the command on a member's first step (its
+        actuators start on it)."""
+        return np.where(self.first[:, None], u, positions)
+
+    def step_rows(self, u, positions) -> np.ndarray:
+        """Every member's filters over one period: this step's omega and actuator positions (N, n); returns
+        the positions they took (:meth:`_positions_now`)."""
+        positions = self._positions_now(u, positions)
         self.first = np.zeros_like(self.first)
         self.rates.update_rows(self.omega_seen)
         self.inputs.update_rows(positions)
         self.u_f = self.inputs.z[:, 0].copy()
         self.has_u_f = np.ones_like(self.has_u_f)
+        return positions
 
     def _own_labels(self) -> Tuple[str, ...]:
         return (tuple(f"nu_{w}" for w in self._omega_labels) + tuple(f"omega_dot_f_{w}" for w in self._omega_labels)
@@ -369,7 +375,7 @@ class ClassIncrementalSmrac(ClassIndi):
         then INDI's filters; B_hat is the estimator's, boxed."""
         if self.adapt.any():
             T = self._terms
-            self.rls.update(self.omega_seen, T.g, T.H, np.where(self.first[:, None], u, positions), active=self.adapt)
+            self.rls.update(self.omega_seen, T.g, T.H, self._positions_now(u, positions), active=self.adapt)
         super().step_rows(u, positions)
         B_rls = self.rls.B_hat
         B_new = np.minimum(np.maximum(B_rls, self.B_lo), self.B_hi)
@@ -431,8 +437,7 @@ class _LearnedEffectiveness(ClassIndi):
     def step_rows(self, u, positions) -> None:
         """INDI's filters over the period, then one step of the estimator of every learning member on the
         filters' increments; B_hat boxed."""
-        positions = np.where(self.first[:, None], u, positions)      # as INDI's pair takes them
-        super().step_rows(u, positions)
+        positions = super().step_rows(u, positions)                  # as INDI's pair took them
         self.increment_rates.update_rows(self.omega_seen)
         self.increment_inputs.update_rows(positions)
         u_f, omega_dot_f = self.increment_inputs.z[:, 0], self.increment_rates.z[:, 1]
