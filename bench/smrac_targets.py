@@ -49,7 +49,11 @@ def _compare_column(laws, law, baselines, label, key, q, unit, fmt) -> Row:
     name, best = _best(laws, baselines, _stat(key, q), lower=True)
     if mine is None or best is None:
         return label, "-", "-", _verdict(None)
-    return (label, f"{mine:{fmt}} {unit}", f"{best:{fmt}} {unit} ({name})", _verdict(mine <= best))
+    digits = int(fmt[1:-1])
+    # a miss by less than the column's rounding is printed with the digits that show it
+    while mine > best and f"{mine:.{digits}f}" == f"{best:.{digits}f}" and digits < 6:
+        digits += 1
+    return (label, f"{mine:.{digits}f} {unit}", f"{best:.{digits}f} {unit} ({name})", _verdict(mine <= best))
 
 
 def targets(result: dict, law: str, baselines: List[str], activity_only: bool = False) -> Iterator[Row]:

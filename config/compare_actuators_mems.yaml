@@ -1,7 +1,7 @@
 # compare_actuators.yaml with the low-cost MEMS sensor preset (config/sensors_mems.yaml: 5-10x the flight-grade
 # noise, larger biases, 20 ms of latency) in place of the flight-grade one: the same members, the same draws.
 # The surface-activity columns are its point (sensor noise drives the surfaces):
-#   scripts/campaign --config config/compare_actuators_mems.yaml --compare smrac,indi,l1,dynamic_inversion,incremental_smrac,adaptive_indi,rls_indi --no-faults --no-resilience
+#   scripts/campaign --config config/compare_actuators_mems.yaml --compare smrac,indi,l1,dynamic_inversion,incremental_smrac,adaptive_indi,rls_indi
 campaign:
   name: compare_actuators_mems
   base: [paper_disturbed_actuators.yaml, sensors_mems.yaml]

@@ -79,3 +79,13 @@ def test_the_command_prints_every_comparison_and_the_count(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "structured plant" in out and "MEMS" in out
     assert "19 of 19 targets hold" in out
+
+
+def test_a_miss_smaller_than_the_rounding_is_printed_with_the_digits_that_show_it():
+    m = _targets_module()
+    rows = {row[0]: row for row in m.targets(_comparison(_law((4.0012, 5.5), 0.10, (7.0, 8.0), 0.21)),
+                                              "incremental_smrac", ["indi", "l1"])}
+    _, mine, best, verdict = rows["peak attitude error, median"]        # 4.0012 against INDI's 4.0
+    assert verdict == "MISSED" and mine == "4.001 deg" and best.startswith("4.000 deg")
+    _, mine, best, verdict = rows["peak attitude error, 99th percentile"]          # a tie stays at two digits
+    assert verdict == "holds" and mine == "5.50 deg" and best.startswith("5.50 deg")
