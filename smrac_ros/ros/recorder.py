@@ -19,15 +19,13 @@ PROGRESS_EVERY = 10          # steps between /smrac/recorder_progress reports
 class RecorderNode(Node):
     """Subscribes (raw) to every topic of a run and writes it to ``path``.
 
-    ``topics`` ({topic: type name}) and the two ``closing`` topics, whose last messages end a lockstep
-    run, are the run's system's (``smrac_ros.ros.system_topics.SystemTopics``: ``table()``,
-    ``closing_topics``).
+    ``topics`` ({topic: type name}) are the run's system's (``smrac_ros.ros.system_topics.SystemTopics.table``).
+    A lockstep run is complete when every topic has every step: a step's messages come from several
+    writers in no fixed order, so no one topic's last message can be taken to close it.
     """
 
-    def __init__(self, path, steps: int, metadata, topics, closing, dt_ns: int = 0, paced: bool = False,
-                 **kw) -> None:
+    def __init__(self, path, steps: int, metadata, topics, dt_ns: int = 0, paced: bool = False, **kw) -> None:
         super().__init__("smrac_recorder", **kw)
-        self.closing = tuple(closing)
         # paced (run_all --real-time): the controller and the reference act on their timers, so a
         # run is complete when the plant's /clock has every step; other topics have what came
         self.paced = bool(paced)
@@ -81,24 +79,23 @@ class RecorderNode(Node):
                 self.recorded_through = through
                 self.last_wall = time.monotonic()
                 self._progress_pub.publish(UInt64(data=max(through, 0)))
-            if count >= self.steps + 1 and (topic in self.closing or self.paced) and self.complete:
+            if count >= self.steps + 1 and self.complete:
                 self.last_wall = time.monotonic()
                 if self.on_change is not None:
                     self.on_change()
 
     @property
     def complete(self) -> bool:
-        """All steps of the run are on file (the last command closes a lockstep run)."""
-        if self.paced:
-            return self._topic_state["/clock"][1] >= self.steps + 1
-        return all(self._topic_state[t][1] >= self.steps + 1 for t in self.closing)
+        """All steps of the run are on file: on every topic (lockstep), or the plant's /clock (paced)."""
+        return self.steps_recorded >= self.steps + 1
 
     @property
     def steps_recorded(self) -> int:
-        """Steps whose closing messages are on file (the /clock ticks of a paced run)."""
+        """Steps every topic has on file (the /clock ticks of a paced run): a run interrupted mid-step
+        may hold a step's state but not yet its truth, and that step is not on file."""
         if self.paced:
             return self._topic_state["/clock"][1]
-        return min(self._topic_state[t][1] for t in self.closing)
+        return min(st[1] for st in self._topic_state.values())
 
     @property
     def phase(self) -> str:

@@ -145,8 +145,3 @@ class SystemTopics:
         """Every topic of a run has exactly one publisher (``smrac_ros.ros.domain.ForeignPublishers``)."""
         from smrac_ros.ros.lockstep import HANDSHAKE_TOPICS
         return tuple(self.table()) + HANDSHAKE_TOPICS
-
-    @property
-    def closing_topics(self) -> Tuple[str, str]:
-        """The topics whose last message closes a lockstep recording."""
-        return ("/controller/diagnostics", self.state)

@@ -184,7 +184,7 @@ def _run(sc, topics, params_file, mcap_path, in_process, dds_profile=None):
     paced = sc["plant.real_time_factor"] > 0
     # the topics follow the system's labels (``topics``: smrac_ros.ros.system_topics.SystemTopics)
     single_publisher = topics.single_publisher_topics()
-    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, topics.table(), topics.closing_topics,
+    recorder = RecorderNode(mcap_path, sc.steps, {"scenario": sc.to_ros_yaml()}, topics.table(),
                             dt_ns=0 if paced else sc.dt_ns, paced=paced)
     executor = make_executor()
     executor.add_node(recorder)

@@ -123,6 +123,54 @@ def test_ctrl_c_to_run_all_stops_everything_finalizes_the_recording_and_exits_13
     assert end["phase"] == "stepping" and 10 < int(end["steps_recorded"]) <= n
 
 
+def test_a_step_is_on_file_only_when_every_topic_has_it_whatever_order_its_messages_come_in(tmp_path):
+    """A step's messages come from three writers in no fixed order. The recorder counts a step (and
+    a run complete) only when every topic has it: an interrupted run's end record then never claims
+    a step whose truth or estimates did not arrive (seen: the state and diagnostics of the last step
+    on file, its truth not)."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray
+    from smrac_ros.ros.recorder import RecorderNode
+    from support.topics import topics_of
+
+    sc = Scenario.from_yaml(REPO / "config/paper_disturbed.yaml", {"scenario.duration": 0.03})
+    topics = topics_of(sc).table()
+    steps = sc.steps
+
+    def message(type_name, t_ns):
+        if type_name.endswith("Clock"):
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        elif type_name.endswith("Vector3Stamped"):
+            msg = vector3_stamped(t_ns, "frame", [0.0, 0.0, 0.0])
+        else:
+            msg = Float64MultiArray(data=[float(t_ns), 0.0])
+        return serialize_message(msg)
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        recorder = RecorderNode(tmp_path / "run.mcap", steps, {"scenario": sc.to_ros_yaml()}, topics,
+                                dt_ns=sc.dt_ns, context=ctx)
+        completions = []
+        recorder.on_change = lambda: completions.append(recorder.steps_recorded)
+        deliver = {sub.topic_name: sub.callback for sub in recorder._subs}
+        late = next(t for t in topics if t.endswith("/truth"))
+        for k in range(steps + 1):
+            for topic, type_name in reversed(list(topics.items())):        # the controller's first
+                if not (topic == late and k == steps):
+                    deliver[topic](message(type_name, k * sc.dt_ns))
+        assert recorder.steps_recorded == steps and not recorder.complete and recorder.phase == "stepping"
+        assert completions == []
+        deliver[late](message(topics[late], steps * sc.dt_ns))
+        assert recorder.steps_recorded == steps + 1 and recorder.complete and completions == [steps + 1]
+        recorder.close()
+        recorder.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
 def test_ctrl_c_during_discovery_exits_130_with_a_valid_recording_that_report_calls_interrupted(tmp_path):
     """Held in discovery (a managed controller nobody configures), then Ctrl-C: nothing was stepped."""
     out = tmp_path / "run"
@@ -207,7 +255,7 @@ def test_malformed_traffic_is_refused_and_the_run_stays_correct(tmp_path, capfd,
     try:
         ov = scenario_overrides(sc)
         t = topics_of(sc)
-        recorder = RecorderNode(mcap, sc.steps, {"scenario": sc.to_ros_yaml()}, t.table(), t.closing_topics, context=ctx)
+        recorder = RecorderNode(mcap, sc.steps, {"scenario": sc.to_ros_yaml()}, t.table(), context=ctx)
         saboteur = _Saboteur(ctx)
         nodes = [ReferenceNode(parameter_overrides=ov, context=ctx), ControllerNode(parameter_overrides=ov, context=ctx),
                  PlantNode(parameter_overrides=ov, context=ctx)]
