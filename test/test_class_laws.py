@@ -156,6 +156,56 @@ def test_the_adaptive_indis_recover_the_effectiveness_from_increments_that_obey_
 
 
 @pytest.mark.parametrize("law", ["adaptive_indi", "rls_indi"])
+def test_an_axis_the_structure_fixes_whole_stays_at_the_known_model_while_the_others_learn(law):
+    """A row of B with no free entry (a plug-in's axis whose effectiveness is known) has nothing to fit: it
+    stays B_0's, and the least squares' zero covariance there is neither divided by nor scaled."""
+    sc, ctrl = _adaptive(law)
+    ctrl.B_mask = ctrl.B_mask.copy()
+    ctrl.B_mask[0, 0, :] = False
+    if law == "rls_indi":
+        ctrl._restart_fit()
+    B_0 = ctrl.B_0[0]
+    B_true = 1.3 * B_0
+    rng = np.random.default_rng(6)
+    B = ctrl.B_hat.copy()
+    for _ in range(500):
+        du = rng.standard_normal((1, 3)) * 20.0
+        B = ctrl._learn(B, du, du @ B_true.T, np.ones(1, dtype=bool))
+    np.testing.assert_array_equal(B[0, 0], B_0[0])
+    assert np.all(np.abs(B[0, 1:] - B_true[1:]) < np.abs(B_0[1:] - B_true[1:]) + 1e-12)
+    assert not np.array_equal(B[0, 1:], B_0[1:])
+
+
+@pytest.mark.parametrize("law", ["adaptive_indi", "rls_indi"])
+def test_a_free_entry_whose_known_value_is_zero_can_learn_the_coupling_the_known_model_lacks(law):
+    """A structure that leaves an entry free where B_0 is 0 (a coupling the known model does not have): its
+    box takes the row's largest abs(B_0), so the estimator can find the coupling (a zero-width box would hold
+    it at 0), while the nonzero entries keep their sign-preserving box."""
+    from smrac_ros.systems.class_laws import ClassAdaptiveIndi, ClassRlsIndi
+    sc, built = _adaptive(law)
+    B_0 = built.B_0[0]
+    assert B_0[0, 1] == 0.0
+    mask = B_0 != 0
+    mask[0, 1] = True                                   # x's force from the y input: free, known as 0
+    from support.pointmass_system import build
+    smrac = build(sc).controller.smrac
+    smrac.B_mask = mask
+    cls, keys = {"adaptive_indi": (ClassAdaptiveIndi, {"gain": 0.5}),
+                 "rls_indi": (ClassRlsIndi, {"forgetting": 0.99})}[law]
+    ctrl = cls(smrac, sc.dt_ns * 1e-9, **keys)
+    B_true = B_0.copy()
+    B_true[0, 1] = 0.3 * B_0[0, 0]                       # within the row's box
+    rng = np.random.default_rng(8)
+    B = ctrl.B_hat.copy()
+    for _ in range(2000):
+        du = rng.standard_normal((1, 3)) * 20.0
+        B = ctrl._learn(B, du, du @ B_true.T, np.ones(1, dtype=bool))
+    B = np.minimum(np.maximum(B, ctrl.B_lo), ctrl.B_hi)                 # the box step_rows applies
+    np.testing.assert_allclose(B[0], B_true, rtol=1e-6, atol=1e-9 * abs(B_0[0, 0]))
+    np.testing.assert_array_equal(ctrl.B_hi[0][B_0 != 0] - B_0[B_0 != 0], 0.8 * np.abs(B_0[B_0 != 0]))
+
+
+@pytest.mark.parametrize("law", ["adaptive_indi", "rls_indi"])
 def test_an_adaptive_indi_with_adaptation_off_is_indi_step_for_step_and_with_it_stays_in_its_box(law):
     keys = {"pointmass.wind_n": [3.0, -2.0, 1.0], "sensors.noise_omega": [0.02], "sensors.seed": 2}
     runs = {name: run_sampled(_adaptive(name, **keys, **over)[0]) for name, over in (

@@ -318,6 +318,8 @@ def rls_rows_step(theta, P, mask, phi, target, forgetting, trace_cap, learn):
                 if mask[m, i, j] != 0.0:
                     free[nf] = j
                     nf += 1
+            if nf == 0:
+                continue                       # a row the structure fixes whole: nothing to fit
             fit = 0.0
             for a in range(nf):
                 x[a] = phi[m, free[a]]
@@ -345,7 +347,8 @@ def rls_rows_step(theta, P, mask, phi, target, forgetting, trace_cap, learn):
                 for b in range(a + 1, nf):
                     v = 0.5 * (Pl[a, b] + Pl[b, a])
                     Pl[a, b], Pl[b, a] = v, v
-            scale = min(1.0, trace_cap[m, i] / trace)
+            # scaled only above its cap (a row whose prior is zero keeps a zero covariance, 0 / 0 otherwise)
+            scale = trace_cap[m, i] / trace if trace > trace_cap[m, i] else 1.0
             for a in range(nf):
                 for b in range(nf):
                     P[m, i, free[a], free[b]] = Pl[a, b] * scale

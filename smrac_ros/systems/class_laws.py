@@ -81,6 +81,15 @@ def keep(law, rows) -> None:
     law.model = law.model.keep(rows)
 
 
+def _effectiveness_box(B_0: np.ndarray, fraction: float):
+    """(B_lo, B_hi) = B_0 -+ ``fraction`` abs(B_0), every entry (N, n, m): no nonzero entry changes sign. An
+    entry with B_0 = 0 takes its row's largest abs(B_0), as the least squares' prior does: a box of zero
+    width would hold an entry the structure leaves free at 0."""
+    scale = np.where(B_0 != 0, np.abs(B_0), np.abs(B_0).max(axis=-1, keepdims=True))
+    half = float(fraction) * scale
+    return B_0 - half, B_0 + half
+
+
 class _Adaptation:
     """``estimates.gains`` of a class law: ``adapt`` is member 0's learning switch (a law that learns)."""
 
@@ -336,7 +345,8 @@ class ClassIncrementalSmrac(ClassIndi):
 
     u = u_f + B_hat^-1 (nu - omega_dot_f), B_hat the B of a :class:`smrac_ros.core.composite.FilteredRls`
     on the structured model (omega_dot_f - H_f = A g_f + B u_f + d; the entries learned are the SMRAC
-    law's masks, or the known model's nonzero ones), clipped to B_0 +- ``box_fraction`` abs(B_0).
+    law's masks, or the known model's nonzero ones), clipped to B_0 +- ``box_fraction`` abs(B_0) (a zero
+    entry: its row's largest).
     A_hat and d_hat are learned alongside and recorded; they serve no command. With the SMRAC law's
     ``adapt`` off (``controller.adapt: false``) the estimator takes no sample and B_hat stays B_0: INDI
     on the known model, step for step.
@@ -367,8 +377,7 @@ class ClassIncrementalSmrac(ClassIndi):
         masks = [M != 0 if mask is None else mask for M, mask in ((A_0, smrac.A_mask), (B_0, smrac.B_mask))]
         self._rls_args = (A_0, B_0, *masks, sample_time, rls_filter_bandwidth, forgetting, prior_fraction)
         self.rls = FilteredRls(*self._rls_args)
-        half = float(box_fraction) * np.abs(self.B_0)
-        self.B_lo, self.B_hi = self.B_0 - half, self.B_0 + half
+        self.B_lo, self.B_hi = _effectiveness_box(self.B_0, box_fraction)
 
     def step_rows(self, u, positions) -> None:
         """One estimator sample of every learning member on this step's measurements and actuator positions,
@@ -403,7 +412,8 @@ class _LearnedEffectiveness(ClassIndi):
     estimator takes them per second, omega_ddot_f = Delta omega_dot_f / T and u_dot_f = Delta u_f / T. Each
     row of B_hat (an axis) regresses omega_ddot_f on u_dot_f over the entries the structure leaves free (the
     SMRAC law's B mask, or the known B_0's nonzero entries); B_hat is clipped to B_0 +- ``box_fraction``
-    abs(B_0) (no entry changes sign) and serves the next command. No sample is taken over the filters'
+    abs(B_0) (no nonzero entry changes sign; a zero one takes its row's largest abs(B_0)) and serves the next
+    command. No sample is taken over the filters'
     start-up (about four time constants: they start at rest on the first sample), nor with the SMRAC
     law's ``adapt`` off, where the law is INDI on the known model, step for step.
 
@@ -424,8 +434,7 @@ class _LearnedEffectiveness(ClassIndi):
                          input_model)
         B_0 = self.B_0[0]
         self.B_mask = (B_0 != 0 if smrac.B_mask is None else np.asarray(smrac.B_mask, bool))[None]
-        half = float(box_fraction) * np.abs(self.B_0)
-        self.B_lo, self.B_hi = self.B_0 - half, self.B_0 + half
+        self.B_lo, self.B_hi = _effectiveness_box(self.B_0, box_fraction)
         bandwidth = float(estimator_bandwidth) or filter_bandwidth      # 0: INDI's (the same states as its pair)
         self.increment_rates = SecondOrderFilter(bandwidth, filter_damping, sample_time, self.n)
         self.increment_inputs = SecondOrderFilter(bandwidth, filter_damping, sample_time, self.n)
