@@ -266,9 +266,10 @@ def all_fields() -> Tuple[Tuple[str, Tuple[Field, ...]], ...]:
     return (("class", SCHEMA),) + tuple((name, systems.shipped(name).fields) for name in systems.SHIPPED)
 
 
-def check_value(key: str, value: Any, dof: int = 3) -> Any:
+def check_value(key: str, value: Any, dof: int) -> Any:
     """One key's value validated as in a scenario file (``ScenarioError`` naming the key); ``dof``: the
-    degrees of freedom of the system flown (the length of ``PER_AXIS_KEYS``)."""
+    degrees of freedom of the system flown (the length of ``PER_AXIS_KEYS``: no default, a plug-in's is
+    rarely 3)."""
     if key not in FIELDS:
         raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
     value = _check(FIELDS[key], value)

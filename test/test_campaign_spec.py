@@ -130,6 +130,34 @@ def test_envelope_bands_come_within_one_bin_of_the_exact_percentiles():
         assert np.all(bands[j] >= exact) and np.all(bands[j] <= exact * ratio * (1 + 1e-12))
 
 
+@pytest.mark.parametrize("config, axes", [("paper_disturbed.yaml", 3), ("spacecraft_disturbed.yaml", 1)])
+def test_the_envelope_figure_draws_every_axis_of_the_trace_under_its_own_label(config, axes):
+    """The aircraft's trace has one axis per attitude angle, the spacecraft's one error: a panel each, each
+    panel's median that of its own axis (not axis 0's three times)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from smrac_ros.campaign.summary import envelope_figure
+    from smrac_ros.scenario import shipped_config
+    from smrac_ros.systems import system_of
+    system = system_of(Scenario.from_yaml(shipped_config(config)))
+    scale = np.array([1.0, 4.0, 16.0])[:axes]
+    traces = np.random.default_rng(4).lognormal(0.0, 0.3, (500, 6, axes)) * scale
+    fig = envelope_figure(system, envelope_counts(traces), 0.1)
+    try:
+        panels = fig.axes
+        assert len(panels) == axes
+        want = system.sigma_labels if axes > 1 else (system.name,)
+        assert [ax.get_ylabel() for ax in panels] == [f"|{w} error| [{system.error_unit}]" for w in want]
+        medians = [ax.get_lines()[0].get_ydata() for ax in panels]
+        ratio = ENVELOPE_EDGES[2] / ENVELOPE_EDGES[1]
+        for a, median in enumerate(medians):
+            exact = np.percentile(traces[:, :, a], 50, axis=0, method="inverted_cdf")
+            assert np.all(median >= exact) and np.all(median <= exact * ratio * (1 + 1e-12))
+    finally:
+        plt.close(fig)
+
+
 def test_a_member_scenario_is_a_valid_scenario_file(tmp_path):
     from smrac_ros.tools.campaign import export_text
     spec = _spec(tmp_path, runs=20)

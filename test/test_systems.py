@@ -209,6 +209,11 @@ def test_the_per_axis_gains_take_the_systems_degrees_of_freedom():
         Scenario.from_flat(dict(PLUGIN, **{"controller.Am_diag": [-1.0, -1.0]}))
     with pytest.raises(ScenarioError, match=r"controller.Gamma2_diag: expected 3 numbers .* system aircraft"):
         Scenario.from_flat({"controller.Gamma2_diag": [1.0] * 4})
+    # a value changed while running (controller_node's parameter callback) is held to the flown system's count
+    from smrac_ros.scenario import check_value
+    assert check_value("controller.Gamma1_diag", [1.0, 2.0], 2) == [1.0, 2.0]
+    with pytest.raises(ScenarioError, match=r"controller.Gamma1_diag: expected 2 numbers"):
+        check_value("controller.Gamma1_diag", [1.0, 2.0, 3.0], 2)
 
 
 def test_run_sampled_and_a_campaigns_members_take_any_system():

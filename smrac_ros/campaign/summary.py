@@ -156,22 +156,8 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         paths.append(_save(fig, outdir / "pass_fail.png"))
 
     if envelope is not None:
-        qs = (50, 90, 99, 100)
-        bands = envelope_percentiles(envelope, qs)
-        t = np.arange(envelope.shape[0]) * dt_trace
-        labels = ("phi", "theta", "psi") if system is None else (system.name,)
-        fig, axes = plt.subplots(len(labels), 1, figsize=(9, 8 if len(labels) == 3 else 4), sharex=True, squeeze=False)
-        axes = axes[:, 0]
-        for a, (ax, lab) in enumerate(zip(axes, labels)):
-            ax.fill_between(t, 0, bands[2, :, a], color="tab:blue", alpha=0.15, label="99 %")
-            ax.fill_between(t, 0, bands[1, :, a], color="tab:blue", alpha=0.3, label="90 %")
-            ax.plot(t, bands[0, :, a], color="tab:blue", label="median")
-            ax.plot(t, bands[3, :, a], color="k", lw=0.7, ls=":", label="max")
-            ax.set_ylabel(f"|{lab} error| [{'deg' if system is None else system.error_unit}]")
-            ax.grid(True, alpha=0.3)
-        axes[0].legend(fontsize=8, ncol=4)
-        axes[-1].set_xlabel("time [s]")
-        fig.suptitle(f"{spec.name}: envelope of |{'attitude error' if system is None else 'error'}| over {table.num_rows} members "
+        fig = envelope_figure(system, envelope, dt_trace)
+        fig.suptitle(f"{spec.name}: envelope of |error| over {table.num_rows} members "
                      f"(a member that departs leaves it then)")
         paths.append(_save(fig, outdir / "attitude_envelope.png"))
 
@@ -191,6 +177,39 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         ax.grid(True, alpha=0.3)
         paths.append(_save(fig, outdir / "tdm_histogram.png"))
     return paths
+
+
+def envelope_figure(system, envelope: np.ndarray, dt_trace: float):
+    """The median, 90 %, 99 % and largest |error| over time, one panel per axis the trace has.
+
+    Parameters
+    ----------
+    system : System
+        The campaign's system: a one-axis trace is its error; a trace with one axis per sigma label (the
+        aircraft's attitude angles) takes those labels.
+    envelope : ndarray (T, axes, bins)
+        Counts (``runner.envelope_counts``).
+    dt_trace : float
+        The traces' sample period [s].
+    """
+    import matplotlib.pyplot as plt
+    bands = envelope_percentiles(envelope, (50, 90, 99, 100))
+    t = np.arange(envelope.shape[0]) * dt_trace
+    n_axes = envelope.shape[1]
+    labels = ((system.name,) if n_axes == 1 else tuple(system.sigma_labels) if n_axes == len(system.sigma_labels)
+              else tuple(f"axis {a + 1}" for a in range(n_axes)))
+    fig, axes = plt.subplots(n_axes, 1, figsize=(9, 4 if n_axes == 1 else 8), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for a, (ax, lab) in enumerate(zip(axes, labels)):
+        ax.fill_between(t, 0, bands[2, :, a], color="tab:blue", alpha=0.15, label="99 %")
+        ax.fill_between(t, 0, bands[1, :, a], color="tab:blue", alpha=0.3, label="90 %")
+        ax.plot(t, bands[0, :, a], color="tab:blue", label="median")
+        ax.plot(t, bands[3, :, a], color="k", lw=0.7, ls=":", label="max")
+        ax.set_ylabel(f"|{lab} error| [{system.error_unit}]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=4)
+    axes[-1].set_xlabel("time [s]")
+    return fig
 
 
 def _save(fig, path: Path) -> Path:

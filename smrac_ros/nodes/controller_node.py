@@ -178,7 +178,7 @@ class ControllerNode(LifecycleNodeMixin, LockstepNode):
                 continue                         # read-only keys are refused by rclpy itself
             value = plain(p.value)
             try:
-                values[p.name] = check_value(p.name, value)
+                values[p.name] = check_value(p.name, value, self.system.n)     # a per-axis key: one per degree of freedom
             except ScenarioError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             arg, convert = RETUNE[p.name]
