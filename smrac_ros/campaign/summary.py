@@ -180,13 +180,13 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
 
 
 def envelope_figure(system, envelope: np.ndarray, dt_trace: float):
-    """The median, 90 %, 99 % and largest |error| over time, one panel per axis the trace has.
+    """The median, 90 %, 99 % and largest size of the error over time, one panel per axis the trace has.
 
     Parameters
     ----------
     system : System
-        The campaign's system: a one-axis trace is its error; a trace with one axis per sigma label (the
-        aircraft's attitude angles) takes those labels.
+        The campaign's system: a one-axis trace is its error; a trace with one axis per sigma label (one
+        per attitude angle, say) takes those labels.
     envelope : ndarray (T, axes, bins)
         Counts (``runner.envelope_counts``).
     dt_trace : float
