@@ -87,6 +87,23 @@ def test_plug_in_members_with_the_class_s_hardware_step_together_as_in_the_loop(
         _equal_to_the_loop([Scenario.from_flat(dict(PLUGIN, **over, **{"controller.law": law})) for over in HARDWARE])
 
 
+@pytest.mark.parametrize("law", LAWS)
+def test_a_plug_in_in_the_plane_batches_with_the_class_s_hardware_as_in_the_loop(law):
+    """n = 2: every per-axis key, the actuators', sensors' and faults' vectors and every law take two
+    degrees of freedom, in the batch as in the loop."""
+    planar = {"system.name": "planar", "system.module": "support.pointmass_system:planar",
+              "scenario.duration": 6.0, "scenario.control_rate_hz": 50.0, "scenario.plant_substeps": 2,
+              "controller.Am_diag": [-1.0] * 2, "controller.lam": 1.0, "controller.Gamma1_diag": [1.0] * 2,
+              "controller.Gamma2_diag": [0.01] * 2, "controller.indi_filter_rad_s": 20.0, "controller.law": law}
+    hardware = ({}, {"actuators.delay_steps": 2, "actuators.rate": [3.0], "actuators.max": [4.0],
+                     "sensors.noise_omega": [0.02, 0.01], "sensors.seed": 4},
+                {"faults.time_s": 2.0, "faults.stuck": "F_y", "faults.effectiveness": [0.5, 1.0],
+                 "actuators.gain": [1.5, 0.7]})
+    members = [Scenario.from_flat(dict(planar, **over)) for over in hardware]
+    batched = _equal_to_the_loop(members)
+    assert batched[0].x.shape[1] == 4 and batched[0].B_hat.shape[1:] == (2, 2)
+
+
 def test_lagged_actuators_step_together_and_a_lag_beside_none_is_told_apart():
     lag = {"actuators.bandwidth_rad_s": 15.0, "actuators.rate": [2.0]}
     _equal_to_the_loop([Scenario.from_flat(dict(PLUGIN, **lag, **over)) for over in (

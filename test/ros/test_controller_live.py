@@ -101,3 +101,31 @@ def test_a_bad_estimates_file_is_refused_naming_the_key_and_the_file(tmp_path):
         sc = Scenario.from_yaml("config/paper_ideal.yaml", {"controller.initial_estimates_file": str(path)})
         with pytest.raises(ScenarioError, match=f"controller.initial_estimates_file: {path}: {reason}"):
             build(sc)
+
+
+def test_a_per_axis_value_changed_while_running_takes_the_flown_systems_degrees_of_freedom():
+    """A plug-in in the plane (n = 2): Gamma1_diag takes two numbers live, and three are refused by name
+    (the check once held every system to three)."""
+    sc = Scenario.from_flat({"system.name": "planar", "system.module": "support.pointmass_system:planar",
+                             "scenario.duration": 4.0, "scenario.control_rate_hz": 50.0,
+                             "controller.Am_diag": [-1.0, -1.0], "controller.lam": 1.0,
+                             "controller.Gamma1_diag": [1.0, 1.0], "controller.Gamma2_diag": [0.01, 0.01]})
+    rclpy.init()
+    try:
+        n = ControllerNode(parameter_overrides=scenario_overrides(sc))
+        client = rclpy.create_node("param_client")
+        ex = make_executor()
+        ex.add_node(n)
+        ex.add_node(client)
+        try:
+            assert _set(ex, client, "controller.Gamma1_diag", [10.0, 20.0]).successful
+            np.testing.assert_array_equal(n.controller.smrac.gains.Gamma1, np.diag([10.0, 20.0]))
+            refused = _set(ex, client, "controller.Gamma1_diag", [1.0, 2.0, 3.0])
+            assert not refused.successful and "controller.Gamma1_diag: expected 2 numbers" in refused.reason
+            np.testing.assert_array_equal(n.controller.smrac.gains.Gamma1, np.diag([10.0, 20.0]))
+        finally:
+            ex.shutdown()
+            n.destroy_node()
+            client.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -4,6 +4,9 @@ sigma = position p [m], omega = velocity v [m/s], J = I; v' = A g + B u + d with
 (linear and quadratic drag and a constant), B = I / m, d the wind's force / m. The known mass and
 drag are off by ``pointmass.error`` of the truth. The reference: a circle in the horizontal plane
 and a steady climb. Loaded by ``system.module: support.pointmass_system:pointmass``.
+
+``planar`` is the same point mass in the plane (n = 2: the circle alone), a system whose degrees of
+freedom are not 3 (``system.module: support.pointmass_system:planar``).
 """
 
 from __future__ import annotations
@@ -21,14 +24,14 @@ from smrac_ros.systems import ClassController, ClassPlant, RunObjects, System
 class Circle:
     """p_r = (R cos wt, R sin wt, c t): J = I, so sigma_r' = omega_r exactly."""
 
-    def __init__(self, radius, period, climb):
-        self.R, self.w, self.c = radius, 2 * math.pi / period, climb
+    def __init__(self, radius, period, climb, dims=3):
+        self.R, self.w, self.c, self.dims = radius, 2 * math.pi / period, climb, dims
 
     def sample(self, t):
-        R, w = self.R, self.w
-        p = np.array([R * math.cos(w * t), R * math.sin(w * t), self.c * t])
-        v = np.array([-R * w * math.sin(w * t), R * w * math.cos(w * t), self.c])
-        a = np.array([-R * w * w * math.cos(w * t), -R * w * w * math.sin(w * t), 0.0])
+        R, w, d = self.R, self.w, self.dims
+        p = np.array([R * math.cos(w * t), R * math.sin(w * t), self.c * t])[:d]
+        v = np.array([-R * w * math.sin(w * t), R * w * math.cos(w * t), self.c])[:d]
+        a = np.array([-R * w * w * math.cos(w * t), -R * w * w * math.sin(w * t), 0.0])[:d]
 
         class Sample:
             sigma_r, omega_r, omega_r_dot = p, v, a
@@ -39,10 +42,10 @@ class Circle:
         return Sample()
 
 
-def _model():
+def _model(d=3):
     g = lambda s, v, e: np.concatenate([v, np.linalg.norm(v) * v, [1.0]])      # noqa: E731
-    return StructuredModel(lambda s: np.eye(3), g, lambda s, v, e: np.zeros(3),
-                           J_dot=lambda s, sd: np.zeros((3, 3)), J_inv=lambda s: np.eye(3),
+    return StructuredModel(lambda s: np.eye(d), g, lambda s, v, e: np.zeros(d),
+                           J_dot=lambda s, sd: np.zeros((d, d)), J_inv=lambda s: np.eye(d),
                            stack=PointMasses.of)
 
 
@@ -50,46 +53,49 @@ class PointMasses:
     """N point masses' model at once (``StructuredModel.stack``): what a batch of members evaluates instead of
     calling ``_model``'s functions member by member."""
 
-    def __init__(self, n):
-        self.n = n
+    def __init__(self, n, d=3):
+        self.n, self.d = n, d
 
     @classmethod
     def of(cls, models):
-        return cls(len(models))
+        return cls(len(models), models[0].J(None).shape[0])
 
     def _g(self, v):
         return np.concatenate([v, np.sqrt(np.einsum("ni,ni->n", v, v))[:, None] * v, np.ones((len(v), 1))], 1)
 
     def law_terms(self, sigma, omega, eta, sigma_r, omega_r):
-        N = len(sigma)
-        I, Z = np.broadcast_to(np.eye(3), (N, 3, 3)), np.zeros((N, 3, 3))
-        return LawTerms(I, I, I, Z, Z, omega.copy(), omega_r.copy(), self._g(omega), np.zeros((N, 3)))
+        N, d = len(sigma), self.d
+        I, Z = np.broadcast_to(np.eye(d), (N, d, d)), np.zeros((N, d, d))
+        return LawTerms(I, I, I, Z, Z, omega.copy(), omega_r.copy(), self._g(omega), np.zeros((N, d)))
 
     def dynamics(self, sigma, omega, eta):
-        N = len(sigma)
-        return np.broadcast_to(np.eye(3), (N, 3, 3)), self._g(omega), np.zeros((N, 3))
+        N, d = len(sigma), self.d
+        return np.broadcast_to(np.eye(d), (N, d, d)), self._g(omega), np.zeros((N, d))
 
     def keep(self, rows):
-        return PointMasses(len(rows))
+        return PointMasses(len(rows), self.d)
 
 
 def _params(mass, drag, quad, wind):
-    A = np.zeros((3, 7))
-    A[:, 0:3] = -drag / mass * np.eye(3)
-    A[:, 3:6] = -quad / mass * np.eye(3)
-    A[:, 6] = np.asarray(wind) / mass
-    return A, np.eye(3) / mass
+    d = len(wind)
+    A = np.zeros((d, 2 * d + 1))
+    A[:, 0:d] = -drag / mass * np.eye(d)
+    A[:, d:2 * d] = -quad / mass * np.eye(d)
+    A[:, 2 * d] = np.asarray(wind) / mass
+    return A, np.eye(d) / mass
 
 
-def build(sc) -> RunObjects:
-    m, e = sc["pointmass.mass_kg"], sc["pointmass.error"]
-    A_true, B_true = _params(m, 0.4, 0.1, sc["pointmass.wind_n"])
-    A_0, B_0 = _params(m * (1 + e), 0.4 * (1 - e), 0.1 * (1 - e), [0.0, 0.0, 0.0])
-    ref = Circle(sc["pointmass.radius_m"], sc["pointmass.period_s"], 0.5)
+def build(sc, prefix="pointmass") -> RunObjects:
+    m, e = sc[f"{prefix}.mass_kg"], sc[f"{prefix}.error"]
+    wind = np.asarray(sc[f"{prefix}.wind_n"], float)
+    d = len(wind)
+    A_true, B_true = _params(m, 0.4, 0.1, wind)
+    A_0, B_0 = _params(m * (1 + e), 0.4 * (1 - e), 0.1 * (1 - e), np.zeros(d))
+    ref = Circle(sc[f"{prefix}.radius_m"], sc[f"{prefix}.period_s"], 0.5, d)
     r0 = ref.sample(0.0)
-    x0 = np.concatenate([r0.sigma_r + np.array(sc["pointmass.initial_offset_m"]), r0.omega_r])
-    limit = np.full(3, sc["pointmass.force_max_n"])
-    model = _model()
+    x0 = np.concatenate([r0.sigma_r + np.array(sc[f"{prefix}.initial_offset_m"]), r0.omega_r])
+    limit = np.full(d, sc[f"{prefix}.force_max_n"])
+    model = _model(d)
     gains = SmracGains(np.diag(sc["controller.Am_diag"]), sc["controller.lam"], np.diag(sc["controller.R_diag"]),
                        np.diag(sc["controller.Gamma1_diag"]), np.diag(sc["controller.Gamma2_diag"]),
                        adapt=sc["controller.adapt"] and sc["controller.law"] != "dynamic_inversion")
@@ -117,6 +123,30 @@ def pointmass() -> System:
                 Field("pointmass.initial_offset_m", "floats", [1.0, -1.0, 0.5], "Start off the reference [m]",
                       -1e3, 1e3, 3),
                 Field("pointmass.force_max_n", "float", 50.0, "Force limit per axis [N]", 1e-6, 1e6)))
+
+
+def planar() -> System:
+    """The point mass in the plane (``system.module: support.pointmass_system:planar``): n = 2, so every
+    per-axis key, topic layout and batch takes two degrees of freedom."""
+    def build_planar(sc):
+        return build(sc, "planar")
+    return System(
+        name="planar", sigma_labels=("x", "y"), omega_labels=("v_x", "v_y"), eta_labels=(),
+        units={"sigma": "m", "omega": "m/s", "eta": "", "input": "N"}, input_name="force",
+        input_labels=("F_x", "F_y"), build=build_planar, uncertainty="planar.error=0.0,0.3,0.6",
+        reference_key=lambda sc: (sc["planar.radius_m"], sc["planar.period_s"]),
+        errors=lambda X, R: np.sqrt(np.einsum("ni,ni->n", X[:, 0:2] - R[:, 0:2], X[:, 0:2] - R[:, 0:2])),
+        error=lambda x, r: float(np.linalg.norm(x[0:2] - r[0:2])), error_unit="m", departure=50.0,
+        reads=("scenario.plant_substeps", "controller.Am_diag", "controller.lam", "controller.R_diag",
+               "controller.Gamma1_diag", "controller.Gamma2_diag", "controller.adapt"),
+        fields=(Field("planar.mass_kg", "float", 2.0, "True mass [kg]", 0.01, 1e4),
+                Field("planar.error", "float", 0.3, "Known mass and drag off by this fraction", 0.0, 0.9),
+                Field("planar.wind_n", "floats", [0.5, -0.3], "Constant wind force [N]", -1e3, 1e3, 2),
+                Field("planar.radius_m", "float", 5.0, "Radius of the circle [m]", 0.0, 1e4),
+                Field("planar.period_s", "float", 20.0, "Its period [s]", 0.1, 1e5),
+                Field("planar.initial_offset_m", "floats", [1.0, -1.0], "Start off the reference [m]",
+                      -1e3, 1e3, 2),
+                Field("planar.force_max_n", "float", 50.0, "Force limit per axis [N]", 1e-6, 1e6)))
 
 
 def broken() -> System:
