@@ -106,47 +106,36 @@ def build(sc, prefix="pointmass") -> RunObjects:
 
 def pointmass() -> System:
     """The plug-in's factory (``system.module: support.pointmass_system:pointmass``)."""
-    return System(
-        name="pointmass", sigma_labels=("x", "y", "z"), omega_labels=("v_x", "v_y", "v_z"), eta_labels=(),
-        units={"sigma": "m", "omega": "m/s", "eta": "", "input": "N"}, input_name="force",
-        input_labels=("F_x", "F_y", "F_z"), build=build, uncertainty="pointmass.error=0.0,0.3,0.6",
-        reference_key=lambda sc: (sc["pointmass.radius_m"], sc["pointmass.period_s"]),
-        errors=lambda X, R: np.sqrt(np.einsum("ni,ni->n", X[:, 0:3] - R[:, 0:3], X[:, 0:3] - R[:, 0:3])),
-        error=lambda x, r: float(np.linalg.norm(x[0:3] - r[0:3])), error_unit="m", departure=50.0,
-        reads=("scenario.plant_substeps", "controller.Am_diag", "controller.lam", "controller.R_diag",
-               "controller.Gamma1_diag", "controller.Gamma2_diag", "controller.adapt"),
-        fields=(Field("pointmass.mass_kg", "float", 2.0, "True mass [kg]", 0.01, 1e4),
-                Field("pointmass.error", "float", 0.3, "Known mass and drag off by this fraction", 0.0, 0.9),
-                Field("pointmass.wind_n", "floats", [0.5, -0.3, 0.0], "Constant wind force [N]", -1e3, 1e3, 3),
-                Field("pointmass.radius_m", "float", 5.0, "Radius of the circle [m]", 0.0, 1e4),
-                Field("pointmass.period_s", "float", 20.0, "Its period [s]", 0.1, 1e5),
-                Field("pointmass.initial_offset_m", "floats", [1.0, -1.0, 0.5], "Start off the reference [m]",
-                      -1e3, 1e3, 3),
-                Field("pointmass.force_max_n", "float", 50.0, "Force limit per axis [N]", 1e-6, 1e6)))
+    return _point_mass("pointmass", 3)
 
 
 def planar() -> System:
     """The point mass in the plane (``system.module: support.pointmass_system:planar``): n = 2, so every
     per-axis key, topic layout and batch takes two degrees of freedom."""
-    def build_planar(sc):
-        return build(sc, "planar")
+    return _point_mass("planar", 2)
+
+
+def _point_mass(name: str, d: int) -> System:
+    """The point mass in ``d`` dimensions, its keys under ``name``."""
+    axes = ("x", "y", "z")[:d]
     return System(
-        name="planar", sigma_labels=("x", "y"), omega_labels=("v_x", "v_y"), eta_labels=(),
+        name=name, sigma_labels=axes, omega_labels=tuple(f"v_{a}" for a in axes), eta_labels=(),
         units={"sigma": "m", "omega": "m/s", "eta": "", "input": "N"}, input_name="force",
-        input_labels=("F_x", "F_y"), build=build_planar, uncertainty="planar.error=0.0,0.3,0.6",
-        reference_key=lambda sc: (sc["planar.radius_m"], sc["planar.period_s"]),
-        errors=lambda X, R: np.sqrt(np.einsum("ni,ni->n", X[:, 0:2] - R[:, 0:2], X[:, 0:2] - R[:, 0:2])),
-        error=lambda x, r: float(np.linalg.norm(x[0:2] - r[0:2])), error_unit="m", departure=50.0,
+        input_labels=tuple(f"F_{a}" for a in axes), build=lambda sc: build(sc, name),
+        uncertainty=f"{name}.error=0.0,0.3,0.6",
+        reference_key=lambda sc: (sc[f"{name}.radius_m"], sc[f"{name}.period_s"]),
+        errors=lambda X, R: np.sqrt(np.einsum("ni,ni->n", X[:, 0:d] - R[:, 0:d], X[:, 0:d] - R[:, 0:d])),
+        error=lambda x, r: float(np.linalg.norm(x[0:d] - r[0:d])), error_unit="m", departure=50.0,
         reads=("scenario.plant_substeps", "controller.Am_diag", "controller.lam", "controller.R_diag",
                "controller.Gamma1_diag", "controller.Gamma2_diag", "controller.adapt"),
-        fields=(Field("planar.mass_kg", "float", 2.0, "True mass [kg]", 0.01, 1e4),
-                Field("planar.error", "float", 0.3, "Known mass and drag off by this fraction", 0.0, 0.9),
-                Field("planar.wind_n", "floats", [0.5, -0.3], "Constant wind force [N]", -1e3, 1e3, 2),
-                Field("planar.radius_m", "float", 5.0, "Radius of the circle [m]", 0.0, 1e4),
-                Field("planar.period_s", "float", 20.0, "Its period [s]", 0.1, 1e5),
-                Field("planar.initial_offset_m", "floats", [1.0, -1.0], "Start off the reference [m]",
-                      -1e3, 1e3, 2),
-                Field("planar.force_max_n", "float", 50.0, "Force limit per axis [N]", 1e-6, 1e6)))
+        fields=(Field(f"{name}.mass_kg", "float", 2.0, "True mass [kg]", 0.01, 1e4),
+                Field(f"{name}.error", "float", 0.3, "Known mass and drag off by this fraction", 0.0, 0.9),
+                Field(f"{name}.wind_n", "floats", [0.5, -0.3, 0.0][:d], "Constant wind force [N]", -1e3, 1e3, d),
+                Field(f"{name}.radius_m", "float", 5.0, "Radius of the circle [m]", 0.0, 1e4),
+                Field(f"{name}.period_s", "float", 20.0, "Its period [s]", 0.1, 1e5),
+                Field(f"{name}.initial_offset_m", "floats", [1.0, -1.0, 0.5][:d], "Start off the reference [m]",
+                      -1e3, 1e3, d),
+                Field(f"{name}.force_max_n", "float", 50.0, "Force limit per axis [N]", 1e-6, 1e6)))
 
 
 def broken() -> System:
