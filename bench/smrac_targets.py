@@ -44,12 +44,11 @@ def _stat(key: str, q: str) -> Callable[[dict], Optional[float]]:
     return lambda row: (row.get(key) or {}).get(q)
 
 
-def _compare_column(laws, law, baselines, label, key, q, unit, fmt) -> Row:
+def _compare_column(laws, law, baselines, label, key, q, unit, digits) -> Row:
     mine = _stat(key, q)(laws[law])
     name, best = _best(laws, baselines, _stat(key, q), lower=True)
     if mine is None or best is None:
         return label, "-", "-", _verdict(None)
-    digits = int(fmt[1:-1])
     # a miss by less than the column's rounding is printed with the digits that show it
     while mine > best and f"{mine:.{digits}f}" == f"{best:.{digits}f}" and digits < 6:
         digits += 1
@@ -77,7 +76,7 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
             yield (f"in control at {sweep['key']} {value}", str(at(runs[law])), f"{best} ({name})",
                    _verdict(at(runs[law]) >= best))
         for q, lab in (("p50", "median"), ("p99", "99th percentile")):
-            yield _compare_column(laws, law, baselines, f"peak attitude error, {lab}", "peak", q, "deg", ".2f")
+            yield _compare_column(laws, law, baselines, f"peak attitude error, {lab}", "peak", q, "deg", 2)
         final = _stat("final", "p50")(mine)
         name, best = _best(laws, baselines, _stat("final", "p50"), lower=True)
         if final is None or best is None:
@@ -86,9 +85,9 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
             yield ("final error (last 2 s), median (<= 1.5x, <= 0.2 deg)", f"{final:.3f} deg",
                    f"{best:.3f} deg ({name})", _verdict(final <= FINAL_RATIO * best and final <= FINAL_CEILING_DEG))
     for key, what in (("surface_rate_rms", "surface-rate RMS"), ("rate_limit_time", "time on a rate limit")):
-        unit, fmt = ("deg/s", ".1f") if key == "surface_rate_rms" else ("s", ".2f")
+        unit, digits = ("deg/s", 1) if key == "surface_rate_rms" else ("s", 2)
         for q, lab in (("p50", "median"), ("p99", "99th percentile")):
-            yield _compare_column(laws, law, baselines, f"{what}, {lab}", key, q, unit, fmt)
+            yield _compare_column(laws, law, baselines, f"{what}, {lab}", key, q, unit, digits)
     if activity_only:
         return
     for key, what in (("input_delay_margin", "input-delay margin"), ("sensor_latency_margin", "sensor-latency margin")):
@@ -109,7 +108,7 @@ def targets(result: dict, law: str, baselines: List[str], activity_only: bool = 
                _verdict(rows[law]["in_control"] >= best))
         for q, lab in (("p50", "median"), ("p99", "99th percentile")):
             yield _compare_column(rows, law, baselines, f"fault: {case}, peak after, {lab}", "peak_after_fault", q,
-                                  "deg", ".2f")
+                                  "deg", 2)
     share = mine.get("B_hat_error_smaller_at_end")
     yield ("|B_hat - B_true| smaller at the end (>= 95 %)", "-" if share is None else f"{100 * share:.0f} %", "-",
            _verdict(None if share is None else share >= LEARNED_SHARE))

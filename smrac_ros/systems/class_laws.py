@@ -81,12 +81,15 @@ def keep(law, rows) -> None:
     law.model = law.model.keep(rows)
 
 
+def _effectiveness_scale(B_0: np.ndarray) -> np.ndarray:
+    """abs(B_0) of every entry (N, n, m), an entry with B_0 = 0 taking its row's largest: the size a free
+    entry known as 0 is given (its box, the least squares' prior), where zero would hold it at 0."""
+    return np.where(B_0 != 0, np.abs(B_0), np.abs(B_0).max(axis=-1, keepdims=True))
+
+
 def _effectiveness_box(B_0: np.ndarray, fraction: float):
-    """(B_lo, B_hi) = B_0 -+ ``fraction`` abs(B_0), every entry (N, n, m): no nonzero entry changes sign. An
-    entry with B_0 = 0 takes its row's largest abs(B_0), as the least squares' prior does: a box of zero
-    width would hold an entry the structure leaves free at 0."""
-    scale = np.where(B_0 != 0, np.abs(B_0), np.abs(B_0).max(axis=-1, keepdims=True))
-    half = float(fraction) * scale
+    """(B_lo, B_hi) = B_0 -+ ``fraction`` of :func:`_effectiveness_scale`: no nonzero entry changes sign."""
+    half = float(fraction) * _effectiveness_scale(B_0)
     return B_0 - half, B_0 + half
 
 
@@ -562,8 +565,7 @@ class ClassRlsIndi(_LearnedEffectiveness):
 
     def _restart_fit(self) -> None:
         B_0, mask = self.B_0, self.B_mask
-        scale = np.where(B_0 != 0, np.abs(B_0), np.abs(B_0).max(axis=2, keepdims=True))
-        sd = self.prior[:, None, None] * scale * mask
+        sd = self.prior[:, None, None] * _effectiveness_scale(B_0) * mask
         self.theta = B_0.copy()
         self.cov = np.einsum("nij,jk->nijk", sd ** 2, np.eye(B_0.shape[2]))      # (N, n, m, m): a row's covariance
         self.trace_cap = self.covariance_cap * np.einsum("nijj->ni", self.cov)
