@@ -253,9 +253,23 @@ def instants(duration_s: float, dt: float, count: int = 4) -> List[float]:
 
 
 def frozen_margins(system, sc, at_s: Sequence[float], objects=None) -> List[Optional[Dict[str, float]]]:
-    """The margins (:func:`margins`) of ``sc``'s loop frozen at each of the instants ``at_s`` [s] of one run;
-    None for an instant the run does not reach in control, that leaves less than a window, where a pulse's
-    branch leaves control, or where the loop is open (no command answers a pulse: saturated actuators).
+    """The margins (:func:`margins`) of ``sc``'s loop frozen at each of the instants ``at_s`` [s] of one run
+    (:func:`frozen_loops`); None where there is no frozen loop, or its realisation is one python-control
+    cannot take."""
+    out: List[Optional[Dict[str, float]]] = []
+    for frozen in frozen_loops(system, sc, at_s, objects):
+        try:
+            out.append(None if frozen is None else dict(margins(frozen), t=frozen.t))
+        except (ValueError, np.linalg.LinAlgError):
+            out.append(None)
+    return out
+
+
+def frozen_loops(system, sc, at_s: Sequence[float], objects=None) -> List[Optional[FrozenLoop]]:
+    """``sc``'s loop frozen and linearised (:class:`FrozenLoop`) at each of the instants ``at_s`` [s] of one
+    run; None for an instant the run does not reach in control, that leaves less than a window, where a
+    pulse's branch leaves control, or where the loop is open (no command answers a pulse: saturated
+    actuators).
 
     The run is flown once, adapting as it does; at each instant its loop is copied, frozen and
     linearised (:func:`linearise`). A plant that cannot be copied (an external simulator's instance) is flown again
@@ -265,7 +279,7 @@ def frozen_margins(system, sc, at_s: Sequence[float], objects=None) -> List[Opti
     loop = SampledLoop(system, sc, objects)
     dt = sc.dt_ns * 1e-9
     steps = window_steps(dt)
-    out: List[Optional[Dict[str, float]]] = [None] * len(at_s)
+    out: List[Optional[FrozenLoop]] = [None] * len(at_s)
     copies = True
     for k_star, i in sorted((int(round(t / dt)), i) for i, t in enumerate(at_s)):
         while loop.k < k_star and loop.step():
@@ -286,10 +300,7 @@ def frozen_margins(system, sc, at_s: Sequence[float], objects=None) -> List[Opti
         frozen = linearise(branch, steps, np.maximum(PULSE_FRACTION * peak, PULSE_FLOOR), system.input_labels)
         # a loop whose command does not answer a pulse at all is open there (its actuators saturated): no margins
         if frozen is not None and np.all(np.isfinite(frozen.G)) and np.abs(frozen.G).max() > 0.0:
-            try:
-                out[i] = dict(margins(frozen), t=frozen.t)
-            except (ValueError, np.linalg.LinAlgError):      # a realisation python-control cannot take: none
-                out[i] = None
+            out[i] = frozen
     return out
 
 
