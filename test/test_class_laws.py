@@ -275,3 +275,40 @@ def test_the_estimators_own_slower_filter_pair_removes_the_increments_bias_at_in
         got[bandwidth] = np.diag(law.B_hat[0]) / np.diag(B_true)
     assert np.all(got[0.0] < 0.85), got
     np.testing.assert_allclose(got[40.0], 1.0, atol=0.03)
+
+
+@pytest.mark.parametrize("law", ["incremental_smrac", "adaptive_indi", "rls_indi"])
+def test_a_reset_of_a_law_of_several_members_restarts_each_as_its_own_law_as_built(law):
+    """``reset_estimates`` on a stacked law (three members, each its own known model) forgets what every member
+    learned: from then on it flies as a newly stacked law of the same members does, step for step (their
+    actuators read where the new law's start, on its first command)."""
+    from smrac_ros.systems.class_laws import stack
+    scs = [Scenario.from_flat(dict(PLUGIN, **{"controller.law": law, "pointmass.error": e})) for e in (0.1, 0.3, 0.5)]
+    system = system_of(scs[0])
+
+    def new_law():
+        return stack([system.build(sc).controller for sc in scs])
+
+    rng = np.random.default_rng(7)
+    signals = [rng.normal(size=(6, 3, 3)) for _ in range(120)]      # sigma, omega, sigma_r, omega_r, omega_r_dot, positions
+
+    def fly(controller, steps):
+        out = []
+        for k, (sigma, omega, sigma_r, omega_r, omega_r_dot, positions) in enumerate(steps):
+            u = controller.command_rows(sigma, omega, None, sigma_r, omega_r, omega_r_dot)
+            controller.step_rows(u, u if k == 0 else positions)
+            out.append((u, controller.A_hat.copy(), controller.B_hat.copy()))
+        return out
+
+    flown = new_law()
+    fly(flown, signals[:80])
+    B_learned = flown.B_hat.copy()
+    flown.reset_estimates()
+    np.testing.assert_array_equal(flown.B_hat, flown.B_0)
+    fresh = new_law()
+    after, expected = fly(flown, signals[80:]), fly(fresh, signals[80:])
+    assert not np.array_equal(B_learned, flown.B_0)                  # there was something to forget
+    assert len({tuple(B.ravel()) for B in fresh.B_0}) == 3              # and each member has a model of its own
+    for got, want in zip(after, expected):
+        for a, b in zip(got, want):
+            np.testing.assert_array_equal(a, b)

@@ -134,7 +134,7 @@ class FilteredRls:
     """
 
     covariance_cap = 10.0
-    ROWS = ("theta", "mask", "P", "trace_cap", "forgetting", "warmup", "k")
+    ROWS = ("theta", "mask", "P", "trace_cap", "forgetting", "warmup", "k", "theta_0", "P_0")
     NESTED = ("filter",)
 
     def __init__(self, A_0, B_0, A_mask, B_mask, dt: float, filter_bandwidth: float = 40.0,
@@ -151,11 +151,18 @@ class FilteredRls:
                               1).astype(float)
         P = rls_prior(theta, mask, prior_fraction, prior_floor, bias_sd)
         self.theta, self.mask, self.P = theta[None], mask[None], P[None]
+        self.theta_0, self.P_0 = self.theta.copy(), self.P.copy()         # the prior, for restart
         self.trace_cap = self.covariance_cap * np.einsum("ijj->i", P)[None]
         self.forgetting = np.array([float(forgetting)])
         self.filter = SecondOrderFilter(filter_bandwidth, damping, dt, n=n + self.p + self.m + n)
         self.warmup = np.array([int(math.ceil(4.0 / (damping * filter_bandwidth * dt)))])    # ~4 time constants
         self.k = np.zeros(1, dtype=int)
+
+    def restart(self) -> None:
+        """Every member back to its prior (its known model, its initial covariance), the filter from rest."""
+        self.theta, self.P = self.theta_0.copy(), self.P_0.copy()
+        self.k = np.zeros_like(self.k)
+        self.filter.started[:] = False
 
     @property
     def A_hat(self) -> np.ndarray:

@@ -378,8 +378,7 @@ class ClassIncrementalSmrac(ClassIndi):
         # the structure: the SMRAC law's masks, else the known model's nonzero entries (d is learned apart)
         A_0, B_0 = self.A_0[0], self.B_0[0]
         masks = [M != 0 if mask is None else mask for M, mask in ((A_0, smrac.A_mask), (B_0, smrac.B_mask))]
-        self._rls_args = (A_0, B_0, *masks, sample_time, rls_filter_bandwidth, forgetting, prior_fraction)
-        self.rls = FilteredRls(*self._rls_args)
+        self.rls = FilteredRls(A_0, B_0, *masks, sample_time, rls_filter_bandwidth, forgetting, prior_fraction)
         self.B_lo, self.B_hi = _effectiveness_box(self.B_0, box_fraction)
 
     def step_rows(self, u, positions) -> None:
@@ -401,9 +400,9 @@ class ClassIncrementalSmrac(ClassIndi):
         return super().own_signal_rows() + [self.rls.d_hat]
 
     def reset_estimates(self) -> None:
-        """Back to the known model: the estimator restarts from its prior, the filters from rest."""
+        """Back to the known model: every member's estimator restarts from its prior, the filters from rest."""
         super().reset_estimates()
-        self.rls = FilteredRls(*self._rls_args)
+        self.rls.restart()
         self.A_hat, self.B_hat = self.A_0.copy(), self.B_0.copy()
 
 
