@@ -382,12 +382,12 @@ class ClassIncrementalSmrac(ClassIndi):
         self.B_lo, self.B_hi = _effectiveness_box(self.B_0, box_fraction)
 
     def step_rows(self, u, positions) -> None:
-        """One estimator sample of every learning member on this step's measurements and actuator positions,
-        then INDI's filters; B_hat is the estimator's, boxed."""
+        """INDI's filters, and one estimator sample of every learning member on this step's measurements and the
+        actuator positions they took (the two are independent); B_hat is the estimator's, boxed."""
+        positions = super().step_rows(u, positions)
         if self.adapt.any():
             T = self._terms
-            self.rls.update(self.omega_seen, T.g, T.H, self._positions_now(u, positions), active=self.adapt)
-        super().step_rows(u, positions)
+            self.rls.update(self.omega_seen, T.g, T.H, positions, active=self.adapt)
         B_rls = self.rls.B_hat
         B_new = np.minimum(np.maximum(B_rls, self.B_lo), self.B_hi)
         self.projection_active = (B_new != B_rls).any(axis=(1, 2))
