@@ -34,7 +34,6 @@ from smrac_ros.core.model import LawTerms, MemberModels
 
 DERIVATIVES = ("lb", "lq", "lr", "lba", "lra", "lp", "i1", "lda", "ldr", "mba", "mbq", "mad", "i2",
                "mde", "za", "yb", "nb", "nr", "np", "npa", "i3", "nq", "nda", "ndr")
-INERTIAL = ("i1", "i2", "i3")                  # in H: known (paper: "kinematic coupling terms")
 WELL_KNOWN = ("za", "yb")                      # paper: "usually well known"
 REGRESSOR_LABELS = ("beta", "q", "r", "beta*da", "r*da", "p", "da", "p*beta", "G", "p*da")
 STATE_LABELS = ("phi", "theta", "psi", "p", "q", "r", "alpha", "beta")
@@ -427,13 +426,3 @@ def _float_rk4(params: AircraftParams):
             b += h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
         return [phi, theta, psi, p, q, r, alpha, b]
     return step
-
-
-def departed(x, sigma_r, limit_rad: float):
-    """Loss of control: the state is non-finite or an attitude error exceeds ``limit_rad``.
-
-    ``x`` (..., 8 or 6) and ``sigma_r`` (..., 3): one step, or a record's steps at once.
-    """
-    with np.errstate(invalid="ignore"):
-        inside = np.all(np.isfinite(x), axis=-1) & (np.max(np.abs(x[..., 0:3] - sigma_r), axis=-1) <= limit_rad)
-    return ~inside
