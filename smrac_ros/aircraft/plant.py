@@ -59,14 +59,12 @@ class ActuatedPlant(ActuatedInput):
     Parameters
     ----------
     surface_rate, surface_min, surface_max : array (3,)
-        Actuator limits [rad/s, rad] (inf = none).
+        Actuator limits [rad/s, rad] (inf = none), passed in this order as ``ActuatedInput``'s
+        ``rate``, ``lo`` and ``hi``.
     substeps, bandwidth, delay_steps : as ``AircraftPlant``.
-    """
 
-    def __init__(self, surface_rate, surface_min, surface_max, substeps: int, bandwidth: float,
-                 delay_steps: float) -> None:
-        super().__init__(surface_rate, surface_min, surface_max, substeps, bandwidth, delay_steps)
-        self.fault: Optional[FaultSpec] = None      # set by the builder; None: nothing changes in flight
+    ``fault`` (a ``FaultSpec``) is set by the builder; None: nothing changes in flight.
+    """
 
     @property
     def surfaces(self) -> np.ndarray:
