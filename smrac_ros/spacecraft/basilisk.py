@@ -81,7 +81,6 @@ class BasiliskPlant:
         RK4 steps of Basilisk's integrator per period (its task rate is substeps / dt).
     """
 
-    backend = "basilisk"
     whole_periods = True        # its task rate is fixed at construction: it steps control periods, never a part of one
 
     def __init__(self, truth: SpacecraftParams, x0, d_torque, dt: float, substeps: int = 1,
@@ -195,7 +194,6 @@ class BasiliskBaseline:
             raise ValueError(f"controller.law: 'mrp_feedback' or 'mrp_steering', got {law!r}")
         _, messaging = _basilisk()
         from Basilisk.fswAlgorithms import attTrackingError
-        self.law = law
         self.dt_ns = int(round(dt * 1e9))
         w = known.wheels
         self.torque_max = known.body_torque_limit         # the torquer's, or the wheels' (as SMRAC's limit)

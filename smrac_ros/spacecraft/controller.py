@@ -38,7 +38,6 @@ class SpacecraftController(ClassController):
 
     def __init__(self, known: scm.SpacecraftParams, gains: SmracGains, sample_time: float,
                  saturation_freeze: bool = False) -> None:
-        self.known = known
         A_0 = scm.a_matrix(known.inertia, wheels=known.wheels)
         B_0 = scm.b_matrix(known.inertia, wheels=known.wheels)
         limit = known.body_torque_limit
@@ -50,7 +49,6 @@ class SpacecraftController(ClassController):
         super().__init__(scm.structured_model(known), gains, A_0, B_0, u_min=-limit, u_max=limit,
                          sample_time=sample_time, A_box_halfwidth=np.full(A_0.shape, np.inf) if box else None,
                          B_box_halfwidth=box * scale if box else None)
-        self.law = "smrac" if gains.adapt else "dynamic_inversion"
         self.saturation_freeze = bool(saturation_freeze)
 
     @staticmethod

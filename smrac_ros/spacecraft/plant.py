@@ -57,8 +57,6 @@ class SpacecraftPlant:
         Omega at t = 0 [rad/s] (wheels only).
     """
 
-    backend = "structured"
-
     def __init__(self, truth: SpacecraftParams, x0, d_torque, substeps: int = 1, wheel_speeds0=None) -> None:
         self.truth = truth
         self.I = np.asarray(truth.inertia, dtype=float)
