@@ -27,7 +27,7 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Dict
 
 from smrac_ros.errors import SetupError
 
@@ -188,15 +188,15 @@ def _cache_error(root: Path, exc: OSError) -> JSBSimSetupError:
                             f"({exc.strerror}); set SMRAC_CACHE to a writable folder")
 
 
-def direct_model(check: bool = True) -> Path:
+def direct_model() -> Path:
     """A JSBSim root folder holding ``aircraft/f16_direct`` (built once per installed JSBSim data).
 
     The entry is self-contained: the derived file plus copies of the engine, system and F-16
     Systems folders it needs, keyed by a hash of all of them, so any installation with the same
     data shares it and none can break it by going away. It is built in a private temporary folder
     and renamed into place (atomic), so concurrent runs never see half an entry; the first rename
-    wins and the others drop their copy. ``check``: load the new file in a subprocess first (a
-    JSBSim abort there cannot take this process down).
+    wins and the others drop their copy. The new file is loaded in a subprocess first (a JSBSim
+    abort there cannot take this process down).
 
     Raises
     ------
@@ -230,8 +230,7 @@ def direct_model(check: bool = True) -> Path:
         shutil.rmtree(tmp, ignore_errors=True)
         raise _cache_error(root, exc) from None
     try:
-        if check:
-            _check_loads(tmp)
+        _check_loads(tmp)
         (tmp / COMPLETE_MARKER).write_text(f"derived from {stock}\n")
         os.replace(tmp, root)
     except OSError:
@@ -263,11 +262,11 @@ def _check_loads(root: Path) -> None:
         raise JSBSimSetupError(f"plant.backend jsbsim: the derived F-16 does not load in JSBSim ({last})")
 
 
-def new_fdm(dt: float, root: Optional[Path] = None):
+def new_fdm(dt: float):
     """An FGFDMExec of the direct-surface F-16 at time step ``dt`` [s], fuel frozen, quiet.
 
-    ``root``: a JSBSim root folder holding ``aircraft/f16_direct``; default: the cache entry of
-    :func:`direct_model`. A cache entry that no longer loads (damaged by hand, say) is rebuilt once.
+    It loads the cache entry of :func:`direct_model`; an entry that no longer loads (damaged by hand,
+    say) is rebuilt once.
 
     Raises
     ------
@@ -276,22 +275,19 @@ def new_fdm(dt: float, root: Optional[Path] = None):
     """
     os.environ.setdefault("JSBSIM_DEBUG", "0")       # no start-up banner on stdout
     jsbsim = _jsbsim()
-    cached = root is None
-    root = root or direct_model()
+    root = direct_model()
     fdm = jsbsim.FGFDMExec(str(root))
     fdm.set_debug_level(0)
     loaded = fdm.load_model(MODEL)
-    if not loaded and cached:
+    if not loaded:
         _discard(root)
         root = direct_model()
         fdm = jsbsim.FGFDMExec(str(root))
         fdm.set_debug_level(0)
         loaded = fdm.load_model(MODEL)
     if not loaded:
-        where = "the cache folder " if cached else ""
-        raise JSBSimSetupError(f"plant.backend jsbsim: JSBSim could not load {MODEL} from {where}{root}"
-                               + (f" even after rebuilding it; delete {root.parent} or set SMRAC_CACHE to another "
-                                  f"folder" if cached else ""))
+        raise JSBSimSetupError(f"plant.backend jsbsim: JSBSim could not load {MODEL} from the cache folder {root}"
+                               f" even after rebuilding it; delete {root.parent} or set SMRAC_CACHE to another folder")
     fdm.set_dt(dt)
     fdm["propulsion/fuel_freeze"] = 1
     fdm["gear/gear-cmd-norm"] = 0.0          # in flight: gear up (the file starts it down, on the ground)
