@@ -10,8 +10,7 @@ from __future__ import annotations
 
 from smrac_ros.aircraft import campaign, keys
 from smrac_ros.aircraft import model as ac
-from smrac_ros.aircraft.adapters import (FIRST_ETA, AirframePlant,  # noqa: F401
-                                         air_data, attitude_error_deg, describe, run_objects)
+from smrac_ros.aircraft.adapters import air_data, attitude_error_deg, describe, run_objects
 from smrac_ros.aircraft.maneuver import ReferenceSample
 from smrac_ros.systems.system import System
 
