@@ -2,21 +2,20 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Optional, Tuple
 
 import numpy as np
 
 from smrac_ros.aircraft import model as ac
-from smrac_ros.systems.actuators import ActuatedInput
+from smrac_ros.systems.actuators import ActuatedInput, InputFault
 from smrac_ros.systems.system import PlantFailure  # noqa: F401  (what the airplane's plants raise)
 
 
-@dataclass(frozen=True)
-class FaultSpec:
-    """What changes in flight, from the period that starts at step ``step`` on (``faults.*`` keys).
+class FaultSpec(InputFault):
+    """What changes in flight, from the period that starts at step ``step`` on (``faults.*`` keys): the
+    class's ``InputFault`` on the three surfaces, plus the damage as the airplane takes it.
 
-    Attributes
+    Parameters
     ----------
     step : int
         First control period with the fault (t_k >= ``faults.time_s``).
@@ -30,26 +29,22 @@ class FaultSpec:
         flies it; JSBSim, whose aerodynamics are its tables, gets the difference as body moments:
         ``damage_accel(x, delta)`` = (A_damaged - A) g(x) + (B_damaged - B) delta, A and B the
         identified model's.
+    delta_A, delta_B : ndarray or None
+        A_damaged - A and B_damaged - B (``damage_accel``'s).
     regressor : callable or None
         g(sigma, omega, eta) of the model the damage is drawn on (for ``damage_accel``).
     """
 
-    step: int
-    effectiveness: Tuple[float, float, float] = (1.0, 1.0, 1.0)
-    stuck: Optional[int] = None
-    damaged: Optional[object] = None
-    delta_A: Optional[np.ndarray] = None
-    delta_B: Optional[np.ndarray] = None
-    regressor: Optional[object] = None
+    def __init__(self, step: int, effectiveness: Tuple[float, float, float] = (1.0, 1.0, 1.0),
+                 stuck: Optional[int] = None, damaged: Optional[object] = None, delta_A: Optional[np.ndarray] = None,
+                 delta_B: Optional[np.ndarray] = None, regressor: Optional[object] = None) -> None:
+        super().__init__(step, effectiveness, stuck, delta_A, delta_B)
+        self.damaged, self.regressor = damaged, regressor
 
     def damage_accel(self, x, delta) -> np.ndarray:
         """The angular acceleration the damage adds at state ``x`` (8,) and surfaces ``delta`` (3,) [rad/s^2]."""
         x = np.asarray(x, dtype=float)
         return self.delta_A.dot(self.regressor(x[0:3], x[3:6], x[6:8])) + self.delta_B.dot(np.asarray(delta, float))
-
-    @property
-    def scales(self) -> bool:
-        return any(e != 1.0 for e in self.effectiveness)
 
 
 class ActuatedPlant(ActuatedInput):
