@@ -33,7 +33,7 @@ from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
 from smrac_ros.aircraft.build import AircraftObjects, build
 from smrac_ros.aircraft import system as airframe
 from smrac_ros.systems import RunRecord, run_sampled
-from smrac_ros.aircraft.report import errors_deg, phases
+from smrac_ros.aircraft.report import errors_deg, phases, save_figure
 from smrac_ros.errors import exits_on_setup_error
 
 # (label, config, overrides)
@@ -113,8 +113,8 @@ def figures(runs: Dict[str, Tuple[RunRecord, AircraftObjects]], mis: Dict[str, n
         ax.set_ylabel(f"{lab} error [deg]")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
-    paths.append(_save(plt, fig, axes, "JSBSim F-16, the paper's 9-g 180-deg turn through the F-16's actuators (seed 1)",
-                       outdir / "f16_attitude_errors.png"))
+    paths.append(save_figure(plt, fig, axes[-1:], "JSBSim F-16, the paper's 9-g 180-deg turn through the F-16's actuators "
+                             "(seed 1)", outdir / "f16_attitude_errors.png", 110))
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     D = np.degrees
@@ -126,18 +126,9 @@ def figures(runs: Dict[str, Tuple[RunRecord, AircraftObjects]], mis: Dict[str, n
         ax.set_ylabel(f"{lab} [deg/s^2]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    paths.append(_save(plt, fig, axes, "Structural mismatch along f16_smrac_ideal: omega' of JSBSim's F-16 and of the "
-                       "identified structured model", outdir / "f16_structural_mismatch.png"))
+    paths.append(save_figure(plt, fig, axes[-1:], "Structural mismatch along f16_smrac_ideal: omega' of JSBSim's F-16 and "
+                             "of the identified structured model", outdir / "f16_structural_mismatch.png", 110))
     return paths
-
-
-def _save(plt, fig, axes, title: str, path: Path) -> Path:
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 @exits_on_setup_error("f16_results")
