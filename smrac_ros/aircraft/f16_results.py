@@ -33,7 +33,7 @@ from smrac_ros.scenario import Scenario, ScenarioError, shipped_config
 from smrac_ros.aircraft.build import AircraftObjects, build
 from smrac_ros.aircraft import system as airframe
 from smrac_ros.systems import RunRecord, run_sampled
-from smrac_ros.aircraft.report import errors_deg, phases, save_figure
+from smrac_ros.aircraft.report import PHASES, errors_deg, phases, save_figure
 from smrac_ros.errors import exits_on_setup_error
 
 # (label, config, overrides)
@@ -47,7 +47,6 @@ RUNS: Tuple[Tuple[str, str, dict], ...] = (
     ("structured no adaptation", "smrac_no_adaptation_actuators.yaml", {}),
 )
 GROUPS = (("attitude", slice(0, 3), "deg"), ("rate", slice(3, 6), "deg/s"), ("alpha/beta", slice(6, 8), "deg"))
-PHASES = ("level_in", "roll_in", "turn", "roll_out", "level_out", "all")
 
 
 def phase_masks(rec: RunRecord, sc: Scenario, roll_out_start: float) -> Dict[str, np.ndarray]:
