@@ -95,6 +95,17 @@ def _settle(fdm) -> None:
     fdm.run_ic()
 
 
+def _jacobian(residual, z, columns: int) -> np.ndarray:
+    """Central differences (+-1e-5) of ``residual`` in the first ``columns`` entries of ``z``, a column at a
+    time, residual(z + dz) before residual(z - dz): each call moves the JSBSim state the next starts from."""
+    jac = []
+    for j in range(columns):
+        dz = np.zeros(3)
+        dz[j] = 1e-5
+        jac.append((residual(z + dz) - residual(z - dz)) / 2e-5)
+    return np.column_stack(jac)
+
+
 def trim_level(fdm, altitude_ft: float, airspeed_fps: float) -> TrimPoint:
     """Wings-level, constant-altitude trim by Newton on (alpha, elevator, throttle)."""
     def residual(z):
@@ -107,16 +118,11 @@ def trim_level(fdm, altitude_ft: float, airspeed_fps: float) -> TrimPoint:
 
     where = f"flight.altitude_ft {altitude_ft:g}, flight.airspeed_fps {airspeed_fps:g}"
     z = np.array([math.radians(2.0), math.radians(-1.0), 0.4])
-    steps = np.array([1e-5, 1e-5, 1e-5])
     for _ in range(40):
         f0 = residual(z)
         if np.all(np.abs(f0) < TRIM_TOL):
             break
-        Jac = np.empty((3, 3))
-        for j in range(3):
-            dz = np.zeros(3)
-            dz[j] = steps[j]
-            Jac[:, j] = (residual(z + dz) - residual(z - dz)) / (2 * steps[j])
+        Jac = _jacobian(residual, z, 3)
         try:
             step = np.linalg.solve(Jac, -f0)
         except np.linalg.LinAlgError:
@@ -163,23 +169,14 @@ def turn_throttle(fdm, altitude_ft: float, airspeed_fps: float, load_factor: flo
         f0 = residual(z)
         if np.all(np.abs(f0) < 1e-6):
             break
-        Jac = np.empty((3, 3))
-        for j in range(3):
-            dz = np.zeros(3)
-            dz[j] = 1e-5
-            Jac[:, j] = (residual(z + dz) - residual(z - dz)) / 2e-5
-        z = z + np.clip(np.linalg.solve(Jac, -f0), [-0.05, -0.05, -0.2], [0.05, 0.05, 0.2])
+        z = z + np.clip(np.linalg.solve(_jacobian(residual, z, 3), -f0), [-0.05, -0.05, -0.2], [0.05, 0.05, 0.2])
         if z[2] > 1.0:                         # past full throttle: trim alpha and elevator at 1.0
             z[2] = 1.0
             for _ in range(30):
                 f2 = residual(z, 1.0)
                 if np.all(np.abs(f2[1:]) < 1e-6):
                     break
-                J2 = np.empty((2, 2))
-                for j in range(2):
-                    dz = np.zeros(3)
-                    dz[j] = 1e-5
-                    J2[:, j] = ((residual(z + dz, 1.0) - residual(z - dz, 1.0)) / 2e-5)[1:]
+                J2 = _jacobian(lambda v: residual(v, 1.0), z, 2)[1:]        # alpha, elevator on w', q'
                 z[:2] = z[:2] + np.clip(np.linalg.solve(J2, -f2[1:]), -0.05, 0.05)
             f2 = residual(z, 1.0)
             if f2[0] < -1e-3:
