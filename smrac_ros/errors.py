@@ -19,6 +19,27 @@ class SetupError(RuntimeError):
     """The environment, not the scenario, is at fault (one-line message: what, where, what to do)."""
 
 
+def fail(prog: str, message, code: int = 2) -> int:
+    """Print a tool's one-line error on stderr and give the status its ``main`` returns.
+
+    Parameters
+    ----------
+    prog : str
+        The tool's name, which starts the line (``<prog>: <message>``).
+    message : object
+        What failed (a string or an exception, printed as ``str`` of it).
+    code : int
+        The exit status: 2 for bad input (the default), 1 for a failed run.
+
+    Returns
+    -------
+    int
+        ``code``.
+    """
+    print(f"{prog}: {message}", file=sys.stderr)
+    return code
+
+
 def exits_on_setup_error(prog: str):
     """Decorate a tool's ``main(argv)``: a :class:`SetupError` becomes one line on stderr and exit 1.
 
@@ -33,7 +54,6 @@ def exits_on_setup_error(prog: str):
             try:
                 return main(argv)
             except SetupError as exc:
-                print(f"{prog}: {exc}", file=sys.stderr)
-                return 1
+                return fail(prog, exc, 1)
         return guarded
     return wrap

@@ -38,7 +38,7 @@ from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
 from smrac_ros.scenario import ScenarioError, check_field, fields_of, keys_read, parse_overrides, refusal, shipped_config
-from smrac_ros.errors import exits_on_setup_error
+from smrac_ros.errors import exits_on_setup_error, fail
 from smrac_ros.systems import system_of
 
 CONNECT_TIMEOUT_S = 5.0
@@ -606,8 +606,7 @@ def main(argv=None) -> int:
         else:
             store = CampaignStore(root, spec, args.resume)
     except CampaignError as exc:
-        print(f"campaign: {exc}", file=sys.stderr)
-        return 2
+        return fail("campaign", exc)
     t_start = time.perf_counter()
     _STOP.clear()
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -616,8 +615,7 @@ def main(argv=None) -> int:
         try:
             engine = Engine(args.scheduler, args.workers)
         except EngineError as exc:
-            print(f"campaign: {exc}", file=sys.stderr)
-            return 2
+            return fail("campaign", exc)
         print(f"campaign {spec.name}: {spec.runs} members {'' if engine.client is None else 'on '}{engine.describe()}, {how_members_run(spec, args.engine)} "
               f"-> {root}", file=sys.stderr)
         progress = not args.no_progress
@@ -659,8 +657,7 @@ def main(argv=None) -> int:
             finish(spec, store, False, {"failed": str(exc)}, worst=False)
         return 1
     except CampaignError as exc:        # a sub-campaign of --compare or --resilience refused (its --resume)
-        print(f"campaign: {exc}", file=sys.stderr)
-        return 2
+        return fail("campaign", exc)
     except ScenarioError as exc:        # a member the system cannot build (its cross-field checks, or its own code)
         print(f"campaign: {exc}", file=sys.stderr)
         if store is not None:

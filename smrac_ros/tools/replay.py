@@ -25,7 +25,7 @@ import time
 from itertools import groupby
 
 from smrac_ros.tools.mcap_run import RecordingError, check_recording, iter_raw, select_topics
-from smrac_ros.errors import exits_on_setup_error
+from smrac_ros.errors import exits_on_setup_error, fail
 
 
 def _parse(argv):
@@ -65,12 +65,10 @@ def main(argv=None) -> int:
     try:
         recorded = check_recording(args.run)
     except RecordingError as exc:
-        print(f"replay: {exc}", file=sys.stderr)
-        return 2
+        return fail("replay", exc)
     topics = [t for t in select_topics(recorded, args.topics, args.exclude) if t != "/clock"]
     if not topics:
-        print(f"replay: no recorded topic left to replay (have {sorted(recorded)})", file=sys.stderr)
-        return 2
+        return fail("replay", f"no recorded topic left to replay (have {sorted(recorded)})")
     return _replay(args, recorded, topics)
 
 
@@ -139,8 +137,7 @@ def _replay(args, recorded, topics) -> int:
     try:
         use_dds_profile()      # the stack's Fast DDS profile, unless one is set in the environment
     except DdsProfileError as exc:
-        print(f"replay: {exc}", file=sys.stderr)
-        return 2
+        return fail("replay", exc)
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = StopSignals()
     node = rclpy.create_node("smrac_replay")
@@ -232,11 +229,9 @@ def _replay(args, recorded, topics) -> int:
     except KeyboardInterrupt:
         code = stop.exit_code or 130
     except TimeoutError as exc:
-        print(f"replay: {exc}", file=sys.stderr)
-        code = 3
+        code = fail("replay", exc, 3)
     except (ValueError, RecordingError) as exc:
-        print(f"replay: {exc}", file=sys.stderr)
-        code = 2
+        code = fail("replay", exc)
     finally:
         executor.shutdown()                # before the node: it lets go of the entities' callbacks first
         node.destroy_node()

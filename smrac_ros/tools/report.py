@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from smrac_ros.errors import exits_on_setup_error
+from smrac_ros.errors import exits_on_setup_error, fail
 
 
 def report_recordings(paths: Sequence, labels: Sequence[str], out):
@@ -49,8 +49,7 @@ def main(argv=None) -> int:
     ap.add_argument("--output", help="output directory (default: report/ beside the first run)")
     args = ap.parse_args(argv)
     if args.label and len(args.label) != len(args.runs):
-        print(f"report: --label given {len(args.label)} times for {len(args.runs)} runs", file=sys.stderr)
-        return 2
+        return fail("report", f"--label given {len(args.label)} times for {len(args.runs)} runs")
     try:
         scenarios = []
         for p in args.runs:
@@ -62,8 +61,7 @@ def main(argv=None) -> int:
         out = prepare_output_dir(args.output or Path(args.runs[0]).parent / "report", create_parents=False)
         system, summary = report_recordings(args.runs, labels, out)
     except (RecordingError, OutputError, ScenarioError) as exc:
-        print(f"report: {exc}", file=sys.stderr)
-        return 2
+        return fail("report", exc)
     show(system, summary, "report", out)
     return 0
 

@@ -26,15 +26,10 @@ from pathlib import Path
 
 from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides, shipped_config
 from smrac_ros.tools.output import OutputError, prepare_output_dir
-from smrac_ros.errors import exits_on_setup_error
+from smrac_ros.errors import exits_on_setup_error, fail
 
 NODES = ("plant_node", "reference_node", "controller_node")
 DEFAULT_OUTPUT = "runs/latest"
-
-
-def _fail(msg: str, code: int = 2) -> int:
-    print(f"run_all: {msg}", file=sys.stderr)
-    return code
 
 
 @exits_on_setup_error("run_all")
@@ -63,7 +58,7 @@ def main(argv=None) -> int:
         overrides = parse_overrides(args.overrides)
         if args.real_time is not None:
             if not args.real_time > 0:
-                return _fail(f"--real-time: the factor must be > 0, got {args.real_time}")
+                return fail("run_all", f"--real-time: the factor must be > 0, got {args.real_time}")
             overrides.update({"plant.real_time_factor": args.real_time, "controller.mode": "timer",
                               "reference.mode": "timer"})
         sc = Scenario.from_files([args.config] + args.fragments, overrides)
@@ -73,18 +68,18 @@ def main(argv=None) -> int:
         # the system's cross-field checks (limits, the reference's fit) before any node starts; its topics
         topics = SystemTopics.of_run(system, system.build(sc))
     except ScenarioError as exc:
-        return _fail(f"invalid scenario: {exc}")
+        return fail("run_all", f"invalid scenario: {exc}")
     from smrac_ros.ros.dds_profile import DdsProfileError, use_dds_profile
     try:
         # before rclpy.init (Fast DDS reads it then); the node processes inherit it
         dds_profile = use_dds_profile(args.dds_profile)
     except DdsProfileError as exc:
-        return _fail(str(exc))
+        return fail("run_all", exc)
     from smrac_ros.ros.domain import DomainInUse, lease_domain
     try:
         lease = lease_domain()
     except DomainInUse as exc:
-        return _fail(str(exc))
+        return fail("run_all", exc)
     try:
         return _main(args, sc, topics, dds_profile, lease)
     finally:
@@ -95,7 +90,7 @@ def _main(args, sc, topics, dds_profile, lease) -> int:
     try:
         out = prepare_output_dir(args.output or DEFAULT_OUTPUT, create_parents=args.output is None)
     except OutputError as exc:
-        return _fail(str(exc))
+        return fail("run_all", exc)
     print(f"run_all: Fast DDS profile: {dds_profile or 'none (Fast DDS defaults)'}", flush=True)
     print(f"run_all: DDS domain {lease.domain}" + (" (free domain picked: ROS_DOMAIN_ID unset)" if lease.chosen
                                                    else " (ROS_DOMAIN_ID)"), flush=True)

@@ -16,7 +16,7 @@ from smrac_ros.scenario import Scenario, ScenarioError, parse_overrides, shipped
 from smrac_ros.systems import run_sampled, system_of
 from smrac_ros.systems.report import show, write
 from smrac_ros.tools.output import OutputError, prepare_output_dir
-from smrac_ros.errors import exits_on_setup_error
+from smrac_ros.errors import exits_on_setup_error, fail
 
 DEFAULT_CONFIGS = [shipped_config("paper_disturbed.yaml"), shipped_config("paper_no_adaptation.yaml")]
 
@@ -34,23 +34,19 @@ def main(argv=None) -> int:
         overrides = parse_overrides(args.overrides)
         scenarios = [Scenario.from_files([c] + args.fragments, overrides) for c in (args.config or DEFAULT_CONFIGS)]
     except ScenarioError as exc:
-        print(f"simulate: {exc}", file=sys.stderr)
-        return 2
+        return fail("simulate", exc)
     systems = sorted({sc["system.module"] or sc["system.name"] for sc in scenarios})
     if len(systems) > 1:
-        print(f"simulate: system.name: the runs of one call are of one system, got {', '.join(systems)}", file=sys.stderr)
-        return 2
+        return fail("simulate", f"system.name: the runs of one call are of one system, got {', '.join(systems)}")
     try:
         out = prepare_output_dir(args.output or "runs/simulate", create_parents=args.output is None)
     except OutputError as exc:
-        print(f"simulate: {exc}", file=sys.stderr)
-        return 2
+        return fail("simulate", exc)
     try:
         system = system_of(scenarios[0])
         records = [run_sampled(sc) for sc in scenarios]
     except ScenarioError as exc:             # a cross-field check of the system's build, or its own code failing
-        print(f"simulate: {exc}", file=sys.stderr)
-        return 2
+        return fail("simulate", exc)
     summary = write(system, records, [sc["scenario.name"] for sc in scenarios], out)
     show(system, summary, "simulate", out)
     return 0
