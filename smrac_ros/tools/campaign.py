@@ -204,20 +204,6 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
     return [list(indices[i:i + size]) for i in range(0, len(indices), size)]
 
 
-def batched(spec: CampaignSpec, engine_name: str = "batched") -> bool:
-    """The members of ``spec`` step together, plants and all (``how_members_run``): its system's own batch
-    engine, or the class's, takes its base scenario, and ``--engine sampled`` was not asked for. Members whose
-    plants step one by one (a simulator's own) batch only their law: like members flown alone, they are better spread
-    over every worker in small tasks."""
-    return how_members_run(spec, engine_name) == "batched"
-
-
-def how_members_run(spec: CampaignSpec, engine_name: str) -> str:
-    """The campaign's first line says it: batched, or one member at a time and why
-    (``campaign.runner.how_members_run``)."""
-    return runner.how_members_run(spec.base(), engine_name)
-
-
 def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "batched") -> int:
     """The campaign's chunk_size, or: as few tasks as keep every worker busy, at most 2000 members each.
 
@@ -233,7 +219,7 @@ def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "
     """
     if spec.chunk_size:
         return spec.chunk_size
-    if not batched(spec, engine_name):
+    if runner.how_members_run(spec.base(), engine_name) != "batched":
         return max(1, math.ceil(todo / (workers * PER_MEMBER_TASKS)))
     tasks = workers * math.ceil(todo / (workers * MAX_CHUNK))
     return max(MIN_CHUNK, math.ceil(todo / tasks))
@@ -616,7 +602,7 @@ def main(argv=None) -> int:
             engine = Engine(args.scheduler, args.workers)
         except EngineError as exc:
             return fail("campaign", exc)
-        print(f"campaign {spec.name}: {spec.runs} members {'' if engine.client is None else 'on '}{engine.describe()}, {how_members_run(spec, args.engine)} "
+        print(f"campaign {spec.name}: {spec.runs} members {'' if engine.client is None else 'on '}{engine.describe()}, {runner.how_members_run(spec.base(), args.engine)} "
               f"-> {root}", file=sys.stderr)
         progress = not args.no_progress
         if compare_laws:
