@@ -21,25 +21,38 @@ import numpy as np
 NOISE_BLOCK = 256                 # steps of noise drawn at once (the stream does not depend on it)
 
 
-class SensorModel:
-    """Noise, bias and latency over one measured vector; call :meth:`measure_vector` once a step, in order.
+class ClassSensors:
+    """The sensors of a system over the class's groups: ``measure(x, eta, applied)`` as the loop calls it.
+
+    Noise, bias and latency over one measured vector [x, eta, applied]; call :meth:`measure` (or
+    :meth:`measure_vector`) once a step, in order.
 
     Parameters
     ----------
-    noise, bias : array_like (N,)
-        rms of the white noise per sample and the constant bias, per channel.
-    latency_steps : int
-    seed : int
+    n, n_eta, n_input : int
+        Sizes of sigma (and omega), eta and the input.
+    noise, bias : dict
+        Per group (``sigma``, ``omega``, ``eta``, ``input``): n numbers each (a group left out: 0),
+        the rms of the white noise per sample and the constant bias.
+    latency_steps, seed : int
     """
 
-    def __init__(self, noise, bias, latency_steps: int, seed: int) -> None:
-        self._sigma, self._bias = np.asarray(noise, dtype=float), np.asarray(bias, dtype=float)
+    GROUPS = ("sigma", "omega", "eta", "input")
+
+    def __init__(self, n: int, n_eta: int, n_input: int, noise: dict, bias: dict, latency_steps: int,
+                 seed: int) -> None:
+        self._sizes = dict(sigma=n, omega=n, eta=n_eta, input=n_input)
+        vector = lambda group: np.concatenate([np.broadcast_to(np.asarray(group.get(g, 0.0), float),   # noqa: E731
+                                                               (self._sizes[g],)) for g in self.GROUPS])
+        # per channel; batch_hardware.SensorRows reads _sigma, _bias, latency_steps, noisy, ideal and _rng
+        self._sigma, self._bias = vector(noise), vector(bias)
         self.latency_steps = int(latency_steps)
         self.noisy = bool(np.any(self._sigma > 0.0))
         self.ideal = not self.noisy and not np.any(self._bias != 0.0) and self.latency_steps == 0
         self._rng = np.random.default_rng(seed)
         self._block = np.zeros((0, len(self._sigma)))
         self._history: list = []          # the last latency_steps + 1 measurements, oldest first
+        self._cut = (2 * n, 2 * n + n_eta)
 
     def _noise(self) -> np.ndarray:
         if not len(self._block):
@@ -59,29 +72,6 @@ class SensorModel:
             self._history.pop(0)
         return self._history[0]
 
-
-class ClassSensors(SensorModel):
-    """The sensors of a system over the class's groups: ``measure(x, eta, applied)`` as the loop calls it.
-
-    Parameters
-    ----------
-    n, n_eta, n_input : int
-        Sizes of sigma (and omega), eta and the input.
-    noise, bias : dict
-        Per group (``sigma``, ``omega``, ``eta``, ``input``): n numbers each (a group left out: 0).
-    latency_steps, seed : int
-    """
-
-    GROUPS = ("sigma", "omega", "eta", "input")
-
-    def __init__(self, n: int, n_eta: int, n_input: int, noise: dict, bias: dict, latency_steps: int,
-                 seed: int) -> None:
-        self._sizes = dict(sigma=n, omega=n, eta=n_eta, input=n_input)
-        vector = lambda group: np.concatenate([np.broadcast_to(np.asarray(group.get(g, 0.0), float),   # noqa: E731
-                                                               (self._sizes[g],)) for g in self.GROUPS])
-        super().__init__(vector(noise), vector(bias), latency_steps, seed)
-        self._cut = (2 * n, 2 * n + n_eta)
-
     def measure(self, x, eta, applied) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x, eta, applied) as the law is given them at this step."""
         if self.ideal:
@@ -89,4 +79,3 @@ class ClassSensors(SensorModel):
         seen = self.measure_vector(np.concatenate([x, eta, applied]))
         a, b = self._cut
         return seen[:a].copy(), seen[a:b].copy(), seen[b:].copy()
-
