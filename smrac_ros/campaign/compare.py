@@ -17,33 +17,25 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from smrac_ros.campaign.runner import GAIN_STEP_DB, GAIN_TOP, gain_searches
-from smrac_ros.campaign.summary import finite_or_none, percentiles
+from smrac_ros.campaign.summary import _col, finite_or_none, percentiles     # _col: a None is NaN
 
 FAULT_TIME_S = 6.0          # the fault cases' faults.time_s (the system's own cases: System.fault_cases)
 
 
-def known_laws(base) -> tuple:
-    """The laws the system of ``base`` (a Scenario) flies (``System.laws`` and the class's)."""
-    from smrac_ros.systems import system_of
-    from smrac_ros.systems.class_laws import law_choices
-    return tuple(law_choices(system_of(base)))
-
-
 def parse_laws(text: str, base) -> List[str]:
     """``"smrac,indi"`` -> the laws, each known and named once (``ValueError`` naming the bad one).
-    ``base``: the campaign's base scenario, whose system says which laws are known."""
+    ``base``: the campaign's base scenario, whose system says which laws are known (``System.laws`` and
+    the class's)."""
+    from smrac_ros.systems import system_of
+    from smrac_ros.systems.class_laws import law_choices
     laws = [w.strip() for w in text.split(",") if w.strip()]
-    known = known_laws(base)
+    known = tuple(law_choices(system_of(base)))
     for law in laws:
         if law not in known:
             raise ValueError(f"--compare: unknown law {law!r} (known: {', '.join(known)})")
     if not laws or len(set(laws)) != len(laws):
         raise ValueError(f"--compare: a comma-separated list of distinct laws, got {text!r}")
     return laws
-
-
-def _col(table, name) -> np.ndarray:
-    return np.array([math.nan if v is None else v for v in table.column(name).to_pylist()], dtype=float)
 
 
 def law_row(table, margins: Optional[dict] = None, base=None, frozen_at=()) -> dict:
@@ -180,7 +172,7 @@ def gain_margin_lines(result: dict, labels) -> List[str]:
              "| law | " + " | ".join(f"{c}, up | {c}, down" for c in channels) + f" | {GAIN_REQUIREMENT_DB:g} dB: missed, "
              "confidence |", "|---|" + "---:|" * (2 * len(channels) + 1)]
     for law, g in laws.items():
-        cells = [_fmt_db(g.get(f"{d}_{c}")) for c in channels for d in ("up", "down")]
+        cells = [_fmt_least_median(g.get(f"{d}_{c}"), 1) for c in channels for d in ("up", "down")]
         req = result["laws"][law].get("gain_requirement")
         cells.append("-" if not req else f"{req['failing']} of {req['members']}, {100 * req['confidence']:.1f} %")
         lines.append(f"| {law} | " + " | ".join(cells) + " |")
@@ -234,10 +226,11 @@ def _fmt_lo(p: dict, digits: int = 1) -> str:
     return f"{fmt(p['min'])} ({fmt(p['p50'])})"
 
 
-def _fmt_db(p: Optional[dict]) -> str:
+def _fmt_least_median(p: Optional[dict], digits: int, scale: float = 1.0) -> str:
+    """``least / median`` of percentiles ``p`` times ``scale``, ``digits`` decimals ("-": none)."""
     if not p or p.get("min") is None:
         return "-"
-    return f"{p['min']:.1f} / {p['p50']:.1f}"
+    return f"{scale * p['min']:.{digits}f} / {scale * p['p50']:.{digits}f}"
 
 
 def fault_row(table, metric: str) -> dict:
@@ -262,7 +255,7 @@ def _system_markdown(result: dict) -> List[str]:
                   "the end of its grid, campaign.tdm_max_extra_steps control periods, is at least that much).", "",
                   "| law | " + " | ".join(name for _, name in margins) + " |", "|---|" + "---:|" * len(margins)]
         for law, r in result["laws"].items():
-            lines.append(f"| {law} | " + " | ".join(_fmt_ms(r.get(k)) for k, _ in margins) + " |")
+            lines.append(f"| {law} | " + " | ".join(_fmt_least_median(r.get(k), 0, 1e3) for k, _ in margins) + " |")
     lines += margins_note(result)
     lines += gain_margin_lines(result, result.get("input_labels", ()))
     lines += frozen_margin_lines(result, result.get("input_labels", ()))
@@ -274,12 +267,6 @@ def _system_markdown(result: dict) -> List[str]:
             lines.append(f"| {case} | " + " | ".join(f"{r['in_control']}/{r['members']}: {_fmt_g(r['peak_after_fault'])}"
                                                    for r in rows.values()) + " |")
     return lines
-
-
-def _fmt_ms(p: Optional[dict]) -> str:
-    if not p or p.get("min") is None:
-        return "-"
-    return f"{1e3 * p['min']:.0f} / {1e3 * p['p50']:.0f}"
 
 
 def _fmt_g(p: Optional[dict]) -> str:
