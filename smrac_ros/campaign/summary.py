@@ -212,10 +212,10 @@ def envelope_figure(system, envelope: np.ndarray, dt_trace: float):
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig, path: Path, dpi: int = 90) -> Path:
     import matplotlib.pyplot as plt
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
