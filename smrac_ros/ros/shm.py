@@ -32,22 +32,6 @@ def mapped_by(pids) -> set:
     return names
 
 
-def _mapped_by_others() -> set:
-    """Names of /dev/shm files that a live process other than this one maps."""
-    names = set()
-    me = str(os.getpid())
-    for maps in Path("/proc").glob("[0-9]*/maps"):
-        if maps.parent.name == me:
-            continue
-        try:
-            for line in maps.read_text(errors="replace").splitlines():
-                if "/dev/shm/" in line:
-                    names.add(line.rsplit("/dev/shm/", 1)[1].split(" ")[0])
-        except OSError:
-            continue
-    return names
-
-
 def _lock_held(path: Path) -> bool:
     """Fast DDS holds an exclusive flock on a segment's or port's ``_el`` file while its owner lives."""
     try:
@@ -70,7 +54,9 @@ def stale_files(before: set, owned: Optional[set] = None) -> List[str]:
     ``_el`` locks. Without it, another run's file that exists but is not yet mapped (one being
     created, seen on a machine running other DDS jobs beside) would pass for stale.
     """
-    mapped = _mapped_by_others()
+    me = str(os.getpid())
+    # every other live process's Fast DDS files: the candidates are all Fast DDS files
+    mapped = mapped_by(maps.parent.name for maps in Path("/proc").glob("[0-9]*/maps") if maps.parent.name != me)
     stale = []
     candidates = fastdds_files() - before
     if owned is not None:
