@@ -300,29 +300,22 @@ class ClassIndi(_ClassOuterLoop):
                 u = np.where(self.has_u_f[:, None], u, inverted)
         return self._limit(u)
 
-    def _positions(self, u, applied) -> np.ndarray:
-        """One member's actuator positions at this step: the sensors' (or the law's own actuator model's,
-        before this period); the command on the first step (the actuators start on it)."""
-        if self._input_model is not None and not self.first[0]:
-            return self._input_model.positions
-        return np.asarray(u if applied is None else applied, dtype=float)
-
     def step_estimates(self, dt: float, u, applied=None) -> None:
-        """Advance the filters by one period with this step's omega and actuator positions."""
-        positions = self._positions(u, applied)
+        """Advance the filters by one period with this step's omega and actuator positions: the sensors' (or
+        the law's own actuator model's, before this period); the command on the first step (the actuators
+        start on it)."""
+        if self._input_model is not None and not self.first[0]:
+            positions = self._input_model.positions
+        else:
+            positions = np.asarray(u if applied is None else applied, dtype=float)
         if self._input_model is not None:
             self._input_model.actuate(u, dt)       # what the actuators do over the coming period
         self.step_rows(np.asarray(u, dtype=float)[None], np.asarray(positions, dtype=float)[None])
 
-    def _positions_now(self, u, positions) -> np.ndarray:
-        """The actuator positions (N, n) the filters take this step: the command on a member's first step (its
-        actuators start on it)."""
-        return np.where(self.first[:, None], u, positions)
-
     def step_rows(self, u, positions) -> np.ndarray:
         """Every member's filters over one period: this step's omega and actuator positions (N, n); returns
-        the positions they took (:meth:`_positions_now`)."""
-        positions = self._positions_now(u, positions)
+        the positions they took, the command on a member's first step (its actuators start on it)."""
+        positions = np.where(self.first[:, None], u, positions)
         self.first = np.zeros_like(self.first)
         self.rates.update_rows(self.omega_seen)
         self.inputs.update_rows(positions)
