@@ -195,7 +195,8 @@ PER_AXIS_KEYS = ("controller.Am_diag", "controller.R_diag", "controller.Gamma1_d
 MAX_LAG_PER_SUBSTEP = 0.5        # actuator bandwidth x RK4 substep (the lag's stage sampling)
 
 
-def _check(field: Field, value: Any) -> Any:
+def check_field(field: Field, value: Any) -> Any:
+    """``value`` validated against ``field`` (any system's key; ``ScenarioError`` naming it)."""
     k = field.key
     if field.kind == "bool":
         if not isinstance(value, bool):
@@ -230,11 +231,6 @@ def _check(field: Field, value: Any) -> Any:
         if (field.low is not None and v < field.low) or (field.high is not None and v > field.high):
             raise ScenarioError(f"{k}: {value!r} is outside [{field.low}, {field.high}]")
     return value
-
-
-def check_field(field: Field, value: Any) -> Any:
-    """``value`` validated against ``field`` (any system's key; ``ScenarioError`` naming it)."""
-    return _check(field, value)
 
 
 def fields_of(sc: "Scenario") -> Dict[str, Field]:
@@ -272,7 +268,7 @@ def check_value(key: str, value: Any, dof: int) -> Any:
     rarely 3)."""
     if key not in FIELDS:
         raise ScenarioError(f"{key}: unknown scenario key (known: see smrac_ros.scenario.SCHEMA)")
-    value = _check(FIELDS[key], value)
+    value = check_field(FIELDS[key], value)
     if key in PER_AXIS_KEYS and len(value) != dof:
         raise ScenarioError(f"{key}: expected {dof} numbers (one per degree of freedom), got {len(value)}: {value}")
     return value
@@ -330,7 +326,7 @@ class Scenario:
         defaults = system.backend_defaults.get(merged.get("plant.backend", FIELDS["plant.backend"].default), {})
         values = {}
         for f in SCHEMA + tuple(own.values()):
-            values[f.key] = _check(f, merged[f.key]) if f.key in merged else defaults.get(f.key, f.default)
+            values[f.key] = check_field(f, merged[f.key]) if f.key in merged else defaults.get(f.key, f.default)
         for key in PER_AXIS_KEYS:        # one number per degree of freedom of the system flown
             if key not in merged and key not in defaults:
                 values[key] = [FIELDS[key].default[0]] * dof
@@ -501,8 +497,8 @@ def _named_system(merged: Dict[str, Any]):
     """The System ``merged`` names with ``system.name`` and ``system.module`` (``ScenarioError`` naming the
     key when they name none, or two different ones)."""
     from smrac_ros import systems                          # a plug-in may import this module
-    spec = _check(FIELDS["system.module"], merged.get("system.module", ""))
-    name = _check(FIELDS["system.name"], merged.get("system.name", FIELDS["system.name"].default))
+    spec = check_field(FIELDS["system.module"], merged.get("system.module", ""))
+    name = check_field(FIELDS["system.name"], merged.get("system.name", FIELDS["system.name"].default))
     if not spec and name not in systems.SHIPPED:
         raise ScenarioError(f"system.name: {name!r} is none of {', '.join(systems.SHIPPED)} (a system of your own: "
                             "system.module)")
@@ -521,7 +517,7 @@ def another_systems_default(key: str, value: Any) -> bool:
     """``key`` is another shipped system's own, set to its default."""
     f = _other_systems_fields().get(key)
     try:
-        return f is not None and _check(f, value) == f.default
+        return f is not None and check_field(f, value) == f.default
     except ScenarioError:
         return False
 
