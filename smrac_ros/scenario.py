@@ -341,13 +341,8 @@ class Scenario:
 
     @classmethod
     def from_yaml(cls, path, overrides: Optional[Dict[str, Any]] = None) -> "Scenario":
-        """Read and validate a scenario file; ``overrides`` are flat keys."""
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
-        return cls.from_yaml_text(text, str(path), overrides)
+        """Read and validate a scenario file; ``overrides`` are flat keys (:meth:`from_files` of the one file)."""
+        return cls.from_files([path], overrides)
 
     @classmethod
     def from_files(cls, paths, overrides: Optional[Dict[str, Any]] = None) -> "Scenario":
