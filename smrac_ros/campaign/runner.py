@@ -98,6 +98,14 @@ def envelope_counts(traces: np.ndarray) -> np.ndarray:
     return counts.reshape(T, axes, n_bins)
 
 
+def _start(payload: dict, indices: Sequence[int]) -> tuple:
+    """A task's start: its clock (``elapsed_s``), the campaign, the member indices as ints and their scenarios."""
+    t0 = time.perf_counter()
+    spec = CampaignSpec.from_payload(payload)
+    indices = [int(i) for i in indices]
+    return t0, spec, indices, spec.member_scenarios(indices)
+
+
 def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") -> dict:
     """Run members ``indices`` of the campaign; their table columns and envelope counts.
 
@@ -107,10 +115,7 @@ def run_members(payload: dict, indices: Sequence[int], engine: str = "batched") 
         ``columns``: {"member", draws..., "status", "passed", metrics...} (lists, one entry a member);
         ``envelope``: (T, 3, bins) int counts; ``dt``; ``elapsed_s``, ``worker`` (host:pid).
     """
-    t0 = time.perf_counter()
-    spec = CampaignSpec.from_payload(payload)
-    indices = [int(i) for i in indices]
-    scenarios = spec.member_scenarios(indices)
+    t0, spec, indices, scenarios = _start(payload, indices)
     results = member_results(scenarios, engine)
     rows = [r["row"] for r in results]
     cols: Dict[str, list] = {"member": indices}
@@ -184,10 +189,7 @@ def time_delay_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool
     same limit: the delay's whole steps and its fraction ``actuators.delay_fraction``; ``_steps`` is then the
     margin's whole steps and ``_s`` the margin.
     """
-    t0 = time.perf_counter()
-    spec = CampaignSpec.from_payload(payload)
-    indices = [int(i) for i in indices]
-    base = spec.member_scenarios(indices)
+    t0, spec, indices, base = _start(payload, indices)
     top, key = spec.tdm_max_extra_steps, MARGIN_KEYS[prefix]
     dt = base[0].dt_ns * 1e-9
     resolution = spec.tdm_resolution_s if prefix == "tdm" and spec.tdm_resolution_s > 0 else dt
@@ -240,10 +242,7 @@ def gain_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool], pas
     ``GAIN_TOP`` of them, bisected like the delay margins (:func:`_bisect`, every search of the chunk in
     one batch). Columns ``gm_{up|down}_{channel|all}_{bounded|pass}_db`` (NaN: not in control at 1) and
     ``..._censored`` (at least the grid's end)."""
-    t0 = time.perf_counter()
-    spec = CampaignSpec.from_payload(payload)
-    indices = [int(i) for i in indices]
-    base = spec.member_scenarios(indices)
+    t0, spec, indices, base = _start(payload, indices)
     searches = gain_searches(system_of(base[0]).input_labels)
     lo, iterations, runs = _bisect(spec, base, ok0, pass0, searches, GAIN_TOP, _gained, engine)
     cols: Dict[str, list] = {"member": indices}
@@ -269,10 +268,7 @@ def frequency_margins(payload: dict, indices: Sequence[int], ok0: Sequence[bool]
     from); NaN for a member not in control or with no instant linearised. ``ok0``, ``pass0`` and ``engine``
     as the other margins take them (a member not in control has none)."""
     from smrac_ros.campaign import frozen_loop
-    t0 = time.perf_counter()
-    spec = CampaignSpec.from_payload(payload)
-    indices = [int(i) for i in indices]
-    base = spec.member_scenarios(indices)
+    t0, spec, indices, base = _start(payload, indices)
     at = spec.frozen_at()
     names = frozen_loop.margin_names(system_of(spec.base()).input_labels)
     cols: Dict[str, list] = {"member": indices, f"{prefix}_frozen": [], f"{prefix}_instants": []}
