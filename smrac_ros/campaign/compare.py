@@ -38,7 +38,7 @@ def parse_laws(text: str, base) -> List[str]:
     return laws
 
 
-def law_row(table, margins: Optional[dict] = None, base=None, frozen_at=()) -> dict:
+def law_row(table, base=None, frozen_at=()) -> dict:
     """The comparison's numbers of one law from its members table (``base``: the campaign's base
     scenario): the percentiles of its system's ``compare_columns`` (each metric by default), the share
     of members whose B_hat ends nearer the truth, and the margins that were flown (``frozen_at``: the

@@ -31,7 +31,7 @@ def lockstep_profile() -> str:
     return shipped_config(LOCKSTEP_PROFILE)
 
 
-def use_dds_profile(choice: Optional[str] = None, option: str = "--dds-profile") -> Optional[str]:
+def use_dds_profile(choice: Optional[str] = None) -> Optional[str]:
     """Choose the Fast DDS profile of this process (and of the processes it starts).
 
     Parameters
@@ -40,8 +40,6 @@ def use_dds_profile(choice: Optional[str] = None, option: str = "--dds-profile")
         ``None``: keep a profile already set in the environment (or a ``CWD_PROFILES`` file
         in the working directory), else use the shipped lockstep profile. A path: use that file. ``"none"``: Fast DDS's own defaults (the
         variables are set empty, so that the nodes started from here keep them so).
-    option : str
-        Name of the option ``choice`` came from, for the error message.
 
     Returns
     -------
@@ -53,6 +51,7 @@ def use_dds_profile(choice: Optional[str] = None, option: str = "--dds-profile")
     DdsProfileError
         ``choice`` (or the shipped profile) is not a readable file.
     """
+    option = "--dds-profile"          # where ``choice`` came from, for the error message
     if choice is None:
         for name in PROFILE_ENV:
             if name in os.environ:

@@ -44,7 +44,7 @@ class RecorderNode(Node):
             self.recorder.add_topic(topic, type_name)
             msg_cls = _message_class(type_name)
             self._subs.append(self.create_subscription(
-                msg_cls, topic, functools.partial(self._on, topic, stamp_reader(type_name), self.recorder.writer(topic),
+                msg_cls, topic, functools.partial(self._on, stamp_reader(type_name), self.recorder.writer(topic),
                                                   self._topic_state[topic]), LOCKSTEP_QOS, raw=True))
         # The start handshake: the plant starts step 0 only after this says every writer is matched.
         self.ready_announcer = ReadyAnnouncer(self, "recorder", self._subs)
@@ -59,7 +59,7 @@ class RecorderNode(Node):
         """{topic: stamps that did not follow the previous one by dt_ns (lost messages)}."""
         return {t: st[2] for t, st in self._topic_state.items()}
 
-    def _on(self, topic, read_stamp, write, state, data: bytes) -> None:
+    def _on(self, read_stamp, write, state, data: bytes) -> None:
         t_ns = read_stamp(data)
         if self.first_wall is None:
             self.first_wall = time.monotonic()
