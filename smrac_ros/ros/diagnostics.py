@@ -26,7 +26,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 OK, WARN, ERROR = (int.from_bytes(v, "little") if isinstance(v, bytes) else int(v)
                    for v in (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR))
-LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
 SIGMA_MIN_WARN = 0.2          # sigma_min(B_hat) / its initial value
 SIGMA_MIN_ERROR = 0.02
 PERIOD_S = 1.0                # wall-clock period of /diagnostics
