@@ -40,14 +40,21 @@ def check_recording(path) -> dict:
     return {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
 
 
+def _metadata(path, name: str) -> Iterator[dict]:
+    """The ``name`` metadata records of ``path`` ({key: value} each) in file order, read as they are asked for."""
+    with open(path, "rb") as fh:
+        for meta in make_reader(fh).iter_metadata():
+            if meta.name == name:
+                yield meta.metadata
+
+
 def recorded_scenario(path):
     """The Scenario the run was made with (stored in the file's ``smrac_ros`` metadata)."""
     from smrac_ros.scenario import Scenario
     check_recording(path)
-    with open(path, "rb") as fh:
-        for meta in make_reader(fh).iter_metadata():
-            if meta.name == "smrac_ros" and "scenario" in meta.metadata:
-                return Scenario.from_yaml_text(meta.metadata["scenario"], f"{path} (recorded scenario)")
+    for meta in _metadata(path, "smrac_ros"):
+        if "scenario" in meta:
+            return Scenario.from_yaml_text(meta["scenario"], f"{path} (recorded scenario)")
     raise RecordingError(f"{path}: no smrac_ros scenario metadata (not recorded by run_all?)")
 
 
@@ -55,11 +62,8 @@ def run_end(path) -> dict:
     """How the run that made ``path`` ended: the ``smrac_ros_run_end`` metadata run_all writes as it
     closes the file ({'phase': 'discovery' | 'stepping' | 'complete', 'exit_status': ..., 'steps_recorded':
     ...}, all strings); {} for a recording made before run_all wrote it, or by another tool."""
-    with open(path, "rb") as fh:
-        for meta in make_reader(fh).iter_metadata():
-            if meta.name == RUN_END_METADATA:
-                return dict(meta.metadata)
-    return {}
+    end = next(_metadata(path, RUN_END_METADATA), None)
+    return {} if end is None else dict(end)
 
 
 def _no_messages(path, topic: str) -> RecordingError:
