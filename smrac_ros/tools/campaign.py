@@ -602,8 +602,8 @@ def main(argv=None) -> int:
             engine = Engine(args.scheduler, args.workers)
         except EngineError as exc:
             return fail("campaign", exc)
-        print(f"campaign {spec.name}: {spec.runs} members {'' if engine.client is None else 'on '}{engine.describe()}, {runner.how_members_run(spec.base(), args.engine)} "
-              f"-> {root}", file=sys.stderr)
+        print(f"campaign {spec.name}: {spec.runs} members {'' if engine.client is None else 'on '}{engine.describe()}, "
+              f"{runner.how_members_run(spec.base(), args.engine)} -> {root}", file=sys.stderr)
         progress = not args.no_progress
         if compare_laws:
             out = run_compare(spec, compare_laws, root, engine, progress, args.engine, args.resume,
