@@ -17,23 +17,19 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from smrac_ros.campaign.runner import GAIN_STEP_DB, GAIN_TOP, gain_searches
-from smrac_ros.campaign.summary import finite_or_none, percentiles
+from smrac_ros.campaign.summary import _col, _save, finite_or_none, percentiles     # _col: a None is NaN
 
 FAULT_TIME_S = 6.0          # the fault cases' faults.time_s (the system's own cases: System.fault_cases)
 
 
-def known_laws(base) -> tuple:
-    """The laws the system of ``base`` (a Scenario) flies (``System.laws`` and the class's)."""
-    from smrac_ros.systems import system_of
-    from smrac_ros.systems.class_laws import law_choices
-    return tuple(law_choices(system_of(base)))
-
-
 def parse_laws(text: str, base) -> List[str]:
     """``"smrac,indi"`` -> the laws, each known and named once (``ValueError`` naming the bad one).
-    ``base``: the campaign's base scenario, whose system says which laws are known."""
+    ``base``: the campaign's base scenario, whose system says which laws are known (``System.laws`` and
+    the class's)."""
+    from smrac_ros.systems import system_of
+    from smrac_ros.systems.class_laws import law_choices
     laws = [w.strip() for w in text.split(",") if w.strip()]
-    known = known_laws(base)
+    known = tuple(law_choices(system_of(base)))
     for law in laws:
         if law not in known:
             raise ValueError(f"--compare: unknown law {law!r} (known: {', '.join(known)})")
@@ -42,11 +38,7 @@ def parse_laws(text: str, base) -> List[str]:
     return laws
 
 
-def _col(table, name) -> np.ndarray:
-    return np.array([math.nan if v is None else v for v in table.column(name).to_pylist()], dtype=float)
-
-
-def law_row(table, margins: Optional[dict] = None, base=None, frozen_at=()) -> dict:
+def law_row(table, base=None, frozen_at=()) -> dict:
     """The comparison's numbers of one law from its members table (``base``: the campaign's base
     scenario): the percentiles of its system's ``compare_columns`` (each metric by default), the share
     of members whose B_hat ends nearer the truth, and the margins that were flown (``frozen_at``: the
@@ -180,7 +172,7 @@ def gain_margin_lines(result: dict, labels) -> List[str]:
              "| law | " + " | ".join(f"{c}, up | {c}, down" for c in channels) + f" | {GAIN_REQUIREMENT_DB:g} dB: missed, "
              "confidence |", "|---|" + "---:|" * (2 * len(channels) + 1)]
     for law, g in laws.items():
-        cells = [_fmt_db(g.get(f"{d}_{c}")) for c in channels for d in ("up", "down")]
+        cells = [_fmt_least_median(g.get(f"{d}_{c}"), 1) for c in channels for d in ("up", "down")]
         req = result["laws"][law].get("gain_requirement")
         cells.append("-" if not req else f"{req['failing']} of {req['members']}, {100 * req['confidence']:.1f} %")
         lines.append(f"| {law} | " + " | ".join(cells) + " |")
@@ -234,10 +226,11 @@ def _fmt_lo(p: dict, digits: int = 1) -> str:
     return f"{fmt(p['min'])} ({fmt(p['p50'])})"
 
 
-def _fmt_db(p: Optional[dict]) -> str:
+def _fmt_least_median(p: Optional[dict], digits: int, scale: float = 1.0) -> str:
+    """``least / median`` of percentiles ``p`` times ``scale``, ``digits`` decimals ("-": none)."""
     if not p or p.get("min") is None:
         return "-"
-    return f"{p['min']:.1f} / {p['p50']:.1f}"
+    return f"{scale * p['min']:.{digits}f} / {scale * p['p50']:.{digits}f}"
 
 
 def fault_row(table, metric: str) -> dict:
@@ -262,7 +255,7 @@ def _system_markdown(result: dict) -> List[str]:
                   "the end of its grid, campaign.tdm_max_extra_steps control periods, is at least that much).", "",
                   "| law | " + " | ".join(name for _, name in margins) + " |", "|---|" + "---:|" * len(margins)]
         for law, r in result["laws"].items():
-            lines.append(f"| {law} | " + " | ".join(_fmt_ms(r.get(k)) for k, _ in margins) + " |")
+            lines.append(f"| {law} | " + " | ".join(_fmt_least_median(r.get(k), 0, 1e3) for k, _ in margins) + " |")
     lines += margins_note(result)
     lines += gain_margin_lines(result, result.get("input_labels", ()))
     lines += frozen_margin_lines(result, result.get("input_labels", ()))
@@ -274,12 +267,6 @@ def _system_markdown(result: dict) -> List[str]:
             lines.append(f"| {case} | " + " | ".join(f"{r['in_control']}/{r['members']}: {_fmt_g(r['peak_after_fault'])}"
                                                    for r in rows.values()) + " |")
     return lines
-
-
-def _fmt_ms(p: Optional[dict]) -> str:
-    if not p or p.get("min") is None:
-        return "-"
-    return f"{1e3 * p['min']:.0f} / {1e3 * p['p50']:.0f}"
 
 
 def _fmt_g(p: Optional[dict]) -> str:
@@ -344,10 +331,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
         ax.set_ylabel("members")
     axes[0, 0].legend()
     fig.suptitle("per-law distributions (same members, same noise)")
-    fig.tight_layout()
-    paths.append(out / "compare_distributions.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out / "compare_distributions.png", dpi=110))
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
     centres = np.concatenate([[0.0], np.sqrt(ENVELOPE_EDGES[1:-1] * ENVELOPE_EDGES[2:])])
@@ -365,10 +349,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
     ax.set_ylabel(system.trace_label or f"|{system.name} error| [{system.error_unit}]")
     ax.legend(ncol=2, fontsize=8)
     ax.set_title("envelopes")
-    fig.tight_layout()
-    paths.append(out / "compare_envelopes.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out / "compare_envelopes.png", dpi=110))
 
     if resilience:
         fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -382,8 +363,5 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
         ax.set_ylabel("members [%]")
         ax.legend()
         ax.grid(alpha=0.3)
-        fig.tight_layout()
-        paths.append(out / "compare_resilience.png")
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
+        paths.append(_save(fig, out / "compare_resilience.png", dpi=110))
     return paths

@@ -38,7 +38,7 @@ from smrac_ros.campaign.spec import CampaignError, CampaignSpec
 from smrac_ros.campaign.store import CampaignStore
 from smrac_ros.campaign.summary import finite_or_none, plots, resilience_plot, summarize
 from smrac_ros.scenario import ScenarioError, check_field, fields_of, keys_read, parse_overrides, refusal, shipped_config
-from smrac_ros.errors import exits_on_setup_error
+from smrac_ros.errors import exits_on_setup_error, fail
 from smrac_ros.systems import system_of
 
 CONNECT_TIMEOUT_S = 5.0
@@ -204,20 +204,6 @@ def chunked(indices: Sequence[int], size: int) -> List[List[int]]:
     return [list(indices[i:i + size]) for i in range(0, len(indices), size)]
 
 
-def batched(spec: CampaignSpec, engine_name: str = "batched") -> bool:
-    """The members of ``spec`` step together, plants and all (``how_members_run``): its system's own batch
-    engine, or the class's, takes its base scenario, and ``--engine sampled`` was not asked for. Members whose
-    plants step one by one (a simulator's own) batch only their law: like members flown alone, they are better spread
-    over every worker in small tasks."""
-    return how_members_run(spec, engine_name) == "batched"
-
-
-def how_members_run(spec: CampaignSpec, engine_name: str) -> str:
-    """The campaign's first line says it: batched, or one member at a time and why
-    (``campaign.runner.how_members_run``)."""
-    return runner.how_members_run(spec.base(), engine_name)
-
-
 def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "batched") -> int:
     """The campaign's chunk_size, or: as few tasks as keep every worker busy, at most 2000 members each.
 
@@ -233,7 +219,7 @@ def chunk_size(spec: CampaignSpec, todo: int, workers: int, engine_name: str = "
     """
     if spec.chunk_size:
         return spec.chunk_size
-    if not batched(spec, engine_name):
+    if runner.how_members_run(spec.base(), engine_name) != "batched":
         return max(1, math.ceil(todo / (workers * PER_MEMBER_TASKS)))
     tasks = workers * math.ceil(todo / (workers * MAX_CHUNK))
     return max(MIN_CHUNK, math.ceil(todo / tasks))
@@ -606,8 +592,7 @@ def main(argv=None) -> int:
         else:
             store = CampaignStore(root, spec, args.resume)
     except CampaignError as exc:
-        print(f"campaign: {exc}", file=sys.stderr)
-        return 2
+        return fail("campaign", exc)
     t_start = time.perf_counter()
     _STOP.clear()
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -616,10 +601,9 @@ def main(argv=None) -> int:
         try:
             engine = Engine(args.scheduler, args.workers)
         except EngineError as exc:
-            print(f"campaign: {exc}", file=sys.stderr)
-            return 2
-        print(f"campaign {spec.name}: {spec.runs} members {'' if engine.client is None else 'on '}{engine.describe()}, {how_members_run(spec, args.engine)} "
-              f"-> {root}", file=sys.stderr)
+            return fail("campaign", exc)
+        print(f"campaign {spec.name}: {spec.runs} members {'' if engine.client is None else 'on '}{engine.describe()}, "
+              f"{runner.how_members_run(spec.base(), args.engine)} -> {root}", file=sys.stderr)
         progress = not args.no_progress
         if compare_laws:
             out = run_compare(spec, compare_laws, root, engine, progress, args.engine, args.resume,
@@ -659,8 +643,7 @@ def main(argv=None) -> int:
             finish(spec, store, False, {"failed": str(exc)}, worst=False)
         return 1
     except CampaignError as exc:        # a sub-campaign of --compare or --resilience refused (its --resume)
-        print(f"campaign: {exc}", file=sys.stderr)
-        return 2
+        return fail("campaign", exc)
     except ScenarioError as exc:        # a member the system cannot build (its cross-field checks, or its own code)
         print(f"campaign: {exc}", file=sys.stderr)
         if store is not None:
