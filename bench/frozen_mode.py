@@ -1,7 +1,7 @@
 """Trace a frozen loop's gain margin to its mode, and hold the mode against the run flown with that gain.
 
     python bench/frozen_mode.py --config config/compare_actuators.yaml --law indi --members 1,3 --channel rudder
-        [--direction down] [--at 4.25,8.5,12.75,17] [--db 3,6,10] [--fly 0,3,6,10,12]
+        [--direction down] [--at 4.25,8.5,12.75,17] [--db 3,6,10] [--fly 0,3,6,10,12] [--fork 4.25]
 
 For each member and instant (default: the comparison's frozen-loop instants) the loop is frozen and
 linearised as the campaign's frozen-loop margins are (``campaign.frozen_loop``), then broken at one input
@@ -13,12 +13,15 @@ channel with the others closed (l_c). It prints:
     up: raised), as a growth rate and its doubling (or halving) time.
 Then it flies each member in the time domain with the channel's gain moved by each of ``--fly`` dB and
 prints the system's error at about ten marks and when a run ends: where the frozen loop says a mode grows, the run's
-error should grow at that rate for as long as the loop stays near the instant.
+error should grow at that rate for as long as the loop stays near the instant. With ``--fork T`` the gain is
+moved only from T on (the run flown to T at its own gain, then forked), once with the law learning on and once
+with its learning frozen at T (``frozen_loop.freeze``): the time-domain twin of the frozen loop at T.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 import sys
 from pathlib import Path
@@ -32,6 +35,7 @@ from smrac_ros.campaign import frozen_loop  # noqa: E402
 from smrac_ros.campaign.spec import CampaignSpec  # noqa: E402
 from smrac_ros.scenario import Scenario  # noqa: E402
 from smrac_ros.systems import run_sampled, system_of  # noqa: E402
+from smrac_ros.systems.loop import SampledLoop  # noqa: E402
 
 
 def floats(text: str):
@@ -95,6 +99,63 @@ def fly(system, sc, channel: int, direction: str, dbs) -> None:
               + " ".join(f"{t:g}s {rec.error[i]:.1f}" for t, i in zip(marks, at)) + ended)
 
 
+class GainedPlant:
+    """A plant whose input is the command times ``gain`` (per channel): the loop's gain moved from a fork on."""
+
+    def __init__(self, plant, gain) -> None:
+        self.plant, self.gain = plant, np.asarray(gain, dtype=float)
+
+    def __getattr__(self, name):
+        return getattr(self.plant, name)
+
+    def step(self, u, dt: float):
+        return self.plant.step(self.gain * np.asarray(u, dtype=float), dt)
+
+
+def fly_from(system, sc, channel: int, direction: str, dbs, t_fork: float) -> None:
+    """The run to ``t_fork`` at its own gain, then forked: the channel's gain moved by each of ``dbs``, the law
+    learning on and frozen; the error at about ten marks after the fork."""
+    label = system.input_labels[channel]
+    k_fork = int(round(t_fork / (sc.dt_ns * 1e-9)))
+
+    def flown_to_fork() -> SampledLoop:
+        loop = SampledLoop(system, sc)
+        while loop.k < k_fork and loop.step():
+            pass
+        return loop
+
+    loop = flown_to_fork()
+    if not loop.running:
+        print(f"  the run does not reach {t_fork:g} s in control")
+        return
+
+    def at_fork() -> SampledLoop:
+        try:
+            return loop.fork()
+        except (TypeError, copy.Error, AttributeError, ValueError):    # a plant that cannot be copied: fly again
+            return flown_to_fork()
+
+    dt = sc.dt_ns * 1e-9
+    duration = sc.steps * dt
+    marks = list(np.arange(t_fork + spacing(duration - t_fork), duration + 1e-9, spacing(duration - t_fork)))
+    for db in dbs:
+        k = 10.0 ** ((-db if direction == "down" else db) / 20.0)
+        for learning in ("on", "frozen"):
+            branch = at_fork()
+            if learning == "frozen":
+                frozen_loop.freeze(branch)
+            branch.objects.plant = GainedPlant(branch.objects.plant, [k if j == channel else 1.0
+                                                                      for j in range(len(system.input_labels))])
+            while branch.step():
+                pass
+            rec = branch.record()
+            at = [int(min(np.searchsorted(rec.t, t), len(rec.t) - 1)) for t in marks]
+            ended = "" if branch.meta["status"] == "ok" else f", ended at {rec.t[-1]:.2f} s ({branch.meta['status']})"
+            print(f"  from {t_fork:g} s with {label} {'-' if direction == 'down' else '+'}{db:g} dB, learning {learning}: "
+                  f"error [{system.error_unit}] " + " ".join(f"{t:g}s {rec.error[i]:.1f}" for t, i in zip(marks, at))
+                  + ended)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", required=True)
@@ -105,6 +166,7 @@ def main(argv=None) -> int:
     ap.add_argument("--at", type=floats, default=None, help="instants [s] (default: the comparison's)")
     ap.add_argument("--db", type=floats, default=[3.0, 6.0, 10.0])
     ap.add_argument("--fly", type=floats, default=[0.0, 3.0, 6.0, 10.0])
+    ap.add_argument("--fork", type=float, default=None, help="move the gain only from this instant on [s]")
     args = ap.parse_args(argv)
     members = [int(v) for v in args.members.split(",")]
     base = CampaignSpec.from_yaml(args.config, runs=max(members) + 1)
@@ -118,7 +180,10 @@ def main(argv=None) -> int:
         channel = list(system.input_labels).index(args.channel)
         print(f"{args.law} member {m}:")
         trace_instants(system, sc, args.at or spec.frozen_at(), channel, args.direction, args.db)
-        fly(system, sc, channel, args.direction, args.fly)
+        if args.fork is None:
+            fly(system, sc, channel, args.direction, args.fly)
+        else:
+            fly_from(system, sc, channel, args.direction, args.fly, args.fork)
     return 0
 
 
