@@ -2,6 +2,7 @@
 
     python bench/frozen_mode.py --config config/compare_actuators.yaml --law indi --members 1,3 --channel rudder
         [--direction down] [--at 4.25,8.5,12.75,17] [--db 3,6,10] [--fly 0,3,6,10,12] [--fork 4.25]
+        [--max-order 60] [--window 3]
 
 For each member and instant (default: the comparison's frozen-loop instants) the loop is frozen and
 linearised as the campaign's frozen-loop margins are (``campaign.frozen_loop``), then broken at one input
@@ -16,6 +17,8 @@ prints the system's error at about ten marks and when a run ends: where the froz
 error should grow at that rate for as long as the loop stays near the instant. With ``--fork T`` the gain is
 moved only from T on (the run flown to T at its own gain, then forked), once with the law learning on and once
 with its learning frozen at T (``frozen_loop.freeze``): the time-domain twin of the frozen loop at T.
+``--max-order`` and ``--window`` change the realisation's order cap and the window for this run, to see
+whether a margin depends on them.
 """
 
 from __future__ import annotations
@@ -167,8 +170,14 @@ def main(argv=None) -> int:
     ap.add_argument("--db", type=floats, default=[3.0, 6.0, 10.0])
     ap.add_argument("--fly", type=floats, default=[0.0, 3.0, 6.0, 10.0])
     ap.add_argument("--fork", type=float, default=None, help="move the gain only from this instant on [s]")
+    ap.add_argument("--max-order", type=int, default=frozen_loop.ERA_MAX_ORDER,
+                    help="the realisation's largest order (default: the campaign's)")
+    ap.add_argument("--window", type=float, default=frozen_loop.WINDOW_S,
+                    help="the linearisation's window [s] (default: the campaign's)")
     args = ap.parse_args(argv)
     members = [int(v) for v in args.members.split(",")]
+    # the realisation's settings for this run only: whether a margin depends on them
+    frozen_loop.ERA_MAX_ORDER, frozen_loop.WINDOW_S = args.max_order, args.window
     base = CampaignSpec.from_yaml(args.config, runs=max(members) + 1)
     spec = base.with_overrides({"controller.law": args.law}, name=f"{base.name}.{args.law}")
     for m in members:
