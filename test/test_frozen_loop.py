@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from smrac_ros.campaign import frozen_loop
+from smrac_ros.campaign import compare, frozen_loop
 from smrac_ros.campaign.runner import GAIN_STEP_DB, gain_margins
 from smrac_ros.campaign.spec import CampaignSpec
 from smrac_ros.scenario import Scenario
@@ -205,7 +205,7 @@ def test_compare_reports_each_laws_frozen_margins_with_the_requirement_and_the_t
         frozen = result["laws"][law]["frozen_margins"]
         table = pq.read_table(out / law / "members.parquet").to_pydict()
         assert table["fm_frozen"][2] is None                    # beyond frozen_members: not flown
-        failing, linearised = 0, 0
+        failing, linearised, fits = 0, 0, {}
         for j in (0, 1):
             sc = Scenario.from_flat(spec.member_scenarios([j])[0].values, {"controller.law": law})
             alone = [r for r in frozen_loop.frozen_margins(system_of(sc), sc, [3.0, 6.0]) if r is not None]
@@ -217,6 +217,7 @@ def test_compare_reports_each_laws_frozen_margins_with_the_requirement_and_the_t
                 continue
             for name in ("gm_up_F_y_db", "pm_F_z_deg", "dm_all"):
                 assert table[f"fm_{name}"][j] == min(r[name] for r in alone)
+            fits[j] = max(r["fit"] for r in alone)
             failing += not all(min(r[f"gm_{d}_{c}_db"] for r in alone) >= 6.0 and min(r[f"pm_{c}_deg"] for r in alone) >= 45.0
                                for c in ("F_x", "F_y", "F_z") for d in ("up", "down"))
         assert frozen["instants_s"] == [3.0, 6.0] and frozen["members"] == 2 and frozen["linearised"] == linearised
@@ -228,8 +229,13 @@ def test_compare_reports_each_laws_frozen_margins_with_the_requirement_and_the_t
                   if any(not table[f"gm_{d}_{c}_bounded_censored"][j] and math.isfinite(table[f"fm_gm_{d}_{c}_db"][j])
                          for j in flown)}
         assert set(frozen["agreement"]) == inside
+        # the realisations' error: each member's worst instant, the members over the limit named
+        assert [table["fm_fit"][j] for j in flown] == [fits[j] for j in flown]
+        assert frozen["fit"]["max"] == max(fits.values()) and frozen["fit"]["p50"] == float(np.median(list(fits.values())))
+        assert frozen["fit"]["members_over"] == [j for j in flown if fits[j] > compare.FIT_LIMIT]
     assert all(pq.read_table(out / "indi" / "members.parquet").column("fm_frozen").to_pylist()[:2])   # INDI: linear range
-    assert "Frozen loop at the actuators' input" in (out / "comparison.md").read_text()
+    text = (out / "comparison.md").read_text()
+    assert "Frozen loop at the actuators' input" in text and "realisation's error" in text
 
 
 def test_the_realisations_noise_modes_outside_the_unit_circle_are_dropped_and_a_real_unstable_mode_kept():

@@ -74,6 +74,9 @@ def law_row(table, base=None, frozen_at=()) -> dict:
 
 PHASE_REQUIREMENT_DEG = 45.0       # MIL-F-9490D's phase margin at the actuator input, one loop at a time
 AGREEMENT_DB = 1.0                 # a frozen loop's gain margin agrees with the time-domain one within this
+# a realisation whose response misses the measured one by more than this fraction of its peak does not stand
+# for the loop: its member's margins are counted and named in the table, to be read with that in mind
+FIT_LIMIT = 0.1
 
 
 def _margin_percentiles(values: np.ndarray) -> dict:
@@ -105,7 +108,12 @@ def frozen_row(table, labels, instants_s=()) -> Optional[dict]:
     out = {"members": n, "instants_s": [float(t) for t in instants_s],
            "linearised": int(np.nansum(_col(table, "fm_instants")[flown])) if "fm_instants" in table.column_names else None,
            "margins": {name: _margin_percentiles(v) for name, v in col.items()},
-           "unstable": int(np.sum(col["dm_all"] == 0.0))}         # frozen unstable at its worst instant
+           "unstable": int(np.sum(col["dm_all"] == 0.0)),         # frozen unstable at its worst instant
+           # the realisations' error on the measured response, each member's worst instant
+           "fit": {"p50": float(np.nanmedian(col["fit"])), "max": float(np.nanmax(col["fit"])),
+                   "over": int(np.sum(col["fit"] > FIT_LIMIT)),
+                   "members_over": [int(m) for m, f in zip(np.asarray(table.column("member").to_pylist())[flown],
+                                                           col["fit"]) if f > FIT_LIMIT]}}
     met = np.ones(n, dtype=bool)
     for c in labels:          # NaN (not in control, or no instant linearised) fails
         met &= (col[f"gm_up_{c}_db"] >= GAIN_REQUIREMENT_DB) & (col[f"gm_down_{c}_db"] >= GAIN_REQUIREMENT_DB)
@@ -193,10 +201,12 @@ def frozen_margin_lines(result: dict, labels) -> List[str]:
              "them, the balanced disk margin alpha with its gain [dB] and phase [deg]; least / median member "
              "(inf: no crossing). Then "
              f"{GAIN_REQUIREMENT_DB:g} dB and {PHASE_REQUIREMENT_DEG:g} deg at every channel: the members that miss it, "
-             f"and the confidence that it holds in {100 * REQUIREMENT_FRACTION:g} % of cases.", "",
+             f"and the confidence that it holds in {100 * REQUIREMENT_FRACTION:g} % of cases. Last, the realisations' "
+             "error on the measured response (its largest over the response's peak, each member's worst instant): "
+             f"median / largest, and the members over {100 * FIT_LIMIT:g} %, whose margins are not the loop's.", "",
              "| law | " + " | ".join(f"{c}: up / down / phase" for c in labels)
-             + " | all: disk alpha / dB / deg | 6 dB, 45 deg: missed, confidence |",
-             "|---|" + "---:|" * (len(labels) + 2)]
+             + " | all: disk alpha / dB / deg | 6 dB, 45 deg: missed, confidence | realisation's error |",
+             "|---|" + "---:|" * (len(labels) + 3)]
     for law, f in laws.items():
         m = f["margins"]
         cells = [f"{_fmt_lo(m[f'gm_up_{c}_db'])} / {_fmt_lo(m[f'gm_down_{c}_db'])} / {_fmt_lo(m[f'pm_{c}_deg'], 0)}"
@@ -204,6 +214,7 @@ def frozen_margin_lines(result: dict, labels) -> List[str]:
         cells.append(f"{_fmt_lo(m['dm_all'], 2)} / {_fmt_lo(m['dgm_all_db'])} / {_fmt_lo(m['dpm_all_deg'], 0)}")
         req = f["requirement"]
         cells.append(f"{req['failing']} of {req['members']}, {100 * req['confidence']:.1f} %")
+        cells.append(_fmt_fit(f.get("fit")))
         lines.append(f"| {law} | " + " | ".join(cells) + " |")
     keys = [f"{d}_{c}" for c in labels for d in ("up", "down")]
     if any(f["agreement"] for f in laws.values()):
@@ -216,6 +227,15 @@ def frozen_margin_lines(result: dict, labels) -> List[str]:
             lines.append(f"| {law} | " + " | ".join(
                 f"{a[k]['median_db']:+.1f}; {a[k]['within']} of {a[k]['members']}" if k in a else "-" for k in keys) + " |")
     return lines
+
+
+def _fmt_fit(fit: Optional[dict]) -> str:
+    """The realisations' error: median / largest [%] and the members over ``FIT_LIMIT`` ("-": not recorded)."""
+    if not fit:
+        return "-"
+    pct = lambda v: "> 1000 %" if v > 10.0 else f"{100 * v:.2g} %"        # noqa: E731
+    over = f"{fit['over']}" + (f" ({', '.join(str(m) for m in fit['members_over'])})" if fit["over"] else "")
+    return f"{pct(fit['p50'])} / {pct(fit['max'])}; {over} over {100 * FIT_LIMIT:g} %"
 
 
 def _fmt_lo(p: dict, digits: int = 1) -> str:
