@@ -62,11 +62,28 @@ def spacing(duration: float) -> float:
     return next(k * scale for k in (1.0, 2.0, 5.0, 10.0) if k * scale >= duration / 10.0)
 
 
+def factor(db: float, direction: str) -> float:
+    """The loop's gain moved by ``db``: lowered for "down", raised for "up"."""
+    return 10.0 ** ((-db if direction == "down" else db) / 20.0)
+
+
+def moved(label: str, db: float, direction: str) -> str:
+    return f"{label} {'-' if direction == 'down' else '+'}{db:g} dB"
+
+
 def with_gain(sc: Scenario, channel: int, db: float, direction: str) -> Scenario:
-    """``sc`` with the loop's gain at input ``channel`` moved by ``db`` (lowered for "down")."""
-    k = 10.0 ** ((-db if direction == "down" else db) / 20.0)
-    gain = [float(g) * (k if j == channel else 1.0) for j, g in enumerate(sc["actuators.gain"])]
+    """``sc`` with the loop's gain at input ``channel`` moved by ``db``."""
+    gain = [float(g) * (factor(db, direction) if j == channel else 1.0) for j, g in enumerate(sc["actuators.gain"])]
     return Scenario.from_flat(sc.values, {"actuators.gain": gain})
+
+
+def error_marks(system, rec, status: str, start: float, duration: float) -> str:
+    """The record's error at about ten marks from ``start`` on, and where it ended if it did not complete."""
+    step = spacing(duration - start)
+    marks = np.arange(start + step, float(rec.t[-1]) + 1e-9, step)
+    at = [int(min(np.searchsorted(rec.t, t), len(rec.t) - 1)) for t in marks]
+    ended = "" if status == "ok" else f", ended at {rec.t[-1]:.2f} s ({status})"
+    return f"error [{system.error_unit}] " + " ".join(f"{t:g}s {rec.error[i]:.1f}" for t, i in zip(marks, at)) + ended
 
 
 def trace_instants(system, sc, at, channel: int, direction: str, dbs) -> None:
@@ -83,23 +100,18 @@ def trace_instants(system, sc, at, channel: int, direction: str, dbs) -> None:
               f"(realisation order {order}, fit {fit:.1g}); {label} open, unstable modes s = "
               + (", ".join(f"{s.real:+.3f}{s.imag:+.3f}j" for s in held) or "none"))
         for db in dbs:
-            k = 10.0 ** ((-db if direction == "down" else db) / 20.0)
-            poles = np.linalg.eigvals(np.asarray(control.feedback(k * l_c, 1).A))
+            poles = np.linalg.eigvals(np.asarray(control.feedback(factor(db, direction) * l_c, 1).A))
             s = growth(poles[np.argmax(np.abs(poles))], frozen.dt)
-            print(f"      {label} {'-' if direction == 'down' else '+'}{db:g} dB: least stable pole s = "
-                  f"{s.real:+.3f}{s.imag:+.3f}j rad/s, {doubling(s.real)}")
+            print(f"      {moved(label, db, direction)}: least stable pole s = {s.real:+.3f}{s.imag:+.3f}j rad/s, "
+                  f"{doubling(s.real)}")
 
 
 def fly(system, sc, channel: int, direction: str, dbs) -> None:
     label = system.input_labels[channel]
     for db in dbs:
         rec = run_sampled(with_gain(sc, channel, db, direction))
-        t_end = float(rec.t[-1])
-        marks = list(np.arange(spacing(sc.steps * sc.dt_ns * 1e-9), t_end + 1e-9, spacing(sc.steps * sc.dt_ns * 1e-9)))
-        at = [int(min(np.searchsorted(rec.t, t), len(rec.t) - 1)) for t in marks]
-        ended = "" if len(rec.t) == sc.steps + 1 else f", ended at {t_end:.2f} s ({rec.meta.get('status', 'out of control')})"
-        print(f"  flown with {label} {'-' if direction == 'down' else '+'}{db:g} dB: error [{system.error_unit}] "
-              + " ".join(f"{t:g}s {rec.error[i]:.1f}" for t, i in zip(marks, at)) + ended)
+        print(f"  flown with {moved(label, db, direction)}: "
+              + error_marks(system, rec, rec.meta["status"], 0.0, sc.steps * sc.dt_ns * 1e-9))
 
 
 class GainedPlant:
@@ -138,25 +150,17 @@ def fly_from(system, sc, channel: int, direction: str, dbs, t_fork: float) -> No
         except (TypeError, copy.Error, AttributeError, ValueError):    # a plant that cannot be copied: fly again
             return flown_to_fork()
 
-    dt = sc.dt_ns * 1e-9
-    duration = sc.steps * dt
-    marks = list(np.arange(t_fork + spacing(duration - t_fork), duration + 1e-9, spacing(duration - t_fork)))
     for db in dbs:
-        k = 10.0 ** ((-db if direction == "down" else db) / 20.0)
+        gain = [factor(db, direction) if j == channel else 1.0 for j in range(len(system.input_labels))]
         for learning in ("on", "frozen"):
             branch = at_fork()
             if learning == "frozen":
                 frozen_loop.freeze(branch)
-            branch.objects.plant = GainedPlant(branch.objects.plant, [k if j == channel else 1.0
-                                                                      for j in range(len(system.input_labels))])
+            branch.objects.plant = GainedPlant(branch.objects.plant, gain)
             while branch.step():
                 pass
-            rec = branch.record()
-            at = [int(min(np.searchsorted(rec.t, t), len(rec.t) - 1)) for t in marks]
-            ended = "" if branch.meta["status"] == "ok" else f", ended at {rec.t[-1]:.2f} s ({branch.meta['status']})"
-            print(f"  from {t_fork:g} s with {label} {'-' if direction == 'down' else '+'}{db:g} dB, learning {learning}: "
-                  f"error [{system.error_unit}] " + " ".join(f"{t:g}s {rec.error[i]:.1f}" for t, i in zip(marks, at))
-                  + ended)
+            print(f"  from {t_fork:g} s with {moved(label, db, direction)}, learning {learning}: "
+                  + error_marks(system, branch.record(), branch.meta["status"], t_fork, sc.steps * sc.dt_ns * 1e-9))
 
 
 def main(argv=None) -> int:
