@@ -112,7 +112,7 @@ def figures(runs: Dict[str, Tuple[RunRecord, AircraftObjects]], mis: Dict[str, n
         ax.set_ylabel(f"{lab} error [deg]")
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
-    paths.append(save_figure(plt, fig, axes[-1:], "JSBSim F-16, the paper's 9-g 180-deg turn through the F-16's actuators "
+    paths.append(save_figure(fig, axes[-1:], "JSBSim F-16, the paper's 9-g 180-deg turn through the F-16's actuators "
                              "(seed 1)", outdir / "f16_attitude_errors.png", 110))
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
@@ -125,7 +125,7 @@ def figures(runs: Dict[str, Tuple[RunRecord, AircraftObjects]], mis: Dict[str, n
         ax.set_ylabel(f"{lab} [deg/s^2]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    paths.append(save_figure(plt, fig, axes[-1:], "Structural mismatch along f16_smrac_ideal: omega' of JSBSim's F-16 and "
+    paths.append(save_figure(fig, axes[-1:], "Structural mismatch along f16_smrac_ideal: omega' of JSBSim's F-16 and "
                              "of the identified structured model", outdir / "f16_structural_mismatch.png", 110))
     return paths
 

@@ -117,7 +117,7 @@ def figures(recs: Sequence, labels: Sequence[str], outdir: Path) -> List[Path]:
         ax.set_ylabel(lab)
         ax.grid(True, alpha=0.3)
     axes[3, 0].legend(["aileron", "rudder", "elevator"], fontsize=8)
-    paths.append(save_figure(plt, fig, axes[-1], "Fig. 1: open-loop reference trajectory (9-g, 180-deg level turn)",
+    paths.append(save_figure(fig, axes[-1], "Fig. 1: open-loop reference trajectory (9-g, 180-deg level turn)",
                              outdir / "fig1_reference.png", 90))
 
     groups = [("errors_pqr_alpha", [3, 4, 5, 6], "Errors P, Q, R, alpha"),
@@ -131,7 +131,7 @@ def figures(recs: Sequence, labels: Sequence[str], outdir: Path) -> List[Path]:
                 ax.set_ylabel(f"{ERROR_LABELS[i]} [{ERROR_UNITS[i]}]")
                 ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
-        paths.append(save_figure(plt, fig, axes[-1:], f"{title} vs time ({', '.join(labels)})", outdir / f"{fname}.png", 90))
+        paths.append(save_figure(fig, axes[-1:], f"{title} vs time ({', '.join(labels)})", outdir / f"{fname}.png", 90))
 
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for rec, lab in zip(recs, labels):
@@ -142,18 +142,17 @@ def figures(recs: Sequence, labels: Sequence[str], outdir: Path) -> List[Path]:
     for ax, i in zip(axes, (2, 0, 1)):
         ax.plot(r0.t, D(r0.ref[:, 9 + i]), "k--", lw=0.8, label="reference u_r")
     axes[0].legend(fontsize=8)
-    paths.append(save_figure(plt, fig, axes[-1:], "Controls (delta_e, delta_a, delta_r) vs time", outdir / "controls.png",
+    paths.append(save_figure(fig, axes[-1:], "Controls (delta_e, delta_a, delta_r) vs time", outdir / "controls.png",
                              90))
     return paths
 
 
-def save_figure(plt, fig, bottom, title: str, path: Path, dpi: int) -> Path:
-    """Label the time axes of ``bottom``, title ``fig``, lay it out, write it to ``path`` and close it.
+def save_figure(fig, bottom, title: str, path: Path, dpi: int) -> Path:
+    """Label the time axes of ``bottom``, title ``fig``, then lay it out, write it to ``path`` and close it
+    (``campaign.summary.save_png``).
 
     Parameters
     ----------
-    plt : module
-        ``matplotlib.pyplot``, as the caller imported it.
     fig, bottom : Figure, sequence of Axes
         The figure and its bottom row (whose x axes are time [s]).
     title, path, dpi : str, Path, int
@@ -164,13 +163,11 @@ def save_figure(plt, fig, bottom, title: str, path: Path, dpi: int) -> Path:
     Path
         ``path``.
     """
+    from smrac_ros.campaign.summary import save_png
     for ax in bottom:
         ax.set_xlabel("time [s]")
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    return save_png(fig, path, dpi)
 
 
 def write_report(recs: Sequence, labels: Sequence[str], phase_masks_list, outdir: Path) -> dict:

@@ -17,7 +17,7 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from smrac_ros.campaign.runner import GAIN_STEP_DB, GAIN_TOP, gain_searches
-from smrac_ros.campaign.summary import _col, _save, finite_or_none, percentiles     # _col: a None is NaN
+from smrac_ros.campaign.summary import _col, finite_or_none, percentiles, save_png     # _col: a None is NaN
 
 FAULT_TIME_S = 6.0          # the fault cases' faults.time_s (the system's own cases: System.fault_cases)
 
@@ -351,7 +351,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
         ax.set_ylabel("members")
     axes[0, 0].legend()
     fig.suptitle("per-law distributions (same members, same noise)")
-    paths.append(_save(fig, out / "compare_distributions.png", dpi=110))
+    paths.append(save_png(fig, out / "compare_distributions.png", dpi=110))
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
     centres = np.concatenate([[0.0], np.sqrt(ENVELOPE_EDGES[1:-1] * ENVELOPE_EDGES[2:])])
@@ -369,7 +369,7 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
     ax.set_ylabel(system.trace_label or f"|{system.name} error| [{system.error_unit}]")
     ax.legend(ncol=2, fontsize=8)
     ax.set_title("envelopes")
-    paths.append(_save(fig, out / "compare_envelopes.png", dpi=110))
+    paths.append(save_png(fig, out / "compare_envelopes.png", dpi=110))
 
     if resilience:
         fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -383,5 +383,5 @@ def plots(root: Path, tables: Dict[str, object], envelopes: Dict[str, Optional[n
         ax.set_ylabel("members [%]")
         ax.legend()
         ax.grid(alpha=0.3)
-        paths.append(_save(fig, out / "compare_resilience.png", dpi=110))
+        paths.append(save_png(fig, out / "compare_resilience.png", dpi=110))
     return paths

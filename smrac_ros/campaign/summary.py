@@ -140,7 +140,7 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{spec.name}: {int(in_control.sum())} of {table.num_rows} members in control (histograms); "
                  f"pass rate {passed.mean():.2%}")
-    paths.append(_save(fig, outdir / "metric_histograms.png"))
+    paths.append(save_png(fig, outdir / "metric_histograms.png"))
 
     top = most_influential(spec, table)
     if len(top) == 2:
@@ -153,13 +153,13 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         ax.set_title(f"pass/fail over the two dispersions most rank-correlated with {spec.rank_by}", fontsize=9)
         ax.legend()
         ax.grid(True, alpha=0.3)
-        paths.append(_save(fig, outdir / "pass_fail.png"))
+        paths.append(save_png(fig, outdir / "pass_fail.png"))
 
     if envelope is not None:
         fig = envelope_figure(system, envelope, dt_trace)
         fig.suptitle(f"{spec.name}: envelope of |error| over {table.num_rows} members "
                      f"(a member that departs leaves it then)")
-        paths.append(_save(fig, outdir / "attitude_envelope.png"))
+        paths.append(save_png(fig, outdir / "attitude_envelope.png"))
 
     if "tdm_bounded_s" in table.column_names:
         fig, ax = plt.subplots(figsize=(8, 5))
@@ -175,7 +175,7 @@ def plots(spec: CampaignSpec, table, envelope: Optional[np.ndarray], dt_trace: f
         ax.set_title(f"{spec.name}: time-delay margin")
         ax.legend()
         ax.grid(True, alpha=0.3)
-        paths.append(_save(fig, outdir / "tdm_histogram.png"))
+        paths.append(save_png(fig, outdir / "tdm_histogram.png"))
     return paths
 
 
@@ -212,7 +212,8 @@ def envelope_figure(system, envelope: np.ndarray, dt_trace: float):
     return fig
 
 
-def _save(fig, path: Path, dpi: int = 90) -> Path:
+def save_png(fig, path: Path, dpi: int = 90) -> Path:
+    """Lay ``fig`` out, write it to ``path`` at ``dpi`` and close it; returns ``path``."""
     import matplotlib.pyplot as plt
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
@@ -247,7 +248,7 @@ def resilience_plot(key: str, points: List[dict], rank_by: str, path: Path) -> P
     a2.legend(fontsize=8)
     a2.grid(True, alpha=0.3)
     fig.suptitle(f"resilience to {key}")
-    return _save(fig, Path(path))
+    return save_png(fig, Path(path))
 
 
 def finite_or_none(obj):
