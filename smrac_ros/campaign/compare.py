@@ -111,7 +111,6 @@ def frozen_row(table, labels, instants_s=()) -> Optional[dict]:
            "unstable": int(np.sum(col["dm_all"] == 0.0)),         # frozen unstable at its worst instant
            # the realisations' error on the measured response, each member's worst instant
            "fit": {"p50": float(np.nanmedian(col["fit"])), "max": float(np.nanmax(col["fit"])),
-                   "over": int(np.sum(col["fit"] > FIT_LIMIT)),
                    "members_over": [int(m) for m, f in zip(np.asarray(table.column("member").to_pylist())[flown],
                                                            col["fit"]) if f > FIT_LIMIT]}}
     met = np.ones(n, dtype=bool)
@@ -234,8 +233,9 @@ def _fmt_fit(fit: Optional[dict]) -> str:
     if not fit:
         return "-"
     pct = lambda v: "> 1000 %" if v > 10.0 else f"{100 * v:.2g} %"        # noqa: E731
-    over = f"{fit['over']}" + (f" ({', '.join(str(m) for m in fit['members_over'])})" if fit["over"] else "")
-    return f"{pct(fit['p50'])} / {pct(fit['max'])}; {over} over {100 * FIT_LIMIT:g} %"
+    members = fit["members_over"]
+    named = f" ({', '.join(str(m) for m in members)})" if members else ""
+    return f"{pct(fit['p50'])} / {pct(fit['max'])}; {len(members)}{named} over {100 * FIT_LIMIT:g} %"
 
 
 def _fmt_lo(p: dict, digits: int = 1) -> str:
